@@ -1,0 +1,36 @@
+#ifndef TAACO_COMMON_CORE_LAYER_NORM_H_
+#define TAACO_COMMON_CORE_LAYER_NORM_H_
+
+#include <string>
+#include <vector>
+
+#include "common/core/nn_tensor.h"
+
+namespace taaco::nn {
+
+// Per-row layer normalization with learned gain and bias (eps 1e-5).
+template <typename T>
+class LayerNorm {
+ public:
+  // What Backward needs from Forward.
+  struct Cache {
+    Matrix<T> normalized;  // (x - mean) / std
+    Eigen::Matrix<T, Eigen::Dynamic, 1> inv_std;
+  };
+
+  void Init(const std::string& name, int width);
+  void Forward(const Matrix<T>& x, Matrix<T>& y, Cache& cache) const;
+  void Backward(const Cache& cache, const Matrix<T>& dy, Matrix<T>& dx);
+  void CollectParams(std::vector<Param<T>*>& out) {
+    out.push_back(&gain_);
+    out.push_back(&bias_);
+  }
+
+ private:
+  Param<T> gain_;
+  Param<T> bias_;
+};
+
+}  // namespace taaco::nn
+
+#endif  // TAACO_COMMON_CORE_LAYER_NORM_H_

@@ -1,0 +1,50 @@
+#ifndef TAACO_COMMON_CORE_MODEL_CONFIG_H_
+#define TAACO_COMMON_CORE_MODEL_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/statusor.h"
+
+namespace taaco {
+
+// Everything that shapes and trains a user's model.
+struct ModelConfig {
+  // Network.
+  int part_width = 32;  // each third of a token; model width 3x
+  int heads = 2;
+  int layers = 2;
+  int ff_width = 256;
+  double dropout = 0.3;
+  // false: the "no concepts" ablation, one token per component item built
+  // from the item text's language embedding.
+  bool use_concepts = true;
+
+  // Training.
+  int max_epochs = 300;
+  double learning_rate = 1e-3;
+  int batch_size = 16;
+  double explanation_weight = 20.0;
+  // Probability, per datapoint and epoch, that its unknown state variables
+  // are drawn at random (respecting conflicts) instead of left unknown.
+  // Feedback names only the facts that matter; a robot's state is complete,
+  // so the model must learn to ignore facts that feedback left unknown.
+  double state_augmentation = 0.0;
+  // Stop when the epoch's mean training loss has not improved by 1% for
+  // this many epochs; 0 trains all max_epochs.
+  int early_stop_patience = 0;
+  uint64_t seed = 1;
+
+  // Our tuned default (fast enough to retrain online).
+  static ModelConfig Default();
+  // The paper's configuration: feed-forward 2048, 1700 epochs at lr 1e-4.
+  static ModelConfig Paper();
+
+  // "key=value" pairs separated by spaces; Parse reads them back.
+  std::string ToString() const;
+  static absl::StatusOr<ModelConfig> Parse(const std::string& text);
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_COMMON_CORE_MODEL_CONFIG_H_

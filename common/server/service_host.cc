@@ -1,0 +1,86 @@
+#include "common/server/service_host.h"
+
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+
+#include "absl/strings/str_cat.h"
+#include "common/server/termination_signal.h"
+#include "common/util/structured_log.h"
+#include "grpcpp/ext/proto_server_reflection_plugin.h"
+#include "grpcpp/health_check_service_interface.h"
+
+namespace taaco {
+
+ServiceHost::ServiceHost(std::string name) : name_(std::move(name)) {}
+
+ServiceHost::~ServiceHost() { Shutdown(0); }
+
+void ServiceHost::AddService(grpc::Service* service, std::string full_name) {
+  services_.emplace_back(service, std::move(full_name));
+}
+
+absl::Status ServiceHost::Start(const std::string& listen,
+                                const std::string& port_file) {
+  grpc::EnableDefaultHealthCheckService(true);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port_);
+  // Feedback imports and batch predictions can exceed the 4 MB default.
+  builder.SetMaxReceiveMessageSize(64 << 20);
+  for (auto& [service, unused_name] : services_) {
+    builder.RegisterService(service);
+  }
+  server_ = builder.BuildAndStart();
+  if (server_ == nullptr || port_ == 0) {
+    return absl::UnavailableError(
+        absl::StrCat(name_, ": cannot listen on ", listen));
+  }
+  SetServing(true);
+  if (!port_file.empty()) {
+    // Write then rename, so a reader never sees a partial number.
+    const std::string tmp = port_file + ".tmp";
+    {
+      std::ofstream out(tmp);
+      out << port_ << "\n";
+      if (!out) return absl::InternalError("cannot write " + tmp);
+    }
+    if (std::rename(tmp.c_str(), port_file.c_str()) != 0) {
+      return absl::InternalError("cannot rename to " + port_file);
+    }
+  }
+  Log(LogLevel::kInfo, "listening",
+      {{"service", name_}, {"address", listen}, {"port", absl::StrCat(port_)}});
+  return absl::OkStatus();
+}
+
+void ServiceHost::SetServing(bool serving) {
+  if (server_ == nullptr) return;
+  grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
+  if (health == nullptr) return;
+  health->SetServingStatus(serving);
+  for (auto& [unused_service, full_name] : services_) {
+    health->SetServingStatus(full_name, serving);
+  }
+}
+
+void ServiceHost::RunUntilTerminated(double grace_seconds) {
+  const int signal_number = WaitForTerminationSignal();
+  Log(LogLevel::kInfo, "shutting_down",
+      {{"service", name_}, {"signal", absl::StrCat(signal_number)}});
+  Shutdown(grace_seconds);
+}
+
+void ServiceHost::Shutdown(double grace_seconds) {
+  if (server_ == nullptr) return;
+  SetServing(false);
+  const auto deadline =
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(grace_seconds * 1000));
+  server_->Shutdown(deadline);
+  server_->Wait();
+  server_.reset();
+  Log(LogLevel::kInfo, "stopped", {{"service", name_}});
+}
+
+}  // namespace taaco

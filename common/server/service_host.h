@@ -1,0 +1,56 @@
+#ifndef TAACO_COMMON_SERVER_SERVICE_HOST_H_
+#define TAACO_COMMON_SERVER_SERVICE_HOST_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "grpcpp/grpcpp.h"
+
+namespace taaco {
+
+// Runs gRPC services on one address with server reflection and the standard
+// health service, the way every TAACo binary is deployed.
+class ServiceHost {
+ public:
+  // `name` appears in logs, e.g. "concept-scoring".
+  explicit ServiceHost(std::string name);
+  ~ServiceHost();
+
+  ServiceHost(const ServiceHost&) = delete;
+  ServiceHost& operator=(const ServiceHost&) = delete;
+
+  // Registers a service before Start; it must outlive the host. Its full name
+  // (e.g. "taaco.v1.ConceptScoring") is reported by the health service.
+  void AddService(grpc::Service* service, std::string full_name);
+
+  // Binds `listen` (HOST:PORT; port 0 picks a free one) and starts serving.
+  // If `port_file` is non-empty, the bound port is written there once
+  // serving, so that tests can start binaries on free ports without races.
+  absl::Status Start(const std::string& listen, const std::string& port_file);
+
+  // The port actually bound; valid after Start.
+  int port() const { return port_; }
+
+  // Sets every registered service (and the overall "" entry) SERVING or
+  // NOT_SERVING, e.g. while a dependency such as the cache is unusable.
+  void SetServing(bool serving);
+
+  // Blocks until SIGINT/SIGTERM, then shuts down gracefully (in-flight calls
+  // get `grace_seconds` to finish).
+  void RunUntilTerminated(double grace_seconds = 5.0);
+
+  // Shuts down now; used by tests and by RunUntilTerminated.
+  void Shutdown(double grace_seconds);
+
+ private:
+  std::string name_;
+  std::vector<std::pair<grpc::Service*, std::string>> services_;
+  std::unique_ptr<grpc::Server> server_;
+  int port_ = 0;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_COMMON_SERVER_SERVICE_HOST_H_

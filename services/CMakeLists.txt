@@ -1,0 +1,3 @@
+add_subdirectory(concept_scoring)
+add_subdirectory(personalization)
+add_subdirectory(feedback_ingest)

@@ -1,0 +1,7 @@
+add_library(concept_scoring_service STATIC concept_scoring_service.cc)
+target_include_directories(concept_scoring_service PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(concept_scoring_service PUBLIC taaco_proto taaco_core taaco_util)
+
+add_executable(taaco-concept-scoring main.cc)
+target_link_libraries(taaco-concept-scoring PRIVATE
+  concept_scoring_service taaco_server absl::flags absl::flags_parse)
