@@ -9,8 +9,11 @@
 namespace taaco {
 
 ModelConfig ModelConfig::Default() {
-  ModelConfig config;
-  return config;
+  // The member initializers are the default, chosen with taaco-eval on
+  // personas A-D (README): feed-forward 128 and 100 epochs at lr 1e-3 train
+  // 40 tasks in about a second; state augmentation is what makes the model
+  // robust to the irrelevant facts of a complete world state.
+  return ModelConfig{};
 }
 
 ModelConfig ModelConfig::Paper() {

@@ -8,20 +8,21 @@
 
 namespace taaco {
 
-// Everything that shapes and trains a user's model.
+// Everything that shapes and trains a user's model. The initializers are
+// our tuned default configuration.
 struct ModelConfig {
   // Network.
   int part_width = 32;  // each third of a token; model width 3x
   int heads = 2;
   int layers = 2;
-  int ff_width = 256;
+  int ff_width = 128;
   double dropout = 0.3;
   // false: the "no concepts" ablation, one token per component item built
   // from the item text's language embedding.
   bool use_concepts = true;
 
   // Training.
-  int max_epochs = 300;
+  int max_epochs = 100;
   double learning_rate = 1e-3;
   int batch_size = 16;
   double explanation_weight = 20.0;
@@ -29,7 +30,7 @@ struct ModelConfig {
   // are drawn at random (respecting conflicts) instead of left unknown.
   // Feedback names only the facts that matter; a robot's state is complete,
   // so the model must learn to ignore facts that feedback left unknown.
-  double state_augmentation = 0.0;
+  double state_augmentation = 0.5;
   // Stop when the epoch's mean training loss has not improved by 1% for
   // this many epochs; 0 trains all max_epochs.
   int early_stop_patience = 0;

@@ -1,0 +1,339 @@
+#include "tools/eval/evaluation_runner.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <memory>
+#include <mutex>
+#include <thread>
+
+#include "absl/strings/str_cat.h"
+#include "common/core/datapoint_expansion.h"
+#include "common/core/dataset_loader.h"
+#include "common/core/hashed_ngram_embedder.h"
+#include "common/core/taaco_model.h"
+#include "common/util/text_normalization.h"
+#include "tools/eval/rule_based_baseline.h"
+
+namespace taaco::eval {
+namespace {
+
+// Test states are drawn from this seed (plus the fold), identical for every
+// condition, training seed and feedback budget.
+constexpr uint64_t kTestStateSeed = 20240;
+
+struct PersonaData {
+  std::string name;
+  Vocabulary vocabulary;
+  std::vector<TaskFeedback> feedback;
+  ConceptScoreTable oracle_scores;
+};
+
+bool SamePair(const ConceptPair& a, const ConceptPair& b, bool item_only) {
+  return a.type == b.type && NormalizeText(a.item) == NormalizeText(b.item) &&
+         (item_only ||
+          NormalizeText(a.concept_text) == NormalizeText(b.concept_text));
+}
+
+bool ExplanationCorrect(const ExplanationItem& explanation,
+                        const Datapoint& point, const Vocabulary& vocabulary) {
+  if (explanation.is_state) {
+    return point.trigger_state >= 0 &&
+           vocabulary.StateIndex(explanation.state_variable) ==
+               point.trigger_state;
+  }
+  // No-concepts explanations name a component only.
+  const bool item_only = explanation.pair.concept_text.empty();
+  return std::any_of(point.explanations.begin(), point.explanations.end(),
+                     [&](const ConceptPair& truth) {
+                       return SamePair(explanation.pair, truth, item_only);
+                     });
+}
+
+// Every pair the persona names anywhere (supporting or opposing) scores 1:
+// the paper's "oracle commonsense".
+ConceptScoreTable NamedPairsToOne(const ConceptScoreTable& base,
+                                  const std::vector<TaskFeedback>& feedback) {
+  ConceptScoreTable table = base;
+  for (const TaskFeedback& task : feedback) {
+    for (const PreferenceLevel& level : task.levels) {
+      for (const auto* list : {&level.explanations, &level.opposing_explanations}) {
+        for (const ConceptPair& pair : *list) {
+          table.Set(pair.type, pair.item, pair.concept_text, 1.0);
+        }
+      }
+    }
+  }
+  return table;
+}
+
+double Cosine(const std::vector<float>& a, const std::vector<float>& b) {
+  double dot = 0;
+  for (size_t i = 0; i < a.size(); ++i) dot += double{a[i]} * b[i];
+  return dot;  // both are unit vectors
+}
+
+// Per-user commonsense calibration from training feedback only: named pairs
+// take the user's verdict, similar components move toward it in proportion
+// to their similarity.
+ConceptScoreTable Calibrate(const ConceptScoreTable& base,
+                            const std::vector<TaskFeedback>& training,
+                            const std::vector<TaskFeedback>& test,
+                            double similarity_threshold,
+                            const HashedNgramEmbedder& embedder) {
+  ConceptScoreTable table = base;
+  std::vector<ConceptPair> named;
+  for (const TaskFeedback& task : training) {
+    for (const PreferenceLevel& level : task.levels) {
+      for (const auto* list : {&level.explanations, &level.opposing_explanations}) {
+        named.insert(named.end(), list->begin(), list->end());
+      }
+    }
+  }
+  // Components that will be scored: every item of the training and test
+  // tasks (their texts are inputs, not labels).
+  std::vector<std::pair<ComponentType, std::string>> components;
+  for (const auto* tasks : {&training, &test}) {
+    for (const TaskFeedback& task : *tasks) {
+      for (ComponentType type : kAllComponentTypes) {
+        for (const std::string& item : task.task.Items(type)) {
+          components.emplace_back(type, item);
+        }
+      }
+    }
+  }
+  for (const ConceptPair& pair : named) {
+    const std::vector<float> named_vector = embedder.EmbedOne(pair.item);
+    for (const auto& [type, item] : components) {
+      if (type != pair.type || NormalizeText(item) == NormalizeText(pair.item)) {
+        continue;
+      }
+      const double similarity = Cosine(named_vector, embedder.EmbedOne(item));
+      if (similarity < similarity_threshold) continue;
+      const std::optional<double> score = table.Find(type, item, pair.concept_text);
+      if (!score.has_value()) continue;
+      table.Set(type, item, pair.concept_text,
+                *score + similarity * (1.0 - *score));
+    }
+  }
+  for (const ConceptPair& pair : named) {
+    table.Set(pair.type, pair.item, pair.concept_text, 1.0);
+  }
+  return table;
+}
+
+struct Job {
+  const PersonaData* persona;
+  int fold;
+  int seed;
+  int train_size;
+  std::string condition;
+};
+
+absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
+                                 const ConceptScoreTable& gpt4_scores,
+                                 const HashedNgramEmbedder& embedder) {
+  const PersonaData& persona = *job.persona;
+  RunRecord record;
+  record.persona = persona.name;
+  record.fold = job.fold;
+  record.seed = job.seed;
+  record.train_size = job.train_size;
+  record.condition = job.condition;
+
+  std::vector<TaskFeedback> train_pool, test_tasks;
+  for (size_t i = 0; i < persona.feedback.size(); ++i) {
+    (static_cast<int>(i % 5) == job.fold ? test_tasks : train_pool)
+        .push_back(persona.feedback[i]);
+  }
+  std::vector<TaskFeedback> training(
+      train_pool.begin(),
+      train_pool.begin() + std::min<size_t>(job.train_size, train_pool.size()));
+  record.train_tasks = static_cast<int>(training.size());
+  absl::StatusOr<std::vector<Datapoint>> train_points =
+      ExpandForTraining(training, persona.vocabulary);
+  if (!train_points.ok()) return train_points.status();
+  record.train_datapoints = static_cast<int>(train_points->size());
+  absl::StatusOr<std::vector<Datapoint>> test_points =
+      ExpandForTesting(test_tasks, persona.vocabulary, DefaultStateConflicts(),
+                       kTestStateSeed + job.fold);
+  if (!test_points.ok()) return test_points.status();
+
+  if (job.condition == "rule_based") {
+    RuleBasedBaseline baseline(training, persona.vocabulary);
+    std::mt19937_64 rng(job.seed);
+    for (const Datapoint& point : *test_points) {
+      const RuleBasedBaseline::Decision decision =
+          baseline.Decide(point.task, point.state, rng);
+      Outcome outcome{point.label, decision.adaptation, point.HasExplanation(),
+                      false};
+      if (decision.matched) {
+        ExplanationItem explanation;
+        explanation.pair = {decision.explanation.type, decision.explanation.item,
+                            decision.explanation.concept_text};
+        outcome.explanation_correct =
+            ExplanationCorrect(explanation, point, persona.vocabulary);
+      }
+      record.outcomes.push_back(outcome);
+    }
+    record.metrics = ComputeMetrics(record.outcomes);
+    return record;
+  }
+
+  ModelConfig config = options.model_config;
+  config.seed = 1000 * job.seed + 17;
+  const ConceptScoreTable* scores = &gpt4_scores;
+  ConceptScoreTable calibrated;
+  int ensemble = 1;
+  if (job.condition == "oracle") {
+    scores = &persona.oracle_scores;
+  } else if (job.condition == "no_concepts") {
+    config.use_concepts = false;
+  } else if (job.condition == "no_concept_training") {
+    config.explanation_weight = 0;
+  } else if (job.condition == "taaco_plus") {
+    if (options.plus.calibration) {
+      calibrated = Calibrate(gpt4_scores, training, test_tasks,
+                             options.plus.calibration_similarity, embedder);
+      scores = &calibrated;
+    }
+    ensemble = std::max(1, options.plus.ensemble);
+  } else if (job.condition != "taaco") {
+    return absl::InvalidArgumentError(
+        absl::StrCat("unknown condition ", job.condition));
+  }
+
+  std::vector<std::unique_ptr<TaacoModel>> models;
+  const auto start = std::chrono::steady_clock::now();
+  double train_accuracy = 0;
+  for (int e = 0; e < ensemble; ++e) {
+    ModelConfig member = config;
+    member.seed = config.seed + 7919 * e;
+    absl::StatusOr<std::unique_ptr<TaacoModel>> model =
+        TaacoModel::Create(member, persona.vocabulary, embedder);
+    if (!model.ok()) return model.status();
+    absl::StatusOr<TrainingReport> report = (*model)->Train(*train_points, *scores);
+    if (!report.ok()) return report.status();
+    train_accuracy += report->train_accuracy / ensemble;
+    models.push_back(*std::move(model));
+  }
+  record.train_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  record.train_accuracy = train_accuracy;
+
+  for (const Datapoint& point : *test_points) {
+    std::array<double, 4> probabilities{};
+    std::optional<ExplanationItem> top;
+    double top_probability = -1;
+    for (const auto& model : models) {
+      absl::StatusOr<Prediction> prediction =
+          model->Predict(point.task, point.state, *scores, 1);
+      if (!prediction.ok()) return prediction.status();
+      for (int c = 0; c < 4; ++c) {
+        probabilities[c] += prediction->probabilities[c] / models.size();
+      }
+      // The ensemble's explanation: the most confident member's top token.
+      if (!prediction->explanations.empty() &&
+          prediction->explanations[0].probability > top_probability) {
+        top_probability = prediction->explanations[0].probability;
+        top = prediction->explanations[0];
+      }
+    }
+    const int best = static_cast<int>(
+        std::max_element(probabilities.begin(), probabilities.end()) -
+        probabilities.begin());
+    Outcome outcome{point.label, static_cast<Adaptation>(best),
+                    point.HasExplanation(), false};
+    if (top.has_value()) {
+      outcome.explanation_correct =
+          ExplanationCorrect(*top, point, persona.vocabulary);
+    }
+    record.outcomes.push_back(outcome);
+    record.probabilities.push_back(probabilities);
+  }
+  record.metrics = ComputeMetrics(record.outcomes);
+  return record;
+}
+
+}  // namespace
+
+absl::StatusOr<EvalResult> RunEvaluation(
+    const EvalOptions& options, const std::function<void(int, int)>& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  EvalResult result;
+  TaacoDataset dataset(options.data_dir);
+  absl::StatusOr<ConceptScoreTable> gpt4_scores = dataset.LoadScoreTable();
+  if (!gpt4_scores.ok()) return gpt4_scores.status();
+  std::vector<std::unique_ptr<PersonaData>> personas;
+  for (const std::string& name : options.personas) {
+    auto persona = std::make_unique<PersonaData>();
+    persona->name = name;
+    absl::StatusOr<Vocabulary> vocabulary = dataset.LoadPersonaVocabulary(name);
+    if (!vocabulary.ok()) return vocabulary.status();
+    persona->vocabulary = *std::move(vocabulary);
+    absl::StatusOr<std::vector<TaskFeedback>> feedback =
+        dataset.LoadPersonaFeedback(name);
+    if (!feedback.ok()) return feedback.status();
+    persona->feedback = *std::move(feedback);
+    persona->oracle_scores = NamedPairsToOne(*gpt4_scores, persona->feedback);
+    personas.push_back(std::move(persona));
+  }
+
+  std::vector<Job> jobs;
+  for (const std::string& condition : options.conditions) {
+    if (condition == "llm_fewshot") {
+      result.skipped.emplace_back(
+          condition, options.llm_base_url.empty()
+                         ? "no LLM endpoint configured (--llm_base_url)"
+                         : "the LLM client is not built yet");
+      continue;
+    }
+    for (const auto& persona : personas) {
+      for (int fold = 0; fold < options.folds; ++fold) {
+        for (int train_size : options.train_sizes) {
+          // The rule-based baseline has no training seed.
+          const int seeds = condition == "rule_based" ? 1 : options.seeds;
+          for (int seed = 0; seed < seeds; ++seed) {
+            jobs.push_back({persona.get(), fold, seed, train_size, condition});
+          }
+        }
+      }
+    }
+  }
+  // Longest jobs first keeps both workers busy to the end.
+  std::stable_sort(jobs.begin(), jobs.end(), [](const Job& a, const Job& b) {
+    return a.train_size > b.train_size;
+  });
+
+  const HashedNgramEmbedder embedder;
+  std::vector<absl::StatusOr<RunRecord>> records(jobs.size(),
+                                                 absl::UnknownError("not run"));
+  std::atomic<size_t> next{0};
+  std::atomic<int> done{0};
+  std::mutex progress_mutex;
+  auto worker = [&] {
+    for (size_t i = next++; i < jobs.size(); i = next++) {
+      records[i] = RunJob(jobs[i], options, *gpt4_scores, embedder);
+      const int finished = ++done;
+      if (progress) {
+        std::lock_guard<std::mutex> lock(progress_mutex);
+        progress(finished, static_cast<int>(jobs.size()));
+      }
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 0; t < std::max(1, options.threads); ++t) threads.emplace_back(worker);
+  for (std::thread& thread : threads) thread.join();
+  for (auto& record : records) {
+    if (!record.ok()) return record.status();
+    result.runs.push_back(*std::move(record));
+  }
+  result.wall_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  return result;
+}
+
+}  // namespace taaco::eval

@@ -1,0 +1,84 @@
+#ifndef TAACO_TOOLS_EVAL_EVALUATION_RUNNER_H_
+#define TAACO_TOOLS_EVAL_EVALUATION_RUNNER_H_
+
+#include <array>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/core/model_config.h"
+#include "tools/eval/evaluation_metrics.h"
+
+namespace taaco::eval {
+
+// The rows of the evaluation table.
+inline const std::vector<std::string>& AllConditions() {
+  static const std::vector<std::string> kAll = {
+      "taaco", "oracle", "no_concepts", "no_concept_training", "rule_based",
+      "llm_fewshot", "taaco_plus"};
+  return kAll;
+}
+
+// Our improvements, each switchable on its own.
+struct PlusOptions {
+  // Pairs named in training explanations take the user's verdict (score 1),
+  // and similar components of the same type are pulled toward it.
+  bool calibration = true;
+  // Cosine similarity (hashed n-gram embedding) above which a component
+  // inherits a named pair's correction, in proportion to the similarity.
+  double calibration_similarity = 0.5;
+  // Models per prediction, averaged (1 = no ensemble).
+  int ensemble = 1;
+};
+
+struct EvalOptions {
+  std::string data_dir;
+  std::vector<std::string> personas = {"personaA", "personaB", "personaC",
+                                       "personaD"};
+  std::vector<int> train_sizes = {10, 20, 30, 40};
+  int folds = 5;
+  int seeds = 3;
+  std::vector<std::string> conditions = {"taaco", "oracle", "no_concepts",
+                                         "no_concept_training", "rule_based"};
+  ModelConfig model_config = ModelConfig::Default();
+  PlusOptions plus;
+  int threads = 2;
+  std::string llm_base_url;  // empty: llm_fewshot is skipped
+};
+
+// One trained-and-tested combination.
+struct RunRecord {
+  std::string persona;
+  int fold = 0;
+  int seed = 0;
+  int train_size = 0;
+  std::string condition;
+  int train_tasks = 0;
+  int train_datapoints = 0;
+  double train_seconds = 0;
+  double train_accuracy = -1;
+  Metrics metrics;
+  std::vector<Outcome> outcomes;
+  // Per test datapoint (model conditions): class probabilities, for the
+  // conservative decision-rule trade-off.
+  std::vector<std::array<double, 4>> probabilities;
+};
+
+struct EvalResult {
+  std::vector<RunRecord> runs;
+  // Conditions not run, with the reason.
+  std::vector<std::pair<std::string, std::string>> skipped;
+  double wall_seconds = 0;
+};
+
+// Runs the protocol: per persona, 5 folds by task index mod 5, the first N
+// training tasks, every condition and seed; `progress(done, total)` is
+// called as jobs finish (from worker threads, serialized).
+absl::StatusOr<EvalResult> RunEvaluation(
+    const EvalOptions& options,
+    const std::function<void(int, int)>& progress = nullptr);
+
+}  // namespace taaco::eval
+
+#endif  // TAACO_TOOLS_EVAL_EVALUATION_RUNNER_H_

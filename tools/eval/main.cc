@@ -1,0 +1,163 @@
+// taaco-eval: the paper's evaluation protocol on the public dataset, with
+// baselines, ablations and our improvements.
+#include <chrono>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+#include <string>
+#include <vector>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
+#include "common/util/allocator_tuning.h"
+#include "common/util/data_dir.h"
+#include "tools/eval/evaluation_report.h"
+#include "tools/eval/evaluation_runner.h"
+
+ABSL_FLAG(std::string, data_dir, "",
+          "The TAACo dataset (default: $TAACO_DATA_DIR or ../shared/taaco-data)");
+ABSL_FLAG(std::string, personas, "personaA,personaB,personaC,personaD",
+          "Comma-separated personas");
+ABSL_FLAG(std::string, train_sizes, "10,20,30,40", "Feedback budgets N");
+ABSL_FLAG(int, folds, 5, "How many of the 5 folds to run (1-5)");
+ABSL_FLAG(int, seeds, 3, "Training seeds per fold");
+ABSL_FLAG(std::string, conditions,
+          "taaco,oracle,no_concepts,no_concept_training,rule_based,llm_fewshot,"
+          "taaco_plus",
+          "Comma-separated conditions");
+ABSL_FLAG(bool, paper_config, false,
+          "Train with the paper's configuration instead of our default");
+ABSL_FLAG(bool, quick, false,
+          "CI mode: personaA and personaB, one fold, N=40, one seed, "
+          "taaco/oracle/rule_based");
+ABSL_FLAG(std::string, json_out, "", "Write every number here as JSON");
+ABSL_FLAG(std::string, plots_dir, "", "Write PNG plots here (gnuplot)");
+ABSL_FLAG(int, threads, 2, "Worker threads");
+ABSL_FLAG(double, state_augmentation, -1,
+          "Override the model's state augmentation probability (-1: keep)");
+ABSL_FLAG(int, max_epochs, -1, "Override the model's epochs (-1: keep)");
+ABSL_FLAG(int, ff_width, -1, "Override the feed-forward width (-1: keep)");
+ABSL_FLAG(double, learning_rate, -1, "Override the learning rate (-1: keep)");
+ABSL_FLAG(int, batch_size, -1, "Override the batch size (-1: keep)");
+ABSL_FLAG(bool, plus_calibration, true,
+          "taaco_plus: per-user commonsense calibration from training feedback");
+ABSL_FLAG(double, plus_calibration_similarity, 0.5,
+          "taaco_plus: similarity threshold of calibration's propagation");
+ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
+ABSL_FLAG(std::string, llm_base_url, "",
+          "OpenAI-compatible endpoint for llm_fewshot (skipped when empty)");
+
+namespace {
+
+std::vector<int> ParseInts(const std::string& text) {
+  std::vector<int> out;
+  for (absl::string_view part : absl::StrSplit(text, ',', absl::SkipEmpty())) {
+    int value;
+    if (!absl::SimpleAtoi(part, &value)) {
+      std::fprintf(stderr, "bad integer list: %s\n", text.c_str());
+      std::exit(2);
+    }
+    out.push_back(value);
+  }
+  return out;
+}
+
+std::vector<std::string> ParseList(const std::string& text) {
+  return absl::StrSplit(text, ',', absl::SkipEmpty());
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  taaco::TuneAllocatorForTraining();
+  absl::ParseCommandLine(argc, argv);
+  taaco::eval::EvalOptions options;
+  options.data_dir = taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
+  options.personas = ParseList(absl::GetFlag(FLAGS_personas));
+  options.train_sizes = ParseInts(absl::GetFlag(FLAGS_train_sizes));
+  options.folds = absl::GetFlag(FLAGS_folds);
+  options.seeds = absl::GetFlag(FLAGS_seeds);
+  options.conditions = ParseList(absl::GetFlag(FLAGS_conditions));
+  options.threads = absl::GetFlag(FLAGS_threads);
+  options.llm_base_url = absl::GetFlag(FLAGS_llm_base_url);
+  if (absl::GetFlag(FLAGS_quick)) {
+    options.personas = {"personaA", "personaB"};
+    options.train_sizes = {40};
+    options.folds = 1;
+    options.seeds = 1;
+    options.conditions = {"taaco", "oracle", "rule_based"};
+  }
+  options.model_config = absl::GetFlag(FLAGS_paper_config)
+                             ? taaco::ModelConfig::Paper()
+                             : taaco::ModelConfig::Default();
+  if (absl::GetFlag(FLAGS_state_augmentation) >= 0) {
+    options.model_config.state_augmentation = absl::GetFlag(FLAGS_state_augmentation);
+  }
+  if (absl::GetFlag(FLAGS_max_epochs) >= 0) {
+    options.model_config.max_epochs = absl::GetFlag(FLAGS_max_epochs);
+  }
+  if (absl::GetFlag(FLAGS_ff_width) > 0) {
+    options.model_config.ff_width = absl::GetFlag(FLAGS_ff_width);
+  }
+  if (absl::GetFlag(FLAGS_learning_rate) > 0) {
+    options.model_config.learning_rate = absl::GetFlag(FLAGS_learning_rate);
+  }
+  if (absl::GetFlag(FLAGS_batch_size) > 0) {
+    options.model_config.batch_size = absl::GetFlag(FLAGS_batch_size);
+  }
+  options.plus.calibration = absl::GetFlag(FLAGS_plus_calibration);
+  options.plus.calibration_similarity =
+      absl::GetFlag(FLAGS_plus_calibration_similarity);
+  options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
+  if (options.folds < 1 || options.folds > 5 || options.seeds < 1 ||
+      options.train_sizes.empty()) {
+    std::fprintf(stderr, "--folds must be 1-5, --seeds >= 1, --train_sizes non-empty\n");
+    return 2;
+  }
+  std::fprintf(stderr, "taaco-eval: data %s, config %s\n",
+               options.data_dir.c_str(),
+               options.model_config.ToString().c_str());
+
+  const auto start = std::chrono::steady_clock::now();
+  auto progress = [&](int done, int total) {
+    const double elapsed = std::chrono::duration<double>(
+                               std::chrono::steady_clock::now() - start)
+                               .count();
+    const double eta = done > 0 ? elapsed / done * (total - done) : 0;
+    const int width = 30;
+    const int filled = total > 0 ? width * done / total : width;
+    std::fprintf(stderr, "\r[%s%s] %d/%d  elapsed %.0fs  ETA %.0fs ",
+                 std::string(filled, '#').c_str(),
+                 std::string(width - filled, '.').c_str(), done, total,
+                 elapsed, eta);
+    if (done == total) std::fprintf(stderr, "\n");
+  };
+  absl::StatusOr<taaco::eval::EvalResult> result =
+      taaco::eval::RunEvaluation(options, progress);
+  if (!result.ok()) {
+    std::fprintf(stderr, "taaco-eval: %s\n", result.status().ToString().c_str());
+    return 1;
+  }
+  const nlohmann::json report = taaco::eval::ResultToJson(*result, options);
+  std::cout << taaco::eval::MarkdownReport(report, options);
+  std::cout << absl::StrFormat("\nwall time: %.1f s\n", result->wall_seconds);
+  if (const std::string path = absl::GetFlag(FLAGS_json_out); !path.empty()) {
+    std::ofstream out(path);
+    out << report.dump(1) << "\n";
+    if (!out) {
+      std::fprintf(stderr, "taaco-eval: cannot write %s\n", path.c_str());
+      return 1;
+    }
+  }
+  if (const std::string dir = absl::GetFlag(FLAGS_plots_dir); !dir.empty()) {
+    if (absl::Status status = taaco::eval::WritePlots(report, options, dir);
+        !status.ok()) {
+      std::fprintf(stderr, "taaco-eval: %s\n", status.ToString().c_str());
+      return 1;
+    }
+  }
+  return 0;
+}
