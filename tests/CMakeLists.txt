@@ -19,3 +19,20 @@ target_link_libraries(taaco_test_support PUBLIC taaco_core)
 
 taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
   LIBS taaco_core taaco_test_support)
+taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
+
+add_library(taaco_service_test_support STATIC services/service_process.cc)
+target_include_directories(taaco_service_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(taaco_service_test_support PUBLIC absl::status absl::statusor absl::strings)
+
+taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
+  LIBS taaco_service_test_support taaco_proto grpc_standard_proto)
+taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
+  LIBS taaco_proto)
+# The binaries under test must be built before the test runs.
+add_dependencies(service_binaries_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
+  LIBS nlohmann_json::nlohmann_json)
+add_dependencies(eval_quick_test taaco-eval)

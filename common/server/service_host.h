@@ -39,7 +39,7 @@ class ServiceHost {
 
   // Blocks until SIGINT/SIGTERM, then shuts down gracefully (in-flight calls
   // get `grace_seconds` to finish).
-  void RunUntilTerminated(double grace_seconds = 5.0);
+  void RunUntilTerminated(double grace_seconds = 2.0);
 
   // Shuts down now; used by tests and by RunUntilTerminated.
   void Shutdown(double grace_seconds);

@@ -1,0 +1,181 @@
+// Each service binary starts on a free loopback port, reports SERVING through
+// the standard health service, lists its services through server reflection
+// (a client generated from gRPC's own reflection.proto), answers methods, and
+// shuts down cleanly on SIGTERM.
+#include <set>
+
+#include "grpc/health/v1/health.grpc.pb.h"
+#include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "taaco/v1/concept_scoring.grpc.pb.h"
+#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "taaco/v1/personalization.grpc.pb.h"
+#include "tests/services/service_process.h"
+
+namespace taaco {
+namespace {
+
+struct BinaryCase {
+  std::string binary;
+  std::string service;
+  std::vector<std::string> methods;
+};
+
+class ServiceBinaryTest : public ::testing::TestWithParam<BinaryCase> {};
+
+std::set<std::string> ListServices(const std::shared_ptr<grpc::Channel>& channel) {
+  auto stub = grpc::reflection::v1alpha::ServerReflection::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  auto stream = stub->ServerReflectionInfo(&context);
+  grpc::reflection::v1alpha::ServerReflectionRequest request;
+  request.set_list_services("");
+  EXPECT_TRUE(stream->Write(request));
+  stream->WritesDone();
+  grpc::reflection::v1alpha::ServerReflectionResponse response;
+  std::set<std::string> names;
+  while (stream->Read(&response)) {
+    for (const auto& service : response.list_services_response().service()) {
+      names.insert(service.name());
+    }
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+  return names;
+}
+
+// The method names reflection knows for a service, via its file descriptor.
+std::set<std::string> ListMethods(const std::shared_ptr<grpc::Channel>& channel,
+                                  const std::string& service) {
+  auto stub = grpc::reflection::v1alpha::ServerReflection::NewStub(channel);
+  grpc::ClientContext context;
+  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  auto stream = stub->ServerReflectionInfo(&context);
+  grpc::reflection::v1alpha::ServerReflectionRequest request;
+  request.set_file_containing_symbol(service);
+  EXPECT_TRUE(stream->Write(request));
+  stream->WritesDone();
+  grpc::reflection::v1alpha::ServerReflectionResponse response;
+  std::set<std::string> methods;
+  const std::string short_name = service.substr(service.rfind('.') + 1);
+  while (stream->Read(&response)) {
+    for (const std::string& bytes :
+         response.file_descriptor_response().file_descriptor_proto()) {
+      google::protobuf::FileDescriptorProto file;
+      EXPECT_TRUE(file.ParseFromString(bytes));
+      for (const auto& s : file.service()) {
+        if (s.name() != short_name) continue;
+        for (const auto& m : s.method()) methods.insert(m.name());
+      }
+    }
+  }
+  EXPECT_TRUE(stream->Finish().ok());
+  return methods;
+}
+
+TEST_P(ServiceBinaryTest, HealthReflectionAndCleanShutdown) {
+  const BinaryCase& c = GetParam();
+  auto process = testing::ServiceProcess::Start(c.binary);
+  ASSERT_TRUE(process.ok()) << process.status();
+  auto channel = grpc::CreateChannel((*process)->address(),
+                                     grpc::InsecureChannelCredentials());
+  ASSERT_TRUE(channel->WaitForConnected(std::chrono::system_clock::now() +
+                                        std::chrono::seconds(10)));
+
+  auto health = grpc::health::v1::Health::NewStub(channel);
+  for (const std::string& name : {std::string(), c.service}) {
+    grpc::ClientContext context;
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(name);
+    grpc::health::v1::HealthCheckResponse response;
+    ASSERT_TRUE(health->Check(&context, request, &response).ok()) << name;
+    EXPECT_EQ(response.status(), grpc::health::v1::HealthCheckResponse::SERVING)
+        << name;
+  }
+  {
+    grpc::ClientContext context;
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service("no.such.Service");
+    grpc::health::v1::HealthCheckResponse response;
+    EXPECT_EQ(health->Check(&context, request, &response).error_code(),
+              grpc::StatusCode::NOT_FOUND);
+  }
+
+  const std::set<std::string> services = ListServices(channel);
+  EXPECT_TRUE(services.count(c.service)) << c.service;
+  EXPECT_TRUE(services.count("grpc.health.v1.Health"));
+  EXPECT_TRUE(services.count("grpc.reflection.v1alpha.ServerReflection"));
+  const std::set<std::string> methods = ListMethods(channel, c.service);
+  for (const std::string& method : c.methods) {
+    EXPECT_TRUE(methods.count(method)) << c.service << "/" << method;
+  }
+  EXPECT_EQ(methods.size(), c.methods.size());
+
+  EXPECT_EQ((*process)->Stop(), 0);
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    AllThree, ServiceBinaryTest,
+    ::testing::Values(
+        BinaryCase{"taaco-concept-scoring", "taaco.v1.ConceptScoring",
+                   {"Score", "Embed", "ImportScores", "GetStats"}},
+        BinaryCase{"taaco-personalization", "taaco.v1.Personalization",
+                   {"Predict", "PredictBatch", "Train", "GetModelInfo",
+                    "DeleteModel"}},
+        BinaryCase{"taaco-feedback-ingest", "taaco.v1.FeedbackIngest",
+                   {"SubmitFeedback", "ListFeedback", "GetFeedback",
+                    "DeleteFeedback", "DeleteUser", "AddConcept",
+                    "GetVocabulary", "ImportPersona"}}),
+    [](const auto& info) {
+      std::string name = info.param.binary.substr(6);
+      for (char& ch : name) {
+        if (ch == '-') ch = '_';
+      }
+      return name;
+    });
+
+TEST(ConceptScoringBinary, EmbedAnswersAndRejectsBadInput) {
+  auto process = testing::ServiceProcess::Start("taaco-concept-scoring");
+  ASSERT_TRUE(process.ok()) << process.status();
+  auto stub = v1::ConceptScoring::NewStub(grpc::CreateChannel(
+      (*process)->address(), grpc::InsecureChannelCredentials()));
+  {
+    grpc::ClientContext context;
+    v1::EmbedRequest request;
+    request.add_texts("is a fragile object");
+    request.add_texts("steel mug");
+    request.add_texts("mug");
+    v1::EmbedResponse response;
+    ASSERT_TRUE(stub->Embed(&context, request, &response).ok());
+    EXPECT_EQ(response.embedder(), "hashed-char-ngram-256");
+    ASSERT_EQ(response.embeddings_size(), 3);
+    double norm = 0, mug_dot = 0;
+    for (int i = 0; i < response.dimension(); ++i) {
+      norm += response.embeddings(0).values(i) * response.embeddings(0).values(i);
+      mug_dot += response.embeddings(1).values(i) * response.embeddings(2).values(i);
+    }
+    EXPECT_NEAR(norm, 1.0, 1e-5);
+    EXPECT_GT(mug_dot, 0.4);  // "steel mug" is close to "mug"
+  }
+  {
+    grpc::ClientContext context;
+    v1::EmbedRequest request;
+    request.add_texts("");
+    v1::EmbedResponse response;
+    const grpc::Status status = stub->Embed(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("texts[0]"), std::string::npos);
+  }
+  {
+    // Not built yet: honest UNIMPLEMENTED rather than a fake answer.
+    grpc::ClientContext context;
+    v1::ScoreRequest request;
+    v1::ScoreResponse response;
+    EXPECT_EQ(stub->Score(&context, request, &response).error_code(),
+              grpc::StatusCode::UNIMPLEMENTED);
+  }
+  EXPECT_EQ((*process)->Stop(), 0);
+}
+
+}  // namespace
+}  // namespace taaco

@@ -1,0 +1,38 @@
+#ifndef TAACO_TESTS_SERVICES_SERVICE_PROCESS_H_
+#define TAACO_TESTS_SERVICES_SERVICE_PROCESS_H_
+
+#include <sys/types.h>
+
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+
+namespace taaco::testing {
+
+// One of our service binaries running as a child process on 127.0.0.1 with a
+// port the kernel picked (read back from --port_file), in a temporary
+// directory of its own. Stopped with SIGTERM on destruction.
+class ServiceProcess {
+ public:
+  // `binary` is a file name in $TAACO_BIN_DIR.
+  static absl::StatusOr<std::unique_ptr<ServiceProcess>> Start(
+      const std::string& binary, std::vector<std::string> extra_flags = {});
+  ~ServiceProcess();
+
+  std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
+  const std::string& work_dir() const { return work_dir_; }
+
+  // SIGTERM, then waits; returns the exit status (0 on clean shutdown).
+  int Stop();
+
+ private:
+  ServiceProcess() = default;
+  pid_t pid_ = -1;
+  int port_ = 0;
+  std::string work_dir_;
+};
+
+}  // namespace taaco::testing
+
+#endif  // TAACO_TESTS_SERVICES_SERVICE_PROCESS_H_

@@ -1,0 +1,54 @@
+// Runs `taaco-eval --quick` as CI does and checks the ordering the paper
+// reports: the model beats the rule-based baseline, oracle commonsense beats
+// the model. Uses the public dataset.
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+
+#include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
+
+namespace {
+
+TEST(EvalQuick, TaacoBeatsRulesAndOracleBeatsTaaco) {
+  const char* bin_dir = std::getenv("TAACO_BIN_DIR");
+  ASSERT_NE(bin_dir, nullptr);
+  char dir[] = "/tmp/taaco-eval-XXXXXX";
+  ASSERT_NE(mkdtemp(dir), nullptr);
+  const std::string json_path = std::string(dir) + "/quick.json";
+  const std::string plots = std::string(dir) + "/plots";
+  const std::string command = std::string(bin_dir) + "/taaco-eval --quick --json_out=" +
+                              json_path + " --plots_dir=" + plots +
+                              " > " + dir + "/table.md 2> " + dir + "/progress.txt";
+  ASSERT_EQ(std::system(command.c_str()), 0) << command;
+
+  std::ifstream in(json_path);
+  const nlohmann::json report = nlohmann::json::parse(in);
+  const auto& summary = report.at("summary");
+  const double taaco = summary.at("taaco").at("40").at("accuracy");
+  const double oracle = summary.at("oracle").at("40").at("accuracy");
+  const double rules = summary.at("rule_based").at("40").at("accuracy");
+  EXPECT_GT(taaco, rules);
+  EXPECT_GT(oracle, taaco);
+  EXPECT_GT(summary.at("taaco").at("40").at("datapoints").get<int>(), 30);
+  ASSERT_EQ(report.at("runs").size(), 6u);  // 2 personas x 3 conditions
+  for (const auto& run : report.at("runs")) {
+    EXPECT_EQ(run.at("N"), 40);
+    EXPECT_GE(run.at("accuracy").get<double>(), 0.0);
+    EXPECT_TRUE(run.at("errors").contains("performed_prohibited_task"));
+  }
+
+  std::ifstream table(std::string(dir) + "/table.md");
+  const std::string text((std::istreambuf_iterator<char>(table)), {});
+  EXPECT_NE(text.find("| taaco |"), std::string::npos);
+  EXPECT_NE(text.find("| rule_based |"), std::string::npos);
+  for (const char* png : {"/accuracy_vs_n.png", "/errors_at_n.png"}) {
+    std::ifstream image(plots + png, std::ios::binary);
+    char magic[4] = {};
+    image.read(magic, 4);
+    EXPECT_EQ(std::string(magic + 1, 3), "PNG") << png;
+  }
+  std::system((std::string("rm -rf ") + dir).c_str());
+}
+
+}  // namespace
