@@ -22,6 +22,8 @@ struct BinaryCase {
   std::vector<std::string> methods;
 };
 
+void PrintTo(const BinaryCase& c, std::ostream* out) { *out << c.binary; }
+
 class ServiceBinaryTest : public ::testing::TestWithParam<BinaryCase> {};
 
 std::set<std::string> ListServices(const std::shared_ptr<grpc::Channel>& channel) {
