@@ -1,3 +1,6 @@
 add_subdirectory(util)
 add_subdirectory(core)
 add_subdirectory(server)
+add_subdirectory(storage)
+add_subdirectory(llm)
+add_subdirectory(testing)

@@ -36,3 +36,6 @@ add_dependencies(service_binaries_test
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
   LIBS nlohmann_json::nlohmann_json)
 add_dependencies(eval_quick_test taaco-eval)
+
+taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
+  LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock)

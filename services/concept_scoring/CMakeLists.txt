@@ -1,6 +1,12 @@
-add_library(concept_scoring_service STATIC concept_scoring_service.cc)
+add_library(concept_scoring_service STATIC
+  concept_scoring_service.cc
+  llm_scorer.cc
+  rating_parser.cc
+  score_cache.cc
+  score_estimator.cc)
 target_include_directories(concept_scoring_service PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(concept_scoring_service PUBLIC taaco_proto taaco_core taaco_util)
+target_link_libraries(concept_scoring_service PUBLIC
+  taaco_proto taaco_core taaco_util taaco_storage taaco_llm)
 
 add_executable(taaco-concept-scoring main.cc)
 target_link_libraries(taaco-concept-scoring PRIVATE

@@ -1,35 +1,350 @@
 #include "services/concept_scoring/concept_scoring_service.h"
 
+#include <filesystem>
+
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "common/util/structured_log.h"
+#include "common/util/text_normalization.h"
 
 namespace taaco {
+namespace {
+
+grpc::Status Invalid(const std::string& message) {
+  return {grpc::StatusCode::INVALID_ARGUMENT, message};
+}
+
+absl::StatusOr<ComponentType> FromProto(v1::ComponentType type) {
+  switch (type) {
+    case v1::COMPONENT_TYPE_ACTION: return ComponentType::kAction;
+    case v1::COMPONENT_TYPE_ACTIVITY: return ComponentType::kActivity;
+    case v1::COMPONENT_TYPE_OBJECT: return ComponentType::kObject;
+    case v1::COMPONENT_TYPE_LOCATION: return ComponentType::kLocation;
+    default: return absl::InvalidArgumentError("unknown component type");
+  }
+}
+
+// Checks a text field: non-empty after normalization and within the limit.
+std::optional<grpc::Status> CheckText(const std::string& text,
+                                      const std::string& field, size_t limit) {
+  if (text.size() > limit) {
+    return Invalid(absl::StrCat(field, ": at most ", limit, " bytes, got ",
+                                text.size()));
+  }
+  if (NormalizeText(text).empty()) return Invalid(absl::StrCat(field, ": must not be empty"));
+  return std::nullopt;
+}
+
+}  // namespace
+
+ConceptScoringService::ConceptScoringService(ConceptScoringOptions options,
+                                             std::unique_ptr<ScoreCache> cache)
+    : options_(std::move(options)), cache_(std::move(cache)) {
+  if (!options_.llm.base_url.empty()) {
+    llm_ = std::make_unique<LlmScorer>(options_.llm, options_.llm_concurrency,
+                                       options_.llm_parse_attempts, cache_.get());
+    hit_scorers_.push_back(llm_->scorer());
+  }
+  for (const std::string& scorer : options_.trusted_scorers) {
+    if (llm_ == nullptr || scorer != llm_->scorer()) hit_scorers_.push_back(scorer);
+  }
+  if (!options_.embed.base_url.empty()) {
+    remote_embedder_ = std::make_unique<OpenAiClient>(options_.embed);
+  }
+  RebuildEstimator();
+}
+
+std::string ConceptScoringService::active_scorer() const {
+  return llm_ != nullptr ? llm_->scorer() : "estimator";
+}
+
+void ConceptScoringService::RebuildEstimator() {
+  auto estimator = std::make_shared<ScoreEstimator>(hashed_embedder_);
+  const int64_t size = cache_->size();
+  estimator->Build(cache_->Snapshot(hit_scorers_));
+  absl::MutexLock lock(&estimator_mutex_);
+  estimator_ = std::move(estimator);
+  estimator_built_at_size_ = size;
+}
+
+std::shared_ptr<const ScoreEstimator> ConceptScoringService::CurrentEstimator() {
+  bool stale = false;
+  {
+    absl::MutexLock lock(&estimator_mutex_);
+    stale = cache_->size() - estimator_built_at_size_ >=
+            options_.estimator_rebuild_every;
+  }
+  if (stale) RebuildEstimator();
+  absl::MutexLock lock(&estimator_mutex_);
+  return estimator_;
+}
+
+void ConceptScoringService::FillEstimate(const v1::ScoreQuery& /*query*/,
+                                         const std::string& component,
+                                         const std::string& concept_text,
+                                         v1::ScoreResult* result) {
+  absl::StatusOr<ComponentType> type = FromProto(result->query().component_type());
+  const ScoreEstimate estimate =
+      CurrentEstimator()->Estimate(*type, component, concept_text);
+  result->set_score(estimate.score);
+  result->set_source(v1::SCORE_SOURCE_ESTIMATED);
+  result->set_raw_rating(0);
+  result->set_scorer("estimator");
+  for (const EstimateNeighbour& neighbour : estimate.neighbours) {
+    v1::Neighbour* out = result->add_neighbours();
+    out->set_component(neighbour.component);
+    out->set_similarity(neighbour.similarity);
+    out->set_score(neighbour.score);
+  }
+  estimated_.fetch_add(1, std::memory_order_relaxed);
+}
+
+grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
+                                          const v1::ScoreRequest* request,
+                                          v1::ScoreResponse* response) {
+  const absl::Time start = absl::Now();
+  if (request->queries_size() == 0) return Invalid("queries: must not be empty");
+  if (request->queries_size() > kMaxBatch) {
+    return Invalid(absl::StrCat("queries: at most ", kMaxBatch, " per call, got ",
+                                request->queries_size()));
+  }
+  const int n = request->queries_size();
+  std::vector<std::string> components(n), concepts(n);
+  std::vector<ComponentType> types(n);
+  for (int i = 0; i < n; ++i) {
+    const v1::ScoreQuery& query = request->queries(i);
+    const std::string field = absl::StrCat("queries[", i, "]");
+    absl::StatusOr<ComponentType> type = FromProto(query.component_type());
+    if (!type.ok()) {
+      return Invalid(absl::StrCat(field, ".component_type: unknown value ",
+                                  static_cast<int>(query.component_type())));
+    }
+    if (auto error = CheckText(query.component(), field + ".component", kMaxTextBytes)) {
+      return *error;
+    }
+    if (auto error =
+            CheckText(query.concept_text(), field + ".concept_text", kMaxTextBytes)) {
+      return *error;
+    }
+    types[i] = *type;
+    components[i] = NormalizeText(query.component());
+    concepts[i] = NormalizeText(query.concept_text());
+  }
+
+  std::vector<int> misses;
+  for (int i = 0; i < n; ++i) {
+    v1::ScoreResult* result = response->add_results();
+    *result->mutable_query() = request->queries(i);
+    std::optional<CachedRating> cached =
+        cache_->Find(types[i], components[i], concepts[i], hit_scorers_);
+    if (cached.has_value()) {
+      result->set_score(ConceptScoreTable::RatingToScore(cached->rating));
+      result->set_source(v1::SCORE_SOURCE_CACHE);
+      result->set_raw_rating(cached->rating);
+      result->set_scorer(cached->scorer);
+    } else {
+      misses.push_back(i);
+    }
+  }
+  cache_hits_.fetch_add(n - static_cast<int64_t>(misses.size()),
+                        std::memory_order_relaxed);
+  queries_.fetch_add(n, std::memory_order_relaxed);
+
+  if (!misses.empty() && llm_ != nullptr && !request->cache_only()) {
+    std::vector<PairToRate> pairs;
+    pairs.reserve(misses.size());
+    for (int i : misses) pairs.push_back({types[i], components[i], concepts[i]});
+    const std::vector<absl::StatusOr<int>> ratings = llm_->RateAll(pairs);
+    for (size_t k = 0; k < misses.size(); ++k) {
+      v1::ScoreResult* result = response->mutable_results(misses[k]);
+      if (ratings[k].ok()) {
+        result->set_score(ConceptScoreTable::RatingToScore(*ratings[k]));
+        result->set_source(v1::SCORE_SOURCE_LLM);
+        result->set_raw_rating(*ratings[k]);
+        result->set_scorer(llm_->scorer());
+      } else {
+        result->set_error(std::string(ratings[k].status().message()));
+      }
+    }
+  } else {
+    for (int i : misses) {
+      FillEstimate(request->queries(i), components[i], concepts[i],
+                   response->mutable_results(i));
+    }
+  }
+  score_calls_.fetch_add(1, std::memory_order_relaxed);
+  score_micros_.fetch_add(absl::ToInt64Microseconds(absl::Now() - start),
+                          std::memory_order_relaxed);
+  return grpc::Status::OK;
+}
 
 grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
                                           const v1::EmbedRequest* request,
                                           v1::EmbedResponse* response) {
-  if (request->texts_size() == 0) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, "texts: must not be empty"};
-  }
+  if (request->texts_size() == 0) return Invalid("texts: must not be empty");
   if (request->texts_size() > kMaxBatch) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrCat("texts: at most ", kMaxBatch, " per call, got ",
-                         request->texts_size())};
+    return Invalid(absl::StrCat("texts: at most ", kMaxBatch, " per call, got ",
+                                request->texts_size()));
   }
   for (int i = 0; i < request->texts_size(); ++i) {
-    const std::string& text = request->texts(i);
-    if (text.empty() || text.size() > kMaxTextBytes) {
-      return {grpc::StatusCode::INVALID_ARGUMENT,
-              absl::StrCat("texts[", i, "]: must be 1-", kMaxTextBytes,
-                           " bytes")};
+    if (auto error = CheckText(request->texts(i), absl::StrCat("texts[", i, "]"),
+                               kMaxTextBytes)) {
+      return *error;
     }
   }
-  response->set_embedder(embedder_.name());
-  response->set_dimension(embedder_.dimension());
-  for (const std::string& text : request->texts()) {
-    const std::vector<float> vector = embedder_.EmbedOne(text);
-    auto* embedding = response->add_embeddings();
-    embedding->mutable_values()->Add(vector.begin(), vector.end());
+  if (remote_embedder_ == nullptr) {
+    // Cheaper to compute than to look up, so not cached.
+    response->set_embedder(hashed_embedder_.name());
+    response->set_dimension(hashed_embedder_.dimension());
+    for (const std::string& text : request->texts()) {
+      const std::vector<float> vector = hashed_embedder_.EmbedOne(text);
+      response->add_embeddings()->mutable_values()->Add(vector.begin(), vector.end());
+    }
+    return grpc::Status::OK;
   }
+  const std::string embedder = remote_embedder_->options().model;
+  std::vector<std::string> normalized;
+  std::vector<std::optional<std::vector<float>>> vectors;
+  std::vector<std::string> missing;
+  std::vector<int> missing_index;
+  for (int i = 0; i < request->texts_size(); ++i) {
+    normalized.push_back(NormalizeText(request->texts(i)));
+    vectors.push_back(cache_->FindEmbedding(embedder, normalized.back()));
+    if (!vectors.back().has_value()) {
+      missing.push_back(normalized.back());
+      missing_index.push_back(i);
+    }
+  }
+  if (!missing.empty()) {
+    absl::StatusOr<std::vector<std::vector<float>>> fetched =
+        remote_embedder_->Embed(missing);
+    if (!fetched.ok()) {
+      return {grpc::StatusCode::UNAVAILABLE,
+              absl::StrCat("embedding endpoint: ", fetched.status().message())};
+    }
+    for (size_t k = 0; k < missing.size(); ++k) {
+      std::vector<float>& vector = (*fetched)[k];
+      double norm = 0;
+      for (float v : vector) norm += static_cast<double>(v) * v;
+      norm = std::sqrt(norm);
+      if (norm > 0) {
+        for (float& v : vector) v = static_cast<float>(v / norm);
+      }
+      if (absl::Status stored = cache_->PutEmbedding(embedder, missing[k], vector);
+          !stored.ok()) {
+        Log(LogLevel::kWarning, "embedding_cache_write_failed",
+            {{"error", std::string(stored.message())}});
+      }
+      vectors[missing_index[k]] = std::move(vector);
+    }
+  }
+  response->set_embedder(embedder);
+  response->set_dimension(static_cast<int>(vectors.front()->size()));
+  for (const auto& vector : vectors) {
+    response->add_embeddings()->mutable_values()->Add(vector->begin(), vector->end());
+  }
+  return grpc::Status::OK;
+}
+
+absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportRatings(
+    const std::vector<CachedRating>& ratings) {
+  absl::StatusOr<ScoreCache::ImportCounts> counts = cache_->Import(ratings);
+  if (counts.ok() && counts->written > 0) RebuildEstimator();
+  return counts;
+}
+
+grpc::Status ConceptScoringService::ImportScores(
+    grpc::ServerContext* /*context*/, const v1::ImportScoresRequest* request,
+    v1::ImportScoresResponse* response) {
+  if (auto error = CheckText(request->scorer(), "scorer", kMaxTextBytes)) return *error;
+  if (request->records_size() == 0) return Invalid("records: must not be empty");
+  constexpr int kMaxRecords = 100000;
+  if (request->records_size() > kMaxRecords) {
+    return Invalid(absl::StrCat("records: at most ", kMaxRecords, " per call"));
+  }
+  std::vector<CachedRating> ratings;
+  ratings.reserve(request->records_size());
+  for (int i = 0; i < request->records_size(); ++i) {
+    const v1::ScoreRecord& record = request->records(i);
+    const std::string field = absl::StrCat("records[", i, "]");
+    absl::StatusOr<ComponentType> type = FromProto(record.component_type());
+    if (!type.ok()) return Invalid(field + ".component_type: unknown value");
+    if (auto error = CheckText(record.component(), field + ".component", kMaxTextBytes)) {
+      return *error;
+    }
+    if (auto error =
+            CheckText(record.concept_text(), field + ".concept_text", kMaxTextBytes)) {
+      return *error;
+    }
+    if (record.rating() < 1 || record.rating() > 10) {
+      return Invalid(absl::StrCat(field, ".rating: must be 1-10, got ", record.rating()));
+    }
+    ratings.push_back({*type, NormalizeText(record.component()),
+                       NormalizeText(record.concept_text()),
+                       NormalizeText(request->scorer()) == NormalizeText(kDatasetScorer)
+                           ? std::string(kDatasetScorer)
+                           : request->scorer(),
+                       record.rating()});
+  }
+  absl::StatusOr<ScoreCache::ImportCounts> counts = ImportRatings(ratings);
+  if (!counts.ok()) {
+    return {grpc::StatusCode::UNAVAILABLE, std::string(counts.status().message())};
+  }
+  response->set_written(counts->written);
+  response->set_unchanged(counts->unchanged);
+  return grpc::Status::OK;
+}
+
+absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportDirectory(
+    const std::string& dir) {
+  std::vector<CachedRating> ratings;
+  for (ComponentType type : kAllComponentTypes) {
+    const std::string path =
+        (std::filesystem::path(dir) / absl::StrCat(ComponentTypeName(type), ".jsonl"))
+            .string();
+    if (!std::filesystem::exists(path)) continue;
+    absl::StatusOr<std::string> text = ReadFileToString(path);
+    if (!text.ok()) return text.status();
+    absl::StatusOr<std::vector<RatingRecord>> records = ParseRatingsJsonl(type, *text);
+    if (!records.ok()) {
+      return absl::Status(records.status().code(),
+                          absl::StrCat(path, ": ", records.status().message()));
+    }
+    for (RatingRecord& record : *records) {
+      ratings.push_back({type, NormalizeText(record.item),
+                         NormalizeText(record.concept_text), kDatasetScorer,
+                         record.rating});
+    }
+  }
+  if (ratings.empty()) {
+    return absl::NotFoundError(absl::StrCat("no {action,activity,object,location}.jsonl in ", dir));
+  }
+  return ImportRatings(ratings);
+}
+
+grpc::Status ConceptScoringService::GetStats(grpc::ServerContext* /*context*/,
+                                             const v1::GetStatsRequest* /*request*/,
+                                             v1::GetStatsResponse* response) {
+  const int64_t queries = queries_.load();
+  const int64_t hits = cache_hits_.load();
+  response->set_cache_entries(cache_->size());
+  response->set_embedding_entries(cache_->embedding_count());
+  response->set_queries(queries);
+  response->set_cache_hits(hits);
+  response->set_hit_rate(queries > 0 ? static_cast<double>(hits) / queries : 0);
+  response->set_estimated(estimated_.load());
+  if (llm_ != nullptr) {
+    const OpenAiClientStats stats = llm_->client_stats();
+    response->set_llm_requests(stats.requests);
+    response->set_llm_retries(stats.retries);
+    response->set_llm_failures(stats.failures);
+    response->set_llm_mean_latency_ms(
+        stats.successes > 0 ? stats.total_latency_ms / stats.successes : 0);
+  }
+  const int64_t calls = score_calls_.load();
+  response->set_score_mean_latency_us(
+      calls > 0 ? static_cast<double>(score_micros_.load()) / calls : 0);
+  response->set_active_scorer(active_scorer());
   return grpc::Status::OK;
 }
 

@@ -1,26 +1,93 @@
 #ifndef TAACO_SERVICES_CONCEPT_SCORING_CONCEPT_SCORING_SERVICE_H_
 #define TAACO_SERVICES_CONCEPT_SCORING_CONCEPT_SCORING_SERVICE_H_
 
+#include <atomic>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "common/core/dataset_loader.h"
 #include "common/core/hashed_ngram_embedder.h"
+#include "common/llm/openai_client.h"
+#include "services/concept_scoring/llm_scorer.h"
+#include "services/concept_scoring/score_cache.h"
+#include "services/concept_scoring/score_estimator.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
 namespace taaco {
 
-// The concept-scoring service. Embed answers with the embedded default
-// embedder; the scoring cache is not built yet, so Score, ImportScores and
-// GetStats answer UNIMPLEMENTED (the generated default).
+struct ConceptScoringOptions {
+  // Chat-completions endpoint for misses; empty = offline (estimates).
+  OpenAiClientOptions llm;
+  int llm_concurrency = 64;
+  int llm_parse_attempts = 2;
+  // Embeddings endpoint; empty = the embedded hashed n-gram embedder.
+  OpenAiClientOptions embed;
+  // Scorers whose cached entries are also served as hits (after the active
+  // LLM scorer), e.g. the imported GPT-4 ratings. Each result names its
+  // scorer, so nothing is passed off as another model's answer.
+  std::vector<std::string> trusted_scorers = {"gpt-4 (dataset)"};
+  // Rebuild the estimator's index once this many entries were added.
+  int estimator_rebuild_every = 256;
+};
+
+// The commonsense step as a service: scores from the SQLite cache, the LLM
+// on a miss, the estimator offline; embeddings for concept texts.
 class ConceptScoringService final : public v1::ConceptScoring::Service {
  public:
-  // Texts per Embed call and bytes per text.
   static constexpr int kMaxBatch = 1024;
-  static constexpr size_t kMaxTextBytes = 4096;
+  static constexpr size_t kMaxTextBytes = 1024;
+  static constexpr char kDatasetScorer[] = "gpt-4 (dataset)";
 
-  grpc::Status Embed(grpc::ServerContext* context,
-                     const v1::EmbedRequest* request,
+  ConceptScoringService(ConceptScoringOptions options,
+                        std::unique_ptr<ScoreCache> cache);
+
+  grpc::Status Score(grpc::ServerContext* context, const v1::ScoreRequest* request,
+                     v1::ScoreResponse* response) override;
+  grpc::Status Embed(grpc::ServerContext* context, const v1::EmbedRequest* request,
                      v1::EmbedResponse* response) override;
+  grpc::Status ImportScores(grpc::ServerContext* context,
+                            const v1::ImportScoresRequest* request,
+                            v1::ImportScoresResponse* response) override;
+  grpc::Status GetStats(grpc::ServerContext* context,
+                        const v1::GetStatsRequest* request,
+                        v1::GetStatsResponse* response) override;
+
+  // Imports the dataset's concept_scores/{type}.jsonl files from `dir` under
+  // kDatasetScorer (idempotent).
+  absl::StatusOr<ScoreCache::ImportCounts> ImportDirectory(const std::string& dir);
+
+  // The scorer misses are asked of: the LLM's, or "estimator" offline.
+  std::string active_scorer() const;
+  ScoreCache& cache() { return *cache_; }
 
  private:
-  HashedNgramEmbedder embedder_;
+  absl::StatusOr<ScoreCache::ImportCounts> ImportRatings(
+      const std::vector<CachedRating>& ratings);
+  std::shared_ptr<const ScoreEstimator> CurrentEstimator();
+  void RebuildEstimator();
+  void FillEstimate(const v1::ScoreQuery& query, const std::string& component,
+                    const std::string& concept_text, v1::ScoreResult* result);
+
+  ConceptScoringOptions options_;
+  std::unique_ptr<ScoreCache> cache_;
+  HashedNgramEmbedder hashed_embedder_;
+  std::unique_ptr<LlmScorer> llm_;
+  std::unique_ptr<OpenAiClient> remote_embedder_;
+  std::vector<std::string> hit_scorers_;
+
+  absl::Mutex estimator_mutex_;
+  std::shared_ptr<const ScoreEstimator> estimator_ ABSL_GUARDED_BY(estimator_mutex_);
+  int64_t estimator_built_at_size_ ABSL_GUARDED_BY(estimator_mutex_) = -1;
+
+  std::atomic<int64_t> queries_{0};
+  std::atomic<int64_t> cache_hits_{0};
+  std::atomic<int64_t> estimated_{0};
+  std::atomic<int64_t> score_calls_{0};
+  std::atomic<int64_t> score_micros_{0};
 };
 
 }  // namespace taaco

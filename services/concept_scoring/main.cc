@@ -1,8 +1,14 @@
 // taaco-concept-scoring: concept scores and language embeddings over gRPC.
+#include <cstdlib>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "absl/strings/str_split.h"
+#include "absl/synchronization/notification.h"
+#include "absl/time/time.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
@@ -14,11 +20,85 @@ ABSL_FLAG(std::string, db, "var/concept_scoring.db",
           "SQLite file of the score and embedding cache");
 ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
+ABSL_FLAG(std::string, import_scores, "",
+          "Folder of {action,activity,object,location}.jsonl ratings (the "
+          "dataset's concept_scores/) imported at start-up as 'gpt-4 (dataset)'");
+ABSL_FLAG(std::string, llm_base_url, "",
+          "OpenAI-compatible API base, e.g. http://127.0.0.1:8000/v1; empty = "
+          "offline (misses are estimated)");
+ABSL_FLAG(std::string, llm_model, "gpt-4o-mini", "Chat model asked on a miss");
+ABSL_FLAG(std::string, llm_api_key_env, "OPENAI_API_KEY",
+          "Environment variable holding the LLM API key (may be unset)");
+ABSL_FLAG(int, llm_concurrency, 64, "LLM requests in flight at most");
+ABSL_FLAG(int, llm_timeout_ms, 30000, "Timeout of one LLM request");
+ABSL_FLAG(int, llm_max_attempts, 4, "Attempts per LLM request (429/5xx/timeouts)");
+ABSL_FLAG(int, llm_initial_backoff_ms, 250, "First retry backoff (doubles, jittered)");
+ABSL_FLAG(int, llm_parse_attempts, 2,
+          "Times a pair is asked when the answer holds no rating");
+ABSL_FLAG(std::string, embed_base_url, "",
+          "OpenAI-compatible embeddings API base; empty = hashed n-gram embedder");
+ABSL_FLAG(std::string, embed_model, "text-embedding-3-small", "Embedding model");
+ABSL_FLAG(std::string, embed_api_key_env, "OPENAI_API_KEY",
+          "Environment variable holding the embeddings API key");
+ABSL_FLAG(std::vector<std::string>, trusted_scorers, {"gpt-4 (dataset)"},
+          "Other scorers whose cached ratings are served as hits");
+
+namespace {
+
+std::string EnvOrEmpty(const std::string& name) {
+  const char* value = name.empty() ? nullptr : std::getenv(name.c_str());
+  return value != nullptr ? value : "";
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
-  taaco::ConceptScoringService service;
+
+  taaco::ConceptScoringOptions options;
+  options.llm.base_url = absl::GetFlag(FLAGS_llm_base_url);
+  options.llm.model = absl::GetFlag(FLAGS_llm_model);
+  options.llm.api_key = EnvOrEmpty(absl::GetFlag(FLAGS_llm_api_key_env));
+  options.llm.request_timeout = absl::Milliseconds(absl::GetFlag(FLAGS_llm_timeout_ms));
+  options.llm.max_attempts = absl::GetFlag(FLAGS_llm_max_attempts);
+  options.llm.initial_backoff =
+      absl::Milliseconds(absl::GetFlag(FLAGS_llm_initial_backoff_ms));
+  options.llm_concurrency = absl::GetFlag(FLAGS_llm_concurrency);
+  options.llm_parse_attempts = absl::GetFlag(FLAGS_llm_parse_attempts);
+  options.embed.base_url = absl::GetFlag(FLAGS_embed_base_url);
+  options.embed.model = absl::GetFlag(FLAGS_embed_model);
+  options.embed.api_key = EnvOrEmpty(absl::GetFlag(FLAGS_embed_api_key_env));
+  options.trusted_scorers = absl::GetFlag(FLAGS_trusted_scorers);
+
+  absl::StatusOr<std::unique_ptr<taaco::ScoreCache>> cache =
+      taaco::ScoreCache::Open(absl::GetFlag(FLAGS_db));
+  if (!cache.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "cache_open_failed",
+               {{"db", absl::GetFlag(FLAGS_db)},
+                {"error", std::string(cache.status().message())}});
+    return 1;
+  }
+  taaco::ConceptScoringService service(options, std::move(*cache));
+  if (const std::string dir = absl::GetFlag(FLAGS_import_scores); !dir.empty()) {
+    absl::StatusOr<taaco::ScoreCache::ImportCounts> counts = service.ImportDirectory(dir);
+    if (!counts.ok()) {
+      taaco::Log(taaco::LogLevel::kError, "import_failed",
+                 {{"dir", dir}, {"error", std::string(counts.status().message())}});
+      return 1;
+    }
+    taaco::Log(taaco::LogLevel::kInfo, "scores_imported",
+               {{"dir", dir},
+                {"written", std::to_string(counts->written)},
+                {"unchanged", std::to_string(counts->unchanged)}});
+  }
+  taaco::Log(taaco::LogLevel::kInfo, "concept_scoring_config",
+             {{"active_scorer", service.active_scorer()},
+              {"cache_entries", std::to_string(service.cache().size())},
+              {"llm", options.llm.base_url.empty() ? "none" : options.llm.base_url},
+              {"embedder", options.embed.base_url.empty() ? "hashed-char-ngram-256"
+                                                          : options.embed.model}});
+
   taaco::ServiceHost host("concept-scoring");
   host.AddService(&service, "taaco.v1.ConceptScoring");
   if (absl::Status status =
@@ -28,6 +108,23 @@ int main(int argc, char** argv) {
                {{"error", std::string(status.message())}});
     return 1;
   }
+  // Health follows the cache: NOT_SERVING while the SQLite file is unusable.
+  absl::Notification stop;
+  std::thread health([&] {
+    bool serving = true;
+    while (!stop.WaitForNotificationWithTimeout(absl::Seconds(1))) {
+      const absl::Status status = service.cache().CheckHealth();
+      if (status.ok() != serving) {
+        serving = status.ok();
+        host.SetServing(serving);
+        taaco::Log(serving ? taaco::LogLevel::kInfo : taaco::LogLevel::kError,
+                   "cache_health", {{"serving", serving ? "true" : "false"},
+                                    {"error", std::string(status.message())}});
+      }
+    }
+  });
   host.RunUntilTerminated();
+  stop.Notify();
+  health.join();
   return 0;
 }

@@ -1,0 +1,3 @@
+add_library(taaco_storage STATIC sqlite_database.cc sqlite_statement.cc)
+target_include_directories(taaco_storage PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(taaco_storage PUBLIC SQLite::SQLite3 absl::status absl::statusor absl::strings)

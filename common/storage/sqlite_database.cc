@@ -1,0 +1,130 @@
+#include "common/storage/sqlite_database.h"
+
+#include <sqlite3.h>
+
+#include <filesystem>
+#include <system_error>
+
+#include "absl/strings/str_cat.h"
+
+namespace taaco {
+
+absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
+    const std::string& path, const std::vector<std::string>& migrations) {
+  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  if (!parent.empty()) {
+    std::error_code error;
+    std::filesystem::create_directories(parent, error);
+    if (error) {
+      return absl::UnavailableError(
+          absl::StrCat("cannot create ", parent.string(), ": ", error.message()));
+    }
+  }
+  sqlite3* db = nullptr;
+  const int rc = sqlite3_open_v2(
+      path.c_str(), &db,
+      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+      nullptr);
+  if (rc != SQLITE_OK) {
+    const std::string message =
+        db != nullptr ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
+    sqlite3_close(db);
+    return absl::UnavailableError(
+        absl::StrCat("cannot open ", path, ": ", message));
+  }
+  std::unique_ptr<SqliteDatabase> database(new SqliteDatabase(path, db));
+  sqlite3_busy_timeout(db, 5000);
+  // WAL: readers never block the writer; FULL: an acknowledged commit
+  // survives power loss, which feedback acknowledgement relies on.
+  if (absl::Status status = database->Execute(
+          "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; "
+          "PRAGMA foreign_keys=ON;");
+      !status.ok()) {
+    return status;
+  }
+  if (absl::Status status = database->Migrate(migrations); !status.ok()) {
+    return status;
+  }
+  return database;
+}
+
+SqliteDatabase::~SqliteDatabase() { sqlite3_close_v2(db_); }
+
+absl::StatusOr<SqliteStatement> SqliteDatabase::Prepare(absl::string_view sql) {
+  sqlite3_stmt* statement = nullptr;
+  const int rc = sqlite3_prepare_v2(db_, sql.data(), static_cast<int>(sql.size()),
+                                    &statement, nullptr);
+  if (rc != SQLITE_OK) {
+    return absl::InternalError(
+        absl::StrCat("sqlite prepare: ", sqlite3_errmsg(db_), " in: ", sql));
+  }
+  return SqliteStatement(db_, statement);
+}
+
+absl::Status SqliteDatabase::Execute(absl::string_view sql) {
+  char* error = nullptr;
+  const std::string owned(sql);
+  const int rc = sqlite3_exec(db_, owned.c_str(), nullptr, nullptr, &error);
+  if (rc != SQLITE_OK) {
+    const std::string message = error != nullptr ? error : sqlite3_errstr(rc);
+    sqlite3_free(error);
+    const std::string full = absl::StrCat("sqlite: ", message, " in: ", sql);
+    if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED || rc == SQLITE_IOERR ||
+        rc == SQLITE_CANTOPEN || rc == SQLITE_READONLY || rc == SQLITE_FULL) {
+      return absl::UnavailableError(full);
+    }
+    return absl::InternalError(full);
+  }
+  return absl::OkStatus();
+}
+
+void SqliteDatabase::Rollback() {
+  sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
+absl::Status SqliteDatabase::CheckHealth() {
+  absl::StatusOr<SqliteStatement> statement =
+      Prepare("SELECT count(*) FROM sqlite_master");
+  if (!statement.ok()) return absl::UnavailableError(statement.status().message());
+  absl::StatusOr<bool> row = statement->Step();
+  if (!row.ok()) return absl::UnavailableError(row.status().message());
+  return absl::OkStatus();
+}
+
+absl::Status SqliteDatabase::Migrate(const std::vector<std::string>& migrations) {
+  if (absl::Status status = Execute(
+          "CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)");
+      !status.ok()) {
+    return status;
+  }
+  absl::StatusOr<SqliteStatement> read =
+      Prepare("SELECT COALESCE(MAX(version), 0) FROM schema_version");
+  if (!read.ok()) return read.status();
+  absl::StatusOr<bool> row = read->Step();
+  if (!row.ok()) return row.status();
+  const int stored = static_cast<int>(read->ColumnInt(0));
+  if (stored > static_cast<int>(migrations.size())) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        path_, " has schema version ", stored, ", newer than this binary's ",
+        migrations.size(), "; refusing to downgrade"));
+  }
+  for (int version = stored; version < static_cast<int>(migrations.size());
+       ++version) {
+    if (absl::Status status = Begin(); !status.ok()) return status;
+    absl::Status status = Execute(migrations[version]);
+    if (status.ok()) {
+      status = Execute(absl::StrCat("DELETE FROM schema_version; INSERT INTO "
+                                    "schema_version VALUES (",
+                                    version + 1, ")"));
+    }
+    if (!status.ok()) {
+      Rollback();
+      return status;
+    }
+    if (absl::Status commit = Commit(); !commit.ok()) return commit;
+  }
+  schema_version_ = static_cast<int>(migrations.size());
+  return absl::OkStatus();
+}
+
+}  // namespace taaco

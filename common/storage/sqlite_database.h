@@ -1,0 +1,60 @@
+#ifndef TAACO_COMMON_STORAGE_SQLITE_DATABASE_H_
+#define TAACO_COMMON_STORAGE_SQLITE_DATABASE_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+#include "common/storage/sqlite_statement.h"
+
+struct sqlite3;
+
+namespace taaco {
+
+// One SQLite connection in WAL mode with a versioned schema. Not
+// thread-safe: owners serialize access (every service keeps one writer
+// connection behind a mutex).
+class SqliteDatabase {
+ public:
+  // Opens (creating the file and its parent directory if needed), sets WAL,
+  // synchronous=FULL and a busy timeout, then applies `migrations[i]` for
+  // every i >= the stored schema version, each in its own transaction.
+  // Fails if the file's schema is newer than `migrations` knows.
+  static absl::StatusOr<std::unique_ptr<SqliteDatabase>> Open(
+      const std::string& path, const std::vector<std::string>& migrations);
+
+  ~SqliteDatabase();
+  SqliteDatabase(const SqliteDatabase&) = delete;
+  SqliteDatabase& operator=(const SqliteDatabase&) = delete;
+
+  absl::StatusOr<SqliteStatement> Prepare(absl::string_view sql);
+  // Runs one or more statements without results.
+  absl::Status Execute(absl::string_view sql);
+
+  absl::Status Begin() { return Execute("BEGIN IMMEDIATE"); }
+  absl::Status Commit() { return Execute("COMMIT"); }
+  void Rollback();
+
+  // The schema version after migration (== number of migrations applied).
+  int schema_version() const { return schema_version_; }
+  const std::string& path() const { return path_; }
+
+  // A cheap query that fails when the file became unusable.
+  absl::Status CheckHealth();
+
+ private:
+  SqliteDatabase(std::string path, sqlite3* db)
+      : path_(std::move(path)), db_(db) {}
+  absl::Status Migrate(const std::vector<std::string>& migrations);
+
+  std::string path_;
+  sqlite3* db_ = nullptr;
+  int schema_version_ = 0;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_COMMON_STORAGE_SQLITE_DATABASE_H_

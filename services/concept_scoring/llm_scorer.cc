@@ -1,0 +1,105 @@
+#include "services/concept_scoring/llm_scorer.h"
+
+#include "absl/strings/str_cat.h"
+#include "common/util/structured_log.h"
+#include "services/concept_scoring/rating_parser.h"
+
+namespace taaco {
+
+LlmScorer::LlmScorer(OpenAiClientOptions options, int concurrency,
+                     int parse_attempts, ScoreCache* cache)
+    : client_(std::move(options)),
+      scorer_(absl::StrCat(client_.options().model, " / ", kPromptVersion)),
+      parse_attempts_(std::max(1, parse_attempts)),
+      cache_(cache),
+      workers_(std::max(1, concurrency)) {}
+
+std::string LlmScorer::Prompt(const PairToRate& pair) {
+  return absl::StrCat(
+      "On a scale from 1 to 10, how well does the following description apply "
+      "to the ",
+      ComponentTypeName(pair.type), " \"", pair.component,
+      "\"? Description: \"", pair.concept_text,
+      "\". 1 means it does not apply at all, 10 means it applies perfectly. "
+      "Answer with the number only.");
+}
+
+std::string LlmScorer::Key(const PairToRate& pair) {
+  return absl::StrCat(static_cast<int>(pair.type), "\x1f", pair.component, "\x1f",
+                      pair.concept_text);
+}
+
+absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
+  absl::Status last;
+  for (int attempt = 0; attempt < parse_attempts_; ++attempt) {
+    absl::StatusOr<std::string> answer = client_.Complete(Prompt(pair));
+    if (!answer.ok()) return answer.status();  // the client already retried
+    if (std::optional<int> rating = ParseRating(*answer); rating.has_value()) {
+      return *rating;
+    }
+    last = absl::DataLossError(absl::StrCat(
+        "unparseable LLM answer: \"", answer->substr(0, 120), "\""));
+  }
+  return absl::Status(last.code(), absl::StrCat(last.message(), " (after ",
+                                                parse_attempts_, " attempts)"));
+}
+
+void LlmScorer::Resolve(const std::string& key, PairToRate pair,
+                        std::shared_ptr<Flight> flight) {
+  absl::StatusOr<int> rating = AskOnce(pair);
+  if (rating.ok()) {
+    CachedRating row{pair.type, pair.component, pair.concept_text, scorer_, *rating};
+    if (absl::Status stored = cache_->Put(row); !stored.ok()) {
+      // The answer is still good for this request; it just is not cached.
+      Log(LogLevel::kWarning, "cache_write_failed",
+          {{"error", std::string(stored.message())}});
+    }
+  }
+  flight->result = rating;
+  {
+    // Erase only after the cache holds the answer, so that a request
+    // arriving now finds either the flight or the cache entry.
+    absl::MutexLock lock(&flights_mutex_);
+    flights_.erase(key);
+  }
+  flight->done.Notify();
+}
+
+std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
+    const std::vector<PairToRate>& pairs) {
+  std::vector<std::shared_ptr<Flight>> waits(pairs.size());
+  std::vector<absl::StatusOr<int>> results(pairs.size(),
+                                           absl::UnknownError("pending"));
+  {
+    absl::MutexLock lock(&flights_mutex_);
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      const std::string key = Key(pairs[i]);
+      auto it = flights_.find(key);
+      if (it != flights_.end()) {
+        waits[i] = it->second;
+        continue;
+      }
+      if (std::optional<CachedRating> cached =
+              cache_->Find(pairs[i].type, pairs[i].component,
+                           pairs[i].concept_text, {scorer_});
+          cached.has_value()) {
+        results[i] = cached->rating;
+        continue;
+      }
+      auto flight = std::make_shared<Flight>();
+      flights_.emplace(key, flight);
+      waits[i] = flight;
+      workers_.Schedule([this, key, pair = pairs[i], flight]() mutable {
+        Resolve(key, std::move(pair), std::move(flight));
+      });
+    }
+  }
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    if (waits[i] == nullptr) continue;
+    waits[i]->done.WaitForNotification();
+    results[i] = waits[i]->result;
+  }
+  return results;
+}
+
+}  // namespace taaco

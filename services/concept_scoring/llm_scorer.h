@@ -1,0 +1,76 @@
+#ifndef TAACO_SERVICES_CONCEPT_SCORING_LLM_SCORER_H_
+#define TAACO_SERVICES_CONCEPT_SCORING_LLM_SCORER_H_
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
+#include "common/core/task_types.h"
+#include "common/llm/openai_client.h"
+#include "common/util/worker_pool.h"
+#include "services/concept_scoring/score_cache.h"
+
+namespace taaco {
+
+// A pair to rate, with normalized texts.
+struct PairToRate {
+  ComponentType type = ComponentType::kAction;
+  std::string component;
+  std::string concept_text;
+};
+
+// The commonsense step's LLM side: one independent prompt per pair, answers
+// parsed into a 1-10 rating (unparseable answers are asked again, then
+// reported), successful ratings written to the cache under `scorer()`.
+// Misses run on `concurrency` worker threads; concurrent requests for the
+// same pair share one LLM call (single-flight).
+class LlmScorer {
+ public:
+  // Bump when the prompt changes: the scorer name carries it, so answers to
+  // an old prompt are never served as answers to the new one.
+  static constexpr char kPromptVersion[] = "rate-v1";
+
+  LlmScorer(OpenAiClientOptions options, int concurrency, int parse_attempts,
+            ScoreCache* cache);
+
+  // "<model> / rate-v1".
+  const std::string& scorer() const { return scorer_; }
+
+  // The prompt for one pair.
+  static std::string Prompt(const PairToRate& pair);
+
+  // Rates every pair (in parallel, deduplicated against in-flight calls and
+  // the cache); one result per pair, in order.
+  std::vector<absl::StatusOr<int>> RateAll(const std::vector<PairToRate>& pairs);
+
+  OpenAiClientStats client_stats() const { return client_.stats(); }
+
+ private:
+  struct Flight {
+    absl::Notification done;
+    absl::StatusOr<int> result = absl::UnknownError("pending");
+  };
+  static std::string Key(const PairToRate& pair);
+  absl::StatusOr<int> AskOnce(const PairToRate& pair);
+  void Resolve(const std::string& key, PairToRate pair,
+               std::shared_ptr<Flight> flight);
+
+  OpenAiClient client_;
+  std::string scorer_;
+  int parse_attempts_;
+  ScoreCache* cache_;
+  absl::Mutex flights_mutex_;
+  absl::flat_hash_map<std::string, std::shared_ptr<Flight>> flights_
+      ABSL_GUARDED_BY(flights_mutex_);
+  // Last member: its destructor drains the queue while the rest still lives.
+  WorkerPool workers_;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_CONCEPT_SCORING_LLM_SCORER_H_
