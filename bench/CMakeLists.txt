@@ -1,3 +1,8 @@
 add_executable(model_benchmark model_benchmark.cc)
 target_include_directories(model_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(model_benchmark PRIVATE taaco_core benchmark::benchmark)
+
+add_executable(concept_scoring_benchmark concept_scoring_benchmark.cc)
+target_include_directories(concept_scoring_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(concept_scoring_benchmark PRIVATE
+  concept_scoring_service taaco_server taaco_testing benchmark::benchmark)

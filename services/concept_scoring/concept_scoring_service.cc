@@ -24,15 +24,26 @@ absl::StatusOr<ComponentType> FromProto(v1::ComponentType type) {
   }
 }
 
-// Checks a text field: non-empty after normalization and within the limit.
-std::optional<grpc::Status> CheckText(const std::string& text,
-                                      const std::string& field, size_t limit) {
+// Checks a text field (within the limit, non-empty once normalized) and
+// stores its normalized form in `normalized`. Field names are built only on
+// failure: this runs for every query of every Predict.
+template <typename FieldName>
+std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
+                                      size_t limit, std::string& normalized) {
   if (text.size() > limit) {
-    return Invalid(absl::StrCat(field, ": at most ", limit, " bytes, got ",
+    return Invalid(absl::StrCat(field(), ": at most ", limit, " bytes, got ",
                                 text.size()));
   }
-  if (NormalizeText(text).empty()) return Invalid(absl::StrCat(field, ": must not be empty"));
+  normalized = NormalizeText(text);
+  if (normalized.empty()) return Invalid(absl::StrCat(field(), ": must not be empty"));
   return std::nullopt;
+}
+
+template <typename FieldName>
+std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
+                                      size_t limit) {
+  std::string unused;
+  return CheckText(text, field, limit, unused);
 }
 
 }  // namespace
@@ -113,35 +124,37 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
   std::vector<ComponentType> types(n);
   for (int i = 0; i < n; ++i) {
     const v1::ScoreQuery& query = request->queries(i);
-    const std::string field = absl::StrCat("queries[", i, "]");
     absl::StatusOr<ComponentType> type = FromProto(query.component_type());
     if (!type.ok()) {
-      return Invalid(absl::StrCat(field, ".component_type: unknown value ",
+      return Invalid(absl::StrCat("queries[", i, "].component_type: unknown value ",
                                   static_cast<int>(query.component_type())));
     }
-    if (auto error = CheckText(query.component(), field + ".component", kMaxTextBytes)) {
+    if (auto error = CheckText(
+            query.component(),
+            [i] { return absl::StrCat("queries[", i, "].component"); },
+            kMaxTextBytes, components[i])) {
       return *error;
     }
-    if (auto error =
-            CheckText(query.concept_text(), field + ".concept_text", kMaxTextBytes)) {
+    if (auto error = CheckText(
+            query.concept_text(),
+            [i] { return absl::StrCat("queries[", i, "].concept_text"); },
+            kMaxTextBytes, concepts[i])) {
       return *error;
     }
     types[i] = *type;
-    components[i] = NormalizeText(query.component());
-    concepts[i] = NormalizeText(query.concept_text());
   }
 
   std::vector<int> misses;
   for (int i = 0; i < n; ++i) {
     v1::ScoreResult* result = response->add_results();
     *result->mutable_query() = request->queries(i);
-    std::optional<CachedRating> cached =
+    std::optional<ScoreCache::Hit> cached =
         cache_->Find(types[i], components[i], concepts[i], hit_scorers_);
     if (cached.has_value()) {
       result->set_score(ConceptScoreTable::RatingToScore(cached->rating));
       result->set_source(v1::SCORE_SOURCE_CACHE);
       result->set_raw_rating(cached->rating);
-      result->set_scorer(cached->scorer);
+      result->set_scorer(hit_scorers_[cached->scorer_index]);
     } else {
       misses.push_back(i);
     }
@@ -187,8 +200,9 @@ grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
                                 request->texts_size()));
   }
   for (int i = 0; i < request->texts_size(); ++i) {
-    if (auto error = CheckText(request->texts(i), absl::StrCat("texts[", i, "]"),
-                               kMaxTextBytes)) {
+    if (auto error = CheckText(
+            request->texts(i), [i] { return absl::StrCat("texts[", i, "]"); },
+            kMaxTextBytes)) {
       return *error;
     }
   }
@@ -256,7 +270,10 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportRatings(
 grpc::Status ConceptScoringService::ImportScores(
     grpc::ServerContext* /*context*/, const v1::ImportScoresRequest* request,
     v1::ImportScoresResponse* response) {
-  if (auto error = CheckText(request->scorer(), "scorer", kMaxTextBytes)) return *error;
+  if (auto error = CheckText(
+          request->scorer(), [] { return std::string("scorer"); }, kMaxTextBytes)) {
+    return *error;
+  }
   if (request->records_size() == 0) return Invalid("records: must not be empty");
   constexpr int kMaxRecords = 100000;
   if (request->records_size() > kMaxRecords) {
@@ -269,11 +286,13 @@ grpc::Status ConceptScoringService::ImportScores(
     const std::string field = absl::StrCat("records[", i, "]");
     absl::StatusOr<ComponentType> type = FromProto(record.component_type());
     if (!type.ok()) return Invalid(field + ".component_type: unknown value");
-    if (auto error = CheckText(record.component(), field + ".component", kMaxTextBytes)) {
+    if (auto error = CheckText(
+            record.component(), [&] { return field + ".component"; }, kMaxTextBytes)) {
       return *error;
     }
-    if (auto error =
-            CheckText(record.concept_text(), field + ".concept_text", kMaxTextBytes)) {
+    if (auto error = CheckText(
+            record.concept_text(), [&] { return field + ".concept_text"; },
+            kMaxTextBytes)) {
       return *error;
     }
     if (record.rating() < 1 || record.rating() > 10) {

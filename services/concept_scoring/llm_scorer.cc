@@ -79,7 +79,7 @@ std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
         waits[i] = it->second;
         continue;
       }
-      if (std::optional<CachedRating> cached =
+      if (std::optional<ScoreCache::Hit> cached =
               cache_->Find(pairs[i].type, pairs[i].component,
                            pairs[i].concept_text, {scorer_});
           cached.has_value()) {

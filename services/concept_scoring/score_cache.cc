@@ -87,14 +87,14 @@ absl::Status ScoreCache::LoadMirror() {
   return absl::OkStatus();
 }
 
-std::optional<CachedRating> ScoreCache::Find(
+std::optional<ScoreCache::Hit> ScoreCache::Find(
     ComponentType type, absl::string_view component,
     absl::string_view concept_text,
     const std::vector<std::string>& scorers) const {
   absl::ReaderMutexLock lock(&mirror_mutex_);
-  for (const std::string& scorer : scorers) {
-    auto it = mirror_.find(Key(scorer, type, component, concept_text));
-    if (it != mirror_.end()) return it->second;
+  for (size_t i = 0; i < scorers.size(); ++i) {
+    auto it = mirror_.find(Key(scorers[i], type, component, concept_text));
+    if (it != mirror_.end()) return Hit{it->second.rating, static_cast<int>(i)};
   }
   return std::nullopt;
 }

@@ -35,9 +35,15 @@ class ScoreCache {
  public:
   static absl::StatusOr<std::unique_ptr<ScoreCache>> Open(const std::string& path);
 
+  // A hit: the rating and the index into the `scorers` argument of the
+  // scorer that produced it.
+  struct Hit {
+    int rating = 0;
+    int scorer_index = 0;
+  };
   // The rating of the first scorer in `scorers` that has the pair. Texts must
   // already be normalized.
-  std::optional<CachedRating> Find(ComponentType type, absl::string_view component,
+  std::optional<Hit> Find(ComponentType type, absl::string_view component,
                                    absl::string_view concept_text,
                                    const std::vector<std::string>& scorers) const;
 

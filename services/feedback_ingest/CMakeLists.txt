@@ -1,4 +1,12 @@
+add_library(feedback_ingest_service STATIC
+  feedback_ingest_service.cc
+  feedback_store.cc
+  feedback_validation.cc
+  retrain_scheduler.cc)
+target_include_directories(feedback_ingest_service PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(feedback_ingest_service PUBLIC
+  taaco_api taaco_proto taaco_core taaco_util taaco_storage)
+
 add_executable(taaco-feedback-ingest main.cc)
-target_include_directories(taaco-feedback-ingest PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco-feedback-ingest PRIVATE
-  taaco_proto taaco_server taaco_util absl::flags absl::flags_parse)
+  feedback_ingest_service taaco_server absl::flags absl::flags_parse)

@@ -1,32 +1,78 @@
 // taaco-feedback-ingest: durable feedback store that triggers retraining.
+#include <chrono>
 #include <string>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "common/core/dataset_loader.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
+#include "common/util/data_dir.h"
 #include "common/util/structured_log.h"
-#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "services/feedback_ingest/feedback_ingest_service.h"
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50053",
           "HOST:PORT to serve on; port 0 picks a free port");
 ABSL_FLAG(std::string, db, "var/feedback_ingest.db", "SQLite file of this service");
 ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
-ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052", "personalization service address");
-ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051", "concept-scoring service address");
-
-namespace {
-
-// Not built yet: every method answers UNIMPLEMENTED (the generated default).
-class FeedbackIngestService final : public taaco::v1::FeedbackIngest::Service {};
-
-}  // namespace
+ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052",
+          "personalization service address (retrain requests)");
+ABSL_FLAG(std::string, data_dir, "",
+          "TAACo dataset; its concepts.json is new users' factory vocabulary "
+          "(default: $TAACO_DATA_DIR or ../shared/taaco-data)");
+ABSL_FLAG(int, retrain_quiet_ms, 300,
+          "Send a user's retrain once their feedback paused this long");
+ABSL_FLAG(int, retrain_max_delay_ms, 3000,
+          "... or at the latest this long after the first change");
 
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
-  FeedbackIngestService service;
+
+  const std::string data_dir = taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
+  absl::StatusOr<taaco::Vocabulary> factory =
+      taaco::TaacoDataset(data_dir).LoadFactoryVocabulary();
+  if (!factory.ok()) {
+    taaco::Log(taaco::LogLevel::kWarning, "no_factory_vocabulary",
+               {{"data_dir", data_dir}, {"error", std::string(factory.status().message())}});
+    factory = taaco::Vocabulary();
+  }
+  absl::StatusOr<std::unique_ptr<taaco::FeedbackStore>> store =
+      taaco::FeedbackStore::Open(absl::GetFlag(FLAGS_db), *factory);
+  if (!store.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
+               {{"db", absl::GetFlag(FLAGS_db)},
+                {"error", std::string(store.status().message())}});
+    return 1;
+  }
+  std::unique_ptr<taaco::v1::Personalization::Stub> personalization =
+      taaco::v1::Personalization::NewStub(grpc::CreateChannel(
+          absl::GetFlag(FLAGS_personalization_addr), grpc::InsecureChannelCredentials()));
+  taaco::RetrainSchedulerOptions options;
+  options.quiet_period = absl::Milliseconds(absl::GetFlag(FLAGS_retrain_quiet_ms));
+  options.max_delay = absl::Milliseconds(absl::GetFlag(FLAGS_retrain_max_delay_ms));
+  taaco::RetrainScheduler scheduler(
+      store->get(),
+      [&personalization](const std::string& user_id) -> absl::Status {
+        grpc::ClientContext context;
+        context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+        taaco::v1::TrainRequest request;
+        request.set_user_id(user_id);
+        taaco::v1::TrainResponse response;
+        const grpc::Status status = personalization->Train(&context, request, &response);
+        if (status.ok()) return absl::OkStatus();
+        return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
+                            status.error_message());
+      },
+      options);
+  if (absl::Status status = scheduler.Start(); !status.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "outbox_load_failed",
+               {{"error", std::string(status.message())}});
+    return 1;
+  }
+  taaco::FeedbackIngestService service(store->get(), &scheduler, personalization.get());
   taaco::ServiceHost host("feedback-ingest");
   host.AddService(&service, "taaco.v1.FeedbackIngest");
   if (absl::Status status =

@@ -1,4 +1,14 @@
+add_library(personalization_service STATIC
+  model_registry.cc
+  model_store.cc
+  personalization_service.cc
+  remote_embedder.cc
+  score_fetcher.cc
+  training_queue.cc)
+target_include_directories(personalization_service PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(personalization_service PUBLIC
+  taaco_api taaco_proto taaco_core taaco_util taaco_storage)
+
 add_executable(taaco-personalization main.cc)
-target_include_directories(taaco-personalization PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco-personalization PRIVATE
-  taaco_proto taaco_server taaco_util absl::flags absl::flags_parse)
+  personalization_service taaco_server absl::flags absl::flags_parse)

@@ -5,8 +5,10 @@
 #include "absl/flags/parse.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
+#include "common/util/allocator_tuning.h"
 #include "common/util/structured_log.h"
-#include "taaco/v1/personalization.grpc.pb.h"
+#include "grpcpp/grpcpp.h"
+#include "services/personalization/personalization_service.h"
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50052",
           "HOST:PORT to serve on; port 0 picks a free port");
@@ -15,18 +17,41 @@ ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
 ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051", "concept-scoring service address");
 ABSL_FLAG(std::string, feedback_addr, "127.0.0.1:50053", "feedback-ingest service address");
-
-namespace {
-
-// Not built yet: every method answers UNIMPLEMENTED (the generated default).
-class PersonalizationService final : public taaco::v1::Personalization::Service {};
-
-}  // namespace
+ABSL_FLAG(int, max_resident_models, 2000,
+          "Users' models kept in memory (LRU); the rest load from SQLite on demand");
+ABSL_FLAG(int, training_threads, 1, "Models trained at the same time");
+ABSL_FLAG(bool, paper_config, false,
+          "Train with the paper's configuration (ff 2048, 1700 epochs) instead of "
+          "the tuned default");
+ABSL_FLAG(bool, predict_cache_only, false,
+          "Predict never waits for the LLM: uncached scores are estimated");
 
 int main(int argc, char** argv) {
+  taaco::TuneAllocatorForTraining();
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
-  PersonalizationService service;
+
+  absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
+      taaco::ModelStore::Open(absl::GetFlag(FLAGS_db));
+  if (!store.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
+               {{"db", absl::GetFlag(FLAGS_db)},
+                {"error", std::string(store.status().message())}});
+    return 1;
+  }
+  auto scoring = taaco::v1::ConceptScoring::NewStub(grpc::CreateChannel(
+      absl::GetFlag(FLAGS_scoring_addr), grpc::InsecureChannelCredentials()));
+  auto feedback = taaco::v1::FeedbackIngest::NewStub(grpc::CreateChannel(
+      absl::GetFlag(FLAGS_feedback_addr), grpc::InsecureChannelCredentials()));
+
+  taaco::PersonalizationOptions options;
+  options.model_config = absl::GetFlag(FLAGS_paper_config) ? taaco::ModelConfig::Paper()
+                                                           : taaco::ModelConfig::Default();
+  options.max_resident_models = absl::GetFlag(FLAGS_max_resident_models);
+  options.training_threads = absl::GetFlag(FLAGS_training_threads);
+  options.predict_cache_only = absl::GetFlag(FLAGS_predict_cache_only);
+  taaco::PersonalizationService service(options, store->get(), scoring.get(),
+                                        feedback.get());
   taaco::ServiceHost host("personalization");
   host.AddService(&service, "taaco.v1.Personalization");
   if (absl::Status status =

@@ -1,12 +1,22 @@
-// taaco-demo: drives the three running services as their users would. What
-// is not built yet is shown as the service answers it (UNIMPLEMENTED), never
-// as canned output.
+// taaco-demo: drives the three running services the way their users do: a
+// caregiver app imports a persona's first 40 tasks as feedback, the model
+// retrains by itself, and a robot asks about the remaining tasks in complete
+// world states. Prints every answer with its explanation, and the accuracy.
 #include <chrono>
 #include <cstdio>
+#include <map>
 #include <string>
+#include <thread>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/datapoint_expansion.h"
+#include "common/core/dataset_loader.h"
+#include "common/util/data_dir.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
@@ -16,114 +26,248 @@
 ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051", "concept-scoring");
 ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052", "personalization");
 ABSL_FLAG(std::string, feedback_addr, "127.0.0.1:50053", "feedback-ingest");
+ABSL_FLAG(std::string, data_dir, "",
+          "TAACo dataset (default: $TAACO_DATA_DIR or ../shared/taaco-data)");
+ABSL_FLAG(std::string, persona, "personaA", "Persona to import");
+ABSL_FLAG(int, train_tasks, 40, "Tasks imported as feedback; the rest are predicted");
+ABSL_FLAG(int, show, 12, "Predictions printed in full");
+ABSL_FLAG(int, wait_seconds, 180, "How long to wait for the model");
 
 namespace {
+
+using namespace taaco;  // NOLINT: a demo reads better without prefixes
 
 std::shared_ptr<grpc::Channel> Connect(const std::string& address) {
   return grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
 }
 
-bool CheckHealth(const std::string& label, const std::string& address,
+bool WaitHealthy(const std::string& label, const std::string& address,
                  const std::string& service) {
   auto stub = grpc::health::v1::Health::NewStub(Connect(address));
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
-  grpc::health::v1::HealthCheckRequest request;
-  request.set_service(service);
-  grpc::health::v1::HealthCheckResponse response;
-  const grpc::Status status = stub->Check(&context, request, &response);
-  const bool serving =
-      status.ok() && response.status() == grpc::health::v1::HealthCheckResponse::SERVING;
-  std::printf("  %-16s %-16s %s\n", label.c_str(), address.c_str(),
-              serving ? "SERVING" : status.error_message().c_str());
-  return serving;
+  grpc::Status status;
+  for (int attempt = 0; attempt < 50; ++attempt) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service(service);
+    grpc::health::v1::HealthCheckResponse response;
+    status = stub->Check(&context, request, &response);
+    if (status.ok() && response.status() == grpc::health::v1::HealthCheckResponse::SERVING) {
+      std::printf("  %-16s %-18s SERVING\n", label.c_str(), address.c_str());
+      return true;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  std::printf("  %-16s %-18s %s\n", label.c_str(), address.c_str(),
+              status.error_message().c_str());
+  return false;
 }
 
-std::string CodeName(grpc::StatusCode code) {
-  switch (code) {
-    case grpc::StatusCode::OK:
-      return "OK";
-    case grpc::StatusCode::UNIMPLEMENTED:
-      return "UNIMPLEMENTED";
-    case grpc::StatusCode::INVALID_ARGUMENT:
-      return "INVALID_ARGUMENT";
-    case grpc::StatusCode::UNAVAILABLE:
-      return "UNAVAILABLE";
-    default:
-      return std::to_string(static_cast<int>(code));
+const char* AdaptationText(v1::Adaptation adaptation) {
+  switch (adaptation) {
+    case v1::ADAPTATION_DO_NOW: return "do now";
+    case v1::ADAPTATION_DO_LATER: return "do later";
+    case v1::ADAPTATION_REMIND: return "remind";
+    case v1::ADAPTATION_NO_ACTION: return "no action";
+    default: return "?";
   }
+}
+
+int Fail(const std::string& what, const grpc::Status& status) {
+  std::fprintf(stderr, "demo: %s failed: %s\n", what.c_str(),
+               status.error_message().c_str());
+  return 1;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
   absl::ParseCommandLine(argc, argv);
-  const std::string scoring = absl::GetFlag(FLAGS_scoring_addr);
-  const std::string personalization = absl::GetFlag(FLAGS_personalization_addr);
-  const std::string feedback = absl::GetFlag(FLAGS_feedback_addr);
+  const std::string persona = absl::GetFlag(FLAGS_persona);
+  const int train_tasks = absl::GetFlag(FLAGS_train_tasks);
+  const std::string user = "demo-" + persona;
 
   std::printf("== health (grpc.health.v1)\n");
-  bool healthy = CheckHealth("concept-scoring", scoring, "taaco.v1.ConceptScoring");
-  healthy &= CheckHealth("personalization", personalization, "taaco.v1.Personalization");
-  healthy &= CheckHealth("feedback-ingest", feedback, "taaco.v1.FeedbackIngest");
-  if (!healthy) return 1;
-
-  std::printf("\n== concept-scoring: Embed (embedded default embedder)\n");
-  auto scoring_stub = taaco::v1::ConceptScoring::NewStub(Connect(scoring));
-  taaco::v1::EmbedRequest embed;
-  for (const char* text : {"mug", "steel mug", "electric drill",
-                           "can easily hurt someone without intending to"}) {
-    embed.add_texts(text);
-  }
-  taaco::v1::EmbedResponse embedded;
-  grpc::ClientContext embed_context;
-  const grpc::Status embed_status =
-      scoring_stub->Embed(&embed_context, embed, &embedded);
-  if (!embed_status.ok()) {
-    std::printf("  Embed failed: %s\n", embed_status.error_message().c_str());
+  if (!WaitHealthy("concept-scoring", absl::GetFlag(FLAGS_scoring_addr),
+                   "taaco.v1.ConceptScoring") ||
+      !WaitHealthy("feedback-ingest", absl::GetFlag(FLAGS_feedback_addr),
+                   "taaco.v1.FeedbackIngest") ||
+      !WaitHealthy("personalization", absl::GetFlag(FLAGS_personalization_addr),
+                   "taaco.v1.Personalization")) {
     return 1;
   }
-  std::printf("  embedder %s, %d-d\n", embedded.embedder().c_str(), embedded.dimension());
-  for (int i = 1; i < embedded.embeddings_size(); ++i) {
-    double dot = 0;
-    for (int d = 0; d < embedded.dimension(); ++d) {
-      dot += embedded.embeddings(0).values(d) * embedded.embeddings(i).values(d);
+  auto scoring = v1::ConceptScoring::NewStub(Connect(absl::GetFlag(FLAGS_scoring_addr)));
+  auto feedback = v1::FeedbackIngest::NewStub(Connect(absl::GetFlag(FLAGS_feedback_addr)));
+  auto personalization =
+      v1::Personalization::NewStub(Connect(absl::GetFlag(FLAGS_personalization_addr)));
+
+  std::printf("\n== concept-scoring: two pairs\n");
+  {
+    v1::ScoreRequest request;
+    for (const auto& [component, concept_text] :
+         std::vector<std::pair<std::string, std::string>>{
+             {"coffee", "is a perishable item"}, {"steel mug", "is a fragile object"}}) {
+      v1::ScoreQuery* query = request.add_queries();
+      query->set_component_type(v1::COMPONENT_TYPE_OBJECT);
+      query->set_component(component);
+      query->set_concept_text(concept_text);
     }
-    std::printf("  cosine(\"%s\", \"%s\") = %.3f\n", embed.texts(0).c_str(),
-                embed.texts(i).c_str(), dot);
+    grpc::ClientContext context;
+    v1::ScoreResponse response;
+    if (grpc::Status s = scoring->Score(&context, request, &response); !s.ok()) {
+      return Fail("Score", s);
+    }
+    for (const v1::ScoreResult& result : response.results()) {
+      std::printf("  (%s, \"%s\") = %.3f  [%s, %s%s]\n", result.query().component().c_str(),
+                  result.query().concept_text().c_str(), result.score(),
+                  v1::ScoreSource_Name(result.source()).c_str(), result.scorer().c_str(),
+                  result.neighbours_size() > 0
+                      ? absl::StrCat(", nearest: ", result.neighbours(0).component()).c_str()
+                      : "");
+    }
   }
 
-  std::printf("\n== calls whose implementation has not landed yet\n");
-  {
-    taaco::v1::ScoreRequest request;
-    auto* query = request.add_queries();
-    query->set_component_type(taaco::v1::COMPONENT_TYPE_OBJECT);
-    query->set_component("coffee");
-    query->set_concept_text("is a perishable item");
-    taaco::v1::ScoreResponse response;
-    grpc::ClientContext context;
-    std::printf("  ConceptScoring.Score    -> %s\n",
-                CodeName(scoring_stub->Score(&context, request, &response).error_code()).c_str());
+  const std::string data_dir = ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
+  const std::string persona_dir = absl::StrCat(data_dir, "/personas/", persona);
+  absl::StatusOr<std::string> preferences =
+      ReadFileToString(persona_dir + "/preferences.jsonl");
+  absl::StatusOr<std::string> concepts = ReadFileToString(persona_dir + "/all_concepts.json");
+  if (!preferences.ok() || !concepts.ok()) {
+    std::fprintf(stderr, "demo: cannot read %s\n", persona_dir.c_str());
+    return 1;
   }
+
+  std::printf("\n== feedback-ingest: ImportPersona(%s, first %d tasks) as user %s\n",
+              persona.c_str(), train_tasks, user.c_str());
+  const absl::Time import_start = absl::Now();
   {
-    auto stub = taaco::v1::FeedbackIngest::NewStub(Connect(feedback));
-    taaco::v1::GetVocabularyRequest request;
-    request.set_user_id("personaA");
-    taaco::v1::Vocabulary response;
+    v1::ImportPersonaRequest request;
+    request.set_user_id(user);
+    request.set_preferences_jsonl(*preferences);
+    request.set_all_concepts_json(*concepts);
+    request.set_max_tasks(train_tasks);
     grpc::ClientContext context;
-    std::printf("  FeedbackIngest.GetVocabulary -> %s\n",
-                CodeName(stub->GetVocabulary(&context, request, &response).error_code()).c_str());
+    v1::ImportPersonaResponse response;
+    if (grpc::Status s = feedback->ImportPersona(&context, request, &response); !s.ok()) {
+      return Fail("ImportPersona", s);
+    }
+    std::printf("  %d feedback records stored (%d new); retraining is triggered by "
+                "feedback-ingest\n",
+                response.feedback_ids_size(), response.imported());
   }
+
+  std::printf("\n== personalization: waiting for the model\n");
+  v1::ModelInfo info;
+  const absl::Time deadline = absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_wait_seconds));
+  while (true) {
+    grpc::ClientContext context;
+    v1::GetModelInfoRequest request;
+    request.set_user_id(user);
+    const grpc::Status s = personalization->GetModelInfo(&context, request, &info);
+    if (s.ok() && info.model_version() > 0 && info.feedback_count() == train_tasks &&
+        !info.training_in_progress()) {
+      break;
+    }
+    if (absl::Now() > deadline) {
+      std::fprintf(stderr, "demo: no model after %d s\n", absl::GetFlag(FLAGS_wait_seconds));
+      return 1;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+  }
+  std::printf("  model version %lld from %d feedback records, train loss %.3f, %.1f s "
+              "after the import\n",
+              static_cast<long long>(info.model_version()), info.feedback_count(),
+              info.train_loss(), absl::ToDoubleSeconds(absl::Now() - import_start));
+
+  // The held-out tasks, each in complete world states (one per preference
+  // level, irrelevant facts drawn at random), as a robot would see them.
+  absl::StatusOr<std::vector<TaskFeedback>> tasks = ParsePreferencesJsonl(*preferences);
+  absl::StatusOr<Vocabulary> vocabulary = ParseVocabularyJson(*concepts);
+  if (!tasks.ok() || !vocabulary.ok()) return 1;
+  const std::vector<TaskFeedback> held_out(tasks->begin() + std::min<size_t>(train_tasks, tasks->size()),
+                                           tasks->end());
+  absl::StatusOr<std::vector<Datapoint>> datapoints =
+      ExpandForTesting(held_out, *vocabulary, DefaultStateConflicts(), /*seed=*/7);
+  if (!datapoints.ok()) return 1;
+
+  v1::PredictBatchRequest batch;
+  batch.set_user_id(user);
+  batch.set_num_explanations(2);
+  for (const Datapoint& datapoint : *datapoints) {
+    v1::PredictItem* item = batch.add_items();
+    *item->mutable_task() = TaskToProto(datapoint.task);
+    for (size_t s = 0; s < datapoint.state.size(); ++s) {
+      v1::StateVariable* variable = item->mutable_state()->add_variables();
+      variable->set_name(vocabulary->state_variables[s]);
+      variable->set_value(datapoint.state[s] == StateValue::kTrue);
+    }
+  }
+  std::printf("\n== personalization: PredictBatch over the %zu held-out tasks (%d "
+              "situations)\n",
+              held_out.size(), batch.items_size());
+  v1::PredictBatchResponse predictions;
   {
-    auto stub = taaco::v1::Personalization::NewStub(Connect(personalization));
-    taaco::v1::PredictRequest request;
-    request.set_user_id("personaA");
-    request.mutable_task()->set_action("watering house plants");
-    taaco::v1::PredictResponse response;
     grpc::ClientContext context;
-    std::printf("  Personalization.Predict -> %s\n",
-                CodeName(stub->Predict(&context, request, &response).error_code()).c_str());
+    if (grpc::Status s = personalization->PredictBatch(&context, batch, &predictions);
+        !s.ok()) {
+      return Fail("PredictBatch", s);
+    }
   }
-  std::printf("\nThe model itself is measured offline by taaco-eval (see README).\n");
+  int correct = 0;
+  int explained = 0;
+  int with_explanation = 0;
+  std::map<std::string, int> by_adaptation;
+  for (int i = 0; i < predictions.responses_size(); ++i) {
+    const Datapoint& datapoint = (*datapoints)[i];
+    const v1::PredictResponse& answer = predictions.responses(i);
+    const bool right = answer.adaptation() == AdaptationToProto(datapoint.label);
+    correct += right ? 1 : 0;
+    ++by_adaptation[AdaptationText(answer.adaptation())];
+    if (datapoint.HasExplanation() && answer.explanations_size() > 0) {
+      ++with_explanation;
+      const v1::Explanation& top = answer.explanations(0);
+      bool hit = false;
+      if (top.has_concept_ref()) {
+        for (const ConceptPair& pair : datapoint.explanations) {
+          hit |= pair.item == top.concept_ref().component() &&
+                 pair.concept_text == top.concept_ref().concept_text();
+        }
+      } else if (datapoint.trigger_state >= 0) {
+        hit = vocabulary->state_variables[datapoint.trigger_state] == top.state_variable();
+      }
+      explained += hit ? 1 : 0;
+    }
+    if (i < absl::GetFlag(FLAGS_show)) {
+      std::vector<std::string> true_facts;
+      for (size_t s = 0; s < datapoint.state.size(); ++s) {
+        if (datapoint.state[s] == StateValue::kTrue) {
+          true_facts.push_back(vocabulary->state_variables[s]);
+        }
+      }
+      std::printf("\n  task: %s (%s)\n  state: %s\n", datapoint.task.action.c_str(),
+                  datapoint.task.activity.c_str(),
+                  true_facts.empty() ? "(nothing notable)"
+                                     : absl::StrJoin(true_facts, ", ").c_str());
+      std::printf("  robot: %-9s p=%.2f   person wants: %-9s %s\n",
+                  AdaptationText(answer.adaptation()),
+                  answer.probabilities(static_cast<int>(answer.adaptation()) - 1).probability(),
+                  AdaptationText(AdaptationToProto(datapoint.label)), right ? "ok" : "WRONG");
+      for (const v1::Explanation& explanation : answer.explanations()) {
+        std::printf("    because %s  (p=%.2f)\n", explanation.sentence().c_str(),
+                    explanation.probability());
+      }
+    }
+  }
+  std::printf("\n== result\n  prediction accuracy %.3f (%d of %d situations)\n",
+              static_cast<double>(correct) / predictions.responses_size(), correct,
+              predictions.responses_size());
+  if (with_explanation > 0) {
+    std::printf("  explanation accuracy %.3f (%d of %d explained situations)\n",
+                static_cast<double>(explained) / with_explanation, explained,
+                with_explanation);
+  }
+  std::printf("  model version %lld; estimated scores used: %s\n",
+              static_cast<long long>(predictions.responses(0).model_version()),
+              predictions.responses(0).used_estimated_scores() ? "yes" : "no");
   return 0;
 }

@@ -1,0 +1,261 @@
+#include "services/feedback_ingest/feedback_ingest_service.h"
+
+#include <chrono>
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/dataset_loader.h"
+#include "common/util/structured_log.h"
+#include "services/feedback_ingest/feedback_validation.h"
+
+namespace taaco {
+namespace {
+
+grpc::Status ToGrpc(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  return {static_cast<grpc::StatusCode>(status.code()), std::string(status.message())};
+}
+
+uint64_t Fnv1a(absl::string_view text) {
+  uint64_t hash = 1469598103934665603ULL;
+  for (unsigned char c : text) {
+    hash ^= c;
+    hash *= 1099511628211ULL;
+  }
+  return hash;
+}
+
+}  // namespace
+
+FeedbackIngestService::FeedbackIngestService(
+    FeedbackStore* store, RetrainScheduler* scheduler,
+    v1::Personalization::StubInterface* personalization)
+    : store_(store), scheduler_(scheduler), personalization_(personalization) {}
+
+grpc::Status FeedbackIngestService::SubmitFeedback(
+    grpc::ServerContext* /*context*/, const v1::SubmitFeedbackRequest* request,
+    v1::SubmitFeedbackResponse* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  absl::StatusOr<Vocabulary> vocabulary = store_->GetVocabulary(request->user_id());
+  if (!vocabulary.ok()) return ToGrpc(vocabulary.status());
+  v1::SubmitFeedbackRequest canonical;
+  if (absl::Status s = ValidateFeedback(*request, *vocabulary, &canonical); !s.ok()) {
+    return ToGrpc(s);
+  }
+  FeedbackStore::WriteJob job;
+  job.user_id = request->user_id();
+  job.submissions.push_back(std::move(canonical));
+  absl::StatusOr<FeedbackStore::WriteResult> result = store_->Write(std::move(job));
+  if (!result.ok()) return ToGrpc(result.status());
+  if (result->retrain_generation > 0) {
+    scheduler_->Notify(request->user_id(), result->retrain_generation);
+  }
+  response->set_feedback_id(result->submissions.front().feedback_id);
+  response->set_duplicate(result->submissions.front().duplicate);
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::ListFeedback(grpc::ServerContext* /*context*/,
+                                                 const v1::ListFeedbackRequest* request,
+                                                 v1::ListFeedbackResponse* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  int page_size = request->page_size() == 0 ? 100 : request->page_size();
+  if (page_size < 1 || page_size > 1000) {
+    return {grpc::StatusCode::INVALID_ARGUMENT, "page_size: must be 0-1000"};
+  }
+  int64_t after = 0;
+  if (!request->page_token().empty() &&
+      (!absl::SimpleAtoi(request->page_token(), &after) || after < 0)) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            "page_token: not a token from a previous response"};
+  }
+  absl::StatusOr<std::vector<v1::Feedback>> page =
+      store_->List(request->user_id(), after, page_size + 1);
+  if (!page.ok()) return ToGrpc(page.status());
+  const bool more = static_cast<int>(page->size()) > page_size;
+  if (more) page->resize(page_size);
+  for (v1::Feedback& record : *page) *response->add_feedback() = std::move(record);
+  if (more) {
+    response->set_next_page_token(
+        std::to_string(response->feedback(response->feedback_size() - 1).sequence()));
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::GetFeedback(grpc::ServerContext* /*context*/,
+                                                const v1::GetFeedbackRequest* request,
+                                                v1::Feedback* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  absl::StatusOr<v1::Feedback> record =
+      store_->Get(request->user_id(), request->feedback_id());
+  if (!record.ok()) return ToGrpc(record.status());
+  *response = std::move(*record);
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::DeleteFeedback(
+    grpc::ServerContext* /*context*/, const v1::DeleteFeedbackRequest* request,
+    v1::DeleteFeedbackResponse* /*response*/) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  absl::StatusOr<int64_t> generation =
+      store_->Delete(request->user_id(), request->feedback_id());
+  if (!generation.ok()) return ToGrpc(generation.status());
+  scheduler_->Notify(request->user_id(), *generation);
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::DeleteUser(grpc::ServerContext* /*context*/,
+                                               const v1::DeleteUserRequest* request,
+                                               v1::DeleteUserResponse* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  absl::StatusOr<FeedbackStore::DeletedUser> deleted =
+      store_->DeleteUser(request->user_id());
+  if (!deleted.ok()) return ToGrpc(deleted.status());
+  response->set_feedback_deleted(deleted->feedback_deleted);
+  // Delete the model now if personalization is reachable; otherwise the
+  // queued retrain (of a user with no feedback) removes it later.
+  if (personalization_ != nullptr) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    v1::DeleteModelRequest delete_request;
+    delete_request.set_user_id(request->user_id());
+    v1::DeleteModelResponse delete_response;
+    const grpc::Status status =
+        personalization_->DeleteModel(&context, delete_request, &delete_response);
+    response->set_model_deleted(status.ok() && delete_response.versions_deleted() > 0);
+  }
+  scheduler_->Notify(request->user_id(), deleted->retrain_generation);
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::AddConcept(grpc::ServerContext* /*context*/,
+                                               const v1::AddConceptRequest* request,
+                                               v1::Vocabulary* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  if (!ComponentTypeFromProto(request->definition().component_type()).ok()) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            "definition.component_type: unknown component type"};
+  }
+  const std::string& text = request->definition().concept_text();
+  if (text.size() > kMaxTextBytes || absl::StripAsciiWhitespace(text).empty()) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            absl::StrCat("definition.concept_text: must be 1-", kMaxTextBytes, " bytes")};
+  }
+  FeedbackStore::WriteJob job;
+  job.user_id = request->user_id();
+  job.add_concepts.push_back(request->definition());
+  job.add_concepts.back().set_concept_text(std::string(absl::StripAsciiWhitespace(text)));
+  absl::StatusOr<FeedbackStore::WriteResult> result = store_->Write(std::move(job));
+  if (!result.ok()) return ToGrpc(result.status());
+  if (result->retrain_generation > 0) {
+    scheduler_->Notify(request->user_id(), result->retrain_generation);
+  }
+  *response = VocabularyToProto(result->vocabulary);
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::GetVocabulary(grpc::ServerContext* /*context*/,
+                                                  const v1::GetVocabularyRequest* request,
+                                                  v1::Vocabulary* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  absl::StatusOr<Vocabulary> vocabulary = store_->GetVocabulary(request->user_id());
+  if (!vocabulary.ok()) return ToGrpc(vocabulary.status());
+  *response = VocabularyToProto(*vocabulary);
+  return grpc::Status::OK;
+}
+
+grpc::Status FeedbackIngestService::ImportPersona(
+    grpc::ServerContext* /*context*/, const v1::ImportPersonaRequest* request,
+    v1::ImportPersonaResponse* response) {
+  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
+    return ToGrpc(s);
+  }
+  if (request->max_tasks() < 0 || request->skip_tasks() < 0) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            request->max_tasks() < 0 ? "max_tasks: must be >= 0" : "skip_tasks: must be >= 0"};
+  }
+  absl::StatusOr<std::vector<TaskFeedback>> tasks =
+      ParsePreferencesJsonl(request->preferences_jsonl());
+  if (!tasks.ok()) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            absl::StrCat("preferences_jsonl: ", tasks.status().message())};
+  }
+  if (tasks->empty()) {
+    return {grpc::StatusCode::INVALID_ARGUMENT, "preferences_jsonl: no tasks"};
+  }
+  std::optional<Vocabulary> replacement;
+  if (!request->all_concepts_json().empty()) {
+    absl::StatusOr<Vocabulary> parsed = ParseVocabularyJson(request->all_concepts_json());
+    if (!parsed.ok()) {
+      return {grpc::StatusCode::INVALID_ARGUMENT,
+              absl::StrCat("all_concepts_json: ", parsed.status().message())};
+    }
+    replacement = *std::move(parsed);
+  }
+  absl::StatusOr<Vocabulary> current = store_->GetVocabulary(request->user_id());
+  if (!current.ok()) return ToGrpc(current.status());
+  const Vocabulary& vocabulary = replacement.has_value() ? *replacement : *current;
+
+  const size_t begin = std::min<size_t>(request->skip_tasks(), tasks->size());
+  const size_t end = request->max_tasks() == 0
+                         ? tasks->size()
+                         : std::min(tasks->size(), begin + request->max_tasks());
+  // Request ids derived from the file and position: importing again stores
+  // nothing new.
+  const uint64_t file_hash = Fnv1a(request->preferences_jsonl());
+  FeedbackStore::WriteJob job;
+  job.user_id = request->user_id();
+  job.replace_vocabulary = replacement;
+  for (size_t i = begin; i < end; ++i) {
+    v1::SubmitFeedbackRequest submission;
+    submission.set_user_id(request->user_id());
+    submission.set_client_request_id(absl::StrFormat("import-%016x-%d", file_hash, i));
+    TaskFeedbackToProto((*tasks)[i], submission.mutable_task(),
+                        submission.mutable_preferences());
+    v1::SubmitFeedbackRequest canonical;
+    if (absl::Status s = ValidateFeedback(submission, vocabulary, &canonical); !s.ok()) {
+      return {grpc::StatusCode::INVALID_ARGUMENT,
+              absl::StrCat("preferences_jsonl: task ", i + 1, ": ", s.message())};
+    }
+    job.submissions.push_back(std::move(canonical));
+  }
+  absl::StatusOr<FeedbackStore::WriteResult> result = store_->Write(std::move(job));
+  if (!result.ok()) return ToGrpc(result.status());
+  if (result->retrain_generation > 0) {
+    scheduler_->Notify(request->user_id(), result->retrain_generation);
+  }
+  for (const FeedbackStore::SubmitResult& stored : result->submissions) {
+    if (!stored.duplicate) response->set_imported(response->imported() + 1);
+    response->add_feedback_ids(stored.feedback_id);
+  }
+  Log(LogLevel::kInfo, "persona_imported",
+      {{"user_id", request->user_id()},
+       {"tasks", std::to_string(result->submissions.size())},
+       {"new", std::to_string(response->imported())}});
+  return grpc::Status::OK;
+}
+
+}  // namespace taaco

@@ -1,0 +1,55 @@
+#ifndef TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_INGEST_SERVICE_H_
+#define TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_INGEST_SERVICE_H_
+
+#include <memory>
+
+#include "services/feedback_ingest/feedback_store.h"
+#include "services/feedback_ingest/retrain_scheduler.h"
+#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "taaco/v1/personalization.grpc.pb.h"
+
+namespace taaco {
+
+// The caregiver-facing service: validates feedback, stores it durably, and
+// has the user's model retrained (debounced, via the outbox).
+class FeedbackIngestService final : public v1::FeedbackIngest::Service {
+ public:
+  // `personalization` may be null (no model deletion on DeleteUser beyond the
+  // queued retrain).
+  FeedbackIngestService(FeedbackStore* store, RetrainScheduler* scheduler,
+                        v1::Personalization::StubInterface* personalization);
+
+  grpc::Status SubmitFeedback(grpc::ServerContext* context,
+                              const v1::SubmitFeedbackRequest* request,
+                              v1::SubmitFeedbackResponse* response) override;
+  grpc::Status ListFeedback(grpc::ServerContext* context,
+                            const v1::ListFeedbackRequest* request,
+                            v1::ListFeedbackResponse* response) override;
+  grpc::Status GetFeedback(grpc::ServerContext* context,
+                           const v1::GetFeedbackRequest* request,
+                           v1::Feedback* response) override;
+  grpc::Status DeleteFeedback(grpc::ServerContext* context,
+                              const v1::DeleteFeedbackRequest* request,
+                              v1::DeleteFeedbackResponse* response) override;
+  grpc::Status DeleteUser(grpc::ServerContext* context,
+                          const v1::DeleteUserRequest* request,
+                          v1::DeleteUserResponse* response) override;
+  grpc::Status AddConcept(grpc::ServerContext* context,
+                          const v1::AddConceptRequest* request,
+                          v1::Vocabulary* response) override;
+  grpc::Status GetVocabulary(grpc::ServerContext* context,
+                             const v1::GetVocabularyRequest* request,
+                             v1::Vocabulary* response) override;
+  grpc::Status ImportPersona(grpc::ServerContext* context,
+                             const v1::ImportPersonaRequest* request,
+                             v1::ImportPersonaResponse* response) override;
+
+ private:
+  FeedbackStore* store_;
+  RetrainScheduler* scheduler_;
+  v1::Personalization::StubInterface* personalization_;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_INGEST_SERVICE_H_

@@ -1,0 +1,410 @@
+#include "services/feedback_ingest/feedback_store.h"
+
+#include <chrono>
+#include <random>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "services/feedback_ingest/feedback_validation.h"
+
+namespace taaco {
+namespace {
+
+const std::vector<std::string>& Migrations() {
+  static const auto* migrations = new std::vector<std::string>{
+      // 1: users, feedback, retrain outbox.
+      "CREATE TABLE users ("
+      "  user_id TEXT PRIMARY KEY, vocabulary BLOB NOT NULL,"
+      "  next_sequence INTEGER NOT NULL DEFAULT 1);"
+      "CREATE TABLE feedback ("
+      "  feedback_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
+      "  client_request_id TEXT NOT NULL, sequence INTEGER NOT NULL,"
+      "  record BLOB NOT NULL, received_unix_ms INTEGER NOT NULL,"
+      "  UNIQUE (user_id, client_request_id));"
+      "CREATE INDEX feedback_by_user ON feedback (user_id, sequence);"
+      "CREATE TABLE retrain_outbox ("
+      "  user_id TEXT PRIMARY KEY, generation INTEGER NOT NULL,"
+      "  requested_unix_ms INTEGER NOT NULL);",
+  };
+  return *migrations;
+}
+
+std::string NewFeedbackId() {
+  thread_local std::mt19937_64 rng(std::random_device{}() ^
+                                   std::hash<std::thread::id>()(std::this_thread::get_id()));
+  return absl::StrFormat("fb_%016x", rng());
+}
+
+int64_t NowMillis() { return absl::ToUnixMillis(absl::Now()); }
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<FeedbackStore>> FeedbackStore::Open(
+    const std::string& path, Vocabulary factory_vocabulary) {
+  absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
+      SqliteDatabase::Open(path, Migrations());
+  if (!database.ok()) return database.status();
+  std::unique_ptr<FeedbackStore> store(
+      new FeedbackStore(std::move(*database), std::move(factory_vocabulary)));
+  store->writer_ = std::thread([s = store.get()] { s->WriterLoop(); });
+  return store;
+}
+
+FeedbackStore::~FeedbackStore() {
+  {
+    absl::MutexLock lock(&queue_mutex_);
+    stopping_ = true;
+  }
+  writer_.join();
+}
+
+absl::StatusOr<FeedbackStore::WriteResult> FeedbackStore::Write(WriteJob job) {
+  QueuedJob queued;
+  queued.job = std::move(job);
+  {
+    absl::MutexLock lock(&queue_mutex_);
+    if (stopping_) return absl::UnavailableError("feedback store is shutting down");
+    queue_.push_back(&queued);
+  }
+  queued.done.WaitForNotification();
+  return std::move(queued.result);
+}
+
+void FeedbackStore::WriterLoop() {
+  while (true) {
+    std::vector<QueuedJob*> batch;
+    {
+      absl::MutexLock lock(&queue_mutex_);
+      queue_mutex_.Await(absl::Condition(
+          +[](FeedbackStore* s) ABSL_EXCLUSIVE_LOCKS_REQUIRED(s->queue_mutex_) {
+            return s->stopping_ || !s->queue_.empty();
+          },
+          this));
+      if (queue_.empty()) return;
+      // Everything that queued up while the last commit's fsync ran.
+      while (!queue_.empty() && batch.size() < 512) {
+        batch.push_back(queue_.front());
+        queue_.pop_front();
+      }
+    }
+    absl::MutexLock lock(&database_mutex_);
+    absl::Status status = database_->Begin();
+    if (status.ok()) {
+      for (QueuedJob* queued : batch) {
+        // A savepoint per job: one bad job fails alone, the rest commit.
+        if (absl::Status s = database_->Execute("SAVEPOINT job"); !s.ok()) {
+          status = s;
+          break;
+        }
+        absl::Status job_status = ApplyJob(*queued);
+        if (job_status.ok()) {
+          (void)database_->Execute("RELEASE job");
+        } else {
+          (void)database_->Execute("ROLLBACK TO job; RELEASE job");
+          queued->result = job_status;
+        }
+      }
+    }
+    if (status.ok()) status = database_->Commit();
+    if (!status.ok()) {
+      database_->Rollback();
+      for (QueuedJob* queued : batch) {
+        vocabularies_.erase(queued->job.user_id);  // reloads what was committed
+        queued->result = absl::UnavailableError(
+            absl::StrCat("feedback not stored: ", status.message()));
+      }
+    }
+    for (QueuedJob* queued : batch) queued->done.Notify();
+  }
+}
+
+absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(const std::string& user_id) {
+  if (auto it = vocabularies_.find(user_id); it != vocabularies_.end()) {
+    return it->second;
+  }
+  absl::StatusOr<SqliteStatement> select =
+      database_->Prepare("SELECT vocabulary FROM users WHERE user_id = ?1");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  Vocabulary vocabulary = factory_vocabulary_;
+  if (*row) {
+    v1::Vocabulary proto;
+    if (!proto.ParseFromString(select->ColumnBlob(0))) {
+      return absl::DataLossError(absl::StrCat("vocabulary of ", user_id, " is corrupt"));
+    }
+    vocabulary = VocabularyFromProto(proto);
+  }
+  vocabularies_[user_id] = vocabulary;
+  return vocabulary;
+}
+
+absl::Status FeedbackStore::StoreVocabulary(const std::string& user_id,
+                                            const Vocabulary& vocabulary) {
+  absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
+      "INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
+      " ON CONFLICT (user_id) DO UPDATE SET vocabulary = excluded.vocabulary");
+  if (!upsert.ok()) return upsert.status();
+  upsert->Bind(1, user_id).BindBlob(2, VocabularyToProto(vocabulary).SerializeAsString());
+  if (absl::Status s = upsert->Run(); !s.ok()) return s;
+  vocabularies_[user_id] = vocabulary;
+  return absl::OkStatus();
+}
+
+absl::StatusOr<int64_t> FeedbackStore::BumpRetrain(const std::string& user_id) {
+  absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
+      "INSERT INTO retrain_outbox (user_id, generation, requested_unix_ms)"
+      " VALUES (?1, 1, ?2) ON CONFLICT (user_id) DO UPDATE SET"
+      " generation = generation + 1, requested_unix_ms = excluded.requested_unix_ms"
+      " RETURNING generation");
+  if (!upsert.ok()) return upsert.status();
+  upsert->Bind(1, user_id).Bind(2, NowMillis());
+  absl::StatusOr<bool> row = upsert->Step();
+  if (!row.ok()) return row.status();
+  if (!*row) return absl::InternalError("outbox upsert returned nothing");
+  const int64_t generation = upsert->ColumnInt(0);
+  (void)upsert->Run();
+  return generation;
+}
+
+absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
+  WriteJob& job = queued.job;
+  WriteResult result;
+  absl::StatusOr<Vocabulary> vocabulary = LoadVocabulary(job.user_id);
+  if (!vocabulary.ok()) return vocabulary.status();
+  const Vocabulary before = *vocabulary;
+  auto fail = [&](absl::Status status) {
+    vocabularies_[job.user_id] = before;  // the savepoint rolls back the rows
+    return status;
+  };
+  Vocabulary current = job.replace_vocabulary.value_or(*vocabulary);
+  v1::SubmitFeedbackRequest concepts_only;
+  for (const v1::ConceptDefinition& definition : job.add_concepts) {
+    *concepts_only.add_new_concepts() = definition;
+  }
+  current = WithNewConcepts(current, concepts_only);
+  bool changed = job.replace_vocabulary.has_value() || !job.add_concepts.empty();
+
+  absl::StatusOr<SqliteStatement> find = database_->Prepare(
+      "SELECT feedback_id, sequence FROM feedback"
+      " WHERE user_id = ?1 AND client_request_id = ?2");
+  absl::StatusOr<SqliteStatement> insert = database_->Prepare(
+      "INSERT INTO feedback (feedback_id, user_id, client_request_id, sequence,"
+      " record, received_unix_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
+  absl::StatusOr<SqliteStatement> next = database_->Prepare(
+      "SELECT COALESCE(MAX(sequence), 0) + 1 FROM feedback WHERE user_id = ?1");
+  if (!find.ok() || !insert.ok() || !next.ok()) {
+    return fail(absl::InternalError("cannot prepare feedback statements"));
+  }
+  absl::flat_hash_map<std::string, SubmitResult> in_this_job;
+  for (const v1::SubmitFeedbackRequest& submission : job.submissions) {
+    if (auto it = in_this_job.find(submission.client_request_id());
+        it != in_this_job.end()) {
+      SubmitResult duplicate = it->second;
+      duplicate.duplicate = true;
+      result.submissions.push_back(duplicate);
+      continue;
+    }
+    find->Reset();
+    find->Bind(1, job.user_id).Bind(2, submission.client_request_id());
+    absl::StatusOr<bool> row = find->Step();
+    if (!row.ok()) return fail(row.status());
+    if (*row) {
+      result.submissions.push_back({find->ColumnText(0), find->ColumnInt(1), true});
+      continue;
+    }
+    next->Reset();
+    next->Bind(1, job.user_id);
+    absl::StatusOr<bool> has_next = next->Step();
+    if (!has_next.ok()) return fail(has_next.status());
+    const int64_t sequence = next->ColumnInt(0);
+    current = WithNewConcepts(current, submission);
+    changed = true;
+
+    v1::Feedback record;
+    record.set_feedback_id(NewFeedbackId());
+    record.set_user_id(job.user_id);
+    record.set_client_request_id(submission.client_request_id());
+    *record.mutable_task() = submission.task();
+    *record.mutable_preferences() = submission.preferences();
+    *record.mutable_new_concepts() = submission.new_concepts();
+    const int64_t now = NowMillis();
+    record.mutable_received_at()->set_seconds(now / 1000);
+    record.mutable_received_at()->set_nanos(static_cast<int>((now % 1000) * 1000000));
+    record.set_sequence(sequence);
+    insert->Reset();
+    insert->Bind(1, record.feedback_id())
+        .Bind(2, job.user_id)
+        .Bind(3, submission.client_request_id())
+        .Bind(4, sequence)
+        .BindBlob(5, record.SerializeAsString())
+        .Bind(6, now);
+    if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
+    SubmitResult stored{record.feedback_id(), sequence, false};
+    in_this_job[submission.client_request_id()] = stored;
+    result.submissions.push_back(stored);
+  }
+  if (changed) {
+    if (absl::Status s = StoreVocabulary(job.user_id, current); !s.ok()) return fail(s);
+    absl::StatusOr<int64_t> generation = BumpRetrain(job.user_id);
+    if (!generation.ok()) return fail(generation.status());
+    result.retrain_generation = *generation;
+  }
+  result.vocabulary = current;
+  queued.result = std::move(result);
+  return absl::OkStatus();
+}
+
+absl::StatusOr<Vocabulary> FeedbackStore::GetVocabulary(const std::string& user_id) {
+  absl::MutexLock lock(&database_mutex_);
+  return LoadVocabulary(user_id);
+}
+
+absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
+    const std::string& user_id, int64_t after, int limit) {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+      "SELECT record FROM feedback WHERE user_id = ?1 AND sequence > ?2"
+      " ORDER BY sequence LIMIT ?3");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id).Bind(2, after).Bind(3, static_cast<int64_t>(limit));
+  std::vector<v1::Feedback> out;
+  while (true) {
+    absl::StatusOr<bool> row = select->Step();
+    if (!row.ok()) return row.status();
+    if (!*row) break;
+    v1::Feedback record;
+    if (!record.ParseFromString(select->ColumnBlob(0))) {
+      return absl::DataLossError("corrupt feedback record");
+    }
+    out.push_back(std::move(record));
+  }
+  return out;
+}
+
+absl::StatusOr<v1::Feedback> FeedbackStore::Get(const std::string& user_id,
+                                                const std::string& feedback_id) {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+      "SELECT record FROM feedback WHERE user_id = ?1 AND feedback_id = ?2");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id).Bind(2, feedback_id);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  if (!*row) {
+    return absl::NotFoundError(
+        absl::StrCat("feedback_id: no feedback ", feedback_id, " for user ", user_id));
+  }
+  v1::Feedback record;
+  if (!record.ParseFromString(select->ColumnBlob(0))) {
+    return absl::DataLossError("corrupt feedback record");
+  }
+  return record;
+}
+
+absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
+                                              const std::string& feedback_id) {
+  absl::MutexLock lock(&database_mutex_);
+  if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+      "DELETE FROM feedback WHERE user_id = ?1 AND feedback_id = ?2 RETURNING 1");
+  if (!remove.ok()) {
+    database_->Rollback();
+    return remove.status();
+  }
+  remove->Bind(1, user_id).Bind(2, feedback_id);
+  absl::StatusOr<bool> row = remove->Step();
+  if (!row.ok() || !*row) {
+    database_->Rollback();
+    if (!row.ok()) return row.status();
+    return absl::NotFoundError(
+        absl::StrCat("feedback_id: no feedback ", feedback_id, " for user ", user_id));
+  }
+  (void)remove->Run();
+  absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
+  if (!generation.ok()) {
+    database_->Rollback();
+    return generation.status();
+  }
+  if (absl::Status s = database_->Commit(); !s.ok()) {
+    database_->Rollback();
+    return s;
+  }
+  return *generation;
+}
+
+absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
+    const std::string& user_id) {
+  absl::MutexLock lock(&database_mutex_);
+  if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  DeletedUser deleted;
+  absl::StatusOr<SqliteStatement> count =
+      database_->Prepare("SELECT count(*) FROM feedback WHERE user_id = ?1");
+  absl::StatusOr<SqliteStatement> remove_feedback =
+      database_->Prepare("DELETE FROM feedback WHERE user_id = ?1");
+  absl::StatusOr<SqliteStatement> remove_user =
+      database_->Prepare("DELETE FROM users WHERE user_id = ?1");
+  absl::Status status = count.status();
+  if (status.ok()) status = remove_feedback.status();
+  if (status.ok()) status = remove_user.status();
+  if (status.ok()) {
+    count->Bind(1, user_id);
+    absl::StatusOr<bool> row = count->Step();
+    status = row.status();
+    if (status.ok()) deleted.feedback_deleted = static_cast<int>(count->ColumnInt(0));
+  }
+  if (status.ok()) status = remove_feedback->Bind(1, user_id).Run();
+  if (status.ok()) status = remove_user->Bind(1, user_id).Run();
+  if (status.ok()) {
+    absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
+    status = generation.status();
+    if (status.ok()) deleted.retrain_generation = *generation;
+  }
+  if (status.ok()) status = database_->Commit();
+  if (!status.ok()) {
+    database_->Rollback();
+    return status;
+  }
+  vocabularies_.erase(user_id);
+  return deleted;
+}
+
+int64_t FeedbackStore::CountFeedback(const std::string& user_id) {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> count =
+      database_->Prepare("SELECT count(*) FROM feedback WHERE user_id = ?1");
+  if (!count.ok()) return 0;
+  count->Bind(1, user_id);
+  absl::StatusOr<bool> row = count->Step();
+  return row.ok() && *row ? count->ColumnInt(0) : 0;
+}
+
+absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>
+FeedbackStore::PendingRetrains() {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+      "SELECT user_id, generation FROM retrain_outbox ORDER BY requested_unix_ms");
+  if (!select.ok()) return select.status();
+  std::vector<PendingRetrain> out;
+  while (true) {
+    absl::StatusOr<bool> row = select->Step();
+    if (!row.ok()) return row.status();
+    if (!*row) break;
+    out.push_back({select->ColumnText(0), select->ColumnInt(1)});
+  }
+  return out;
+}
+
+absl::Status FeedbackStore::CompleteRetrain(const std::string& user_id,
+                                            int64_t generation) {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+      "DELETE FROM retrain_outbox WHERE user_id = ?1 AND generation <= ?2");
+  if (!remove.ok()) return remove.status();
+  return remove->Bind(1, user_id).Bind(2, generation).Run();
+}
+
+}  // namespace taaco

@@ -1,0 +1,121 @@
+#ifndef TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_STORE_H_
+#define TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_STORE_H_
+
+#include <cstdint>
+#include <deque>
+#include <memory>
+#include <optional>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
+#include "common/core/task_types.h"
+#include "common/storage/sqlite_database.h"
+#include "taaco/v1/feedback_ingest.pb.h"
+
+namespace taaco {
+
+// Durable feedback, vocabularies and the retrain outbox of feedback-ingest,
+// in one SQLite file. Writes are group-committed: concurrent submissions
+// are collected by one writer thread into a single transaction
+// (synchronous=FULL), and each caller returns only after that commit, so an
+// acknowledged submission is on disk and a thousand submissions a second
+// cost a few fsyncs, not a thousand. Thread-safe.
+class FeedbackStore {
+ public:
+  static absl::StatusOr<std::unique_ptr<FeedbackStore>> Open(
+      const std::string& path, Vocabulary factory_vocabulary);
+  ~FeedbackStore();
+
+  struct SubmitResult {
+    std::string feedback_id;
+    int64_t sequence = 0;
+    bool duplicate = false;
+  };
+
+  // One unit of work for the writer, applied in one transaction.
+  struct WriteJob {
+    std::string user_id;
+    // Replaces the vocabulary first (ImportPersona).
+    std::optional<Vocabulary> replace_vocabulary;
+    // Adds concepts (AddConcept), then each submission's new_concepts.
+    std::vector<v1::ConceptDefinition> add_concepts;
+    // Validated, canonical submissions.
+    std::vector<v1::SubmitFeedbackRequest> submissions;
+  };
+  struct WriteResult {
+    std::vector<SubmitResult> submissions;
+    Vocabulary vocabulary;  // after the job
+    int64_t retrain_generation = 0;  // 0 if nothing changed
+  };
+  // Blocks until the job is committed (or failed; then nothing of it is).
+  absl::StatusOr<WriteResult> Write(WriteJob job);
+
+  // The user's vocabulary: their own, or the factory default.
+  absl::StatusOr<Vocabulary> GetVocabulary(const std::string& user_id);
+
+  // Feedback oldest first, after sequence `after`, at most `limit`.
+  absl::StatusOr<std::vector<v1::Feedback>> List(const std::string& user_id,
+                                                 int64_t after, int limit);
+  absl::StatusOr<v1::Feedback> Get(const std::string& user_id,
+                                   const std::string& feedback_id);
+  // NOT_FOUND if absent. Queues a retrain; returns its generation.
+  absl::StatusOr<int64_t> Delete(const std::string& user_id,
+                                 const std::string& feedback_id);
+  struct DeletedUser {
+    int feedback_deleted = 0;
+    int64_t retrain_generation = 0;
+  };
+  // Feedback and vocabulary; queues a retrain (which removes the model).
+  absl::StatusOr<DeletedUser> DeleteUser(const std::string& user_id);
+  int64_t CountFeedback(const std::string& user_id);
+
+  // The outbox: users whose model must be retrained, with a generation that
+  // grows with every change, so a retrain that started before a change does
+  // not clear the entry the change made.
+  struct PendingRetrain {
+    std::string user_id;
+    int64_t generation = 0;
+  };
+  absl::StatusOr<std::vector<PendingRetrain>> PendingRetrains();
+  absl::Status CompleteRetrain(const std::string& user_id, int64_t generation);
+
+ private:
+  struct QueuedJob {
+    WriteJob job;
+    absl::StatusOr<WriteResult> result = absl::UnknownError("pending");
+    absl::Notification done;
+  };
+  FeedbackStore(std::unique_ptr<SqliteDatabase> database, Vocabulary factory)
+      : database_(std::move(database)), factory_vocabulary_(std::move(factory)) {}
+  void WriterLoop();
+  absl::Status ApplyJob(QueuedJob& queued)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  absl::StatusOr<Vocabulary> LoadVocabulary(const std::string& user_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  absl::Status StoreVocabulary(const std::string& user_id, const Vocabulary& vocabulary)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  absl::StatusOr<int64_t> BumpRetrain(const std::string& user_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+
+  absl::Mutex database_mutex_;
+  std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(database_mutex_);
+  const Vocabulary factory_vocabulary_;
+  // Vocabularies as committed, so validation needs no query.
+  absl::flat_hash_map<std::string, Vocabulary> vocabularies_
+      ABSL_GUARDED_BY(database_mutex_);
+
+  absl::Mutex queue_mutex_;
+  std::deque<QueuedJob*> queue_ ABSL_GUARDED_BY(queue_mutex_);
+  bool stopping_ ABSL_GUARDED_BY(queue_mutex_) = false;
+  std::thread writer_;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_STORE_H_

@@ -1,0 +1,57 @@
+#ifndef TAACO_SERVICES_PERSONALIZATION_MODEL_REGISTRY_H_
+#define TAACO_SERVICES_PERSONALIZATION_MODEL_REGISTRY_H_
+
+#include <list>
+#include <memory>
+#include <string>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "common/core/taaco_model.h"
+#include "services/personalization/model_store.h"
+
+namespace taaco {
+
+// A deserialized model ready to answer, with its metadata. Immutable:
+// Predict calls share it across threads; a retrain installs a new one.
+struct ServingModel {
+  std::unique_ptr<TaacoModel> model;
+  ModelMeta meta;
+};
+
+// Users' serving models: an LRU of at most `capacity` in memory, the rest
+// loaded on demand from the ModelStore. Install swaps a user's model
+// atomically; callers holding the old one finish with it.
+class ModelRegistry {
+ public:
+  ModelRegistry(ModelStore* store, size_t capacity);
+
+  // The user's newest model; NOT_FOUND if they have none.
+  absl::StatusOr<std::shared_ptr<const ServingModel>> Get(const std::string& user_id);
+  void Install(const std::string& user_id, std::shared_ptr<const ServingModel> model);
+  void Remove(const std::string& user_id);
+
+  size_t resident() const;
+  int64_t loads() const { return loads_.load(); }
+
+ private:
+  struct Entry {
+    std::shared_ptr<const ServingModel> model;
+    std::list<std::string>::iterator position;
+  };
+  void InsertLocked(const std::string& user_id, std::shared_ptr<const ServingModel> model)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+
+  ModelStore* store_;
+  size_t capacity_;
+  mutable absl::Mutex mutex_;
+  std::list<std::string> recency_ ABSL_GUARDED_BY(mutex_);  // most recent first
+  absl::flat_hash_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mutex_);
+  std::atomic<int64_t> loads_{0};
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_PERSONALIZATION_MODEL_REGISTRY_H_

@@ -1,0 +1,107 @@
+#include "services/personalization/model_store.h"
+
+#include "absl/strings/str_cat.h"
+
+namespace taaco {
+namespace {
+
+const std::vector<std::string>& Migrations() {
+  static const auto* migrations = new std::vector<std::string>{
+      // 1: model versions.
+      "CREATE TABLE models ("
+      "  user_id TEXT NOT NULL, version INTEGER NOT NULL, blob BLOB NOT NULL,"
+      "  feedback_count INTEGER NOT NULL, datapoints INTEGER NOT NULL,"
+      "  train_loss REAL NOT NULL, train_accuracy REAL NOT NULL,"
+      "  trained_unix_ms INTEGER NOT NULL, config TEXT NOT NULL,"
+      "  PRIMARY KEY (user_id, version));",
+  };
+  return *migrations;
+}
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(const std::string& path) {
+  absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
+      SqliteDatabase::Open(path, Migrations());
+  if (!database.ok()) return database.status();
+  return std::unique_ptr<ModelStore>(new ModelStore(std::move(*database)));
+}
+
+absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
+                                        const ModelRecord& record) {
+  absl::MutexLock lock(&mutex_);
+  if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  auto fail = [&](absl::Status status) {
+    database_->Rollback();
+    return status;
+  };
+  absl::StatusOr<SqliteStatement> next = database_->Prepare(
+      "SELECT COALESCE(MAX(version), 0) + 1 FROM models WHERE user_id = ?1");
+  if (!next.ok()) return fail(next.status());
+  next->Bind(1, user_id);
+  if (absl::StatusOr<bool> row = next->Step(); !row.ok()) return fail(row.status());
+  const int64_t version = next->ColumnInt(0);
+  absl::StatusOr<SqliteStatement> insert = database_->Prepare(
+      "INSERT INTO models (user_id, version, blob, feedback_count, datapoints,"
+      " train_loss, train_accuracy, trained_unix_ms, config)"
+      " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
+  if (!insert.ok()) return fail(insert.status());
+  insert->Bind(1, user_id)
+      .Bind(2, version)
+      .BindBlob(3, record.blob)
+      .Bind(4, static_cast<int64_t>(record.meta.feedback_count))
+      .Bind(5, static_cast<int64_t>(record.meta.datapoints))
+      .Bind(6, record.meta.train_loss)
+      .Bind(7, record.meta.train_accuracy)
+      .Bind(8, record.meta.trained_unix_ms)
+      .Bind(9, record.meta.config);
+  if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
+  absl::StatusOr<SqliteStatement> prune = database_->Prepare(
+      "DELETE FROM models WHERE user_id = ?1 AND version <= ?2");
+  if (!prune.ok()) return fail(prune.status());
+  prune->Bind(1, user_id).Bind(2, version - kKeptVersions);
+  if (absl::Status s = prune->Run(); !s.ok()) return fail(s);
+  if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
+  return version;
+}
+
+absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+      "SELECT version, blob, feedback_count, datapoints, train_loss, train_accuracy,"
+      " trained_unix_ms, config FROM models WHERE user_id = ?1"
+      " ORDER BY version DESC LIMIT 1");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  if (!*row) return std::nullopt;
+  ModelRecord record;
+  record.meta.version = select->ColumnInt(0);
+  record.blob = select->ColumnBlob(1);
+  record.meta.feedback_count = static_cast<int>(select->ColumnInt(2));
+  record.meta.datapoints = static_cast<int>(select->ColumnInt(3));
+  record.meta.train_loss = select->ColumnDouble(4);
+  record.meta.train_accuracy = select->ColumnDouble(5);
+  record.meta.trained_unix_ms = select->ColumnInt(6);
+  record.meta.config = select->ColumnText(7);
+  return record;
+}
+
+absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  absl::StatusOr<SqliteStatement> remove =
+      database_->Prepare("DELETE FROM models WHERE user_id = ?1 RETURNING version");
+  if (!remove.ok()) return remove.status();
+  remove->Bind(1, user_id);
+  int deleted = 0;
+  while (true) {
+    absl::StatusOr<bool> row = remove->Step();
+    if (!row.ok()) return row.status();
+    if (!*row) break;
+    ++deleted;
+  }
+  return deleted;
+}
+
+}  // namespace taaco

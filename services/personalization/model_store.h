@@ -1,0 +1,57 @@
+#ifndef TAACO_SERVICES_PERSONALIZATION_MODEL_STORE_H_
+#define TAACO_SERVICES_PERSONALIZATION_MODEL_STORE_H_
+
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "common/storage/sqlite_database.h"
+
+namespace taaco {
+
+// What is known about one trained model version besides its weights.
+struct ModelMeta {
+  int64_t version = 0;
+  int feedback_count = 0;
+  int datapoints = 0;
+  double train_loss = 0;
+  double train_accuracy = 0;
+  int64_t trained_unix_ms = 0;
+  std::string config;
+};
+
+struct ModelRecord {
+  ModelMeta meta;
+  std::string blob;  // TaacoModel::Serialize
+};
+
+// Model blobs per user and version in SQLite. A new version is written in
+// one transaction (so readers see the old or the new one, never half), and
+// only the newest kKeptVersions are kept. Thread-safe.
+class ModelStore {
+ public:
+  static constexpr int kKeptVersions = 2;
+
+  static absl::StatusOr<std::unique_ptr<ModelStore>> Open(const std::string& path);
+
+  // Stores `record` as the user's next version; returns that version.
+  absl::StatusOr<int64_t> Put(const std::string& user_id, const ModelRecord& record);
+  // The newest version, or nullopt.
+  absl::StatusOr<std::optional<ModelRecord>> Latest(const std::string& user_id);
+  // Deletes every version; returns how many there were.
+  absl::StatusOr<int> DeleteAll(const std::string& user_id);
+
+ private:
+  explicit ModelStore(std::unique_ptr<SqliteDatabase> database)
+      : database_(std::move(database)) {}
+  absl::Mutex mutex_;
+  std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(mutex_);
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_PERSONALIZATION_MODEL_STORE_H_

@@ -1,0 +1,374 @@
+#include "services/personalization/personalization_service.h"
+
+#include <chrono>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
+#include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/datapoint_expansion.h"
+#include "common/util/structured_log.h"
+#include "common/util/text_normalization.h"
+#include "services/personalization/remote_embedder.h"
+
+namespace taaco {
+namespace {
+
+grpc::Status ToGrpc(const absl::Status& status) {
+  if (status.ok()) return grpc::Status::OK;
+  return {static_cast<grpc::StatusCode>(status.code()), std::string(status.message())};
+}
+
+grpc::Status Invalid(const std::string& message) {
+  return {grpc::StatusCode::INVALID_ARGUMENT, message};
+}
+
+grpc::Status CheckUserId(const std::string& user_id) {
+  if (user_id.empty()) return Invalid("user_id: must not be empty");
+  if (user_id.size() > 256) return Invalid("user_id: at most 256 bytes");
+  return grpc::Status::OK;
+}
+
+grpc::Status CheckTask(const v1::Task& task, const std::string& prefix) {
+  auto blank = [](const std::string& text) { return NormalizeText(text).empty(); };
+  if (blank(task.action())) return Invalid(prefix + "task.action: must not be empty");
+  if (blank(task.activity())) return Invalid(prefix + "task.activity: must not be empty");
+  if (task.objects_size() == 0) return Invalid(prefix + "task.objects: at least one object");
+  if (task.locations_size() == 0) {
+    return Invalid(prefix + "task.locations: at least one location");
+  }
+  for (int i = 0; i < task.objects_size(); ++i) {
+    if (blank(task.objects(i))) {
+      return Invalid(absl::StrCat(prefix, "task.objects[", i, "]: must not be empty"));
+    }
+  }
+  for (int i = 0; i < task.locations_size(); ++i) {
+    if (blank(task.locations(i))) {
+      return Invalid(absl::StrCat(prefix, "task.locations[", i, "]: must not be empty"));
+    }
+  }
+  auto too_long = [](const std::string& text) { return text.size() > 1024; };
+  if (too_long(task.action()) || too_long(task.activity())) {
+    return Invalid(prefix + "task: texts are at most 1024 bytes");
+  }
+  for (const std::string& text : task.objects()) {
+    if (too_long(text)) return Invalid(prefix + "task.objects: at most 1024 bytes each");
+  }
+  for (const std::string& text : task.locations()) {
+    if (too_long(text)) return Invalid(prefix + "task.locations: at most 1024 bytes each");
+  }
+  return grpc::Status::OK;
+}
+
+std::chrono::system_clock::time_point DeadlineIn(absl::Duration duration) {
+  return std::chrono::system_clock::now() + absl::ToChronoMilliseconds(duration);
+}
+
+absl::Status FromGrpc(const grpc::Status& status, absl::string_view what) {
+  if (status.ok()) return absl::OkStatus();
+  // Any transport-level failure of a dependency is "try again later".
+  const bool down = status.error_code() == grpc::StatusCode::UNAVAILABLE ||
+                    status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+  return absl::Status(down ? absl::StatusCode::kUnavailable
+                           : static_cast<absl::StatusCode>(status.error_code()),
+                      absl::StrCat(what, ": ", status.error_message()));
+}
+
+}  // namespace
+
+PersonalizationService::PersonalizationService(PersonalizationOptions options,
+                                               ModelStore* store,
+                                               v1::ConceptScoring::StubInterface* scoring,
+                                               v1::FeedbackIngest::StubInterface* feedback)
+    : options_(std::move(options)),
+      store_(store),
+      scoring_(scoring),
+      feedback_(feedback),
+      predict_scores_(scoring, options_.scoring_deadline),
+      training_scores_(scoring, options_.training_scoring_deadline),
+      registry_(store, options_.max_resident_models),
+      training_([this](const std::string& user) { return TrainUser(user); },
+                options_.training_threads) {}
+
+absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
+    const std::string& user_id) {
+  const absl::Time start = absl::Now();
+  v1::Vocabulary vocabulary_proto;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineIn(absl::Seconds(10)));
+    v1::GetVocabularyRequest request;
+    request.set_user_id(user_id);
+    if (absl::Status s = FromGrpc(feedback_->GetVocabulary(&context, request, &vocabulary_proto),
+                                  "feedback-ingest GetVocabulary");
+        !s.ok()) {
+      return s;
+    }
+  }
+  std::vector<TaskFeedback> tasks;
+  std::string page_token;
+  do {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineIn(absl::Seconds(30)));
+    v1::ListFeedbackRequest request;
+    request.set_user_id(user_id);
+    request.set_page_size(1000);
+    request.set_page_token(page_token);
+    v1::ListFeedbackResponse page;
+    if (absl::Status s = FromGrpc(feedback_->ListFeedback(&context, request, &page),
+                                  "feedback-ingest ListFeedback");
+        !s.ok()) {
+      return s;
+    }
+    for (const v1::Feedback& record : page.feedback()) {
+      absl::StatusOr<TaskFeedback> task =
+          TaskFeedbackFromProto(record.task(), record.preferences());
+      if (!task.ok()) return task.status();
+      tasks.push_back(*std::move(task));
+    }
+    page_token = page.next_page_token();
+  } while (!page_token.empty());
+
+  v1::TrainResponse response;
+  response.set_feedback_count(static_cast<int>(tasks.size()));
+  if (tasks.empty()) {
+    // No feedback (withdrawn or deleted): no model may remain.
+    absl::StatusOr<int> deleted = store_->DeleteAll(user_id);
+    if (!deleted.ok()) return deleted.status();
+    registry_.Remove(user_id);
+    Log(LogLevel::kInfo, "model_removed", {{"user_id", user_id}});
+    return response;
+  }
+  const Vocabulary vocabulary = VocabularyFromProto(vocabulary_proto);
+  absl::StatusOr<std::vector<Datapoint>> datapoints = ExpandForTraining(tasks, vocabulary);
+  if (!datapoints.ok()) return datapoints.status();
+
+  absl::StatusOr<std::unique_ptr<RemoteEmbedder>> embedder =
+      RemoteEmbedder::Connect(scoring_, absl::Seconds(30));
+  if (!embedder.ok()) return embedder.status();
+  absl::StatusOr<std::unique_ptr<TaacoModel>> model =
+      TaacoModel::Create(options_.model_config, vocabulary, **embedder);
+  if (!model.ok()) return model.status();
+
+  std::vector<ConceptPair> pairs;
+  absl::flat_hash_set<std::string> seen;
+  for (const TaskFeedback& task : tasks) {
+    for (ConceptPair& pair : (*model)->RequiredScores(task.task)) {
+      const std::string key =
+          absl::StrCat(static_cast<int>(pair.type), "\x1f", NormalizeText(pair.item),
+                       "\x1f", NormalizeText(pair.concept_text));
+      if (seen.insert(key).second) pairs.push_back(std::move(pair));
+    }
+  }
+  absl::StatusOr<ScoreFetcher::Scores> scores =
+      training_scores_.Fetch(pairs, /*cache_only=*/false);
+  if (!scores.ok()) return scores.status();
+
+  absl::StatusOr<TrainingReport> report = (*model)->Train(*datapoints, scores->table);
+  if (!report.ok()) return report.status();
+
+  ModelRecord record;
+  record.blob = (*model)->Serialize();
+  record.meta.feedback_count = static_cast<int>(tasks.size());
+  record.meta.datapoints = report->datapoints;
+  record.meta.train_loss = report->final_loss;
+  record.meta.train_accuracy = report->train_accuracy;
+  record.meta.trained_unix_ms = absl::ToUnixMillis(absl::Now());
+  record.meta.config = options_.model_config.ToString();
+  absl::StatusOr<int64_t> version = store_->Put(user_id, record);
+  if (!version.ok()) return version.status();
+  record.meta.version = *version;
+
+  auto serving = std::make_shared<ServingModel>();
+  serving->model = std::move(*model);
+  serving->meta = record.meta;
+  registry_.Install(user_id, std::move(serving));
+
+  const double millis = absl::ToDoubleMilliseconds(absl::Now() - start);
+  response.set_model_version(*version);
+  response.set_train_loss(report->final_loss);
+  response.set_train_accuracy(report->train_accuracy);
+  response.set_datapoints(report->datapoints);
+  response.set_duration_ms(millis);
+  Log(LogLevel::kInfo, "model_trained",
+      {{"user_id", user_id},
+       {"version", std::to_string(*version)},
+       {"feedback", std::to_string(tasks.size())},
+       {"datapoints", std::to_string(report->datapoints)},
+       {"train_accuracy", std::to_string(report->train_accuracy)},
+       {"ms", std::to_string(static_cast<int64_t>(millis))}});
+  return response;
+}
+
+absl::StatusOr<std::shared_ptr<const ServingModel>> PersonalizationService::ModelFor(
+    const std::string& user_id) {
+  absl::StatusOr<std::shared_ptr<const ServingModel>> model = registry_.Get(user_id);
+  if (model.ok() || model.status().code() != absl::StatusCode::kNotFound) return model;
+  return absl::FailedPreconditionError(absl::StrCat(
+      "user ", user_id,
+      " has no trained model yet: submit feedback to feedback-ingest; a model is "
+      "trained from it automatically",
+      training_.InProgress(user_id) ? " (training is in progress now)" : ""));
+}
+
+grpc::Status PersonalizationService::PredictOne(const ServingModel& serving,
+                                                const v1::Task& task_proto,
+                                                const v1::WorldState& state_proto,
+                                                int num_explanations,
+                                                const std::string& prefix,
+                                                v1::PredictResponse* response) {
+  const TaacoModel& model = *serving.model;
+  const Vocabulary& vocabulary = model.vocabulary();
+  std::vector<StateValue> state(vocabulary.state_variables.size(), StateValue::kUnknown);
+  std::vector<bool> given(state.size(), false);
+  for (int i = 0; i < state_proto.variables_size(); ++i) {
+    const v1::StateVariable& variable = state_proto.variables(i);
+    const std::string name = NormalizeText(variable.name());
+    int index = -1;
+    for (size_t s = 0; s < vocabulary.state_variables.size(); ++s) {
+      if (NormalizeText(vocabulary.state_variables[s]) == name) index = static_cast<int>(s);
+    }
+    const std::string field = absl::StrCat(prefix, "state.variables[", i, "].name");
+    if (index < 0) {
+      return Invalid(absl::StrCat(field, ": \"", variable.name(),
+                                  "\" is not one of this user's state variables (",
+                                  absl::StrJoin(vocabulary.state_variables, ", "), ")"));
+    }
+    if (given[index]) return Invalid(absl::StrCat(field, ": listed twice"));
+    given[index] = true;
+    state[index] = variable.value() ? StateValue::kTrue : StateValue::kFalse;
+  }
+  const Task task = TaskFromProto(task_proto);
+  absl::StatusOr<ScoreFetcher::Scores> scores =
+      predict_scores_.Fetch(model.RequiredScores(task), options_.predict_cache_only);
+  if (!scores.ok()) return ToGrpc(scores.status());
+  absl::StatusOr<Prediction> prediction =
+      model.Predict(task, state, scores->table, num_explanations);
+  if (!prediction.ok()) return ToGrpc(prediction.status());
+
+  response->set_adaptation(AdaptationToProto(prediction->adaptation));
+  for (int c = 0; c < kNumAdaptations; ++c) {
+    v1::AdaptationProbability* probability = response->add_probabilities();
+    probability->set_adaptation(AdaptationToProto(static_cast<Adaptation>(c)));
+    probability->set_probability(prediction->probabilities[c]);
+  }
+  for (const ExplanationItem& item : prediction->explanations) {
+    v1::Explanation* explanation = response->add_explanations();
+    if (item.is_state) {
+      explanation->set_state_variable(item.state_variable);
+    } else {
+      *explanation->mutable_concept_ref() = ConceptPairToProto(item.pair);
+    }
+    explanation->set_probability(item.probability);
+    explanation->set_sentence(item.sentence);
+  }
+  response->set_model_version(serving.meta.version);
+  response->set_used_estimated_scores(scores->any_estimated);
+  return grpc::Status::OK;
+}
+
+grpc::Status PersonalizationService::Predict(grpc::ServerContext* /*context*/,
+                                             const v1::PredictRequest* request,
+                                             v1::PredictResponse* response) {
+  if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
+  if (grpc::Status s = CheckTask(request->task(), ""); !s.ok()) return s;
+  if (request->num_explanations() < 0 || request->num_explanations() > kMaxExplanations) {
+    return Invalid(absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
+  }
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving = ModelFor(request->user_id());
+  if (!serving.ok()) return ToGrpc(serving.status());
+  return PredictOne(**serving, request->task(), request->state(),
+                    std::max(1, request->num_explanations()), "", response);
+}
+
+grpc::Status PersonalizationService::PredictBatch(grpc::ServerContext* /*context*/,
+                                                  const v1::PredictBatchRequest* request,
+                                                  v1::PredictBatchResponse* response) {
+  if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
+  if (request->items_size() == 0) return Invalid("items: must not be empty");
+  if (request->items_size() > kMaxBatchItems) {
+    return Invalid(absl::StrCat("items: at most ", kMaxBatchItems));
+  }
+  if (request->num_explanations() < 0 || request->num_explanations() > kMaxExplanations) {
+    return Invalid(absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
+  }
+  for (int i = 0; i < request->items_size(); ++i) {
+    if (grpc::Status s = CheckTask(request->items(i).task(), absl::StrCat("items[", i, "]."));
+        !s.ok()) {
+      return s;
+    }
+  }
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving = ModelFor(request->user_id());
+  if (!serving.ok()) return ToGrpc(serving.status());
+  for (int i = 0; i < request->items_size(); ++i) {
+    v1::PredictResponse* one = response->add_responses();
+    if (grpc::Status s = PredictOne(**serving, request->items(i).task(),
+                                    request->items(i).state(),
+                                    std::max(1, request->num_explanations()),
+                                    absl::StrCat("items[", i, "]."), one);
+        !s.ok()) {
+      response->Clear();
+      return s;
+    }
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status PersonalizationService::Train(grpc::ServerContext* /*context*/,
+                                           const v1::TrainRequest* request,
+                                           v1::TrainResponse* response) {
+  if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
+  std::shared_ptr<TrainingQueue::Waiter> waiter = training_.Schedule(request->user_id());
+  if (request->wait()) {
+    absl::StatusOr<v1::TrainResponse> result = waiter->Wait();
+    if (!result.ok()) return ToGrpc(result.status());
+    *response = *std::move(result);
+    return grpc::Status::OK;
+  }
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
+      registry_.Get(request->user_id());
+  if (serving.ok()) {
+    response->set_model_version((*serving)->meta.version);
+    response->set_feedback_count((*serving)->meta.feedback_count);
+    response->set_datapoints((*serving)->meta.datapoints);
+  }
+  return grpc::Status::OK;
+}
+
+grpc::Status PersonalizationService::GetModelInfo(grpc::ServerContext* /*context*/,
+                                                  const v1::GetModelInfoRequest* request,
+                                                  v1::ModelInfo* response) {
+  if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
+  response->set_user_id(request->user_id());
+  response->set_training_in_progress(training_.InProgress(request->user_id()));
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
+      registry_.Get(request->user_id());
+  if (!serving.ok()) {
+    if (serving.status().code() == absl::StatusCode::kNotFound) return grpc::Status::OK;
+    return ToGrpc(serving.status());
+  }
+  const ModelMeta& meta = (*serving)->meta;
+  response->set_model_version(meta.version);
+  response->set_feedback_count(meta.feedback_count);
+  *response->mutable_vocabulary() = VocabularyToProto((*serving)->model->vocabulary());
+  response->mutable_last_trained()->set_seconds(meta.trained_unix_ms / 1000);
+  response->mutable_last_trained()->set_nanos(
+      static_cast<int>((meta.trained_unix_ms % 1000) * 1000000));
+  response->set_train_loss(meta.train_loss);
+  response->set_config(meta.config);
+  return grpc::Status::OK;
+}
+
+grpc::Status PersonalizationService::DeleteModel(grpc::ServerContext* /*context*/,
+                                                 const v1::DeleteModelRequest* request,
+                                                 v1::DeleteModelResponse* response) {
+  if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
+  absl::StatusOr<int> deleted = store_->DeleteAll(request->user_id());
+  if (!deleted.ok()) return ToGrpc(deleted.status());
+  registry_.Remove(request->user_id());
+  response->set_versions_deleted(*deleted);
+  return grpc::Status::OK;
+}
+
+}  // namespace taaco

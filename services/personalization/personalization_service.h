@@ -1,0 +1,80 @@
+#ifndef TAACO_SERVICES_PERSONALIZATION_PERSONALIZATION_SERVICE_H_
+#define TAACO_SERVICES_PERSONALIZATION_PERSONALIZATION_SERVICE_H_
+
+#include <memory>
+#include <string>
+
+#include "absl/status/statusor.h"
+#include "common/core/model_config.h"
+#include "services/personalization/model_registry.h"
+#include "services/personalization/model_store.h"
+#include "services/personalization/score_fetcher.h"
+#include "services/personalization/training_queue.h"
+#include "taaco/v1/concept_scoring.grpc.pb.h"
+#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "taaco/v1/personalization.grpc.pb.h"
+
+namespace taaco {
+
+struct PersonalizationOptions {
+  ModelConfig model_config = ModelConfig::Default();
+  size_t max_resident_models = 2000;
+  int training_threads = 1;
+  // Predict asks concept-scoring for cached scores only (misses estimated),
+  // so a robot never waits for an LLM.
+  bool predict_cache_only = false;
+  absl::Duration scoring_deadline = absl::Seconds(10);
+  absl::Duration training_scoring_deadline = absl::Seconds(120);
+};
+
+// Hosts every user's model. Feedback is read from feedback-ingest (the
+// single owner of feedback), scores and embeddings from concept-scoring;
+// models live in this service's own SQLite file.
+class PersonalizationService final : public v1::Personalization::Service {
+ public:
+  static constexpr int kMaxBatchItems = 256;
+  static constexpr int kMaxExplanations = 32;
+
+  PersonalizationService(PersonalizationOptions options, ModelStore* store,
+                         v1::ConceptScoring::StubInterface* scoring,
+                         v1::FeedbackIngest::StubInterface* feedback);
+
+  grpc::Status Predict(grpc::ServerContext* context, const v1::PredictRequest* request,
+                       v1::PredictResponse* response) override;
+  grpc::Status PredictBatch(grpc::ServerContext* context,
+                            const v1::PredictBatchRequest* request,
+                            v1::PredictBatchResponse* response) override;
+  grpc::Status Train(grpc::ServerContext* context, const v1::TrainRequest* request,
+                     v1::TrainResponse* response) override;
+  grpc::Status GetModelInfo(grpc::ServerContext* context,
+                            const v1::GetModelInfoRequest* request,
+                            v1::ModelInfo* response) override;
+  grpc::Status DeleteModel(grpc::ServerContext* context,
+                           const v1::DeleteModelRequest* request,
+                           v1::DeleteModelResponse* response) override;
+
+  // Trains now on the calling thread (TrainingQueue runs this).
+  absl::StatusOr<v1::TrainResponse> TrainUser(const std::string& user_id);
+
+  ModelRegistry& registry() { return registry_; }
+
+ private:
+  absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(const std::string& user_id);
+  grpc::Status PredictOne(const ServingModel& serving, const v1::Task& task,
+                          const v1::WorldState& state, int num_explanations,
+                          const std::string& field_prefix,
+                          v1::PredictResponse* response);
+
+  PersonalizationOptions options_;
+  ModelStore* store_;
+  v1::ConceptScoring::StubInterface* scoring_;
+  v1::FeedbackIngest::StubInterface* feedback_;
+  ScoreFetcher predict_scores_;
+  ScoreFetcher training_scores_;
+  ModelRegistry registry_;
+  TrainingQueue training_;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_PERSONALIZATION_PERSONALIZATION_SERVICE_H_

@@ -1,0 +1,53 @@
+#ifndef TAACO_SERVICES_PERSONALIZATION_SCORE_FETCHER_H_
+#define TAACO_SERVICES_PERSONALIZATION_SCORE_FETCHER_H_
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
+#include "absl/status/statusor.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
+#include "common/core/concept_score_table.h"
+#include "common/core/task_types.h"
+#include "taaco/v1/concept_scoring.grpc.pb.h"
+
+namespace taaco {
+
+// Concept scores from the concept-scoring service, one batched call per
+// need. Rated scores (cache or LLM) are immutable for a scorer, so they are
+// also kept in a bounded local map: a warm Predict makes no scoring call.
+// Estimates are never kept (a later LLM answer must replace them).
+class ScoreFetcher {
+ public:
+  ScoreFetcher(v1::ConceptScoring::StubInterface* stub, absl::Duration deadline,
+               size_t max_local_entries = 1 << 20);
+
+  struct Scores {
+    ConceptScoreTable table;
+    bool any_estimated = false;
+  };
+  // Scores for every pair. Pairs the LLM failed on are estimated instead
+  // (and flagged). UNAVAILABLE when concept-scoring cannot be reached.
+  absl::StatusOr<Scores> Fetch(const std::vector<ConceptPair>& pairs, bool cache_only);
+
+  int64_t local_hits() const { return local_hits_.load(); }
+
+ private:
+  absl::Status FetchRemote(const std::vector<const ConceptPair*>& pairs,
+                           bool cache_only, Scores& out);
+  static std::string Key(const ConceptPair& pair);
+
+  v1::ConceptScoring::StubInterface* stub_;
+  absl::Duration deadline_;
+  size_t max_local_entries_;
+  absl::Mutex mutex_;
+  absl::flat_hash_map<std::string, double> local_ ABSL_GUARDED_BY(mutex_);
+  std::atomic<int64_t> local_hits_{0};
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_PERSONALIZATION_SCORE_FETCHER_H_
