@@ -21,12 +21,8 @@ taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
   LIBS taaco_core taaco_test_support)
 taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
 
-add_library(taaco_service_test_support STATIC services/service_process.cc)
-target_include_directories(taaco_service_test_support PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(taaco_service_test_support PUBLIC absl::status absl::statusor absl::strings)
-
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
-  LIBS taaco_service_test_support taaco_proto grpc_standard_proto)
+  LIBS taaco_testing taaco_proto grpc_standard_proto)
 taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
   LIBS taaco_proto)
 # The binaries under test must be built before the test runs.
@@ -39,3 +35,8 @@ add_dependencies(eval_quick_test taaco-eval)
 
 taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock)
+
+taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
+  LIBS taaco_testing taaco_api taaco_core taaco_util GTest::gmock)
+add_dependencies(end_to_end_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

@@ -1,5 +1,6 @@
-# Test doubles shared by tests and benchmarks (never linked into services).
-add_library(taaco_testing STATIC fake_llm_server.cc)
+# Test doubles and harnesses shared by tests and benchmarks (never linked
+# into services).
+add_library(taaco_testing STATIC fake_llm_server.cc service_process.cc taaco_stack.cc)
 target_include_directories(taaco_testing PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_testing PUBLIC nlohmann_json::nlohmann_json Threads::Threads
   absl::status absl::statusor absl::strings absl::time absl::synchronization)

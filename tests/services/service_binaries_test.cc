@@ -11,7 +11,7 @@
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
-#include "tests/services/service_process.h"
+#include "common/testing/service_process.h"
 
 namespace taaco {
 namespace {

@@ -1,6 +1,9 @@
-#include "tests/services/service_process.h"
+#include "common/testing/service_process.h"
 
+#include <arpa/inet.h>
+#include <netinet/in.h>
 #include <signal.h>
+#include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -15,18 +18,25 @@
 namespace taaco::testing {
 
 absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
-    const std::string& binary, std::vector<std::string> extra_flags) {
+    const std::string& binary, std::vector<std::string> extra_flags,
+    const std::string& listen, const std::string& work_dir) {
   const char* bin_dir = std::getenv("TAACO_BIN_DIR");
   if (bin_dir == nullptr) {
     return absl::FailedPreconditionError("TAACO_BIN_DIR is not set");
   }
   const std::string path = absl::StrCat(bin_dir, "/", binary);
   std::unique_ptr<ServiceProcess> process(new ServiceProcess());
-  char pattern[] = "/tmp/taaco-service-XXXXXX";
-  if (mkdtemp(pattern) == nullptr) return absl::InternalError("mkdtemp failed");
-  process->work_dir_ = pattern;
+  if (work_dir.empty()) {
+    char pattern[] = "/tmp/taaco-service-XXXXXX";
+    if (mkdtemp(pattern) == nullptr) return absl::InternalError("mkdtemp failed");
+    process->work_dir_ = pattern;
+  } else {
+    process->work_dir_ = work_dir;
+    process->owns_work_dir_ = false;
+  }
   const std::string port_file = process->work_dir_ + "/port";
-  std::vector<std::string> args = {path, "--listen=127.0.0.1:0",
+  std::filesystem::remove(port_file);
+  std::vector<std::string> args = {path, "--listen=" + listen,
                                    "--port_file=" + port_file,
                                    "--db=" + process->work_dir_ + "/service.db"};
   args.insert(args.end(), extra_flags.begin(), extra_flags.end());
@@ -54,6 +64,26 @@ absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
   return absl::DeadlineExceededError(absl::StrCat(binary, " did not start"));
 }
 
+int ServiceProcess::ReserveFreePort() {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in address{};
+  address.sin_family = AF_INET;
+  address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
+  address.sin_port = 0;
+  bind(fd, reinterpret_cast<sockaddr*>(&address), sizeof(address));
+  socklen_t length = sizeof(address);
+  getsockname(fd, reinterpret_cast<sockaddr*>(&address), &length);
+  close(fd);
+  return ntohs(address.sin_port);
+}
+
+void ServiceProcess::Kill() {
+  if (pid_ < 0) return;
+  kill(pid_, SIGKILL);
+  waitpid(pid_, nullptr, 0);
+  pid_ = -1;
+}
+
 int ServiceProcess::Stop() {
   if (pid_ < 0) return -1;
   kill(pid_, SIGTERM);
@@ -68,8 +98,10 @@ ServiceProcess::~ServiceProcess() {
     kill(pid_, SIGKILL);
     waitpid(pid_, nullptr, 0);
   }
-  std::error_code ignored;
-  std::filesystem::remove_all(work_dir_, ignored);
+  if (owns_work_dir_) {
+    std::error_code ignored;
+    std::filesystem::remove_all(work_dir_, ignored);
+  }
 }
 
 }  // namespace taaco::testing

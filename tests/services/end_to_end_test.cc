@@ -1,0 +1,544 @@
+// The three service binaries on 127.0.0.1 with real SQLite files: feedback
+// in, retrained model, Predict out; durability, downstream failures,
+// concurrency and isolation between users.
+#include <atomic>
+#include <chrono>
+#include <filesystem>
+#include <set>
+#include <thread>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/datapoint_expansion.h"
+#include "common/core/dataset_loader.h"
+#include "common/core/hashed_ngram_embedder.h"
+#include "common/core/taaco_model.h"
+#include "common/testing/taaco_stack.h"
+#include "common/util/data_dir.h"
+#include "gmock/gmock.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "nlohmann/json.hpp"
+#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "taaco/v1/personalization.grpc.pb.h"
+
+namespace taaco {
+namespace {
+
+using ::taaco::testing::TaacoStack;
+using ::testing::HasSubstr;
+using Service = TaacoStack::Service;
+
+std::chrono::system_clock::time_point In(int seconds) {
+  return std::chrono::system_clock::now() + std::chrono::seconds(seconds);
+}
+
+struct Clients {
+  explicit Clients(const TaacoStack& stack)
+      : feedback(v1::FeedbackIngest::NewStub(grpc::CreateChannel(
+            stack.address(Service::kFeedback), grpc::InsecureChannelCredentials()))),
+        personalization(v1::Personalization::NewStub(grpc::CreateChannel(
+            stack.address(Service::kPersonalization), grpc::InsecureChannelCredentials()))) {}
+  std::unique_ptr<v1::FeedbackIngest::Stub> feedback;
+  std::unique_ptr<v1::Personalization::Stub> personalization;
+};
+
+// Polls until the user's serving model was trained from `feedback_count`
+// records and no training is pending.
+absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
+                                           const std::string& user, int feedback_count,
+                                           int timeout_seconds = 120) {
+  const absl::Time deadline = absl::Now() + absl::Seconds(timeout_seconds);
+  v1::ModelInfo info;
+  while (absl::Now() < deadline) {
+    grpc::ClientContext context;
+    context.set_deadline(In(5));
+    v1::GetModelInfoRequest request;
+    request.set_user_id(user);
+    if (stub.GetModelInfo(&context, request, &info).ok() && info.model_version() > 0 &&
+        info.feedback_count() == feedback_count && !info.training_in_progress()) {
+      return info;
+    }
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  return absl::DeadlineExceededError(
+      absl::StrCat("no model for ", user, " from ", feedback_count, " records; last: ",
+                   info.ShortDebugString()));
+}
+
+// A small vocabulary and task set built here, in the dataset's JSON forms.
+const char kSmallVocabulary[] = R"({
+  "input": {
+    "action": ["is noisy", "is quick to do"],
+    "activity": ["is a chore"],
+    "object": ["is sharp", "is fragile"],
+    "location": ["is outdoors"]
+  },
+  "context": ["user is asleep", "guests are present", "weekend"],
+  "output": ["do_now", "do_later", "remind", "no_action"]
+})";
+
+v1::SubmitFeedbackRequest SmallTask(const std::string& user, int index,
+                                    v1::Adaptation adaptation) {
+  static const char* const kObjects[] = {"knife", "glass", "towel", "scissors", "plate",
+                                         "broom"};
+  v1::SubmitFeedbackRequest request;
+  request.set_user_id(user);
+  request.set_client_request_id(absl::StrCat(user, "-task-", index));
+  v1::Task* task = request.mutable_task();
+  task->set_action(absl::StrCat("handling the ", kObjects[index % 6], " ", index));
+  task->set_activity("tidying up");
+  task->add_objects(kObjects[index % 6]);
+  task->add_locations(index % 2 == 0 ? "kitchen" : "garden");
+  v1::Preference* preference = request.add_preferences();
+  preference->set_adaptation(adaptation);
+  v1::ConceptRef* why = preference->add_explanations();
+  why->set_component_type(v1::COMPONENT_TYPE_OBJECT);
+  why->set_component(kObjects[index % 6]);
+  why->set_concept_text("is sharp");
+  return request;
+}
+
+grpc::Status Submit(v1::FeedbackIngest::Stub& stub, const v1::SubmitFeedbackRequest& request,
+                    v1::SubmitFeedbackResponse* response) {
+  grpc::ClientContext context;
+  context.set_deadline(In(10));
+  return stub.SubmitFeedback(&context, request, response);
+}
+
+// Gives `user` the small vocabulary (ImportPersona with one task).
+void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub, const std::string& user) {
+  v1::ImportPersonaRequest request;
+  request.set_user_id(user);
+  request.set_all_concepts_json(kSmallVocabulary);
+  request.set_preferences_jsonl(
+      R"({"action": "sweeping the porch", "activity": "tidying up", "object": ["broom"], )"
+      R"("location": ["garden"], "preferences": [{"action": "do now", "conditions": [], )"
+      R"("explanations": [["activity", "tidying up", "is a chore"]], "explanations_opposing": []}]})");
+  grpc::ClientContext context;
+  v1::ImportPersonaResponse response;
+  ASSERT_TRUE(stub.ImportPersona(&context, request, &response).ok());
+}
+
+
+class EndToEndTest : public ::testing::Test {
+ protected:
+  static std::string DataDir() { return ResolveDataDir(""); }
+
+  std::unique_ptr<TaacoStack> StartStack(bool import_scores,
+                                         std::vector<std::string> feedback_flags = {}) {
+    TaacoStack::Options options;
+    options.data_dir = DataDir();
+    if (import_scores) options.import_scores = DataDir() + "/concept_scores";
+    options.feedback_flags = std::move(feedback_flags);
+    options.feedback_flags.push_back("--retrain_quiet_ms=200");
+    absl::StatusOr<std::unique_ptr<TaacoStack>> stack = TaacoStack::Start(options);
+    EXPECT_TRUE(stack.ok()) << stack.status();
+    return stack.ok() ? std::move(*stack) : nullptr;
+  }
+};
+
+TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
+  std::unique_ptr<TaacoStack> stack = StartStack(/*import_scores=*/true);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  const std::string persona_dir = DataDir() + "/personas/personaA";
+  const std::string preferences = *ReadFileToString(persona_dir + "/preferences.jsonl");
+  const std::string concepts = *ReadFileToString(persona_dir + "/all_concepts.json");
+  constexpr int kTrainTasks = 40;
+  {
+    v1::ImportPersonaRequest request;
+    request.set_user_id("person-a");
+    request.set_preferences_jsonl(preferences);
+    request.set_all_concepts_json(concepts);
+    request.set_max_tasks(kTrainTasks);
+    grpc::ClientContext context;
+    v1::ImportPersonaResponse response;
+    ASSERT_TRUE(clients.feedback->ImportPersona(&context, request, &response).ok());
+    EXPECT_EQ(response.imported(), kTrainTasks);
+  }
+  absl::StatusOr<v1::ModelInfo> info =
+      WaitForModel(*clients.personalization, "person-a", kTrainTasks);
+  ASSERT_TRUE(info.ok()) << info.status();
+
+  // The same split trained in-process by the core library, as taaco-eval does.
+  const std::vector<TaskFeedback> tasks = *ParsePreferencesJsonl(preferences);
+  const Vocabulary vocabulary = *ParseVocabularyJson(concepts);
+  const std::vector<TaskFeedback> train(tasks.begin(), tasks.begin() + kTrainTasks);
+  const std::vector<TaskFeedback> test(tasks.begin() + kTrainTasks, tasks.end());
+  const std::vector<Datapoint> test_points =
+      *ExpandForTesting(test, vocabulary, DefaultStateConflicts(), 3);
+  const HashedNgramEmbedder embedder;
+  std::unique_ptr<TaacoModel> local =
+      *TaacoModel::Create(ModelConfig::Default(), vocabulary, embedder);
+  const ConceptScoreTable scores = *TaacoDataset(DataDir()).LoadScoreTable();
+  ASSERT_TRUE(local->Train(*ExpandForTraining(train, vocabulary), scores).ok());
+
+  v1::PredictBatchRequest batch;
+  batch.set_user_id("person-a");
+  for (const Datapoint& point : test_points) {
+    v1::PredictItem* item = batch.add_items();
+    *item->mutable_task() = TaskToProto(point.task);
+    for (size_t s = 0; s < point.state.size(); ++s) {
+      v1::StateVariable* variable = item->mutable_state()->add_variables();
+      variable->set_name(vocabulary.state_variables[s]);
+      variable->set_value(point.state[s] == StateValue::kTrue);
+    }
+  }
+  grpc::ClientContext context;
+  context.set_deadline(In(60));
+  v1::PredictBatchResponse predictions;
+  ASSERT_TRUE(clients.personalization->PredictBatch(&context, batch, &predictions).ok());
+  ASSERT_EQ(predictions.responses_size(), static_cast<int>(test_points.size()));
+  int service_correct = 0, local_correct = 0, agree = 0;
+  for (size_t i = 0; i < test_points.size(); ++i) {
+    const v1::PredictResponse& answer = predictions.responses(i);
+    absl::StatusOr<Prediction> expected =
+        local->Predict(test_points[i].task, test_points[i].state, scores);
+    ASSERT_TRUE(expected.ok());
+    service_correct += answer.adaptation() == AdaptationToProto(test_points[i].label);
+    local_correct += expected->adaptation == test_points[i].label;
+    agree += answer.adaptation() == AdaptationToProto(expected->adaptation);
+    EXPECT_EQ(answer.model_version(), info->model_version());
+    EXPECT_FALSE(answer.used_estimated_scores());  // every pair was imported
+    ASSERT_GE(answer.explanations_size(), 1);
+    EXPECT_FALSE(answer.explanations(0).sentence().empty());
+  }
+  const double service_accuracy = static_cast<double>(service_correct) / test_points.size();
+  const double local_accuracy = static_cast<double>(local_correct) / test_points.size();
+  std::cout << "held-out accuracy: service " << service_accuracy << ", core library "
+            << local_accuracy << ", agreement " << agree << "/" << test_points.size()
+            << "\n";
+  EXPECT_NEAR(service_accuracy, local_accuracy, 0.03);
+  EXPECT_GE(agree, static_cast<int>(0.95 * test_points.size()));
+  EXPECT_GT(service_accuracy, 0.55);
+}
+
+TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  GiveSmallVocabulary(*clients.feedback, "val");
+  const v1::SubmitFeedbackRequest good = SmallTask("val", 1, v1::ADAPTATION_DO_NOW);
+  struct Case {
+    std::function<void(v1::SubmitFeedbackRequest&)> mutate;
+    std::string field;
+  };
+  const std::vector<Case> cases = {
+      {[](auto& r) { r.set_user_id(""); }, "user_id"},
+      {[](auto& r) { r.set_client_request_id(""); }, "client_request_id"},
+      {[](auto& r) { r.mutable_task()->set_action("  "); }, "task.action"},
+      {[](auto& r) { r.mutable_task()->clear_activity(); }, "task.activity"},
+      {[](auto& r) { r.mutable_task()->clear_objects(); }, "task.objects"},
+      {[](auto& r) { r.mutable_task()->clear_locations(); }, "task.locations"},
+      {[](auto& r) { r.clear_preferences(); }, "preferences"},
+      {[](auto& r) { r.mutable_preferences(0)->set_adaptation(v1::ADAPTATION_UNSPECIFIED); },
+       "preferences[0].adaptation"},
+      {[](auto& r) { r.mutable_preferences(0)->add_conditions("user is on the moon"); },
+       "preferences[0].conditions[0]"},
+      {[](auto& r) {
+         r.mutable_preferences(0)->mutable_explanations(0)->set_component("sofa");
+       },
+       "preferences[0].explanations[0].component"},
+      {[](auto& r) {
+         r.mutable_preferences(0)->mutable_explanations(0)->set_concept_text("is purple");
+       },
+       "preferences[0].explanations[0].concept_text"},
+      {[](auto& r) {
+         r.mutable_preferences(0)->mutable_explanations(0)->set_component_type(
+             v1::COMPONENT_TYPE_UNSPECIFIED);
+       },
+       "preferences[0].explanations[0].component_type"},
+      {[](auto& r) { r.mutable_task()->set_action(std::string(10 << 20, 'a')); },
+       "task.action"},
+  };
+  for (const Case& c : cases) {
+    v1::SubmitFeedbackRequest request = good;
+    c.mutate(request);
+    v1::SubmitFeedbackResponse response;
+    const grpc::Status status = Submit(*clients.feedback, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.field;
+    EXPECT_TRUE(absl::StartsWith(status.error_message(), c.field + ":"))
+        << status.error_message() << " should name " << c.field;
+  }
+  // Only the import's one task is stored.
+  grpc::ClientContext context;
+  v1::ListFeedbackRequest list;
+  list.set_user_id("val");
+  v1::ListFeedbackResponse listed;
+  ASSERT_TRUE(clients.feedback->ListFeedback(&context, list, &listed).ok());
+  EXPECT_EQ(listed.feedback_size(), 1);
+
+  // A concept the request itself adds is accepted, and extends the vocabulary.
+  v1::SubmitFeedbackRequest with_new = good;
+  with_new.mutable_preferences(0)->mutable_explanations(0)->set_concept_text("is a tool");
+  v1::ConceptDefinition* definition = with_new.add_new_concepts();
+  definition->set_component_type(v1::COMPONENT_TYPE_OBJECT);
+  definition->set_concept_text("is a tool");
+  v1::SubmitFeedbackResponse response;
+  ASSERT_TRUE(Submit(*clients.feedback, with_new, &response).ok());
+  grpc::ClientContext vocabulary_context;
+  v1::GetVocabularyRequest vocabulary_request;
+  vocabulary_request.set_user_id("val");
+  v1::Vocabulary vocabulary;
+  ASSERT_TRUE(
+      clients.feedback->GetVocabulary(&vocabulary_context, vocabulary_request, &vocabulary).ok());
+  EXPECT_THAT(vocabulary.object_concepts(), ::testing::Contains("is a tool"));
+}
+
+TEST_F(EndToEndTest, RepeatedClientRequestIdStoresOnceAndBurstsRetrainOnceOrTwice) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  GiveSmallVocabulary(*clients.feedback, "burst");
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "burst", 1).ok());
+  // 20 submissions in a burst, each sent twice (a client retrying).
+  std::set<std::string> ids;
+  for (int i = 0; i < 20; ++i) {
+    const v1::SubmitFeedbackRequest request = SmallTask(
+        "burst", i, i % 2 == 0 ? v1::ADAPTATION_NO_ACTION : v1::ADAPTATION_DO_NOW);
+    v1::SubmitFeedbackResponse first, second;
+    ASSERT_TRUE(Submit(*clients.feedback, request, &first).ok());
+    ASSERT_TRUE(Submit(*clients.feedback, request, &second).ok());
+    EXPECT_FALSE(first.duplicate());
+    EXPECT_TRUE(second.duplicate());
+    EXPECT_EQ(first.feedback_id(), second.feedback_id());
+    ids.insert(first.feedback_id());
+  }
+  EXPECT_EQ(ids.size(), 20u);
+  absl::StatusOr<v1::ModelInfo> info = WaitForModel(*clients.personalization, "burst", 21);
+  ASSERT_TRUE(info.ok()) << info.status();
+  // Version 1 was the import's; the burst added one or two retrainings.
+  EXPECT_LE(info->model_version(), 3);
+}
+
+TEST_F(EndToEndTest, AcknowledgedFeedbackSurvivesKill9) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  constexpr int kWriters = 4;
+  for (int w = 0; w < kWriters; ++w) {
+    GiveSmallVocabulary(*clients.feedback, absl::StrCat("durable-", w));
+  }
+  absl::Mutex mutex;
+  std::map<std::string, std::string> acknowledged;  // client id -> feedback id
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> writers;
+  for (int w = 0; w < kWriters; ++w) {
+    writers.emplace_back([&, w] {
+      const std::string user = absl::StrCat("durable-", w);
+      for (int i = 0; !stop.load() && i < 100000; ++i) {
+        v1::SubmitFeedbackRequest request = SmallTask(user, i, v1::ADAPTATION_REMIND);
+        v1::SubmitFeedbackResponse response;
+        if (!Submit(*clients.feedback, request, &response).ok()) break;
+        absl::MutexLock lock(&mutex);
+        acknowledged[request.client_request_id()] = response.feedback_id();
+      }
+    });
+  }
+  absl::SleepFor(absl::Milliseconds(700));
+  stack->Kill(Service::kFeedback);
+  stop.store(true);
+  for (std::thread& writer : writers) writer.join();
+  ASSERT_GT(acknowledged.size(), 20u);
+  ASSERT_TRUE(stack->Restart(Service::kFeedback).ok());
+
+  std::map<std::string, std::string> stored;
+  for (int w = 0; w < kWriters; ++w) {
+    std::string token;
+    do {
+      grpc::ClientContext context;
+      context.set_deadline(In(10));
+      v1::ListFeedbackRequest request;
+      request.set_user_id(absl::StrCat("durable-", w));
+      request.set_page_size(1000);
+      request.set_page_token(token);
+      v1::ListFeedbackResponse page;
+      ASSERT_TRUE(clients.feedback->ListFeedback(&context, request, &page).ok());
+      for (const v1::Feedback& record : page.feedback()) {
+        if (absl::StartsWith(record.client_request_id(), "import-")) continue;
+        EXPECT_TRUE(stored.emplace(record.client_request_id(), record.feedback_id()).second)
+            << "stored twice: " << record.client_request_id();
+      }
+      token = page.next_page_token();
+    } while (!token.empty());
+  }
+  for (const auto& [client_id, feedback_id] : acknowledged) {
+    auto it = stored.find(client_id);
+    ASSERT_NE(it, stored.end()) << "acknowledged but lost: " << client_id;
+    EXPECT_EQ(it->second, feedback_id);
+  }
+  // Stored but maybe never acknowledged (the kill came mid-answer): a client
+  // retrying gets the original id, and nothing is stored twice.
+  std::cout << acknowledged.size() << " acknowledged, " << stored.size()
+            << " stored before kill -9\n";
+}
+
+TEST_F(EndToEndTest, DownstreamFailuresAreUnavailableAndRetrainingCatchesUp) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  GiveSmallVocabulary(*clients.feedback, "resilient");
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "resilient", 1).ok());
+
+  // concept-scoring down: a Predict needing new scores is UNAVAILABLE, and
+  // feedback is still accepted.
+  ASSERT_EQ(stack->Stop(Service::kScoring), 0);
+  {
+    v1::PredictRequest request;
+    request.set_user_id("resilient");
+    *request.mutable_task() = SmallTask("resilient", 99, v1::ADAPTATION_DO_NOW).task();
+    request.mutable_task()->set_action("a task never seen before");
+    grpc::ClientContext context;
+    context.set_deadline(In(20));
+    v1::PredictResponse response;
+    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE);
+    EXPECT_THAT(status.error_message(), HasSubstr("concept-scoring"));
+  }
+  v1::SubmitFeedbackResponse submitted;
+  ASSERT_TRUE(Submit(*clients.feedback, SmallTask("resilient", 1, v1::ADAPTATION_DO_NOW),
+                     &submitted)
+                  .ok());
+  // personalization down too: feedback is still acknowledged.
+  ASSERT_EQ(stack->Stop(Service::kPersonalization), 0);
+  ASSERT_TRUE(Submit(*clients.feedback, SmallTask("resilient", 2, v1::ADAPTATION_DO_NOW),
+                     &submitted)
+                  .ok());
+  absl::SleepFor(absl::Seconds(1));  // retrain attempts fail meanwhile
+  ASSERT_TRUE(stack->Restart(Service::kScoring).ok());
+  ASSERT_TRUE(stack->Restart(Service::kPersonalization).ok());
+  // Nobody submits anything now: the outbox alone brings the model up to date.
+  absl::StatusOr<v1::ModelInfo> info =
+      WaitForModel(*clients.personalization, "resilient", 3, /*timeout_seconds=*/90);
+  ASSERT_TRUE(info.ok()) << info.status();
+}
+
+TEST_F(EndToEndTest, ManyUsersAtOnceNeverSeeEachOthersModels) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  constexpr int kUsers = 6;
+  constexpr int kTasks = 10;
+  auto wanted = [](int u) {
+    return u % 2 == 0 ? v1::ADAPTATION_DO_NOW : v1::ADAPTATION_NO_ACTION;
+  };
+  std::vector<std::thread> threads;
+  for (int u = 0; u < kUsers; ++u) {
+    threads.emplace_back([&, u] {
+      const std::string user = absl::StrCat("user-", u);
+      GiveSmallVocabulary(*clients.feedback, user);
+      for (int i = 0; i < kTasks; ++i) {
+        v1::SubmitFeedbackRequest request = SmallTask(user, i, wanted(u));
+        request.mutable_preferences(0)->clear_explanations();
+        v1::ConceptDefinition* mine = request.add_new_concepts();
+        mine->set_component_type(v1::COMPONENT_TYPE_ACTION);
+        mine->set_concept_text(absl::StrCat("matters to user ", u));
+        v1::SubmitFeedbackResponse response;
+        EXPECT_TRUE(Submit(*clients.feedback, request, &response).ok());
+      }
+    });
+  }
+  for (std::thread& thread : threads) thread.join();
+  threads.clear();
+  for (int u = 0; u < kUsers; ++u) {
+    absl::StatusOr<v1::ModelInfo> info =
+        WaitForModel(*clients.personalization, absl::StrCat("user-", u), kTasks + 1);
+    ASSERT_TRUE(info.ok()) << info.status();
+    // The user's own concept, and nobody else's.
+    for (int other = 0; other < kUsers; ++other) {
+      const bool has = std::count(info->vocabulary().action_concepts().begin(),
+                                  info->vocabulary().action_concepts().end(),
+                                  absl::StrCat("matters to user ", other)) > 0;
+      EXPECT_EQ(has, other == u) << "user " << u << " vocabulary vs user " << other;
+    }
+  }
+  // Concurrent Predicts for everyone, while more feedback arrives.
+  std::atomic<int> right{0}, total{0};
+  for (int u = 0; u < kUsers; ++u) {
+    threads.emplace_back([&, u] {
+      for (int i = 0; i < 20; ++i) {
+        v1::PredictRequest request;
+        request.set_user_id(absl::StrCat("user-", u));
+        *request.mutable_task() = SmallTask("x", i % kTasks, wanted(u)).task();
+        v1::StateVariable* asleep = request.mutable_state()->add_variables();
+        asleep->set_name("weekend");
+        asleep->set_value(i % 2 == 0);
+        grpc::ClientContext context;
+        context.set_deadline(In(20));
+        v1::PredictResponse response;
+        const grpc::Status status =
+            clients.personalization->Predict(&context, request, &response);
+        ASSERT_TRUE(status.ok()) << status.error_message();
+        total.fetch_add(1);
+        right.fetch_add(response.adaptation() == wanted(u) ? 1 : 0);
+      }
+    });
+    threads.emplace_back([&, u] {
+      v1::SubmitFeedbackResponse response;
+      EXPECT_TRUE(Submit(*clients.feedback,
+                         SmallTask(absl::StrCat("user-", u), 50, wanted(u)), &response)
+                      .ok());
+    });
+  }
+  for (std::thread& thread : threads) thread.join();
+  // Each user's model answers with that user's own preference.
+  EXPECT_GE(right.load(), total.load() * 9 / 10) << right.load() << "/" << total.load();
+}
+
+TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  v1::PredictRequest request;
+  request.set_user_id("nobody");
+  *request.mutable_task() = SmallTask("nobody", 1, v1::ADAPTATION_DO_NOW).task();
+  {
+    grpc::ClientContext context;
+    v1::PredictResponse response;
+    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+    EXPECT_THAT(status.error_message(), HasSubstr("no trained model"));
+  }
+  GiveSmallVocabulary(*clients.feedback, "somebody");
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "somebody", 1).ok());
+  request.set_user_id("somebody");
+  v1::StateVariable* variable = request.mutable_state()->add_variables();
+  variable->set_name("user is on the moon");
+  {
+    grpc::ClientContext context;
+    v1::PredictResponse response;
+    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(status.error_message(), HasSubstr("state.variables[0].name"));
+  }
+  request.mutable_state()->clear_variables();
+  request.mutable_task()->clear_objects();
+  {
+    grpc::ClientContext context;
+    v1::PredictResponse response;
+    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_THAT(status.error_message(), HasSubstr("task.objects"));
+  }
+  // Deleting the user removes feedback, vocabulary and model.
+  grpc::ClientContext context;
+  v1::DeleteUserRequest delete_request;
+  delete_request.set_user_id("somebody");
+  v1::DeleteUserResponse deleted;
+  ASSERT_TRUE(clients.feedback->DeleteUser(&context, delete_request, &deleted).ok());
+  EXPECT_EQ(deleted.feedback_deleted(), 1);
+  EXPECT_TRUE(deleted.model_deleted());
+  *request.mutable_task() = SmallTask("somebody", 1, v1::ADAPTATION_DO_NOW).task();
+  grpc::ClientContext predict_context;
+  v1::PredictResponse response;
+  EXPECT_EQ(clients.personalization->Predict(&predict_context, request, &response).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+}  // namespace
+}  // namespace taaco
