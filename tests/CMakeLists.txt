@@ -27,7 +27,7 @@ taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
   LIBS taaco_proto)
 # The binaries under test must be built before the test runs.
 add_dependencies(service_binaries_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
 
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
   LIBS nlohmann_json::nlohmann_json)
@@ -39,4 +39,4 @@ taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_testing taaco_api taaco_core taaco_util GTest::gmock)
 add_dependencies(end_to_end_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)

@@ -1,2 +1,3 @@
 add_subdirectory(eval)
 add_subdirectory(demo)
+add_subdirectory(grpc_call)

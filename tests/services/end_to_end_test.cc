@@ -1,6 +1,8 @@
 // The three service binaries on 127.0.0.1 with real SQLite files: feedback
 // in, retrained model, Predict out; durability, downstream failures,
 // concurrency and isolation between users.
+#include <sys/wait.h>
+
 #include <atomic>
 #include <chrono>
 #include <filesystem>
@@ -538,6 +540,67 @@ TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
   v1::PredictResponse response;
   EXPECT_EQ(clients.personalization->Predict(&predict_context, request, &response).error_code(),
             grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+// Runs taaco-grpc-call (schema from reflection only) and returns its stdout.
+std::string RunReflectionClient(const std::string& args, int* exit_code) {
+  const std::string command =
+      absl::StrCat(std::getenv("TAACO_BIN_DIR"), "/taaco-grpc-call ", args, " 2>&1");
+  FILE* pipe = popen(command.c_str(), "r");
+  std::string output;
+  char buffer[4096];
+  while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) output.append(buffer, n);
+  *exit_code = WEXITSTATUS(pclose(pipe));
+  return output;
+}
+
+TEST_F(EndToEndTest, AReflectionOnlyClientCanSubmitFeedbackAndPredict) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  GiveSmallVocabulary(*clients.feedback, "json-user");
+  int code = 0;
+  const std::string listed =
+      RunReflectionClient(stack->address(Service::kPersonalization) + " list", &code);
+  ASSERT_EQ(code, 0) << listed;
+  EXPECT_THAT(listed, HasSubstr("taaco.v1.Personalization"));
+  EXPECT_THAT(listed, HasSubstr("grpc.health.v1.Health"));
+
+  const std::string submit = R"('{"userId": "json-user", "clientRequestId": "json-1",
+      "task": {"action": "sharpening the knife", "activity": "tidying up",
+               "objects": ["knife"], "locations": ["kitchen"]},
+      "preferences": [{"adaptation": "ADAPTATION_NO_ACTION", "explanations": [
+          {"componentType": "COMPONENT_TYPE_OBJECT", "component": "knife",
+           "conceptText": "is sharp"}]}]}')";
+  const std::string submitted = RunReflectionClient(
+      stack->address(Service::kFeedback) + " taaco.v1.FeedbackIngest/SubmitFeedback " + submit,
+      &code);
+  ASSERT_EQ(code, 0) << submitted;
+  const nlohmann::json ack = nlohmann::json::parse(submitted);
+  EXPECT_TRUE(absl::StartsWith(ack.value("feedbackId", ""), "fb_")) << submitted;
+
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "json-user", 2).ok());
+  const std::string predict = R"('{"userId": "json-user", "numExplanations": 2,
+      "task": {"action": "sharpening the knife", "activity": "tidying up",
+               "objects": ["knife"], "locations": ["kitchen"]},
+      "state": {"variables": [{"name": "weekend", "value": true}]}}')";
+  const std::string predicted = RunReflectionClient(
+      stack->address(Service::kPersonalization) + " taaco.v1.Personalization/Predict " + predict,
+      &code);
+  ASSERT_EQ(code, 0) << predicted;
+  const nlohmann::json answer = nlohmann::json::parse(predicted);
+  EXPECT_TRUE(answer.contains("adaptation")) << predicted;
+  EXPECT_EQ(answer["probabilities"].size(), 4u);
+  EXPECT_EQ(answer["explanations"].size(), 2u);
+  EXPECT_FALSE(answer["explanations"][0].value("sentence", "").empty());
+
+  // Errors come back as the gRPC status, readable.
+  const std::string bad = RunReflectionClient(
+      stack->address(Service::kPersonalization) +
+          R"( taaco.v1.Personalization/Predict '{"userId": ""}')",
+      &code);
+  EXPECT_NE(code, 0);
+  EXPECT_THAT(bad, HasSubstr("user_id"));
 }
 
 }  // namespace

@@ -169,12 +169,12 @@ TEST(ConceptScoringBinary, EmbedAnswersAndRejectsBadInput) {
     EXPECT_NE(status.error_message().find("texts[0]"), std::string::npos);
   }
   {
-    // Not built yet: honest UNIMPLEMENTED rather than a fake answer.
     grpc::ClientContext context;
     v1::ScoreRequest request;
     v1::ScoreResponse response;
-    EXPECT_EQ(stub->Score(&context, request, &response).error_code(),
-              grpc::StatusCode::UNIMPLEMENTED);
+    const grpc::Status status = stub->Score(&context, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+    EXPECT_NE(status.error_message().find("queries"), std::string::npos);
   }
   EXPECT_EQ((*process)->Stop(), 0);
 }
