@@ -40,3 +40,9 @@ taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_testing taaco_api taaco_core taaco_util GTest::gmock)
 add_dependencies(end_to_end_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
+
+# docker-compose.yml and the Dockerfile, validated without a Docker engine.
+add_test(NAME deploy_config_check
+  COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_deploy.py)
+set_tests_properties(deploy_config_check PROPERTIES
+  ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")

@@ -1,0 +1,57 @@
+# One build image for all three services; one small runtime image per
+# service (select with --target). Build from the repository root:
+#   docker build -f docker/Dockerfile --target concept-scoring -t taaco/concept-scoring .
+FROM debian:bookworm AS build
+RUN apt-get update \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
+      build-essential cmake pkg-config \
+      libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
+      libabsl-dev libeigen3-dev libcurl4-openssl-dev libsqlite3-dev \
+      libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev grpc-proto \
+ && rm -rf /var/lib/apt/lists/*
+WORKDIR /src
+COPY CMakeLists.txt ./
+COPY proto proto
+COPY common common
+COPY services services
+COPY tools tools
+COPY bench bench
+COPY tests tests
+# Portable binaries: the image may run on another CPU than it was built on.
+RUN cmake -S . -B build -DCMAKE_BUILD_TYPE=Release -DTAACO_NATIVE=OFF \
+ && cmake --build build -j"$(nproc)" --target \
+      taaco-concept-scoring taaco-personalization taaco-feedback-ingest \
+      taaco-health-probe taaco-grpc-call
+
+FROM debian:bookworm-slim AS runtime
+RUN apt-get update \
+ && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
+      libgrpc++1.51 libprotobuf32 libabsl20220623 libsqlite3-0 libcurl4 ca-certificates \
+ && rm -rf /var/lib/apt/lists/* \
+ && useradd --system --uid 10001 --home-dir /var/lib/taaco taaco \
+ && mkdir -p /var/lib/taaco && chown taaco /var/lib/taaco
+COPY --from=build /src/build/bin/taaco-health-probe /src/build/bin/taaco-grpc-call /usr/local/bin/
+USER taaco
+WORKDIR /var/lib/taaco
+VOLUME ["/var/lib/taaco"]
+
+FROM runtime AS concept-scoring
+COPY --from=build /src/build/bin/taaco-concept-scoring /usr/local/bin/
+EXPOSE 50051
+HEALTHCHECK --interval=10s --timeout=5s --retries=3 \
+  CMD ["taaco-health-probe", "127.0.0.1:50051", "taaco.v1.ConceptScoring"]
+ENTRYPOINT ["taaco-concept-scoring", "--listen=0.0.0.0:50051", "--db=/var/lib/taaco/concept_scoring.db"]
+
+FROM runtime AS personalization
+COPY --from=build /src/build/bin/taaco-personalization /usr/local/bin/
+EXPOSE 50052
+HEALTHCHECK --interval=10s --timeout=5s --retries=3 \
+  CMD ["taaco-health-probe", "127.0.0.1:50052", "taaco.v1.Personalization"]
+ENTRYPOINT ["taaco-personalization", "--listen=0.0.0.0:50052", "--db=/var/lib/taaco/personalization.db"]
+
+FROM runtime AS feedback-ingest
+COPY --from=build /src/build/bin/taaco-feedback-ingest /usr/local/bin/
+EXPOSE 50053
+HEALTHCHECK --interval=10s --timeout=5s --retries=3 \
+  CMD ["taaco-health-probe", "127.0.0.1:50053", "taaco.v1.FeedbackIngest"]
+ENTRYPOINT ["taaco-feedback-ingest", "--listen=0.0.0.0:50053", "--db=/var/lib/taaco/feedback_ingest.db"]

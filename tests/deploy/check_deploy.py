@@ -1,0 +1,131 @@
+#!/usr/bin/env python3
+"""Validates deploy/docker-compose.yml and docker/Dockerfile without a Docker
+engine: the compose file must pass `docker-compose config`, point at real
+Dockerfile stages, pass only flags the binaries accept, health-check with the
+gRPC health service, and keep each SQLite file on a volume; the Dockerfile's
+runtime stage must install every shared library the binaries load."""
+import os
+import re
+import subprocess
+import sys
+
+import yaml
+
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
+BIN = os.environ.get("TAACO_BIN_DIR", os.path.join(ROOT, "build", "bin"))
+failures = []
+
+
+def check(condition, message):
+    if not condition:
+        failures.append(message)
+
+
+def dockerfile_stages(text):
+    stages = {}
+    current = None
+    for line in text.splitlines():
+        match = re.match(r"FROM\s+\S+(?:\s+AS\s+(\S+))?", line, re.I)
+        if match:
+            current = match.group(1) or "(unnamed)"
+            stages[current] = []
+        elif current:
+            stages[current].append(line)
+    return stages
+
+
+def main():
+    env = dict(os.environ, TAACO_DATA_DIR=os.environ.get("TAACO_DATA_DIR", "/tmp"))
+    config = subprocess.run(
+        ["docker-compose", "-f", os.path.join(ROOT, "deploy", "docker-compose.yml"), "config"],
+        capture_output=True, text=True, env=env)
+    check(config.returncode == 0, "docker-compose config failed: " + config.stderr)
+    if config.returncode != 0:
+        return
+    compose = yaml.safe_load(config.stdout)
+    dockerfile = open(os.path.join(ROOT, "docker", "Dockerfile")).read()
+    stages = dockerfile_stages(dockerfile)
+    binaries = {"concept-scoring": "taaco-concept-scoring",
+                "personalization": "taaco-personalization",
+                "feedback-ingest": "taaco-feedback-ingest"}
+    check(set(compose["services"]) == set(binaries),
+          "services are %s" % sorted(compose["services"]))
+    ports = {}
+    for name, service in compose["services"].items():
+        target = service.get("build", {}).get("target")
+        check(target in stages, "%s: build target %s is not a Dockerfile stage" % (name, target))
+        stage = "\n".join(stages.get(target, []))
+        entry = re.search(r'ENTRYPOINT \["(\S+)", "--listen=0.0.0.0:(\d+)", "--db=(\S+)"\]', stage)
+        check(entry is not None, "%s: stage has no ENTRYPOINT with --listen and --db" % name)
+        if not entry:
+            continue
+        binary, port, db = entry.groups()
+        ports[name] = port
+        check(binary == binaries[name], "%s runs %s" % (name, binary))
+        check(os.path.dirname(db) == "/var/lib/taaco", "%s: db outside the volume" % name)
+        mounts = [v.get("target") if isinstance(v, dict) else v.split(":")[1]
+                  for v in service.get("volumes", [])]
+        check("/var/lib/taaco" in mounts, "%s: no volume for its SQLite file" % name)
+        health = service.get("healthcheck", {}).get("test", [])
+        check("taaco-health-probe" in health and "127.0.0.1:" + port in health,
+              "%s: health check %s does not probe port %s" % (name, health, port))
+        # Every flag passed must be one the binary defines.
+        helpfull = subprocess.run([os.path.join(BIN, binary), "--helpfull"],
+                                  capture_output=True, text=True).stdout
+        for argument in service.get("command", []):
+            flag = argument.split("=")[0].lstrip("-")
+            check("--%s " % flag in helpfull or "--%s (" % flag in helpfull,
+                  "%s: %s does not define --%s" % (name, binary, flag))
+    # Cross-service addresses must use the other service's name and port.
+    for name, service in compose["services"].items():
+        for argument in service.get("command", []):
+            match = re.match(r"--(\w+)_addr=([\w-]+):(\d+)", argument)
+            if match:
+                check(ports.get(match.group(2)) == match.group(3),
+                      "%s: %s does not reach a service" % (name, argument))
+
+    # Dockerfile lint: sources exist, apt is lean, images do not run as root,
+    # and every binary an image runs is built.
+    for source in re.findall(r"^COPY (?!--from)(\S+) ", dockerfile, re.M):
+        check(os.path.exists(os.path.join(ROOT, source)), "COPY source %s missing" % source)
+    for install in re.findall(r"apt-get install[^\n]*", dockerfile):
+        check("--no-install-recommends" in install, "apt-get install without --no-install-recommends")
+    check(dockerfile.count("rm -rf /var/lib/apt/lists/*") >= 2, "apt lists not removed")
+    check("USER taaco" in "\n".join(stages.get("runtime", [])), "runtime stage runs as root")
+    built = re.search(r"--target \\\s*\n((?:.*\\\s*\n)*.*)", dockerfile)
+    built_targets = set(built.group(1).replace("\\", " ").split()) if built else set()
+    for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-grpc-call"]:
+        check(binary in built_targets, "%s is not built in the build stage" % binary)
+
+    # The runtime packages must provide every shared library the binaries
+    # load (resolved through the packages' dependency closure).
+    runtime = "\n".join(stages.get("runtime", []))
+    packages = re.search(r"--no-install-recommends \\\s*\n(.*?)\\\s*\n", runtime, re.S)
+    wanted = set(packages.group(1).split()) if packages else set()
+    closure = subprocess.run(
+        ["apt-cache", "depends", "--recurse", "--no-recommends", "--no-suggests",
+         "--no-conflicts", "--no-breaks", "--no-replaces", "--no-enhances"] + sorted(wanted),
+        capture_output=True, text=True).stdout
+    provided = {line.strip().split(":")[0] for line in closure.splitlines()
+                if line and not line.startswith(" ")}
+    provided |= {"libc6", "libstdc++6", "libgcc-s1"}  # in every Debian image
+    for binary in list(binaries.values()) + ["taaco-health-probe"]:
+        ldd = subprocess.run(["ldd", os.path.join(BIN, binary)], capture_output=True, text=True)
+        for line in ldd.stdout.splitlines():
+            match = re.search(r"=> (/\S+)", line)
+            if not match:
+                continue
+            owner = subprocess.run(["dpkg", "-S", os.path.realpath(match.group(1))],
+                                   capture_output=True, text=True).stdout.split(":")[0]
+            if not owner:
+                owner = subprocess.run(["dpkg", "-S", match.group(1)],
+                                       capture_output=True, text=True).stdout.split(":")[0]
+            check(owner in provided, "%s needs %s (package %s), not in the runtime image"
+                  % (binary, match.group(1), owner or "?"))
+
+
+main()
+for failure in failures:
+    print("FAIL:", failure)
+print("deploy checks: %d failures" % len(failures))
+sys.exit(1 if failures else 0)

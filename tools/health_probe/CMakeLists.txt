@@ -1,0 +1,2 @@
+add_executable(taaco-health-probe main.cc)
+target_link_libraries(taaco-health-probe PRIVATE grpc_standard_proto)
