@@ -6,3 +6,9 @@ add_executable(concept_scoring_benchmark concept_scoring_benchmark.cc)
 target_include_directories(concept_scoring_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(concept_scoring_benchmark PRIVATE
   concept_scoring_service taaco_server taaco_testing benchmark::benchmark)
+
+add_executable(taaco-load load_test.cc)
+target_include_directories(taaco-load PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(taaco-load PRIVATE
+  personalization_service taaco_testing taaco_api taaco_core taaco_util absl::flags absl::flags_parse)
+add_dependencies(taaco-load taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

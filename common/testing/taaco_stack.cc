@@ -16,9 +16,14 @@ const char* const kNames[] = {"scoring", "personalization", "feedback"};
 absl::StatusOr<std::unique_ptr<TaacoStack>> TaacoStack::Start(Options options) {
   std::unique_ptr<TaacoStack> stack(new TaacoStack());
   stack->options_ = std::move(options);
-  char pattern[] = "/tmp/taaco-stack-XXXXXX";
-  if (mkdtemp(pattern) == nullptr) return absl::InternalError("mkdtemp failed");
-  stack->root_ = pattern;
+  if (stack->options_.root.empty()) {
+    char pattern[] = "/tmp/taaco-stack-XXXXXX";
+    if (mkdtemp(pattern) == nullptr) return absl::InternalError("mkdtemp failed");
+    stack->root_ = pattern;
+  } else {
+    stack->root_ = stack->options_.root;
+    stack->owns_root_ = false;
+  }
   // Fixed ports for the run's lifetime: feedback-ingest and personalization
   // need each other's address before both are up, and a restarted service
   // must come back where its clients look for it.
@@ -32,8 +37,14 @@ absl::StatusOr<std::unique_ptr<TaacoStack>> TaacoStack::Start(Options options) {
 
 TaacoStack::~TaacoStack() {
   for (auto& process : processes_) process.reset();
-  std::error_code ignored;
-  std::filesystem::remove_all(root_, ignored);
+  if (owns_root_) {
+    std::error_code ignored;
+    std::filesystem::remove_all(root_, ignored);
+  }
+}
+
+std::string TaacoStack::DatabasePath(const std::string& root, Service service) {
+  return absl::StrCat(root, "/", kNames[static_cast<int>(service)], "/service.db");
 }
 
 std::string TaacoStack::address(Service service) const {

@@ -25,7 +25,14 @@ class TaacoStack {
     std::vector<std::string> scoring_flags;
     std::vector<std::string> personalization_flags;
     std::vector<std::string> feedback_flags;
+    // Where the services' folders go (<root>/scoring, <root>/personalization,
+    // <root>/feedback, each with service.db); empty = a fresh temporary
+    // folder deleted afterwards. A given root is kept.
+    std::string root;
   };
+
+  // The SQLite file a service uses under `root`.
+  static std::string DatabasePath(const std::string& root, Service service);
 
   static absl::StatusOr<std::unique_ptr<TaacoStack>> Start(Options options);
   ~TaacoStack();
@@ -41,6 +48,7 @@ class TaacoStack {
 
   Options options_;
   std::string root_;
+  bool owns_root_ = true;
   int ports_[3] = {0, 0, 0};
   std::unique_ptr<ServiceProcess> processes_[3];
 };

@@ -1,0 +1,274 @@
+// taaco-load: end-to-end load on the three service binaries over loopback
+// gRPC, with an async client (bounded by time and by count):
+//  1. Predict for 1,000 users whose models are resident (warm caches), at
+//     concurrency 1, 8 and 64: p50/p99 latency and throughput;
+//  2. SubmitFeedback at concurrency 64: acknowledged submissions per second,
+//     then how many retrainings the burst caused per user (debouncing).
+// The users' models are one personaA model (trained here by the core
+// library) stored for every user, so set-up takes seconds, not hours.
+#include <algorithm>
+#include <cstdio>
+#include <filesystem>
+#include <random>
+
+#include "absl/flags/flag.h"
+#include "absl/flags/parse.h"
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/datapoint_expansion.h"
+#include "common/core/dataset_loader.h"
+#include "common/core/hashed_ngram_embedder.h"
+#include "common/core/taaco_model.h"
+#include "common/testing/taaco_stack.h"
+#include "common/util/allocator_tuning.h"
+#include "common/util/data_dir.h"
+#include "grpcpp/grpcpp.h"
+#include "services/personalization/model_store.h"
+#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "taaco/v1/personalization.grpc.pb.h"
+
+ABSL_FLAG(std::string, data_dir, "", "TAACo dataset");
+ABSL_FLAG(int, users, 1000, "Users with a resident model");
+ABSL_FLAG(double, seconds_per_level, 5, "Measuring time per concurrency level");
+ABSL_FLAG(int, max_requests_per_level, 100000, "Upper bound of calls per level");
+ABSL_FLAG(std::vector<std::string>, concurrency, std::vector<std::string>({"1", "8", "64"}),
+          "Predict concurrency levels");
+ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
+ABSL_FLAG(int, feedback_users, 8, "Users receiving feedback in the feedback phase");
+ABSL_FLAG(int, settle_seconds, 90, "How long to wait for retraining to finish");
+
+namespace taaco {
+namespace {
+
+using testing::TaacoStack;
+using Service = TaacoStack::Service;
+
+double Percentile(std::vector<double> values, double p) {
+  if (values.empty()) return 0;
+  std::sort(values.begin(), values.end());
+  const size_t index = std::min(values.size() - 1,
+                                static_cast<size_t>(p * (values.size() - 1) + 0.5));
+  return values[index];
+}
+
+// Runs `concurrency` calls at a time until time or count runs out. `issue`
+// starts call number i with the given tag on the queue; returns latencies (ms)
+// of successful calls and the failure count.
+struct LevelResult {
+  std::vector<double> latencies_ms;
+  int failures = 0;
+  double seconds = 0;
+  std::string first_error;
+};
+
+template <typename Response>
+struct PendingCall {
+  grpc::ClientContext context;
+  Response response;
+  grpc::Status status;
+  std::unique_ptr<grpc::ClientAsyncResponseReader<Response>> reader;
+  absl::Time start;
+};
+
+template <typename Response, typename Issue>
+LevelResult RunLevel(int concurrency, double seconds, int max_calls, Issue issue) {
+  grpc::CompletionQueue queue;
+  LevelResult result;
+  const absl::Time start = absl::Now();
+  const absl::Time stop = start + absl::Seconds(seconds);
+  int issued = 0, in_flight = 0;
+  auto launch = [&] {
+    auto* call = new PendingCall<Response>();
+    call->start = absl::Now();
+    call->context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    call->reader = issue(issued++, &call->context, &queue);
+    call->reader->StartCall();
+    call->reader->Finish(&call->response, &call->status, call);
+    ++in_flight;
+  };
+  for (int i = 0; i < concurrency; ++i) launch();
+  void* tag;
+  bool ok;
+  while (in_flight > 0 && queue.Next(&tag, &ok)) {
+    auto* call = static_cast<PendingCall<Response>*>(tag);
+    --in_flight;
+    if (call->status.ok()) {
+      result.latencies_ms.push_back(absl::ToDoubleMilliseconds(absl::Now() - call->start));
+    } else {
+      if (result.failures++ == 0) result.first_error = call->status.error_message();
+    }
+    delete call;
+    if (absl::Now() < stop && issued < max_calls) launch();
+  }
+  result.seconds = absl::ToDoubleSeconds(absl::Now() - start);
+  queue.Shutdown();
+  while (queue.Next(&tag, &ok)) {
+  }
+  return result;
+}
+
+int Run() {
+  TuneAllocatorForTraining();
+  const std::string data_dir = ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
+  TaacoDataset dataset(data_dir);
+  const Vocabulary vocabulary = *dataset.LoadPersonaVocabulary("personaA");
+  const std::vector<TaskFeedback> tasks = *dataset.LoadPersonaFeedback("personaA");
+  const std::vector<TaskFeedback> train(tasks.begin(), tasks.begin() + 40);
+  const std::vector<TaskFeedback> test(tasks.begin() + 40, tasks.end());
+
+  std::printf("set-up: training one personaA model (core library) for %d users\n",
+              absl::GetFlag(FLAGS_users));
+  const HashedNgramEmbedder embedder;
+  std::unique_ptr<TaacoModel> model =
+      *TaacoModel::Create(ModelConfig::Default(), vocabulary, embedder);
+  if (!model->Train(*ExpandForTraining(train, vocabulary), *dataset.LoadScoreTable()).ok()) {
+    return 1;
+  }
+  char pattern[] = "/tmp/taaco-load-XXXXXX";
+  const std::string root = mkdtemp(pattern);
+  const int users = absl::GetFlag(FLAGS_users);
+  {
+    std::filesystem::create_directories(root + "/personalization");
+    std::unique_ptr<ModelStore> store =
+        *ModelStore::Open(TaacoStack::DatabasePath(root, Service::kPersonalization));
+    ModelRecord record;
+    record.blob = model->Serialize();
+    record.meta.feedback_count = 40;
+    record.meta.config = ModelConfig::Default().ToString();
+    for (int u = 0; u < users; ++u) {
+      if (!store->Put(absl::StrCat("load-user-", u), record).ok()) return 1;
+    }
+  }
+  TaacoStack::Options options;
+  options.root = root;
+  options.data_dir = data_dir;
+  options.import_scores = data_dir + "/concept_scores";
+  options.personalization_flags = {
+      absl::StrCat("--max_resident_models=", std::max(2000, users))};
+  absl::StatusOr<std::unique_ptr<TaacoStack>> stack = TaacoStack::Start(options);
+  if (!stack.ok()) {
+    std::fprintf(stderr, "%s\n", stack.status().ToString().c_str());
+    return 1;
+  }
+  auto personalization = v1::Personalization::NewStub(grpc::CreateChannel(
+      (*stack)->address(Service::kPersonalization), grpc::InsecureChannelCredentials()));
+  auto feedback = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
+      (*stack)->address(Service::kFeedback), grpc::InsecureChannelCredentials()));
+
+  // Robot requests: held-out tasks in complete world states.
+  const std::vector<Datapoint> situations =
+      *ExpandForTesting(test, vocabulary, DefaultStateConflicts(), 11);
+  std::vector<v1::PredictRequest> requests;
+  for (const Datapoint& point : situations) {
+    v1::PredictRequest request;
+    *request.mutable_task() = TaskToProto(point.task);
+    request.set_num_explanations(3);
+    for (size_t s = 0; s < point.state.size(); ++s) {
+      v1::StateVariable* variable = request.mutable_state()->add_variables();
+      variable->set_name(vocabulary.state_variables[s]);
+      variable->set_value(point.state[s] == StateValue::kTrue);
+    }
+    requests.push_back(std::move(request));
+  }
+  auto issue_predict = [&](int i, grpc::ClientContext* context, grpc::CompletionQueue* queue) {
+    v1::PredictRequest request = requests[i % requests.size()];
+    request.set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
+    return personalization->PrepareAsyncPredict(context, request, queue);
+  };
+  // Warm-up: every user's model into the LRU, every task's scores cached.
+  const absl::Time warm_start = absl::Now();
+  LevelResult warm = RunLevel<v1::PredictResponse>(
+      8, 600, std::max<int>(users, requests.size()) * 2, issue_predict);
+  std::printf("warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from SQLite)\n",
+              warm.latencies_ms.size(), warm.failures,
+              warm.failures ? (" (" + warm.first_error + ")").c_str() : "",
+              absl::ToDoubleSeconds(absl::Now() - warm_start), users);
+  if (warm.failures > 0) return 1;
+
+  std::printf("\nPredict end to end (gRPC loopback, %d users resident, 3 explanations)\n",
+              users);
+  std::printf("| concurrency | calls | failures | throughput /s | p50 ms | p99 ms |\n"
+              "|---|---|---|---|---|---|\n");
+  for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
+    const int concurrency = std::stoi(level);
+    LevelResult result = RunLevel<v1::PredictResponse>(
+        concurrency, absl::GetFlag(FLAGS_seconds_per_level),
+        absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
+    std::printf("| %d | %zu | %d | %.0f | %.3f | %.3f |\n", concurrency,
+                result.latencies_ms.size(), result.failures,
+                result.latencies_ms.size() / result.seconds,
+                Percentile(result.latencies_ms, 0.5), Percentile(result.latencies_ms, 0.99));
+  }
+
+  // Feedback phase.
+  const int feedback_users = absl::GetFlag(FLAGS_feedback_users);
+  const std::string preferences =
+      *ReadFileToString(data_dir + "/personas/personaA/preferences.jsonl");
+  const std::string concepts =
+      *ReadFileToString(data_dir + "/personas/personaA/all_concepts.json");
+  for (int u = 0; u < feedback_users; ++u) {
+    v1::ImportPersonaRequest request;
+    request.set_user_id(absl::StrCat("fb-user-", u));
+    request.set_preferences_jsonl(preferences);
+    request.set_all_concepts_json(concepts);
+    request.set_max_tasks(1);
+    grpc::ClientContext context;
+    v1::ImportPersonaResponse response;
+    if (!feedback->ImportPersona(&context, request, &response).ok()) return 1;
+  }
+  std::vector<v1::SubmitFeedbackRequest> submissions;
+  for (const TaskFeedback& task : tasks) {
+    v1::SubmitFeedbackRequest request;
+    TaskFeedbackToProto(task, request.mutable_task(), request.mutable_preferences());
+    submissions.push_back(std::move(request));
+  }
+  auto issue_feedback = [&](int i, grpc::ClientContext* context, grpc::CompletionQueue* queue) {
+    v1::SubmitFeedbackRequest request = submissions[i % submissions.size()];
+    request.set_user_id(absl::StrCat("fb-user-", i % feedback_users));
+    request.set_client_request_id(absl::StrCat("load-", i));
+    return feedback->PrepareAsyncSubmitFeedback(context, request, queue);
+  };
+  LevelResult ingest = RunLevel<v1::SubmitFeedbackResponse>(
+      64, absl::GetFlag(FLAGS_feedback_seconds), 1000000, issue_feedback);
+  std::printf("\nSubmitFeedback at concurrency 64 (%d users)\n", feedback_users);
+  std::printf("  %zu acknowledged in %.2f s = %.0f /s, %d failures%s; p50 %.2f ms, p99 %.2f ms\n",
+              ingest.latencies_ms.size(), ingest.seconds,
+              ingest.latencies_ms.size() / ingest.seconds, ingest.failures,
+              ingest.failures ? (" (" + ingest.first_error + ")").c_str() : "",
+              Percentile(ingest.latencies_ms, 0.5), Percentile(ingest.latencies_ms, 0.99));
+  // Debouncing: how many models each user got for all that feedback.
+  const int per_user = static_cast<int>(ingest.latencies_ms.size()) / feedback_users;
+  const absl::Time settle_deadline = absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_settle_seconds));
+  int64_t total_versions = 0;
+  int settled = 0;
+  for (int u = 0; u < feedback_users; ++u) {
+    v1::ModelInfo info;
+    while (absl::Now() < settle_deadline) {
+      grpc::ClientContext context;
+      v1::GetModelInfoRequest request;
+      request.set_user_id(absl::StrCat("fb-user-", u));
+      if (personalization->GetModelInfo(&context, request, &info).ok() &&
+          info.feedback_count() >= per_user && !info.training_in_progress()) {
+        ++settled;
+        break;
+      }
+      absl::SleepFor(absl::Milliseconds(200));
+    }
+    total_versions += info.model_version();
+  }
+  std::printf("  retraining: %d of %d users caught up with ~%d submissions each using "
+              "%.1f model versions on average (the import's included)\n",
+              settled, feedback_users, per_user,
+              static_cast<double>(total_versions) / feedback_users);
+  std::filesystem::remove_all(root);
+  return 0;
+}
+
+}  // namespace
+}  // namespace taaco
+
+int main(int argc, char** argv) {
+  absl::ParseCommandLine(argc, argv);
+  return taaco::Run();
+}
