@@ -33,6 +33,9 @@ struct NetworkBatch {
   std::vector<TokenSpec> tokens;
   SequenceLayout layout;
   const Matrix<T>* text_embeddings = nullptr;
+  // Inference only: the text parts already projected and normalized (one
+  // row per text embedding row), so a Predict skips that projection.
+  const Matrix<T>* projected_texts = nullptr;
   // Per sample: the class index, or -1 when not training.
   std::vector<int> labels;
   // Per sample: token positions (relative to its offset) that the person

@@ -86,6 +86,10 @@ absl::Status TaacoModel::InitTextTable(const TextEmbedder& embedder) {
   return absl::OkStatus();
 }
 
+void TaacoModel::RefreshProjectedConcepts() {
+  if (concept_texts_.rows() > 0) network_.ProjectTexts(concept_texts_, projected_concepts_);
+}
+
 std::vector<ConceptPair> TaacoModel::RequiredScores(const Task& task) const {
   std::vector<ConceptPair> out;
   if (!config_.use_concepts) return out;
@@ -341,6 +345,7 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
     if (argmax == example.label) ++correct;
   }
   report.train_accuracy = double(correct) / examples.size();
+  RefreshProjectedConcepts();
   report.seconds = std::chrono::duration<double>(
                        std::chrono::steady_clock::now() - start)
                        .count();
@@ -354,6 +359,9 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   if (!sample.ok()) return sample.status();
   nn::Matrix<float> text_storage;
   nn::NetworkBatch<float> batch = MakeBatch({&*sample}, 0, text_storage);
+  if (config_.use_concepts && projected_concepts_.rows() == concept_texts_.rows()) {
+    batch.projected_texts = &projected_concepts_;
+  }
   nn::TaacoNetwork<float>::Output output;
   network_.Forward(batch, 0.0, nullptr, output);
 
@@ -494,6 +502,7 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
   if (!reader->AtEnd()) {
     return absl::DataLossError("model blob: trailing bytes");
   }
+  model->RefreshProjectedConcepts();
   return model;
 }
 

@@ -86,7 +86,11 @@ class TaacoModel {
   const Vocabulary& vocabulary() const { return vocabulary_; }
   const std::string& embedder_name() const { return embedder_name_; }
   int64_t NumParameters() { return network_.NumParameters(); }
-  nn::TaacoNetwork<float>& network() { return network_; }
+  // Mutable access (tests) drops the cached concept projection.
+  nn::TaacoNetwork<float>& network() {
+    projected_concepts_.resize(0, 0);
+    return network_;
+  }
 
   // What each token stands for, parallel to a featurized sample's tokens.
   struct TokenOrigin {
@@ -131,6 +135,10 @@ class TaacoModel {
   nn::Matrix<float> concept_texts_;  // one row per vocabulary concept
   std::array<int, kNumComponentTypes> concept_row_offset_{};
   nn::TaacoNetwork<float> network_;
+  // concept_texts_ through the trained projection, for Predict; refreshed
+  // after training and loading.
+  nn::Matrix<float> projected_concepts_;
+  void RefreshProjectedConcepts();
 };
 
 }  // namespace taaco

@@ -48,6 +48,11 @@ class TaacoNetwork {
   void Forward(const NetworkBatch<T>& batch, double dropout, Rng* dropout_rng,
                Output& output) const;
 
+  // See TokenEmbedding::ProjectTexts.
+  void ProjectTexts(const Matrix<T>& texts, Matrix<T>& out) const {
+    embedding_.ProjectTexts(texts, out);
+  }
+
   // Forward, loss and backward on a labelled batch: gradients are added to
   // the parameters' grad. `explanation_weight` is the lambda of the
   // explanation BCE term.

@@ -39,8 +39,9 @@ void TokenEmbedding<T>::Forward(const NetworkBatch<T>& batch, Matrix<T>& x,
   const int p = part_width_;
   RowL2NormalizeForward<T>(type_embedding_.value, cache.type_norm,
                            cache.type_norms);
-  const bool has_text =
-      batch.text_embeddings != nullptr && batch.text_embeddings->rows() > 0;
+  const bool precomputed = batch.projected_texts != nullptr;
+  const bool has_text = !precomputed && batch.text_embeddings != nullptr &&
+                        batch.text_embeddings->rows() > 0;
   if (has_text) {
     text_projection_.Forward(*batch.text_embeddings, cache.projected);
     RowL2NormalizeForward<T>(cache.projected, cache.projected_norm,
@@ -67,6 +68,8 @@ void TokenEmbedding<T>::Forward(const NetworkBatch<T>& batch, Matrix<T>& x,
   RowL2NormalizeForward<T>(cache.score_out, cache.score_norm,
                            cache.score_norms);
 
+  const Matrix<T>& text_parts =
+      precomputed ? *batch.projected_texts : cache.projected_norm;
   x.setZero(rows, 3 * p);
   for (int r = 0; r < rows; ++r) {
     const TokenSpec& token = batch.tokens[r];
@@ -76,7 +79,7 @@ void TokenEmbedding<T>::Forward(const NetworkBatch<T>& batch, Matrix<T>& x,
         break;
       case TokenKind::kConcept:
         x.row(r).segment(0, p) = cache.type_norm.row(token.type_slot);
-        x.row(r).segment(p, p) = cache.projected_norm.row(token.text_row);
+        x.row(r).segment(p, p) = text_parts.row(token.text_row);
         break;
       case TokenKind::kState:
         x.row(r).segment(0, p) = cache.type_norm.row(kStateTypeSlot);
@@ -89,6 +92,14 @@ void TokenEmbedding<T>::Forward(const NetworkBatch<T>& batch, Matrix<T>& x,
   for (int i = 0; i < scored; ++i) {
     x.row(cache.scored_rows[i]).segment(2 * p, p) = cache.score_norm.row(i);
   }
+}
+
+template <typename T>
+void TokenEmbedding<T>::ProjectTexts(const Matrix<T>& texts, Matrix<T>& out) const {
+  Matrix<T> projected;
+  Eigen::Matrix<T, Eigen::Dynamic, 1> norms;
+  text_projection_.Forward(texts, projected);
+  RowL2NormalizeForward<T>(projected, out, norms);
 }
 
 template <typename T>

@@ -34,6 +34,9 @@ class TokenEmbedding {
   void Init(int text_dim, int num_states, int part_width, Rng& rng);
 
   void Forward(const NetworkBatch<T>& batch, Matrix<T>& x, Cache& cache) const;
+  // The normalized projection of text embeddings, as Forward computes it;
+  // for NetworkBatch::projected_texts.
+  void ProjectTexts(const Matrix<T>& texts, Matrix<T>& out) const;
   void Backward(const NetworkBatch<T>& batch, const Cache& cache,
                 const Matrix<T>& dx);
 

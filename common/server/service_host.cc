@@ -1,5 +1,7 @@
 #include "common/server/service_host.h"
 
+#include "absl/synchronization/mutex.h"
+
 #include <chrono>
 #include <cstdio>
 #include <fstream>
@@ -22,6 +24,9 @@ void ServiceHost::AddService(grpc::Service* service, std::string full_name) {
 
 absl::Status ServiceHost::Start(const std::string& listen,
                                 const std::string& port_file) {
+  // Deadlock detection of absl::Mutex is on in Debian's build and costs a
+  // graph update per lock; services do not pay for it in production.
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

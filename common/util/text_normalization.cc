@@ -1,6 +1,6 @@
 #include "common/util/text_normalization.h"
 
-#include <cctype>
+#include "absl/strings/ascii.h"
 
 namespace taaco {
 
@@ -10,13 +10,15 @@ std::string NormalizeText(absl::string_view text) {
   bool pending_space = false;
   for (char c : text) {
     const unsigned char u = static_cast<unsigned char>(c);
-    if (std::isspace(u)) {
+    // absl's ASCII helpers: table lookups, not locale calls (this runs for
+    // every concept pair of every Predict).
+    if (absl::ascii_isspace(u)) {
       pending_space = !out.empty();
       continue;
     }
     if (pending_space) out += ' ';
     pending_space = false;
-    out += static_cast<char>(std::tolower(u));
+    out += absl::ascii_tolower(u);
   }
   return out;
 }

@@ -268,18 +268,25 @@ grpc::Status PersonalizationService::PredictOne(const ServingModel& serving,
   return grpc::Status::OK;
 }
 
-grpc::Status PersonalizationService::Predict(grpc::ServerContext* /*context*/,
-                                             const v1::PredictRequest* request,
-                                             v1::PredictResponse* response) {
-  if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
-  if (grpc::Status s = CheckTask(request->task(), ""); !s.ok()) return s;
-  if (request->num_explanations() < 0 || request->num_explanations() > kMaxExplanations) {
+grpc::ServerUnaryReactor* PersonalizationService::Predict(
+    grpc::CallbackServerContext* context, const v1::PredictRequest* request,
+    v1::PredictResponse* response) {
+  grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  reactor->Finish(PredictNow(*request, response));
+  return reactor;
+}
+
+grpc::Status PersonalizationService::PredictNow(const v1::PredictRequest& request,
+                                                v1::PredictResponse* response) {
+  if (grpc::Status s = CheckUserId(request.user_id()); !s.ok()) return s;
+  if (grpc::Status s = CheckTask(request.task(), ""); !s.ok()) return s;
+  if (request.num_explanations() < 0 || request.num_explanations() > kMaxExplanations) {
     return Invalid(absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
   }
-  absl::StatusOr<std::shared_ptr<const ServingModel>> serving = ModelFor(request->user_id());
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving = ModelFor(request.user_id());
   if (!serving.ok()) return ToGrpc(serving.status());
-  return PredictOne(**serving, request->task(), request->state(),
-                    std::max(1, request->num_explanations()), "", response);
+  return PredictOne(**serving, request.task(), request.state(),
+                    std::max(1, request.num_explanations()), "", response);
 }
 
 grpc::Status PersonalizationService::PredictBatch(grpc::ServerContext* /*context*/,

@@ -89,6 +89,25 @@ TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
   EXPECT_NE(a->Serialize(), c->Serialize());
 }
 
+TEST_F(TaacoModelTest, PrecomputedConceptProjectionChangesNoPrediction) {
+  ModelConfig config = OverfitConfig();
+  config.max_epochs = 30;
+  auto model = Trained(config);
+  std::vector<Prediction> cached;
+  for (const Datapoint& point : points_) {
+    cached.push_back(*model->Predict(point.task, point.state, user_.scores));
+  }
+  model->network();  // drops the precomputed projection: computed per call
+  for (size_t i = 0; i < points_.size(); ++i) {
+    const Prediction fresh = *model->Predict(points_[i].task, points_[i].state, user_.scores);
+    EXPECT_EQ(fresh.probabilities, cached[i].probabilities);
+    ASSERT_EQ(fresh.explanations.size(), cached[i].explanations.size());
+    for (size_t k = 0; k < fresh.explanations.size(); ++k) {
+      EXPECT_EQ(fresh.explanations[k].probability, cached[i].explanations[k].probability);
+    }
+  }
+}
+
 TEST_F(TaacoModelTest, SerializationRoundTripIsBitIdentical) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 30;
