@@ -35,11 +35,17 @@ std::string ModelConfig::ToString() const {
       " learning_rate=", learning_rate, " batch_size=", batch_size,
       " explanation_weight=", explanation_weight,
       " state_augmentation=", state_augmentation,
-      " early_stop_patience=", early_stop_patience, " seed=", seed);
+      " early_stop_patience=", early_stop_patience,
+      " cosine_decay=", cosine_decay ? 1 : 0, " test_time_draws=", test_time_draws,
+      " test_time_masking=", test_time_masking, " seed=", seed);
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
-  ModelConfig config;
+  return ModelConfig().WithOverrides(text);
+}
+
+absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(const std::string& text) const {
+  ModelConfig config = *this;
   for (absl::string_view field : absl::StrSplit(text, ' ', absl::SkipEmpty())) {
     std::vector<absl::string_view> kv = absl::StrSplit(field, absl::MaxSplits('=', 1));
     if (kv.size() != 2) {
@@ -62,7 +68,12 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
     else if (key == "explanation_weight") ok = absl::SimpleAtod(value, &config.explanation_weight);
     else if (key == "state_augmentation") ok = absl::SimpleAtod(value, &config.state_augmentation);
     else if (key == "early_stop_patience") ok = absl::SimpleAtoi(value, &config.early_stop_patience);
-    else if (key == "seed") ok = absl::SimpleAtoi(value, &config.seed);
+    else if (key == "test_time_draws") ok = absl::SimpleAtoi(value, &config.test_time_draws);
+    else if (key == "test_time_masking") ok = absl::SimpleAtod(value, &config.test_time_masking);
+    else if (key == "cosine_decay") {
+      ok = absl::SimpleAtoi(value, &flag);
+      config.cosine_decay = flag != 0;
+    } else if (key == "seed") ok = absl::SimpleAtoi(value, &config.seed);
     else return absl::InvalidArgumentError(absl::StrCat("config: unknown key ", key));
     if (!ok) {
       return absl::InvalidArgumentError(absl::StrCat("config: bad value for ", key));

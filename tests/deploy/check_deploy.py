@@ -109,19 +109,24 @@ def main():
     provided = {line.strip().split(":")[0] for line in closure.splitlines()
                 if line and not line.startswith(" ")}
     provided |= {"libc6", "libstdc++6", "libgcc-s1"}  # in every Debian image
+    libraries = {}  # library path -> first binary needing it
     for binary in list(binaries.values()) + ["taaco-health-probe"]:
         ldd = subprocess.run(["ldd", os.path.join(BIN, binary)], capture_output=True, text=True)
         for line in ldd.stdout.splitlines():
             match = re.search(r"=> (/\S+)", line)
-            if not match:
-                continue
-            owner = subprocess.run(["dpkg", "-S", os.path.realpath(match.group(1))],
-                                   capture_output=True, text=True).stdout.split(":")[0]
-            if not owner:
-                owner = subprocess.run(["dpkg", "-S", match.group(1)],
-                                       capture_output=True, text=True).stdout.split(":")[0]
-            check(owner in provided, "%s needs %s (package %s), not in the runtime image"
-                  % (binary, match.group(1), owner or "?"))
+            if match:
+                libraries.setdefault(match.group(1), binary)
+    # One dpkg query for all of them (one per library takes a minute).
+    paths = sorted(set(libraries) | {os.path.realpath(p) for p in libraries})
+    owners = {}
+    listing = subprocess.run(["dpkg", "-S"] + paths, capture_output=True, text=True).stdout
+    for line in listing.splitlines():
+        package, _, path = line.partition(": ")
+        owners[path.strip()] = package.split(":")[0]
+    for library, binary in sorted(libraries.items()):
+        owner = owners.get(os.path.realpath(library)) or owners.get(library)
+        check(owner in provided, "%s needs %s (package %s), not in the runtime image"
+              % (binary, library, owner or "?"))
 
 
 main()

@@ -36,6 +36,9 @@ ABSL_FLAG(bool, quick, false,
 ABSL_FLAG(std::string, json_out, "", "Write every number here as JSON");
 ABSL_FLAG(std::string, plots_dir, "", "Write PNG plots here (gnuplot)");
 ABSL_FLAG(int, threads, 2, "Worker threads");
+ABSL_FLAG(std::string, config_overrides, "",
+          "Model configuration overrides as key=value pairs separated by spaces, "
+          "e.g. \"dropout=0.1 cosine_decay=1\" (applied last)");
 ABSL_FLAG(double, state_augmentation, -1,
           "Override the model's state augmentation probability (-1: keep)");
 ABSL_FLAG(int, max_epochs, -1, "Override the model's epochs (-1: keep)");
@@ -107,6 +110,16 @@ int main(int argc, char** argv) {
   }
   if (absl::GetFlag(FLAGS_batch_size) > 0) {
     options.model_config.batch_size = absl::GetFlag(FLAGS_batch_size);
+  }
+  if (const std::string overrides = absl::GetFlag(FLAGS_config_overrides); !overrides.empty()) {
+    absl::StatusOr<taaco::ModelConfig> config =
+        options.model_config.WithOverrides(overrides);
+    if (!config.ok()) {
+      std::fprintf(stderr, "taaco-eval: --config_overrides: %s\n",
+                   std::string(config.status().message()).c_str());
+      return 2;
+    }
+    options.model_config = *config;
   }
   options.plus.calibration = absl::GetFlag(FLAGS_plus_calibration);
   options.plus.calibration_similarity =
