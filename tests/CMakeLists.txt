@@ -46,3 +46,6 @@ add_test(NAME deploy_config_check
   COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_deploy.py)
 set_tests_properties(deploy_config_check PROPERTIES
   ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
+
+taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
+  LIBS taaco_eval taaco_testing)

@@ -13,7 +13,9 @@
 #include "common/core/dataset_loader.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "common/core/taaco_model.h"
+#include "common/llm/openai_client.h"
 #include "common/util/text_normalization.h"
+#include "tools/eval/llm_fewshot_baseline.h"
 #include "tools/eval/rule_based_baseline.h"
 
 namespace taaco::eval {
@@ -181,6 +183,32 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
     return record;
   }
 
+  if (job.condition == "llm_fewshot") {
+    OpenAiClientOptions client_options;
+    client_options.base_url = options.llm_base_url;
+    client_options.model = options.llm_model;
+    client_options.api_key = options.llm_api_key;
+    client_options.request_timeout = absl::Seconds(options.llm_timeout_seconds);
+    OpenAiClient client(client_options);
+    LlmFewShotBaseline baseline(&client, persona.vocabulary, training);
+    for (const Datapoint& point : *test_points) {
+      absl::StatusOr<LlmFewShotBaseline::Decision> decision =
+          baseline.Decide(point.task, point.state);
+      if (!decision.ok()) {
+        return absl::Status(decision.status().code(),
+                            absl::StrCat("llm_fewshot: ", decision.status().message()));
+      }
+      Outcome outcome{point.label, decision->adaptation, point.HasExplanation(), false};
+      if (decision->explanation.has_value()) {
+        outcome.explanation_correct =
+            ExplanationCorrect(*decision->explanation, point, persona.vocabulary);
+      }
+      record.outcomes.push_back(outcome);
+    }
+    record.metrics = ComputeMetrics(record.outcomes);
+    return record;
+  }
+
   ModelConfig config = options.model_config;
   config.seed = 1000 * job.seed + 17;
   const ConceptScoreTable* scores = &gpt4_scores;
@@ -283,18 +311,18 @@ absl::StatusOr<EvalResult> RunEvaluation(
 
   std::vector<Job> jobs;
   for (const std::string& condition : options.conditions) {
-    if (condition == "llm_fewshot") {
-      result.skipped.emplace_back(
-          condition, options.llm_base_url.empty()
-                         ? "no LLM endpoint configured (--llm_base_url)"
-                         : "the LLM client is not built yet");
+    if (condition == "llm_fewshot" && options.llm_base_url.empty()) {
+      result.skipped.emplace_back(condition,
+                                  "no LLM endpoint configured (--llm_base_url)");
       continue;
     }
     for (const auto& persona : personas) {
       for (int fold = 0; fold < options.folds; ++fold) {
         for (int train_size : options.train_sizes) {
-          // The rule-based baseline has no training seed.
-          const int seeds = condition == "rule_based" ? 1 : options.seeds;
+          // The rule-based baseline has no training seed; the LLM is asked
+          // at temperature 0.
+          const int seeds =
+              condition == "rule_based" || condition == "llm_fewshot" ? 1 : options.seeds;
           for (int seed = 0; seed < seeds; ++seed) {
             jobs.push_back({persona.get(), fold, seed, train_size, condition});
           }

@@ -44,7 +44,11 @@ struct EvalOptions {
   ModelConfig model_config = ModelConfig::Default();
   PlusOptions plus;
   int threads = 2;
-  std::string llm_base_url;  // empty: llm_fewshot is skipped
+  // llm_fewshot's endpoint (OpenAI-compatible); empty: it is skipped.
+  std::string llm_base_url;
+  std::string llm_model = "gpt-4o-mini";
+  std::string llm_api_key;  // never logged
+  double llm_timeout_seconds = 60;
 };
 
 // One trained-and-tested combination.

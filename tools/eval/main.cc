@@ -2,6 +2,7 @@
 // baselines, ablations and our improvements.
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -50,6 +51,9 @@ ABSL_FLAG(bool, plus_calibration, true,
 ABSL_FLAG(double, plus_calibration_similarity, 0.5,
           "taaco_plus: similarity threshold of calibration's propagation");
 ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
+ABSL_FLAG(std::string, llm_model, "gpt-4o-mini", "Chat model for llm_fewshot");
+ABSL_FLAG(std::string, llm_api_key_env, "OPENAI_API_KEY",
+          "Environment variable holding the LLM API key (may be unset)");
 ABSL_FLAG(std::string, llm_base_url, "",
           "OpenAI-compatible endpoint for llm_fewshot (skipped when empty)");
 
@@ -86,6 +90,10 @@ int main(int argc, char** argv) {
   options.conditions = ParseList(absl::GetFlag(FLAGS_conditions));
   options.threads = absl::GetFlag(FLAGS_threads);
   options.llm_base_url = absl::GetFlag(FLAGS_llm_base_url);
+  options.llm_model = absl::GetFlag(FLAGS_llm_model);
+  if (const char* key = std::getenv(absl::GetFlag(FLAGS_llm_api_key_env).c_str())) {
+    options.llm_api_key = key;
+  }
   if (absl::GetFlag(FLAGS_quick)) {
     options.personas = {"personaA", "personaB"};
     options.train_sizes = {40};
