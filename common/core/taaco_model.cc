@@ -521,7 +521,9 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
       return absl::DataLossError(
           absl::StrCat("model blob: tensor ", param->name, " has wrong shape"));
     }
-    param->grad.setZero(rows, cols);
+    // A loaded model serves predictions: no gradient buffers (half its
+    // memory). Train and network() allocate them again.
+    param->grad.resize(0, 0);
   }
   if (!reader->AtEnd()) {
     return absl::DataLossError("model blob: trailing bytes");

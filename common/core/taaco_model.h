@@ -89,6 +89,11 @@ class TaacoModel {
   // Mutable access (tests) drops the cached concept projection.
   nn::TaacoNetwork<float>& network() {
     projected_concepts_.resize(0, 0);
+    for (nn::Param<float>* param : network_.Params()) {
+      if (param->grad.size() != param->value.size()) {
+        param->grad.setZero(param->value.rows(), param->value.cols());
+      }
+    }
     return network_;
   }
 

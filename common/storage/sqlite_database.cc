@@ -1,6 +1,7 @@
 #include "common/storage/sqlite_database.h"
 
 #include <sqlite3.h>
+#include <sys/stat.h>
 
 #include <filesystem>
 #include <system_error>
@@ -33,6 +34,8 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
         absl::StrCat("cannot open ", path, ": ", message));
   }
   std::unique_ptr<SqliteDatabase> database(new SqliteDatabase(path, db));
+  struct stat file_status;
+  if (::stat(path.c_str(), &file_status) == 0) database->inode_ = file_status.st_ino;
   sqlite3_busy_timeout(db, 5000);
   // WAL: readers never block the writer; FULL: an acknowledged commit
   // survives power loss, which feedback acknowledgement relies on.
@@ -83,6 +86,13 @@ void SqliteDatabase::Rollback() {
 }
 
 absl::Status SqliteDatabase::CheckHealth() {
+  struct stat file_status;
+  if (::stat(path_.c_str(), &file_status) != 0) {
+    return absl::UnavailableError(absl::StrCat(path_, " is gone"));
+  }
+  if (inode_ != 0 && file_status.st_ino != inode_) {
+    return absl::UnavailableError(absl::StrCat(path_, " was replaced"));
+  }
   absl::StatusOr<SqliteStatement> statement =
       Prepare("SELECT count(*) FROM sqlite_master");
   if (!statement.ok()) return absl::UnavailableError(statement.status().message());

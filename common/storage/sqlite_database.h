@@ -1,6 +1,7 @@
 #ifndef TAACO_COMMON_STORAGE_SQLITE_DATABASE_H_
 #define TAACO_COMMON_STORAGE_SQLITE_DATABASE_H_
 
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -42,7 +43,9 @@ class SqliteDatabase {
   int schema_version() const { return schema_version_; }
   const std::string& path() const { return path_; }
 
-  // A cheap query that fails when the file became unusable.
+  // Fails when the file became unusable: a query errors, or the file at
+  // `path` is gone or was replaced (writes would go to a file nobody will
+  // ever open again).
   absl::Status CheckHealth();
 
  private:
@@ -53,6 +56,7 @@ class SqliteDatabase {
   std::string path_;
   sqlite3* db_ = nullptr;
   int schema_version_ = 0;
+  uint64_t inode_ = 0;  // of `path_` when opened
 };
 
 }  // namespace taaco

@@ -16,8 +16,7 @@ const std::vector<std::string>& Migrations() {
   static const auto* migrations = new std::vector<std::string>{
       // 1: users, feedback, retrain outbox.
       "CREATE TABLE users ("
-      "  user_id TEXT PRIMARY KEY, vocabulary BLOB NOT NULL,"
-      "  next_sequence INTEGER NOT NULL DEFAULT 1);"
+      "  user_id TEXT PRIMARY KEY, vocabulary BLOB NOT NULL);"
       "CREATE TABLE feedback ("
       "  feedback_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
       "  client_request_id TEXT NOT NULL, sequence INTEGER NOT NULL,"

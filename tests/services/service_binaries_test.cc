@@ -4,6 +4,8 @@
 // shuts down cleanly on SIGTERM.
 #include <set>
 
+#include "absl/time/clock.h"
+#include "common/testing/service_process.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
@@ -11,7 +13,6 @@
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
-#include "common/testing/service_process.h"
 
 namespace taaco {
 namespace {
@@ -176,6 +177,31 @@ TEST(ConceptScoringBinary, EmbedAnswersAndRejectsBadInput) {
     EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_NE(status.error_message().find("queries"), std::string::npos);
   }
+  EXPECT_EQ((*process)->Stop(), 0);
+}
+
+TEST(ConceptScoringBinary, HealthIsNotServingWhileTheCacheFileIsGone) {
+  auto process = testing::ServiceProcess::Start("taaco-concept-scoring");
+  ASSERT_TRUE(process.ok()) << process.status();
+  auto health = grpc::health::v1::Health::NewStub(grpc::CreateChannel(
+      (*process)->address(), grpc::InsecureChannelCredentials()));
+  auto status_of = [&] {
+    grpc::ClientContext context;
+    grpc::health::v1::HealthCheckRequest request;
+    request.set_service("taaco.v1.ConceptScoring");
+    grpc::health::v1::HealthCheckResponse response;
+    EXPECT_TRUE(health->Check(&context, request, &response).ok());
+    return response.status();
+  };
+  EXPECT_EQ(status_of(), grpc::health::v1::HealthCheckResponse::SERVING);
+  const std::string db = (*process)->work_dir() + "/service.db";
+  const std::string moved = db + ".moved";
+  ASSERT_EQ(std::rename(db.c_str(), moved.c_str()), 0);
+  absl::SleepFor(absl::Milliseconds(1600));  // the check runs every second
+  EXPECT_EQ(status_of(), grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  ASSERT_EQ(std::rename(moved.c_str(), db.c_str()), 0);
+  absl::SleepFor(absl::Milliseconds(1600));
+  EXPECT_EQ(status_of(), grpc::health::v1::HealthCheckResponse::SERVING);
   EXPECT_EQ((*process)->Stop(), 0);
 }
 
