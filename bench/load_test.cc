@@ -36,7 +36,9 @@ ABSL_FLAG(std::vector<std::string>, concurrency, std::vector<std::string>({"1", 
           "Predict concurrency levels");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8, "Users receiving feedback in the feedback phase");
-ABSL_FLAG(int, settle_seconds, 90, "How long to wait for retraining to finish");
+ABSL_FLAG(int, settle_seconds, 180, "How long to wait for retraining to finish");
+ABSL_FLAG(int, feedback_train_epochs, 10,
+          "Epochs of the retrainings the feedback phase causes");
 
 namespace taaco {
 namespace {
@@ -144,8 +146,11 @@ int Run() {
   options.root = root;
   options.data_dir = data_dir;
   options.import_scores = data_dir + "/concept_scores";
+  // Retraining behind the feedback burst is measured for how often it runs
+  // (debouncing), not for model quality: short trainings keep the run short.
   options.personalization_flags = {
-      absl::StrCat("--max_resident_models=", std::max(2000, users))};
+      absl::StrCat("--max_resident_models=", std::max(2000, users)),
+      absl::StrCat("--config_overrides=max_epochs=", absl::GetFlag(FLAGS_feedback_train_epochs))};
   absl::StatusOr<std::unique_ptr<TaacoStack>> stack = TaacoStack::Start(options);
   if (!stack.ok()) {
     std::fprintf(stderr, "%s\n", stack.status().ToString().c_str());
@@ -237,30 +242,39 @@ int Run() {
               ingest.latencies_ms.size() / ingest.seconds, ingest.failures,
               ingest.failures ? (" (" + ingest.first_error + ")").c_str() : "",
               Percentile(ingest.latencies_ms, 0.5), Percentile(ingest.latencies_ms, 0.99));
-  // Debouncing: how many models each user got for all that feedback.
-  const int per_user = static_cast<int>(ingest.latencies_ms.size()) / feedback_users;
-  const absl::Time settle_deadline = absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_settle_seconds));
-  int64_t total_versions = 0;
+  // Submissions go round-robin over the users, so each got about
+  // acknowledged / users of them.
+  // Debouncing: how many models each user got for all that feedback, once
+  // retraining has caught up (or the settle time ran out).
+  const absl::Time settle_start = absl::Now();
+  const absl::Time settle_deadline =
+      settle_start + absl::Seconds(absl::GetFlag(FLAGS_settle_seconds));
+  std::vector<v1::ModelInfo> infos(feedback_users);
   int settled = 0;
-  for (int u = 0; u < feedback_users; ++u) {
-    v1::ModelInfo info;
-    while (absl::Now() < settle_deadline) {
+  while (true) {
+    settled = 0;
+    for (int u = 0; u < feedback_users; ++u) {
       grpc::ClientContext context;
       v1::GetModelInfoRequest request;
       request.set_user_id(absl::StrCat("fb-user-", u));
-      if (personalization->GetModelInfo(&context, request, &info).ok() &&
-          info.feedback_count() >= per_user && !info.training_in_progress()) {
+      if (!personalization->GetModelInfo(&context, request, &infos[u]).ok()) continue;
+      // Caught up: the model saw all the user's feedback, nothing pending.
+      if (!infos[u].training_in_progress() && infos[u].model_version() > 0 &&
+          infos[u].feedback_count() >= 1 + static_cast<int>(ingest.latencies_ms.size()) /
+                                               feedback_users) {
         ++settled;
-        break;
       }
-      absl::SleepFor(absl::Milliseconds(200));
     }
-    total_versions += info.model_version();
+    if (settled == feedback_users || absl::Now() > settle_deadline) break;
+    absl::SleepFor(absl::Milliseconds(500));
   }
-  std::printf("  retraining: %d of %d users caught up with ~%d submissions each using "
-              "%.1f model versions on average (the import's included)\n",
-              settled, feedback_users, per_user,
-              static_cast<double>(total_versions) / feedback_users);
+  int64_t versions = 0;
+  for (const v1::ModelInfo& info : infos) versions += info.model_version();
+  std::printf("  retraining: %d of %d users caught up %.0f s after the burst; %zu submissions "
+              "caused %lld trainings in all (%.1f per user, the import's included)\n",
+              settled, feedback_users, absl::ToDoubleSeconds(absl::Now() - settle_start),
+              ingest.latencies_ms.size(), static_cast<long long>(versions),
+              static_cast<double>(versions) / feedback_users);
   std::filesystem::remove_all(root);
   return 0;
 }

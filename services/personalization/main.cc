@@ -23,6 +23,9 @@ ABSL_FLAG(int, training_threads, 1, "Models trained at the same time");
 ABSL_FLAG(bool, paper_config, false,
           "Train with the paper's configuration (ff 2048, 1700 epochs) instead of "
           "the tuned default");
+ABSL_FLAG(std::string, config_overrides, "",
+          "Model configuration overrides for new trainings, key=value pairs "
+          "separated by spaces (e.g. \"max_epochs=10\" for load tests)");
 ABSL_FLAG(bool, predict_cache_only, false,
           "Predict never waits for the LLM: uncached scores are estimated");
 
@@ -47,6 +50,15 @@ int main(int argc, char** argv) {
   taaco::PersonalizationOptions options;
   options.model_config = absl::GetFlag(FLAGS_paper_config) ? taaco::ModelConfig::Paper()
                                                            : taaco::ModelConfig::Default();
+  if (const std::string overrides = absl::GetFlag(FLAGS_config_overrides); !overrides.empty()) {
+    absl::StatusOr<taaco::ModelConfig> config = options.model_config.WithOverrides(overrides);
+    if (!config.ok()) {
+      taaco::Log(taaco::LogLevel::kError, "bad_config_overrides",
+                 {{"error", std::string(config.status().message())}});
+      return 1;
+    }
+    options.model_config = *config;
+  }
   options.max_resident_models = absl::GetFlag(FLAGS_max_resident_models);
   options.training_threads = absl::GetFlag(FLAGS_training_threads);
   options.predict_cache_only = absl::GetFlag(FLAGS_predict_cache_only);
