@@ -106,7 +106,7 @@ int main(int argc, char** argv) {
     v1::ScoreRequest request;
     for (const auto& [component, concept_text] :
          std::vector<std::pair<std::string, std::string>>{
-             {"coffee", "is a perishable item"}, {"steel mug", "is a fragile object"}}) {
+             {"coffee", "is a perishable item"}, {"ceramic mug", "is a fragile object"}}) {
       v1::ScoreQuery* query = request.add_queries();
       query->set_component_type(v1::COMPONENT_TYPE_OBJECT);
       query->set_component(component);
