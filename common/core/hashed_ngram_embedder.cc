@@ -5,17 +5,14 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
+#include "common/util/fnv_hash.h"
 #include "common/util/text_normalization.h"
 
 namespace taaco {
 namespace {
 
 uint64_t Fnv1a(absl::string_view text, uint64_t salt) {
-  uint64_t hash = 1469598103934665603ULL ^ salt;
-  for (unsigned char c : text) {
-    hash ^= c;
-    hash *= 1099511628211ULL;
-  }
+  uint64_t hash = Fnv1a64(text, salt);
   // Final avalanche so that low bits depend on every byte.
   hash ^= hash >> 33;
   hash *= 0xff51afd7ed558ccdULL;

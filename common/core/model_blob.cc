@@ -3,6 +3,7 @@
 #include <cstring>
 
 #include "absl/strings/str_cat.h"
+#include "common/util/fnv_hash.h"
 
 namespace taaco {
 namespace {
@@ -29,15 +30,6 @@ Int ReadInt(absl::string_view bytes, size_t position) {
 }
 
 }  // namespace
-
-uint64_t Fnv1a64(absl::string_view bytes) {
-  uint64_t hash = 1469598103934665603ULL;
-  for (unsigned char c : bytes) {
-    hash ^= c;
-    hash *= 1099511628211ULL;
-  }
-  return hash;
-}
 
 void ModelBlobWriter::PutU64(uint64_t value) { AppendInt(payload_, value); }
 

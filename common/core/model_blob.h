@@ -51,8 +51,6 @@ class ModelBlobReader {
   size_t position_ = 0;
 };
 
-uint64_t Fnv1a64(absl::string_view bytes);
-
 }  // namespace taaco
 
 #endif  // TAACO_COMMON_CORE_MODEL_BLOB_H_

@@ -4,7 +4,8 @@ add_library(taaco_util STATIC
   text_normalization.cc
   data_dir.cc
   allocator_tuning.cc
-  worker_pool.cc)
+  worker_pool.cc
+  fnv_hash.cc)
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC
   absl::status absl::statusor absl::strings absl::time absl::synchronization)

@@ -4,6 +4,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
 
@@ -12,16 +13,6 @@ namespace {
 
 grpc::Status Invalid(const std::string& message) {
   return {grpc::StatusCode::INVALID_ARGUMENT, message};
-}
-
-absl::StatusOr<ComponentType> FromProto(v1::ComponentType type) {
-  switch (type) {
-    case v1::COMPONENT_TYPE_ACTION: return ComponentType::kAction;
-    case v1::COMPONENT_TYPE_ACTIVITY: return ComponentType::kActivity;
-    case v1::COMPONENT_TYPE_OBJECT: return ComponentType::kObject;
-    case v1::COMPONENT_TYPE_LOCATION: return ComponentType::kLocation;
-    default: return absl::InvalidArgumentError("unknown component type");
-  }
 }
 
 // Checks a text field (within the limit, non-empty once normalized) and
@@ -94,7 +85,7 @@ void ConceptScoringService::FillEstimate(const v1::ScoreQuery& /*query*/,
                                          const std::string& component,
                                          const std::string& concept_text,
                                          v1::ScoreResult* result) {
-  absl::StatusOr<ComponentType> type = FromProto(result->query().component_type());
+  absl::StatusOr<ComponentType> type = ComponentTypeFromProto(result->query().component_type());
   const ScoreEstimate estimate =
       CurrentEstimator()->Estimate(*type, component, concept_text);
   result->set_score(estimate.score);
@@ -124,7 +115,7 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
   std::vector<ComponentType> types(n);
   for (int i = 0; i < n; ++i) {
     const v1::ScoreQuery& query = request->queries(i);
-    absl::StatusOr<ComponentType> type = FromProto(query.component_type());
+    absl::StatusOr<ComponentType> type = ComponentTypeFromProto(query.component_type());
     if (!type.ok()) {
       return Invalid(absl::StrCat("queries[", i, "].component_type: unknown value ",
                                   static_cast<int>(query.component_type())));
@@ -284,7 +275,7 @@ grpc::Status ConceptScoringService::ImportScores(
   for (int i = 0; i < request->records_size(); ++i) {
     const v1::ScoreRecord& record = request->records(i);
     const std::string field = absl::StrCat("records[", i, "]");
-    absl::StatusOr<ComponentType> type = FromProto(record.component_type());
+    absl::StatusOr<ComponentType> type = ComponentTypeFromProto(record.component_type());
     if (!type.ok()) return Invalid(field + ".component_type: unknown value");
     if (auto error = CheckText(
             record.component(), [&] { return field + ".component"; }, kMaxTextBytes)) {

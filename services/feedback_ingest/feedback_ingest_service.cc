@@ -8,6 +8,7 @@
 #include "absl/strings/str_format.h"
 #include "common/api/proto_conversion.h"
 #include "common/core/dataset_loader.h"
+#include "common/util/fnv_hash.h"
 #include "common/util/structured_log.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
@@ -17,15 +18,6 @@ namespace {
 grpc::Status ToGrpc(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
   return {static_cast<grpc::StatusCode>(status.code()), std::string(status.message())};
-}
-
-uint64_t Fnv1a(absl::string_view text) {
-  uint64_t hash = 1469598103934665603ULL;
-  for (unsigned char c : text) {
-    hash ^= c;
-    hash *= 1099511628211ULL;
-  }
-  return hash;
 }
 
 }  // namespace
@@ -225,7 +217,7 @@ grpc::Status FeedbackIngestService::ImportPersona(
                          : std::min(tasks->size(), begin + request->max_tasks());
   // Request ids derived from the file and position: importing again stores
   // nothing new.
-  const uint64_t file_hash = Fnv1a(request->preferences_jsonl());
+  const uint64_t file_hash = Fnv1a64(request->preferences_jsonl());
   FeedbackStore::WriteJob job;
   job.user_id = request->user_id();
   job.replace_vocabulary = replacement;
