@@ -95,23 +95,30 @@ ConceptScoreTable Calibrate(const ConceptScoreTable& base,
   }
   // Components that will be scored: every item of the training and test
   // tasks (their texts are inputs, not labels).
-  std::vector<std::pair<ComponentType, std::string>> components;
+  struct Component {
+    ComponentType type;
+    std::string item;
+    std::vector<float> embedding;  // embedded once, compared many times
+  };
+  std::vector<Component> components;
   for (const auto* tasks : {&training, &test}) {
     for (const TaskFeedback& task : *tasks) {
       for (ComponentType type : kAllComponentTypes) {
         for (const std::string& item : task.task.Items(type)) {
-          components.emplace_back(type, item);
+          components.push_back({type, item, embedder.EmbedOne(item)});
         }
       }
     }
   }
   for (const ConceptPair& pair : named) {
     const std::vector<float> named_vector = embedder.EmbedOne(pair.item);
-    for (const auto& [type, item] : components) {
+    for (const Component& component : components) {
+      const ComponentType type = component.type;
+      const std::string& item = component.item;
       if (type != pair.type || NormalizeText(item) == NormalizeText(pair.item)) {
         continue;
       }
-      const double similarity = Cosine(named_vector, embedder.EmbedOne(item));
+      const double similarity = Cosine(named_vector, component.embedding);
       if (similarity < similarity_threshold) continue;
       const std::optional<double> score = table.Find(type, item, pair.concept_text);
       if (!score.has_value()) continue;
