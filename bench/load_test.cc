@@ -34,6 +34,7 @@ ABSL_FLAG(double, seconds_per_level, 5, "Measuring time per concurrency level");
 ABSL_FLAG(int, max_requests_per_level, 100000, "Upper bound of calls per level");
 ABSL_FLAG(std::vector<std::string>, concurrency, std::vector<std::string>({"1", "8", "64"}),
           "Predict concurrency levels");
+ABSL_FLAG(int, connections, 4, "Client connections for Predict (round-robin)");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8, "Users receiving feedback in the feedback phase");
 ABSL_FLAG(int, settle_seconds, 180, "How long to wait for retraining to finish");
@@ -176,10 +177,20 @@ int Run() {
     }
     requests.push_back(std::move(request));
   }
+  // Several connections, as several robots would open: one HTTP/2
+  // connection is read by one server thread at a time.
+  std::vector<std::unique_ptr<v1::Personalization::Stub>> robot_stubs;
+  for (int c = 0; c < absl::GetFlag(FLAGS_connections); ++c) {
+    grpc::ChannelArguments arguments;
+    arguments.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
+    robot_stubs.push_back(v1::Personalization::NewStub(grpc::CreateCustomChannel(
+        (*stack)->address(Service::kPersonalization), grpc::InsecureChannelCredentials(),
+        arguments)));
+  }
   auto issue_predict = [&](int i, grpc::ClientContext* context, grpc::CompletionQueue* queue) {
     v1::PredictRequest request = requests[i % requests.size()];
     request.set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
-    return personalization->PrepareAsyncPredict(context, request, queue);
+    return robot_stubs[i % robot_stubs.size()]->PrepareAsyncPredict(context, request, queue);
   };
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();

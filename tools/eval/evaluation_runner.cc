@@ -165,8 +165,10 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
   if (!train_points.ok()) return train_points.status();
   record.train_datapoints = static_cast<int>(train_points->size());
   absl::StatusOr<std::vector<Datapoint>> test_points =
-      ExpandForTesting(test_tasks, persona.vocabulary, DefaultStateConflicts(),
-                       kTestStateSeed + job.fold);
+      options.partial_test_states
+          ? ExpandForTraining(test_tasks, persona.vocabulary)
+          : ExpandForTesting(test_tasks, persona.vocabulary, DefaultStateConflicts(),
+                             kTestStateSeed + job.fold);
   if (!test_points.ok()) return test_points.status();
 
   if (job.condition == "rule_based") {

@@ -44,6 +44,10 @@ struct EvalOptions {
   ModelConfig model_config = ModelConfig::Default();
   PlusOptions plus;
   int threads = 2;
+  // Analysis only: test on the feedback's partial states (unknowns stay
+  // unknown) instead of complete robot states, to measure what the
+  // irrelevant facts cost.
+  bool partial_test_states = false;
   // llm_fewshot's endpoint (OpenAI-compatible); empty: it is skipped.
   std::string llm_base_url;
   std::string llm_model = "gpt-4o-mini";

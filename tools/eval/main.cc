@@ -37,6 +37,9 @@ ABSL_FLAG(bool, quick, false,
 ABSL_FLAG(std::string, json_out, "", "Write every number here as JSON");
 ABSL_FLAG(std::string, plots_dir, "", "Write PNG plots here (gnuplot)");
 ABSL_FLAG(int, threads, 2, "Worker threads");
+ABSL_FLAG(bool, partial_test_states, false,
+          "Analysis: test on the feedback's partial states instead of complete "
+          "robot states (measures what irrelevant facts cost)");
 ABSL_FLAG(std::string, config_overrides, "",
           "Model configuration overrides as key=value pairs separated by spaces, "
           "e.g. \"dropout=0.1 cosine_decay=1\" (applied last)");
@@ -89,6 +92,7 @@ int main(int argc, char** argv) {
   options.seeds = absl::GetFlag(FLAGS_seeds);
   options.conditions = ParseList(absl::GetFlag(FLAGS_conditions));
   options.threads = absl::GetFlag(FLAGS_threads);
+  options.partial_test_states = absl::GetFlag(FLAGS_partial_test_states);
   options.llm_base_url = absl::GetFlag(FLAGS_llm_base_url);
   options.llm_model = absl::GetFlag(FLAGS_llm_model);
   if (const char* key = std::getenv(absl::GetFlag(FLAGS_llm_api_key_env).c_str())) {
