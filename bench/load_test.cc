@@ -34,7 +34,8 @@ ABSL_FLAG(double, seconds_per_level, 5, "Measuring time per concurrency level");
 ABSL_FLAG(int, max_requests_per_level, 100000, "Upper bound of calls per level");
 ABSL_FLAG(std::vector<std::string>, concurrency, std::vector<std::string>({"1", "8", "64"}),
           "Predict concurrency levels");
-ABSL_FLAG(int, connections, 4, "Client connections for Predict (round-robin)");
+ABSL_FLAG(int, connections, 1,
+          "Client connections for Predict, round-robin (4 measured slower than 1 on 2 cores)");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8, "Users receiving feedback in the feedback phase");
 ABSL_FLAG(int, settle_seconds, 180, "How long to wait for retraining to finish");
