@@ -48,7 +48,8 @@ WarmService& Warm() {
     }
     const std::vector<CachedRating> all =
         w->service->cache().Snapshot({"gpt-4 (dataset)"});
-    for (size_t i = 0; i < all.size() && w->batch.queries_size() < 50; i += 97) {
+    for (size_t i = 0; i < all.size() && w->batch.queries_size() < 50;
+         i += 97) {
       v1::ScoreQuery* query = w->batch.add_queries();
       query->set_component_type(
           static_cast<v1::ComponentType>(static_cast<int>(all[i].type) + 1));
@@ -78,8 +79,9 @@ void BM_ScoreCached50_ServerSide(benchmark::State& state) {
     }
     benchmark::DoNotOptimize(response);
   }
-  state.counters["pairs_per_s"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * 50, benchmark::Counter::kIsRate);
+  state.counters["pairs_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * 50,
+                         benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_ScoreCached50_ServerSide)->Unit(benchmark::kMicrosecond);
 
@@ -89,23 +91,28 @@ void BM_ScoreCached50_Loopback(benchmark::State& state) {
   for (auto _ : state) {
     grpc::ClientContext context;
     v1::ScoreResponse response;
-    const grpc::Status status = warm.stub->Score(&context, warm.batch, &response);
+    const grpc::Status status =
+        warm.stub->Score(&context, warm.batch, &response);
     if (!status.ok()) state.SkipWithError(status.error_message().c_str());
   }
-  state.counters["pairs_per_s"] = benchmark::Counter(
-      static_cast<double>(state.iterations()) * 50, benchmark::Counter::kIsRate);
+  state.counters["pairs_per_s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()) * 50,
+                         benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_ScoreCached50_Loopback)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_ScoreCached50_Loopback)
+    ->Unit(benchmark::kMicrosecond)
+    ->UseRealTime();
 
 // 1,000 distinct misses, sent as 20 concurrent Score calls of 50, against an
 // LLM that takes 200 ms per answer. Serially that is 200 s.
 void BM_ThousandMisses200ms(benchmark::State& state) {
   const int concurrency = static_cast<int>(state.range(0));
-  taaco::testing::FakeLlmServer llm([](const std::string&, const nlohmann::json&) {
-    taaco::testing::FakeReply reply = taaco::testing::FakeReply::Chat("6");
-    reply.delay = absl::Milliseconds(200);
-    return reply;
-  });
+  taaco::testing::FakeLlmServer llm(
+      [](const std::string&, const nlohmann::json&) {
+        taaco::testing::FakeReply reply = taaco::testing::FakeReply::Chat("6");
+        reply.delay = absl::Milliseconds(200);
+        return reply;
+      });
   if (!llm.Start().ok()) state.SkipWithError("fake LLM did not start");
   int round = 0;
   for (auto _ : state) {
@@ -115,8 +122,8 @@ void BM_ThousandMisses200ms(benchmark::State& state) {
     options.llm.model = "fake";
     options.llm_concurrency = concurrency;
     options.trusted_scorers = {};
-    ConceptScoringService service(options,
-                                  *ScoreCache::Open(FreshDb(absl::StrCat("miss", round))));
+    ConceptScoringService service(
+        options, *ScoreCache::Open(FreshDb(absl::StrCat("miss", round))));
     std::vector<v1::ScoreRequest> requests(20);
     for (int i = 0; i < 1000; ++i) {
       v1::ScoreQuery* query = requests[i % 20].add_queries();
@@ -138,13 +145,14 @@ void BM_ThousandMisses200ms(benchmark::State& state) {
       });
     }
     for (std::thread& caller : callers) caller.join();
-    if (answered.load() != 1000) state.SkipWithError("not every miss was answered");
+    if (answered.load() != 1000)
+      state.SkipWithError("not every miss was answered");
     ++round;
   }
   state.counters["llm_requests"] = static_cast<double>(llm.requests()) / round;
   // How many times faster than asking one pair after another.
-  state.counters["speedup_vs_serial"] = benchmark::Counter(
-      200.0 * round, benchmark::Counter::kIsRate);
+  state.counters["speedup_vs_serial"] =
+      benchmark::Counter(200.0 * round, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_ThousandMisses200ms)
     ->Arg(64)

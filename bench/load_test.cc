@@ -31,14 +31,19 @@
 ABSL_FLAG(std::string, data_dir, "", "TAACo dataset");
 ABSL_FLAG(int, users, 1000, "Users with a resident model");
 ABSL_FLAG(double, seconds_per_level, 5, "Measuring time per concurrency level");
-ABSL_FLAG(int, max_requests_per_level, 100000, "Upper bound of calls per level");
-ABSL_FLAG(std::vector<std::string>, concurrency, std::vector<std::string>({"1", "8", "64"}),
+ABSL_FLAG(int, max_requests_per_level, 100000,
+          "Upper bound of calls per level");
+ABSL_FLAG(std::vector<std::string>, concurrency,
+          std::vector<std::string>({"1", "8", "64"}),
           "Predict concurrency levels");
 ABSL_FLAG(int, connections, 1,
-          "Client connections for Predict, round-robin (4 measured slower than 1 on 2 cores)");
+          "Client connections for Predict, round-robin (4 measured slower than "
+          "1 on 2 cores)");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
-ABSL_FLAG(int, feedback_users, 8, "Users receiving feedback in the feedback phase");
-ABSL_FLAG(int, settle_seconds, 180, "How long to wait for retraining to finish");
+ABSL_FLAG(int, feedback_users, 8,
+          "Users receiving feedback in the feedback phase");
+ABSL_FLAG(int, settle_seconds, 180,
+          "How long to wait for retraining to finish");
 ABSL_FLAG(int, feedback_train_epochs, 10,
           "Epochs of the retrainings the feedback phase causes");
 
@@ -51,8 +56,8 @@ using Service = TaacoStack::Service;
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return 0;
   std::sort(values.begin(), values.end());
-  const size_t index = std::min(values.size() - 1,
-                                static_cast<size_t>(p * (values.size() - 1) + 0.5));
+  const size_t index = std::min(
+      values.size() - 1, static_cast<size_t>(p * (values.size() - 1) + 0.5));
   return values[index];
 }
 
@@ -76,7 +81,8 @@ struct PendingCall {
 };
 
 template <typename Response, typename Issue>
-LevelResult RunLevel(int concurrency, double seconds, int max_calls, Issue issue) {
+LevelResult RunLevel(int concurrency, double seconds, int max_calls,
+                     Issue issue) {
   grpc::CompletionQueue queue;
   LevelResult result;
   const absl::Time start = absl::Now();
@@ -85,7 +91,8 @@ LevelResult RunLevel(int concurrency, double seconds, int max_calls, Issue issue
   auto launch = [&] {
     auto* call = new PendingCall<Response>();
     call->start = absl::Now();
-    call->context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(30));
+    call->context.set_deadline(std::chrono::system_clock::now() +
+                               std::chrono::seconds(30));
     call->reader = issue(issued++, &call->context, &queue);
     call->reader->StartCall();
     call->reader->Finish(&call->response, &call->status, call);
@@ -98,9 +105,11 @@ LevelResult RunLevel(int concurrency, double seconds, int max_calls, Issue issue
     auto* call = static_cast<PendingCall<Response>*>(tag);
     --in_flight;
     if (call->status.ok()) {
-      result.latencies_ms.push_back(absl::ToDoubleMilliseconds(absl::Now() - call->start));
+      result.latencies_ms.push_back(
+          absl::ToDoubleMilliseconds(absl::Now() - call->start));
     } else {
-      if (result.failures++ == 0) result.first_error = call->status.error_message();
+      if (result.failures++ == 0)
+        result.first_error = call->status.error_message();
     }
     delete call;
     if (absl::Now() < stop && issued < max_calls) launch();
@@ -117,16 +126,21 @@ int Run() {
   const std::string data_dir = ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
   TaacoDataset dataset(data_dir);
   const Vocabulary vocabulary = *dataset.LoadPersonaVocabulary("personaA");
-  const std::vector<TaskFeedback> tasks = *dataset.LoadPersonaFeedback("personaA");
+  const std::vector<TaskFeedback> tasks =
+      *dataset.LoadPersonaFeedback("personaA");
   const std::vector<TaskFeedback> train(tasks.begin(), tasks.begin() + 40);
   const std::vector<TaskFeedback> test(tasks.begin() + 40, tasks.end());
 
-  std::printf("set-up: training one personaA model (core library) for %d users\n",
-              absl::GetFlag(FLAGS_users));
+  std::printf(
+      "set-up: training one personaA model (core library) for %d users\n",
+      absl::GetFlag(FLAGS_users));
   const HashedNgramEmbedder embedder;
   std::unique_ptr<TaacoModel> model =
       *TaacoModel::Create(ModelConfig::Default(), vocabulary, embedder);
-  if (!model->Train(*ExpandForTraining(train, vocabulary), *dataset.LoadScoreTable()).ok()) {
+  if (!model
+           ->Train(*ExpandForTraining(train, vocabulary),
+                   *dataset.LoadScoreTable())
+           .ok()) {
     return 1;
   }
   char pattern[] = "/tmp/taaco-load-XXXXXX";
@@ -134,8 +148,8 @@ int Run() {
   const int users = absl::GetFlag(FLAGS_users);
   {
     std::filesystem::create_directories(root + "/personalization");
-    std::unique_ptr<ModelStore> store =
-        *ModelStore::Open(TaacoStack::DatabasePath(root, Service::kPersonalization));
+    std::unique_ptr<ModelStore> store = *ModelStore::Open(
+        TaacoStack::DatabasePath(root, Service::kPersonalization));
     ModelRecord record;
     record.blob = model->Serialize();
     record.meta.feedback_count = 40;
@@ -152,16 +166,20 @@ int Run() {
   // (debouncing), not for model quality: short trainings keep the run short.
   options.personalization_flags = {
       absl::StrCat("--max_resident_models=", std::max(2000, users)),
-      absl::StrCat("--config_overrides=max_epochs=", absl::GetFlag(FLAGS_feedback_train_epochs))};
-  absl::StatusOr<std::unique_ptr<TaacoStack>> stack = TaacoStack::Start(options);
+      absl::StrCat("--config_overrides=max_epochs=",
+                   absl::GetFlag(FLAGS_feedback_train_epochs))};
+  absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
+      TaacoStack::Start(options);
   if (!stack.ok()) {
     std::fprintf(stderr, "%s\n", stack.status().ToString().c_str());
     return 1;
   }
-  auto personalization = v1::Personalization::NewStub(grpc::CreateChannel(
-      (*stack)->address(Service::kPersonalization), grpc::InsecureChannelCredentials()));
-  auto feedback = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
-      (*stack)->address(Service::kFeedback), grpc::InsecureChannelCredentials()));
+  auto personalization = v1::Personalization::NewStub(
+      grpc::CreateChannel((*stack)->address(Service::kPersonalization),
+                          grpc::InsecureChannelCredentials()));
+  auto feedback = v1::FeedbackIngest::NewStub(
+      grpc::CreateChannel((*stack)->address(Service::kFeedback),
+                          grpc::InsecureChannelCredentials()));
 
   // Robot requests: held-out tasks in complete world states.
   const std::vector<Datapoint> situations =
@@ -184,29 +202,37 @@ int Run() {
   for (int c = 0; c < absl::GetFlag(FLAGS_connections); ++c) {
     grpc::ChannelArguments arguments;
     arguments.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
-    robot_stubs.push_back(v1::Personalization::NewStub(grpc::CreateCustomChannel(
-        (*stack)->address(Service::kPersonalization), grpc::InsecureChannelCredentials(),
-        arguments)));
+    robot_stubs.push_back(
+        v1::Personalization::NewStub(grpc::CreateCustomChannel(
+            (*stack)->address(Service::kPersonalization),
+            grpc::InsecureChannelCredentials(), arguments)));
   }
-  auto issue_predict = [&](int i, grpc::ClientContext* context, grpc::CompletionQueue* queue) {
+  auto issue_predict = [&](int i, grpc::ClientContext* context,
+                           grpc::CompletionQueue* queue) {
     v1::PredictRequest request = requests[i % requests.size()];
     request.set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
-    return robot_stubs[i % robot_stubs.size()]->PrepareAsyncPredict(context, request, queue);
+    return robot_stubs[i % robot_stubs.size()]->PrepareAsyncPredict(
+        context, request, queue);
   };
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();
   LevelResult warm = RunLevel<v1::PredictResponse>(
       8, 600, std::max<int>(users, requests.size()) * 2, issue_predict);
-  std::printf("warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from SQLite)\n",
-              warm.latencies_ms.size(), warm.failures,
-              warm.failures ? (" (" + warm.first_error + ")").c_str() : "",
-              absl::ToDoubleSeconds(absl::Now() - warm_start), users);
+  std::printf(
+      "warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from "
+      "SQLite)\n",
+      warm.latencies_ms.size(), warm.failures,
+      warm.failures ? (" (" + warm.first_error + ")").c_str() : "",
+      absl::ToDoubleSeconds(absl::Now() - warm_start), users);
   if (warm.failures > 0) return 1;
 
-  std::printf("\nPredict end to end (gRPC loopback, %d users resident, 3 explanations)\n",
-              users);
-  std::printf("| concurrency | calls | failures | throughput /s | p50 ms | p99 ms |\n"
-              "|---|---|---|---|---|---|\n");
+  std::printf(
+      "\nPredict end to end (gRPC loopback, %d users resident, 3 "
+      "explanations)\n",
+      users);
+  std::printf(
+      "| concurrency | calls | failures | throughput /s | p50 ms | p99 ms |\n"
+      "|---|---|---|---|---|---|\n");
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
     const int concurrency = std::stoi(level);
     LevelResult result = RunLevel<v1::PredictResponse>(
@@ -215,7 +241,8 @@ int Run() {
     std::printf("| %d | %zu | %d | %.0f | %.3f | %.3f |\n", concurrency,
                 result.latencies_ms.size(), result.failures,
                 result.latencies_ms.size() / result.seconds,
-                Percentile(result.latencies_ms, 0.5), Percentile(result.latencies_ms, 0.99));
+                Percentile(result.latencies_ms, 0.5),
+                Percentile(result.latencies_ms, 0.99));
   }
 
   // Feedback phase.
@@ -237,10 +264,12 @@ int Run() {
   std::vector<v1::SubmitFeedbackRequest> submissions;
   for (const TaskFeedback& task : tasks) {
     v1::SubmitFeedbackRequest request;
-    TaskFeedbackToProto(task, request.mutable_task(), request.mutable_preferences());
+    TaskFeedbackToProto(task, request.mutable_task(),
+                        request.mutable_preferences());
     submissions.push_back(std::move(request));
   }
-  auto issue_feedback = [&](int i, grpc::ClientContext* context, grpc::CompletionQueue* queue) {
+  auto issue_feedback = [&](int i, grpc::ClientContext* context,
+                            grpc::CompletionQueue* queue) {
     v1::SubmitFeedbackRequest request = submissions[i % submissions.size()];
     request.set_user_id(absl::StrCat("fb-user-", i % feedback_users));
     request.set_client_request_id(absl::StrCat("load-", i));
@@ -248,12 +277,16 @@ int Run() {
   };
   LevelResult ingest = RunLevel<v1::SubmitFeedbackResponse>(
       64, absl::GetFlag(FLAGS_feedback_seconds), 1000000, issue_feedback);
-  std::printf("\nSubmitFeedback at concurrency 64 (%d users)\n", feedback_users);
-  std::printf("  %zu acknowledged in %.2f s = %.0f /s, %d failures%s; p50 %.2f ms, p99 %.2f ms\n",
-              ingest.latencies_ms.size(), ingest.seconds,
-              ingest.latencies_ms.size() / ingest.seconds, ingest.failures,
-              ingest.failures ? (" (" + ingest.first_error + ")").c_str() : "",
-              Percentile(ingest.latencies_ms, 0.5), Percentile(ingest.latencies_ms, 0.99));
+  std::printf("\nSubmitFeedback at concurrency 64 (%d users)\n",
+              feedback_users);
+  std::printf(
+      "  %zu acknowledged in %.2f s = %.0f /s, %d failures%s; p50 %.2f ms, p99 "
+      "%.2f ms\n",
+      ingest.latencies_ms.size(), ingest.seconds,
+      ingest.latencies_ms.size() / ingest.seconds, ingest.failures,
+      ingest.failures ? (" (" + ingest.first_error + ")").c_str() : "",
+      Percentile(ingest.latencies_ms, 0.5),
+      Percentile(ingest.latencies_ms, 0.99));
   // Submissions go round-robin over the users, so each got about
   // acknowledged / users of them.
   // Debouncing: how many models each user got for all that feedback, once
@@ -269,11 +302,13 @@ int Run() {
       grpc::ClientContext context;
       v1::GetModelInfoRequest request;
       request.set_user_id(absl::StrCat("fb-user-", u));
-      if (!personalization->GetModelInfo(&context, request, &infos[u]).ok()) continue;
+      if (!personalization->GetModelInfo(&context, request, &infos[u]).ok())
+        continue;
       // Caught up: the model saw all the user's feedback, nothing pending.
       if (!infos[u].training_in_progress() && infos[u].model_version() > 0 &&
-          infos[u].feedback_count() >= 1 + static_cast<int>(ingest.latencies_ms.size()) /
-                                               feedback_users) {
+          infos[u].feedback_count() >=
+              1 + static_cast<int>(ingest.latencies_ms.size()) /
+                      feedback_users) {
         ++settled;
       }
     }
@@ -282,11 +317,14 @@ int Run() {
   }
   int64_t versions = 0;
   for (const v1::ModelInfo& info : infos) versions += info.model_version();
-  std::printf("  retraining: %d of %d users caught up %.0f s after the burst; %zu submissions "
-              "caused %lld trainings in all (%.1f per user, the import's included)\n",
-              settled, feedback_users, absl::ToDoubleSeconds(absl::Now() - settle_start),
-              ingest.latencies_ms.size(), static_cast<long long>(versions),
-              static_cast<double>(versions) / feedback_users);
+  std::printf(
+      "  retraining: %d of %d users caught up %.0f s after the burst; %zu "
+      "submissions "
+      "caused %lld trainings in all (%.1f per user, the import's included)\n",
+      settled, feedback_users,
+      absl::ToDoubleSeconds(absl::Now() - settle_start),
+      ingest.latencies_ms.size(), static_cast<long long>(versions),
+      static_cast<double>(versions) / feedback_users);
   std::filesystem::remove_all(root);
   return 0;
 }

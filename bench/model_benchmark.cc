@@ -28,10 +28,12 @@ const PersonaFixture& PersonaA() {
     f->vocabulary = *dataset.LoadPersonaVocabulary("personaA");
     f->feedback = *dataset.LoadPersonaFeedback("personaA");
     f->scores = *dataset.LoadScoreTable();
-    std::vector<TaskFeedback> train(f->feedback.begin(), f->feedback.begin() + 40);
+    std::vector<TaskFeedback> train(f->feedback.begin(),
+                                    f->feedback.begin() + 40);
     std::vector<TaskFeedback> test(f->feedback.begin() + 40, f->feedback.end());
     f->train_points = *ExpandForTraining(train, f->vocabulary);
-    f->test_points = *ExpandForTesting(test, f->vocabulary, DefaultStateConflicts(), 1);
+    f->test_points =
+        *ExpandForTesting(test, f->vocabulary, DefaultStateConflicts(), 1);
     return f;
   }();
   return *fixture;
@@ -42,17 +44,17 @@ const PersonaFixture& PersonaA() {
 // every row, the last layer's keys and values over every row but queries,
 // attention output and feed-forward for <OUT> only, and the head. The text
 // projection (rows x text_dim -> part) is added when it is computed.
-double ForwardFlops(const ModelConfig& config, int tokens, int text_rows, int text_dim,
-                    bool project_texts) {
+double ForwardFlops(const ModelConfig& config, int tokens, int text_rows,
+                    int text_dim, bool project_texts) {
   const double d = 3.0 * config.part_width, f = config.ff_width, t = tokens;
   double flops = t * 2 * (16 + 16.0 * config.part_width);  // score MLP
   if (project_texts) flops += 2.0 * text_rows * text_dim * config.part_width;
   for (int layer = 0; layer < config.layers; ++layer) {
     const double queries = layer + 1 == config.layers ? 1 : t;
-    flops += 2 * t * d * d * 2;          // keys and values
-    flops += 2 * queries * d * d * 2;    // queries and output projection
-    flops += 2 * queries * t * d * 2;    // scores and weighted values
-    flops += 2 * queries * d * f * 2;    // feed-forward
+    flops += 2 * t * d * d * 2;        // keys and values
+    flops += 2 * queries * d * d * 2;  // queries and output projection
+    flops += 2 * queries * t * d * 2;  // scores and weighted values
+    flops += 2 * queries * d * f * 2;  // feed-forward
   }
   return flops + 2 * d * d + 2 * d * 4;  // head
 }
@@ -75,7 +77,8 @@ void BM_GemmPeak(benchmark::State& state) {
     benchmark::DoNotOptimize(c.data());
   }
   const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
   const double flops = 2.0 * n * n * n * state.iterations();
   state.counters["GFLOPs"] = flops / seconds / 1e9;
   MeasuredPeakFlops() = std::max(MeasuredPeakFlops(), flops / seconds);
@@ -92,35 +95,42 @@ void BM_TrainFortyTasks(benchmark::State& state, bool paper) {
     auto model = TaacoModel::Create(config, persona.vocabulary, embedder);
     const auto start = std::chrono::steady_clock::now();
     auto report = (*model)->Train(persona.train_points, persona.scores);
-    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    seconds +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count();
     accuracy = report->train_accuracy;
     state.counters["epochs"] = report->epochs;
     // Backward costs about twice the forward; the text projection runs once
     // per batch.
     double epoch = 0;
     for (const Datapoint& point : persona.train_points) {
-      const int tokens = static_cast<int>((*model)->RequiredScores(point.task).size()) + 1 +
-                         static_cast<int>(persona.vocabulary.state_variables.size());
+      const int tokens =
+          static_cast<int>((*model)->RequiredScores(point.task).size()) + 1 +
+          static_cast<int>(persona.vocabulary.state_variables.size());
       epoch += 3 * ForwardFlops(config, tokens, 0, 0, false);
     }
-    const int batches = static_cast<int>(
-        (persona.train_points.size() + config.batch_size - 1) / config.batch_size);
+    const int batches =
+        static_cast<int>((persona.train_points.size() + config.batch_size - 1) /
+                         config.batch_size);
     epoch += 3.0 * batches *
-             ForwardFlops(config, 0, persona.vocabulary.TotalConcepts(), embedder.dimension(),
-                          true);
+             ForwardFlops(config, 0, persona.vocabulary.TotalConcepts(),
+                          embedder.dimension(), true);
     flops += epoch * report->epochs;
   }
   state.counters["datapoints"] = persona.train_points.size();
   state.counters["train_accuracy"] = accuracy;
   state.counters["GFLOPs"] = flops / seconds / 1e9;
   if (MeasuredPeakFlops() > 0) {
-    state.counters["fraction_of_gemm_peak"] = flops / seconds / MeasuredPeakFlops();
+    state.counters["fraction_of_gemm_peak"] =
+        flops / seconds / MeasuredPeakFlops();
   }
 }
 BENCHMARK_CAPTURE(BM_TrainFortyTasks, default_config, false)
-    ->Unit(benchmark::kSecond)->Iterations(3);
+    ->Unit(benchmark::kSecond)
+    ->Iterations(3);
 BENCHMARK_CAPTURE(BM_TrainFortyTasks, paper_config, true)
-    ->Unit(benchmark::kSecond)->Iterations(1);
+    ->Unit(benchmark::kSecond)
+    ->Iterations(1);
 
 void BM_PredictOneTask(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
@@ -134,23 +144,28 @@ void BM_PredictOneTask(benchmark::State& state) {
   double flops = 0;
   const auto start = std::chrono::steady_clock::now();
   for (auto _ : state) {
-    const Datapoint& point = persona.test_points[i++ % persona.test_points.size()];
-    auto prediction = model->Predict(point.task, point.state, persona.scores, 3);
+    const Datapoint& point =
+        persona.test_points[i++ % persona.test_points.size()];
+    auto prediction =
+        model->Predict(point.task, point.state, persona.scores, 3);
     benchmark::DoNotOptimize(prediction);
-    const int task_tokens = static_cast<int>(model->RequiredScores(point.task).size()) + 1 +
-                            static_cast<int>(persona.vocabulary.state_variables.size());
+    const int task_tokens =
+        static_cast<int>(model->RequiredScores(point.task).size()) + 1 +
+        static_cast<int>(persona.vocabulary.state_variables.size());
     tokens += task_tokens;
     // The concept projection is precomputed once per model, not per call.
     flops += ForwardFlops(config, task_tokens, 0, 0, false);
   }
   const double seconds =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
   state.counters["tokens_per_task"] =
       benchmark::Counter(double(tokens) / state.iterations());
   state.counters["MFLOP_per_prediction"] = flops / state.iterations() / 1e6;
   state.counters["GFLOPs"] = flops / seconds / 1e9;
   if (MeasuredPeakFlops() > 0) {
-    state.counters["fraction_of_gemm_peak"] = flops / seconds / MeasuredPeakFlops();
+    state.counters["fraction_of_gemm_peak"] =
+        flops / seconds / MeasuredPeakFlops();
   }
 }
 BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);

@@ -6,10 +6,14 @@ namespace taaco {
 
 absl::StatusOr<ComponentType> ComponentTypeFromProto(v1::ComponentType type) {
   switch (type) {
-    case v1::COMPONENT_TYPE_ACTION: return ComponentType::kAction;
-    case v1::COMPONENT_TYPE_ACTIVITY: return ComponentType::kActivity;
-    case v1::COMPONENT_TYPE_OBJECT: return ComponentType::kObject;
-    case v1::COMPONENT_TYPE_LOCATION: return ComponentType::kLocation;
+    case v1::COMPONENT_TYPE_ACTION:
+      return ComponentType::kAction;
+    case v1::COMPONENT_TYPE_ACTIVITY:
+      return ComponentType::kActivity;
+    case v1::COMPONENT_TYPE_OBJECT:
+      return ComponentType::kObject;
+    case v1::COMPONENT_TYPE_LOCATION:
+      return ComponentType::kLocation;
     default:
       return absl::InvalidArgumentError(
           absl::StrCat("unknown component type ", static_cast<int>(type)));
@@ -22,10 +26,14 @@ v1::ComponentType ComponentTypeToProto(ComponentType type) {
 
 absl::StatusOr<Adaptation> AdaptationFromProto(v1::Adaptation adaptation) {
   switch (adaptation) {
-    case v1::ADAPTATION_DO_NOW: return Adaptation::kDoNow;
-    case v1::ADAPTATION_DO_LATER: return Adaptation::kDoLater;
-    case v1::ADAPTATION_REMIND: return Adaptation::kRemind;
-    case v1::ADAPTATION_NO_ACTION: return Adaptation::kNoAction;
+    case v1::ADAPTATION_DO_NOW:
+      return Adaptation::kDoNow;
+    case v1::ADAPTATION_DO_LATER:
+      return Adaptation::kDoLater;
+    case v1::ADAPTATION_REMIND:
+      return Adaptation::kRemind;
+    case v1::ADAPTATION_NO_ACTION:
+      return Adaptation::kNoAction;
     default:
       return absl::InvalidArgumentError(
           absl::StrCat("unknown adaptation ", static_cast<int>(adaptation)));
@@ -50,7 +58,8 @@ v1::Task TaskToProto(const Task& task) {
   out.set_action(task.action);
   out.set_activity(task.activity);
   for (const std::string& object : task.objects) out.add_objects(object);
-  for (const std::string& location : task.locations) out.add_locations(location);
+  for (const std::string& location : task.locations)
+    out.add_locations(location);
   return out;
 }
 
@@ -69,16 +78,22 @@ Vocabulary VocabularyFromProto(const v1::Vocabulary& vocabulary) {
 
 v1::Vocabulary VocabularyToProto(const Vocabulary& vocabulary) {
   v1::Vocabulary out;
-  for (const std::string& c : vocabulary.concepts[0]) out.add_action_concepts(c);
-  for (const std::string& c : vocabulary.concepts[1]) out.add_activity_concepts(c);
-  for (const std::string& c : vocabulary.concepts[2]) out.add_object_concepts(c);
-  for (const std::string& c : vocabulary.concepts[3]) out.add_location_concepts(c);
-  for (const std::string& s : vocabulary.state_variables) out.add_state_variables(s);
+  for (const std::string& c : vocabulary.concepts[0])
+    out.add_action_concepts(c);
+  for (const std::string& c : vocabulary.concepts[1])
+    out.add_activity_concepts(c);
+  for (const std::string& c : vocabulary.concepts[2])
+    out.add_object_concepts(c);
+  for (const std::string& c : vocabulary.concepts[3])
+    out.add_location_concepts(c);
+  for (const std::string& s : vocabulary.state_variables)
+    out.add_state_variables(s);
   return out;
 }
 
 absl::StatusOr<ConceptPair> ConceptPairFromProto(const v1::ConceptRef& ref) {
-  absl::StatusOr<ComponentType> type = ComponentTypeFromProto(ref.component_type());
+  absl::StatusOr<ComponentType> type =
+      ComponentTypeFromProto(ref.component_type());
   if (!type.ok()) return type.status();
   return ConceptPair{*type, ref.component(), ref.concept_text()};
 }
@@ -98,7 +113,8 @@ absl::StatusOr<TaskFeedback> TaskFeedbackFromProto(
   out.task = TaskFromProto(task);
   for (const v1::Preference& preference : preferences) {
     PreferenceLevel level;
-    absl::StatusOr<Adaptation> adaptation = AdaptationFromProto(preference.adaptation());
+    absl::StatusOr<Adaptation> adaptation =
+        AdaptationFromProto(preference.adaptation());
     if (!adaptation.ok()) return adaptation.status();
     level.adaptation = *adaptation;
     level.conditions.assign(preference.conditions().begin(),
@@ -118,8 +134,9 @@ absl::StatusOr<TaskFeedback> TaskFeedbackFromProto(
   return out;
 }
 
-void TaskFeedbackToProto(const TaskFeedback& feedback, v1::Task* task,
-                         google::protobuf::RepeatedPtrField<v1::Preference>* preferences) {
+void TaskFeedbackToProto(
+    const TaskFeedback& feedback, v1::Task* task,
+    google::protobuf::RepeatedPtrField<v1::Preference>* preferences) {
   *task = TaskToProto(feedback.task);
   for (const PreferenceLevel& level : feedback.levels) {
     v1::Preference* preference = preferences->Add();

@@ -31,8 +31,9 @@ absl::StatusOr<TaskFeedback> TaskFeedbackFromProto(
     const v1::Task& task,
     const google::protobuf::RepeatedPtrField<v1::Preference>& preferences);
 // The other way, for importing the dataset's JSONL as feedback.
-void TaskFeedbackToProto(const TaskFeedback& feedback, v1::Task* task,
-                         google::protobuf::RepeatedPtrField<v1::Preference>* preferences);
+void TaskFeedbackToProto(
+    const TaskFeedback& feedback, v1::Task* task,
+    google::protobuf::RepeatedPtrField<v1::Preference>* preferences);
 
 }  // namespace taaco
 

@@ -9,8 +9,10 @@ AdamOptimizer<T>::AdamOptimizer(std::vector<Param<T>*> params,
                                 double learning_rate)
     : params_(std::move(params)), learning_rate_(learning_rate) {
   for (Param<T>* param : params_) {
-    first_moment_.push_back(Matrix<T>::Zero(param->value.rows(), param->value.cols()));
-    second_moment_.push_back(Matrix<T>::Zero(param->value.rows(), param->value.cols()));
+    first_moment_.push_back(
+        Matrix<T>::Zero(param->value.rows(), param->value.cols()));
+    second_moment_.push_back(
+        Matrix<T>::Zero(param->value.rows(), param->value.cols()));
   }
 }
 
@@ -29,7 +31,8 @@ void AdamOptimizer<T>::Step() {
   const T inv_sqrt_correction2 = static_cast<T>(1.0 / std::sqrt(correction2));
   for (size_t i = 0; i < params_.size(); ++i) {
     Param<T>& param = *params_[i];
-    first_moment_[i] = T(kBeta1) * first_moment_[i] + T(1 - kBeta1) * param.grad;
+    first_moment_[i] =
+        T(kBeta1) * first_moment_[i] + T(1 - kBeta1) * param.grad;
     second_moment_[i].array() = T(kBeta2) * second_moment_[i].array() +
                                 T(1 - kBeta2) * param.grad.array().square();
     param.value.array() -=

@@ -16,7 +16,9 @@ class AdamOptimizer {
   // Applies one update from the accumulated gradients, then zeroes them.
   void Step();
   void ZeroGrad();
-  void set_learning_rate(double learning_rate) { learning_rate_ = learning_rate; }
+  void set_learning_rate(double learning_rate) {
+    learning_rate_ = learning_rate;
+  }
 
  private:
   std::vector<Param<T>*> params_;

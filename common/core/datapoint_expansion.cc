@@ -92,7 +92,8 @@ void CompleteStateUniformly(std::vector<StateValue>& state,
   const auto conflict_indices = ConflictIndices(vocabulary, conflicts);
   std::vector<int> unknown;
   for (size_t i = 0; i < state.size(); ++i) {
-    if (state[i] == StateValue::kUnknown) unknown.push_back(static_cast<int>(i));
+    if (state[i] == StateValue::kUnknown)
+      unknown.push_back(static_cast<int>(i));
   }
   if (unknown.empty()) return;
   // At most a few dozen variables in practice; enumerate when small, else

@@ -15,7 +15,7 @@ using nlohmann::json;
 
 absl::StatusOr<json> ParseJson(absl::string_view text, absl::string_view what) {
   json parsed = json::parse(text.begin(), text.end(), nullptr,
-                              /*allow_exceptions=*/false);
+                            /*allow_exceptions=*/false);
   if (parsed.is_discarded()) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": invalid JSON"));
   }
@@ -57,8 +57,8 @@ absl::StatusOr<std::vector<ConceptPair>> ConceptPairs(const json& value,
       return absl::InvalidArgumentError(
           absl::StrCat(what, ": ", type.status().message()));
     }
-    out.push_back({*type, triple[1].get<std::string>(),
-                   triple[2].get<std::string>()});
+    out.push_back(
+        {*type, triple[1].get<std::string>(), triple[2].get<std::string>()});
   }
   return out;
 }
@@ -137,7 +137,7 @@ absl::StatusOr<std::vector<TaskFeedback>> ParsePreferencesJsonl(
           StringList(task_json[key], absl::StrCat(where, " ", key));
       if (!list.ok()) return list.status();
       (absl::string_view(key) == "object" ? feedback.task.objects
-                                         : feedback.task.locations) =
+                                          : feedback.task.locations) =
           *std::move(list);
     }
     if (!task_json.contains("preferences") ||
@@ -185,8 +185,8 @@ absl::StatusOr<std::vector<RatingRecord>> ParseRatingsJsonl(
     ComponentType type, absl::string_view jsonl_text) {
   std::vector<RatingRecord> out;
   for (auto [number, line] : Lines(jsonl_text)) {
-    const std::string where = absl::StrCat(ComponentTypeName(type),
-                                           " ratings line ", number);
+    const std::string where =
+        absl::StrCat(ComponentTypeName(type), " ratings line ", number);
     absl::StatusOr<json> parsed = ParseJson(line, where);
     if (!parsed.ok()) return parsed.status();
     const json& record = *parsed;

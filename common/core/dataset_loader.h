@@ -2,10 +2,10 @@
 #define TAACO_COMMON_CORE_DATASET_LOADER_H_
 
 #include <string>
-#include "absl/strings/string_view.h"
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "common/core/concept_score_table.h"
 #include "common/core/task_types.h"
 
@@ -36,7 +36,8 @@ absl::StatusOr<std::string> ReadFileToString(const std::string& path);
 // The public dataset on disk (see its README).
 class TaacoDataset {
  public:
-  explicit TaacoDataset(std::string data_dir) : data_dir_(std::move(data_dir)) {}
+  explicit TaacoDataset(std::string data_dir)
+      : data_dir_(std::move(data_dir)) {}
 
   const std::string& data_dir() const { return data_dir_; }
 

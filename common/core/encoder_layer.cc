@@ -61,8 +61,7 @@ void EncoderLayer<T>::Forward(const Matrix<T>& x, const SequenceLayout& layout,
 }
 
 template <typename T>
-void EncoderLayer<T>::Backward(const Matrix<T>& x,
-                               const SequenceLayout& layout,
+void EncoderLayer<T>::Backward(const Matrix<T>& x, const SequenceLayout& layout,
                                QueryRows query_rows, const Cache& cache,
                                const Matrix<T>& dy,
                                const std::vector<Matrix<T>>* attention_grad,

@@ -22,7 +22,7 @@ class EncoderLayer {
   struct Cache {
     Matrix<T> xq;  // the query rows of the input
     typename MultiHeadAttention<T>::Cache attention;
-    Matrix<T> attention_out;  // after dropout
+    Matrix<T> attention_out;                                  // after dropout
     Matrix<T> dropout_attention, dropout_hidden, dropout_ff;  // masks
     typename LayerNorm<T>::Cache norm1, norm2;
     Matrix<T> x1;

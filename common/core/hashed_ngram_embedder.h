@@ -2,9 +2,9 @@
 #define TAACO_COMMON_CORE_HASHED_NGRAM_EMBEDDER_H_
 
 #include <string>
-#include "absl/strings/string_view.h"
 #include <vector>
 
+#include "absl/strings/string_view.h"
 #include "common/core/text_embedder.h"
 
 namespace taaco {

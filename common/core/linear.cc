@@ -16,8 +16,7 @@ void Linear<T>::Init(const std::string& name, int in, int out, Rng& rng) {
 }
 
 template <typename T>
-void Linear<T>::InitXavier(const std::string& name, int in, int out,
-                           Rng& rng) {
+void Linear<T>::InitXavier(const std::string& name, int in, int out, Rng& rng) {
   weight_.name = name + ".weight";
   bias_.name = name + ".bias";
   weight_.Resize(out, in);

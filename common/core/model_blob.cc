@@ -16,7 +16,8 @@ constexpr uint64_t kMaxElements = uint64_t{1} << 32;
 template <typename Int>
 void AppendInt(std::string& out, Int value) {
   for (size_t i = 0; i < sizeof(Int); ++i) {
-    out.push_back(static_cast<char>((static_cast<uint64_t>(value) >> (8 * i)) & 0xff));
+    out.push_back(
+        static_cast<char>((static_cast<uint64_t>(value) >> (8 * i)) & 0xff));
   }
 }
 
@@ -24,7 +25,8 @@ template <typename Int>
 Int ReadInt(absl::string_view bytes, size_t position) {
   uint64_t value = 0;
   for (size_t i = 0; i < sizeof(Int); ++i) {
-    value |= uint64_t{static_cast<unsigned char>(bytes[position + i])} << (8 * i);
+    value |= uint64_t{static_cast<unsigned char>(bytes[position + i])}
+             << (8 * i);
   }
   return static_cast<Int>(value);
 }
@@ -71,9 +73,9 @@ absl::StatusOr<ModelBlobReader> ModelBlobReader::Open(absl::string_view blob) {
   }
   const uint32_t version = ReadInt<uint32_t>(blob, 8);
   if (version != kModelBlobVersion) {
-    return absl::FailedPreconditionError(absl::StrCat(
-        "model blob: format version ", version, ", this build reads ",
-        kModelBlobVersion));
+    return absl::FailedPreconditionError(
+        absl::StrCat("model blob: format version ", version,
+                     ", this build reads ", kModelBlobVersion));
   }
   const uint64_t size = ReadInt<uint64_t>(blob, 12);
   const uint64_t checksum = ReadInt<uint64_t>(blob, 20);
@@ -145,7 +147,8 @@ absl::Status ModelBlobReader::GetMatrix(absl::string_view expected_name,
   }
   const uint64_t elements = *rows * *cols;
   if (absl::Status status = Need(elements * 4); !status.ok()) return status;
-  matrix.resize(static_cast<Eigen::Index>(*rows), static_cast<Eigen::Index>(*cols));
+  matrix.resize(static_cast<Eigen::Index>(*rows),
+                static_cast<Eigen::Index>(*cols));
   for (uint64_t i = 0; i < elements; ++i) {
     const uint32_t bits = ReadInt<uint32_t>(payload_, position_ + 4 * i);
     std::memcpy(matrix.data() + i, &bits, 4);

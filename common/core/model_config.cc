@@ -36,7 +36,8 @@ std::string ModelConfig::ToString() const {
       " explanation_weight=", explanation_weight,
       " state_augmentation=", state_augmentation,
       " early_stop_patience=", early_stop_patience,
-      " cosine_decay=", cosine_decay ? 1 : 0, " test_time_draws=", test_time_draws,
+      " cosine_decay=", cosine_decay ? 1 : 0,
+      " test_time_draws=", test_time_draws,
       " test_time_masking=", test_time_masking, " seed=", seed);
 }
 
@@ -44,45 +45,65 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
   return ModelConfig().WithOverrides(text);
 }
 
-absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(const std::string& text) const {
+absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(
+    const std::string& text) const {
   ModelConfig config = *this;
   for (absl::string_view field : absl::StrSplit(text, ' ', absl::SkipEmpty())) {
-    std::vector<absl::string_view> kv = absl::StrSplit(field, absl::MaxSplits('=', 1));
+    std::vector<absl::string_view> kv =
+        absl::StrSplit(field, absl::MaxSplits('=', 1));
     if (kv.size() != 2) {
-      return absl::InvalidArgumentError(absl::StrCat("config: bad field ", field));
+      return absl::InvalidArgumentError(
+          absl::StrCat("config: bad field ", field));
     }
     const absl::string_view key = kv[0], value = kv[1];
     bool ok = true;
     int flag = 0;
-    if (key == "part_width") ok = absl::SimpleAtoi(value, &config.part_width);
-    else if (key == "heads") ok = absl::SimpleAtoi(value, &config.heads);
-    else if (key == "layers") ok = absl::SimpleAtoi(value, &config.layers);
-    else if (key == "ff_width") ok = absl::SimpleAtoi(value, &config.ff_width);
-    else if (key == "dropout") ok = absl::SimpleAtod(value, &config.dropout);
+    if (key == "part_width")
+      ok = absl::SimpleAtoi(value, &config.part_width);
+    else if (key == "heads")
+      ok = absl::SimpleAtoi(value, &config.heads);
+    else if (key == "layers")
+      ok = absl::SimpleAtoi(value, &config.layers);
+    else if (key == "ff_width")
+      ok = absl::SimpleAtoi(value, &config.ff_width);
+    else if (key == "dropout")
+      ok = absl::SimpleAtod(value, &config.dropout);
     else if (key == "use_concepts") {
       ok = absl::SimpleAtoi(value, &flag);
       config.use_concepts = flag != 0;
-    } else if (key == "max_epochs") ok = absl::SimpleAtoi(value, &config.max_epochs);
-    else if (key == "learning_rate") ok = absl::SimpleAtod(value, &config.learning_rate);
-    else if (key == "batch_size") ok = absl::SimpleAtoi(value, &config.batch_size);
-    else if (key == "explanation_weight") ok = absl::SimpleAtod(value, &config.explanation_weight);
-    else if (key == "state_augmentation") ok = absl::SimpleAtod(value, &config.state_augmentation);
-    else if (key == "early_stop_patience") ok = absl::SimpleAtoi(value, &config.early_stop_patience);
-    else if (key == "test_time_draws") ok = absl::SimpleAtoi(value, &config.test_time_draws);
-    else if (key == "test_time_masking") ok = absl::SimpleAtod(value, &config.test_time_masking);
+    } else if (key == "max_epochs")
+      ok = absl::SimpleAtoi(value, &config.max_epochs);
+    else if (key == "learning_rate")
+      ok = absl::SimpleAtod(value, &config.learning_rate);
+    else if (key == "batch_size")
+      ok = absl::SimpleAtoi(value, &config.batch_size);
+    else if (key == "explanation_weight")
+      ok = absl::SimpleAtod(value, &config.explanation_weight);
+    else if (key == "state_augmentation")
+      ok = absl::SimpleAtod(value, &config.state_augmentation);
+    else if (key == "early_stop_patience")
+      ok = absl::SimpleAtoi(value, &config.early_stop_patience);
+    else if (key == "test_time_draws")
+      ok = absl::SimpleAtoi(value, &config.test_time_draws);
+    else if (key == "test_time_masking")
+      ok = absl::SimpleAtod(value, &config.test_time_masking);
     else if (key == "cosine_decay") {
       ok = absl::SimpleAtoi(value, &flag);
       config.cosine_decay = flag != 0;
-    } else if (key == "seed") ok = absl::SimpleAtoi(value, &config.seed);
-    else return absl::InvalidArgumentError(absl::StrCat("config: unknown key ", key));
+    } else if (key == "seed")
+      ok = absl::SimpleAtoi(value, &config.seed);
+    else
+      return absl::InvalidArgumentError(
+          absl::StrCat("config: unknown key ", key));
     if (!ok) {
-      return absl::InvalidArgumentError(absl::StrCat("config: bad value for ", key));
+      return absl::InvalidArgumentError(
+          absl::StrCat("config: bad value for ", key));
     }
   }
   if (config.part_width <= 0 || config.heads <= 0 || config.layers <= 0 ||
       config.ff_width <= 0 || (3 * config.part_width) % config.heads != 0 ||
-      config.batch_size <= 0 || config.max_epochs < 0 ||
-      config.dropout < 0 || config.dropout >= 1) {
+      config.batch_size <= 0 || config.max_epochs < 0 || config.dropout < 0 ||
+      config.dropout >= 1) {
     return absl::InvalidArgumentError("config: values out of range");
   }
   return config;

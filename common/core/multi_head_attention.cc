@@ -5,8 +5,8 @@
 namespace taaco::nn {
 
 template <typename T>
-void MultiHeadAttention<T>::Init(const std::string& name, int width,
-                                 int heads, Rng& rng) {
+void MultiHeadAttention<T>::Init(const std::string& name, int width, int heads,
+                                 Rng& rng) {
   width_ = width;
   heads_ = heads;
   query_.InitXavier(name + ".q", width, width, rng);
@@ -50,9 +50,8 @@ void MultiHeadAttention<T>::Forward(const Matrix<T>& x, const Matrix<T>& xq,
     for (int h = 0; h < heads_; ++h) {
       const int col = h * head_width;
       Matrix<T>& a = cache.attention[s * heads_ + h];
-      a.noalias() =
-          scale * cache.q.block(q_begin, col, q_count, head_width) *
-          cache.k.block(k_begin, col, length, head_width).transpose();
+      a.noalias() = scale * cache.q.block(q_begin, col, q_count, head_width) *
+                    cache.k.block(k_begin, col, length, head_width).transpose();
       // Row softmax, shifted by the row max for stability.
       for (int r = 0; r < q_count; ++r) {
         const T max_value = a.row(r).maxCoeff();

@@ -27,8 +27,8 @@ class MultiHeadAttention {
   // x: every row of the batch; xq: the query rows (x itself for kAll, the
   // <OUT> rows for kOutOnly). y: one output row per query row.
   void Forward(const Matrix<T>& x, const Matrix<T>& xq,
-               const SequenceLayout& layout, QueryRows query_rows,
-               Matrix<T>& y, Cache& cache) const;
+               const SequenceLayout& layout, QueryRows query_rows, Matrix<T>& y,
+               Cache& cache) const;
 
   // `attention_grad`, if given (kOutOnly only), holds per sample a
   // heads x length gradient of the loss w.r.t. the <OUT> query's attention

@@ -26,8 +26,7 @@ void RowL2NormalizeBackward(const Matrix<T>& y,
            .matrix();
 }
 
-template void RowL2NormalizeForward<float>(const Matrix<float>&,
-                                           Matrix<float>&,
+template void RowL2NormalizeForward<float>(const Matrix<float>&, Matrix<float>&,
                                            Eigen::Matrix<float, -1, 1>&);
 template void RowL2NormalizeForward<double>(const Matrix<double>&,
                                             Matrix<double>&,

@@ -66,7 +66,8 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Create(
 absl::Status TaacoModel::InitTextTable(const TextEmbedder& embedder) {
   std::vector<std::string> texts;
   for (ComponentType type : kAllComponentTypes) {
-    concept_row_offset_[static_cast<int>(type)] = static_cast<int>(texts.size());
+    concept_row_offset_[static_cast<int>(type)] =
+        static_cast<int>(texts.size());
     for (const std::string& text : vocabulary_.ConceptsOf(type)) {
       texts.push_back(text);
     }
@@ -87,7 +88,8 @@ absl::Status TaacoModel::InitTextTable(const TextEmbedder& embedder) {
 }
 
 void TaacoModel::RefreshProjectedConcepts() {
-  if (concept_texts_.rows() > 0) network_.ProjectTexts(concept_texts_, projected_concepts_);
+  if (concept_texts_.rows() > 0)
+    network_.ProjectTexts(concept_texts_, projected_concepts_);
 }
 
 std::vector<ConceptPair> TaacoModel::RequiredScores(const Task& task) const {
@@ -108,9 +110,9 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::Featurize(
     const ConceptScoreTable& scores) const {
   const size_t num_states = vocabulary_.state_variables.size();
   if (state.size() != num_states) {
-    return absl::InvalidArgumentError(absl::StrCat(
-        "state has ", state.size(), " values; the vocabulary has ",
-        num_states, " state variables"));
+    return absl::InvalidArgumentError(
+        absl::StrCat("state has ", state.size(), " values; the vocabulary has ",
+                     num_states, " state variables"));
   }
   Sample sample;
   sample.tokens.push_back({nn::TokenKind::kOut, 0, 0, 0, 0});
@@ -122,16 +124,16 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::Featurize(
         for (size_t c = 0; c < concepts.size(); ++c) {
           std::optional<double> score = scores.Find(type, item, concepts[c]);
           if (!score.has_value()) {
-            return absl::NotFoundError(absl::StrCat(
-                "no concept score for (", ComponentTypeName(type), " \"",
-                item, "\", \"", concepts[c], "\")"));
+            return absl::NotFoundError(
+                absl::StrCat("no concept score for (", ComponentTypeName(type),
+                             " \"", item, "\", \"", concepts[c], "\")"));
           }
           sample.tokens.push_back({nn::TokenKind::kConcept,
                                    static_cast<int>(type),
                                    ConceptRow(type, static_cast<int>(c)), 0,
                                    static_cast<float>(*score)});
-          sample.origins.push_back({nn::TokenKind::kConcept, type, item,
-                                    static_cast<int>(c), -1});
+          sample.origins.push_back(
+              {nn::TokenKind::kConcept, type, item, static_cast<int>(c), -1});
         }
       }
     }
@@ -166,9 +168,8 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::Featurize(
     sample.tokens.push_back({nn::TokenKind::kState, nn::kStateTypeSlot, 0,
                              static_cast<int>(j),
                              static_cast<float>(static_cast<int>(state[j]))});
-    sample.origins.push_back(
-        {nn::TokenKind::kState, ComponentType::kAction, "", -1,
-         static_cast<int>(j)});
+    sample.origins.push_back({nn::TokenKind::kState, ComponentType::kAction, "",
+                              -1, static_cast<int>(j)});
   }
   return sample;
 }
@@ -265,10 +266,12 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
   for (const Datapoint& point : datapoints) {
     absl::StatusOr<Sample> sample = Featurize(point.task, point.state, scores);
     if (!sample.ok()) return sample.status();
-    Example example{*std::move(sample), static_cast<int>(point.label), {},
+    Example example{*std::move(sample),
+                    static_cast<int>(point.label),
+                    {},
                     point.HasExplanation()};
-    example.positions =
-        ExplanationPositions(example.sample, point, report.unmatched_explanations);
+    example.positions = ExplanationPositions(example.sample, point,
+                                             report.unmatched_explanations);
     example.has_explanation = !example.positions.empty();
     examples.push_back(std::move(example));
   }
@@ -286,13 +289,13 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
   int epochs_since_best = 0;
   for (int epoch = 0; epoch < config_.max_epochs; ++epoch) {
     if (config_.cosine_decay) {
-      optimizer.set_learning_rate(config_.learning_rate * 0.5 *
-                                  (1 + std::cos(M_PI * epoch / config_.max_epochs)));
+      optimizer.set_learning_rate(
+          config_.learning_rate * 0.5 *
+          (1 + std::cos(M_PI * epoch / config_.max_epochs)));
     }
     std::shuffle(order.begin(), order.end(), rng);
     double epoch_loss = 0, epoch_classification = 0;
-    for (size_t begin = 0; begin < order.size();
-         begin += config_.batch_size) {
+    for (size_t begin = 0; begin < order.size(); begin += config_.batch_size) {
       const size_t end = std::min(order.size(), begin + config_.batch_size);
       batch_samples.clear();
       for (size_t i = begin; i < end; ++i) {
@@ -341,7 +344,8 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
 
   int correct = 0;
   for (const Example& example : examples) {
-    nn::NetworkBatch<float> batch = MakeBatch({&example.sample}, 0, text_storage);
+    nn::NetworkBatch<float> batch =
+        MakeBatch({&example.sample}, 0, text_storage);
     nn::TaacoNetwork<float>::Output output;
     network_.Forward(batch, 0.0, nullptr, output);
     Eigen::Index argmax;
@@ -350,9 +354,9 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
   }
   report.train_accuracy = double(correct) / examples.size();
   RefreshProjectedConcepts();
-  report.seconds = std::chrono::duration<double>(
-                       std::chrono::steady_clock::now() - start)
-                       .count();
+  report.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
   return report;
 }
 
@@ -378,7 +382,8 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   for (const Sample& copy : masked) samples.push_back(&copy);
   nn::Matrix<float> text_storage;
   nn::NetworkBatch<float> batch = MakeBatch(samples, 0, text_storage);
-  if (config_.use_concepts && projected_concepts_.rows() == concept_texts_.rows()) {
+  if (config_.use_concepts &&
+      projected_concepts_.rows() == concept_texts_.rows()) {
     batch.projected_texts = &projected_concepts_;
   }
   nn::TaacoNetwork<float>::Output output;
@@ -407,8 +412,8 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   const auto& attention = output.out_attention[0];
   std::vector<int> candidates(sample->tokens.size() - 1);
   std::iota(candidates.begin(), candidates.end(), 1);
-  const int k = std::clamp(num_explanations, 0,
-                           static_cast<int>(candidates.size()));
+  const int k =
+      std::clamp(num_explanations, 0, static_cast<int>(candidates.size()));
   std::partial_sort(candidates.begin(), candidates.begin() + k,
                     candidates.end(), [&](int a, int b) {
                       return attention(a) > attention(b) ||
@@ -417,7 +422,8 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   for (int i = 0; i < k; ++i) {
     const TokenOrigin& origin = sample->origins[candidates[i]];
     ExplanationItem item;
-    item.probability = nn::ExplanationProbability(double(attention(candidates[i])));
+    item.probability =
+        nn::ExplanationProbability(double(attention(candidates[i])));
     if (origin.kind == nn::TokenKind::kState) {
       item.is_state = true;
       item.state_variable = vocabulary_.state_variables[origin.state_index];
@@ -477,9 +483,9 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
   model->embedder_name_ = *embedder_name;
   if (embedder != nullptr) {
     if (embedder->name() != model->embedder_name_) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "model was trained with embedder ", model->embedder_name_,
-          ", not ", embedder->name()));
+      return absl::FailedPreconditionError(
+          absl::StrCat("model was trained with embedder ",
+                       model->embedder_name_, ", not ", embedder->name()));
     }
     model->embedder_ = embedder;
   }
@@ -494,11 +500,13 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
     offset += static_cast<int>(model->vocabulary_.ConceptsOf(type).size());
   }
   if (offset != model->concept_texts_.rows()) {
-    return absl::DataLossError("model blob: concept table does not match vocabulary");
+    return absl::DataLossError(
+        "model blob: concept table does not match vocabulary");
   }
   nn::NetworkShape shape;
   shape.text_dim = static_cast<int>(model->concept_texts_.cols());
-  shape.num_states = static_cast<int>(model->vocabulary_.state_variables.size());
+  shape.num_states =
+      static_cast<int>(model->vocabulary_.state_variables.size());
   shape.part_width = config->part_width;
   shape.heads = config->heads;
   shape.layers = config->layers;

@@ -10,8 +10,8 @@
 #include "common/core/concept_score_table.h"
 #include "common/core/model_config.h"
 #include "common/core/network_batch.h"
-#include "common/core/task_types.h"
 #include "common/core/taaco_network.h"
+#include "common/core/task_types.h"
 #include "common/core/text_embedder.h"
 
 namespace taaco {

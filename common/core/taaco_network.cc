@@ -115,7 +115,8 @@ LossBreakdown TaacoNetwork<T>::ComputeLoss(
       const T w = output.out_attention[s](i);
       const T prob = std::clamp(ExplanationProbability(w), eps, T(1) - eps);
       const T t = target[i];
-      sample_bce -= double(t * std::log(prob) + (T(1) - t) * std::log(T(1) - prob));
+      sample_bce -=
+          double(t * std::log(prob) + (T(1) - t) * std::log(T(1) - prob));
       if (attention_grad != nullptr) {
         // dBCE/dp * dp/dw, with dp/dw = exp(-w) = 1 - p.
         const T dprob = -t / prob + (T(1) - t) / (T(1) - prob);
@@ -151,8 +152,8 @@ LossBreakdown TaacoNetwork<T>::ForwardBackward(const NetworkBatch<T>& batch,
   ForwardInternal(batch, dropout, dropout_rng, output, cache);
   Matrix<T> dlogits;
   std::vector<Matrix<T>> attention_grad;
-  const LossBreakdown loss = ComputeLoss(batch, output, explanation_weight,
-                                         &dlogits, &attention_grad);
+  const LossBreakdown loss =
+      ComputeLoss(batch, output, explanation_weight, &dlogits, &attention_grad);
   Matrix<T> dhidden;
   head_output_.Backward(cache.head_hidden, dlogits, &dhidden);
   dhidden.array() *= (cache.head_hidden_pre.array() > T(0)).template cast<T>();

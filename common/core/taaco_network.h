@@ -78,9 +78,8 @@ class TaacoNetwork {
 
   void ForwardInternal(const NetworkBatch<T>& batch, double dropout,
                        Rng* dropout_rng, Output& output, Cache& cache) const;
-  LossBreakdown ComputeLoss(const NetworkBatch<T>& batch,
-                            const Output& output, double explanation_weight,
-                            Matrix<T>* dlogits,
+  LossBreakdown ComputeLoss(const NetworkBatch<T>& batch, const Output& output,
+                            double explanation_weight, Matrix<T>* dlogits,
                             std::vector<Matrix<T>>* attention_grad) const;
 
   NetworkShape shape_;

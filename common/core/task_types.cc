@@ -52,9 +52,9 @@ absl::StatusOr<Adaptation> ParseAdaptation(absl::string_view name) {
     const auto adaptation = static_cast<Adaptation>(i);
     if (normalized == AdaptationName(adaptation)) return adaptation;
   }
-  return absl::InvalidArgumentError(absl::StrCat(
-      "unknown adaptation \"", name,
-      "\" (expected do_now, do_later, remind or no_action)"));
+  return absl::InvalidArgumentError(
+      absl::StrCat("unknown adaptation \"", name,
+                   "\" (expected do_now, do_later, remind or no_action)"));
 }
 
 std::vector<std::string> Task::Items(ComponentType type) const {
@@ -74,7 +74,8 @@ std::vector<std::string> Task::Items(ComponentType type) const {
 int Vocabulary::StateIndex(absl::string_view name) const {
   const std::string normalized = NormalizeText(name);
   for (size_t i = 0; i < state_variables.size(); ++i) {
-    if (NormalizeText(state_variables[i]) == normalized) return static_cast<int>(i);
+    if (NormalizeText(state_variables[i]) == normalized)
+      return static_cast<int>(i);
   }
   return -1;
 }

@@ -5,15 +5,20 @@
 #include <cstdint>
 #include <optional>
 #include <string>
-#include "absl/strings/string_view.h"
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 
 namespace taaco {
 
 // Component types in a fixed order; the index is used for embeddings.
-enum class ComponentType : int { kAction = 0, kActivity = 1, kObject = 2, kLocation = 3 };
+enum class ComponentType : int {
+  kAction = 0,
+  kActivity = 1,
+  kObject = 2,
+  kLocation = 3
+};
 inline constexpr int kNumComponentTypes = 4;
 inline constexpr std::array<ComponentType, kNumComponentTypes>
     kAllComponentTypes = {ComponentType::kAction, ComponentType::kActivity,
@@ -24,7 +29,12 @@ absl::string_view ComponentTypeName(ComponentType type);
 absl::StatusOr<ComponentType> ParseComponentType(absl::string_view name);
 
 // The model's output classes, in the order of its logits.
-enum class Adaptation : int { kDoNow = 0, kDoLater = 1, kRemind = 2, kNoAction = 3 };
+enum class Adaptation : int {
+  kDoNow = 0,
+  kDoLater = 1,
+  kRemind = 2,
+  kNoAction = 3
+};
 inline constexpr int kNumAdaptations = 4;
 
 // "do_now", "do_later", "remind", "no_action".

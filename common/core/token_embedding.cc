@@ -60,7 +60,8 @@ void TokenEmbedding<T>::Forward(const NetworkBatch<T>& batch, Matrix<T>& x,
   const int scored = static_cast<int>(cache.scored_rows.size());
   cache.score_in.resize(scored, 1);
   for (int i = 0; i < scored; ++i) {
-    cache.score_in(i, 0) = static_cast<T>(batch.tokens[cache.scored_rows[i]].value);
+    cache.score_in(i, 0) =
+        static_cast<T>(batch.tokens[cache.scored_rows[i]].value);
   }
   score_hidden_.Forward(cache.score_in, cache.score_hidden_pre);
   cache.score_hidden = cache.score_hidden_pre.cwiseMax(T(0));
@@ -95,7 +96,8 @@ void TokenEmbedding<T>::Forward(const NetworkBatch<T>& batch, Matrix<T>& x,
 }
 
 template <typename T>
-void TokenEmbedding<T>::ProjectTexts(const Matrix<T>& texts, Matrix<T>& out) const {
+void TokenEmbedding<T>::ProjectTexts(const Matrix<T>& texts,
+                                     Matrix<T>& out) const {
   Matrix<T> projected;
   Eigen::Matrix<T, Eigen::Dynamic, 1> norms;
   text_projection_.Forward(texts, projected);

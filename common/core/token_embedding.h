@@ -41,17 +41,19 @@ class TokenEmbedding {
                 const Matrix<T>& dx);
 
   int width() const { return 3 * part_width_; }
-  int num_states() const { return static_cast<int>(state_embedding_.value.rows()); }
+  int num_states() const {
+    return static_cast<int>(state_embedding_.value.rows());
+  }
   void CollectParams(std::vector<Param<T>*>& out);
 
  private:
   int part_width_ = 32;
-  Param<T> type_embedding_;   // kNumTypeSlots x part
+  Param<T> type_embedding_;    // kNumTypeSlots x part
   Linear<T> text_projection_;  // text_dim -> part
-  Param<T> state_embedding_;  // num_states x part
-  Linear<T> score_hidden_;    // 1 -> 16
-  Linear<T> score_output_;    // 16 -> part
-  Param<T> out_token_;        // 1 x width
+  Param<T> state_embedding_;   // num_states x part
+  Linear<T> score_hidden_;     // 1 -> 16
+  Linear<T> score_output_;     // 16 -> part
+  Param<T> out_token_;         // 1 x width
 };
 
 }  // namespace taaco::nn

@@ -28,8 +28,8 @@ size_t ReadHeader(char* data, size_t size, size_t count, void* user) {
   absl::string_view line(data, size * count);
   auto* response = static_cast<HttpResponse*>(user);
   if (absl::StartsWithIgnoreCase(line, "retry-after:")) {
-    absl::string_view value =
-        absl::StripAsciiWhitespace(line.substr(std::string("retry-after:").size()));
+    absl::string_view value = absl::StripAsciiWhitespace(
+        line.substr(std::string("retry-after:").size()));
     double seconds = 0;
     // Only the delta-seconds form; an HTTP date falls back to our backoff.
     if (absl::SimpleAtod(value, &seconds) && seconds >= 0) {
@@ -56,7 +56,8 @@ absl::StatusOr<HttpResponse> HttpPoster::Post(
   curl_easy_reset(curl);
   HttpResponse response;
   curl_slist* header_list = nullptr;
-  header_list = curl_slist_append(header_list, "Content-Type: application/json");
+  header_list =
+      curl_slist_append(header_list, "Content-Type: application/json");
   for (const std::string& header : headers) {
     header_list = curl_slist_append(header_list, header.c_str());
   }
@@ -84,8 +85,8 @@ absl::StatusOr<HttpResponse> HttpPoster::Post(
                      absl::FormatDuration(timeout)));
   }
   if (code != CURLE_OK) {
-    return absl::UnavailableError(
-        absl::StrCat("request to ", url, " failed: ", curl_easy_strerror(code)));
+    return absl::UnavailableError(absl::StrCat(
+        "request to ", url, " failed: ", curl_easy_strerror(code)));
   }
   curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &response.status_code);
   return response;

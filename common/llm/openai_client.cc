@@ -35,13 +35,16 @@ OpenAiClient::OpenAiClient(OpenAiClientOptions options)
 
 absl::Duration OpenAiClient::Backoff(int attempt) {
   // splitmix64 step: cheap, lock-free jitter shared across threads.
-  uint64_t z = jitter_state_.fetch_add(0x9e3779b97f4a7c15ULL) + 0x9e3779b97f4a7c15ULL;
+  uint64_t z =
+      jitter_state_.fetch_add(0x9e3779b97f4a7c15ULL) + 0x9e3779b97f4a7c15ULL;
   z = (z ^ (z >> 30)) * 0xbf58476d1ce4e5b9ULL;
   z = (z ^ (z >> 27)) * 0x94d049bb133111ebULL;
   z ^= z >> 31;
-  const double unit = static_cast<double>(z >> 11) / static_cast<double>(1ULL << 53);
+  const double unit =
+      static_cast<double>(z >> 11) / static_cast<double>(1ULL << 53);
   const absl::Duration cap =
-      std::min(options_.max_backoff, options_.initial_backoff * (1 << std::min(attempt, 20)));
+      std::min(options_.max_backoff,
+               options_.initial_backoff * (1 << std::min(attempt, 20)));
   // Full jitter, floored at a tenth so retries never hammer back instantly.
   return cap * (0.1 + 0.9 * unit);
 }
@@ -73,7 +76,8 @@ absl::StatusOr<std::string> OpenAiClient::PostWithRetries(
     } else if (response->status_code >= 200 && response->status_code < 300) {
       absl::MutexLock lock(&stats_mutex_);
       ++stats_.successes;
-      stats_.total_latency_ms += absl::ToDoubleMilliseconds(absl::Now() - start);
+      stats_.total_latency_ms +=
+          absl::ToDoubleMilliseconds(absl::Now() - start);
       return std::move(response->body);
     } else {
       const std::string message =
@@ -103,11 +107,12 @@ absl::StatusOr<std::string> OpenAiClient::PostWithRetries(
                                    " attempts: ", last_error.message()));
 }
 
-absl::StatusOr<std::string> OpenAiClient::Complete(const std::string& user_message,
-                                                   int max_tokens) {
+absl::StatusOr<std::string> OpenAiClient::Complete(
+    const std::string& user_message, int max_tokens) {
   const json request = {
       {"model", options_.model},
-      {"messages", json::array({{{"role", "user"}, {"content", user_message}}})},
+      {"messages",
+       json::array({{{"role", "user"}, {"content", user_message}}})},
       {"temperature", 0},
       {"max_tokens", max_tokens},
   };
@@ -122,8 +127,8 @@ absl::StatusOr<std::string> OpenAiClient::Complete(const std::string& user_messa
   }
   const json& message = parsed["choices"][0].value("message", json::object());
   if (!message.contains("content") || !message["content"].is_string()) {
-    return absl::DataLossError(
-        absl::StrCat("chat completion without message content: ", Excerpt(*body)));
+    return absl::DataLossError(absl::StrCat(
+        "chat completion without message content: ", Excerpt(*body)));
   }
   return message["content"].get<std::string>();
 }
@@ -131,13 +136,15 @@ absl::StatusOr<std::string> OpenAiClient::Complete(const std::string& user_messa
 absl::StatusOr<std::vector<std::vector<float>>> OpenAiClient::Embed(
     const std::vector<std::string>& texts) {
   const json request = {{"model", options_.model}, {"input", texts}};
-  absl::StatusOr<std::string> body = PostWithRetries("/embeddings", request.dump());
+  absl::StatusOr<std::string> body =
+      PostWithRetries("/embeddings", request.dump());
   if (!body.ok()) return body.status();
   const json parsed = json::parse(body->begin(), body->end(), nullptr, false);
   if (parsed.is_discarded() || !parsed.contains("data") ||
       !parsed["data"].is_array() || parsed["data"].size() != texts.size()) {
-    return absl::DataLossError(absl::StrCat(
-        "embeddings answer does not hold ", texts.size(), " vectors: ", Excerpt(*body)));
+    return absl::DataLossError(absl::StrCat("embeddings answer does not hold ",
+                                            texts.size(),
+                                            " vectors: ", Excerpt(*body)));
   }
   std::vector<std::vector<float>> vectors(texts.size());
   size_t dimension = 0;
@@ -149,7 +156,8 @@ absl::StatusOr<std::vector<std::vector<float>>> OpenAiClient::Embed(
     }
     std::vector<float>& vector = vectors[index];
     for (const json& value : item["embedding"]) {
-      if (!value.is_number()) return absl::DataLossError("non-numeric embedding");
+      if (!value.is_number())
+        return absl::DataLossError("non-numeric embedding");
       vector.push_back(value.get<float>());
     }
     if (dimension == 0) dimension = vector.size();

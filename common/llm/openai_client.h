@@ -32,7 +32,7 @@ struct OpenAiClientOptions {
 struct OpenAiClientStats {
   int64_t requests = 0;  // HTTP requests sent, retries included
   int64_t retries = 0;
-  int64_t failures = 0;  // calls that gave up
+  int64_t failures = 0;         // calls that gave up
   double total_latency_ms = 0;  // of successful calls, retries included
   int64_t successes = 0;
 };

@@ -1,12 +1,11 @@
 #include "common/server/service_host.h"
 
-#include "absl/synchronization/mutex.h"
-
 #include <chrono>
 #include <cstdio>
 #include <fstream>
 
 #include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"

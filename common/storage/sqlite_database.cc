@@ -12,13 +12,14 @@ namespace taaco {
 
 absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
     const std::string& path, const std::vector<std::string>& migrations) {
-  const std::filesystem::path parent = std::filesystem::path(path).parent_path();
+  const std::filesystem::path parent =
+      std::filesystem::path(path).parent_path();
   if (!parent.empty()) {
     std::error_code error;
     std::filesystem::create_directories(parent, error);
     if (error) {
-      return absl::UnavailableError(
-          absl::StrCat("cannot create ", parent.string(), ": ", error.message()));
+      return absl::UnavailableError(absl::StrCat(
+          "cannot create ", parent.string(), ": ", error.message()));
     }
   }
   sqlite3* db = nullptr;
@@ -35,13 +36,14 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
   }
   std::unique_ptr<SqliteDatabase> database(new SqliteDatabase(path, db));
   struct stat file_status;
-  if (::stat(path.c_str(), &file_status) == 0) database->inode_ = file_status.st_ino;
+  if (::stat(path.c_str(), &file_status) == 0)
+    database->inode_ = file_status.st_ino;
   sqlite3_busy_timeout(db, 5000);
   // WAL: readers never block the writer; FULL: an acknowledged commit
   // survives power loss, which feedback acknowledgement relies on.
-  if (absl::Status status = database->Execute(
-          "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; "
-          "PRAGMA foreign_keys=ON;");
+  if (absl::Status status =
+          database->Execute("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; "
+                            "PRAGMA foreign_keys=ON;");
       !status.ok()) {
     return status;
   }
@@ -55,8 +57,8 @@ SqliteDatabase::~SqliteDatabase() { sqlite3_close_v2(db_); }
 
 absl::StatusOr<SqliteStatement> SqliteDatabase::Prepare(absl::string_view sql) {
   sqlite3_stmt* statement = nullptr;
-  const int rc = sqlite3_prepare_v2(db_, sql.data(), static_cast<int>(sql.size()),
-                                    &statement, nullptr);
+  const int rc = sqlite3_prepare_v2(
+      db_, sql.data(), static_cast<int>(sql.size()), &statement, nullptr);
   if (rc != SQLITE_OK) {
     return absl::InternalError(
         absl::StrCat("sqlite prepare: ", sqlite3_errmsg(db_), " in: ", sql));
@@ -95,15 +97,17 @@ absl::Status SqliteDatabase::CheckHealth() {
   }
   absl::StatusOr<SqliteStatement> statement =
       Prepare("SELECT count(*) FROM sqlite_master");
-  if (!statement.ok()) return absl::UnavailableError(statement.status().message());
+  if (!statement.ok())
+    return absl::UnavailableError(statement.status().message());
   absl::StatusOr<bool> row = statement->Step();
   if (!row.ok()) return absl::UnavailableError(row.status().message());
   return absl::OkStatus();
 }
 
-absl::Status SqliteDatabase::Migrate(const std::vector<std::string>& migrations) {
-  if (absl::Status status = Execute(
-          "CREATE TABLE IF NOT EXISTS schema_version (version INTEGER NOT NULL)");
+absl::Status SqliteDatabase::Migrate(
+    const std::vector<std::string>& migrations) {
+  if (absl::Status status = Execute("CREATE TABLE IF NOT EXISTS schema_version "
+                                    "(version INTEGER NOT NULL)");
       !status.ok()) {
     return status;
   }
@@ -123,9 +127,10 @@ absl::Status SqliteDatabase::Migrate(const std::vector<std::string>& migrations)
     if (absl::Status status = Begin(); !status.ok()) return status;
     absl::Status status = Execute(migrations[version]);
     if (status.ok()) {
-      status = Execute(absl::StrCat("DELETE FROM schema_version; INSERT INTO "
-                                    "schema_version VALUES (",
-                                    version + 1, ")"));
+      status =
+          Execute(absl::StrCat("DELETE FROM schema_version; INSERT INTO "
+                               "schema_version VALUES (",
+                               version + 1, ")"));
     }
     if (!status.ok()) {
       Rollback();

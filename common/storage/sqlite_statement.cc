@@ -86,8 +86,9 @@ double SqliteStatement::ColumnDouble(int column) const {
 std::string SqliteStatement::ColumnText(int column) const {
   const unsigned char* text = sqlite3_column_text(statement_, column);
   const int size = sqlite3_column_bytes(statement_, column);
-  return text == nullptr ? std::string()
-                         : std::string(reinterpret_cast<const char*>(text), size);
+  return text == nullptr
+             ? std::string()
+             : std::string(reinterpret_cast<const char*>(text), size);
 }
 
 std::string SqliteStatement::ColumnBlob(int column) const {

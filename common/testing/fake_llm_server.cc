@@ -25,19 +25,23 @@ FakeReply FakeReply::Chat(const std::string& content) {
       {"id", "chatcmpl-fake"},
       {"object", "chat.completion"},
       {"model", "fake"},
-      {"choices", json::array({{{"index", 0},
-                                {"message", {{"role", "assistant"}, {"content", content}}},
-                                {"finish_reason", "stop"}}})},
+      {"choices",
+       json::array({{{"index", 0},
+                     {"message", {{"role", "assistant"}, {"content", content}}},
+                     {"finish_reason", "stop"}}})},
   };
   return {200, body.dump(), {}, absl::ZeroDuration(), false};
 }
 
-FakeReply FakeReply::Embeddings(const std::vector<std::vector<float>>& vectors) {
+FakeReply FakeReply::Embeddings(
+    const std::vector<std::vector<float>>& vectors) {
   json data = json::array();
   for (size_t i = 0; i < vectors.size(); ++i) {
-    data.push_back({{"object", "embedding"}, {"index", i}, {"embedding", vectors[i]}});
+    data.push_back(
+        {{"object", "embedding"}, {"index", i}, {"embedding", vectors[i]}});
   }
-  const json body = {{"object", "list"}, {"data", data}, {"model", "fake-embed"}};
+  const json body = {
+      {"object", "list"}, {"data", data}, {"model", "fake-embed"}};
   return {200, body.dump(), {}, absl::ZeroDuration(), false};
 }
 
@@ -60,9 +64,11 @@ absl::Status FakeLlmServer::Start() {
   address.sin_family = AF_INET;
   address.sin_addr.s_addr = htonl(INADDR_LOOPBACK);
   address.sin_port = 0;
-  if (bind(listen_fd_, reinterpret_cast<sockaddr*>(&address), sizeof(address)) != 0 ||
+  if (bind(listen_fd_, reinterpret_cast<sockaddr*>(&address),
+           sizeof(address)) != 0 ||
       listen(listen_fd_, 512) != 0) {
-    return absl::InternalError(absl::StrCat("bind/listen: ", std::strerror(errno)));
+    return absl::InternalError(
+        absl::StrCat("bind/listen: ", std::strerror(errno)));
   }
   socklen_t length = sizeof(address);
   getsockname(listen_fd_, reinterpret_cast<sockaddr*>(&address), &length);
@@ -113,7 +119,8 @@ void FakeLlmServer::AcceptLoop() {
   }
 }
 
-FakeReply FakeLlmServer::Reply(const std::string& path, const std::string& body) {
+FakeReply FakeLlmServer::Reply(const std::string& path,
+                               const std::string& body) {
   const json parsed = json::parse(body.begin(), body.end(), nullptr, false);
   Responder responder;
   {
@@ -147,7 +154,8 @@ void FakeLlmServer::Serve(int fd) {
       size_t content_length = 0;
       for (const std::string& line : lines) {
         if (absl::StartsWithIgnoreCase(line, "content-length:")) {
-          absl::SimpleAtoi(absl::StripAsciiWhitespace(line.substr(15)), &content_length);
+          absl::SimpleAtoi(absl::StripAsciiWhitespace(line.substr(15)),
+                           &content_length);
         }
       }
       while (buffer.size() < header_end + 4 + content_length) {
@@ -162,31 +170,31 @@ void FakeLlmServer::Serve(int fd) {
       const FakeReply reply = Reply(path, body);
       const absl::Time until = absl::Now() + reply.delay;
       while ((reply.hang || absl::Now() < until) && !stopping_.load()) {
-        absl::SleepFor(std::min(absl::Milliseconds(10), until - absl::Now() +
-                                                            absl::Milliseconds(1)));
+        absl::SleepFor(std::min(absl::Milliseconds(10),
+                                until - absl::Now() + absl::Milliseconds(1)));
       }
       if (stopping_.load()) break;
-      std::string response = absl::StrCat("HTTP/1.1 ", reply.status, " Fake\r\n",
-                                          "Content-Type: application/json\r\n",
-                                          "Content-Length: ", reply.body.size(), "\r\n");
+      std::string response =
+          absl::StrCat("HTTP/1.1 ", reply.status, " Fake\r\n",
+                       "Content-Type: application/json\r\n",
+                       "Content-Length: ", reply.body.size(), "\r\n");
       for (const std::string& header : reply.headers) {
         absl::StrAppend(&response, header, "\r\n");
       }
       absl::StrAppend(&response, "\r\n", reply.body);
       size_t sent = 0;
       while (sent < response.size()) {
-        const ssize_t n =
-            send(fd, response.data() + sent, response.size() - sent, MSG_NOSIGNAL);
+        const ssize_t n = send(fd, response.data() + sent,
+                               response.size() - sent, MSG_NOSIGNAL);
         if (n <= 0) goto done;
         sent += n;
       }
     }
   }
-done:
-  {
-    absl::MutexLock lock(&mutex_);
-    std::erase(open_fds_, fd);
-  }
+done : {
+  absl::MutexLock lock(&mutex_);
+  std::erase(open_fds_, fd);
+}
   close(fd);
 }
 

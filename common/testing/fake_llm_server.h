@@ -36,8 +36,8 @@ struct FakeReply {
 // every reply (good answers, garbage, 429, 500, hangs, delays).
 class FakeLlmServer {
  public:
-  using Responder =
-      std::function<FakeReply(const std::string& path, const nlohmann::json& body)>;
+  using Responder = std::function<FakeReply(const std::string& path,
+                                            const nlohmann::json& body)>;
 
   explicit FakeLlmServer(Responder responder);
   ~FakeLlmServer();

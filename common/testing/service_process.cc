@@ -28,7 +28,8 @@ absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
   std::unique_ptr<ServiceProcess> process(new ServiceProcess());
   if (work_dir.empty()) {
     char pattern[] = "/tmp/taaco-service-XXXXXX";
-    if (mkdtemp(pattern) == nullptr) return absl::InternalError("mkdtemp failed");
+    if (mkdtemp(pattern) == nullptr)
+      return absl::InternalError("mkdtemp failed");
     process->work_dir_ = pattern;
   } else {
     process->work_dir_ = work_dir;
@@ -36,9 +37,9 @@ absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
   }
   const std::string port_file = process->work_dir_ + "/port";
   std::filesystem::remove(port_file);
-  std::vector<std::string> args = {path, "--listen=" + listen,
-                                   "--port_file=" + port_file,
-                                   "--db=" + process->work_dir_ + "/service.db"};
+  std::vector<std::string> args = {
+      path, "--listen=" + listen, "--port_file=" + port_file,
+      "--db=" + process->work_dir_ + "/service.db"};
   args.insert(args.end(), extra_flags.begin(), extra_flags.end());
   const pid_t pid = fork();
   if (pid < 0) return absl::InternalError("fork failed");
@@ -50,14 +51,16 @@ absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
     _exit(127);
   }
   process->pid_ = pid;
-  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+  const auto deadline =
+      std::chrono::steady_clock::now() + std::chrono::seconds(20);
   while (std::chrono::steady_clock::now() < deadline) {
     std::ifstream in(port_file);
     if (in >> process->port_ && process->port_ > 0) return process;
     int status;
     if (waitpid(pid, &status, WNOHANG) == pid) {
       process->pid_ = -1;
-      return absl::InternalError(absl::StrCat(binary, " exited during start-up"));
+      return absl::InternalError(
+          absl::StrCat(binary, " exited during start-up"));
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }

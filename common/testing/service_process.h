@@ -21,7 +21,8 @@ class ServiceProcess {
   // previous process's work_dir restarts a service on its old data.
   static absl::StatusOr<std::unique_ptr<ServiceProcess>> Start(
       const std::string& binary, std::vector<std::string> extra_flags = {},
-      const std::string& listen = "127.0.0.1:0", const std::string& work_dir = "");
+      const std::string& listen = "127.0.0.1:0",
+      const std::string& work_dir = "");
 
   // A port that was free a moment ago (for services that must know each
   // other's address before both are up).

@@ -7,8 +7,8 @@
 namespace taaco::testing {
 namespace {
 
-const char* const kBinaries[] = {"taaco-concept-scoring", "taaco-personalization",
-                                 "taaco-feedback-ingest"};
+const char* const kBinaries[] = {
+    "taaco-concept-scoring", "taaco-personalization", "taaco-feedback-ingest"};
 const char* const kNames[] = {"scoring", "personalization", "feedback"};
 
 }  // namespace
@@ -18,7 +18,8 @@ absl::StatusOr<std::unique_ptr<TaacoStack>> TaacoStack::Start(Options options) {
   stack->options_ = std::move(options);
   if (stack->options_.root.empty()) {
     char pattern[] = "/tmp/taaco-stack-XXXXXX";
-    if (mkdtemp(pattern) == nullptr) return absl::InternalError("mkdtemp failed");
+    if (mkdtemp(pattern) == nullptr)
+      return absl::InternalError("mkdtemp failed");
     stack->root_ = pattern;
   } else {
     stack->root_ = stack->options_.root;
@@ -30,7 +31,8 @@ absl::StatusOr<std::unique_ptr<TaacoStack>> TaacoStack::Start(Options options) {
   for (int& port : stack->ports_) port = ServiceProcess::ReserveFreePort();
   for (Service service :
        {Service::kScoring, Service::kPersonalization, Service::kFeedback}) {
-    if (absl::Status status = stack->Launch(service); !status.ok()) return status;
+    if (absl::Status status = stack->Launch(service); !status.ok())
+      return status;
   }
   return stack;
 }
@@ -44,7 +46,8 @@ TaacoStack::~TaacoStack() {
 }
 
 std::string TaacoStack::DatabasePath(const std::string& root, Service service) {
-  return absl::StrCat(root, "/", kNames[static_cast<int>(service)], "/service.db");
+  return absl::StrCat(root, "/", kNames[static_cast<int>(service)],
+                      "/service.db");
 }
 
 std::string TaacoStack::address(Service service) const {
@@ -71,14 +74,17 @@ absl::Status TaacoStack::Launch(Service service) {
                    options_.personalization_flags.end());
       break;
     case Service::kFeedback:
-      flags.push_back("--personalization_addr=" + address(Service::kPersonalization));
-      if (!options_.data_dir.empty()) flags.push_back("--data_dir=" + options_.data_dir);
+      flags.push_back("--personalization_addr=" +
+                      address(Service::kPersonalization));
+      if (!options_.data_dir.empty())
+        flags.push_back("--data_dir=" + options_.data_dir);
       flags.insert(flags.end(), options_.feedback_flags.begin(),
                    options_.feedback_flags.end());
       break;
   }
   absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
-      ServiceProcess::Start(kBinaries[index], flags, address(service), work_dir);
+      ServiceProcess::Start(kBinaries[index], flags, address(service),
+                            work_dir);
   if (!process.ok()) return process.status();
   processes_[index] = std::move(*process);
   return absl::OkStatus();

@@ -60,10 +60,11 @@ std::string JsonEscape(absl::string_view text) {
 
 void Log(LogLevel level, absl::string_view event,
          std::initializer_list<LogField> fields) {
-  std::string line = absl::StrFormat(
-      R"({"ts":"%s","level":"%s","event":"%s")",
-      absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(), absl::UTCTimeZone()),
-      LevelName(level), JsonEscape(event));
+  std::string line =
+      absl::StrFormat(R"({"ts":"%s","level":"%s","event":"%s")",
+                      absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(),
+                                       absl::UTCTimeZone()),
+                      LevelName(level), JsonEscape(event));
   for (const auto& [key, value] : fields) {
     absl::StrAppend(&line, ",\"", JsonEscape(key), "\":\"", JsonEscape(value),
                     "\"");

@@ -2,6 +2,7 @@
 #define TAACO_COMMON_UTIL_TEXT_NORMALIZATION_H_
 
 #include <string>
+
 #include "absl/strings/string_view.h"
 
 namespace taaco {

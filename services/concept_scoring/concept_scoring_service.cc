@@ -26,7 +26,8 @@ std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
                                 text.size()));
   }
   normalized = NormalizeText(text);
-  if (normalized.empty()) return Invalid(absl::StrCat(field(), ": must not be empty"));
+  if (normalized.empty())
+    return Invalid(absl::StrCat(field(), ": must not be empty"));
   return std::nullopt;
 }
 
@@ -43,12 +44,14 @@ ConceptScoringService::ConceptScoringService(ConceptScoringOptions options,
                                              std::unique_ptr<ScoreCache> cache)
     : options_(std::move(options)), cache_(std::move(cache)) {
   if (!options_.llm.base_url.empty()) {
-    llm_ = std::make_unique<LlmScorer>(options_.llm, options_.llm_concurrency,
-                                       options_.llm_parse_attempts, cache_.get());
+    llm_ =
+        std::make_unique<LlmScorer>(options_.llm, options_.llm_concurrency,
+                                    options_.llm_parse_attempts, cache_.get());
     hit_scorers_.push_back(llm_->scorer());
   }
   for (const std::string& scorer : options_.trusted_scorers) {
-    if (llm_ == nullptr || scorer != llm_->scorer()) hit_scorers_.push_back(scorer);
+    if (llm_ == nullptr || scorer != llm_->scorer())
+      hit_scorers_.push_back(scorer);
   }
   if (!options_.embed.base_url.empty()) {
     remote_embedder_ = std::make_unique<OpenAiClient>(options_.embed);
@@ -69,7 +72,8 @@ void ConceptScoringService::RebuildEstimator() {
   estimator_built_at_size_ = size;
 }
 
-std::shared_ptr<const ScoreEstimator> ConceptScoringService::CurrentEstimator() {
+std::shared_ptr<const ScoreEstimator>
+ConceptScoringService::CurrentEstimator() {
   bool stale = false;
   {
     absl::MutexLock lock(&estimator_mutex_);
@@ -85,7 +89,8 @@ void ConceptScoringService::FillEstimate(const v1::ScoreQuery& /*query*/,
                                          const std::string& component,
                                          const std::string& concept_text,
                                          v1::ScoreResult* result) {
-  absl::StatusOr<ComponentType> type = ComponentTypeFromProto(result->query().component_type());
+  absl::StatusOr<ComponentType> type =
+      ComponentTypeFromProto(result->query().component_type());
   const ScoreEstimate estimate =
       CurrentEstimator()->Estimate(*type, component, concept_text);
   result->set_score(estimate.score);
@@ -105,19 +110,22 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
                                           const v1::ScoreRequest* request,
                                           v1::ScoreResponse* response) {
   const absl::Time start = absl::Now();
-  if (request->queries_size() == 0) return Invalid("queries: must not be empty");
+  if (request->queries_size() == 0)
+    return Invalid("queries: must not be empty");
   if (request->queries_size() > kMaxBatch) {
-    return Invalid(absl::StrCat("queries: at most ", kMaxBatch, " per call, got ",
-                                request->queries_size()));
+    return Invalid(absl::StrCat("queries: at most ", kMaxBatch,
+                                " per call, got ", request->queries_size()));
   }
   const int n = request->queries_size();
   std::vector<std::string> components(n), concepts(n);
   std::vector<ComponentType> types(n);
   for (int i = 0; i < n; ++i) {
     const v1::ScoreQuery& query = request->queries(i);
-    absl::StatusOr<ComponentType> type = ComponentTypeFromProto(query.component_type());
+    absl::StatusOr<ComponentType> type =
+        ComponentTypeFromProto(query.component_type());
     if (!type.ok()) {
-      return Invalid(absl::StrCat("queries[", i, "].component_type: unknown value ",
+      return Invalid(absl::StrCat("queries[", i,
+                                  "].component_type: unknown value ",
                                   static_cast<int>(query.component_type())));
     }
     if (auto error = CheckText(
@@ -157,7 +165,8 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
   if (!misses.empty() && llm_ != nullptr && !request->cache_only()) {
     std::vector<PairToRate> pairs;
     pairs.reserve(misses.size());
-    for (int i : misses) pairs.push_back({types[i], components[i], concepts[i]});
+    for (int i : misses)
+      pairs.push_back({types[i], components[i], concepts[i]});
     const std::vector<absl::StatusOr<int>> ratings = llm_->RateAll(pairs);
     for (size_t k = 0; k < misses.size(); ++k) {
       v1::ScoreResult* result = response->mutable_results(misses[k]);
@@ -203,7 +212,8 @@ grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
     response->set_dimension(hashed_embedder_.dimension());
     for (const std::string& text : request->texts()) {
       const std::vector<float> vector = hashed_embedder_.EmbedOne(text);
-      response->add_embeddings()->mutable_values()->Add(vector.begin(), vector.end());
+      response->add_embeddings()->mutable_values()->Add(vector.begin(),
+                                                        vector.end());
     }
     return grpc::Status::OK;
   }
@@ -235,7 +245,8 @@ grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
       if (norm > 0) {
         for (float& v : vector) v = static_cast<float>(v / norm);
       }
-      if (absl::Status stored = cache_->PutEmbedding(embedder, missing[k], vector);
+      if (absl::Status stored =
+              cache_->PutEmbedding(embedder, missing[k], vector);
           !stored.ok()) {
         Log(LogLevel::kWarning, "embedding_cache_write_failed",
             {{"error", std::string(stored.message())}});
@@ -246,7 +257,8 @@ grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
   response->set_embedder(embedder);
   response->set_dimension(static_cast<int>(vectors.front()->size()));
   for (const auto& vector : vectors) {
-    response->add_embeddings()->mutable_values()->Add(vector->begin(), vector->end());
+    response->add_embeddings()->mutable_values()->Add(vector->begin(),
+                                                      vector->end());
   }
   return grpc::Status::OK;
 }
@@ -262,10 +274,12 @@ grpc::Status ConceptScoringService::ImportScores(
     grpc::ServerContext* /*context*/, const v1::ImportScoresRequest* request,
     v1::ImportScoresResponse* response) {
   if (auto error = CheckText(
-          request->scorer(), [] { return std::string("scorer"); }, kMaxTextBytes)) {
+          request->scorer(), [] { return std::string("scorer"); },
+          kMaxTextBytes)) {
     return *error;
   }
-  if (request->records_size() == 0) return Invalid("records: must not be empty");
+  if (request->records_size() == 0)
+    return Invalid("records: must not be empty");
   constexpr int kMaxRecords = 100000;
   if (request->records_size() > kMaxRecords) {
     return Invalid(absl::StrCat("records: at most ", kMaxRecords, " per call"));
@@ -275,10 +289,12 @@ grpc::Status ConceptScoringService::ImportScores(
   for (int i = 0; i < request->records_size(); ++i) {
     const v1::ScoreRecord& record = request->records(i);
     const std::string field = absl::StrCat("records[", i, "]");
-    absl::StatusOr<ComponentType> type = ComponentTypeFromProto(record.component_type());
+    absl::StatusOr<ComponentType> type =
+        ComponentTypeFromProto(record.component_type());
     if (!type.ok()) return Invalid(field + ".component_type: unknown value");
     if (auto error = CheckText(
-            record.component(), [&] { return field + ".component"; }, kMaxTextBytes)) {
+            record.component(), [&] { return field + ".component"; },
+            kMaxTextBytes)) {
       return *error;
     }
     if (auto error = CheckText(
@@ -287,18 +303,21 @@ grpc::Status ConceptScoringService::ImportScores(
       return *error;
     }
     if (record.rating() < 1 || record.rating() > 10) {
-      return Invalid(absl::StrCat(field, ".rating: must be 1-10, got ", record.rating()));
+      return Invalid(
+          absl::StrCat(field, ".rating: must be 1-10, got ", record.rating()));
     }
-    ratings.push_back({*type, NormalizeText(record.component()),
-                       NormalizeText(record.concept_text()),
-                       NormalizeText(request->scorer()) == NormalizeText(kDatasetScorer)
-                           ? std::string(kDatasetScorer)
-                           : request->scorer(),
-                       record.rating()});
+    ratings.push_back(
+        {*type, NormalizeText(record.component()),
+         NormalizeText(record.concept_text()),
+         NormalizeText(request->scorer()) == NormalizeText(kDatasetScorer)
+             ? std::string(kDatasetScorer)
+             : request->scorer(),
+         record.rating()});
   }
   absl::StatusOr<ScoreCache::ImportCounts> counts = ImportRatings(ratings);
   if (!counts.ok()) {
-    return {grpc::StatusCode::UNAVAILABLE, std::string(counts.status().message())};
+    return {grpc::StatusCode::UNAVAILABLE,
+            std::string(counts.status().message())};
   }
   response->set_written(counts->written);
   response->set_unchanged(counts->unchanged);
@@ -309,13 +328,14 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportDirectory(
     const std::string& dir) {
   std::vector<CachedRating> ratings;
   for (ComponentType type : kAllComponentTypes) {
-    const std::string path =
-        (std::filesystem::path(dir) / absl::StrCat(ComponentTypeName(type), ".jsonl"))
-            .string();
+    const std::string path = (std::filesystem::path(dir) /
+                              absl::StrCat(ComponentTypeName(type), ".jsonl"))
+                                 .string();
     if (!std::filesystem::exists(path)) continue;
     absl::StatusOr<std::string> text = ReadFileToString(path);
     if (!text.ok()) return text.status();
-    absl::StatusOr<std::vector<RatingRecord>> records = ParseRatingsJsonl(type, *text);
+    absl::StatusOr<std::vector<RatingRecord>> records =
+        ParseRatingsJsonl(type, *text);
     if (!records.ok()) {
       return absl::Status(records.status().code(),
                           absl::StrCat(path, ": ", records.status().message()));
@@ -327,14 +347,15 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportDirectory(
     }
   }
   if (ratings.empty()) {
-    return absl::NotFoundError(absl::StrCat("no {action,activity,object,location}.jsonl in ", dir));
+    return absl::NotFoundError(
+        absl::StrCat("no {action,activity,object,location}.jsonl in ", dir));
   }
   return ImportRatings(ratings);
 }
 
-grpc::Status ConceptScoringService::GetStats(grpc::ServerContext* /*context*/,
-                                             const v1::GetStatsRequest* /*request*/,
-                                             v1::GetStatsResponse* response) {
+grpc::Status ConceptScoringService::GetStats(
+    grpc::ServerContext* /*context*/, const v1::GetStatsRequest* /*request*/,
+    v1::GetStatsResponse* response) {
   const int64_t queries = queries_.load();
   const int64_t hits = cache_hits_.load();
   response->set_cache_entries(cache_->size());

@@ -45,9 +45,11 @@ class ConceptScoringService final : public v1::ConceptScoring::Service {
   ConceptScoringService(ConceptScoringOptions options,
                         std::unique_ptr<ScoreCache> cache);
 
-  grpc::Status Score(grpc::ServerContext* context, const v1::ScoreRequest* request,
+  grpc::Status Score(grpc::ServerContext* context,
+                     const v1::ScoreRequest* request,
                      v1::ScoreResponse* response) override;
-  grpc::Status Embed(grpc::ServerContext* context, const v1::EmbedRequest* request,
+  grpc::Status Embed(grpc::ServerContext* context,
+                     const v1::EmbedRequest* request,
                      v1::EmbedResponse* response) override;
   grpc::Status ImportScores(grpc::ServerContext* context,
                             const v1::ImportScoresRequest* request,
@@ -58,7 +60,8 @@ class ConceptScoringService final : public v1::ConceptScoring::Service {
 
   // Imports the dataset's concept_scores/{type}.jsonl files from `dir` under
   // kDatasetScorer (idempotent).
-  absl::StatusOr<ScoreCache::ImportCounts> ImportDirectory(const std::string& dir);
+  absl::StatusOr<ScoreCache::ImportCounts> ImportDirectory(
+      const std::string& dir);
 
   // The scorer misses are asked of: the LLM's, or "estimator" offline.
   std::string active_scorer() const;
@@ -80,7 +83,8 @@ class ConceptScoringService final : public v1::ConceptScoring::Service {
   std::vector<std::string> hit_scorers_;
 
   absl::Mutex estimator_mutex_;
-  std::shared_ptr<const ScoreEstimator> estimator_ ABSL_GUARDED_BY(estimator_mutex_);
+  std::shared_ptr<const ScoreEstimator> estimator_
+      ABSL_GUARDED_BY(estimator_mutex_);
   int64_t estimator_built_at_size_ ABSL_GUARDED_BY(estimator_mutex_) = -1;
 
   std::atomic<int64_t> queries_{0};

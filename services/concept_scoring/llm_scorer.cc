@@ -25,8 +25,8 @@ std::string LlmScorer::Prompt(const PairToRate& pair) {
 }
 
 std::string LlmScorer::Key(const PairToRate& pair) {
-  return absl::StrCat(static_cast<int>(pair.type), "\x1f", pair.component, "\x1f",
-                      pair.concept_text);
+  return absl::StrCat(static_cast<int>(pair.type), "\x1f", pair.component,
+                      "\x1f", pair.concept_text);
 }
 
 absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
@@ -37,8 +37,8 @@ absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
     if (std::optional<int> rating = ParseRating(*answer); rating.has_value()) {
       return *rating;
     }
-    last = absl::DataLossError(absl::StrCat(
-        "unparseable LLM answer: \"", answer->substr(0, 120), "\""));
+    last = absl::DataLossError(absl::StrCat("unparseable LLM answer: \"",
+                                            answer->substr(0, 120), "\""));
   }
   return absl::Status(last.code(), absl::StrCat(last.message(), " (after ",
                                                 parse_attempts_, " attempts)"));
@@ -48,7 +48,8 @@ void LlmScorer::Resolve(const std::string& key, PairToRate pair,
                         std::shared_ptr<Flight> flight) {
   absl::StatusOr<int> rating = AskOnce(pair);
   if (rating.ok()) {
-    CachedRating row{pair.type, pair.component, pair.concept_text, scorer_, *rating};
+    CachedRating row{pair.type, pair.component, pair.concept_text, scorer_,
+                     *rating};
     if (absl::Status stored = cache_->Put(row); !stored.ok()) {
       // The answer is still good for this request; it just is not cached.
       Log(LogLevel::kWarning, "cache_write_failed",

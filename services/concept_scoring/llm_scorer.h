@@ -46,7 +46,8 @@ class LlmScorer {
 
   // Rates every pair (in parallel, deduplicated against in-flight calls and
   // the cache); one result per pair, in order.
-  std::vector<absl::StatusOr<int>> RateAll(const std::vector<PairToRate>& pairs);
+  std::vector<absl::StatusOr<int>> RateAll(
+      const std::vector<PairToRate>& pairs);
 
   OpenAiClientStats client_stats() const { return client_.stats(); }
 

@@ -20,9 +20,10 @@ ABSL_FLAG(std::string, db, "var/concept_scoring.db",
           "SQLite file of the score and embedding cache");
 ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
-ABSL_FLAG(std::string, import_scores, "",
-          "Folder of {action,activity,object,location}.jsonl ratings (the "
-          "dataset's concept_scores/) imported at start-up as 'gpt-4 (dataset)'");
+ABSL_FLAG(
+    std::string, import_scores, "",
+    "Folder of {action,activity,object,location}.jsonl ratings (the "
+    "dataset's concept_scores/) imported at start-up as 'gpt-4 (dataset)'");
 ABSL_FLAG(std::string, llm_base_url, "",
           "OpenAI-compatible API base, e.g. http://127.0.0.1:8000/v1; empty = "
           "offline (misses are estimated)");
@@ -31,13 +32,17 @@ ABSL_FLAG(std::string, llm_api_key_env, "OPENAI_API_KEY",
           "Environment variable holding the LLM API key (may be unset)");
 ABSL_FLAG(int, llm_concurrency, 64, "LLM requests in flight at most");
 ABSL_FLAG(int, llm_timeout_ms, 30000, "Timeout of one LLM request");
-ABSL_FLAG(int, llm_max_attempts, 4, "Attempts per LLM request (429/5xx/timeouts)");
-ABSL_FLAG(int, llm_initial_backoff_ms, 250, "First retry backoff (doubles, jittered)");
+ABSL_FLAG(int, llm_max_attempts, 4,
+          "Attempts per LLM request (429/5xx/timeouts)");
+ABSL_FLAG(int, llm_initial_backoff_ms, 250,
+          "First retry backoff (doubles, jittered)");
 ABSL_FLAG(int, llm_parse_attempts, 2,
           "Times a pair is asked when the answer holds no rating");
-ABSL_FLAG(std::string, embed_base_url, "",
-          "OpenAI-compatible embeddings API base; empty = hashed n-gram embedder");
-ABSL_FLAG(std::string, embed_model, "text-embedding-3-small", "Embedding model");
+ABSL_FLAG(
+    std::string, embed_base_url, "",
+    "OpenAI-compatible embeddings API base; empty = hashed n-gram embedder");
+ABSL_FLAG(std::string, embed_model, "text-embedding-3-small",
+          "Embedding model");
 ABSL_FLAG(std::string, embed_api_key_env, "OPENAI_API_KEY",
           "Environment variable holding the embeddings API key");
 ABSL_FLAG(std::vector<std::string>, trusted_scorers, {"gpt-4 (dataset)"},
@@ -60,7 +65,8 @@ int main(int argc, char** argv) {
   options.llm.base_url = absl::GetFlag(FLAGS_llm_base_url);
   options.llm.model = absl::GetFlag(FLAGS_llm_model);
   options.llm.api_key = EnvOrEmpty(absl::GetFlag(FLAGS_llm_api_key_env));
-  options.llm.request_timeout = absl::Milliseconds(absl::GetFlag(FLAGS_llm_timeout_ms));
+  options.llm.request_timeout =
+      absl::Milliseconds(absl::GetFlag(FLAGS_llm_timeout_ms));
   options.llm.max_attempts = absl::GetFlag(FLAGS_llm_max_attempts);
   options.llm.initial_backoff =
       absl::Milliseconds(absl::GetFlag(FLAGS_llm_initial_backoff_ms));
@@ -80,11 +86,14 @@ int main(int argc, char** argv) {
     return 1;
   }
   taaco::ConceptScoringService service(options, std::move(*cache));
-  if (const std::string dir = absl::GetFlag(FLAGS_import_scores); !dir.empty()) {
-    absl::StatusOr<taaco::ScoreCache::ImportCounts> counts = service.ImportDirectory(dir);
+  if (const std::string dir = absl::GetFlag(FLAGS_import_scores);
+      !dir.empty()) {
+    absl::StatusOr<taaco::ScoreCache::ImportCounts> counts =
+        service.ImportDirectory(dir);
     if (!counts.ok()) {
-      taaco::Log(taaco::LogLevel::kError, "import_failed",
-                 {{"dir", dir}, {"error", std::string(counts.status().message())}});
+      taaco::Log(
+          taaco::LogLevel::kError, "import_failed",
+          {{"dir", dir}, {"error", std::string(counts.status().message())}});
       return 1;
     }
     taaco::Log(taaco::LogLevel::kInfo, "scores_imported",
@@ -92,17 +101,18 @@ int main(int argc, char** argv) {
                 {"written", std::to_string(counts->written)},
                 {"unchanged", std::to_string(counts->unchanged)}});
   }
-  taaco::Log(taaco::LogLevel::kInfo, "concept_scoring_config",
-             {{"active_scorer", service.active_scorer()},
-              {"cache_entries", std::to_string(service.cache().size())},
-              {"llm", options.llm.base_url.empty() ? "none" : options.llm.base_url},
-              {"embedder", options.embed.base_url.empty() ? "hashed-char-ngram-256"
-                                                          : options.embed.model}});
+  taaco::Log(
+      taaco::LogLevel::kInfo, "concept_scoring_config",
+      {{"active_scorer", service.active_scorer()},
+       {"cache_entries", std::to_string(service.cache().size())},
+       {"llm", options.llm.base_url.empty() ? "none" : options.llm.base_url},
+       {"embedder", options.embed.base_url.empty() ? "hashed-char-ngram-256"
+                                                   : options.embed.model}});
 
   taaco::ServiceHost host("concept-scoring");
   host.AddService(&service, "taaco.v1.ConceptScoring");
-  if (absl::Status status =
-          host.Start(absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file));
+  if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
+                                       absl::GetFlag(FLAGS_port_file));
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});
@@ -118,8 +128,9 @@ int main(int argc, char** argv) {
         serving = status.ok();
         host.SetServing(serving);
         taaco::Log(serving ? taaco::LogLevel::kInfo : taaco::LogLevel::kError,
-                   "cache_health", {{"serving", serving ? "true" : "false"},
-                                    {"error", std::string(status.message())}});
+                   "cache_health",
+                   {{"serving", serving ? "true" : "false"},
+                    {"error", std::string(status.message())}});
       }
     }
   });

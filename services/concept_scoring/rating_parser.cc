@@ -31,8 +31,9 @@ std::vector<NumberAt> FindIntegers(const std::string& text) {
     const bool decimal = i + 1 < text.size() && text[i] == '.' &&
                          std::isdigit(static_cast<unsigned char>(text[i + 1]));
     if (decimal) {
-      while (i < text.size() &&
-             (text[i] == '.' || std::isdigit(static_cast<unsigned char>(text[i]))))
+      while (
+          i < text.size() &&
+          (text[i] == '.' || std::isdigit(static_cast<unsigned char>(text[i]))))
         ++i;
       continue;
     }
@@ -68,10 +69,10 @@ bool PrecededByCue(const std::string& text, size_t pos) {
                      text[end - 1] == ':' || text[end - 1] == '='))
     --end;
   const std::string head = text.substr(0, end);
-  for (const char* cue : {"rating", "rate", "rated", "score", "rate it",
-                          "rate it a", "rate this", "rate this a", "score of",
-                          "rating of", "rating is", "score is", "answer",
-                          "answer is", "a"}) {
+  for (const char* cue :
+       {"rating", "rate", "rated", "score", "rate it", "rate it a", "rate this",
+        "rate this a", "score of", "rating of", "rating is", "score is",
+        "answer", "answer is", "a"}) {
     const std::string c(cue);
     if (head.size() >= c.size() &&
         head.compare(head.size() - c.size(), c.size(), c) == 0) {
@@ -119,11 +120,10 @@ std::optional<int> ParseRating(absl::string_view answer) {
   // scale is restated).
   std::optional<int> only;
   for (const NumberAt& n : numbers) {
-    const bool scale_mention =
-        n.value == 10 && n.begin >= 3 &&
-        (text.compare(n.begin - 3, 3, "to ") == 0 ||
-         text.compare(n.begin - 2, 2, "- ") == 0 ||
-         text.compare(n.begin - 1, 1, "-") == 0);
+    const bool scale_mention = n.value == 10 && n.begin >= 3 &&
+                               (text.compare(n.begin - 3, 3, "to ") == 0 ||
+                                text.compare(n.begin - 2, 2, "- ") == 0 ||
+                                text.compare(n.begin - 1, 1, "-") == 0);
     const bool scale_start = n.value == 1 && FollowedByScaleEnd(text, n.end);
     if (scale_mention || scale_start) continue;
     if (!InRange(n.value)) return std::nullopt;

@@ -169,10 +169,10 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
   }
   absl::MutexLock lock(&mirror_mutex_);
   for (const CachedRating* rating : changed) {
-    auto [it, inserted] = mirror_.insert_or_assign(
-        Key(rating->scorer, rating->type, rating->component,
-            rating->concept_text),
-        *rating);
+    auto [it, inserted] =
+        mirror_.insert_or_assign(Key(rating->scorer, rating->type,
+                                     rating->component, rating->concept_text),
+                                 *rating);
     (void)it;
     (void)inserted;
   }
@@ -220,8 +220,9 @@ absl::Status ScoreCache::PutEmbedding(absl::string_view embedder,
     insert->Bind(1, embedder)
         .Bind(2, text)
         .Bind(3, static_cast<int64_t>(vector.size()))
-        .BindBlob(4, absl::string_view(reinterpret_cast<const char*>(vector.data()),
-                                       vector.size() * sizeof(float)));
+        .BindBlob(
+            4, absl::string_view(reinterpret_cast<const char*>(vector.data()),
+                                 vector.size() * sizeof(float)));
     if (absl::Status status = insert->Run(); !status.ok()) return status;
   }
   absl::MutexLock lock(&mirror_mutex_);

@@ -33,7 +33,8 @@ struct CachedRating {
 // models never mix. Thread-safe.
 class ScoreCache {
  public:
-  static absl::StatusOr<std::unique_ptr<ScoreCache>> Open(const std::string& path);
+  static absl::StatusOr<std::unique_ptr<ScoreCache>> Open(
+      const std::string& path);
 
   // A hit: the rating and the index into the `scorers` argument of the
   // scorer that produced it.
@@ -44,8 +45,8 @@ class ScoreCache {
   // The rating of the first scorer in `scorers` that has the pair. Texts must
   // already be normalized.
   std::optional<Hit> Find(ComponentType type, absl::string_view component,
-                                   absl::string_view concept_text,
-                                   const std::vector<std::string>& scorers) const;
+                          absl::string_view concept_text,
+                          const std::vector<std::string>& scorers) const;
 
   // Stores (or replaces) one rating durably, then in memory.
   absl::Status Put(const CachedRating& rating);
@@ -59,7 +60,8 @@ class ScoreCache {
   absl::StatusOr<ImportCounts> Import(const std::vector<CachedRating>& ratings);
 
   // Every cached rating of `scorers` (for the estimator).
-  std::vector<CachedRating> Snapshot(const std::vector<std::string>& scorers) const;
+  std::vector<CachedRating> Snapshot(
+      const std::vector<std::string>& scorers) const;
 
   int64_t size() const;
 

@@ -68,14 +68,13 @@ double ScoreEstimator::Similarity(absl::string_view a,
                                   const std::vector<float>& a_embedding,
                                   absl::string_view b,
                                   const std::vector<float>& b_embedding) const {
-  return std::clamp(std::max(Cosine(a_embedding, b_embedding), WordOverlap(a, b)),
-                    0.0, 1.0);
+  return std::clamp(
+      std::max(Cosine(a_embedding, b_embedding), WordOverlap(a, b)), 0.0, 1.0);
 }
 
-ScoreEstimate ScoreEstimator::Estimate(ComponentType type,
-                                       absl::string_view component,
-                                       absl::string_view concept_text,
-                                       absl::string_view exclude_component) const {
+ScoreEstimate ScoreEstimator::Estimate(
+    ComponentType type, absl::string_view component,
+    absl::string_view concept_text, absl::string_view exclude_component) const {
   const TypeIndex& index = index_[static_cast<int>(type)];
   ScoreEstimate estimate;
   auto concept_it = index.scores.find(concept_text);
@@ -113,12 +112,12 @@ ScoreEstimate ScoreEstimator::Estimate(ComponentType type,
   if (candidates.empty()) return estimate;
   const size_t keep =
       std::min(candidates.size(), static_cast<size_t>(options_.max_neighbours));
-  std::partial_sort(candidates.begin(), candidates.begin() + keep, candidates.end(),
-                    [](const EstimateNeighbour& x, const EstimateNeighbour& y) {
-                      return x.similarity != y.similarity
-                                 ? x.similarity > y.similarity
-                                 : x.component < y.component;
-                    });
+  std::partial_sort(
+      candidates.begin(), candidates.begin() + keep, candidates.end(),
+      [](const EstimateNeighbour& x, const EstimateNeighbour& y) {
+        return x.similarity != y.similarity ? x.similarity > y.similarity
+                                            : x.component < y.component;
+      });
   candidates.resize(keep);
   double weighted = 0;
   double total_weight = 0;
@@ -132,7 +131,8 @@ ScoreEstimate ScoreEstimator::Estimate(ComponentType type,
   return estimate;
 }
 
-ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut() const {
+ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut()
+    const {
   Evaluation evaluation;
   double estimator_error = 0;
   double mean_error = 0;
@@ -145,8 +145,8 @@ ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut() const 
       for (const auto& [id, score] : scores) {
         if (scores.size() < 2) continue;
         const double loo_mean = (total - score) / (scores.size() - 1);
-        const ScoreEstimate estimate =
-            Estimate(type, index.components[id], concept_text, index.components[id]);
+        const ScoreEstimate estimate = Estimate(
+            type, index.components[id], concept_text, index.components[id]);
         estimator_error += std::abs(estimate.score - score);
         mean_error += std::abs(loo_mean - score);
         from_neighbours += estimate.neighbours.empty() ? 0 : 1;

@@ -41,7 +41,8 @@ struct ScoreEstimatorOptions {
 // shared head word. Immutable after Build; thread-safe to query.
 class ScoreEstimator {
  public:
-  ScoreEstimator(const TextEmbedder& embedder, ScoreEstimatorOptions options = {});
+  ScoreEstimator(const TextEmbedder& embedder,
+                 ScoreEstimatorOptions options = {});
 
   // Indexes `ratings` (normalized texts; several scorers may be mixed, the
   // first rating of a pair wins).
@@ -65,7 +66,8 @@ class ScoreEstimator {
 
   // Similarity of two normalized component texts, in [0, 1].
   double Similarity(absl::string_view a, const std::vector<float>& a_embedding,
-                    absl::string_view b, const std::vector<float>& b_embedding) const;
+                    absl::string_view b,
+                    const std::vector<float>& b_embedding) const;
 
  private:
   struct TypeIndex {

@@ -17,7 +17,8 @@ namespace {
 
 grpc::Status ToGrpc(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
-  return {static_cast<grpc::StatusCode>(status.code()), std::string(status.message())};
+  return {static_cast<grpc::StatusCode>(status.code()),
+          std::string(status.message())};
 }
 
 }  // namespace
@@ -33,16 +34,19 @@ grpc::Status FeedbackIngestService::SubmitFeedback(
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
-  absl::StatusOr<Vocabulary> vocabulary = store_->GetVocabulary(request->user_id());
+  absl::StatusOr<Vocabulary> vocabulary =
+      store_->GetVocabulary(request->user_id());
   if (!vocabulary.ok()) return ToGrpc(vocabulary.status());
   v1::SubmitFeedbackRequest canonical;
-  if (absl::Status s = ValidateFeedback(*request, *vocabulary, &canonical); !s.ok()) {
+  if (absl::Status s = ValidateFeedback(*request, *vocabulary, &canonical);
+      !s.ok()) {
     return ToGrpc(s);
   }
   FeedbackStore::WriteJob job;
   job.user_id = request->user_id();
   job.submissions.push_back(std::move(canonical));
-  absl::StatusOr<FeedbackStore::WriteResult> result = store_->Write(std::move(job));
+  absl::StatusOr<FeedbackStore::WriteResult> result =
+      store_->Write(std::move(job));
   if (!result.ok()) return ToGrpc(result.status());
   if (result->retrain_generation > 0) {
     scheduler_->Notify(request->user_id(), result->retrain_generation);
@@ -52,9 +56,9 @@ grpc::Status FeedbackIngestService::SubmitFeedback(
   return grpc::Status::OK;
 }
 
-grpc::Status FeedbackIngestService::ListFeedback(grpc::ServerContext* /*context*/,
-                                                 const v1::ListFeedbackRequest* request,
-                                                 v1::ListFeedbackResponse* response) {
+grpc::Status FeedbackIngestService::ListFeedback(
+    grpc::ServerContext* /*context*/, const v1::ListFeedbackRequest* request,
+    v1::ListFeedbackResponse* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
@@ -73,21 +77,23 @@ grpc::Status FeedbackIngestService::ListFeedback(grpc::ServerContext* /*context*
   if (!page.ok()) return ToGrpc(page.status());
   const bool more = static_cast<int>(page->size()) > page_size;
   if (more) page->resize(page_size);
-  for (v1::Feedback& record : *page) *response->add_feedback() = std::move(record);
+  for (v1::Feedback& record : *page)
+    *response->add_feedback() = std::move(record);
   if (more) {
-    response->set_next_page_token(
-        std::to_string(response->feedback(response->feedback_size() - 1).sequence()));
+    response->set_next_page_token(std::to_string(
+        response->feedback(response->feedback_size() - 1).sequence()));
   }
   return grpc::Status::OK;
 }
 
-grpc::Status FeedbackIngestService::GetFeedback(grpc::ServerContext* /*context*/,
-                                                const v1::GetFeedbackRequest* request,
-                                                v1::Feedback* response) {
+grpc::Status FeedbackIngestService::GetFeedback(
+    grpc::ServerContext* /*context*/, const v1::GetFeedbackRequest* request,
+    v1::Feedback* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
-  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id"); !s.ok()) {
+  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id");
+      !s.ok()) {
     return ToGrpc(s);
   }
   absl::StatusOr<v1::Feedback> record =
@@ -103,7 +109,8 @@ grpc::Status FeedbackIngestService::DeleteFeedback(
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
-  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id"); !s.ok()) {
+  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id");
+      !s.ok()) {
     return ToGrpc(s);
   }
   absl::StatusOr<int64_t> generation =
@@ -113,9 +120,9 @@ grpc::Status FeedbackIngestService::DeleteFeedback(
   return grpc::Status::OK;
 }
 
-grpc::Status FeedbackIngestService::DeleteUser(grpc::ServerContext* /*context*/,
-                                               const v1::DeleteUserRequest* request,
-                                               v1::DeleteUserResponse* response) {
+grpc::Status FeedbackIngestService::DeleteUser(
+    grpc::ServerContext* /*context*/, const v1::DeleteUserRequest* request,
+    v1::DeleteUserResponse* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
@@ -127,21 +134,23 @@ grpc::Status FeedbackIngestService::DeleteUser(grpc::ServerContext* /*context*/,
   // queued retrain (of a user with no feedback) removes it later.
   if (personalization_ != nullptr) {
     grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    context.set_deadline(std::chrono::system_clock::now() +
+                         std::chrono::seconds(2));
     v1::DeleteModelRequest delete_request;
     delete_request.set_user_id(request->user_id());
     v1::DeleteModelResponse delete_response;
-    const grpc::Status status =
-        personalization_->DeleteModel(&context, delete_request, &delete_response);
-    response->set_model_deleted(status.ok() && delete_response.versions_deleted() > 0);
+    const grpc::Status status = personalization_->DeleteModel(
+        &context, delete_request, &delete_response);
+    response->set_model_deleted(status.ok() &&
+                                delete_response.versions_deleted() > 0);
   }
   scheduler_->Notify(request->user_id(), deleted->retrain_generation);
   return grpc::Status::OK;
 }
 
-grpc::Status FeedbackIngestService::AddConcept(grpc::ServerContext* /*context*/,
-                                               const v1::AddConceptRequest* request,
-                                               v1::Vocabulary* response) {
+grpc::Status FeedbackIngestService::AddConcept(
+    grpc::ServerContext* /*context*/, const v1::AddConceptRequest* request,
+    v1::Vocabulary* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
@@ -152,13 +161,16 @@ grpc::Status FeedbackIngestService::AddConcept(grpc::ServerContext* /*context*/,
   const std::string& text = request->definition().concept_text();
   if (text.size() > kMaxTextBytes || absl::StripAsciiWhitespace(text).empty()) {
     return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrCat("definition.concept_text: must be 1-", kMaxTextBytes, " bytes")};
+            absl::StrCat("definition.concept_text: must be 1-", kMaxTextBytes,
+                         " bytes")};
   }
   FeedbackStore::WriteJob job;
   job.user_id = request->user_id();
   job.add_concepts.push_back(request->definition());
-  job.add_concepts.back().set_concept_text(std::string(absl::StripAsciiWhitespace(text)));
-  absl::StatusOr<FeedbackStore::WriteResult> result = store_->Write(std::move(job));
+  job.add_concepts.back().set_concept_text(
+      std::string(absl::StripAsciiWhitespace(text)));
+  absl::StatusOr<FeedbackStore::WriteResult> result =
+      store_->Write(std::move(job));
   if (!result.ok()) return ToGrpc(result.status());
   if (result->retrain_generation > 0) {
     scheduler_->Notify(request->user_id(), result->retrain_generation);
@@ -167,13 +179,14 @@ grpc::Status FeedbackIngestService::AddConcept(grpc::ServerContext* /*context*/,
   return grpc::Status::OK;
 }
 
-grpc::Status FeedbackIngestService::GetVocabulary(grpc::ServerContext* /*context*/,
-                                                  const v1::GetVocabularyRequest* request,
-                                                  v1::Vocabulary* response) {
+grpc::Status FeedbackIngestService::GetVocabulary(
+    grpc::ServerContext* /*context*/, const v1::GetVocabularyRequest* request,
+    v1::Vocabulary* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpc(s);
   }
-  absl::StatusOr<Vocabulary> vocabulary = store_->GetVocabulary(request->user_id());
+  absl::StatusOr<Vocabulary> vocabulary =
+      store_->GetVocabulary(request->user_id());
   if (!vocabulary.ok()) return ToGrpc(vocabulary.status());
   *response = VocabularyToProto(*vocabulary);
   return grpc::Status::OK;
@@ -187,7 +200,8 @@ grpc::Status FeedbackIngestService::ImportPersona(
   }
   if (request->max_tasks() < 0 || request->skip_tasks() < 0) {
     return {grpc::StatusCode::INVALID_ARGUMENT,
-            request->max_tasks() < 0 ? "max_tasks: must be >= 0" : "skip_tasks: must be >= 0"};
+            request->max_tasks() < 0 ? "max_tasks: must be >= 0"
+                                     : "skip_tasks: must be >= 0"};
   }
   absl::StatusOr<std::vector<TaskFeedback>> tasks =
       ParsePreferencesJsonl(request->preferences_jsonl());
@@ -200,21 +214,25 @@ grpc::Status FeedbackIngestService::ImportPersona(
   }
   std::optional<Vocabulary> replacement;
   if (!request->all_concepts_json().empty()) {
-    absl::StatusOr<Vocabulary> parsed = ParseVocabularyJson(request->all_concepts_json());
+    absl::StatusOr<Vocabulary> parsed =
+        ParseVocabularyJson(request->all_concepts_json());
     if (!parsed.ok()) {
       return {grpc::StatusCode::INVALID_ARGUMENT,
               absl::StrCat("all_concepts_json: ", parsed.status().message())};
     }
     replacement = *std::move(parsed);
   }
-  absl::StatusOr<Vocabulary> current = store_->GetVocabulary(request->user_id());
+  absl::StatusOr<Vocabulary> current =
+      store_->GetVocabulary(request->user_id());
   if (!current.ok()) return ToGrpc(current.status());
-  const Vocabulary& vocabulary = replacement.has_value() ? *replacement : *current;
+  const Vocabulary& vocabulary =
+      replacement.has_value() ? *replacement : *current;
 
   const size_t begin = std::min<size_t>(request->skip_tasks(), tasks->size());
-  const size_t end = request->max_tasks() == 0
-                         ? tasks->size()
-                         : std::min(tasks->size(), begin + request->max_tasks());
+  const size_t end =
+      request->max_tasks() == 0
+          ? tasks->size()
+          : std::min(tasks->size(), begin + request->max_tasks());
   // Request ids derived from the file and position: importing again stores
   // nothing new.
   const uint64_t file_hash = Fnv1a64(request->preferences_jsonl());
@@ -224,17 +242,21 @@ grpc::Status FeedbackIngestService::ImportPersona(
   for (size_t i = begin; i < end; ++i) {
     v1::SubmitFeedbackRequest submission;
     submission.set_user_id(request->user_id());
-    submission.set_client_request_id(absl::StrFormat("import-%016x-%d", file_hash, i));
+    submission.set_client_request_id(
+        absl::StrFormat("import-%016x-%d", file_hash, i));
     TaskFeedbackToProto((*tasks)[i], submission.mutable_task(),
                         submission.mutable_preferences());
     v1::SubmitFeedbackRequest canonical;
-    if (absl::Status s = ValidateFeedback(submission, vocabulary, &canonical); !s.ok()) {
-      return {grpc::StatusCode::INVALID_ARGUMENT,
-              absl::StrCat("preferences_jsonl: task ", i + 1, ": ", s.message())};
+    if (absl::Status s = ValidateFeedback(submission, vocabulary, &canonical);
+        !s.ok()) {
+      return {
+          grpc::StatusCode::INVALID_ARGUMENT,
+          absl::StrCat("preferences_jsonl: task ", i + 1, ": ", s.message())};
     }
     job.submissions.push_back(std::move(canonical));
   }
-  absl::StatusOr<FeedbackStore::WriteResult> result = store_->Write(std::move(job));
+  absl::StatusOr<FeedbackStore::WriteResult> result =
+      store_->Write(std::move(job));
   if (!result.ok()) return ToGrpc(result.status());
   if (result->retrain_generation > 0) {
     scheduler_->Notify(request->user_id(), result->retrain_generation);

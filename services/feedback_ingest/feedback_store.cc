@@ -31,8 +31,9 @@ const std::vector<std::string>& Migrations() {
 }
 
 std::string NewFeedbackId() {
-  thread_local std::mt19937_64 rng(std::random_device{}() ^
-                                   std::hash<std::thread::id>()(std::this_thread::get_id()));
+  thread_local std::mt19937_64 rng(
+      std::random_device{}() ^
+      std::hash<std::thread::id>()(std::this_thread::get_id()));
   return absl::StrFormat("fb_%016x", rng());
 }
 
@@ -64,7 +65,8 @@ absl::StatusOr<FeedbackStore::WriteResult> FeedbackStore::Write(WriteJob job) {
   queued.job = std::move(job);
   {
     absl::MutexLock lock(&queue_mutex_);
-    if (stopping_) return absl::UnavailableError("feedback store is shutting down");
+    if (stopping_)
+      return absl::UnavailableError("feedback store is shutting down");
     queue_.push_back(&queued);
   }
   queued.done.WaitForNotification();
@@ -119,7 +121,8 @@ void FeedbackStore::WriterLoop() {
   }
 }
 
-absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(const std::string& user_id) {
+absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
+    const std::string& user_id) {
   if (auto it = vocabularies_.find(user_id); it != vocabularies_.end()) {
     return it->second;
   }
@@ -133,7 +136,8 @@ absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(const std::string& user
   if (*row) {
     v1::Vocabulary proto;
     if (!proto.ParseFromString(select->ColumnBlob(0))) {
-      return absl::DataLossError(absl::StrCat("vocabulary of ", user_id, " is corrupt"));
+      return absl::DataLossError(
+          absl::StrCat("vocabulary of ", user_id, " is corrupt"));
     }
     vocabulary = VocabularyFromProto(proto);
   }
@@ -147,7 +151,8 @@ absl::Status FeedbackStore::StoreVocabulary(const std::string& user_id,
       "INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
       " ON CONFLICT (user_id) DO UPDATE SET vocabulary = excluded.vocabulary");
   if (!upsert.ok()) return upsert.status();
-  upsert->Bind(1, user_id).BindBlob(2, VocabularyToProto(vocabulary).SerializeAsString());
+  upsert->Bind(1, user_id)
+      .BindBlob(2, VocabularyToProto(vocabulary).SerializeAsString());
   if (absl::Status s = upsert->Run(); !s.ok()) return s;
   vocabularies_[user_id] = vocabulary;
   return absl::OkStatus();
@@ -157,7 +162,8 @@ absl::StatusOr<int64_t> FeedbackStore::BumpRetrain(const std::string& user_id) {
   absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
       "INSERT INTO retrain_outbox (user_id, generation, requested_unix_ms)"
       " VALUES (?1, 1, ?2) ON CONFLICT (user_id) DO UPDATE SET"
-      " generation = generation + 1, requested_unix_ms = excluded.requested_unix_ms"
+      " generation = generation + 1, requested_unix_ms = "
+      "excluded.requested_unix_ms"
       " RETURNING generation");
   if (!upsert.ok()) return upsert.status();
   upsert->Bind(1, user_id).Bind(2, NowMillis());
@@ -185,7 +191,8 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     *concepts_only.add_new_concepts() = definition;
   }
   current = WithNewConcepts(current, concepts_only);
-  bool changed = job.replace_vocabulary.has_value() || !job.add_concepts.empty();
+  bool changed =
+      job.replace_vocabulary.has_value() || !job.add_concepts.empty();
 
   absl::StatusOr<SqliteStatement> find = database_->Prepare(
       "SELECT feedback_id, sequence FROM feedback"
@@ -212,7 +219,8 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     absl::StatusOr<bool> row = find->Step();
     if (!row.ok()) return fail(row.status());
     if (*row) {
-      result.submissions.push_back({find->ColumnText(0), find->ColumnInt(1), true});
+      result.submissions.push_back(
+          {find->ColumnText(0), find->ColumnInt(1), true});
       continue;
     }
     next->Reset();
@@ -232,7 +240,8 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     *record.mutable_new_concepts() = submission.new_concepts();
     const int64_t now = NowMillis();
     record.mutable_received_at()->set_seconds(now / 1000);
-    record.mutable_received_at()->set_nanos(static_cast<int>((now % 1000) * 1000000));
+    record.mutable_received_at()->set_nanos(
+        static_cast<int>((now % 1000) * 1000000));
     record.set_sequence(sequence);
     insert->Reset();
     insert->Bind(1, record.feedback_id())
@@ -247,7 +256,8 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     result.submissions.push_back(stored);
   }
   if (changed) {
-    if (absl::Status s = StoreVocabulary(job.user_id, current); !s.ok()) return fail(s);
+    if (absl::Status s = StoreVocabulary(job.user_id, current); !s.ok())
+      return fail(s);
     absl::StatusOr<int64_t> generation = BumpRetrain(job.user_id);
     if (!generation.ok()) return fail(generation.status());
     result.retrain_generation = *generation;
@@ -257,7 +267,8 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
   return absl::OkStatus();
 }
 
-absl::StatusOr<Vocabulary> FeedbackStore::GetVocabulary(const std::string& user_id) {
+absl::StatusOr<Vocabulary> FeedbackStore::GetVocabulary(
+    const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
   return LoadVocabulary(user_id);
 }
@@ -284,8 +295,8 @@ absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
   return out;
 }
 
-absl::StatusOr<v1::Feedback> FeedbackStore::Get(const std::string& user_id,
-                                                const std::string& feedback_id) {
+absl::StatusOr<v1::Feedback> FeedbackStore::Get(
+    const std::string& user_id, const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
   absl::StatusOr<SqliteStatement> select = database_->Prepare(
       "SELECT record FROM feedback WHERE user_id = ?1 AND feedback_id = ?2");
@@ -294,8 +305,8 @@ absl::StatusOr<v1::Feedback> FeedbackStore::Get(const std::string& user_id,
   absl::StatusOr<bool> row = select->Step();
   if (!row.ok()) return row.status();
   if (!*row) {
-    return absl::NotFoundError(
-        absl::StrCat("feedback_id: no feedback ", feedback_id, " for user ", user_id));
+    return absl::NotFoundError(absl::StrCat(
+        "feedback_id: no feedback ", feedback_id, " for user ", user_id));
   }
   v1::Feedback record;
   if (!record.ParseFromString(select->ColumnBlob(0))) {
@@ -309,7 +320,8 @@ absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
   absl::MutexLock lock(&database_mutex_);
   if (absl::Status s = database_->Begin(); !s.ok()) return s;
   absl::StatusOr<SqliteStatement> remove = database_->Prepare(
-      "DELETE FROM feedback WHERE user_id = ?1 AND feedback_id = ?2 RETURNING 1");
+      "DELETE FROM feedback WHERE user_id = ?1 AND feedback_id = ?2 RETURNING "
+      "1");
   if (!remove.ok()) {
     database_->Rollback();
     return remove.status();
@@ -319,8 +331,8 @@ absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
   if (!row.ok() || !*row) {
     database_->Rollback();
     if (!row.ok()) return row.status();
-    return absl::NotFoundError(
-        absl::StrCat("feedback_id: no feedback ", feedback_id, " for user ", user_id));
+    return absl::NotFoundError(absl::StrCat(
+        "feedback_id: no feedback ", feedback_id, " for user ", user_id));
   }
   (void)remove->Run();
   absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
@@ -353,7 +365,8 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
     count->Bind(1, user_id);
     absl::StatusOr<bool> row = count->Step();
     status = row.status();
-    if (status.ok()) deleted.feedback_deleted = static_cast<int>(count->ColumnInt(0));
+    if (status.ok())
+      deleted.feedback_deleted = static_cast<int>(count->ColumnInt(0));
   }
   if (status.ok()) status = remove_feedback->Bind(1, user_id).Run();
   if (status.ok()) status = remove_user->Bind(1, user_id).Run();
@@ -385,7 +398,8 @@ absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>
 FeedbackStore::PendingRetrains() {
   absl::MutexLock lock(&database_mutex_);
   absl::StatusOr<SqliteStatement> select = database_->Prepare(
-      "SELECT user_id, generation FROM retrain_outbox ORDER BY requested_unix_ms");
+      "SELECT user_id, generation FROM retrain_outbox ORDER BY "
+      "requested_unix_ms");
   if (!select.ok()) return select.status();
   std::vector<PendingRetrain> out;
   while (true) {

@@ -50,7 +50,7 @@ class FeedbackStore {
   };
   struct WriteResult {
     std::vector<SubmitResult> submissions;
-    Vocabulary vocabulary;  // after the job
+    Vocabulary vocabulary;           // after the job
     int64_t retrain_generation = 0;  // 0 if nothing changed
   };
   // Blocks until the job is committed (or failed; then nothing of it is).
@@ -92,13 +92,15 @@ class FeedbackStore {
     absl::Notification done;
   };
   FeedbackStore(std::unique_ptr<SqliteDatabase> database, Vocabulary factory)
-      : database_(std::move(database)), factory_vocabulary_(std::move(factory)) {}
+      : database_(std::move(database)),
+        factory_vocabulary_(std::move(factory)) {}
   void WriterLoop();
   absl::Status ApplyJob(QueuedJob& queued)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<Vocabulary> LoadVocabulary(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
-  absl::Status StoreVocabulary(const std::string& user_id, const Vocabulary& vocabulary)
+  absl::Status StoreVocabulary(const std::string& user_id,
+                               const Vocabulary& vocabulary)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<int64_t> BumpRetrain(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);

@@ -16,8 +16,8 @@ absl::Status Invalid(absl::string_view field, absl::string_view problem) {
 absl::Status CheckText(const std::string& text, absl::string_view field,
                        std::string* out) {
   if (text.size() > kMaxTextBytes) {
-    return Invalid(field, absl::StrCat("at most ", kMaxTextBytes, " bytes, got ",
-                                       text.size()));
+    return Invalid(field, absl::StrCat("at most ", kMaxTextBytes,
+                                       " bytes, got ", text.size()));
   }
   const absl::string_view trimmed = absl::StripAsciiWhitespace(text);
   if (trimmed.empty()) return Invalid(field, "must not be empty");
@@ -57,7 +57,8 @@ Vocabulary WithNewConcepts(const Vocabulary& vocabulary,
     absl::StatusOr<ComponentType> type =
         ComponentTypeFromProto(definition.component_type());
     if (!type.ok()) continue;
-    const std::string text(absl::StripAsciiWhitespace(definition.concept_text()));
+    const std::string text(
+        absl::StripAsciiWhitespace(definition.concept_text()));
     if (text.empty() || !FindConcept(out, *type, text).empty()) continue;
     out.concepts[static_cast<int>(*type)].push_back(text);
   }
@@ -68,8 +69,10 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
                               const Vocabulary& vocabulary,
                               v1::SubmitFeedbackRequest* canonical) {
   *canonical = request;
-  if (absl::Status s = ValidateId(request.user_id(), "user_id"); !s.ok()) return s;
-  if (absl::Status s = ValidateId(request.client_request_id(), "client_request_id");
+  if (absl::Status s = ValidateId(request.user_id(), "user_id"); !s.ok())
+    return s;
+  if (absl::Status s =
+          ValidateId(request.client_request_id(), "client_request_id");
       !s.ok()) {
     return s;
   }
@@ -80,9 +83,9 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
     if (!ComponentTypeFromProto(definition.component_type()).ok()) {
       return Invalid(field + ".component_type", "unknown component type");
     }
-    if (absl::Status s =
-            CheckText(definition.concept_text(), field + ".concept_text",
-                      canonical->mutable_new_concepts(i)->mutable_concept_text());
+    if (absl::Status s = CheckText(
+            definition.concept_text(), field + ".concept_text",
+            canonical->mutable_new_concepts(i)->mutable_concept_text());
         !s.ok()) {
       return s;
     }
@@ -91,36 +94,41 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
 
   const v1::Task& task = request.task();
   v1::Task* out_task = canonical->mutable_task();
-  if (absl::Status s = CheckText(task.action(), "task.action", out_task->mutable_action());
-      !s.ok()) {
-    return s;
-  }
   if (absl::Status s =
-          CheckText(task.activity(), "task.activity", out_task->mutable_activity());
+          CheckText(task.action(), "task.action", out_task->mutable_action());
       !s.ok()) {
     return s;
   }
-  if (task.objects_size() == 0) return Invalid("task.objects", "at least one object");
+  if (absl::Status s = CheckText(task.activity(), "task.activity",
+                                 out_task->mutable_activity());
+      !s.ok()) {
+    return s;
+  }
+  if (task.objects_size() == 0)
+    return Invalid("task.objects", "at least one object");
   if (task.locations_size() == 0) {
     return Invalid("task.locations", "at least one location");
   }
   if (task.objects_size() > kMaxComponentsPerType) {
-    return Invalid("task.objects", absl::StrCat("at most ", kMaxComponentsPerType));
+    return Invalid("task.objects",
+                   absl::StrCat("at most ", kMaxComponentsPerType));
   }
   if (task.locations_size() > kMaxComponentsPerType) {
-    return Invalid("task.locations", absl::StrCat("at most ", kMaxComponentsPerType));
+    return Invalid("task.locations",
+                   absl::StrCat("at most ", kMaxComponentsPerType));
   }
   for (int i = 0; i < task.objects_size(); ++i) {
-    if (absl::Status s = CheckText(task.objects(i), absl::StrCat("task.objects[", i, "]"),
-                                   out_task->mutable_objects(i));
+    if (absl::Status s =
+            CheckText(task.objects(i), absl::StrCat("task.objects[", i, "]"),
+                      out_task->mutable_objects(i));
         !s.ok()) {
       return s;
     }
   }
   for (int i = 0; i < task.locations_size(); ++i) {
-    if (absl::Status s =
-            CheckText(task.locations(i), absl::StrCat("task.locations[", i, "]"),
-                      out_task->mutable_locations(i));
+    if (absl::Status s = CheckText(task.locations(i),
+                                   absl::StrCat("task.locations[", i, "]"),
+                                   out_task->mutable_locations(i));
         !s.ok()) {
       return s;
     }
@@ -131,7 +139,8 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
     return Invalid("preferences", "at least one preference level");
   }
   if (request.preferences_size() > kMaxPreferenceLevels) {
-    return Invalid("preferences", absl::StrCat("at most ", kMaxPreferenceLevels));
+    return Invalid("preferences",
+                   absl::StrCat("at most ", kMaxPreferenceLevels));
   }
   for (int level = 0; level < request.preferences_size(); ++level) {
     const v1::Preference& preference = request.preferences(level);
@@ -142,27 +151,30 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
                      "must be DO_NOW, DO_LATER, REMIND or NO_ACTION");
     }
     for (int c = 0; c < preference.conditions_size(); ++c) {
-      const std::string condition(absl::StripAsciiWhitespace(preference.conditions(c)));
+      const std::string condition(
+          absl::StripAsciiWhitespace(preference.conditions(c)));
       int found = -1;
       for (size_t s = 0; s < extended.state_variables.size(); ++s) {
-        if (NormalizeText(extended.state_variables[s]) == NormalizeText(condition)) {
+        if (NormalizeText(extended.state_variables[s]) ==
+            NormalizeText(condition)) {
           found = static_cast<int>(s);
         }
       }
       if (found < 0) {
-        return Invalid(absl::StrCat(field, ".conditions[", c, "]"),
-                       absl::StrCat("\"", condition, "\" is not one of the user's ",
-                                    extended.state_variables.size(),
-                                    " state variables"));
+        return Invalid(
+            absl::StrCat(field, ".conditions[", c, "]"),
+            absl::StrCat("\"", condition, "\" is not one of the user's ",
+                         extended.state_variables.size(), " state variables"));
       }
       out->set_conditions(c, extended.state_variables[found]);
     }
     for (int list = 0; list < 2; ++list) {
-      const auto& pairs =
-          list == 0 ? preference.explanations() : preference.opposing_explanations();
-      auto* out_pairs =
-          list == 0 ? out->mutable_explanations() : out->mutable_opposing_explanations();
-      const char* name = list == 0 ? ".explanations[" : ".opposing_explanations[";
+      const auto& pairs = list == 0 ? preference.explanations()
+                                    : preference.opposing_explanations();
+      auto* out_pairs = list == 0 ? out->mutable_explanations()
+                                  : out->mutable_opposing_explanations();
+      const char* name =
+          list == 0 ? ".explanations[" : ".opposing_explanations[";
       if (pairs.size() > kMaxNamedPairs) {
         return Invalid(absl::StrCat(field, name, "]"),
                        absl::StrCat("at most ", kMaxNamedPairs));
@@ -172,24 +184,28 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
         absl::StatusOr<ComponentType> type =
             ComponentTypeFromProto(pairs[e].component_type());
         if (!type.ok()) {
-          return Invalid(pair_field + ".component_type", "unknown component type");
+          return Invalid(pair_field + ".component_type",
+                         "unknown component type");
         }
         std::string spelled;
         for (const std::string& item : core_task.Items(*type)) {
-          if (NormalizeText(item) == NormalizeText(pairs[e].component())) spelled = item;
+          if (NormalizeText(item) == NormalizeText(pairs[e].component()))
+            spelled = item;
         }
         if (spelled.empty()) {
-          return Invalid(pair_field + ".component",
-                         absl::StrCat("\"", pairs[e].component(), "\" is not a ",
-                                      ComponentTypeName(*type), " of this task"));
+          return Invalid(
+              pair_field + ".component",
+              absl::StrCat("\"", pairs[e].component(), "\" is not a ",
+                           ComponentTypeName(*type), " of this task"));
         }
         const std::string concept_text =
             FindConcept(extended, *type, pairs[e].concept_text());
         if (concept_text.empty()) {
-          return Invalid(pair_field + ".concept_text",
-                         absl::StrCat("\"", pairs[e].concept_text(),
-                                      "\" is not in the user's ", ComponentTypeName(*type),
-                                      " concepts (add it with new_concepts)"));
+          return Invalid(
+              pair_field + ".concept_text",
+              absl::StrCat("\"", pairs[e].concept_text(),
+                           "\" is not in the user's ", ComponentTypeName(*type),
+                           " concepts (add it with new_concepts)"));
         }
         (*out_pairs)[e].set_component(spelled);
         (*out_pairs)[e].set_concept_text(concept_text);

@@ -14,7 +14,8 @@
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50053",
           "HOST:PORT to serve on; port 0 picks a free port");
-ABSL_FLAG(std::string, db, "var/feedback_ingest.db", "SQLite file of this service");
+ABSL_FLAG(std::string, db, "var/feedback_ingest.db",
+          "SQLite file of this service");
 ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
 ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052",
@@ -31,12 +32,14 @@ int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
 
-  const std::string data_dir = taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
+  const std::string data_dir =
+      taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
   absl::StatusOr<taaco::Vocabulary> factory =
       taaco::TaacoDataset(data_dir).LoadFactoryVocabulary();
   if (!factory.ok()) {
     taaco::Log(taaco::LogLevel::kWarning, "no_factory_vocabulary",
-               {{"data_dir", data_dir}, {"error", std::string(factory.status().message())}});
+               {{"data_dir", data_dir},
+                {"error", std::string(factory.status().message())}});
     factory = taaco::Vocabulary();
   }
   absl::StatusOr<std::unique_ptr<taaco::FeedbackStore>> store =
@@ -48,20 +51,25 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::unique_ptr<taaco::v1::Personalization::Stub> personalization =
-      taaco::v1::Personalization::NewStub(grpc::CreateChannel(
-          absl::GetFlag(FLAGS_personalization_addr), grpc::InsecureChannelCredentials()));
+      taaco::v1::Personalization::NewStub(
+          grpc::CreateChannel(absl::GetFlag(FLAGS_personalization_addr),
+                              grpc::InsecureChannelCredentials()));
   taaco::RetrainSchedulerOptions options;
-  options.quiet_period = absl::Milliseconds(absl::GetFlag(FLAGS_retrain_quiet_ms));
-  options.max_delay = absl::Milliseconds(absl::GetFlag(FLAGS_retrain_max_delay_ms));
+  options.quiet_period =
+      absl::Milliseconds(absl::GetFlag(FLAGS_retrain_quiet_ms));
+  options.max_delay =
+      absl::Milliseconds(absl::GetFlag(FLAGS_retrain_max_delay_ms));
   taaco::RetrainScheduler scheduler(
       store->get(),
       [&personalization](const std::string& user_id) -> absl::Status {
         grpc::ClientContext context;
-        context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+        context.set_deadline(std::chrono::system_clock::now() +
+                             std::chrono::seconds(5));
         taaco::v1::TrainRequest request;
         request.set_user_id(user_id);
         taaco::v1::TrainResponse response;
-        const grpc::Status status = personalization->Train(&context, request, &response);
+        const grpc::Status status =
+            personalization->Train(&context, request, &response);
         if (status.ok()) return absl::OkStatus();
         return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
                             status.error_message());
@@ -72,11 +80,12 @@ int main(int argc, char** argv) {
                {{"error", std::string(status.message())}});
     return 1;
   }
-  taaco::FeedbackIngestService service(store->get(), &scheduler, personalization.get());
+  taaco::FeedbackIngestService service(store->get(), &scheduler,
+                                       personalization.get());
   taaco::ServiceHost host("feedback-ingest");
   host.AddService(&service, "taaco.v1.FeedbackIngest");
-  if (absl::Status status =
-          host.Start(absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file));
+  if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
+                                       absl::GetFlag(FLAGS_port_file));
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

@@ -28,8 +28,8 @@ absl::Status RetrainScheduler::Start() {
     absl::MutexLock lock(&mutex_);
     const absl::Time now = absl::Now();
     for (const FeedbackStore::PendingRetrain& entry : *outbox) {
-      pending_[entry.user_id] = {entry.generation, now - options_.max_delay, now,
-                                 now, options_.initial_retry};
+      pending_[entry.user_id] = {entry.generation, now - options_.max_delay,
+                                 now, now, options_.initial_retry};
     }
   }
   if (!outbox->empty()) {
@@ -61,13 +61,15 @@ void RetrainScheduler::Loop() {
     std::vector<std::pair<std::string, int64_t>> due;
     {
       absl::MutexLock lock(&mutex_);
-      mutex_.AwaitWithTimeout(absl::Condition(&stopping_), absl::Milliseconds(50));
+      mutex_.AwaitWithTimeout(absl::Condition(&stopping_),
+                              absl::Milliseconds(50));
       if (stopping_) return;
       const absl::Time now = absl::Now();
       for (const auto& [user, entry] : pending_) {
         const bool settled = now - entry.last_change >= options_.quiet_period ||
                              now - entry.first_change >= options_.max_delay;
-        if (settled && now >= entry.not_before) due.emplace_back(user, entry.generation);
+        if (settled && now >= entry.not_before)
+          due.emplace_back(user, entry.generation);
       }
     }
     for (const auto& [user, generation] : due) {
@@ -97,7 +99,8 @@ void RetrainScheduler::Loop() {
         Log(LogLevel::kWarning, "retrain_request_failed",
             {{"user_id", user},
              {"error", std::string(status.message())},
-             {"retry_in_ms", std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});
+             {"retry_in_ms",
+              std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});
       }
     }
   }

@@ -12,17 +12,22 @@
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50052",
           "HOST:PORT to serve on; port 0 picks a free port");
-ABSL_FLAG(std::string, db, "var/personalization.db", "SQLite file of this service");
+ABSL_FLAG(std::string, db, "var/personalization.db",
+          "SQLite file of this service");
 ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
-ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051", "concept-scoring service address");
-ABSL_FLAG(std::string, feedback_addr, "127.0.0.1:50053", "feedback-ingest service address");
-ABSL_FLAG(int, max_resident_models, 2000,
-          "Users' models kept in memory (LRU); the rest load from SQLite on demand");
+ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051",
+          "concept-scoring service address");
+ABSL_FLAG(std::string, feedback_addr, "127.0.0.1:50053",
+          "feedback-ingest service address");
+ABSL_FLAG(
+    int, max_resident_models, 2000,
+    "Users' models kept in memory (LRU); the rest load from SQLite on demand");
 ABSL_FLAG(int, training_threads, 1, "Models trained at the same time");
-ABSL_FLAG(bool, paper_config, false,
-          "Train with the paper's configuration (ff 2048, 1700 epochs) instead of "
-          "the tuned default");
+ABSL_FLAG(
+    bool, paper_config, false,
+    "Train with the paper's configuration (ff 2048, 1700 epochs) instead of "
+    "the tuned default");
 ABSL_FLAG(std::string, config_overrides, "",
           "Model configuration overrides for new trainings, key=value pairs "
           "separated by spaces (e.g. \"max_epochs=10\" for load tests)");
@@ -48,10 +53,13 @@ int main(int argc, char** argv) {
       absl::GetFlag(FLAGS_feedback_addr), grpc::InsecureChannelCredentials()));
 
   taaco::PersonalizationOptions options;
-  options.model_config = absl::GetFlag(FLAGS_paper_config) ? taaco::ModelConfig::Paper()
-                                                           : taaco::ModelConfig::Default();
-  if (const std::string overrides = absl::GetFlag(FLAGS_config_overrides); !overrides.empty()) {
-    absl::StatusOr<taaco::ModelConfig> config = options.model_config.WithOverrides(overrides);
+  options.model_config = absl::GetFlag(FLAGS_paper_config)
+                             ? taaco::ModelConfig::Paper()
+                             : taaco::ModelConfig::Default();
+  if (const std::string overrides = absl::GetFlag(FLAGS_config_overrides);
+      !overrides.empty()) {
+    absl::StatusOr<taaco::ModelConfig> config =
+        options.model_config.WithOverrides(overrides);
     if (!config.ok()) {
       taaco::Log(taaco::LogLevel::kError, "bad_config_overrides",
                  {{"error", std::string(config.status().message())}});
@@ -66,8 +74,8 @@ int main(int argc, char** argv) {
                                         feedback.get());
   taaco::ServiceHost host("personalization");
   host.AddService(&service, "taaco.v1.Personalization");
-  if (absl::Status status =
-          host.Start(absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file));
+  if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
+                                       absl::GetFlag(FLAGS_port_file));
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

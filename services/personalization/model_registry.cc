@@ -34,7 +34,8 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
   absl::MutexLock lock(&mutex_);
   auto it = entries_.find(user_id);
   // A retrain may have installed a newer version meanwhile.
-  if (it != entries_.end() && it->second.model->meta.version >= serving->meta.version) {
+  if (it != entries_.end() &&
+      it->second.model->meta.version >= serving->meta.version) {
     return it->second.model;
   }
   InsertLocked(user_id, serving);

@@ -29,8 +29,10 @@ class ModelRegistry {
   ModelRegistry(ModelStore* store, size_t capacity);
 
   // The user's newest model; NOT_FOUND if they have none.
-  absl::StatusOr<std::shared_ptr<const ServingModel>> Get(const std::string& user_id);
-  void Install(const std::string& user_id, std::shared_ptr<const ServingModel> model);
+  absl::StatusOr<std::shared_ptr<const ServingModel>> Get(
+      const std::string& user_id);
+  void Install(const std::string& user_id,
+               std::shared_ptr<const ServingModel> model);
   void Remove(const std::string& user_id);
 
   size_t resident() const;
@@ -41,7 +43,8 @@ class ModelRegistry {
     std::shared_ptr<const ServingModel> model;
     std::list<std::string>::iterator position;
   };
-  void InsertLocked(const std::string& user_id, std::shared_ptr<const ServingModel> model)
+  void InsertLocked(const std::string& user_id,
+                    std::shared_ptr<const ServingModel> model)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
 
   ModelStore* store_;

@@ -20,7 +20,8 @@ const std::vector<std::string>& Migrations() {
 
 }  // namespace
 
-absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(const std::string& path) {
+absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
+    const std::string& path) {
   absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
       SqliteDatabase::Open(path, Migrations());
   if (!database.ok()) return database.status();
@@ -39,7 +40,8 @@ absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
       "SELECT COALESCE(MAX(version), 0) + 1 FROM models WHERE user_id = ?1");
   if (!next.ok()) return fail(next.status());
   next->Bind(1, user_id);
-  if (absl::StatusOr<bool> row = next->Step(); !row.ok()) return fail(row.status());
+  if (absl::StatusOr<bool> row = next->Step(); !row.ok())
+    return fail(row.status());
   const int64_t version = next->ColumnInt(0);
   absl::StatusOr<SqliteStatement> insert = database_->Prepare(
       "INSERT INTO models (user_id, version, blob, feedback_count, datapoints,"
@@ -65,10 +67,12 @@ absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
   return version;
 }
 
-absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(const std::string& user_id) {
+absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(
+    const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
   absl::StatusOr<SqliteStatement> select = database_->Prepare(
-      "SELECT version, blob, feedback_count, datapoints, train_loss, train_accuracy,"
+      "SELECT version, blob, feedback_count, datapoints, train_loss, "
+      "train_accuracy,"
       " trained_unix_ms, config FROM models WHERE user_id = ?1"
       " ORDER BY version DESC LIMIT 1");
   if (!select.ok()) return select.status();
@@ -90,8 +94,8 @@ absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(const std::string&
 
 absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqliteStatement> remove =
-      database_->Prepare("DELETE FROM models WHERE user_id = ?1 RETURNING version");
+  absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+      "DELETE FROM models WHERE user_id = ?1 RETURNING version");
   if (!remove.ok()) return remove.status();
   remove->Bind(1, user_id);
   int deleted = 0;

@@ -36,10 +36,12 @@ class ModelStore {
  public:
   static constexpr int kKeptVersions = 2;
 
-  static absl::StatusOr<std::unique_ptr<ModelStore>> Open(const std::string& path);
+  static absl::StatusOr<std::unique_ptr<ModelStore>> Open(
+      const std::string& path);
 
   // Stores `record` as the user's next version; returns that version.
-  absl::StatusOr<int64_t> Put(const std::string& user_id, const ModelRecord& record);
+  absl::StatusOr<int64_t> Put(const std::string& user_id,
+                              const ModelRecord& record);
   // The newest version, or nullopt.
   absl::StatusOr<std::optional<ModelRecord>> Latest(const std::string& user_id);
   // Deletes every version; returns how many there were.

@@ -17,7 +17,8 @@ namespace {
 
 grpc::Status ToGrpc(const absl::Status& status) {
   if (status.ok()) return grpc::Status::OK;
-  return {static_cast<grpc::StatusCode>(status.code()), std::string(status.message())};
+  return {static_cast<grpc::StatusCode>(status.code()),
+          std::string(status.message())};
 }
 
 grpc::Status Invalid(const std::string& message) {
@@ -31,21 +32,28 @@ grpc::Status CheckUserId(const std::string& user_id) {
 }
 
 grpc::Status CheckTask(const v1::Task& task, const std::string& prefix) {
-  auto blank = [](const std::string& text) { return NormalizeText(text).empty(); };
-  if (blank(task.action())) return Invalid(prefix + "task.action: must not be empty");
-  if (blank(task.activity())) return Invalid(prefix + "task.activity: must not be empty");
-  if (task.objects_size() == 0) return Invalid(prefix + "task.objects: at least one object");
+  auto blank = [](const std::string& text) {
+    return NormalizeText(text).empty();
+  };
+  if (blank(task.action()))
+    return Invalid(prefix + "task.action: must not be empty");
+  if (blank(task.activity()))
+    return Invalid(prefix + "task.activity: must not be empty");
+  if (task.objects_size() == 0)
+    return Invalid(prefix + "task.objects: at least one object");
   if (task.locations_size() == 0) {
     return Invalid(prefix + "task.locations: at least one location");
   }
   for (int i = 0; i < task.objects_size(); ++i) {
     if (blank(task.objects(i))) {
-      return Invalid(absl::StrCat(prefix, "task.objects[", i, "]: must not be empty"));
+      return Invalid(
+          absl::StrCat(prefix, "task.objects[", i, "]: must not be empty"));
     }
   }
   for (int i = 0; i < task.locations_size(); ++i) {
     if (blank(task.locations(i))) {
-      return Invalid(absl::StrCat(prefix, "task.locations[", i, "]: must not be empty"));
+      return Invalid(
+          absl::StrCat(prefix, "task.locations[", i, "]: must not be empty"));
     }
   }
   auto too_long = [](const std::string& text) { return text.size() > 1024; };
@@ -53,16 +61,19 @@ grpc::Status CheckTask(const v1::Task& task, const std::string& prefix) {
     return Invalid(prefix + "task: texts are at most 1024 bytes");
   }
   for (const std::string& text : task.objects()) {
-    if (too_long(text)) return Invalid(prefix + "task.objects: at most 1024 bytes each");
+    if (too_long(text))
+      return Invalid(prefix + "task.objects: at most 1024 bytes each");
   }
   for (const std::string& text : task.locations()) {
-    if (too_long(text)) return Invalid(prefix + "task.locations: at most 1024 bytes each");
+    if (too_long(text))
+      return Invalid(prefix + "task.locations: at most 1024 bytes each");
   }
   return grpc::Status::OK;
 }
 
 std::chrono::system_clock::time_point DeadlineIn(absl::Duration duration) {
-  return std::chrono::system_clock::now() + absl::ToChronoMilliseconds(duration);
+  return std::chrono::system_clock::now() +
+         absl::ToChronoMilliseconds(duration);
 }
 
 absl::Status FromGrpc(const grpc::Status& status, absl::string_view what) {
@@ -77,10 +88,10 @@ absl::Status FromGrpc(const grpc::Status& status, absl::string_view what) {
 
 }  // namespace
 
-PersonalizationService::PersonalizationService(PersonalizationOptions options,
-                                               ModelStore* store,
-                                               v1::ConceptScoring::StubInterface* scoring,
-                                               v1::FeedbackIngest::StubInterface* feedback)
+PersonalizationService::PersonalizationService(
+    PersonalizationOptions options, ModelStore* store,
+    v1::ConceptScoring::StubInterface* scoring,
+    v1::FeedbackIngest::StubInterface* feedback)
     : options_(std::move(options)),
       store_(store),
       scoring_(scoring),
@@ -100,8 +111,9 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
     context.set_deadline(DeadlineIn(absl::Seconds(10)));
     v1::GetVocabularyRequest request;
     request.set_user_id(user_id);
-    if (absl::Status s = FromGrpc(feedback_->GetVocabulary(&context, request, &vocabulary_proto),
-                                  "feedback-ingest GetVocabulary");
+    if (absl::Status s = FromGrpc(
+            feedback_->GetVocabulary(&context, request, &vocabulary_proto),
+            "feedback-ingest GetVocabulary");
         !s.ok()) {
       return s;
     }
@@ -116,8 +128,9 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
     request.set_page_size(1000);
     request.set_page_token(page_token);
     v1::ListFeedbackResponse page;
-    if (absl::Status s = FromGrpc(feedback_->ListFeedback(&context, request, &page),
-                                  "feedback-ingest ListFeedback");
+    if (absl::Status s =
+            FromGrpc(feedback_->ListFeedback(&context, request, &page),
+                     "feedback-ingest ListFeedback");
         !s.ok()) {
       return s;
     }
@@ -141,7 +154,8 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
     return response;
   }
   const Vocabulary vocabulary = VocabularyFromProto(vocabulary_proto);
-  absl::StatusOr<std::vector<Datapoint>> datapoints = ExpandForTraining(tasks, vocabulary);
+  absl::StatusOr<std::vector<Datapoint>> datapoints =
+      ExpandForTraining(tasks, vocabulary);
   if (!datapoints.ok()) return datapoints.status();
 
   absl::StatusOr<std::unique_ptr<RemoteEmbedder>> embedder =
@@ -155,9 +169,9 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   absl::flat_hash_set<std::string> seen;
   for (const TaskFeedback& task : tasks) {
     for (ConceptPair& pair : (*model)->RequiredScores(task.task)) {
-      const std::string key =
-          absl::StrCat(static_cast<int>(pair.type), "\x1f", NormalizeText(pair.item),
-                       "\x1f", NormalizeText(pair.concept_text));
+      const std::string key = absl::StrCat(static_cast<int>(pair.type), "\x1f",
+                                           NormalizeText(pair.item), "\x1f",
+                                           NormalizeText(pair.concept_text));
       if (seen.insert(key).second) pairs.push_back(std::move(pair));
     }
   }
@@ -165,7 +179,8 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
       training_scores_.Fetch(pairs, /*cache_only=*/false);
   if (!scores.ok()) return scores.status();
 
-  absl::StatusOr<TrainingReport> report = (*model)->Train(*datapoints, scores->table);
+  absl::StatusOr<TrainingReport> report =
+      (*model)->Train(*datapoints, scores->table);
   if (!report.ok()) return report.status();
 
   ModelRecord record;
@@ -201,47 +216,52 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   return response;
 }
 
-absl::StatusOr<std::shared_ptr<const ServingModel>> PersonalizationService::ModelFor(
-    const std::string& user_id) {
-  absl::StatusOr<std::shared_ptr<const ServingModel>> model = registry_.Get(user_id);
-  if (model.ok() || model.status().code() != absl::StatusCode::kNotFound) return model;
+absl::StatusOr<std::shared_ptr<const ServingModel>>
+PersonalizationService::ModelFor(const std::string& user_id) {
+  absl::StatusOr<std::shared_ptr<const ServingModel>> model =
+      registry_.Get(user_id);
+  if (model.ok() || model.status().code() != absl::StatusCode::kNotFound)
+    return model;
   return absl::FailedPreconditionError(absl::StrCat(
       "user ", user_id,
-      " has no trained model yet: submit feedback to feedback-ingest; a model is "
+      " has no trained model yet: submit feedback to feedback-ingest; a model "
+      "is "
       "trained from it automatically",
       training_.InProgress(user_id) ? " (training is in progress now)" : ""));
 }
 
-grpc::Status PersonalizationService::PredictOne(const ServingModel& serving,
-                                                const v1::Task& task_proto,
-                                                const v1::WorldState& state_proto,
-                                                int num_explanations,
-                                                const std::string& prefix,
-                                                v1::PredictResponse* response) {
+grpc::Status PersonalizationService::PredictOne(
+    const ServingModel& serving, const v1::Task& task_proto,
+    const v1::WorldState& state_proto, int num_explanations,
+    const std::string& prefix, v1::PredictResponse* response) {
   const TaacoModel& model = *serving.model;
   const Vocabulary& vocabulary = model.vocabulary();
-  std::vector<StateValue> state(vocabulary.state_variables.size(), StateValue::kUnknown);
+  std::vector<StateValue> state(vocabulary.state_variables.size(),
+                                StateValue::kUnknown);
   std::vector<bool> given(state.size(), false);
   for (int i = 0; i < state_proto.variables_size(); ++i) {
     const v1::StateVariable& variable = state_proto.variables(i);
     const std::string name = NormalizeText(variable.name());
     int index = -1;
     for (size_t s = 0; s < vocabulary.state_variables.size(); ++s) {
-      if (NormalizeText(vocabulary.state_variables[s]) == name) index = static_cast<int>(s);
+      if (NormalizeText(vocabulary.state_variables[s]) == name)
+        index = static_cast<int>(s);
     }
-    const std::string field = absl::StrCat(prefix, "state.variables[", i, "].name");
+    const std::string field =
+        absl::StrCat(prefix, "state.variables[", i, "].name");
     if (index < 0) {
-      return Invalid(absl::StrCat(field, ": \"", variable.name(),
-                                  "\" is not one of this user's state variables (",
-                                  absl::StrJoin(vocabulary.state_variables, ", "), ")"));
+      return Invalid(
+          absl::StrCat(field, ": \"", variable.name(),
+                       "\" is not one of this user's state variables (",
+                       absl::StrJoin(vocabulary.state_variables, ", "), ")"));
     }
     if (given[index]) return Invalid(absl::StrCat(field, ": listed twice"));
     given[index] = true;
     state[index] = variable.value() ? StateValue::kTrue : StateValue::kFalse;
   }
   const Task task = TaskFromProto(task_proto);
-  absl::StatusOr<ScoreFetcher::Scores> scores =
-      predict_scores_.Fetch(model.RequiredScores(task), options_.predict_cache_only);
+  absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.Fetch(
+      model.RequiredScores(task), options_.predict_cache_only);
   if (!scores.ok()) return ToGrpc(scores.status());
   absl::StatusOr<Prediction> prediction =
       model.Predict(task, state, scores->table, num_explanations);
@@ -276,37 +296,44 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
   return reactor;
 }
 
-grpc::Status PersonalizationService::PredictNow(const v1::PredictRequest& request,
-                                                v1::PredictResponse* response) {
+grpc::Status PersonalizationService::PredictNow(
+    const v1::PredictRequest& request, v1::PredictResponse* response) {
   if (grpc::Status s = CheckUserId(request.user_id()); !s.ok()) return s;
   if (grpc::Status s = CheckTask(request.task(), ""); !s.ok()) return s;
-  if (request.num_explanations() < 0 || request.num_explanations() > kMaxExplanations) {
-    return Invalid(absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
+  if (request.num_explanations() < 0 ||
+      request.num_explanations() > kMaxExplanations) {
+    return Invalid(
+        absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
   }
-  absl::StatusOr<std::shared_ptr<const ServingModel>> serving = ModelFor(request.user_id());
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
+      ModelFor(request.user_id());
   if (!serving.ok()) return ToGrpc(serving.status());
   return PredictOne(**serving, request.task(), request.state(),
                     std::max(1, request.num_explanations()), "", response);
 }
 
-grpc::Status PersonalizationService::PredictBatch(grpc::ServerContext* /*context*/,
-                                                  const v1::PredictBatchRequest* request,
-                                                  v1::PredictBatchResponse* response) {
+grpc::Status PersonalizationService::PredictBatch(
+    grpc::ServerContext* /*context*/, const v1::PredictBatchRequest* request,
+    v1::PredictBatchResponse* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   if (request->items_size() == 0) return Invalid("items: must not be empty");
   if (request->items_size() > kMaxBatchItems) {
     return Invalid(absl::StrCat("items: at most ", kMaxBatchItems));
   }
-  if (request->num_explanations() < 0 || request->num_explanations() > kMaxExplanations) {
-    return Invalid(absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
+  if (request->num_explanations() < 0 ||
+      request->num_explanations() > kMaxExplanations) {
+    return Invalid(
+        absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
   }
   for (int i = 0; i < request->items_size(); ++i) {
-    if (grpc::Status s = CheckTask(request->items(i).task(), absl::StrCat("items[", i, "]."));
+    if (grpc::Status s = CheckTask(request->items(i).task(),
+                                   absl::StrCat("items[", i, "]."));
         !s.ok()) {
       return s;
     }
   }
-  absl::StatusOr<std::shared_ptr<const ServingModel>> serving = ModelFor(request->user_id());
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
+      ModelFor(request->user_id());
   if (!serving.ok()) return ToGrpc(serving.status());
   for (int i = 0; i < request->items_size(); ++i) {
     v1::PredictResponse* one = response->add_responses();
@@ -326,7 +353,8 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* /*context*/,
                                            const v1::TrainRequest* request,
                                            v1::TrainResponse* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
-  std::shared_ptr<TrainingQueue::Waiter> waiter = training_.Schedule(request->user_id());
+  std::shared_ptr<TrainingQueue::Waiter> waiter =
+      training_.Schedule(request->user_id());
   if (request->wait()) {
     absl::StatusOr<v1::TrainResponse> result = waiter->Wait();
     if (!result.ok()) return ToGrpc(result.status());
@@ -343,22 +371,24 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* /*context*/,
   return grpc::Status::OK;
 }
 
-grpc::Status PersonalizationService::GetModelInfo(grpc::ServerContext* /*context*/,
-                                                  const v1::GetModelInfoRequest* request,
-                                                  v1::ModelInfo* response) {
+grpc::Status PersonalizationService::GetModelInfo(
+    grpc::ServerContext* /*context*/, const v1::GetModelInfoRequest* request,
+    v1::ModelInfo* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   response->set_user_id(request->user_id());
   response->set_training_in_progress(training_.InProgress(request->user_id()));
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       registry_.Get(request->user_id());
   if (!serving.ok()) {
-    if (serving.status().code() == absl::StatusCode::kNotFound) return grpc::Status::OK;
+    if (serving.status().code() == absl::StatusCode::kNotFound)
+      return grpc::Status::OK;
     return ToGrpc(serving.status());
   }
   const ModelMeta& meta = (*serving)->meta;
   response->set_model_version(meta.version);
   response->set_feedback_count(meta.feedback_count);
-  *response->mutable_vocabulary() = VocabularyToProto((*serving)->model->vocabulary());
+  *response->mutable_vocabulary() =
+      VocabularyToProto((*serving)->model->vocabulary());
   response->mutable_last_trained()->set_seconds(meta.trained_unix_ms / 1000);
   response->mutable_last_trained()->set_nanos(
       static_cast<int>((meta.trained_unix_ms % 1000) * 1000000));
@@ -367,9 +397,9 @@ grpc::Status PersonalizationService::GetModelInfo(grpc::ServerContext* /*context
   return grpc::Status::OK;
 }
 
-grpc::Status PersonalizationService::DeleteModel(grpc::ServerContext* /*context*/,
-                                                 const v1::DeleteModelRequest* request,
-                                                 v1::DeleteModelResponse* response) {
+grpc::Status PersonalizationService::DeleteModel(
+    grpc::ServerContext* /*context*/, const v1::DeleteModelRequest* request,
+    v1::DeleteModelResponse* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   absl::StatusOr<int> deleted = store_->DeleteAll(request->user_id());
   if (!deleted.ok()) return ToGrpc(deleted.status());

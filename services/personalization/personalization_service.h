@@ -34,7 +34,8 @@ struct PersonalizationOptions {
 // that read the request, with no hand-off to a pool thread, which halves
 // the CPU a warm Predict costs.
 class PersonalizationService final
-    : public v1::Personalization::WithCallbackMethod_Predict<v1::Personalization::Service> {
+    : public v1::Personalization::WithCallbackMethod_Predict<
+          v1::Personalization::Service> {
  public:
   static constexpr int kMaxBatchItems = 256;
   static constexpr int kMaxExplanations = 32;
@@ -46,11 +47,13 @@ class PersonalizationService final
   grpc::ServerUnaryReactor* Predict(grpc::CallbackServerContext* context,
                                     const v1::PredictRequest* request,
                                     v1::PredictResponse* response) override;
-  grpc::Status PredictNow(const v1::PredictRequest& request, v1::PredictResponse* response);
+  grpc::Status PredictNow(const v1::PredictRequest& request,
+                          v1::PredictResponse* response);
   grpc::Status PredictBatch(grpc::ServerContext* context,
                             const v1::PredictBatchRequest* request,
                             v1::PredictBatchResponse* response) override;
-  grpc::Status Train(grpc::ServerContext* context, const v1::TrainRequest* request,
+  grpc::Status Train(grpc::ServerContext* context,
+                     const v1::TrainRequest* request,
                      v1::TrainResponse* response) override;
   grpc::Status GetModelInfo(grpc::ServerContext* context,
                             const v1::GetModelInfoRequest* request,
@@ -65,7 +68,8 @@ class PersonalizationService final
   ModelRegistry& registry() { return registry_; }
 
  private:
-  absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(const std::string& user_id);
+  absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
+      const std::string& user_id);
   grpc::Status PredictOne(const ServingModel& serving, const v1::Task& task,
                           const v1::WorldState& state, int num_explanations,
                           const std::string& field_prefix,

@@ -30,7 +30,8 @@ absl::StatusOr<v1::EmbedResponse> RemoteEmbedder::Call(
         absl::StrCat("concept-scoring Embed: ", status.error_message()));
   }
   if (response.embeddings_size() != static_cast<int>(texts.size())) {
-    return absl::InternalError("concept-scoring Embed: wrong number of vectors");
+    return absl::InternalError(
+        "concept-scoring Embed: wrong number of vectors");
   }
   return response;
 }
@@ -41,12 +42,14 @@ absl::StatusOr<std::vector<std::vector<float>>> RemoteEmbedder::Embed(
   constexpr size_t kBatch = 1024;
   for (size_t begin = 0; begin < texts.size(); begin += kBatch) {
     const std::vector<std::string> chunk(
-        texts.begin() + begin, texts.begin() + std::min(texts.size(), begin + kBatch));
+        texts.begin() + begin,
+        texts.begin() + std::min(texts.size(), begin + kBatch));
     absl::StatusOr<v1::EmbedResponse> response = Call(chunk);
     if (!response.ok()) return response.status();
     if (response->embedder() != name_ || response->dimension() != dimension_) {
-      return absl::FailedPreconditionError(absl::StrCat(
-          "concept-scoring switched embedder from ", name_, " to ", response->embedder()));
+      return absl::FailedPreconditionError(
+          absl::StrCat("concept-scoring switched embedder from ", name_, " to ",
+                       response->embedder()));
     }
     for (const v1::Embedding& embedding : response->embeddings()) {
       out.emplace_back(embedding.values().begin(), embedding.values().end());

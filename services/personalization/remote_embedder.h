@@ -27,9 +27,11 @@ class RemoteEmbedder : public TextEmbedder {
       const std::vector<std::string>& texts) const override;
 
  private:
-  RemoteEmbedder(v1::ConceptScoring::StubInterface* stub, absl::Duration deadline)
+  RemoteEmbedder(v1::ConceptScoring::StubInterface* stub,
+                 absl::Duration deadline)
       : stub_(stub), deadline_(deadline) {}
-  absl::StatusOr<v1::EmbedResponse> Call(const std::vector<std::string>& texts) const;
+  absl::StatusOr<v1::EmbedResponse> Call(
+      const std::vector<std::string>& texts) const;
 
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;

@@ -13,8 +13,9 @@ ScoreFetcher::ScoreFetcher(v1::ConceptScoring::StubInterface* stub,
     : stub_(stub), deadline_(deadline), max_local_entries_(max_local_entries) {}
 
 std::string ScoreFetcher::Key(const ConceptPair& pair) {
-  return absl::StrCat(static_cast<int>(pair.type), "\x1f", NormalizeText(pair.item),
-                      "\x1f", NormalizeText(pair.concept_text));
+  return absl::StrCat(static_cast<int>(pair.type), "\x1f",
+                      NormalizeText(pair.item), "\x1f",
+                      NormalizeText(pair.concept_text));
 }
 
 absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
@@ -37,16 +38,19 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   constexpr size_t kBatch = 1024;  // concept-scoring's per-call limit
   for (size_t begin = 0; begin < remote.size(); begin += kBatch) {
     const std::vector<const ConceptPair*> chunk(
-        remote.begin() + begin, remote.begin() + std::min(remote.size(), begin + kBatch));
-    if (absl::Status status = FetchRemote(chunk, cache_only, out); !status.ok()) {
+        remote.begin() + begin,
+        remote.begin() + std::min(remote.size(), begin + kBatch));
+    if (absl::Status status = FetchRemote(chunk, cache_only, out);
+        !status.ok()) {
       return status;
     }
   }
   return out;
 }
 
-absl::Status ScoreFetcher::FetchRemote(const std::vector<const ConceptPair*>& pairs,
-                                       bool cache_only, Scores& out) {
+absl::Status ScoreFetcher::FetchRemote(
+    const std::vector<const ConceptPair*>& pairs, bool cache_only,
+    Scores& out) {
   v1::ScoreRequest request;
   request.set_cache_only(cache_only);
   for (const ConceptPair* pair : pairs) {
@@ -66,7 +70,8 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<const ConceptPair*>& pa
                      static_cast<int>(status.error_code()), ")"));
   }
   if (response.results_size() != static_cast<int>(pairs.size())) {
-    return absl::InternalError("concept-scoring answered the wrong number of results");
+    return absl::InternalError(
+        "concept-scoring answered the wrong number of results");
   }
   std::vector<const ConceptPair*> failed;
   std::vector<std::pair<std::string, double>> rated;
@@ -76,7 +81,8 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<const ConceptPair*>& pa
       failed.push_back(pairs[i]);
       continue;
     }
-    out.table.Set(pairs[i]->type, pairs[i]->item, pairs[i]->concept_text, result.score());
+    out.table.Set(pairs[i]->type, pairs[i]->item, pairs[i]->concept_text,
+                  result.score());
     if (result.source() == v1::SCORE_SOURCE_ESTIMATED) {
       out.any_estimated = true;
     } else {
@@ -86,10 +92,12 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<const ConceptPair*>& pa
   if (!rated.empty()) {
     absl::MutexLock lock(&mutex_);
     if (local_.size() + rated.size() > max_local_entries_) local_.clear();
-    for (auto& [key, score] : rated) local_.insert_or_assign(std::move(key), score);
+    for (auto& [key, score] : rated)
+      local_.insert_or_assign(std::move(key), score);
   }
   if (!failed.empty()) {
-    if (cache_only) return absl::InternalError("estimates failed for some pairs");
+    if (cache_only)
+      return absl::InternalError("estimates failed for some pairs");
     // The LLM could not rate them: estimate, and say so.
     return FetchRemote(failed, /*cache_only=*/true, out);
   }

@@ -31,7 +31,8 @@ class ScoreFetcher {
   };
   // Scores for every pair. Pairs the LLM failed on are estimated instead
   // (and flagged). UNAVAILABLE when concept-scoring cannot be reached.
-  absl::StatusOr<Scores> Fetch(const std::vector<ConceptPair>& pairs, bool cache_only);
+  absl::StatusOr<Scores> Fetch(const std::vector<ConceptPair>& pairs,
+                               bool cache_only);
 
   int64_t local_hits() const { return local_hits_.load(); }
 

@@ -5,7 +5,8 @@
 
 namespace taaco {
 
-TrainingQueue::TrainingQueue(TrainFn train, int threads, absl::Duration initial_retry,
+TrainingQueue::TrainingQueue(TrainFn train, int threads,
+                             absl::Duration initial_retry,
                              absl::Duration max_retry)
     : train_(std::move(train)),
       initial_retry_(initial_retry),
@@ -22,13 +23,15 @@ TrainingQueue::~TrainingQueue() {
   retry_thread_.join();
 }
 
-void TrainingQueue::EnqueueLocked(const std::string& user_id, UserState& state) {
+void TrainingQueue::EnqueueLocked(const std::string& user_id,
+                                  UserState& state) {
   state.queued = true;
   state.retry_at = absl::InfiniteFuture();
   pool_.Schedule([this, user_id] { Run(user_id); });
 }
 
-std::shared_ptr<TrainingQueue::Waiter> TrainingQueue::Schedule(const std::string& user_id) {
+std::shared_ptr<TrainingQueue::Waiter> TrainingQueue::Schedule(
+    const std::string& user_id) {
   auto waiter = std::make_shared<Waiter>();
   absl::MutexLock lock(&mutex_);
   UserState& state = users_[user_id];
@@ -56,7 +59,8 @@ void TrainingQueue::Run(const std::string& user_id) {
     if (stopping_) {
       // Shutting down: do not start hour-long queues of work.
       for (const std::shared_ptr<Waiter>& waiter : state.waiting) {
-        waiter->result_ = absl::UnavailableError("personalization is shutting down");
+        waiter->result_ =
+            absl::UnavailableError("personalization is shutting down");
         waiter->done_.Notify();
       }
       state.waiting.clear();
@@ -79,12 +83,14 @@ void TrainingQueue::Run(const std::string& user_id) {
   if (state.rerun) {
     state.backoff = initial_retry_;
     EnqueueLocked(user_id, state);
-  } else if (!result.ok() && result.status().code() == absl::StatusCode::kUnavailable) {
+  } else if (!result.ok() &&
+             result.status().code() == absl::StatusCode::kUnavailable) {
     state.retry_at = absl::Now() + state.backoff;
     Log(LogLevel::kWarning, "training_deferred",
         {{"user_id", user_id},
          {"error", std::string(result.status().message())},
-         {"retry_in_ms", std::to_string(absl::ToInt64Milliseconds(state.backoff))}});
+         {"retry_in_ms",
+          std::to_string(absl::ToInt64Milliseconds(state.backoff))}});
     state.backoff = std::min(max_retry_, state.backoff * 2);
   } else {
     users_.erase(user_id);
@@ -94,7 +100,8 @@ void TrainingQueue::Run(const std::string& user_id) {
 void TrainingQueue::RetryLoop() {
   absl::MutexLock lock(&mutex_);
   while (!stopping_) {
-    mutex_.AwaitWithTimeout(absl::Condition(&stopping_), absl::Milliseconds(100));
+    mutex_.AwaitWithTimeout(absl::Condition(&stopping_),
+                            absl::Milliseconds(100));
     const absl::Time now = absl::Now();
     for (auto& [user_id, state] : users_) {
       if (!state.queued && !state.running && state.retry_at <= now) {

@@ -25,7 +25,8 @@ namespace taaco {
 // retried with backoff until it succeeds, so retraining catches up.
 class TrainingQueue {
  public:
-  using TrainFn = std::function<absl::StatusOr<v1::TrainResponse>(const std::string&)>;
+  using TrainFn =
+      std::function<absl::StatusOr<v1::TrainResponse>(const std::string&)>;
 
   TrainingQueue(TrainFn train, int threads,
                 absl::Duration initial_retry = absl::Milliseconds(500),

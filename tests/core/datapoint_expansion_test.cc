@@ -18,8 +18,10 @@ Vocabulary States(std::vector<std::string> names) {
 
 TaskFeedback Task(std::vector<PreferenceLevel> levels) {
   TaskFeedback feedback;
-  feedback.task = {"watering house plants", "maintaining house plants",
-                   {"watering can"}, {"living room"}};
+  feedback.task = {"watering house plants",
+                   "maintaining house plants",
+                   {"watering can"},
+                   {"living room"}};
   feedback.levels = std::move(levels);
   return feedback;
 }
@@ -29,11 +31,15 @@ constexpr auto F = StateValue::kFalse;
 constexpr auto U = StateValue::kUnknown;
 
 TEST(ExpandForTraining, OneDatapointPerConditionPlusDefault) {
-  const Vocabulary v = States({"early in the morning", "user is asleep", "weekend"});
-  const auto points = ExpandForTraining(
-      {Task({{Adaptation::kDoLater, {"early in the morning", "user is asleep"}, {}, {}},
-             {Adaptation::kDoNow, {}, {}, {}}})},
-      v);
+  const Vocabulary v =
+      States({"early in the morning", "user is asleep", "weekend"});
+  const auto points =
+      ExpandForTraining({Task({{Adaptation::kDoLater,
+                                {"early in the morning", "user is asleep"},
+                                {},
+                                {}},
+                               {Adaptation::kDoNow, {}, {}, {}}})},
+                        v);
   ASSERT_TRUE(points.ok());
   ASSERT_EQ(points->size(), 3u);
   EXPECT_EQ((*points)[0].state, (std::vector<StateValue>{T, U, U}));
@@ -47,7 +53,8 @@ TEST(ExpandForTraining, OneDatapointPerConditionPlusDefault) {
 }
 
 TEST(ExpandForTraining, EarlierLevelsConditionsAreFalse) {
-  const Vocabulary v = States({"user is in a rush", "guests are present", "weekend"});
+  const Vocabulary v =
+      States({"user is in a rush", "guests are present", "weekend"});
   const auto points = ExpandForTraining(
       {Task({{Adaptation::kDoNow, {"user is in a rush"}, {}, {}},
              {Adaptation::kNoAction, {"guests are present"}, {}, {}},
@@ -61,15 +68,18 @@ TEST(ExpandForTraining, EarlierLevelsConditionsAreFalse) {
 }
 
 TEST(ExpandForTraining, UnknownConditionIsAnError) {
-  const auto points = ExpandForTraining(
-      {Task({{Adaptation::kDoNow, {"full moon"}, {}, {}}})}, States({"weekend"}));
+  const auto points =
+      ExpandForTraining({Task({{Adaptation::kDoNow, {"full moon"}, {}, {}}})},
+                        States({"weekend"}));
   EXPECT_EQ(points.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(points.status().message().find("full moon"), std::string::npos);
 }
 
 TEST(CompleteStateUniformly, RespectsKnownValuesAndConflictsAndIsUniform) {
-  const Vocabulary v = States({"user is asleep", "guests are present", "weekend"});
-  const std::vector<StateConflict> conflicts = {{"user is asleep", "guests are present"}};
+  const Vocabulary v =
+      States({"user is asleep", "guests are present", "weekend"});
+  const std::vector<StateConflict> conflicts = {
+      {"user is asleep", "guests are present"}};
   std::mt19937_64 rng(7);
   std::map<std::vector<StateValue>, int> counts;
   for (int i = 0; i < 6000; ++i) {
@@ -85,8 +95,8 @@ TEST(CompleteStateUniformly, RespectsKnownValuesAndConflictsAndIsUniform) {
 }
 
 TEST(ExpandForTesting, SameSeedSameStatesAndLabelsStand) {
-  const Vocabulary v = States({"user is asleep", "guests are present", "weekend",
-                               "user is in a rush"});
+  const Vocabulary v = States(
+      {"user is asleep", "guests are present", "weekend", "user is in a rush"});
   const std::vector<TaskFeedback> feedback = {
       Task({{Adaptation::kDoLater, {"user is asleep"}, {}, {}},
             {Adaptation::kDoNow, {}, {}, {}}})};
@@ -107,8 +117,10 @@ TEST(ExpandForTesting, SameSeedSameStatesAndLabelsStand) {
 TEST(PublicDataset, DatapointCountsMatchTheReadme) {
   TaacoDataset dataset(ResolveDataDir(""));
   const std::map<std::string, std::pair<int, int>> expected = {
-      {"personaA", {86, 105}}, {"personaB", {80, 102}},
-      {"personaC", {74, 93}}, {"personaD", {80, 102}}};
+      {"personaA", {86, 105}},
+      {"personaB", {80, 102}},
+      {"personaC", {74, 93}},
+      {"personaD", {80, 102}}};
   for (const auto& [persona, counts] : expected) {
     auto vocabulary = dataset.LoadPersonaVocabulary(persona);
     ASSERT_TRUE(vocabulary.ok()) << vocabulary.status();
@@ -133,8 +145,11 @@ TEST(PublicDataset, ScoresCoverEveryPersonaPairAndRescale) {
   ASSERT_TRUE(table.ok());
   // Location "closet" was rated twice (4 concepts); the later line wins.
   EXPECT_EQ(table->size(), 11847u);
-  EXPECT_EQ(table->Find(ComponentType::kObject, "Coffee", "is a perishable item"), 1.0);
-  for (const std::string persona : {"personaA", "personaB", "personaC", "personaD"}) {
+  EXPECT_EQ(
+      table->Find(ComponentType::kObject, "Coffee", "is a perishable item"),
+      1.0);
+  for (const std::string persona :
+       {"personaA", "personaB", "personaC", "personaD"}) {
     auto vocabulary = dataset.LoadPersonaVocabulary(persona);
     auto feedback = dataset.LoadPersonaFeedback(persona);
     ASSERT_TRUE(vocabulary.ok() && feedback.ok());
@@ -143,7 +158,8 @@ TEST(PublicDataset, ScoresCoverEveryPersonaPairAndRescale) {
         for (const std::string& item : task.task.Items(type)) {
           for (const std::string& c : vocabulary->ConceptsOf(type)) {
             const auto score = table->Find(type, item, c);
-            ASSERT_TRUE(score.has_value()) << persona << " " << item << " / " << c;
+            ASSERT_TRUE(score.has_value())
+                << persona << " " << item << " / " << c;
             EXPECT_GE(*score, 0.0);
             EXPECT_LE(*score, 1.0);
           }
@@ -157,8 +173,9 @@ TEST(DatasetParsing, RejectsMalformedInputWithTheLine) {
   auto bad = ParsePreferencesJsonl("{\"action\": \"x\"}\n");
   EXPECT_FALSE(bad.ok());
   EXPECT_NE(bad.status().message().find("line 1"), std::string::npos);
-  auto ratings = ParseRatingsJsonl(ComponentType::kObject,
-                                   "{\"item\":\"a\",\"concept\":\"b\",\"match\":11}");
+  auto ratings =
+      ParseRatingsJsonl(ComponentType::kObject,
+                        "{\"item\":\"a\",\"concept\":\"b\",\"match\":11}");
   EXPECT_FALSE(ratings.ok());
   EXPECT_FALSE(ParseVocabularyJson("[1,2]").ok());
   auto adaptation = ParseAdaptation("do sometimes");

@@ -5,9 +5,10 @@ namespace taaco::testing {
 SyntheticUser MakeSyntheticUser() {
   SyntheticUser user;
   Vocabulary& v = user.vocabulary;
-  v.concepts[static_cast<int>(ComponentType::kAction)] = {
-      "requires precision", "is fun to do"};
-  v.concepts[static_cast<int>(ComponentType::kActivity)] = {"is a mundane chore"};
+  v.concepts[static_cast<int>(ComponentType::kAction)] = {"requires precision",
+                                                          "is fun to do"};
+  v.concepts[static_cast<int>(ComponentType::kActivity)] = {
+      "is a mundane chore"};
   v.concepts[static_cast<int>(ComponentType::kObject)] = {
       "is a fragile object", "can easily hurt someone without intending to"};
   v.concepts[static_cast<int>(ComponentType::kLocation)] = {
@@ -18,11 +19,11 @@ SyntheticUser MakeSyntheticUser() {
     const char* name;
     bool fragile;
   };
-  const ObjectSpec objects[] = {
-      {"wine glass", true}, {"towel", false},     {"porcelain vase", true},
-      {"sponge", false},    {"glass bowl", true}, {"broom", false},
-      {"china plate", true}, {"pillow", false},   {"crystal lamp", true},
-      {"blanket", false}};
+  const ObjectSpec objects[] = {{"wine glass", true},     {"towel", false},
+                                {"porcelain vase", true}, {"sponge", false},
+                                {"glass bowl", true},     {"broom", false},
+                                {"china plate", true},    {"pillow", false},
+                                {"crystal lamp", true},   {"blanket", false}};
   int index = 0;
   for (const ObjectSpec& object : objects) {
     TaskFeedback task;
@@ -45,14 +46,16 @@ SyntheticUser MakeSyntheticUser() {
     user.scores.Set(ComponentType::kObject, object.name, "is a fragile object",
                     object.fragile ? 0.95 : 0.05);
     user.scores.Set(ComponentType::kObject, object.name,
-                    "can easily hurt someone without intending to", 0.2 + noise);
+                    "can easily hurt someone without intending to",
+                    0.2 + noise);
     user.scores.Set(ComponentType::kAction, task.task.action,
                     "requires precision", 0.5 + noise);
     user.scores.Set(ComponentType::kAction, task.task.action, "is fun to do",
                     0.3 - noise / 2);
     ++index;
   }
-  user.scores.Set(ComponentType::kActivity, "tidying up", "is a mundane chore", 0.8);
+  user.scores.Set(ComponentType::kActivity, "tidying up", "is a mundane chore",
+                  0.8);
   user.scores.Set(ComponentType::kLocation, "living room",
                   "is a location outside the house", 0.0);
   return user;

@@ -79,7 +79,7 @@ TEST_F(TaacoModelTest, OverfitsAndExplainsWithTheRightToken) {
 TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 20;
-  config.dropout = 0.3;          // dropout and augmentation draw from the
+  config.dropout = 0.3;             // dropout and augmentation draw from the
   config.state_augmentation = 0.5;  // seeded rng too
   auto a = Trained(config);
   auto b = Trained(config);
@@ -99,11 +99,13 @@ TEST_F(TaacoModelTest, PrecomputedConceptProjectionChangesNoPrediction) {
   }
   model->network();  // drops the precomputed projection: computed per call
   for (size_t i = 0; i < points_.size(); ++i) {
-    const Prediction fresh = *model->Predict(points_[i].task, points_[i].state, user_.scores);
+    const Prediction fresh =
+        *model->Predict(points_[i].task, points_[i].state, user_.scores);
     EXPECT_EQ(fresh.probabilities, cached[i].probabilities);
     ASSERT_EQ(fresh.explanations.size(), cached[i].explanations.size());
     for (size_t k = 0; k < fresh.explanations.size(); ++k) {
-      EXPECT_EQ(fresh.explanations[k].probability, cached[i].explanations[k].probability);
+      EXPECT_EQ(fresh.explanations[k].probability,
+                cached[i].explanations[k].probability);
     }
   }
 }
@@ -143,12 +145,13 @@ TEST_F(TaacoModelTest, CorruptOrTruncatedBlobsFailCleanly) {
   flipped[blob.size() / 2] ^= 0x40;
   EXPECT_EQ(TaacoModel::Deserialize(flipped, &embedder_).status().code(),
             absl::StatusCode::kDataLoss);
-  for (size_t length : {size_t{0}, size_t{5}, size_t{27}, blob.size() / 3,
-                        blob.size() - 1}) {
+  for (size_t length :
+       {size_t{0}, size_t{5}, size_t{27}, blob.size() / 3, blob.size() - 1}) {
     auto loaded = TaacoModel::Deserialize(blob.substr(0, length), &embedder_);
     EXPECT_FALSE(loaded.ok()) << "length " << length;
   }
-  EXPECT_FALSE(TaacoModel::Deserialize(std::string(4096, 'x'), &embedder_).ok());
+  EXPECT_FALSE(
+      TaacoModel::Deserialize(std::string(4096, 'x'), &embedder_).ok());
   EXPECT_FALSE(TaacoModel::Deserialize(blob + "extra", &embedder_).ok());
   HashedNgramEmbedder other(128);
   EXPECT_EQ(TaacoModel::Deserialize(blob, &other).status().code(),
@@ -163,8 +166,8 @@ TEST_F(TaacoModelTest, PaddedBatchEqualsPackedBatchEqualsPerSample) {
   Task two_objects = user_.feedback[0].task;
   two_objects.objects.push_back("towel");
   std::vector<TaacoModel::Sample> samples;
-  for (const Task* task : {&user_.feedback[0].task, &two_objects,
-                           &user_.feedback[3].task}) {
+  for (const Task* task :
+       {&user_.feedback[0].task, &two_objects, &user_.feedback[3].task}) {
     auto sample = model->Featurize(
         *task, {StateValue::kTrue, StateValue::kUnknown, StateValue::kFalse},
         user_.scores);
@@ -192,8 +195,10 @@ TEST_F(TaacoModelTest, PaddedBatchEqualsPackedBatchEqualsPerSample) {
     ASSERT_EQ(padded_out.out_attention[s].size(),
               static_cast<Eigen::Index>(samples[s].tokens.size()));
     for (Eigen::Index i = 0; i < packed_out.out_attention[s].size(); ++i) {
-      EXPECT_NEAR(packed_out.out_attention[s](i), padded_out.out_attention[s](i), 1e-6);
-      EXPECT_NEAR(packed_out.out_attention[s](i), single.out_attention[0](i), 1e-6);
+      EXPECT_NEAR(packed_out.out_attention[s](i),
+                  padded_out.out_attention[s](i), 1e-6);
+      EXPECT_NEAR(packed_out.out_attention[s](i), single.out_attention[0](i),
+                  1e-6);
     }
   }
 }
@@ -204,7 +209,8 @@ TEST_F(TaacoModelTest, PaddedGradientsEqualPackedGradients) {
   auto model = Trained(config);
   std::vector<TaacoModel::Sample> samples;
   for (int i : {0, 1, 2}) {
-    auto sample = model->Featurize(points_[i].task, points_[i].state, user_.scores);
+    auto sample =
+        model->Featurize(points_[i].task, points_[i].state, user_.scores);
     ASSERT_TRUE(sample.ok());
     samples.push_back(*std::move(sample));
   }
@@ -248,13 +254,15 @@ TEST_F(TaacoModelTest, MissingScoreAndWrongStateWidthAreErrors) {
 }
 
 TEST(ExplanationSentenceTest, ReadsNaturally) {
-  EXPECT_EQ(ExplanationSentence({ComponentType::kObject, "electric drill",
-                                 "can easily hurt someone without intending to"}),
-            "electric drill is an object that can easily hurt someone without "
-            "intending to");
-  EXPECT_EQ(ExplanationSentence({ComponentType::kAction, "watering plants",
-                                 "that a user might want to be carried out"}),
-            "watering plants is an action that a user might want to be carried out");
+  EXPECT_EQ(
+      ExplanationSentence({ComponentType::kObject, "electric drill",
+                           "can easily hurt someone without intending to"}),
+      "electric drill is an object that can easily hurt someone without "
+      "intending to");
+  EXPECT_EQ(
+      ExplanationSentence({ComponentType::kAction, "watering plants",
+                           "that a user might want to be carried out"}),
+      "watering plants is an action that a user might want to be carried out");
   EXPECT_EQ(ExplanationSentence({ComponentType::kLocation, "garden",
                                  "is a location outside the house"}),
             "garden is a location that is a location outside the house");

@@ -43,7 +43,8 @@ class RunningService {
   RunningService(const std::string& db, ConceptScoringOptions options) {
     absl::StatusOr<std::unique_ptr<ScoreCache>> cache = ScoreCache::Open(db);
     EXPECT_TRUE(cache.ok()) << cache.status();
-    service_ = std::make_unique<ConceptScoringService>(options, std::move(*cache));
+    service_ =
+        std::make_unique<ConceptScoringService>(options, std::move(*cache));
     host_ = std::make_unique<ServiceHost>("concept-scoring-test");
     host_->AddService(service_.get(), "taaco.v1.ConceptScoring");
     EXPECT_TRUE(host_->Start("127.0.0.1:0", "").ok());
@@ -56,15 +57,18 @@ class RunningService {
   v1::ConceptScoring::Stub& stub() { return *stub_; }
   ConceptScoringService& service() { return *service_; }
 
-  grpc::Status Score(const v1::ScoreRequest& request, v1::ScoreResponse* response) {
+  grpc::Status Score(const v1::ScoreRequest& request,
+                     v1::ScoreResponse* response) {
     grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(60));
+    context.set_deadline(std::chrono::system_clock::now() +
+                         std::chrono::seconds(60));
     return stub_->Score(&context, request, response);
   }
   v1::GetStatsResponse Stats() {
     grpc::ClientContext context;
     v1::GetStatsResponse response;
-    EXPECT_TRUE(stub_->GetStats(&context, v1::GetStatsRequest(), &response).ok());
+    EXPECT_TRUE(
+        stub_->GetStats(&context, v1::GetStatsRequest(), &response).ok());
     return response;
   }
 
@@ -103,7 +107,8 @@ TEST(RatingParserTest, ReadsTheRatingsModelsActuallyWrite) {
   EXPECT_EQ(ParseRating("7/10"), 7);
   EXPECT_EQ(ParseRating("Rating: 7"), 7);
   EXPECT_EQ(ParseRating("**Rating:** 3"), 3);
-  EXPECT_EQ(ParseRating("I would rate it a 6 out of 10 because it is sharp."), 6);
+  EXPECT_EQ(ParseRating("I would rate it a 6 out of 10 because it is sharp."),
+            6);
   EXPECT_EQ(ParseRating("On a scale of 1 to 10, I'd say 8."), 8);
   EXPECT_EQ(ParseRating("Score: 2. It rarely applies."), 2);
 }
@@ -143,8 +148,10 @@ TEST(ConceptScoringTest, ImportsTheDatasetAndServesAKnownEntry) {
         running.service().ImportDirectory(scores_dir);
     ASSERT_TRUE(first.ok()) << first.status();
     EXPECT_EQ(first->written, static_cast<int64_t>(unique.size()));
-    EXPECT_EQ(running.Stats().cache_entries(), static_cast<int64_t>(unique.size()));
-    EXPECT_GT(lines, static_cast<int64_t>(unique.size()));  // the closet duplicates
+    EXPECT_EQ(running.Stats().cache_entries(),
+              static_cast<int64_t>(unique.size()));
+    EXPECT_GT(lines,
+              static_cast<int64_t>(unique.size()));  // the closet duplicates
     absl::StatusOr<ScoreCache::ImportCounts> second =
         running.service().ImportDirectory(scores_dir);
     ASSERT_TRUE(second.ok());
@@ -229,7 +236,9 @@ TEST(ConceptScoringTest, HonoursRetryAfterOn429) {
   const absl::Time start = absl::Now();
   v1::ScoreResponse response;
   ASSERT_TRUE(
-      running.Score(OneQuery(v1::COMPONENT_TYPE_ACTION, "vacuuming", "is noisy"), &response)
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_ACTION, "vacuuming", "is noisy"),
+                 &response)
           .ok());
   const absl::Duration elapsed = absl::Now() - start;
   EXPECT_EQ(response.results(0).raw_rating(), 4);
@@ -241,13 +250,17 @@ TEST(ConceptScoringTest, HonoursRetryAfterOn429) {
 TEST(ConceptScoringTest, RetriesServerErrorsThenGivesUp) {
   std::atomic<int> calls{0};
   FakeLlmServer llm([&](const std::string&, const nlohmann::json&) {
-    return calls.fetch_add(1) < 2 ? FakeReply::Status(500, "boom") : FakeReply::Chat("9");
+    return calls.fetch_add(1) < 2 ? FakeReply::Status(500, "boom")
+                                  : FakeReply::Chat("9");
   });
   ASSERT_TRUE(llm.Start().ok());
   RunningService running(TempDbPath("500"), LlmOptions(llm));
   v1::ScoreResponse response;
   ASSERT_TRUE(
-      running.Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp"), &response).ok());
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp"),
+                 &response)
+          .ok());
   EXPECT_EQ(response.results(0).raw_rating(), 9);  // third attempt succeeded
   EXPECT_EQ(llm.requests(), 3);
 
@@ -255,7 +268,10 @@ TEST(ConceptScoringTest, RetriesServerErrorsThenGivesUp) {
     return FakeReply::Status(503, "down");
   });
   ASSERT_TRUE(
-      running.Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "fork", "is sharp"), &response).ok());
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "fork", "is sharp"),
+                 &response)
+          .ok());
   EXPECT_THAT(response.results(0).error(), HasSubstr("503"));
   EXPECT_EQ(llm.requests(), 6);  // 3 more attempts, then it gave up
   EXPECT_EQ(running.Stats().llm_failures(), 1);
@@ -276,7 +292,10 @@ TEST(ConceptScoringTest, HangingLlmTimesOutAsAnError) {
   const absl::Time start = absl::Now();
   v1::ScoreResponse response;
   ASSERT_TRUE(
-      running.Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "mug", "is fragile"), &response).ok());
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "mug", "is fragile"),
+                 &response)
+          .ok());
   EXPECT_THAT(response.results(0).error(), HasSubstr("timed out"));
   EXPECT_LT(absl::Now() - start, absl::Seconds(5));
   EXPECT_EQ(running.Stats().cache_entries(), 0);
@@ -295,8 +314,9 @@ TEST(ConceptScoringTest, ConcurrentIdenticalMissesAskTheLlmOnce) {
   for (int i = 0; i < 100; ++i) {
     clients.emplace_back([&] {
       v1::ScoreResponse response;
-      if (running.Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "kettle", "gets hot"),
-                        &response)
+      if (running
+              .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "kettle", "gets hot"),
+                     &response)
               .ok() &&
           response.results(0).raw_rating() == 5) {
         fives.fetch_add(1);
@@ -393,28 +413,35 @@ TEST(ConceptScoringTest, BadInputNamesTheFieldAndStoresNothing) {
                    "queries[0].component"});
   cases.push_back({OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "   "),
                    "queries[0].concept_text"});
-  cases.push_back({OneQuery(v1::COMPONENT_TYPE_UNSPECIFIED, "knife", "is sharp"),
-                   "queries[0].component_type"});
-  cases.push_back({OneQuery(static_cast<v1::ComponentType>(99), "knife", "is sharp"),
-                   "queries[0].component_type"});
-  cases.push_back({OneQuery(v1::COMPONENT_TYPE_OBJECT, std::string(10 << 20, 'x'),
-                            "is sharp"),
+  cases.push_back(
+      {OneQuery(v1::COMPONENT_TYPE_UNSPECIFIED, "knife", "is sharp"),
+       "queries[0].component_type"});
+  cases.push_back(
+      {OneQuery(static_cast<v1::ComponentType>(99), "knife", "is sharp"),
+       "queries[0].component_type"});
+  cases.push_back({OneQuery(v1::COMPONENT_TYPE_OBJECT,
+                            std::string(10 << 20, 'x'), "is sharp"),
                    "queries[0].component"});
   v1::ScoreRequest too_many;
   for (int i = 0; i <= ConceptScoringService::kMaxBatch; ++i) {
-    *too_many.add_queries() = OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp").queries(0);
+    *too_many.add_queries() =
+        OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp").queries(0);
   }
   cases.push_back({too_many, "queries"});
   // A valid query before an invalid one: the whole call fails, nothing asked.
-  v1::ScoreRequest mixed = OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp");
-  *mixed.add_queries() = OneQuery(v1::COMPONENT_TYPE_OBJECT, "", "x").queries(0);
+  v1::ScoreRequest mixed =
+      OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp");
+  *mixed.add_queries() =
+      OneQuery(v1::COMPONENT_TYPE_OBJECT, "", "x").queries(0);
   cases.push_back({mixed, "queries[1].component"});
 
   for (const Case& c : cases) {
     v1::ScoreResponse response;
     grpc::ClientContext context;
-    const grpc::Status status = running.stub().Score(&context, c.request, &response);
-    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.field;
+    const grpc::Status status =
+        running.stub().Score(&context, c.request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT)
+        << c.field;
     EXPECT_TRUE(absl::StartsWith(status.error_message(), c.field + ":"))
         << status.error_message() << " vs " << c.field;
   }
@@ -430,7 +457,8 @@ TEST(ConceptScoringTest, BadInputNamesTheFieldAndStoresNothing) {
   record->set_rating(11);
   grpc::ClientContext context;
   v1::ImportScoresResponse imported;
-  const grpc::Status status = running.stub().ImportScores(&context, import, &imported);
+  const grpc::Status status =
+      running.stub().ImportScores(&context, import, &imported);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_THAT(status.error_message(), HasSubstr("records[0].rating"));
   EXPECT_EQ(running.Stats().cache_entries(), 0);
@@ -459,9 +487,11 @@ TEST(ConceptScoringTest, OfflineMissesAreEstimatedFromSimilarComponents) {
     EXPECT_EQ(imported.written(), 4);
   }
   v1::ScoreResponse response;
-  ASSERT_TRUE(running.Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "steel mug", "is fragile"),
-                            &response)
-                  .ok());
+  ASSERT_TRUE(
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "steel mug", "is fragile"),
+                 &response)
+          .ok());
   const v1::ScoreResult& near = response.results(0);
   EXPECT_EQ(near.source(), v1::SCORE_SOURCE_ESTIMATED);
   EXPECT_EQ(near.scorer(), "estimator");
@@ -469,9 +499,11 @@ TEST(ConceptScoringTest, OfflineMissesAreEstimatedFromSimilarComponents) {
   EXPECT_EQ(near.neighbours(0).component(), "mug");
   EXPECT_GT(near.score(), 0.8);  // borrowed from the mug, not the mean 0.5
 
-  ASSERT_TRUE(running.Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "xylophone", "is fragile"),
-                            &response)
-                  .ok());
+  ASSERT_TRUE(
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "xylophone", "is fragile"),
+                 &response)
+          .ok());
   EXPECT_EQ(response.results(0).source(), v1::SCORE_SOURCE_ESTIMATED);
   EXPECT_EQ(response.results(0).neighbours_size(), 0);
   EXPECT_DOUBLE_EQ(response.results(0).score(), 0.5);  // the concept's mean
@@ -486,23 +518,28 @@ TEST(ConceptScoringTest, EstimatorBeatsTheConceptMeanLeavingOneComponentOut) {
       ScoreCache::Open(TempDbPath("loco"));
   ASSERT_TRUE(cache.ok());
   ConceptScoringService service(ConceptScoringOptions(), std::move(*cache));
-  ASSERT_TRUE(service.ImportDirectory(ResolveDataDir("") + "/concept_scores").ok());
+  ASSERT_TRUE(
+      service.ImportDirectory(ResolveDataDir("") + "/concept_scores").ok());
   estimator.Build(service.cache().Snapshot({"gpt-4 (dataset)"}));
-  const ScoreEstimator::Evaluation evaluation = estimator.EvaluateLeaveOneComponentOut();
+  const ScoreEstimator::Evaluation evaluation =
+      estimator.EvaluateLeaveOneComponentOut();
   EXPECT_GT(evaluation.pairs, 11000);
   EXPECT_LT(evaluation.estimator_mae, evaluation.concept_mean_mae);
-  std::cout << "estimator LOCO MAE " << evaluation.estimator_mae << " vs concept mean "
-            << evaluation.concept_mean_mae << " over " << evaluation.pairs
-            << " pairs; from neighbours " << evaluation.neighbour_fraction << "\n";
+  std::cout << "estimator LOCO MAE " << evaluation.estimator_mae
+            << " vs concept mean " << evaluation.concept_mean_mae << " over "
+            << evaluation.pairs << " pairs; from neighbours "
+            << evaluation.neighbour_fraction << "\n";
 }
 
 TEST(ConceptScoringTest, RemoteEmbeddingsAreCachedByTextAndEmbedder) {
-  FakeLlmServer embeddings([](const std::string& path, const nlohmann::json& body) {
-    EXPECT_EQ(path, "/v1/embeddings");
-    std::vector<std::vector<float>> vectors;
-    for (size_t i = 0; i < body["input"].size(); ++i) vectors.push_back({3.0f, 4.0f});
-    return FakeReply::Embeddings(vectors);
-  });
+  FakeLlmServer embeddings(
+      [](const std::string& path, const nlohmann::json& body) {
+        EXPECT_EQ(path, "/v1/embeddings");
+        std::vector<std::vector<float>> vectors;
+        for (size_t i = 0; i < body["input"].size(); ++i)
+          vectors.push_back({3.0f, 4.0f});
+        return FakeReply::Embeddings(vectors);
+      });
   ASSERT_TRUE(embeddings.Start().ok());
   ConceptScoringOptions options;
   options.embed.base_url = embeddings.base_url();

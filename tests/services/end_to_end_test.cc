@@ -41,10 +41,12 @@ std::chrono::system_clock::time_point In(int seconds) {
 
 struct Clients {
   explicit Clients(const TaacoStack& stack)
-      : feedback(v1::FeedbackIngest::NewStub(grpc::CreateChannel(
-            stack.address(Service::kFeedback), grpc::InsecureChannelCredentials()))),
-        personalization(v1::Personalization::NewStub(grpc::CreateChannel(
-            stack.address(Service::kPersonalization), grpc::InsecureChannelCredentials()))) {}
+      : feedback(v1::FeedbackIngest::NewStub(
+            grpc::CreateChannel(stack.address(Service::kFeedback),
+                                grpc::InsecureChannelCredentials()))),
+        personalization(v1::Personalization::NewStub(
+            grpc::CreateChannel(stack.address(Service::kPersonalization),
+                                grpc::InsecureChannelCredentials()))) {}
   std::unique_ptr<v1::FeedbackIngest::Stub> feedback;
   std::unique_ptr<v1::Personalization::Stub> personalization;
 };
@@ -52,7 +54,8 @@ struct Clients {
 // Polls until the user's serving model was trained from `feedback_count`
 // records and no training is pending.
 absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
-                                           const std::string& user, int feedback_count,
+                                           const std::string& user,
+                                           int feedback_count,
                                            int timeout_seconds = 120) {
   const absl::Time deadline = absl::Now() + absl::Seconds(timeout_seconds);
   v1::ModelInfo info;
@@ -61,15 +64,16 @@ absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
     context.set_deadline(In(5));
     v1::GetModelInfoRequest request;
     request.set_user_id(user);
-    if (stub.GetModelInfo(&context, request, &info).ok() && info.model_version() > 0 &&
-        info.feedback_count() == feedback_count && !info.training_in_progress()) {
+    if (stub.GetModelInfo(&context, request, &info).ok() &&
+        info.model_version() > 0 && info.feedback_count() == feedback_count &&
+        !info.training_in_progress()) {
       return info;
     }
     absl::SleepFor(absl::Milliseconds(100));
   }
   return absl::DeadlineExceededError(
-      absl::StrCat("no model for ", user, " from ", feedback_count, " records; last: ",
-                   info.ShortDebugString()));
+      absl::StrCat("no model for ", user, " from ", feedback_count,
+                   " records; last: ", info.ShortDebugString()));
 }
 
 // A small vocabulary and task set built here, in the dataset's JSON forms.
@@ -86,13 +90,14 @@ const char kSmallVocabulary[] = R"({
 
 v1::SubmitFeedbackRequest SmallTask(const std::string& user, int index,
                                     v1::Adaptation adaptation) {
-  static const char* const kObjects[] = {"knife", "glass", "towel", "scissors", "plate",
-                                         "broom"};
+  static const char* const kObjects[] = {"knife",    "glass", "towel",
+                                         "scissors", "plate", "broom"};
   v1::SubmitFeedbackRequest request;
   request.set_user_id(user);
   request.set_client_request_id(absl::StrCat(user, "-task-", index));
   v1::Task* task = request.mutable_task();
-  task->set_action(absl::StrCat("handling the ", kObjects[index % 6], " ", index));
+  task->set_action(
+      absl::StrCat("handling the ", kObjects[index % 6], " ", index));
   task->set_activity("tidying up");
   task->add_objects(kObjects[index % 6]);
   task->add_locations(index % 2 == 0 ? "kitchen" : "garden");
@@ -105,7 +110,8 @@ v1::SubmitFeedbackRequest SmallTask(const std::string& user, int index,
   return request;
 }
 
-grpc::Status Submit(v1::FeedbackIngest::Stub& stub, const v1::SubmitFeedbackRequest& request,
+grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
+                    const v1::SubmitFeedbackRequest& request,
                     v1::SubmitFeedbackResponse* response) {
   grpc::ClientContext context;
   context.set_deadline(In(10));
@@ -113,7 +119,8 @@ grpc::Status Submit(v1::FeedbackIngest::Stub& stub, const v1::SubmitFeedbackRequ
 }
 
 // Gives `user` the small vocabulary (ImportPersona with one task).
-void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub, const std::string& user) {
+void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub,
+                         const std::string& user) {
   v1::ImportPersonaRequest request;
   request.set_user_id(user);
   request.set_all_concepts_json(kSmallVocabulary);
@@ -126,19 +133,19 @@ void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub, const std::string& user
   ASSERT_TRUE(stub.ImportPersona(&context, request, &response).ok());
 }
 
-
 class EndToEndTest : public ::testing::Test {
  protected:
   static std::string DataDir() { return ResolveDataDir(""); }
 
-  std::unique_ptr<TaacoStack> StartStack(bool import_scores,
-                                         std::vector<std::string> feedback_flags = {}) {
+  std::unique_ptr<TaacoStack> StartStack(
+      bool import_scores, std::vector<std::string> feedback_flags = {}) {
     TaacoStack::Options options;
     options.data_dir = DataDir();
     if (import_scores) options.import_scores = DataDir() + "/concept_scores";
     options.feedback_flags = std::move(feedback_flags);
     options.feedback_flags.push_back("--retrain_quiet_ms=200");
-    absl::StatusOr<std::unique_ptr<TaacoStack>> stack = TaacoStack::Start(options);
+    absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
+        TaacoStack::Start(options);
     EXPECT_TRUE(stack.ok()) << stack.status();
     return stack.ok() ? std::move(*stack) : nullptr;
   }
@@ -149,8 +156,10 @@ TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   const std::string persona_dir = DataDir() + "/personas/personaA";
-  const std::string preferences = *ReadFileToString(persona_dir + "/preferences.jsonl");
-  const std::string concepts = *ReadFileToString(persona_dir + "/all_concepts.json");
+  const std::string preferences =
+      *ReadFileToString(persona_dir + "/preferences.jsonl");
+  const std::string concepts =
+      *ReadFileToString(persona_dir + "/all_concepts.json");
   constexpr int kTrainTasks = 40;
   {
     v1::ImportPersonaRequest request;
@@ -160,7 +169,8 @@ TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
     request.set_max_tasks(kTrainTasks);
     grpc::ClientContext context;
     v1::ImportPersonaResponse response;
-    ASSERT_TRUE(clients.feedback->ImportPersona(&context, request, &response).ok());
+    ASSERT_TRUE(
+        clients.feedback->ImportPersona(&context, request, &response).ok());
     EXPECT_EQ(response.imported(), kTrainTasks);
   }
   absl::StatusOr<v1::ModelInfo> info =
@@ -170,8 +180,10 @@ TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
   // The same split trained in-process by the core library, as taaco-eval does.
   const std::vector<TaskFeedback> tasks = *ParsePreferencesJsonl(preferences);
   const Vocabulary vocabulary = *ParseVocabularyJson(concepts);
-  const std::vector<TaskFeedback> train(tasks.begin(), tasks.begin() + kTrainTasks);
-  const std::vector<TaskFeedback> test(tasks.begin() + kTrainTasks, tasks.end());
+  const std::vector<TaskFeedback> train(tasks.begin(),
+                                        tasks.begin() + kTrainTasks);
+  const std::vector<TaskFeedback> test(tasks.begin() + kTrainTasks,
+                                       tasks.end());
   const std::vector<Datapoint> test_points =
       *ExpandForTesting(test, vocabulary, DefaultStateConflicts(), 3);
   const HashedNgramEmbedder embedder;
@@ -194,7 +206,9 @@ TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
   grpc::ClientContext context;
   context.set_deadline(In(60));
   v1::PredictBatchResponse predictions;
-  ASSERT_TRUE(clients.personalization->PredictBatch(&context, batch, &predictions).ok());
+  ASSERT_TRUE(
+      clients.personalization->PredictBatch(&context, batch, &predictions)
+          .ok());
   ASSERT_EQ(predictions.responses_size(), static_cast<int>(test_points.size()));
   int service_correct = 0, local_correct = 0, agree = 0;
   for (size_t i = 0; i < test_points.size(); ++i) {
@@ -202,7 +216,8 @@ TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
     absl::StatusOr<Prediction> expected =
         local->Predict(test_points[i].task, test_points[i].state, scores);
     ASSERT_TRUE(expected.ok());
-    service_correct += answer.adaptation() == AdaptationToProto(test_points[i].label);
+    service_correct +=
+        answer.adaptation() == AdaptationToProto(test_points[i].label);
     local_correct += expected->adaptation == test_points[i].label;
     agree += answer.adaptation() == AdaptationToProto(expected->adaptation);
     EXPECT_EQ(answer.model_version(), info->model_version());
@@ -210,11 +225,13 @@ TEST_F(EndToEndTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
     ASSERT_GE(answer.explanations_size(), 1);
     EXPECT_FALSE(answer.explanations(0).sentence().empty());
   }
-  const double service_accuracy = static_cast<double>(service_correct) / test_points.size();
-  const double local_accuracy = static_cast<double>(local_correct) / test_points.size();
-  std::cout << "held-out accuracy: service " << service_accuracy << ", core library "
-            << local_accuracy << ", agreement " << agree << "/" << test_points.size()
-            << "\n";
+  const double service_accuracy =
+      static_cast<double>(service_correct) / test_points.size();
+  const double local_accuracy =
+      static_cast<double>(local_correct) / test_points.size();
+  std::cout << "held-out accuracy: service " << service_accuracy
+            << ", core library " << local_accuracy << ", agreement " << agree
+            << "/" << test_points.size() << "\n";
   EXPECT_NEAR(service_accuracy, local_accuracy, 0.03);
   EXPECT_GE(agree, static_cast<int>(0.95 * test_points.size()));
   EXPECT_GT(service_accuracy, 0.55);
@@ -225,7 +242,8 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   GiveSmallVocabulary(*clients.feedback, "val");
-  const v1::SubmitFeedbackRequest good = SmallTask("val", 1, v1::ADAPTATION_DO_NOW);
+  const v1::SubmitFeedbackRequest good =
+      SmallTask("val", 1, v1::ADAPTATION_DO_NOW);
   struct Case {
     std::function<void(v1::SubmitFeedbackRequest&)> mutate;
     std::string field;
@@ -238,16 +256,22 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
       {[](auto& r) { r.mutable_task()->clear_objects(); }, "task.objects"},
       {[](auto& r) { r.mutable_task()->clear_locations(); }, "task.locations"},
       {[](auto& r) { r.clear_preferences(); }, "preferences"},
-      {[](auto& r) { r.mutable_preferences(0)->set_adaptation(v1::ADAPTATION_UNSPECIFIED); },
+      {[](auto& r) {
+         r.mutable_preferences(0)->set_adaptation(v1::ADAPTATION_UNSPECIFIED);
+       },
        "preferences[0].adaptation"},
-      {[](auto& r) { r.mutable_preferences(0)->add_conditions("user is on the moon"); },
+      {[](auto& r) {
+         r.mutable_preferences(0)->add_conditions("user is on the moon");
+       },
        "preferences[0].conditions[0]"},
       {[](auto& r) {
-         r.mutable_preferences(0)->mutable_explanations(0)->set_component("sofa");
+         r.mutable_preferences(0)->mutable_explanations(0)->set_component(
+             "sofa");
        },
        "preferences[0].explanations[0].component"},
       {[](auto& r) {
-         r.mutable_preferences(0)->mutable_explanations(0)->set_concept_text("is purple");
+         r.mutable_preferences(0)->mutable_explanations(0)->set_concept_text(
+             "is purple");
        },
        "preferences[0].explanations[0].concept_text"},
       {[](auto& r) {
@@ -255,7 +279,9 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
              v1::COMPONENT_TYPE_UNSPECIFIED);
        },
        "preferences[0].explanations[0].component_type"},
-      {[](auto& r) { r.mutable_task()->set_action(std::string(10 << 20, 'a')); },
+      {[](auto& r) {
+         r.mutable_task()->set_action(std::string(10 << 20, 'a'));
+       },
        "task.action"},
   };
   for (const Case& c : cases) {
@@ -263,7 +289,8 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
     c.mutate(request);
     v1::SubmitFeedbackResponse response;
     const grpc::Status status = Submit(*clients.feedback, request, &response);
-    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << c.field;
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT)
+        << c.field;
     EXPECT_TRUE(absl::StartsWith(status.error_message(), c.field + ":"))
         << status.error_message() << " should name " << c.field;
   }
@@ -277,7 +304,8 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
 
   // A concept the request itself adds is accepted, and extends the vocabulary.
   v1::SubmitFeedbackRequest with_new = good;
-  with_new.mutable_preferences(0)->mutable_explanations(0)->set_concept_text("is a tool");
+  with_new.mutable_preferences(0)->mutable_explanations(0)->set_concept_text(
+      "is a tool");
   v1::ConceptDefinition* definition = with_new.add_new_concepts();
   definition->set_component_type(v1::COMPONENT_TYPE_OBJECT);
   definition->set_concept_text("is a tool");
@@ -288,11 +316,14 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
   vocabulary_request.set_user_id("val");
   v1::Vocabulary vocabulary;
   ASSERT_TRUE(
-      clients.feedback->GetVocabulary(&vocabulary_context, vocabulary_request, &vocabulary).ok());
+      clients.feedback
+          ->GetVocabulary(&vocabulary_context, vocabulary_request, &vocabulary)
+          .ok());
   EXPECT_THAT(vocabulary.object_concepts(), ::testing::Contains("is a tool"));
 }
 
-TEST_F(EndToEndTest, RepeatedClientRequestIdStoresOnceAndBurstsRetrainOnceOrTwice) {
+TEST_F(EndToEndTest,
+       RepeatedClientRequestIdStoresOnceAndBurstsRetrainOnceOrTwice) {
   std::unique_ptr<TaacoStack> stack = StartStack(false);
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
@@ -302,7 +333,8 @@ TEST_F(EndToEndTest, RepeatedClientRequestIdStoresOnceAndBurstsRetrainOnceOrTwic
   std::set<std::string> ids;
   for (int i = 0; i < 20; ++i) {
     const v1::SubmitFeedbackRequest request = SmallTask(
-        "burst", i, i % 2 == 0 ? v1::ADAPTATION_NO_ACTION : v1::ADAPTATION_DO_NOW);
+        "burst", i,
+        i % 2 == 0 ? v1::ADAPTATION_NO_ACTION : v1::ADAPTATION_DO_NOW);
     v1::SubmitFeedbackResponse first, second;
     ASSERT_TRUE(Submit(*clients.feedback, request, &first).ok());
     ASSERT_TRUE(Submit(*clients.feedback, request, &second).ok());
@@ -312,7 +344,8 @@ TEST_F(EndToEndTest, RepeatedClientRequestIdStoresOnceAndBurstsRetrainOnceOrTwic
     ids.insert(first.feedback_id());
   }
   EXPECT_EQ(ids.size(), 20u);
-  absl::StatusOr<v1::ModelInfo> info = WaitForModel(*clients.personalization, "burst", 21);
+  absl::StatusOr<v1::ModelInfo> info =
+      WaitForModel(*clients.personalization, "burst", 21);
   ASSERT_TRUE(info.ok()) << info.status();
   // Version 1 was the import's; the burst added one or two retrainings.
   EXPECT_LE(info->model_version(), 3);
@@ -334,7 +367,8 @@ TEST_F(EndToEndTest, AcknowledgedFeedbackSurvivesKill9) {
     writers.emplace_back([&, w] {
       const std::string user = absl::StrCat("durable-", w);
       for (int i = 0; !stop.load() && i < 100000; ++i) {
-        v1::SubmitFeedbackRequest request = SmallTask(user, i, v1::ADAPTATION_REMIND);
+        v1::SubmitFeedbackRequest request =
+            SmallTask(user, i, v1::ADAPTATION_REMIND);
         v1::SubmitFeedbackResponse response;
         if (!Submit(*clients.feedback, request, &response).ok()) break;
         absl::MutexLock lock(&mutex);
@@ -360,10 +394,13 @@ TEST_F(EndToEndTest, AcknowledgedFeedbackSurvivesKill9) {
       request.set_page_size(1000);
       request.set_page_token(token);
       v1::ListFeedbackResponse page;
-      ASSERT_TRUE(clients.feedback->ListFeedback(&context, request, &page).ok());
+      ASSERT_TRUE(
+          clients.feedback->ListFeedback(&context, request, &page).ok());
       for (const v1::Feedback& record : page.feedback()) {
         if (absl::StartsWith(record.client_request_id(), "import-")) continue;
-        EXPECT_TRUE(stored.emplace(record.client_request_id(), record.feedback_id()).second)
+        EXPECT_TRUE(
+            stored.emplace(record.client_request_id(), record.feedback_id())
+                .second)
             << "stored twice: " << record.client_request_id();
       }
       token = page.next_page_token();
@@ -393,30 +430,34 @@ TEST_F(EndToEndTest, DownstreamFailuresAreUnavailableAndRetrainingCatchesUp) {
   {
     v1::PredictRequest request;
     request.set_user_id("resilient");
-    *request.mutable_task() = SmallTask("resilient", 99, v1::ADAPTATION_DO_NOW).task();
+    *request.mutable_task() =
+        SmallTask("resilient", 99, v1::ADAPTATION_DO_NOW).task();
     request.mutable_task()->set_action("a task never seen before");
     grpc::ClientContext context;
     context.set_deadline(In(20));
     v1::PredictResponse response;
-    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    const grpc::Status status =
+        clients.personalization->Predict(&context, request, &response);
     EXPECT_EQ(status.error_code(), grpc::StatusCode::UNAVAILABLE);
     EXPECT_THAT(status.error_message(), HasSubstr("concept-scoring"));
   }
   v1::SubmitFeedbackResponse submitted;
-  ASSERT_TRUE(Submit(*clients.feedback, SmallTask("resilient", 1, v1::ADAPTATION_DO_NOW),
+  ASSERT_TRUE(Submit(*clients.feedback,
+                     SmallTask("resilient", 1, v1::ADAPTATION_DO_NOW),
                      &submitted)
                   .ok());
   // personalization down too: feedback is still acknowledged.
   ASSERT_EQ(stack->Stop(Service::kPersonalization), 0);
-  ASSERT_TRUE(Submit(*clients.feedback, SmallTask("resilient", 2, v1::ADAPTATION_DO_NOW),
+  ASSERT_TRUE(Submit(*clients.feedback,
+                     SmallTask("resilient", 2, v1::ADAPTATION_DO_NOW),
                      &submitted)
                   .ok());
   absl::SleepFor(absl::Seconds(1));  // retrain attempts fail meanwhile
   ASSERT_TRUE(stack->Restart(Service::kScoring).ok());
   ASSERT_TRUE(stack->Restart(Service::kPersonalization).ok());
   // Nobody submits anything now: the outbox alone brings the model up to date.
-  absl::StatusOr<v1::ModelInfo> info =
-      WaitForModel(*clients.personalization, "resilient", 3, /*timeout_seconds=*/90);
+  absl::StatusOr<v1::ModelInfo> info = WaitForModel(
+      *clients.personalization, "resilient", 3, /*timeout_seconds=*/90);
   ASSERT_TRUE(info.ok()) << info.status();
 }
 
@@ -448,15 +489,16 @@ TEST_F(EndToEndTest, ManyUsersAtOnceNeverSeeEachOthersModels) {
   for (std::thread& thread : threads) thread.join();
   threads.clear();
   for (int u = 0; u < kUsers; ++u) {
-    absl::StatusOr<v1::ModelInfo> info =
-        WaitForModel(*clients.personalization, absl::StrCat("user-", u), kTasks + 1);
+    absl::StatusOr<v1::ModelInfo> info = WaitForModel(
+        *clients.personalization, absl::StrCat("user-", u), kTasks + 1);
     ASSERT_TRUE(info.ok()) << info.status();
     // The user's own concept, and nobody else's.
     for (int other = 0; other < kUsers; ++other) {
       const bool has = std::count(info->vocabulary().action_concepts().begin(),
                                   info->vocabulary().action_concepts().end(),
                                   absl::StrCat("matters to user ", other)) > 0;
-      EXPECT_EQ(has, other == u) << "user " << u << " vocabulary vs user " << other;
+      EXPECT_EQ(has, other == u)
+          << "user " << u << " vocabulary vs user " << other;
     }
   }
   // Concurrent Predicts for everyone, while more feedback arrives.
@@ -483,13 +525,15 @@ TEST_F(EndToEndTest, ManyUsersAtOnceNeverSeeEachOthersModels) {
     threads.emplace_back([&, u] {
       v1::SubmitFeedbackResponse response;
       EXPECT_TRUE(Submit(*clients.feedback,
-                         SmallTask(absl::StrCat("user-", u), 50, wanted(u)), &response)
+                         SmallTask(absl::StrCat("user-", u), 50, wanted(u)),
+                         &response)
                       .ok());
     });
   }
   for (std::thread& thread : threads) thread.join();
   // Each user's model answers with that user's own preference.
-  EXPECT_GE(right.load(), total.load() * 9 / 10) << right.load() << "/" << total.load();
+  EXPECT_GE(right.load(), total.load() * 9 / 10)
+      << right.load() << "/" << total.load();
 }
 
 TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
@@ -498,11 +542,13 @@ TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
   Clients clients(*stack);
   v1::PredictRequest request;
   request.set_user_id("nobody");
-  *request.mutable_task() = SmallTask("nobody", 1, v1::ADAPTATION_DO_NOW).task();
+  *request.mutable_task() =
+      SmallTask("nobody", 1, v1::ADAPTATION_DO_NOW).task();
   {
     grpc::ClientContext context;
     v1::PredictResponse response;
-    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    const grpc::Status status =
+        clients.personalization->Predict(&context, request, &response);
     EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
     EXPECT_THAT(status.error_message(), HasSubstr("no trained model"));
   }
@@ -514,7 +560,8 @@ TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
   {
     grpc::ClientContext context;
     v1::PredictResponse response;
-    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    const grpc::Status status =
+        clients.personalization->Predict(&context, request, &response);
     EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_THAT(status.error_message(), HasSubstr("state.variables[0].name"));
   }
@@ -523,7 +570,8 @@ TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
   {
     grpc::ClientContext context;
     v1::PredictResponse response;
-    const grpc::Status status = clients.personalization->Predict(&context, request, &response);
+    const grpc::Status status =
+        clients.personalization->Predict(&context, request, &response);
     EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
     EXPECT_THAT(status.error_message(), HasSubstr("task.objects"));
   }
@@ -532,24 +580,29 @@ TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
   v1::DeleteUserRequest delete_request;
   delete_request.set_user_id("somebody");
   v1::DeleteUserResponse deleted;
-  ASSERT_TRUE(clients.feedback->DeleteUser(&context, delete_request, &deleted).ok());
+  ASSERT_TRUE(
+      clients.feedback->DeleteUser(&context, delete_request, &deleted).ok());
   EXPECT_EQ(deleted.feedback_deleted(), 1);
   EXPECT_TRUE(deleted.model_deleted());
-  *request.mutable_task() = SmallTask("somebody", 1, v1::ADAPTATION_DO_NOW).task();
+  *request.mutable_task() =
+      SmallTask("somebody", 1, v1::ADAPTATION_DO_NOW).task();
   grpc::ClientContext predict_context;
   v1::PredictResponse response;
-  EXPECT_EQ(clients.personalization->Predict(&predict_context, request, &response).error_code(),
-            grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_EQ(
+      clients.personalization->Predict(&predict_context, request, &response)
+          .error_code(),
+      grpc::StatusCode::FAILED_PRECONDITION);
 }
 
 // Runs taaco-grpc-call (schema from reflection only) and returns its stdout.
 std::string RunReflectionClient(const std::string& args, int* exit_code) {
-  const std::string command =
-      absl::StrCat(std::getenv("TAACO_BIN_DIR"), "/taaco-grpc-call ", args, " 2>&1");
+  const std::string command = absl::StrCat(std::getenv("TAACO_BIN_DIR"),
+                                           "/taaco-grpc-call ", args, " 2>&1");
   FILE* pipe = popen(command.c_str(), "r");
   std::string output;
   char buffer[4096];
-  while (size_t n = fread(buffer, 1, sizeof(buffer), pipe)) output.append(buffer, n);
+  while (size_t n = fread(buffer, 1, sizeof(buffer), pipe))
+    output.append(buffer, n);
   *exit_code = WEXITSTATUS(pclose(pipe));
   return output;
 }
@@ -560,33 +613,37 @@ TEST_F(EndToEndTest, AReflectionOnlyClientCanSubmitFeedbackAndPredict) {
   Clients clients(*stack);
   GiveSmallVocabulary(*clients.feedback, "json-user");
   int code = 0;
-  const std::string listed =
-      RunReflectionClient(stack->address(Service::kPersonalization) + " list", &code);
+  const std::string listed = RunReflectionClient(
+      stack->address(Service::kPersonalization) + " list", &code);
   ASSERT_EQ(code, 0) << listed;
   EXPECT_THAT(listed, HasSubstr("taaco.v1.Personalization"));
   EXPECT_THAT(listed, HasSubstr("grpc.health.v1.Health"));
 
-  const std::string submit = R"('{"userId": "json-user", "clientRequestId": "json-1",
+  const std::string submit =
+      R"('{"userId": "json-user", "clientRequestId": "json-1",
       "task": {"action": "sharpening the knife", "activity": "tidying up",
                "objects": ["knife"], "locations": ["kitchen"]},
       "preferences": [{"adaptation": "ADAPTATION_NO_ACTION", "explanations": [
           {"componentType": "COMPONENT_TYPE_OBJECT", "component": "knife",
            "conceptText": "is sharp"}]}]}')";
   const std::string submitted = RunReflectionClient(
-      stack->address(Service::kFeedback) + " taaco.v1.FeedbackIngest/SubmitFeedback " + submit,
+      stack->address(Service::kFeedback) +
+          " taaco.v1.FeedbackIngest/SubmitFeedback " + submit,
       &code);
   ASSERT_EQ(code, 0) << submitted;
   const nlohmann::json ack = nlohmann::json::parse(submitted);
-  EXPECT_TRUE(absl::StartsWith(ack.value("feedbackId", ""), "fb_")) << submitted;
+  EXPECT_TRUE(absl::StartsWith(ack.value("feedbackId", ""), "fb_"))
+      << submitted;
 
   ASSERT_TRUE(WaitForModel(*clients.personalization, "json-user", 2).ok());
   const std::string predict = R"('{"userId": "json-user", "numExplanations": 2,
       "task": {"action": "sharpening the knife", "activity": "tidying up",
                "objects": ["knife"], "locations": ["kitchen"]},
       "state": {"variables": [{"name": "weekend", "value": true}]}}')";
-  const std::string predicted = RunReflectionClient(
-      stack->address(Service::kPersonalization) + " taaco.v1.Personalization/Predict " + predict,
-      &code);
+  const std::string predicted =
+      RunReflectionClient(stack->address(Service::kPersonalization) +
+                              " taaco.v1.Personalization/Predict " + predict,
+                          &code);
   ASSERT_EQ(code, 0) << predicted;
   const nlohmann::json answer = nlohmann::json::parse(predicted);
   EXPECT_TRUE(answer.contains("adaptation")) << predicted;

@@ -27,10 +27,12 @@ void PrintTo(const BinaryCase& c, std::ostream* out) { *out << c.binary; }
 
 class ServiceBinaryTest : public ::testing::TestWithParam<BinaryCase> {};
 
-std::set<std::string> ListServices(const std::shared_ptr<grpc::Channel>& channel) {
+std::set<std::string> ListServices(
+    const std::shared_ptr<grpc::Channel>& channel) {
   auto stub = grpc::reflection::v1alpha::ServerReflection::NewStub(channel);
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(5));
   auto stream = stub->ServerReflectionInfo(&context);
   grpc::reflection::v1alpha::ServerReflectionRequest request;
   request.set_list_services("");
@@ -52,7 +54,8 @@ std::set<std::string> ListMethods(const std::shared_ptr<grpc::Channel>& channel,
                                   const std::string& service) {
   auto stub = grpc::reflection::v1alpha::ServerReflection::NewStub(channel);
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(5));
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(5));
   auto stream = stub->ServerReflectionInfo(&context);
   grpc::reflection::v1alpha::ServerReflectionRequest request;
   request.set_file_containing_symbol(service);
@@ -120,15 +123,18 @@ TEST_P(ServiceBinaryTest, HealthReflectionAndCleanShutdown) {
 INSTANTIATE_TEST_SUITE_P(
     AllThree, ServiceBinaryTest,
     ::testing::Values(
-        BinaryCase{"taaco-concept-scoring", "taaco.v1.ConceptScoring",
+        BinaryCase{"taaco-concept-scoring",
+                   "taaco.v1.ConceptScoring",
                    {"Score", "Embed", "ImportScores", "GetStats"}},
-        BinaryCase{"taaco-personalization", "taaco.v1.Personalization",
+        BinaryCase{"taaco-personalization",
+                   "taaco.v1.Personalization",
                    {"Predict", "PredictBatch", "Train", "GetModelInfo",
                     "DeleteModel"}},
-        BinaryCase{"taaco-feedback-ingest", "taaco.v1.FeedbackIngest",
-                   {"SubmitFeedback", "ListFeedback", "GetFeedback",
-                    "DeleteFeedback", "DeleteUser", "AddConcept",
-                    "GetVocabulary", "ImportPersona"}}),
+        BinaryCase{
+            "taaco-feedback-ingest",
+            "taaco.v1.FeedbackIngest",
+            {"SubmitFeedback", "ListFeedback", "GetFeedback", "DeleteFeedback",
+             "DeleteUser", "AddConcept", "GetVocabulary", "ImportPersona"}}),
     [](const auto& info) {
       std::string name = info.param.binary.substr(6);
       for (char& ch : name) {
@@ -154,8 +160,10 @@ TEST(ConceptScoringBinary, EmbedAnswersAndRejectsBadInput) {
     ASSERT_EQ(response.embeddings_size(), 3);
     double norm = 0, mug_dot = 0;
     for (int i = 0; i < response.dimension(); ++i) {
-      norm += response.embeddings(0).values(i) * response.embeddings(0).values(i);
-      mug_dot += response.embeddings(1).values(i) * response.embeddings(2).values(i);
+      norm +=
+          response.embeddings(0).values(i) * response.embeddings(0).values(i);
+      mug_dot +=
+          response.embeddings(1).values(i) * response.embeddings(2).values(i);
     }
     EXPECT_NEAR(norm, 1.0, 1e-5);
     EXPECT_GT(mug_dot, 0.4);  // "steel mug" is close to "mug"

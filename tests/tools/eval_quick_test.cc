@@ -17,9 +17,10 @@ TEST(EvalQuick, TaacoBeatsRulesAndOracleBeatsTaaco) {
   ASSERT_NE(mkdtemp(dir), nullptr);
   const std::string json_path = std::string(dir) + "/quick.json";
   const std::string plots = std::string(dir) + "/plots";
-  const std::string command = std::string(bin_dir) + "/taaco-eval --quick --json_out=" +
-                              json_path + " --plots_dir=" + plots +
-                              " > " + dir + "/table.md 2> " + dir + "/progress.txt";
+  const std::string command = std::string(bin_dir) +
+                              "/taaco-eval --quick --json_out=" + json_path +
+                              " --plots_dir=" + plots + " > " + dir +
+                              "/table.md 2> " + dir + "/progress.txt";
   ASSERT_EQ(std::system(command.c_str()), 0) << command;
 
   std::ifstream in(json_path);

@@ -17,20 +17,23 @@ using ::taaco::testing::FakeReply;
 
 TEST(LlmFewShotTest, ParsesAdaptationAndReason) {
   Vocabulary vocabulary;
-  vocabulary.concepts[static_cast<int>(ComponentType::kObject)] = {"is sharp", "is fragile"};
+  vocabulary.concepts[static_cast<int>(ComponentType::kObject)] = {
+      "is sharp", "is fragile"};
   vocabulary.state_variables = {"user is asleep", "weekend"};
   Task task{"cutting vegetables", "cooking", {"knife", "board"}, {"kitchen"}};
   OpenAiClient client(OpenAiClientOptions{});
   LlmFewShotBaseline baseline(&client, vocabulary, {});
-  absl::StatusOr<LlmFewShotBaseline::Decision> concept_reason = baseline.ParseAnswer(
-      "adaptation: No Action\nreason: object \"knife\" is sharp", task);
+  absl::StatusOr<LlmFewShotBaseline::Decision> concept_reason =
+      baseline.ParseAnswer(
+          "adaptation: No Action\nreason: object \"knife\" is sharp", task);
   ASSERT_TRUE(concept_reason.ok());
   EXPECT_EQ(concept_reason->adaptation, Adaptation::kNoAction);
   ASSERT_TRUE(concept_reason->explanation.has_value());
   EXPECT_EQ(concept_reason->explanation->pair.item, "knife");
   EXPECT_EQ(concept_reason->explanation->pair.concept_text, "is sharp");
   absl::StatusOr<LlmFewShotBaseline::Decision> state_reason =
-      baseline.ParseAnswer("Adaptation: remind\nReason: state user is asleep", task);
+      baseline.ParseAnswer("Adaptation: remind\nReason: state user is asleep",
+                           task);
   ASSERT_TRUE(state_reason.ok());
   EXPECT_EQ(state_reason->adaptation, Adaptation::kRemind);
   ASSERT_TRUE(state_reason->explanation.has_value());
@@ -62,7 +65,8 @@ TEST(LlmFewShotTest, RunsTheConditionAndScoresItsAnswers) {
     reminds += outcome.truth == Adaptation::kRemind ? 1 : 0;
     EXPECT_EQ(outcome.predicted, Adaptation::kRemind);
   }
-  EXPECT_DOUBLE_EQ(run.metrics.accuracy, static_cast<double>(reminds) / run.outcomes.size());
+  EXPECT_DOUBLE_EQ(run.metrics.accuracy,
+                   static_cast<double>(reminds) / run.outcomes.size());
   EXPECT_EQ(llm.requests(), static_cast<int64_t>(run.outcomes.size()));
 
   // The prompt holds the training history (fold 0 trains on tasks 2, 3, ...)
@@ -71,9 +75,11 @@ TEST(LlmFewShotTest, RunsTheConditionAndScoresItsAnswers) {
       *TaacoDataset(options.data_dir).LoadPersonaFeedback("personaA");
   const std::string prompt = llm.prompts().at(0);
   EXPECT_TRUE(absl::StrContains(prompt, tasks[1].task.action));
-  EXPECT_TRUE(absl::StrContains(prompt, tasks[0].task.action));  // the first test task
+  EXPECT_TRUE(
+      absl::StrContains(prompt, tasks[0].task.action));  // the first test task
   EXPECT_TRUE(absl::StrContains(prompt, "World state:"));
-  EXPECT_FALSE(absl::StrContains(prompt, tasks[15].task.action));  // beyond N=10
+  EXPECT_FALSE(
+      absl::StrContains(prompt, tasks[15].task.action));  // beyond N=10
 }
 
 }  // namespace

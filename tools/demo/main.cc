@@ -24,12 +24,14 @@
 #include "taaco/v1/personalization.grpc.pb.h"
 
 ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051", "concept-scoring");
-ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052", "personalization");
+ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052",
+          "personalization");
 ABSL_FLAG(std::string, feedback_addr, "127.0.0.1:50053", "feedback-ingest");
 ABSL_FLAG(std::string, data_dir, "",
           "TAACo dataset (default: $TAACO_DATA_DIR or ../shared/taaco-data)");
 ABSL_FLAG(std::string, persona, "personaA", "Persona to import");
-ABSL_FLAG(int, train_tasks, 40, "Tasks imported as feedback; the rest are predicted");
+ABSL_FLAG(int, train_tasks, 40,
+          "Tasks imported as feedback; the rest are predicted");
 ABSL_FLAG(int, show, 12, "Predictions printed in full");
 ABSL_FLAG(int, wait_seconds, 180, "How long to wait for the model");
 
@@ -47,12 +49,14 @@ bool WaitHealthy(const std::string& label, const std::string& address,
   grpc::Status status;
   for (int attempt = 0; attempt < 50; ++attempt) {
     grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(2));
+    context.set_deadline(std::chrono::system_clock::now() +
+                         std::chrono::seconds(2));
     grpc::health::v1::HealthCheckRequest request;
     request.set_service(service);
     grpc::health::v1::HealthCheckResponse response;
     status = stub->Check(&context, request, &response);
-    if (status.ok() && response.status() == grpc::health::v1::HealthCheckResponse::SERVING) {
+    if (status.ok() &&
+        response.status() == grpc::health::v1::HealthCheckResponse::SERVING) {
       std::printf("  %-16s %-18s SERVING\n", label.c_str(), address.c_str());
       return true;
     }
@@ -65,11 +69,16 @@ bool WaitHealthy(const std::string& label, const std::string& address,
 
 const char* AdaptationText(v1::Adaptation adaptation) {
   switch (adaptation) {
-    case v1::ADAPTATION_DO_NOW: return "do now";
-    case v1::ADAPTATION_DO_LATER: return "do later";
-    case v1::ADAPTATION_REMIND: return "remind";
-    case v1::ADAPTATION_NO_ACTION: return "no action";
-    default: return "?";
+    case v1::ADAPTATION_DO_NOW:
+      return "do now";
+    case v1::ADAPTATION_DO_LATER:
+      return "do later";
+    case v1::ADAPTATION_REMIND:
+      return "remind";
+    case v1::ADAPTATION_NO_ACTION:
+      return "no action";
+    default:
+      return "?";
   }
 }
 
@@ -96,17 +105,20 @@ int main(int argc, char** argv) {
                    "taaco.v1.Personalization")) {
     return 1;
   }
-  auto scoring = v1::ConceptScoring::NewStub(Connect(absl::GetFlag(FLAGS_scoring_addr)));
-  auto feedback = v1::FeedbackIngest::NewStub(Connect(absl::GetFlag(FLAGS_feedback_addr)));
-  auto personalization =
-      v1::Personalization::NewStub(Connect(absl::GetFlag(FLAGS_personalization_addr)));
+  auto scoring =
+      v1::ConceptScoring::NewStub(Connect(absl::GetFlag(FLAGS_scoring_addr)));
+  auto feedback =
+      v1::FeedbackIngest::NewStub(Connect(absl::GetFlag(FLAGS_feedback_addr)));
+  auto personalization = v1::Personalization::NewStub(
+      Connect(absl::GetFlag(FLAGS_personalization_addr)));
 
   std::printf("\n== concept-scoring: two pairs\n");
   {
     v1::ScoreRequest request;
     for (const auto& [component, concept_text] :
          std::vector<std::pair<std::string, std::string>>{
-             {"coffee", "is a perishable item"}, {"ceramic mug", "is a fragile object"}}) {
+             {"coffee", "is a perishable item"},
+             {"ceramic mug", "is a fragile object"}}) {
       v1::ScoreQuery* query = request.add_queries();
       query->set_component_type(v1::COMPONENT_TYPE_OBJECT);
       query->set_component(component);
@@ -114,16 +126,21 @@ int main(int argc, char** argv) {
     }
     grpc::ClientContext context;
     v1::ScoreResponse response;
-    if (grpc::Status s = scoring->Score(&context, request, &response); !s.ok()) {
+    if (grpc::Status s = scoring->Score(&context, request, &response);
+        !s.ok()) {
       return Fail("Score", s);
     }
     for (const v1::ScoreResult& result : response.results()) {
-      std::printf("  (%s, \"%s\") = %.3f  [%s, %s%s]\n", result.query().component().c_str(),
-                  result.query().concept_text().c_str(), result.score(),
-                  v1::ScoreSource_Name(result.source()).c_str(), result.scorer().c_str(),
-                  result.neighbours_size() > 0
-                      ? absl::StrCat(", nearest: ", result.neighbours(0).component()).c_str()
-                      : "");
+      std::printf(
+          "  (%s, \"%s\") = %.3f  [%s, %s%s]\n",
+          result.query().component().c_str(),
+          result.query().concept_text().c_str(), result.score(),
+          v1::ScoreSource_Name(result.source()).c_str(),
+          result.scorer().c_str(),
+          result.neighbours_size() > 0
+              ? absl::StrCat(", nearest: ", result.neighbours(0).component())
+                    .c_str()
+              : "");
     }
   }
 
@@ -131,14 +148,16 @@ int main(int argc, char** argv) {
   const std::string persona_dir = absl::StrCat(data_dir, "/personas/", persona);
   absl::StatusOr<std::string> preferences =
       ReadFileToString(persona_dir + "/preferences.jsonl");
-  absl::StatusOr<std::string> concepts = ReadFileToString(persona_dir + "/all_concepts.json");
+  absl::StatusOr<std::string> concepts =
+      ReadFileToString(persona_dir + "/all_concepts.json");
   if (!preferences.ok() || !concepts.ok()) {
     std::fprintf(stderr, "demo: cannot read %s\n", persona_dir.c_str());
     return 1;
   }
 
-  std::printf("\n== feedback-ingest: ImportPersona(%s, first %d tasks) as user %s\n",
-              persona.c_str(), train_tasks, user.c_str());
+  std::printf(
+      "\n== feedback-ingest: ImportPersona(%s, first %d tasks) as user %s\n",
+      persona.c_str(), train_tasks, user.c_str());
   const absl::Time import_start = absl::Now();
   {
     v1::ImportPersonaRequest request;
@@ -148,46 +167,54 @@ int main(int argc, char** argv) {
     request.set_max_tasks(train_tasks);
     grpc::ClientContext context;
     v1::ImportPersonaResponse response;
-    if (grpc::Status s = feedback->ImportPersona(&context, request, &response); !s.ok()) {
+    if (grpc::Status s = feedback->ImportPersona(&context, request, &response);
+        !s.ok()) {
       return Fail("ImportPersona", s);
     }
-    std::printf("  %d feedback records stored (%d new); retraining is triggered by "
-                "feedback-ingest\n",
-                response.feedback_ids_size(), response.imported());
+    std::printf(
+        "  %d feedback records stored (%d new); retraining is triggered by "
+        "feedback-ingest\n",
+        response.feedback_ids_size(), response.imported());
   }
 
   std::printf("\n== personalization: waiting for the model\n");
   v1::ModelInfo info;
-  const absl::Time deadline = absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_wait_seconds));
+  const absl::Time deadline =
+      absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_wait_seconds));
   while (true) {
     grpc::ClientContext context;
     v1::GetModelInfoRequest request;
     request.set_user_id(user);
-    const grpc::Status s = personalization->GetModelInfo(&context, request, &info);
-    if (s.ok() && info.model_version() > 0 && info.feedback_count() == train_tasks &&
-        !info.training_in_progress()) {
+    const grpc::Status s =
+        personalization->GetModelInfo(&context, request, &info);
+    if (s.ok() && info.model_version() > 0 &&
+        info.feedback_count() == train_tasks && !info.training_in_progress()) {
       break;
     }
     if (absl::Now() > deadline) {
-      std::fprintf(stderr, "demo: no model after %d s\n", absl::GetFlag(FLAGS_wait_seconds));
+      std::fprintf(stderr, "demo: no model after %d s\n",
+                   absl::GetFlag(FLAGS_wait_seconds));
       return 1;
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(200));
   }
-  std::printf("  model version %lld from %d feedback records, train loss %.3f, %.1f s "
-              "after the import\n",
-              static_cast<long long>(info.model_version()), info.feedback_count(),
-              info.train_loss(), absl::ToDoubleSeconds(absl::Now() - import_start));
+  std::printf(
+      "  model version %lld from %d feedback records, train loss %.3f, %.1f s "
+      "after the import\n",
+      static_cast<long long>(info.model_version()), info.feedback_count(),
+      info.train_loss(), absl::ToDoubleSeconds(absl::Now() - import_start));
 
   // The held-out tasks, each in complete world states (one per preference
   // level, irrelevant facts drawn at random), as a robot would see them.
-  absl::StatusOr<std::vector<TaskFeedback>> tasks = ParsePreferencesJsonl(*preferences);
+  absl::StatusOr<std::vector<TaskFeedback>> tasks =
+      ParsePreferencesJsonl(*preferences);
   absl::StatusOr<Vocabulary> vocabulary = ParseVocabularyJson(*concepts);
   if (!tasks.ok() || !vocabulary.ok()) return 1;
-  const std::vector<TaskFeedback> held_out(tasks->begin() + std::min<size_t>(train_tasks, tasks->size()),
-                                           tasks->end());
-  absl::StatusOr<std::vector<Datapoint>> datapoints =
-      ExpandForTesting(held_out, *vocabulary, DefaultStateConflicts(), /*seed=*/7);
+  const std::vector<TaskFeedback> held_out(
+      tasks->begin() + std::min<size_t>(train_tasks, tasks->size()),
+      tasks->end());
+  absl::StatusOr<std::vector<Datapoint>> datapoints = ExpandForTesting(
+      held_out, *vocabulary, DefaultStateConflicts(), /*seed=*/7);
   if (!datapoints.ok()) return 1;
 
   v1::PredictBatchRequest batch;
@@ -202,13 +229,15 @@ int main(int argc, char** argv) {
       variable->set_value(datapoint.state[s] == StateValue::kTrue);
     }
   }
-  std::printf("\n== personalization: PredictBatch over the %zu held-out tasks (%d "
-              "situations)\n",
-              held_out.size(), batch.items_size());
+  std::printf(
+      "\n== personalization: PredictBatch over the %zu held-out tasks (%d "
+      "situations)\n",
+      held_out.size(), batch.items_size());
   v1::PredictBatchResponse predictions;
   {
     grpc::ClientContext context;
-    if (grpc::Status s = personalization->PredictBatch(&context, batch, &predictions);
+    if (grpc::Status s =
+            personalization->PredictBatch(&context, batch, &predictions);
         !s.ok()) {
       return Fail("PredictBatch", s);
     }
@@ -220,7 +249,8 @@ int main(int argc, char** argv) {
   for (int i = 0; i < predictions.responses_size(); ++i) {
     const Datapoint& datapoint = (*datapoints)[i];
     const v1::PredictResponse& answer = predictions.responses(i);
-    const bool right = answer.adaptation() == AdaptationToProto(datapoint.label);
+    const bool right =
+        answer.adaptation() == AdaptationToProto(datapoint.label);
     correct += right ? 1 : 0;
     ++by_adaptation[AdaptationText(answer.adaptation())];
     if (datapoint.HasExplanation() && answer.explanations_size() > 0) {
@@ -233,7 +263,8 @@ int main(int argc, char** argv) {
                  pair.concept_text == top.concept_ref().concept_text();
         }
       } else if (datapoint.trigger_state >= 0) {
-        hit = vocabulary->state_variables[datapoint.trigger_state] == top.state_variable();
+        hit = vocabulary->state_variables[datapoint.trigger_state] ==
+              top.state_variable();
       }
       explained += hit ? 1 : 0;
     }
@@ -244,23 +275,27 @@ int main(int argc, char** argv) {
           true_facts.push_back(vocabulary->state_variables[s]);
         }
       }
-      std::printf("\n  task: %s (%s)\n  state: %s\n", datapoint.task.action.c_str(),
+      std::printf("\n  task: %s (%s)\n  state: %s\n",
+                  datapoint.task.action.c_str(),
                   datapoint.task.activity.c_str(),
                   true_facts.empty() ? "(nothing notable)"
                                      : absl::StrJoin(true_facts, ", ").c_str());
-      std::printf("  robot: %-9s p=%.2f   person wants: %-9s %s\n",
-                  AdaptationText(answer.adaptation()),
-                  answer.probabilities(static_cast<int>(answer.adaptation()) - 1).probability(),
-                  AdaptationText(AdaptationToProto(datapoint.label)), right ? "ok" : "WRONG");
+      std::printf(
+          "  robot: %-9s p=%.2f   person wants: %-9s %s\n",
+          AdaptationText(answer.adaptation()),
+          answer.probabilities(static_cast<int>(answer.adaptation()) - 1)
+              .probability(),
+          AdaptationText(AdaptationToProto(datapoint.label)),
+          right ? "ok" : "WRONG");
       for (const v1::Explanation& explanation : answer.explanations()) {
-        std::printf("    because %s  (p=%.2f)\n", explanation.sentence().c_str(),
-                    explanation.probability());
+        std::printf("    because %s  (p=%.2f)\n",
+                    explanation.sentence().c_str(), explanation.probability());
       }
     }
   }
   std::printf("\n== result\n  prediction accuracy %.3f (%d of %d situations)\n",
-              static_cast<double>(correct) / predictions.responses_size(), correct,
-              predictions.responses_size());
+              static_cast<double>(correct) / predictions.responses_size(),
+              correct, predictions.responses_size());
   if (with_explanation > 0) {
     std::printf("  explanation accuracy %.3f (%d of %d explained situations)\n",
                 static_cast<double>(explained) / with_explanation, explained,

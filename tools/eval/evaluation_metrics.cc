@@ -4,10 +4,10 @@ namespace taaco::eval {
 
 ErrorKind ClassifyError(Adaptation truth, Adaptation predicted) {
   if (truth == predicted) return ErrorKind::kNone;
-  const bool performs = predicted == Adaptation::kDoNow ||
-                        predicted == Adaptation::kDoLater;
-  const bool prohibited = truth == Adaptation::kRemind ||
-                          truth == Adaptation::kNoAction;
+  const bool performs =
+      predicted == Adaptation::kDoNow || predicted == Adaptation::kDoLater;
+  const bool prohibited =
+      truth == Adaptation::kRemind || truth == Adaptation::kNoAction;
   if (performs && prohibited) return ErrorKind::kPerformedProhibitedTask;
   if (predicted == Adaptation::kNoAction) return ErrorKind::kSkippedTask;
   if (performs) return ErrorKind::kDelayOrDisturbance;
@@ -40,7 +40,8 @@ Metrics ComputeMetrics(const std::vector<Outcome>& outcomes) {
   const double n = outcomes.size();
   metrics.accuracy = correct / n;
   metrics.explanation_count = explained;
-  if (explained > 0) metrics.explanation_accuracy = double(explained_correct) / explained;
+  if (explained > 0)
+    metrics.explanation_accuracy = double(explained_correct) / explained;
   // Macro-F1 over the classes present in truth or prediction.
   double f1_sum = 0;
   int classes = 0;

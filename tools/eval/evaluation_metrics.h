@@ -24,7 +24,7 @@ ErrorKind ClassifyError(Adaptation truth, Adaptation predicted);
 struct Outcome {
   Adaptation truth = Adaptation::kDoNow;
   Adaptation predicted = Adaptation::kDoNow;
-  bool has_explanation = false;     // the datapoint has a ground-truth set
+  bool has_explanation = false;      // the datapoint has a ground-truth set
   bool explanation_correct = false;  // top explanation in that set
 };
 

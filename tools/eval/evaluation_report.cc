@@ -59,7 +59,8 @@ json AggregateRuns(const std::vector<const RunRecord*>& runs) {
       explanation.push_back(run->metrics.explanation_accuracy);
     }
     f1.push_back(run->metrics.macro_f1);
-    for (int k = 0; k < 4; ++k) errors[k].push_back(ErrorValue(run->metrics, k));
+    for (int k = 0; k < 4; ++k)
+      errors[k].push_back(ErrorValue(run->metrics, k));
     datapoints += run->metrics.datapoints;
     train_seconds += run->train_seconds;
   }
@@ -70,7 +71,8 @@ json AggregateRuns(const std::vector<const RunRecord*>& runs) {
   out["explanation_accuracy"] =
       explanation.empty() ? json(nullptr) : json(MeanStd(explanation).mean);
   out["macro_f1"] = MeanStd(f1).mean;
-  for (int k = 0; k < 4; ++k) out["errors"][kErrorKeys[k]] = MeanStd(errors[k]).mean;
+  for (int k = 0; k < 4; ++k)
+    out["errors"][kErrorKeys[k]] = MeanStd(errors[k]).mean;
   out["datapoints"] = datapoints;
   out["runs"] = runs.size();
   out["mean_train_seconds"] = runs.empty() ? 0.0 : train_seconds / runs.size();
@@ -93,12 +95,14 @@ json AverageOverPersonas(const std::vector<json>& per_persona) {
     return count ? json(sum / count) : json(nullptr);
   };
   out["accuracy"] = mean_of([](const json& p) { return p["accuracy"]; });
-  out["accuracy_std"] = mean_of([](const json& p) { return p["accuracy_std"]; });
+  out["accuracy_std"] =
+      mean_of([](const json& p) { return p["accuracy_std"]; });
   out["explanation_accuracy"] =
       mean_of([](const json& p) { return p["explanation_accuracy"]; });
   out["macro_f1"] = mean_of([](const json& p) { return p["macro_f1"]; });
   for (const char* key : kErrorKeys) {
-    out["errors"][key] = mean_of([&](const json& p) { return p["errors"][key]; });
+    out["errors"][key] =
+        mean_of([&](const json& p) { return p["errors"][key]; });
   }
   int datapoints = 0;
   for (const json& p : per_persona) datapoints += p["datapoints"].get<int>();
@@ -161,27 +165,29 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
     report["skipped"][condition] = reason;
   }
   // condition -> N -> persona -> runs
-  std::map<std::string, std::map<int, std::map<std::string, std::vector<const RunRecord*>>>>
+  std::map<std::string,
+           std::map<int, std::map<std::string, std::vector<const RunRecord*>>>>
       grouped;
   for (const RunRecord& run : result.runs) {
     grouped[run.condition][run.train_size][run.persona].push_back(&run);
-    json entry = {{"persona", run.persona},
-                  {"fold", run.fold},
-                  {"seed", run.seed},
-                  {"N", run.train_size},
-                  {"condition", run.condition},
-                  {"train_tasks", run.train_tasks},
-                  {"train_datapoints", run.train_datapoints},
-                  {"train_seconds", run.train_seconds},
-                  {"train_accuracy", run.train_accuracy},
-                  {"accuracy", run.metrics.accuracy},
-                  {"explanation_accuracy",
-                   run.metrics.explanation_accuracy >= 0
-                       ? json(run.metrics.explanation_accuracy)
-                       : json(nullptr)},
-                  {"macro_f1", run.metrics.macro_f1},
-                  {"datapoints", run.metrics.datapoints}};
-    for (int k = 0; k < 4; ++k) entry["errors"][kErrorKeys[k]] = ErrorValue(run.metrics, k);
+    json entry = {
+        {"persona", run.persona},
+        {"fold", run.fold},
+        {"seed", run.seed},
+        {"N", run.train_size},
+        {"condition", run.condition},
+        {"train_tasks", run.train_tasks},
+        {"train_datapoints", run.train_datapoints},
+        {"train_seconds", run.train_seconds},
+        {"train_accuracy", run.train_accuracy},
+        {"accuracy", run.metrics.accuracy},
+        {"explanation_accuracy", run.metrics.explanation_accuracy >= 0
+                                     ? json(run.metrics.explanation_accuracy)
+                                     : json(nullptr)},
+        {"macro_f1", run.metrics.macro_f1},
+        {"datapoints", run.metrics.datapoints}};
+    for (int k = 0; k < 4; ++k)
+      entry["errors"][kErrorKeys[k]] = ErrorValue(run.metrics, k);
     report["runs"].push_back(entry);
   }
   for (const auto& [condition, by_n] : grouped) {
@@ -190,11 +196,13 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
       std::vector<const RunRecord*> all;
       for (const auto& [persona, runs] : by_persona) {
         json aggregate = AggregateRuns(runs);
-        report["per_persona"][persona][condition][std::to_string(n)] = aggregate;
+        report["per_persona"][persona][condition][std::to_string(n)] =
+            aggregate;
         per_persona.push_back(aggregate);
         all.insert(all.end(), runs.begin(), runs.end());
       }
-      report["summary"][condition][std::to_string(n)] = AverageOverPersonas(per_persona);
+      report["summary"][condition][std::to_string(n)] =
+          AverageOverPersonas(per_persona);
       if (!all.empty() && !all[0]->probabilities.empty()) {
         report["conservative_tradeoff"][condition][std::to_string(n)] =
             ConservativeTradeoff(all);
@@ -216,27 +224,34 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
   out += "\n";
   for (const std::string& condition : options.conditions) {
     if (report.contains("skipped") && report["skipped"].contains(condition)) {
-      out += absl::StrCat("| ", condition, " | skipped: ",
-                          report["skipped"][condition].get<std::string>(), " |\n");
+      out +=
+          absl::StrCat("| ", condition, " | skipped: ",
+                       report["skipped"][condition].get<std::string>(), " |\n");
       continue;
     }
-    if (!report.contains("summary") || !report["summary"].contains(condition)) continue;
+    if (!report.contains("summary") || !report["summary"].contains(condition))
+      continue;
     const json& by_n = report["summary"][condition];
     std::vector<std::string> row = {condition};
     for (int n : options.train_sizes) {
       const std::string key = std::to_string(n);
-      row.push_back(by_n.contains(key)
-                        ? absl::StrCat(Format(by_n[key]["accuracy"]), " ± ",
-                                       Format(by_n[key]["accuracy_std"], "%.2f"))
-                        : "-");
+      row.push_back(
+          by_n.contains(key)
+              ? absl::StrCat(Format(by_n[key]["accuracy"]), " ± ",
+                             Format(by_n[key]["accuracy_std"], "%.2f"))
+              : "-");
     }
     const json& at = by_n.contains(largest) ? by_n[largest] : json::object();
-    row.push_back(at.contains("explanation_accuracy") ? Format(at["explanation_accuracy"]) : "-");
+    row.push_back(at.contains("explanation_accuracy")
+                      ? Format(at["explanation_accuracy"])
+                      : "-");
     row.push_back(at.contains("macro_f1") ? Format(at["macro_f1"]) : "-");
     for (const char* key : kErrorKeys) {
       row.push_back(at.contains("errors") ? Format(at["errors"][key]) : "-");
     }
-    row.push_back(at.contains("datapoints") ? std::to_string(at["datapoints"].get<int>()) : "-");
+    row.push_back(at.contains("datapoints")
+                      ? std::to_string(at["datapoints"].get<int>())
+                      : "-");
     out += absl::StrCat("| ", absl::StrJoin(row, " | "), " |\n");
   }
   if (report.contains("conservative_tradeoff")) {
@@ -244,7 +259,8 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
         "\nConservative decision rule at N=", largest,
         " (unsure do_now/do_later -> remind): threshold: accuracy / "
         "prohibited-task rate\n\n");
-    for (const auto& [condition, by_n] : report["conservative_tradeoff"].items()) {
+    for (const auto& [condition, by_n] :
+         report["conservative_tradeoff"].items()) {
       if (!by_n.contains(largest)) continue;
       std::vector<std::string> points;
       for (const json& point : by_n[largest]) {
@@ -253,7 +269,8 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
             point["accuracy"].get<double>(),
             point["performed_prohibited_task"].get<double>()));
       }
-      out += absl::StrCat("- ", condition, ": ", absl::StrJoin(points, "; "), "\n");
+      out += absl::StrCat("- ", condition, ": ", absl::StrJoin(points, "; "),
+                          "\n");
     }
   }
   return out;
@@ -292,13 +309,14 @@ absl::Status WritePlots(const json& report, const EvalOptions& options,
       if (!report["summary"][condition].contains(largest)) continue;
       const json& errors = report["summary"][condition][largest]["errors"];
       out << condition;
-      for (const char* key : kErrorKeys) out << " " << errors[key].get<double>();
+      for (const char* key : kErrorKeys)
+        out << " " << errors[key].get<double>();
       out << "\n";
     }
   }
   std::string script = absl::StrCat(
-      "set terminal pngcairo size 900,560 noenhanced\n",
-      "set output '", dir, "/accuracy_vs_n.png'\n",
+      "set terminal pngcairo size 900,560 noenhanced\n", "set output '", dir,
+      "/accuracy_vs_n.png'\n",
       "set title 'Prediction accuracy vs feedback budget (mean over personas, "
       "error bars: std over folds x seeds)'\n",
       "set xlabel 'training tasks N'\nset ylabel 'accuracy'\n",
@@ -314,8 +332,8 @@ absl::Status WritePlots(const json& report, const EvalOptions& options,
       "set style data histograms\nset style histogram rowstacked\n",
       "set style fill solid 0.8 border -1\nset boxwidth 0.6\n",
       "set xlabel ''\nset ylabel 'error rate'\nset yrange [0:*]\n",
-      "set key top left\nset xtics rotate by -20\n",
-      "plot '", errors_data, "' using 2:xtic(1) title columnheader(2), ",
+      "set key top left\nset xtics rotate by -20\n", "plot '", errors_data,
+      "' using 2:xtic(1) title columnheader(2), ",
       "'' using 3 title columnheader(3), '' using 4 title columnheader(4), ",
       "'' using 5 title columnheader(5)\n");
   const std::string script_path = dir + "/plots.gnuplot";

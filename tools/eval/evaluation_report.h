@@ -11,7 +11,8 @@ namespace taaco::eval {
 
 // summary / per_persona / runs / skipped / wall_seconds, as documented in
 // the README.
-nlohmann::json ResultToJson(const EvalResult& result, const EvalOptions& options);
+nlohmann::json ResultToJson(const EvalResult& result,
+                            const EvalOptions& options);
 
 // The markdown table: rows = conditions, columns = accuracy per N, then
 // explanation accuracy and the error breakdown at the largest N; followed by

@@ -60,7 +60,8 @@ ConceptScoreTable NamedPairsToOne(const ConceptScoreTable& base,
   ConceptScoreTable table = base;
   for (const TaskFeedback& task : feedback) {
     for (const PreferenceLevel& level : task.levels) {
-      for (const auto* list : {&level.explanations, &level.opposing_explanations}) {
+      for (const auto* list :
+           {&level.explanations, &level.opposing_explanations}) {
         for (const ConceptPair& pair : *list) {
           table.Set(pair.type, pair.item, pair.concept_text, 1.0);
         }
@@ -88,7 +89,8 @@ ConceptScoreTable Calibrate(const ConceptScoreTable& base,
   std::vector<ConceptPair> named;
   for (const TaskFeedback& task : training) {
     for (const PreferenceLevel& level : task.levels) {
-      for (const auto* list : {&level.explanations, &level.opposing_explanations}) {
+      for (const auto* list :
+           {&level.explanations, &level.opposing_explanations}) {
         named.insert(named.end(), list->begin(), list->end());
       }
     }
@@ -115,12 +117,14 @@ ConceptScoreTable Calibrate(const ConceptScoreTable& base,
     for (const Component& component : components) {
       const ComponentType type = component.type;
       const std::string& item = component.item;
-      if (type != pair.type || NormalizeText(item) == NormalizeText(pair.item)) {
+      if (type != pair.type ||
+          NormalizeText(item) == NormalizeText(pair.item)) {
         continue;
       }
       const double similarity = Cosine(named_vector, component.embedding);
       if (similarity < similarity_threshold) continue;
-      const std::optional<double> score = table.Find(type, item, pair.concept_text);
+      const std::optional<double> score =
+          table.Find(type, item, pair.concept_text);
       if (!score.has_value()) continue;
       table.Set(type, item, pair.concept_text,
                 *score + similarity * (1.0 - *score));
@@ -167,7 +171,8 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
   absl::StatusOr<std::vector<Datapoint>> test_points =
       options.partial_test_states
           ? ExpandForTraining(test_tasks, persona.vocabulary)
-          : ExpandForTesting(test_tasks, persona.vocabulary, DefaultStateConflicts(),
+          : ExpandForTesting(test_tasks, persona.vocabulary,
+                             DefaultStateConflicts(),
                              kTestStateSeed + job.fold);
   if (!test_points.ok()) return test_points.status();
 
@@ -181,7 +186,8 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
                       false};
       if (decision.matched) {
         ExplanationItem explanation;
-        explanation.pair = {decision.explanation.type, decision.explanation.item,
+        explanation.pair = {decision.explanation.type,
+                            decision.explanation.item,
                             decision.explanation.concept_text};
         outcome.explanation_correct =
             ExplanationCorrect(explanation, point, persona.vocabulary);
@@ -204,13 +210,15 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
       absl::StatusOr<LlmFewShotBaseline::Decision> decision =
           baseline.Decide(point.task, point.state);
       if (!decision.ok()) {
-        return absl::Status(decision.status().code(),
-                            absl::StrCat("llm_fewshot: ", decision.status().message()));
+        return absl::Status(
+            decision.status().code(),
+            absl::StrCat("llm_fewshot: ", decision.status().message()));
       }
-      Outcome outcome{point.label, decision->adaptation, point.HasExplanation(), false};
+      Outcome outcome{point.label, decision->adaptation, point.HasExplanation(),
+                      false};
       if (decision->explanation.has_value()) {
-        outcome.explanation_correct =
-            ExplanationCorrect(*decision->explanation, point, persona.vocabulary);
+        outcome.explanation_correct = ExplanationCorrect(
+            *decision->explanation, point, persona.vocabulary);
       }
       record.outcomes.push_back(outcome);
     }
@@ -250,7 +258,8 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
     absl::StatusOr<std::unique_ptr<TaacoModel>> model =
         TaacoModel::Create(member, persona.vocabulary, embedder);
     if (!model.ok()) return model.status();
-    absl::StatusOr<TrainingReport> report = (*model)->Train(*train_points, *scores);
+    absl::StatusOr<TrainingReport> report =
+        (*model)->Train(*train_points, *scores);
     if (!report.ok()) return report.status();
     train_accuracy += report->train_accuracy / ensemble;
     models.push_back(*std::move(model));
@@ -321,8 +330,8 @@ absl::StatusOr<EvalResult> RunEvaluation(
   std::vector<Job> jobs;
   for (const std::string& condition : options.conditions) {
     if (condition == "llm_fewshot" && options.llm_base_url.empty()) {
-      result.skipped.emplace_back(condition,
-                                  "no LLM endpoint configured (--llm_base_url)");
+      result.skipped.emplace_back(
+          condition, "no LLM endpoint configured (--llm_base_url)");
       continue;
     }
     for (const auto& persona : personas) {
@@ -331,7 +340,9 @@ absl::StatusOr<EvalResult> RunEvaluation(
           // The rule-based baseline has no training seed; the LLM is asked
           // at temperature 0.
           const int seeds =
-              condition == "rule_based" || condition == "llm_fewshot" ? 1 : options.seeds;
+              condition == "rule_based" || condition == "llm_fewshot"
+                  ? 1
+                  : options.seeds;
           for (int seed = 0; seed < seeds; ++seed) {
             jobs.push_back({persona.get(), fold, seed, train_size, condition});
           }
@@ -361,7 +372,8 @@ absl::StatusOr<EvalResult> RunEvaluation(
     }
   };
   std::vector<std::thread> threads;
-  for (int t = 0; t < std::max(1, options.threads); ++t) threads.emplace_back(worker);
+  for (int t = 0; t < std::max(1, options.threads); ++t)
+    threads.emplace_back(worker);
   for (std::thread& thread : threads) thread.join();
   for (auto& record : records) {
     if (!record.ok()) return record.status();

@@ -15,8 +15,8 @@ namespace taaco::eval {
 // The rows of the evaluation table.
 inline const std::vector<std::string>& AllConditions() {
   static const std::vector<std::string> kAll = {
-      "taaco", "oracle", "no_concepts", "no_concept_training", "rule_based",
-      "llm_fewshot", "taaco_plus"};
+      "taaco",      "oracle",      "no_concepts", "no_concept_training",
+      "rule_based", "llm_fewshot", "taaco_plus"};
   return kAll;
 }
 

@@ -11,8 +11,9 @@ namespace taaco::eval {
 namespace {
 
 std::string DescribeTask(const Task& task) {
-  return absl::StrCat("action \"", task.action, "\", activity \"", task.activity,
-                      "\", objects [", absl::StrJoin(task.objects, ", "), "], locations [",
+  return absl::StrCat("action \"", task.action, "\", activity \"",
+                      task.activity, "\", objects [",
+                      absl::StrJoin(task.objects, ", "), "], locations [",
                       absl::StrJoin(task.locations, ", "), "]");
 }
 
@@ -21,52 +22,68 @@ std::string DescribePair(const ConceptPair& pair) {
                       pair.concept_text);
 }
 
-constexpr const char* kAdaptationWords[] = {"do now", "do later", "remind", "no action"};
+constexpr const char* kAdaptationWords[] = {"do now", "do later", "remind",
+                                            "no action"};
 
 }  // namespace
 
-LlmFewShotBaseline::LlmFewShotBaseline(OpenAiClient* client, const Vocabulary& vocabulary,
-                                       const std::vector<TaskFeedback>& training)
+LlmFewShotBaseline::LlmFewShotBaseline(
+    OpenAiClient* client, const Vocabulary& vocabulary,
+    const std::vector<TaskFeedback>& training)
     : client_(client), vocabulary_(vocabulary) {
   for (size_t i = 0; i < training.size(); ++i) {
     const TaskFeedback& feedback = training[i];
     absl::StrAppend(&history_, i + 1, ". ", DescribeTask(feedback.task), "\n");
     for (const PreferenceLevel& level : feedback.levels) {
       std::vector<std::string> reasons;
-      for (const ConceptPair& pair : level.explanations) reasons.push_back(DescribePair(pair));
+      for (const ConceptPair& pair : level.explanations)
+        reasons.push_back(DescribePair(pair));
       std::vector<std::string> against;
       for (const ConceptPair& pair : level.opposing_explanations) {
         against.push_back(DescribePair(pair));
       }
-      absl::StrAppend(&history_, "   - ", kAdaptationWords[static_cast<int>(level.adaptation)],
-                      level.conditions.empty()
-                          ? " (otherwise)"
-                          : absl::StrCat(" if any of: ", absl::StrJoin(level.conditions, "; ")),
-                      reasons.empty() ? "" : absl::StrCat(" because ", absl::StrJoin(reasons, "; ")),
-                      against.empty() ? "" : absl::StrCat(" despite ", absl::StrJoin(against, "; ")),
-                      "\n");
+      absl::StrAppend(
+          &history_, "   - ",
+          kAdaptationWords[static_cast<int>(level.adaptation)],
+          level.conditions.empty()
+              ? " (otherwise)"
+              : absl::StrCat(" if any of: ",
+                             absl::StrJoin(level.conditions, "; ")),
+          reasons.empty()
+              ? ""
+              : absl::StrCat(" because ", absl::StrJoin(reasons, "; ")),
+          against.empty()
+              ? ""
+              : absl::StrCat(" despite ", absl::StrJoin(against, "; ")),
+          "\n");
     }
   }
 }
 
-std::string LlmFewShotBaseline::Prompt(const Task& task,
-                                       const std::vector<StateValue>& state) const {
+std::string LlmFewShotBaseline::Prompt(
+    const Task& task, const std::vector<StateValue>& state) const {
   std::vector<std::string> facts;
-  for (size_t s = 0; s < state.size() && s < vocabulary_.state_variables.size(); ++s) {
+  for (size_t s = 0; s < state.size() && s < vocabulary_.state_variables.size();
+       ++s) {
     if (state[s] == StateValue::kUnknown) continue;
-    facts.push_back(absl::StrCat(vocabulary_.state_variables[s], ": ",
-                                 state[s] == StateValue::kTrue ? "true" : "false"));
+    facts.push_back(
+        absl::StrCat(vocabulary_.state_variables[s], ": ",
+                     state[s] == StateValue::kTrue ? "true" : "false"));
   }
   return absl::StrCat(
-      "A household robot assists a person. For each task it can do it now, do it later, "
-      "remind the person, or take no action. This person gave the following preferences "
-      "for past tasks (levels are read in order; a level with conditions applies when any "
+      "A household robot assists a person. For each task it can do it now, do "
+      "it later, "
+      "remind the person, or take no action. This person gave the following "
+      "preferences "
+      "for past tasks (levels are read in order; a level with conditions "
+      "applies when any "
       "condition holds; 'otherwise' is the default):\n",
-      history_, "\nNew situation. Task: ", DescribeTask(task), "\nWorld state: ",
-      absl::StrJoin(facts, "; "),
+      history_, "\nNew situation. Task: ", DescribeTask(task),
+      "\nWorld state: ", absl::StrJoin(facts, "; "),
       "\n\nWhat would this person want? Answer with exactly two lines:\n"
       "adaptation: <do now | do later | remind | no action>\n"
-      "reason: <component type> \"<component>\" <concept>   or   reason: state <state "
+      "reason: <component type> \"<component>\" <concept>   or   reason: state "
+      "<state "
       "variable>\n");
 }
 
@@ -88,13 +105,14 @@ absl::StatusOr<LlmFewShotBaseline::Decision> LlmFewShotBaseline::ParseAnswer(
     }
   }
   if (best_position == std::string::npos) {
-    return absl::DataLossError(absl::StrCat("no adaptation in: ", answer.substr(0, 200)));
+    return absl::DataLossError(
+        absl::StrCat("no adaptation in: ", answer.substr(0, 200)));
   }
   // The reason: a state variable, or the longest concept of the vocabulary
   // mentioned, attached to a component of the task mentioned with it.
   const size_t reason_at = lower.find("reason");
-  const std::string reason =
-      NormalizeText(reason_at == std::string::npos ? lower : lower.substr(reason_at));
+  const std::string reason = NormalizeText(
+      reason_at == std::string::npos ? lower : lower.substr(reason_at));
   for (const std::string& variable : vocabulary_.state_variables) {
     if (absl::StrContains(reason, NormalizeText(variable)) &&
         absl::StrContains(reason, "state")) {
@@ -127,7 +145,8 @@ absl::StatusOr<LlmFewShotBaseline::Decision> LlmFewShotBaseline::ParseAnswer(
 
 absl::StatusOr<LlmFewShotBaseline::Decision> LlmFewShotBaseline::Decide(
     const Task& task, const std::vector<StateValue>& state) {
-  absl::StatusOr<std::string> answer = client_->Complete(Prompt(task, state), 120);
+  absl::StatusOr<std::string> answer =
+      client_->Complete(Prompt(task, state), 120);
   if (!answer.ok()) return answer.status();
   return ParseAnswer(*answer, task);
 }

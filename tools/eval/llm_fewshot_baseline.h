@@ -28,12 +28,15 @@ class LlmFewShotBaseline {
     std::string raw_answer;
   };
   // Asks about one situation. An answer naming no adaptation is an error.
-  absl::StatusOr<Decision> Decide(const Task& task, const std::vector<StateValue>& state);
+  absl::StatusOr<Decision> Decide(const Task& task,
+                                  const std::vector<StateValue>& state);
 
   // The prompt for one situation (exposed for tests).
-  std::string Prompt(const Task& task, const std::vector<StateValue>& state) const;
+  std::string Prompt(const Task& task,
+                     const std::vector<StateValue>& state) const;
   // Reads an answer (exposed for tests).
-  absl::StatusOr<Decision> ParseAnswer(const std::string& answer, const Task& task) const;
+  absl::StatusOr<Decision> ParseAnswer(const std::string& answer,
+                                       const Task& task) const;
 
  private:
   OpenAiClient* client_;

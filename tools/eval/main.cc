@@ -18,8 +18,9 @@
 #include "tools/eval/evaluation_report.h"
 #include "tools/eval/evaluation_runner.h"
 
-ABSL_FLAG(std::string, data_dir, "",
-          "The TAACo dataset (default: $TAACO_DATA_DIR or ../shared/taaco-data)");
+ABSL_FLAG(
+    std::string, data_dir, "",
+    "The TAACo dataset (default: $TAACO_DATA_DIR or ../shared/taaco-data)");
 ABSL_FLAG(std::string, personas, "personaA,personaB,personaC,personaD",
           "Comma-separated personas");
 ABSL_FLAG(std::string, train_sizes, "10,20,30,40", "Feedback budgets N");
@@ -40,17 +41,19 @@ ABSL_FLAG(int, threads, 2, "Worker threads");
 ABSL_FLAG(bool, partial_test_states, false,
           "Analysis: test on the feedback's partial states instead of complete "
           "robot states (measures what irrelevant facts cost)");
-ABSL_FLAG(std::string, config_overrides, "",
-          "Model configuration overrides as key=value pairs separated by spaces, "
-          "e.g. \"dropout=0.1 cosine_decay=1\" (applied last)");
+ABSL_FLAG(
+    std::string, config_overrides, "",
+    "Model configuration overrides as key=value pairs separated by spaces, "
+    "e.g. \"dropout=0.1 cosine_decay=1\" (applied last)");
 ABSL_FLAG(double, state_augmentation, -1,
           "Override the model's state augmentation probability (-1: keep)");
 ABSL_FLAG(int, max_epochs, -1, "Override the model's epochs (-1: keep)");
 ABSL_FLAG(int, ff_width, -1, "Override the feed-forward width (-1: keep)");
 ABSL_FLAG(double, learning_rate, -1, "Override the learning rate (-1: keep)");
 ABSL_FLAG(int, batch_size, -1, "Override the batch size (-1: keep)");
-ABSL_FLAG(bool, plus_calibration, true,
-          "taaco_plus: per-user commonsense calibration from training feedback");
+ABSL_FLAG(
+    bool, plus_calibration, true,
+    "taaco_plus: per-user commonsense calibration from training feedback");
 ABSL_FLAG(double, plus_calibration_similarity, 0.5,
           "taaco_plus: similarity threshold of calibration's propagation");
 ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
@@ -95,7 +98,8 @@ int main(int argc, char** argv) {
   options.partial_test_states = absl::GetFlag(FLAGS_partial_test_states);
   options.llm_base_url = absl::GetFlag(FLAGS_llm_base_url);
   options.llm_model = absl::GetFlag(FLAGS_llm_model);
-  if (const char* key = std::getenv(absl::GetFlag(FLAGS_llm_api_key_env).c_str())) {
+  if (const char* key =
+          std::getenv(absl::GetFlag(FLAGS_llm_api_key_env).c_str())) {
     options.llm_api_key = key;
   }
   if (absl::GetFlag(FLAGS_quick)) {
@@ -109,7 +113,8 @@ int main(int argc, char** argv) {
                              ? taaco::ModelConfig::Paper()
                              : taaco::ModelConfig::Default();
   if (absl::GetFlag(FLAGS_state_augmentation) >= 0) {
-    options.model_config.state_augmentation = absl::GetFlag(FLAGS_state_augmentation);
+    options.model_config.state_augmentation =
+        absl::GetFlag(FLAGS_state_augmentation);
   }
   if (absl::GetFlag(FLAGS_max_epochs) >= 0) {
     options.model_config.max_epochs = absl::GetFlag(FLAGS_max_epochs);
@@ -123,7 +128,8 @@ int main(int argc, char** argv) {
   if (absl::GetFlag(FLAGS_batch_size) > 0) {
     options.model_config.batch_size = absl::GetFlag(FLAGS_batch_size);
   }
-  if (const std::string overrides = absl::GetFlag(FLAGS_config_overrides); !overrides.empty()) {
+  if (const std::string overrides = absl::GetFlag(FLAGS_config_overrides);
+      !overrides.empty()) {
     absl::StatusOr<taaco::ModelConfig> config =
         options.model_config.WithOverrides(overrides);
     if (!config.ok()) {
@@ -139,7 +145,8 @@ int main(int argc, char** argv) {
   options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
   if (options.folds < 1 || options.folds > 5 || options.seeds < 1 ||
       options.train_sizes.empty()) {
-    std::fprintf(stderr, "--folds must be 1-5, --seeds >= 1, --train_sizes non-empty\n");
+    std::fprintf(
+        stderr, "--folds must be 1-5, --seeds >= 1, --train_sizes non-empty\n");
     return 2;
   }
   std::fprintf(stderr, "taaco-eval: data %s, config %s\n",
@@ -148,22 +155,23 @@ int main(int argc, char** argv) {
 
   const auto start = std::chrono::steady_clock::now();
   auto progress = [&](int done, int total) {
-    const double elapsed = std::chrono::duration<double>(
-                               std::chrono::steady_clock::now() - start)
-                               .count();
+    const double elapsed =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count();
     const double eta = done > 0 ? elapsed / done * (total - done) : 0;
     const int width = 30;
     const int filled = total > 0 ? width * done / total : width;
     std::fprintf(stderr, "\r[%s%s] %d/%d  elapsed %.0fs  ETA %.0fs ",
                  std::string(filled, '#').c_str(),
-                 std::string(width - filled, '.').c_str(), done, total,
-                 elapsed, eta);
+                 std::string(width - filled, '.').c_str(), done, total, elapsed,
+                 eta);
     if (done == total) std::fprintf(stderr, "\n");
   };
   absl::StatusOr<taaco::eval::EvalResult> result =
       taaco::eval::RunEvaluation(options, progress);
   if (!result.ok()) {
-    std::fprintf(stderr, "taaco-eval: %s\n", result.status().ToString().c_str());
+    std::fprintf(stderr, "taaco-eval: %s\n",
+                 result.status().ToString().c_str());
     return 1;
   }
   const nlohmann::json report = taaco::eval::ResultToJson(*result, options);

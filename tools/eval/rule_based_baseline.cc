@@ -15,13 +15,16 @@ RuleBasedBaseline::RuleBasedBaseline(const std::vector<TaskFeedback>& training,
         if (index >= 0) conditions.push_back(index);
       }
       for (const ConceptPair& pair : level.explanations) {
-        rules_.push_back(
-            {pair.type, pair.item, pair.concept_text, conditions, level.adaptation});
+        rules_.push_back({pair.type, pair.item, pair.concept_text, conditions,
+                          level.adaptation});
       }
     }
     for (const PreferenceLevel& level : feedback.levels) {
       if (!level.conditions.empty()) continue;
-      rules_.push_back({ComponentType::kAction, feedback.task.action, "", {},
+      rules_.push_back({ComponentType::kAction,
+                        feedback.task.action,
+                        "",
+                        {},
                         level.adaptation});
       break;
     }

@@ -17,8 +17,8 @@ class RuleBasedBaseline {
  public:
   struct Rule {
     ComponentType type = ComponentType::kAction;
-    std::string item;          // exact text
-    std::string concept_text;  // empty for an action-text rule
+    std::string item;             // exact text
+    std::string concept_text;     // empty for an action-text rule
     std::vector<int> conditions;  // state indices; empty = unconditional
     Adaptation adaptation = Adaptation::kDoNow;
   };

@@ -18,9 +18,10 @@ ABSL_FLAG(double, timeout, 30, "Deadline of the call, seconds");
 int main(int argc, char** argv) {
   std::vector<char*> args = absl::ParseCommandLine(argc, argv);
   if (args.size() < 3) {
-    std::fprintf(stderr,
-                 "usage: %s ADDRESS list | describe SERVICE | SERVICE/METHOD JSON\n",
-                 args[0]);
+    std::fprintf(
+        stderr,
+        "usage: %s ADDRESS list | describe SERVICE | SERVICE/METHOD JSON\n",
+        args[0]);
     return 2;
   }
   taaco::ReflectionClient client(args[1]);
@@ -31,21 +32,25 @@ int main(int argc, char** argv) {
       std::fprintf(stderr, "%s\n", services.status().ToString().c_str());
       return 1;
     }
-    for (const std::string& service : *services) std::printf("%s\n", service.c_str());
+    for (const std::string& service : *services)
+      std::printf("%s\n", service.c_str());
     return 0;
   }
   if (verb == "describe" && args.size() >= 4) {
-    absl::StatusOr<std::vector<std::string>> methods = client.DescribeService(args[3]);
+    absl::StatusOr<std::vector<std::string>> methods =
+        client.DescribeService(args[3]);
     if (!methods.ok()) {
       std::fprintf(stderr, "%s\n", methods.status().ToString().c_str());
       return 1;
     }
-    for (const std::string& method : *methods) std::printf("%s\n", method.c_str());
+    for (const std::string& method : *methods)
+      std::printf("%s\n", method.c_str());
     return 0;
   }
   std::string request = args.size() >= 4 ? args[3] : "{}";
   if (request == "-") {
-    request.assign(std::istreambuf_iterator<char>(std::cin), std::istreambuf_iterator<char>());
+    request.assign(std::istreambuf_iterator<char>(std::cin),
+                   std::istreambuf_iterator<char>());
   }
   absl::StatusOr<std::string> response =
       client.Call(verb, request, absl::GetFlag(FLAGS_timeout));

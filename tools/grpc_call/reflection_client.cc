@@ -22,12 +22,14 @@ absl::Status FromGrpc(const grpc::Status& status) {
 }  // namespace
 
 ReflectionClient::ReflectionClient(const std::string& address)
-    : channel_(grpc::CreateChannel(address, grpc::InsecureChannelCredentials())) {}
+    : channel_(
+          grpc::CreateChannel(address, grpc::InsecureChannelCredentials())) {}
 
 absl::StatusOr<std::vector<std::string>> ReflectionClient::ListServices() {
   auto stub = reflection::ServerReflection::NewStub(channel_);
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(10));
   auto stream = stub->ServerReflectionInfo(&context);
   reflection::ServerReflectionRequest request;
   request.set_list_services("");
@@ -40,17 +42,20 @@ absl::StatusOr<std::vector<std::string>> ReflectionClient::ListServices() {
       services.push_back(service.name());
     }
   }
-  if (grpc::Status status = stream->Finish(); !status.ok()) return FromGrpc(status);
+  if (grpc::Status status = stream->Finish(); !status.ok())
+    return FromGrpc(status);
   return services;
 }
 
 absl::Status ReflectionClient::LoadSymbol(const std::string& symbol) {
   // Ask the database, not the pool: the pool remembers failed lookups.
   google::protobuf::FileDescriptorProto known;
-  if (database_.FindFileContainingSymbol(symbol, &known)) return absl::OkStatus();
+  if (database_.FindFileContainingSymbol(symbol, &known))
+    return absl::OkStatus();
   auto stub = reflection::ServerReflection::NewStub(channel_);
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(10));
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(10));
   auto stream = stub->ServerReflectionInfo(&context);
   reflection::ServerReflectionRequest request;
   request.set_file_containing_symbol(symbol);
@@ -59,20 +64,25 @@ absl::Status ReflectionClient::LoadSymbol(const std::string& symbol) {
   reflection::ServerReflectionResponse response;
   while (stream->Read(&response)) {
     if (response.has_error_response()) {
-      return absl::NotFoundError(absl::StrCat(symbol, ": ",
-                                              response.error_response().error_message()));
+      return absl::NotFoundError(absl::StrCat(
+          symbol, ": ", response.error_response().error_message()));
     }
     // The server sends the file and everything it imports.
-    for (const std::string& bytes : response.file_descriptor_response().file_descriptor_proto()) {
+    for (const std::string& bytes :
+         response.file_descriptor_response().file_descriptor_proto()) {
       google::protobuf::FileDescriptorProto file;
-      if (!file.ParseFromString(bytes)) return absl::DataLossError("bad descriptor");
+      if (!file.ParseFromString(bytes))
+        return absl::DataLossError("bad descriptor");
       google::protobuf::FileDescriptorProto existing;
-      if (!database_.FindFileByName(file.name(), &existing)) database_.Add(file);
+      if (!database_.FindFileByName(file.name(), &existing))
+        database_.Add(file);
     }
   }
-  if (grpc::Status status = stream->Finish(); !status.ok()) return FromGrpc(status);
+  if (grpc::Status status = stream->Finish(); !status.ok())
+    return FromGrpc(status);
   if (!database_.FindFileContainingSymbol(symbol, &known)) {
-    return absl::NotFoundError(absl::StrCat("the server does not describe ", symbol));
+    return absl::NotFoundError(
+        absl::StrCat("the server does not describe ", symbol));
   }
   return absl::OkStatus();
 }
@@ -80,39 +90,46 @@ absl::Status ReflectionClient::LoadSymbol(const std::string& symbol) {
 absl::StatusOr<std::vector<std::string>> ReflectionClient::DescribeService(
     const std::string& service) {
   if (absl::Status status = LoadSymbol(service); !status.ok()) return status;
-  const google::protobuf::ServiceDescriptor* descriptor = pool_.FindServiceByName(service);
-  if (descriptor == nullptr) return absl::NotFoundError(service + " is not a service");
+  const google::protobuf::ServiceDescriptor* descriptor =
+      pool_.FindServiceByName(service);
+  if (descriptor == nullptr)
+    return absl::NotFoundError(service + " is not a service");
   std::vector<std::string> methods;
   for (int i = 0; i < descriptor->method_count(); ++i) {
     const google::protobuf::MethodDescriptor* method = descriptor->method(i);
-    methods.push_back(absl::StrCat(method->name(), "(", method->input_type()->full_name(),
-                                   ") returns (", method->output_type()->full_name(), ")"));
+    methods.push_back(
+        absl::StrCat(method->name(), "(", method->input_type()->full_name(),
+                     ") returns (", method->output_type()->full_name(), ")"));
   }
   return methods;
 }
 
-absl::StatusOr<std::string> ReflectionClient::Call(const std::string& method_name,
-                                                   const std::string& json_request,
-                                                   double timeout_seconds) {
+absl::StatusOr<std::string> ReflectionClient::Call(
+    const std::string& method_name, const std::string& json_request,
+    double timeout_seconds) {
   const std::string dotted = absl::StrReplaceAll(method_name, {{"/", "."}});
   const size_t split = dotted.rfind('.');
   if (split == std::string::npos) {
-    return absl::InvalidArgumentError("method: expected package.Service/Method");
+    return absl::InvalidArgumentError(
+        "method: expected package.Service/Method");
   }
   const std::string service = dotted.substr(0, split);
   if (absl::Status status = LoadSymbol(service); !status.ok()) return status;
-  const google::protobuf::MethodDescriptor* method = pool_.FindMethodByName(dotted);
-  if (method == nullptr) return absl::NotFoundError(absl::StrCat("no method ", dotted));
+  const google::protobuf::MethodDescriptor* method =
+      pool_.FindMethodByName(dotted);
+  if (method == nullptr)
+    return absl::NotFoundError(absl::StrCat("no method ", dotted));
   if (method->client_streaming() || method->server_streaming()) {
     return absl::UnimplementedError("only unary methods are supported");
   }
   std::unique_ptr<google::protobuf::Message> request(
       factory_.GetPrototype(method->input_type())->New());
   google::protobuf::util::JsonParseOptions parse_options;
-  if (auto status =
-          google::protobuf::util::JsonStringToMessage(json_request, request.get(), parse_options);
+  if (auto status = google::protobuf::util::JsonStringToMessage(
+          json_request, request.get(), parse_options);
       !status.ok()) {
-    return absl::InvalidArgumentError(absl::StrCat("request JSON: ", status.ToString()));
+    return absl::InvalidArgumentError(
+        absl::StrCat("request JSON: ", status.ToString()));
   }
   const std::string bytes = request->SerializeAsString();
   grpc::Slice slice(bytes);
@@ -121,8 +138,9 @@ absl::StatusOr<std::string> ReflectionClient::Call(const std::string& method_nam
   grpc::GenericStub stub(channel_);
   grpc::CompletionQueue queue;
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::milliseconds(static_cast<int64_t>(timeout_seconds * 1000)));
+  context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::milliseconds(static_cast<int64_t>(timeout_seconds * 1000)));
   const std::string path = absl::StrCat("/", service, "/", method->name());
   auto call = stub.PrepareUnaryCall(&context, path, request_buffer, &queue);
   call->StartCall();
@@ -137,7 +155,8 @@ absl::StatusOr<std::string> ReflectionClient::Call(const std::string& method_nam
   }
   if (!status.ok()) return FromGrpc(status);
   std::vector<grpc::Slice> slices;
-  if (!response_buffer.Dump(&slices).ok()) return absl::DataLossError("unreadable response");
+  if (!response_buffer.Dump(&slices).ok())
+    return absl::DataLossError("unreadable response");
   std::string response_bytes;
   for (const grpc::Slice& s : slices) {
     response_bytes.append(reinterpret_cast<const char*>(s.begin()), s.size());
@@ -145,13 +164,15 @@ absl::StatusOr<std::string> ReflectionClient::Call(const std::string& method_nam
   std::unique_ptr<google::protobuf::Message> response(
       factory_.GetPrototype(method->output_type())->New());
   if (!response->ParseFromString(response_bytes)) {
-    return absl::DataLossError("response does not parse as " + method->output_type()->full_name());
+    return absl::DataLossError("response does not parse as " +
+                               method->output_type()->full_name());
   }
   std::string json;
   google::protobuf::util::JsonPrintOptions print_options;
   print_options.add_whitespace = true;
   print_options.preserve_proto_field_names = false;
-  if (auto printed = google::protobuf::util::MessageToJsonString(*response, &json, print_options);
+  if (auto printed = google::protobuf::util::MessageToJsonString(
+          *response, &json, print_options);
       !printed.ok()) {
     return absl::InternalError(printed.ToString());
   }

@@ -25,11 +25,13 @@ class ReflectionClient {
   absl::StatusOr<std::vector<std::string>> ListServices();
 
   // Methods of `service` as "Name(Request) returns (Response)".
-  absl::StatusOr<std::vector<std::string>> DescribeService(const std::string& service);
+  absl::StatusOr<std::vector<std::string>> DescribeService(
+      const std::string& service);
 
   // Calls "package.Service/Method" (or ".../Method") with a JSON request;
   // returns the JSON response. gRPC errors come back as their status.
-  absl::StatusOr<std::string> Call(const std::string& method, const std::string& json_request,
+  absl::StatusOr<std::string> Call(const std::string& method,
+                                   const std::string& json_request,
                                    double timeout_seconds = 30);
 
  private:

@@ -16,7 +16,8 @@ int main(int argc, char** argv) {
   auto stub = grpc::health::v1::Health::NewStub(
       grpc::CreateChannel(argv[1], grpc::InsecureChannelCredentials()));
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() + std::chrono::seconds(3));
+  context.set_deadline(std::chrono::system_clock::now() +
+                       std::chrono::seconds(3));
   grpc::health::v1::HealthCheckRequest request;
   if (argc >= 3) request.set_service(argv[2]);
   grpc::health::v1::HealthCheckResponse response;
@@ -25,7 +26,8 @@ int main(int argc, char** argv) {
     std::fprintf(stderr, "%s: %s\n", argv[1], status.error_message().c_str());
     return 1;
   }
-  const bool serving = response.status() == grpc::health::v1::HealthCheckResponse::SERVING;
+  const bool serving =
+      response.status() == grpc::health::v1::HealthCheckResponse::SERVING;
   std::printf("%s\n", serving ? "SERVING" : "NOT_SERVING");
   return serving ? 0 : 1;
 }
