@@ -36,9 +36,6 @@ ABSL_FLAG(int, max_requests_per_level, 100000,
 ABSL_FLAG(std::vector<std::string>, concurrency,
           std::vector<std::string>({"1", "8", "64"}),
           "Predict concurrency levels");
-ABSL_FLAG(int, connections, 1,
-          "Client connections for Predict, round-robin (4 measured slower than "
-          "1 on 2 cores)");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8,
           "Users receiving feedback in the feedback phase");
@@ -196,23 +193,11 @@ int Run() {
     }
     requests.push_back(std::move(request));
   }
-  // Several connections, as several robots would open: one HTTP/2
-  // connection is read by one server thread at a time.
-  std::vector<std::unique_ptr<v1::Personalization::Stub>> robot_stubs;
-  for (int c = 0; c < absl::GetFlag(FLAGS_connections); ++c) {
-    grpc::ChannelArguments arguments;
-    arguments.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
-    robot_stubs.push_back(
-        v1::Personalization::NewStub(grpc::CreateCustomChannel(
-            (*stack)->address(Service::kPersonalization),
-            grpc::InsecureChannelCredentials(), arguments)));
-  }
   auto issue_predict = [&](int i, grpc::ClientContext* context,
                            grpc::CompletionQueue* queue) {
     v1::PredictRequest request = requests[i % requests.size()];
     request.set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
-    return robot_stubs[i % robot_stubs.size()]->PrepareAsyncPredict(
-        context, request, queue);
+    return personalization->PrepareAsyncPredict(context, request, queue);
   };
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();
@@ -287,8 +272,6 @@ int Run() {
       ingest.failures ? (" (" + ingest.first_error + ")").c_str() : "",
       Percentile(ingest.latencies_ms, 0.5),
       Percentile(ingest.latencies_ms, 0.99));
-  // Submissions go round-robin over the users, so each got about
-  // acknowledged / users of them.
   // Debouncing: how many models each user got for all that feedback, once
   // retraining has caught up (or the settle time ran out).
   const absl::Time settle_start = absl::Now();
@@ -304,7 +287,9 @@ int Run() {
       request.set_user_id(absl::StrCat("fb-user-", u));
       if (!personalization->GetModelInfo(&context, request, &infos[u]).ok())
         continue;
-      // Caught up: the model saw all the user's feedback, nothing pending.
+      // Caught up: the model saw all the user's feedback (submissions went
+      // round-robin, so acknowledged / users each, plus the import's task)
+      // and nothing is pending.
       if (!infos[u].training_in_progress() && infos[u].model_version() > 0 &&
           infos[u].feedback_count() >=
               1 + static_cast<int>(ingest.latencies_ms.size()) /

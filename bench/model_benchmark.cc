@@ -42,13 +42,10 @@ const PersonaFixture& PersonaA() {
 // Multiply-adds count 2 FLOPs. The network's arithmetic for one sample of
 // `tokens` tokens (<OUT> included): the embedding's score MLP, layer 1 over
 // every row, the last layer's keys and values over every row but queries,
-// attention output and feed-forward for <OUT> only, and the head. The text
-// projection (rows x text_dim -> part) is added when it is computed.
-double ForwardFlops(const ModelConfig& config, int tokens, int text_rows,
-                    int text_dim, bool project_texts) {
+// attention output and feed-forward for <OUT> only, and the head.
+double ForwardFlops(const ModelConfig& config, int tokens) {
   const double d = 3.0 * config.part_width, f = config.ff_width, t = tokens;
   double flops = t * 2 * (16 + 16.0 * config.part_width);  // score MLP
-  if (project_texts) flops += 2.0 * text_rows * text_dim * config.part_width;
   for (int layer = 0; layer < config.layers; ++layer) {
     const double queries = layer + 1 == config.layers ? 1 : t;
     flops += 2 * t * d * d * 2;        // keys and values
@@ -57,6 +54,12 @@ double ForwardFlops(const ModelConfig& config, int tokens, int text_rows,
     flops += 2 * queries * d * f * 2;  // feed-forward
   }
   return flops + 2 * d * d + 2 * d * 4;  // head
+}
+
+// The concept-text projection (rows x text_dim -> part), once per batch.
+double TextProjectionFlops(const ModelConfig& config, int text_rows,
+                           int text_dim) {
+  return 2.0 * text_rows * text_dim * config.part_width;
 }
 
 double& MeasuredPeakFlops() {
@@ -107,14 +110,14 @@ void BM_TrainFortyTasks(benchmark::State& state, bool paper) {
       const int tokens =
           static_cast<int>((*model)->RequiredScores(point.task).size()) + 1 +
           static_cast<int>(persona.vocabulary.state_variables.size());
-      epoch += 3 * ForwardFlops(config, tokens, 0, 0, false);
+      epoch += 3 * ForwardFlops(config, tokens);
     }
     const int batches =
         static_cast<int>((persona.train_points.size() + config.batch_size - 1) /
                          config.batch_size);
     epoch += 3.0 * batches *
-             ForwardFlops(config, 0, persona.vocabulary.TotalConcepts(),
-                          embedder.dimension(), true);
+             TextProjectionFlops(config, persona.vocabulary.TotalConcepts(),
+                                 embedder.dimension());
     flops += epoch * report->epochs;
   }
   state.counters["datapoints"] = persona.train_points.size();
@@ -154,7 +157,7 @@ void BM_PredictOneTask(benchmark::State& state) {
         static_cast<int>(persona.vocabulary.state_variables.size());
     tokens += task_tokens;
     // The concept projection is precomputed once per model, not per call.
-    flops += ForwardFlops(config, task_tokens, 0, 0, false);
+    flops += ForwardFlops(config, task_tokens);
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)

@@ -36,9 +36,7 @@ std::string ModelConfig::ToString() const {
       " explanation_weight=", explanation_weight,
       " state_augmentation=", state_augmentation,
       " early_stop_patience=", early_stop_patience,
-      " cosine_decay=", cosine_decay ? 1 : 0,
-      " test_time_draws=", test_time_draws,
-      " test_time_masking=", test_time_masking, " seed=", seed);
+      " cosine_decay=", cosine_decay ? 1 : 0, " seed=", seed);
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -83,10 +81,6 @@ absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(
       ok = absl::SimpleAtod(value, &config.state_augmentation);
     else if (key == "early_stop_patience")
       ok = absl::SimpleAtoi(value, &config.early_stop_patience);
-    else if (key == "test_time_draws")
-      ok = absl::SimpleAtoi(value, &config.test_time_draws);
-    else if (key == "test_time_masking")
-      ok = absl::SimpleAtod(value, &config.test_time_masking);
     else if (key == "cosine_decay") {
       ok = absl::SimpleAtoi(value, &flag);
       config.cosine_decay = flag != 0;

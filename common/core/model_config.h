@@ -34,12 +34,6 @@ struct ModelConfig {
   // Stop when the epoch's mean training loss has not improved by 1% for
   // this many epochs; 0 trains all max_epochs.
   int early_stop_patience = 0;
-  // Predict averages the class probabilities of the given state and this
-  // many copies in which each known state fact is hidden (set unknown) with
-  // probability test_time_masking: a complete robot state then looks like
-  // the partial states feedback trains on. 0 disables it.
-  int test_time_draws = 0;
-  double test_time_masking = 0.5;
   // Anneal the learning rate to zero along a half cosine over max_epochs.
   bool cosine_decay = false;
   uint64_t seed = 1;

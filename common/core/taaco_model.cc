@@ -365,23 +365,8 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
     const ConceptScoreTable& scores, int num_explanations) const {
   absl::StatusOr<Sample> sample = Featurize(task, state, scores);
   if (!sample.ok()) return sample.status();
-  // Sample 0 is the state as given; the rest hide facts (test_time_draws).
-  std::vector<Sample> masked;
-  if (config_.test_time_draws > 0) {
-    nn::Rng rng(config_.seed * 7919 + 17);
-    std::bernoulli_distribution hide(config_.test_time_masking);
-    for (int d = 0; d < config_.test_time_draws; ++d) {
-      masked.push_back(*sample);
-      Sample& copy = masked.back();
-      for (size_t j = 0; j < state.size(); ++j) {
-        if (hide(rng)) copy.tokens[copy.first_state_token + j].value = 0.0f;
-      }
-    }
-  }
-  std::vector<const Sample*> samples = {&*sample};
-  for (const Sample& copy : masked) samples.push_back(&copy);
   nn::Matrix<float> text_storage;
-  nn::NetworkBatch<float> batch = MakeBatch(samples, 0, text_storage);
+  nn::NetworkBatch<float> batch = MakeBatch({&*sample}, 0, text_storage);
   if (config_.use_concepts &&
       projected_concepts_.rows() == concept_texts_.rows()) {
     batch.projected_texts = &projected_concepts_;
@@ -390,21 +375,16 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   network_.Forward(batch, 0.0, nullptr, output);
 
   Prediction prediction;
-  for (size_t s = 0; s < samples.size(); ++s) {
-    const auto logits = output.logits.row(static_cast<Eigen::Index>(s));
-    const float max_logit = logits.maxCoeff();
-    std::array<double, kNumAdaptations> p{};
-    double sum = 0;
-    for (int c = 0; c < kNumAdaptations; ++c) {
-      p[c] = std::exp(double(logits(c) - max_logit));
-      sum += p[c];
-    }
-    for (int c = 0; c < kNumAdaptations; ++c) {
-      prediction.probabilities[c] += p[c] / sum / samples.size();
-    }
+  const auto logits = output.logits.row(0);
+  const float max_logit = logits.maxCoeff();
+  double sum = 0;
+  for (int c = 0; c < kNumAdaptations; ++c) {
+    prediction.probabilities[c] = std::exp(double(logits(c) - max_logit));
+    sum += prediction.probabilities[c];
   }
   int best = 0;
   for (int c = 0; c < kNumAdaptations; ++c) {
+    prediction.probabilities[c] /= sum;
     if (prediction.probabilities[c] > prediction.probabilities[best]) best = c;
   }
   prediction.adaptation = static_cast<Adaptation>(best);

@@ -138,7 +138,6 @@ absl::Status SqliteDatabase::Migrate(
     }
     if (absl::Status commit = Commit(); !commit.ok()) return commit;
   }
-  schema_version_ = static_cast<int>(migrations.size());
   return absl::OkStatus();
 }
 

@@ -39,8 +39,6 @@ class SqliteDatabase {
   absl::Status Commit() { return Execute("COMMIT"); }
   void Rollback();
 
-  // The schema version after migration (== number of migrations applied).
-  int schema_version() const { return schema_version_; }
   const std::string& path() const { return path_; }
 
   // Fails when the file became unusable: a query errors, or the file at
@@ -55,7 +53,6 @@ class SqliteDatabase {
 
   std::string path_;
   sqlite3* db_ = nullptr;
-  int schema_version_ = 0;
   uint64_t inode_ = 0;  // of `path_` when opened
 };
 

@@ -44,11 +44,6 @@ SqliteStatement& SqliteStatement::BindBlob(int index, absl::string_view bytes) {
   return *this;
 }
 
-SqliteStatement& SqliteStatement::BindNull(int index) {
-  sqlite3_bind_null(statement_, index);
-  return *this;
-}
-
 absl::StatusOr<bool> SqliteStatement::Step() {
   const int rc = sqlite3_step(statement_);
   if (rc == SQLITE_ROW) return true;
@@ -96,10 +91,6 @@ std::string SqliteStatement::ColumnBlob(int column) const {
   const int size = sqlite3_column_bytes(statement_, column);
   return data == nullptr ? std::string()
                          : std::string(static_cast<const char*>(data), size);
-}
-
-bool SqliteStatement::ColumnIsNull(int column) const {
-  return sqlite3_column_type(statement_, column) == SQLITE_NULL;
 }
 
 }  // namespace taaco

@@ -29,7 +29,6 @@ class SqliteStatement {
   SqliteStatement& Bind(int index, double value);
   SqliteStatement& Bind(int index, absl::string_view text);
   SqliteStatement& BindBlob(int index, absl::string_view bytes);
-  SqliteStatement& BindNull(int index);
 
   // Advances: true with a row, false when done.
   absl::StatusOr<bool> Step();
@@ -42,7 +41,6 @@ class SqliteStatement {
   double ColumnDouble(int column) const;
   std::string ColumnText(int column) const;
   std::string ColumnBlob(int column) const;
-  bool ColumnIsNull(int column) const;
 
  private:
   sqlite3* db_ = nullptr;

@@ -47,7 +47,6 @@ class FakeLlmServer {
 
   // "http://127.0.0.1:<port>/v1"
   std::string base_url() const;
-  int port() const { return port_; }
   int64_t requests() const { return requests_.load(); }
   // The prompts (user message contents) received, in arrival order.
   std::vector<std::string> prompts() const;

@@ -28,7 +28,6 @@ class ServiceProcess {
   // other's address before both are up).
   static int ReserveFreePort();
 
-  int port() const { return port_; }
   // SIGKILL, no chance to clean up: what a crash looks like.
   void Kill();
   ~ServiceProcess();

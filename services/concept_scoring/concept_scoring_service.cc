@@ -85,14 +85,12 @@ ConceptScoringService::CurrentEstimator() {
   return estimator_;
 }
 
-void ConceptScoringService::FillEstimate(const v1::ScoreQuery& /*query*/,
+void ConceptScoringService::FillEstimate(ComponentType type,
                                          const std::string& component,
                                          const std::string& concept_text,
                                          v1::ScoreResult* result) {
-  absl::StatusOr<ComponentType> type =
-      ComponentTypeFromProto(result->query().component_type());
   const ScoreEstimate estimate =
-      CurrentEstimator()->Estimate(*type, component, concept_text);
+      CurrentEstimator()->Estimate(type, component, concept_text);
   result->set_score(estimate.score);
   result->set_source(v1::SCORE_SOURCE_ESTIMATED);
   result->set_raw_rating(0);
@@ -181,7 +179,7 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
     }
   } else {
     for (int i : misses) {
-      FillEstimate(request->queries(i), components[i], concepts[i],
+      FillEstimate(types[i], components[i], concepts[i],
                    response->mutable_results(i));
     }
   }

@@ -72,7 +72,8 @@ class ConceptScoringService final : public v1::ConceptScoring::Service {
       const std::vector<CachedRating>& ratings);
   std::shared_ptr<const ScoreEstimator> CurrentEstimator();
   void RebuildEstimator();
-  void FillEstimate(const v1::ScoreQuery& query, const std::string& component,
+  // Fills `result` with an estimate (offline, or cache_only requests).
+  void FillEstimate(ComponentType type, const std::string& component,
                     const std::string& concept_text, v1::ScoreResult* result);
 
   ConceptScoringOptions options_;

@@ -45,7 +45,8 @@ ABSL_FLAG(std::string, embed_model, "text-embedding-3-small",
           "Embedding model");
 ABSL_FLAG(std::string, embed_api_key_env, "OPENAI_API_KEY",
           "Environment variable holding the embeddings API key");
-ABSL_FLAG(std::vector<std::string>, trusted_scorers, {"gpt-4 (dataset)"},
+ABSL_FLAG(std::vector<std::string>, trusted_scorers,
+          {taaco::ConceptScoringService::kDatasetScorer},
           "Other scorers whose cached ratings are served as hits");
 
 namespace {

@@ -99,7 +99,8 @@ std::optional<ScoreCache::Hit> ScoreCache::Find(
   return std::nullopt;
 }
 
-absl::Status ScoreCache::WriteRow(const CachedRating& rating) {
+absl::Status ScoreCache::WriteRows(
+    const std::vector<const CachedRating*>& ratings) {
   absl::StatusOr<SqliteStatement> insert = database_->Prepare(
       "INSERT INTO scores (scorer, component_type, component, concept, rating,"
       " created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
@@ -107,19 +108,24 @@ absl::Status ScoreCache::WriteRow(const CachedRating& rating) {
       " DO UPDATE SET rating = excluded.rating,"
       " created_unix = excluded.created_unix");
   if (!insert.ok()) return insert.status();
-  insert->Bind(1, rating.scorer)
-      .Bind(2, static_cast<int64_t>(rating.type))
-      .Bind(3, rating.component)
-      .Bind(4, rating.concept_text)
-      .Bind(5, static_cast<int64_t>(rating.rating))
-      .Bind(6, static_cast<int64_t>(std::time(nullptr)));
-  return insert->Run();
+  const int64_t now = static_cast<int64_t>(std::time(nullptr));
+  for (const CachedRating* rating : ratings) {
+    insert->Reset();
+    insert->Bind(1, rating->scorer)
+        .Bind(2, static_cast<int64_t>(rating->type))
+        .Bind(3, rating->component)
+        .Bind(4, rating->concept_text)
+        .Bind(5, static_cast<int64_t>(rating->rating))
+        .Bind(6, now);
+    if (absl::Status status = insert->Run(); !status.ok()) return status;
+  }
+  return absl::OkStatus();
 }
 
 absl::Status ScoreCache::Put(const CachedRating& rating) {
   {
     absl::MutexLock lock(&database_mutex_);
-    if (absl::Status status = WriteRow(rating); !status.ok()) return status;
+    if (absl::Status status = WriteRows({&rating}); !status.ok()) return status;
   }
   absl::MutexLock lock(&mirror_mutex_);
   mirror_[Key(rating.scorer, rating.type, rating.component,
@@ -139,16 +145,18 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
     auto [it, inserted] = latest.insert_or_assign(key, &rating);
     if (inserted) order.push_back(std::move(key));
   }
+  std::vector<const std::string*> changed_keys;
   std::vector<const CachedRating*> changed;
   {
     absl::ReaderMutexLock lock(&mirror_mutex_);
     for (const std::string& key : order) {
-      const CachedRating& rating = *latest[key];
+      const CachedRating* rating = latest[key];
       auto it = mirror_.find(key);
-      if (it != mirror_.end() && it->second.rating == rating.rating) {
+      if (it != mirror_.end() && it->second.rating == rating->rating) {
         ++counts.unchanged;
       } else {
-        changed.push_back(&rating);
+        changed_keys.push_back(&key);
+        changed.push_back(rating);
       }
     }
   }
@@ -156,25 +164,16 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
   {
     absl::MutexLock lock(&database_mutex_);
     if (absl::Status status = database_->Begin(); !status.ok()) return status;
-    for (const CachedRating* rating : changed) {
-      if (absl::Status status = WriteRow(*rating); !status.ok()) {
-        database_->Rollback();
-        return status;
-      }
-    }
-    if (absl::Status status = database_->Commit(); !status.ok()) {
+    absl::Status status = WriteRows(changed);
+    if (status.ok()) status = database_->Commit();
+    if (!status.ok()) {
       database_->Rollback();
       return status;
     }
   }
   absl::MutexLock lock(&mirror_mutex_);
-  for (const CachedRating* rating : changed) {
-    auto [it, inserted] =
-        mirror_.insert_or_assign(Key(rating->scorer, rating->type,
-                                     rating->component, rating->concept_text),
-                                 *rating);
-    (void)it;
-    (void)inserted;
+  for (size_t i = 0; i < changed.size(); ++i) {
+    mirror_.insert_or_assign(*changed_keys[i], *changed[i]);
   }
   counts.written = static_cast<int64_t>(changed.size());
   return counts;

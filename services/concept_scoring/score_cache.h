@@ -82,7 +82,8 @@ class ScoreCache {
                          absl::string_view component,
                          absl::string_view concept_text);
   absl::Status LoadMirror();
-  absl::Status WriteRow(const CachedRating& rating)
+  // Upserts the rows with one prepared statement.
+  absl::Status WriteRows(const std::vector<const CachedRating*>& ratings)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
 
   mutable absl::Mutex database_mutex_;

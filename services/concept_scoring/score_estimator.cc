@@ -2,32 +2,27 @@
 
 #include <algorithm>
 #include <cmath>
+#include <iterator>
 
-#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_split.h"
 #include "common/core/concept_score_table.h"
 
 namespace taaco {
 namespace {
 
-std::vector<absl::string_view> Words(absl::string_view text) {
-  return absl::StrSplit(text, ' ', absl::SkipEmpty());
-}
-
 // Jaccard overlap of the words, raised when the last words (the head noun of
 // an English compound: "steel mug", "coffee mug") agree.
-double WordOverlap(absl::string_view a, absl::string_view b) {
-  const std::vector<absl::string_view> wa = Words(a);
-  const std::vector<absl::string_view> wb = Words(b);
-  if (wa.empty() || wb.empty()) return 0;
-  absl::flat_hash_set<absl::string_view> set_a(wa.begin(), wa.end());
-  absl::flat_hash_set<absl::string_view> set_b(wb.begin(), wb.end());
-  int shared = 0;
-  for (absl::string_view w : set_a) shared += set_b.contains(w) ? 1 : 0;
-  const double jaccard =
-      static_cast<double>(shared) / (set_a.size() + set_b.size() - shared);
-  const bool same_head = wa.back() == wb.back();
-  return std::min(1.0, same_head ? 0.5 + 0.5 * jaccard : jaccard);
+double WordOverlap(const std::vector<std::string>& words_a,
+                   absl::string_view head_a,
+                   const std::vector<std::string>& words_b,
+                   absl::string_view head_b) {
+  if (words_a.empty() || words_b.empty()) return 0;
+  std::vector<std::string> shared;
+  std::set_intersection(words_a.begin(), words_a.end(), words_b.begin(),
+                        words_b.end(), std::back_inserter(shared));
+  const double jaccard = static_cast<double>(shared.size()) /
+                         (words_a.size() + words_b.size() - shared.size());
+  return std::min(1.0, head_a == head_b ? 0.5 + 0.5 * jaccard : jaccard);
 }
 
 double Cosine(const std::vector<float>& a, const std::vector<float>& b) {
@@ -42,11 +37,22 @@ ScoreEstimator::ScoreEstimator(const TextEmbedder& embedder,
                                ScoreEstimatorOptions options)
     : embedder_(embedder), options_(options) {}
 
-std::vector<float> ScoreEstimator::EmbedText(absl::string_view text) const {
+ScoreEstimator::TextFeatures ScoreEstimator::Features(
+    absl::string_view text) const {
+  TextFeatures features;
   absl::StatusOr<std::vector<std::vector<float>>> vectors =
       embedder_.Embed({std::string(text)});
-  if (!vectors.ok() || vectors->empty()) return {};
-  return std::move((*vectors)[0]);
+  if (vectors.ok() && !vectors->empty())
+    features.embedding = std::move((*vectors)[0]);
+  for (absl::string_view word : absl::StrSplit(text, ' ', absl::SkipEmpty())) {
+    features.words.emplace_back(word);
+  }
+  if (!features.words.empty()) features.head = features.words.back();
+  std::sort(features.words.begin(), features.words.end());
+  features.words.erase(
+      std::unique(features.words.begin(), features.words.end()),
+      features.words.end());
+  return features;
 }
 
 void ScoreEstimator::Build(const std::vector<CachedRating>& ratings) {
@@ -57,19 +63,18 @@ void ScoreEstimator::Build(const std::vector<CachedRating>& ratings) {
         rating.component, static_cast<int>(index.components.size()));
     if (inserted) {
       index.components.push_back(rating.component);
-      index.embeddings.push_back(EmbedText(rating.component));
+      index.features.push_back(Features(rating.component));
     }
     index.scores[rating.concept_text].try_emplace(
         it->second, ConceptScoreTable::RatingToScore(rating.rating));
   }
 }
 
-double ScoreEstimator::Similarity(absl::string_view a,
-                                  const std::vector<float>& a_embedding,
-                                  absl::string_view b,
-                                  const std::vector<float>& b_embedding) const {
-  return std::clamp(
-      std::max(Cosine(a_embedding, b_embedding), WordOverlap(a, b)), 0.0, 1.0);
+double ScoreEstimator::Similarity(const TextFeatures& a,
+                                  const TextFeatures& b) {
+  return std::clamp(std::max(Cosine(a.embedding, b.embedding),
+                             WordOverlap(a.words, a.head, b.words, b.head)),
+                    0.0, 1.0);
 }
 
 ScoreEstimate ScoreEstimator::Estimate(
@@ -98,13 +103,11 @@ ScoreEstimate ScoreEstimator::Estimate(
   }
   estimate.score = count > 0 ? mean / count : 0.5;
 
-  const std::vector<float> query = EmbedText(component);
+  const TextFeatures query = Features(component);
   std::vector<EstimateNeighbour> candidates;
   for (const auto& [component_id, score] : scores) {
     if (component_id == excluded) continue;
-    const double similarity =
-        Similarity(component, query, index.components[component_id],
-                   index.embeddings[component_id]);
+    const double similarity = Similarity(query, index.features[component_id]);
     if (similarity >= options_.min_similarity) {
       candidates.push_back({index.components[component_id], similarity, score});
     }

@@ -64,20 +64,24 @@ class ScoreEstimator {
   };
   Evaluation EvaluateLeaveOneComponentOut() const;
 
-  // Similarity of two normalized component texts, in [0, 1].
-  double Similarity(absl::string_view a, const std::vector<float>& a_embedding,
-                    absl::string_view b,
-                    const std::vector<float>& b_embedding) const;
-
  private:
+  // What similarity needs of a component text, computed once per text.
+  struct TextFeatures {
+    std::vector<float> embedding;
+    std::vector<std::string> words;  // distinct, sorted
+    std::string head;                // the last word
+  };
+  TextFeatures Features(absl::string_view text) const;
+  // In [0, 1]: the larger of the embeddings' cosine and the word overlap.
+  static double Similarity(const TextFeatures& a, const TextFeatures& b);
+
   struct TypeIndex {
     std::vector<std::string> components;
-    std::vector<std::vector<float>> embeddings;
+    std::vector<TextFeatures> features;
     absl::flat_hash_map<std::string, int> component_index;
     // concept -> component index -> score
     absl::flat_hash_map<std::string, absl::flat_hash_map<int, double>> scores;
   };
-  std::vector<float> EmbedText(absl::string_view text) const;
 
   const TextEmbedder& embedder_;
   ScoreEstimatorOptions options_;

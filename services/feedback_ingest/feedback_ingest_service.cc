@@ -6,6 +6,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/api/grpc_status.h"
 #include "common/api/proto_conversion.h"
 #include "common/core/dataset_loader.h"
 #include "common/util/fnv_hash.h"
@@ -13,15 +14,16 @@
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
-namespace {
-
-grpc::Status ToGrpc(const absl::Status& status) {
-  if (status.ok()) return grpc::Status::OK;
-  return {static_cast<grpc::StatusCode>(status.code()),
-          std::string(status.message())};
+absl::StatusOr<FeedbackStore::WriteResult>
+FeedbackIngestService::WriteAndScheduleRetrain(FeedbackStore::WriteJob job) {
+  const std::string user_id = job.user_id;
+  absl::StatusOr<FeedbackStore::WriteResult> result =
+      store_->Write(std::move(job));
+  if (result.ok() && result->retrain_generation > 0) {
+    scheduler_->Notify(user_id, result->retrain_generation);
+  }
+  return result;
 }
-
-}  // namespace
 
 FeedbackIngestService::FeedbackIngestService(
     FeedbackStore* store, RetrainScheduler* scheduler,
@@ -32,25 +34,22 @@ grpc::Status FeedbackIngestService::SubmitFeedback(
     grpc::ServerContext* /*context*/, const v1::SubmitFeedbackRequest* request,
     v1::SubmitFeedbackResponse* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   absl::StatusOr<Vocabulary> vocabulary =
       store_->GetVocabulary(request->user_id());
-  if (!vocabulary.ok()) return ToGrpc(vocabulary.status());
+  if (!vocabulary.ok()) return ToGrpcStatus(vocabulary.status());
   v1::SubmitFeedbackRequest canonical;
   if (absl::Status s = ValidateFeedback(*request, *vocabulary, &canonical);
       !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   FeedbackStore::WriteJob job;
   job.user_id = request->user_id();
   job.submissions.push_back(std::move(canonical));
   absl::StatusOr<FeedbackStore::WriteResult> result =
-      store_->Write(std::move(job));
-  if (!result.ok()) return ToGrpc(result.status());
-  if (result->retrain_generation > 0) {
-    scheduler_->Notify(request->user_id(), result->retrain_generation);
-  }
+      WriteAndScheduleRetrain(std::move(job));
+  if (!result.ok()) return ToGrpcStatus(result.status());
   response->set_feedback_id(result->submissions.front().feedback_id);
   response->set_duplicate(result->submissions.front().duplicate);
   return grpc::Status::OK;
@@ -60,7 +59,7 @@ grpc::Status FeedbackIngestService::ListFeedback(
     grpc::ServerContext* /*context*/, const v1::ListFeedbackRequest* request,
     v1::ListFeedbackResponse* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   int page_size = request->page_size() == 0 ? 100 : request->page_size();
   if (page_size < 1 || page_size > 1000) {
@@ -74,7 +73,7 @@ grpc::Status FeedbackIngestService::ListFeedback(
   }
   absl::StatusOr<std::vector<v1::Feedback>> page =
       store_->List(request->user_id(), after, page_size + 1);
-  if (!page.ok()) return ToGrpc(page.status());
+  if (!page.ok()) return ToGrpcStatus(page.status());
   const bool more = static_cast<int>(page->size()) > page_size;
   if (more) page->resize(page_size);
   for (v1::Feedback& record : *page)
@@ -90,15 +89,15 @@ grpc::Status FeedbackIngestService::GetFeedback(
     grpc::ServerContext* /*context*/, const v1::GetFeedbackRequest* request,
     v1::Feedback* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id");
       !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   absl::StatusOr<v1::Feedback> record =
       store_->Get(request->user_id(), request->feedback_id());
-  if (!record.ok()) return ToGrpc(record.status());
+  if (!record.ok()) return ToGrpcStatus(record.status());
   *response = std::move(*record);
   return grpc::Status::OK;
 }
@@ -107,15 +106,15 @@ grpc::Status FeedbackIngestService::DeleteFeedback(
     grpc::ServerContext* /*context*/, const v1::DeleteFeedbackRequest* request,
     v1::DeleteFeedbackResponse* /*response*/) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id");
       !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   absl::StatusOr<int64_t> generation =
       store_->Delete(request->user_id(), request->feedback_id());
-  if (!generation.ok()) return ToGrpc(generation.status());
+  if (!generation.ok()) return ToGrpcStatus(generation.status());
   scheduler_->Notify(request->user_id(), *generation);
   return grpc::Status::OK;
 }
@@ -124,11 +123,11 @@ grpc::Status FeedbackIngestService::DeleteUser(
     grpc::ServerContext* /*context*/, const v1::DeleteUserRequest* request,
     v1::DeleteUserResponse* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   absl::StatusOr<FeedbackStore::DeletedUser> deleted =
       store_->DeleteUser(request->user_id());
-  if (!deleted.ok()) return ToGrpc(deleted.status());
+  if (!deleted.ok()) return ToGrpcStatus(deleted.status());
   response->set_feedback_deleted(deleted->feedback_deleted);
   // Delete the model now if personalization is reachable; otherwise the
   // queued retrain (of a user with no feedback) removes it later.
@@ -152,7 +151,7 @@ grpc::Status FeedbackIngestService::AddConcept(
     grpc::ServerContext* /*context*/, const v1::AddConceptRequest* request,
     v1::Vocabulary* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   if (!ComponentTypeFromProto(request->definition().component_type()).ok()) {
     return {grpc::StatusCode::INVALID_ARGUMENT,
@@ -170,11 +169,8 @@ grpc::Status FeedbackIngestService::AddConcept(
   job.add_concepts.back().set_concept_text(
       std::string(absl::StripAsciiWhitespace(text)));
   absl::StatusOr<FeedbackStore::WriteResult> result =
-      store_->Write(std::move(job));
-  if (!result.ok()) return ToGrpc(result.status());
-  if (result->retrain_generation > 0) {
-    scheduler_->Notify(request->user_id(), result->retrain_generation);
-  }
+      WriteAndScheduleRetrain(std::move(job));
+  if (!result.ok()) return ToGrpcStatus(result.status());
   *response = VocabularyToProto(result->vocabulary);
   return grpc::Status::OK;
 }
@@ -183,11 +179,11 @@ grpc::Status FeedbackIngestService::GetVocabulary(
     grpc::ServerContext* /*context*/, const v1::GetVocabularyRequest* request,
     v1::Vocabulary* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   absl::StatusOr<Vocabulary> vocabulary =
       store_->GetVocabulary(request->user_id());
-  if (!vocabulary.ok()) return ToGrpc(vocabulary.status());
+  if (!vocabulary.ok()) return ToGrpcStatus(vocabulary.status());
   *response = VocabularyToProto(*vocabulary);
   return grpc::Status::OK;
 }
@@ -196,7 +192,7 @@ grpc::Status FeedbackIngestService::ImportPersona(
     grpc::ServerContext* /*context*/, const v1::ImportPersonaRequest* request,
     v1::ImportPersonaResponse* response) {
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpc(s);
+    return ToGrpcStatus(s);
   }
   if (request->max_tasks() < 0 || request->skip_tasks() < 0) {
     return {grpc::StatusCode::INVALID_ARGUMENT,
@@ -224,7 +220,7 @@ grpc::Status FeedbackIngestService::ImportPersona(
   }
   absl::StatusOr<Vocabulary> current =
       store_->GetVocabulary(request->user_id());
-  if (!current.ok()) return ToGrpc(current.status());
+  if (!current.ok()) return ToGrpcStatus(current.status());
   const Vocabulary& vocabulary =
       replacement.has_value() ? *replacement : *current;
 
@@ -256,11 +252,8 @@ grpc::Status FeedbackIngestService::ImportPersona(
     job.submissions.push_back(std::move(canonical));
   }
   absl::StatusOr<FeedbackStore::WriteResult> result =
-      store_->Write(std::move(job));
-  if (!result.ok()) return ToGrpc(result.status());
-  if (result->retrain_generation > 0) {
-    scheduler_->Notify(request->user_id(), result->retrain_generation);
-  }
+      WriteAndScheduleRetrain(std::move(job));
+  if (!result.ok()) return ToGrpcStatus(result.status());
   for (const FeedbackStore::SubmitResult& stored : result->submissions) {
     if (!stored.duplicate) response->set_imported(response->imported() + 1);
     response->add_feedback_ids(stored.feedback_id);

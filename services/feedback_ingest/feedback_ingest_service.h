@@ -45,6 +45,10 @@ class FeedbackIngestService final : public v1::FeedbackIngest::Service {
                              v1::ImportPersonaResponse* response) override;
 
  private:
+  // Commits the job and, if it changed anything, queues the user's retrain.
+  absl::StatusOr<FeedbackStore::WriteResult> WriteAndScheduleRetrain(
+      FeedbackStore::WriteJob job);
+
   FeedbackStore* store_;
   RetrainScheduler* scheduler_;
   v1::Personalization::StubInterface* personalization_;

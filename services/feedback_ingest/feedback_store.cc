@@ -384,16 +384,6 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
   return deleted;
 }
 
-int64_t FeedbackStore::CountFeedback(const std::string& user_id) {
-  absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> count =
-      database_->Prepare("SELECT count(*) FROM feedback WHERE user_id = ?1");
-  if (!count.ok()) return 0;
-  count->Bind(1, user_id);
-  absl::StatusOr<bool> row = count->Step();
-  return row.ok() && *row ? count->ColumnInt(0) : 0;
-}
-
 absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>
 FeedbackStore::PendingRetrains() {
   absl::MutexLock lock(&database_mutex_);

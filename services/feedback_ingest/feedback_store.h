@@ -73,7 +73,6 @@ class FeedbackStore {
   };
   // Feedback and vocabulary; queues a retrain (which removes the model).
   absl::StatusOr<DeletedUser> DeleteUser(const std::string& user_id);
-  int64_t CountFeedback(const std::string& user_id);
 
   // The outbox: users whose model must be retrained, with a generation that
   // grows with every change, so a retrain that started before a change does

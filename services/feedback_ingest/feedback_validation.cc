@@ -28,27 +28,11 @@ absl::Status CheckText(const std::string& text, absl::string_view field,
 // The vocabulary's spelling of `concept_text` for `type`, or empty.
 std::string FindConcept(const Vocabulary& vocabulary, ComponentType type,
                         absl::string_view concept_text) {
-  const std::string wanted = NormalizeText(concept_text);
-  for (const std::string& known : vocabulary.ConceptsOf(type)) {
-    if (NormalizeText(known) == wanted) return known;
-  }
-  return "";
+  const int index = vocabulary.ConceptIndex(type, concept_text);
+  return index < 0 ? "" : vocabulary.ConceptsOf(type)[index];
 }
 
 }  // namespace
-
-absl::Status ValidateId(const std::string& id, absl::string_view field) {
-  if (id.empty()) return Invalid(field, "must not be empty");
-  if (id.size() > kMaxIdBytes) {
-    return Invalid(field, absl::StrCat("at most ", kMaxIdBytes, " bytes"));
-  }
-  for (char c : id) {
-    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
-      return Invalid(field, "must not contain control characters");
-    }
-  }
-  return absl::OkStatus();
-}
 
 Vocabulary WithNewConcepts(const Vocabulary& vocabulary,
                            const v1::SubmitFeedbackRequest& request) {
@@ -153,13 +137,7 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
     for (int c = 0; c < preference.conditions_size(); ++c) {
       const std::string condition(
           absl::StripAsciiWhitespace(preference.conditions(c)));
-      int found = -1;
-      for (size_t s = 0; s < extended.state_variables.size(); ++s) {
-        if (NormalizeText(extended.state_variables[s]) ==
-            NormalizeText(condition)) {
-          found = static_cast<int>(s);
-        }
-      }
+      const int found = extended.StateIndex(condition);
       if (found < 0) {
         return Invalid(
             absl::StrCat(field, ".conditions[", c, "]"),

@@ -2,20 +2,16 @@
 #define TAACO_SERVICES_FEEDBACK_INGEST_FEEDBACK_VALIDATION_H_
 
 #include "absl/status/status.h"
+#include "common/api/request_validation.h"
 #include "common/core/task_types.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 
 namespace taaco {
 
-inline constexpr size_t kMaxIdBytes = 256;
 inline constexpr size_t kMaxTextBytes = 1024;
 inline constexpr int kMaxPreferenceLevels = 16;
 inline constexpr int kMaxComponentsPerType = 32;
 inline constexpr int kMaxNamedPairs = 64;
-
-// Checks a user id or request id: non-empty, at most kMaxIdBytes, no control
-// characters. `field` names it in the error.
-absl::Status ValidateId(const std::string& id, absl::string_view field);
 
 // Checks a submission against the user's current vocabulary: a known
 // adaptation at every level; non-empty action and activity; at least one

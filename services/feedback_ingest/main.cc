@@ -4,6 +4,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "common/api/grpc_status.h"
 #include "common/core/dataset_loader.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
@@ -68,11 +69,8 @@ int main(int argc, char** argv) {
         taaco::v1::TrainRequest request;
         request.set_user_id(user_id);
         taaco::v1::TrainResponse response;
-        const grpc::Status status =
-            personalization->Train(&context, request, &response);
-        if (status.ok()) return absl::OkStatus();
-        return absl::Status(static_cast<absl::StatusCode>(status.error_code()),
-                            status.error_message());
+        return taaco::FromGrpcStatus(
+            personalization->Train(&context, request, &response));
       },
       options);
   if (absl::Status status = scheduler.Start(); !status.ok()) {

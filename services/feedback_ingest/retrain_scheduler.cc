@@ -51,11 +51,6 @@ void RetrainScheduler::Notify(const std::string& user_id, int64_t generation) {
   }
 }
 
-int RetrainScheduler::pending() const {
-  absl::MutexLock lock(&mutex_);
-  return static_cast<int>(pending_.size());
-}
-
 void RetrainScheduler::Loop() {
   while (true) {
     std::vector<std::pair<std::string, int64_t>> due;
@@ -78,7 +73,6 @@ void RetrainScheduler::Loop() {
       auto it = pending_.find(user);
       if (it == pending_.end()) continue;
       if (status.ok()) {
-        sent_.fetch_add(1);
         // Clear the outbox only up to what this request covered.
         if (absl::Status cleared = store_->CompleteRetrain(user, generation);
             !cleared.ok()) {
@@ -92,7 +86,6 @@ void RetrainScheduler::Loop() {
           it->second.backoff = options_.initial_retry;
         }
       } else {
-        failed_.fetch_add(1);
         Pending& entry = it->second;
         entry.not_before = absl::Now() + entry.backoff;
         entry.backoff = std::min(options_.max_retry, entry.backoff * 2);

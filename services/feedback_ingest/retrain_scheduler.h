@@ -1,7 +1,6 @@
 #ifndef TAACO_SERVICES_FEEDBACK_INGEST_RETRAIN_SCHEDULER_H_
 #define TAACO_SERVICES_FEEDBACK_INGEST_RETRAIN_SCHEDULER_H_
 
-#include <atomic>
 #include <functional>
 #include <string>
 #include <thread>
@@ -43,10 +42,6 @@ class RetrainScheduler {
   // Records that `user_id` changed (the outbox already holds `generation`).
   void Notify(const std::string& user_id, int64_t generation);
 
-  int64_t sent() const { return sent_.load(); }
-  int64_t failed_attempts() const { return failed_.load(); }
-  int pending() const;
-
  private:
   struct Pending {
     int64_t generation = 0;
@@ -63,8 +58,6 @@ class RetrainScheduler {
   mutable absl::Mutex mutex_;
   absl::flat_hash_map<std::string, Pending> pending_ ABSL_GUARDED_BY(mutex_);
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
-  std::atomic<int64_t> sent_{0};
-  std::atomic<int64_t> failed_{0};
   std::thread thread_;
 };
 

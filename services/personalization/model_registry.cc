@@ -30,7 +30,6 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
   auto serving = std::make_shared<ServingModel>();
   serving->model = std::move(*model);
   serving->meta = (*record)->meta;
-  loads_.fetch_add(1);
   absl::MutexLock lock(&mutex_);
   auto it = entries_.find(user_id);
   // A retrain may have installed a newer version meanwhile.
@@ -70,11 +69,6 @@ void ModelRegistry::Remove(const std::string& user_id) {
   if (it == entries_.end()) return;
   recency_.erase(it->second.position);
   entries_.erase(it);
-}
-
-size_t ModelRegistry::resident() const {
-  absl::MutexLock lock(&mutex_);
-  return entries_.size();
 }
 
 }  // namespace taaco

@@ -35,9 +35,6 @@ class ModelRegistry {
                std::shared_ptr<const ServingModel> model);
   void Remove(const std::string& user_id);
 
-  size_t resident() const;
-  int64_t loads() const { return loads_.load(); }
-
  private:
   struct Entry {
     std::shared_ptr<const ServingModel> model;
@@ -52,7 +49,6 @@ class ModelRegistry {
   mutable absl::Mutex mutex_;
   std::list<std::string> recency_ ABSL_GUARDED_BY(mutex_);  // most recent first
   absl::flat_hash_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mutex_);
-  std::atomic<int64_t> loads_{0};
 };
 
 }  // namespace taaco

@@ -6,7 +6,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
+#include "common/api/grpc_status.h"
 #include "common/api/proto_conversion.h"
+#include "common/api/request_validation.h"
 #include "common/core/datapoint_expansion.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
@@ -15,20 +17,12 @@
 namespace taaco {
 namespace {
 
-grpc::Status ToGrpc(const absl::Status& status) {
-  if (status.ok()) return grpc::Status::OK;
-  return {static_cast<grpc::StatusCode>(status.code()),
-          std::string(status.message())};
-}
-
 grpc::Status Invalid(const std::string& message) {
   return {grpc::StatusCode::INVALID_ARGUMENT, message};
 }
 
 grpc::Status CheckUserId(const std::string& user_id) {
-  if (user_id.empty()) return Invalid("user_id: must not be empty");
-  if (user_id.size() > 256) return Invalid("user_id: at most 256 bytes");
-  return grpc::Status::OK;
+  return ToGrpcStatus(ValidateId(user_id, "user_id"));
 }
 
 grpc::Status CheckTask(const v1::Task& task, const std::string& prefix) {
@@ -81,9 +75,9 @@ absl::Status FromGrpc(const grpc::Status& status, absl::string_view what) {
   // Any transport-level failure of a dependency is "try again later".
   const bool down = status.error_code() == grpc::StatusCode::UNAVAILABLE ||
                     status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
-  return absl::Status(down ? absl::StatusCode::kUnavailable
-                           : static_cast<absl::StatusCode>(status.error_code()),
-                      absl::StrCat(what, ": ", status.error_message()));
+  const absl::Status converted = FromGrpcStatus(status);
+  return absl::Status(down ? absl::StatusCode::kUnavailable : converted.code(),
+                      absl::StrCat(what, ": ", converted.message()));
 }
 
 }  // namespace
@@ -169,10 +163,9 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   absl::flat_hash_set<std::string> seen;
   for (const TaskFeedback& task : tasks) {
     for (ConceptPair& pair : (*model)->RequiredScores(task.task)) {
-      const std::string key = absl::StrCat(static_cast<int>(pair.type), "\x1f",
-                                           NormalizeText(pair.item), "\x1f",
-                                           NormalizeText(pair.concept_text));
-      if (seen.insert(key).second) pairs.push_back(std::move(pair));
+      if (seen.insert(ScoreFetcher::Key(pair)).second) {
+        pairs.push_back(std::move(pair));
+      }
     }
   }
   absl::StatusOr<ScoreFetcher::Scores> scores =
@@ -241,31 +234,27 @@ grpc::Status PersonalizationService::PredictOne(
   std::vector<bool> given(state.size(), false);
   for (int i = 0; i < state_proto.variables_size(); ++i) {
     const v1::StateVariable& variable = state_proto.variables(i);
-    const std::string name = NormalizeText(variable.name());
-    int index = -1;
-    for (size_t s = 0; s < vocabulary.state_variables.size(); ++s) {
-      if (NormalizeText(vocabulary.state_variables[s]) == name)
-        index = static_cast<int>(s);
-    }
-    const std::string field =
-        absl::StrCat(prefix, "state.variables[", i, "].name");
+    const int index = vocabulary.StateIndex(variable.name());
+    auto field = [&] {
+      return absl::StrCat(prefix, "state.variables[", i, "].name");
+    };
     if (index < 0) {
       return Invalid(
-          absl::StrCat(field, ": \"", variable.name(),
+          absl::StrCat(field(), ": \"", variable.name(),
                        "\" is not one of this user's state variables (",
                        absl::StrJoin(vocabulary.state_variables, ", "), ")"));
     }
-    if (given[index]) return Invalid(absl::StrCat(field, ": listed twice"));
+    if (given[index]) return Invalid(absl::StrCat(field(), ": listed twice"));
     given[index] = true;
     state[index] = variable.value() ? StateValue::kTrue : StateValue::kFalse;
   }
   const Task task = TaskFromProto(task_proto);
   absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.Fetch(
       model.RequiredScores(task), options_.predict_cache_only);
-  if (!scores.ok()) return ToGrpc(scores.status());
+  if (!scores.ok()) return ToGrpcStatus(scores.status());
   absl::StatusOr<Prediction> prediction =
       model.Predict(task, state, scores->table, num_explanations);
-  if (!prediction.ok()) return ToGrpc(prediction.status());
+  if (!prediction.ok()) return ToGrpcStatus(prediction.status());
 
   response->set_adaptation(AdaptationToProto(prediction->adaptation));
   for (int c = 0; c < kNumAdaptations; ++c) {
@@ -307,7 +296,7 @@ grpc::Status PersonalizationService::PredictNow(
   }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request.user_id());
-  if (!serving.ok()) return ToGrpc(serving.status());
+  if (!serving.ok()) return ToGrpcStatus(serving.status());
   return PredictOne(**serving, request.task(), request.state(),
                     std::max(1, request.num_explanations()), "", response);
 }
@@ -334,7 +323,7 @@ grpc::Status PersonalizationService::PredictBatch(
   }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request->user_id());
-  if (!serving.ok()) return ToGrpc(serving.status());
+  if (!serving.ok()) return ToGrpcStatus(serving.status());
   for (int i = 0; i < request->items_size(); ++i) {
     v1::PredictResponse* one = response->add_responses();
     if (grpc::Status s = PredictOne(**serving, request->items(i).task(),
@@ -357,7 +346,7 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* /*context*/,
       training_.Schedule(request->user_id());
   if (request->wait()) {
     absl::StatusOr<v1::TrainResponse> result = waiter->Wait();
-    if (!result.ok()) return ToGrpc(result.status());
+    if (!result.ok()) return ToGrpcStatus(result.status());
     *response = *std::move(result);
     return grpc::Status::OK;
   }
@@ -382,7 +371,7 @@ grpc::Status PersonalizationService::GetModelInfo(
   if (!serving.ok()) {
     if (serving.status().code() == absl::StatusCode::kNotFound)
       return grpc::Status::OK;
-    return ToGrpc(serving.status());
+    return ToGrpcStatus(serving.status());
   }
   const ModelMeta& meta = (*serving)->meta;
   response->set_model_version(meta.version);
@@ -402,7 +391,7 @@ grpc::Status PersonalizationService::DeleteModel(
     v1::DeleteModelResponse* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   absl::StatusOr<int> deleted = store_->DeleteAll(request->user_id());
-  if (!deleted.ok()) return ToGrpc(deleted.status());
+  if (!deleted.ok()) return ToGrpcStatus(deleted.status());
   registry_.Remove(request->user_id());
   response->set_versions_deleted(*deleted);
   return grpc::Status::OK;

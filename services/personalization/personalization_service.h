@@ -65,8 +65,6 @@ class PersonalizationService final
   // Trains now on the calling thread (TrainingQueue runs this).
   absl::StatusOr<v1::TrainResponse> TrainUser(const std::string& user_id);
 
-  ModelRegistry& registry() { return registry_; }
-
  private:
   absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
       const std::string& user_id);

@@ -33,7 +33,6 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
       }
     }
   }
-  local_hits_.fetch_add(static_cast<int64_t>(pairs.size() - remote.size()));
   if (remote.empty()) return out;
   constexpr size_t kBatch = 1024;  // concept-scoring's per-call limit
   for (size_t begin = 0; begin < remote.size(); begin += kBatch) {

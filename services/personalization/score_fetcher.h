@@ -34,19 +34,17 @@ class ScoreFetcher {
   absl::StatusOr<Scores> Fetch(const std::vector<ConceptPair>& pairs,
                                bool cache_only);
 
-  int64_t local_hits() const { return local_hits_.load(); }
+  // The identity of a pair: type and normalized texts.
+  static std::string Key(const ConceptPair& pair);
 
  private:
   absl::Status FetchRemote(const std::vector<const ConceptPair*>& pairs,
                            bool cache_only, Scores& out);
-  static std::string Key(const ConceptPair& pair);
-
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;
   size_t max_local_entries_;
   absl::Mutex mutex_;
   absl::flat_hash_map<std::string, double> local_ ABSL_GUARDED_BY(mutex_);
-  std::atomic<int64_t> local_hits_{0};
 };
 
 }  // namespace taaco

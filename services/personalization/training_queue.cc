@@ -72,7 +72,6 @@ void TrainingQueue::Run(const std::string& user_id) {
     served.swap(state.waiting);
   }
   const absl::StatusOr<v1::TrainResponse> result = train_(user_id);
-  runs_.fetch_add(1);
   for (const std::shared_ptr<Waiter>& waiter : served) {
     waiter->result_ = result;
     waiter->done_.Notify();

@@ -50,7 +50,6 @@ class TrainingQueue {
   std::shared_ptr<Waiter> Schedule(const std::string& user_id);
 
   bool InProgress(const std::string& user_id) const;
-  int64_t runs() const { return runs_.load(); }
 
  private:
   struct UserState {
@@ -72,7 +71,6 @@ class TrainingQueue {
   mutable absl::Mutex mutex_;
   absl::flat_hash_map<std::string, UserState> users_ ABSL_GUARDED_BY(mutex_);
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
-  std::atomic<int64_t> runs_{0};
   std::thread retry_thread_;
   WorkerPool pool_;  // last: drains before the rest is destroyed
 };

@@ -1,18 +1,18 @@
 // Each service binary starts on a free loopback port, reports SERVING through
 // the standard health service, lists its services through server reflection
-// (a client generated from gRPC's own reflection.proto), answers methods, and
+// (taaco-grpc-call's reflection client), answers methods, and
 // shuts down cleanly on SIGTERM.
 #include <set>
 
 #include "absl/time/clock.h"
 #include "common/testing/service_process.h"
 #include "grpc/health/v1/health.grpc.pb.h"
-#include "grpc/reflection/v1alpha/reflection.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
+#include "tools/grpc_call/reflection_client.h"
 
 namespace taaco {
 namespace {
@@ -27,56 +27,28 @@ void PrintTo(const BinaryCase& c, std::ostream* out) { *out << c.binary; }
 
 class ServiceBinaryTest : public ::testing::TestWithParam<BinaryCase> {};
 
-std::set<std::string> ListServices(
-    const std::shared_ptr<grpc::Channel>& channel) {
-  auto stub = grpc::reflection::v1alpha::ServerReflection::NewStub(channel);
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::seconds(5));
-  auto stream = stub->ServerReflectionInfo(&context);
-  grpc::reflection::v1alpha::ServerReflectionRequest request;
-  request.set_list_services("");
-  EXPECT_TRUE(stream->Write(request));
-  stream->WritesDone();
-  grpc::reflection::v1alpha::ServerReflectionResponse response;
-  std::set<std::string> names;
-  while (stream->Read(&response)) {
-    for (const auto& service : response.list_services_response().service()) {
-      names.insert(service.name());
-    }
-  }
-  EXPECT_TRUE(stream->Finish().ok());
-  return names;
+// Service names through server reflection (the grpcurl-style client).
+std::set<std::string> ListServices(const std::string& address) {
+  absl::StatusOr<std::vector<std::string>> services =
+      ReflectionClient(address).ListServices();
+  EXPECT_TRUE(services.ok()) << services.status();
+  if (!services.ok()) return {};
+  return {services->begin(), services->end()};
 }
 
 // The method names reflection knows for a service, via its file descriptor.
-std::set<std::string> ListMethods(const std::shared_ptr<grpc::Channel>& channel,
+std::set<std::string> ListMethods(const std::string& address,
                                   const std::string& service) {
-  auto stub = grpc::reflection::v1alpha::ServerReflection::NewStub(channel);
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::seconds(5));
-  auto stream = stub->ServerReflectionInfo(&context);
-  grpc::reflection::v1alpha::ServerReflectionRequest request;
-  request.set_file_containing_symbol(service);
-  EXPECT_TRUE(stream->Write(request));
-  stream->WritesDone();
-  grpc::reflection::v1alpha::ServerReflectionResponse response;
-  std::set<std::string> methods;
-  const std::string short_name = service.substr(service.rfind('.') + 1);
-  while (stream->Read(&response)) {
-    for (const std::string& bytes :
-         response.file_descriptor_response().file_descriptor_proto()) {
-      google::protobuf::FileDescriptorProto file;
-      EXPECT_TRUE(file.ParseFromString(bytes));
-      for (const auto& s : file.service()) {
-        if (s.name() != short_name) continue;
-        for (const auto& m : s.method()) methods.insert(m.name());
-      }
-    }
+  absl::StatusOr<std::vector<std::string>> methods =
+      ReflectionClient(address).DescribeService(service);
+  EXPECT_TRUE(methods.ok()) << methods.status();
+  std::set<std::string> names;
+  if (!methods.ok()) return names;
+  // "Name(Request) returns (Response)"
+  for (const std::string& method : *methods) {
+    names.insert(method.substr(0, method.find('(')));
   }
-  EXPECT_TRUE(stream->Finish().ok());
-  return methods;
+  return names;
 }
 
 TEST_P(ServiceBinaryTest, HealthReflectionAndCleanShutdown) {
@@ -107,11 +79,12 @@ TEST_P(ServiceBinaryTest, HealthReflectionAndCleanShutdown) {
               grpc::StatusCode::NOT_FOUND);
   }
 
-  const std::set<std::string> services = ListServices(channel);
+  const std::set<std::string> services = ListServices((*process)->address());
   EXPECT_TRUE(services.count(c.service)) << c.service;
   EXPECT_TRUE(services.count("grpc.health.v1.Health"));
   EXPECT_TRUE(services.count("grpc.reflection.v1alpha.ServerReflection"));
-  const std::set<std::string> methods = ListMethods(channel, c.service);
+  const std::set<std::string> methods =
+      ListMethods((*process)->address(), c.service);
   for (const std::string& method : c.methods) {
     EXPECT_TRUE(methods.count(method)) << c.service << "/" << method;
   }

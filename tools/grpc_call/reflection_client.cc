@@ -25,25 +25,36 @@ ReflectionClient::ReflectionClient(const std::string& address)
     : channel_(
           grpc::CreateChannel(address, grpc::InsecureChannelCredentials())) {}
 
-absl::StatusOr<std::vector<std::string>> ReflectionClient::ListServices() {
+absl::StatusOr<std::vector<grpc::reflection::v1alpha::ServerReflectionResponse>>
+ReflectionClient::Ask(const reflection::ServerReflectionRequest& request) {
   auto stub = reflection::ServerReflection::NewStub(channel_);
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() +
                        std::chrono::seconds(10));
   auto stream = stub->ServerReflectionInfo(&context);
-  reflection::ServerReflectionRequest request;
-  request.set_list_services("");
   stream->Write(request);
   stream->WritesDone();
+  std::vector<reflection::ServerReflectionResponse> responses;
   reflection::ServerReflectionResponse response;
+  while (stream->Read(&response)) responses.push_back(response);
+  if (grpc::Status status = stream->Finish(); !status.ok()) {
+    return FromGrpc(status);
+  }
+  return responses;
+}
+
+absl::StatusOr<std::vector<std::string>> ReflectionClient::ListServices() {
+  reflection::ServerReflectionRequest request;
+  request.set_list_services("");
+  absl::StatusOr<std::vector<reflection::ServerReflectionResponse>> responses =
+      Ask(request);
+  if (!responses.ok()) return responses.status();
   std::vector<std::string> services;
-  while (stream->Read(&response)) {
+  for (const reflection::ServerReflectionResponse& response : *responses) {
     for (const auto& service : response.list_services_response().service()) {
       services.push_back(service.name());
     }
   }
-  if (grpc::Status status = stream->Finish(); !status.ok())
-    return FromGrpc(status);
   return services;
 }
 
@@ -52,17 +63,12 @@ absl::Status ReflectionClient::LoadSymbol(const std::string& symbol) {
   google::protobuf::FileDescriptorProto known;
   if (database_.FindFileContainingSymbol(symbol, &known))
     return absl::OkStatus();
-  auto stub = reflection::ServerReflection::NewStub(channel_);
-  grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::seconds(10));
-  auto stream = stub->ServerReflectionInfo(&context);
   reflection::ServerReflectionRequest request;
   request.set_file_containing_symbol(symbol);
-  stream->Write(request);
-  stream->WritesDone();
-  reflection::ServerReflectionResponse response;
-  while (stream->Read(&response)) {
+  absl::StatusOr<std::vector<reflection::ServerReflectionResponse>> responses =
+      Ask(request);
+  if (!responses.ok()) return responses.status();
+  for (const reflection::ServerReflectionResponse& response : *responses) {
     if (response.has_error_response()) {
       return absl::NotFoundError(absl::StrCat(
           symbol, ": ", response.error_response().error_message()));
@@ -78,8 +84,6 @@ absl::Status ReflectionClient::LoadSymbol(const std::string& symbol) {
         database_.Add(file);
     }
   }
-  if (grpc::Status status = stream->Finish(); !status.ok())
-    return FromGrpc(status);
   if (!database_.FindFileContainingSymbol(symbol, &known)) {
     return absl::NotFoundError(
         absl::StrCat("the server does not describe ", symbol));

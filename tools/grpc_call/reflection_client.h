@@ -9,6 +9,7 @@
 #include "google/protobuf/descriptor.h"
 #include "google/protobuf/descriptor_database.h"
 #include "google/protobuf/dynamic_message.h"
+#include "grpc/reflection/v1alpha/reflection.pb.h"
 #include "grpcpp/grpcpp.h"
 
 namespace taaco {
@@ -35,6 +36,10 @@ class ReflectionClient {
                                    double timeout_seconds = 30);
 
  private:
+  // One reflection exchange: the request, every response, the final status.
+  absl::StatusOr<
+      std::vector<grpc::reflection::v1alpha::ServerReflectionResponse>>
+  Ask(const grpc::reflection::v1alpha::ServerReflectionRequest& request);
   // Loads the file defining `symbol` (and its dependencies) into the pool.
   absl::Status LoadSymbol(const std::string& symbol);
 
