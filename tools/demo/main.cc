@@ -4,7 +4,6 @@
 // world states. Prints every answer with its explanation, and the accuracy.
 #include <chrono>
 #include <cstdio>
-#include <map>
 #include <string>
 #include <thread>
 
@@ -67,19 +66,10 @@ bool WaitHealthy(const std::string& label, const std::string& address,
   return false;
 }
 
-const char* AdaptationText(v1::Adaptation adaptation) {
-  switch (adaptation) {
-    case v1::ADAPTATION_DO_NOW:
-      return "do now";
-    case v1::ADAPTATION_DO_LATER:
-      return "do later";
-    case v1::ADAPTATION_REMIND:
-      return "remind";
-    case v1::ADAPTATION_NO_ACTION:
-      return "no action";
-    default:
-      return "?";
-  }
+// The core library's name of an adaptation ("do_now"), "?" if unset.
+std::string AdaptationText(v1::Adaptation adaptation) {
+  absl::StatusOr<Adaptation> core = AdaptationFromProto(adaptation);
+  return core.ok() ? std::string(AdaptationName(*core)) : "?";
 }
 
 int Fail(const std::string& what, const grpc::Status& status) {
@@ -245,14 +235,12 @@ int main(int argc, char** argv) {
   int correct = 0;
   int explained = 0;
   int with_explanation = 0;
-  std::map<std::string, int> by_adaptation;
   for (int i = 0; i < predictions.responses_size(); ++i) {
     const Datapoint& datapoint = (*datapoints)[i];
     const v1::PredictResponse& answer = predictions.responses(i);
     const bool right =
         answer.adaptation() == AdaptationToProto(datapoint.label);
     correct += right ? 1 : 0;
-    ++by_adaptation[AdaptationText(answer.adaptation())];
     if (datapoint.HasExplanation() && answer.explanations_size() > 0) {
       ++with_explanation;
       const v1::Explanation& top = answer.explanations(0);
@@ -282,10 +270,10 @@ int main(int argc, char** argv) {
                                      : absl::StrJoin(true_facts, ", ").c_str());
       std::printf(
           "  robot: %-9s p=%.2f   person wants: %-9s %s\n",
-          AdaptationText(answer.adaptation()),
+          AdaptationText(answer.adaptation()).c_str(),
           answer.probabilities(static_cast<int>(answer.adaptation()) - 1)
               .probability(),
-          AdaptationText(AdaptationToProto(datapoint.label)),
+          AdaptationText(AdaptationToProto(datapoint.label)).c_str(),
           right ? "ok" : "WRONG");
       for (const v1::Explanation& explanation : answer.explanations()) {
         std::printf("    because %s  (p=%.2f)\n",
