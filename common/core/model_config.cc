@@ -11,13 +11,17 @@ namespace taaco {
 ModelConfig ModelConfig::Default() {
   // The member initializers are the default, chosen with taaco-eval on
   // personas A-D (README): feed-forward 128 and 100 epochs at lr 1e-3 train
-  // 40 tasks in about a second; state augmentation is what makes the model
-  // robust to the irrelevant facts of a complete world state.
+  // 40 tasks in a few seconds; state augmentation, true-only state values
+  // and a third layer are what make the model robust to the irrelevant
+  // facts of a complete world state.
   return ModelConfig{};
 }
 
 ModelConfig ModelConfig::Paper() {
   ModelConfig config;
+  config.layers = 2;
+  config.heads = 2;
+  config.state_true_only = false;
   config.ff_width = 2048;
   config.max_epochs = 1700;
   config.learning_rate = 1e-4;
@@ -35,6 +39,7 @@ std::string ModelConfig::ToString() const {
       " learning_rate=", learning_rate, " batch_size=", batch_size,
       " explanation_weight=", explanation_weight,
       " state_augmentation=", state_augmentation,
+      " state_true_only=", state_true_only ? 1 : 0,
       " early_stop_patience=", early_stop_patience,
       " cosine_decay=", cosine_decay ? 1 : 0, " seed=", seed);
 }
@@ -79,7 +84,10 @@ absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(
       ok = absl::SimpleAtod(value, &config.explanation_weight);
     else if (key == "state_augmentation")
       ok = absl::SimpleAtod(value, &config.state_augmentation);
-    else if (key == "early_stop_patience")
+    else if (key == "state_true_only") {
+      ok = absl::SimpleAtoi(value, &flag);
+      config.state_true_only = flag != 0;
+    } else if (key == "early_stop_patience")
       ok = absl::SimpleAtoi(value, &config.early_stop_patience);
     else if (key == "cosine_decay") {
       ok = absl::SimpleAtoi(value, &flag);

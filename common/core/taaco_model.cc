@@ -166,8 +166,7 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::Featurize(
   sample.first_state_token = static_cast<int>(sample.tokens.size());
   for (size_t j = 0; j < num_states; ++j) {
     sample.tokens.push_back({nn::TokenKind::kState, nn::kStateTypeSlot, 0,
-                             static_cast<int>(j),
-                             static_cast<float>(static_cast<int>(state[j]))});
+                             static_cast<int>(j), StateTokenValue(state[j])});
     sample.origins.push_back({nn::TokenKind::kState, ComponentType::kAction, "",
                               -1, static_cast<int>(j)});
   }
@@ -309,7 +308,7 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
           Sample& sample = batch_samples.back();
           for (size_t j = 0; j < state.size(); ++j) {
             sample.tokens[sample.first_state_token + j].value =
-                static_cast<float>(static_cast<int>(state[j]));
+                StateTokenValue(state[j]);
           }
         }
       }
@@ -390,8 +389,18 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   prediction.adaptation = static_cast<Adaptation>(best);
 
   const auto& attention = output.out_attention[0];
-  std::vector<int> candidates(sample->tokens.size() - 1);
-  std::iota(candidates.begin(), candidates.end(), 1);
+  // A fact that does not hold explains nothing ("because the user is
+  // asleep" while they are awake), so only true state facts compete.
+  std::vector<int> candidates;
+  candidates.reserve(sample->tokens.size());
+  for (int t = 1; t < static_cast<int>(sample->tokens.size()); ++t) {
+    const TokenOrigin& origin = sample->origins[t];
+    if (origin.kind == nn::TokenKind::kState &&
+        state[origin.state_index] != StateValue::kTrue) {
+      continue;
+    }
+    candidates.push_back(t);
+  }
   const int k =
       std::clamp(num_explanations, 0, static_cast<int>(candidates.size()));
   std::partial_sort(candidates.begin(), candidates.begin() + k,

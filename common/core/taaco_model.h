@@ -68,7 +68,8 @@ class TaacoModel {
       const std::vector<Datapoint>& datapoints, const ConceptScoreTable& scores,
       const std::vector<StateConflict>& conflicts = DefaultStateConflicts());
 
-  // The adaptation and the top `num_explanations` explanations for a task in
+  // The adaptation and the top `num_explanations` explanations (concept
+  // tokens and state facts that are true) for a task in
   // a world state (one value per vocabulary state variable).
   absl::StatusOr<Prediction> Predict(const Task& task,
                                      const std::vector<StateValue>& state,
@@ -128,6 +129,10 @@ class TaacoModel {
   absl::Status InitTextTable(const TextEmbedder& embedder);
   int ConceptRow(ComponentType type, int concept_index) const {
     return concept_row_offset_[static_cast<int>(type)] + concept_index;
+  }
+  float StateTokenValue(StateValue value) const {
+    if (config_.state_true_only) return value == StateValue::kTrue ? 1.f : 0.f;
+    return static_cast<float>(static_cast<int>(value));
   }
   std::vector<int> ExplanationPositions(const Sample& sample,
                                         const Datapoint& datapoint,

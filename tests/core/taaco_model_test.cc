@@ -76,6 +76,33 @@ TEST_F(TaacoModelTest, OverfitsAndExplainsWithTheRightToken) {
   }
 }
 
+TEST_F(TaacoModelTest, ExplanationsNeverNameAFactThatDoesNotHold) {
+  auto model = Trained(OverfitConfig());
+  const size_t num_states = user_.vocabulary.state_variables.size();
+  for (const Datapoint& point : points_) {
+    // Every token ranked: only the true facts may appear among them.
+    std::vector<StateValue> all_false(num_states, StateValue::kFalse);
+    auto none = model->Predict(point.task, all_false, user_.scores, 1000);
+    ASSERT_TRUE(none.ok()) << none.status();
+    ASSERT_FALSE(none->explanations.empty());
+    for (const ExplanationItem& item : none->explanations) {
+      EXPECT_FALSE(item.is_state) << item.sentence;
+    }
+    std::vector<StateValue> one_true = all_false;
+    one_true[0] = StateValue::kTrue;
+    auto one = model->Predict(point.task, one_true, user_.scores, 1000);
+    ASSERT_TRUE(one.ok()) << one.status();
+    int state_items = 0;
+    for (const ExplanationItem& item : one->explanations) {
+      if (!item.is_state) continue;
+      ++state_items;
+      EXPECT_EQ(item.state_variable, user_.vocabulary.state_variables[0]);
+    }
+    EXPECT_EQ(state_items, 1);
+    EXPECT_EQ(one->explanations.size(), none->explanations.size() + 1);
+  }
+}
+
 TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 20;
