@@ -456,7 +456,10 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
   std::unique_ptr<TaacoModel> model(new TaacoModel());
   absl::StatusOr<std::string> config_text = reader->GetString();
   if (!config_text.ok()) return config_text.status();
-  absl::StatusOr<ModelConfig> config = ModelConfig::Parse(*config_text);
+  // Blobs written before state_true_only existed were trained on signed
+  // state values; the written keys override this.
+  absl::StatusOr<ModelConfig> config =
+      ModelConfig::Parse("state_true_only=0 " + *config_text);
   if (!config.ok()) return config.status();
   model->config_ = *config;
   for (ComponentType type : kAllComponentTypes) {
