@@ -68,9 +68,9 @@ class TaacoModel {
       const std::vector<Datapoint>& datapoints, const ConceptScoreTable& scores,
       const std::vector<StateConflict>& conflicts = DefaultStateConflicts());
 
-  // The adaptation and the top `num_explanations` explanations (concept
-  // tokens and state facts that are true) for a task in
-  // a world state (one value per vocabulary state variable).
+  // The adaptation and the top `num_explanations` explanations (among the
+  // concept tokens and the true state facts) for a task in a world state
+  // (one value per vocabulary state variable).
   absl::StatusOr<Prediction> Predict(const Task& task,
                                      const std::vector<StateValue>& state,
                                      const ConceptScoreTable& scores,

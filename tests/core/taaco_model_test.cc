@@ -103,6 +103,30 @@ TEST_F(TaacoModelTest, ExplanationsNeverNameAFactThatDoesNotHold) {
   }
 }
 
+TEST_F(TaacoModelTest, TrueOnlyValuesMakeFalseAndUnknownTheSame) {
+  const size_t num_states = user_.vocabulary.state_variables.size();
+  const std::vector<StateValue> all_false(num_states, StateValue::kFalse);
+  const std::vector<StateValue> all_unknown(num_states, StateValue::kUnknown);
+  ModelConfig config = OverfitConfig();
+  config.max_epochs = 20;
+  for (bool true_only : {true, false}) {
+    config.state_true_only = true_only;
+    auto model = Trained(config);
+    int differing = 0;
+    for (const Datapoint& point : points_) {
+      auto a = model->Predict(point.task, all_false, user_.scores, 1);
+      auto b = model->Predict(point.task, all_unknown, user_.scores, 1);
+      ASSERT_TRUE(a.ok() && b.ok());
+      differing += a->probabilities != b->probabilities;
+    }
+    if (true_only) {
+      EXPECT_EQ(differing, 0);
+    } else {
+      EXPECT_GT(differing, 0);  // signed values tell them apart
+    }
+  }
+}
+
 TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 20;
