@@ -1,5 +1,9 @@
 #include "common/core/model_config.h"
 
+#include <cstdint>
+#include <string>
+#include <type_traits>
+#include <variant>
 #include <vector>
 
 #include "absl/strings/numbers.h"
@@ -31,17 +35,68 @@ ModelConfig ModelConfig::Paper() {
   return config;
 }
 
+namespace {
+
+// Every configuration field once, in the order ToString writes them; the
+// same table parses them back, so a new field cannot be written but not
+// read.
+using FieldMember = std::variant<int ModelConfig::*, double ModelConfig::*,
+                                 bool ModelConfig::*, uint64_t ModelConfig::*>;
+struct ConfigField {
+  const char* name;
+  FieldMember member;
+};
+const ConfigField kConfigFields[] = {
+    {"part_width", &ModelConfig::part_width},
+    {"heads", &ModelConfig::heads},
+    {"layers", &ModelConfig::layers},
+    {"ff_width", &ModelConfig::ff_width},
+    {"dropout", &ModelConfig::dropout},
+    {"use_concepts", &ModelConfig::use_concepts},
+    {"max_epochs", &ModelConfig::max_epochs},
+    {"learning_rate", &ModelConfig::learning_rate},
+    {"batch_size", &ModelConfig::batch_size},
+    {"explanation_weight", &ModelConfig::explanation_weight},
+    {"state_augmentation", &ModelConfig::state_augmentation},
+    {"state_true_only", &ModelConfig::state_true_only},
+    {"early_stop_patience", &ModelConfig::early_stop_patience},
+    {"cosine_decay", &ModelConfig::cosine_decay},
+    {"seed", &ModelConfig::seed},
+};
+
+// Booleans read and write as 0 / 1.
+bool ParseField(absl::string_view value, bool& out) {
+  int flag = 0;
+  if (!absl::SimpleAtoi(value, &flag)) return false;
+  out = flag != 0;
+  return true;
+}
+bool ParseField(absl::string_view value, double& out) {
+  return absl::SimpleAtod(value, &out);
+}
+template <typename Integer>
+bool ParseField(absl::string_view value, Integer& out) {
+  return absl::SimpleAtoi(value, &out);
+}
+
+}  // namespace
+
 std::string ModelConfig::ToString() const {
-  return absl::StrCat(
-      "part_width=", part_width, " heads=", heads, " layers=", layers,
-      " ff_width=", ff_width, " dropout=", dropout,
-      " use_concepts=", use_concepts ? 1 : 0, " max_epochs=", max_epochs,
-      " learning_rate=", learning_rate, " batch_size=", batch_size,
-      " explanation_weight=", explanation_weight,
-      " state_augmentation=", state_augmentation,
-      " state_true_only=", state_true_only ? 1 : 0,
-      " early_stop_patience=", early_stop_patience,
-      " cosine_decay=", cosine_decay ? 1 : 0, " seed=", seed);
+  std::string text;
+  for (const ConfigField& field : kConfigFields) {
+    std::visit(
+        [&](auto member) {
+          const auto& value = this->*member;
+          absl::StrAppend(&text, text.empty() ? "" : " ", field.name, "=");
+          if constexpr (std::is_same_v<std::decay_t<decltype(value)>, bool>) {
+            absl::StrAppend(&text, value ? 1 : 0);
+          } else {
+            absl::StrAppend(&text, value);
+          }
+        },
+        field.member);
+  }
+  return text;
 }
 
 absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
@@ -51,52 +106,25 @@ absl::StatusOr<ModelConfig> ModelConfig::Parse(const std::string& text) {
 absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(
     const std::string& text) const {
   ModelConfig config = *this;
-  for (absl::string_view field : absl::StrSplit(text, ' ', absl::SkipEmpty())) {
+  for (absl::string_view entry : absl::StrSplit(text, ' ', absl::SkipEmpty())) {
     std::vector<absl::string_view> kv =
-        absl::StrSplit(field, absl::MaxSplits('=', 1));
+        absl::StrSplit(entry, absl::MaxSplits('=', 1));
     if (kv.size() != 2) {
       return absl::InvalidArgumentError(
-          absl::StrCat("config: bad field ", field));
+          absl::StrCat("config: bad field ", entry));
     }
     const absl::string_view key = kv[0], value = kv[1];
-    bool ok = true;
-    int flag = 0;
-    if (key == "part_width")
-      ok = absl::SimpleAtoi(value, &config.part_width);
-    else if (key == "heads")
-      ok = absl::SimpleAtoi(value, &config.heads);
-    else if (key == "layers")
-      ok = absl::SimpleAtoi(value, &config.layers);
-    else if (key == "ff_width")
-      ok = absl::SimpleAtoi(value, &config.ff_width);
-    else if (key == "dropout")
-      ok = absl::SimpleAtod(value, &config.dropout);
-    else if (key == "use_concepts") {
-      ok = absl::SimpleAtoi(value, &flag);
-      config.use_concepts = flag != 0;
-    } else if (key == "max_epochs")
-      ok = absl::SimpleAtoi(value, &config.max_epochs);
-    else if (key == "learning_rate")
-      ok = absl::SimpleAtod(value, &config.learning_rate);
-    else if (key == "batch_size")
-      ok = absl::SimpleAtoi(value, &config.batch_size);
-    else if (key == "explanation_weight")
-      ok = absl::SimpleAtod(value, &config.explanation_weight);
-    else if (key == "state_augmentation")
-      ok = absl::SimpleAtod(value, &config.state_augmentation);
-    else if (key == "state_true_only") {
-      ok = absl::SimpleAtoi(value, &flag);
-      config.state_true_only = flag != 0;
-    } else if (key == "early_stop_patience")
-      ok = absl::SimpleAtoi(value, &config.early_stop_patience);
-    else if (key == "cosine_decay") {
-      ok = absl::SimpleAtoi(value, &flag);
-      config.cosine_decay = flag != 0;
-    } else if (key == "seed")
-      ok = absl::SimpleAtoi(value, &config.seed);
-    else
+    const ConfigField* field = nullptr;
+    for (const ConfigField& candidate : kConfigFields) {
+      if (key == candidate.name) field = &candidate;
+    }
+    if (field == nullptr) {
       return absl::InvalidArgumentError(
           absl::StrCat("config: unknown key ", key));
+    }
+    const bool ok = std::visit(
+        [&](auto member) { return ParseField(value, config.*member); },
+        field->member);
     if (!ok) {
       return absl::InvalidArgumentError(
           absl::StrCat("config: bad value for ", key));
