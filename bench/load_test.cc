@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
+#include <fstream>
 #include <random>
 
 #include "absl/flags/flag.h"
@@ -36,6 +37,9 @@ ABSL_FLAG(int, max_requests_per_level, 100000,
 ABSL_FLAG(std::vector<std::string>, concurrency,
           std::vector<std::string>({"1", "8", "64"}),
           "Predict concurrency levels");
+ABSL_FLAG(std::string, latencies_out, "",
+          "If set, each level's per-call latencies (ms) go to "
+          "<prefix><concurrency>.txt");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8,
           "Users receiving feedback in the feedback phase");
@@ -148,7 +152,7 @@ int Run() {
     std::unique_ptr<ModelStore> store = *ModelStore::Open(
         TaacoStack::DatabasePath(root, Service::kPersonalization));
     ModelRecord record;
-    record.blob = model->Serialize();
+    record.blob = *model->Serialize();
     record.meta.feedback_count = 40;
     record.meta.config = ModelConfig::Default().ToString();
     for (int u = 0; u < users; ++u) {
@@ -216,18 +220,28 @@ int Run() {
       "explanations)\n",
       users);
   std::printf(
-      "| concurrency | calls | failures | throughput /s | p50 ms | p99 ms |\n"
-      "|---|---|---|---|---|---|\n");
+      "| concurrency | calls | failures | throughput /s | p50 ms | p90 ms | "
+      "p99 "
+      "ms | p99.9 ms |\n"
+      "|---|---|---|---|---|---|---|---|\n");
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
     const int concurrency = std::stoi(level);
     LevelResult result = RunLevel<v1::PredictResponse>(
         concurrency, absl::GetFlag(FLAGS_seconds_per_level),
         absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
-    std::printf("| %d | %zu | %d | %.0f | %.3f | %.3f |\n", concurrency,
-                result.latencies_ms.size(), result.failures,
+    std::printf("| %d | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f |\n",
+                concurrency, result.latencies_ms.size(), result.failures,
                 result.latencies_ms.size() / result.seconds,
                 Percentile(result.latencies_ms, 0.5),
-                Percentile(result.latencies_ms, 0.99));
+                Percentile(result.latencies_ms, 0.9),
+                Percentile(result.latencies_ms, 0.99),
+                Percentile(result.latencies_ms, 0.999));
+    if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
+        !prefix.empty()) {
+      // In completion order, so that stalls show up as runs in time.
+      std::ofstream out(absl::StrCat(prefix, concurrency, ".txt"));
+      for (double ms : result.latencies_ms) out << ms << "\n";
+    }
   }
 
   // Feedback phase.

@@ -7,12 +7,14 @@ add_library(taaco_core STATIC
   dataset_loader.cc
   encoder_layer.cc
   hashed_ngram_embedder.cc
+  inference_network.cc
   layer_norm.cc
   linear.cc
   model_blob.cc
   model_config.cc
   multi_head_attention.cc
   row_l2_normalize.cc
+  small_gemm.cc
   taaco_model.cc
   taaco_network.cc
   task_types.cc

@@ -60,6 +60,7 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Create(
   shape.ff_width = config.ff_width;
   nn::Rng rng(config.seed);
   model->network_.Init(shape, rng);
+  model->PrepareForPrediction();
   return model;
 }
 
@@ -87,9 +88,10 @@ absl::Status TaacoModel::InitTextTable(const TextEmbedder& embedder) {
   return absl::OkStatus();
 }
 
-void TaacoModel::RefreshProjectedConcepts() {
+void TaacoModel::PrepareForPrediction() {
   if (concept_texts_.rows() > 0)
     network_.ProjectTexts(concept_texts_, projected_concepts_);
+  inference_ = std::make_unique<nn::InferenceNetwork>(network_);
 }
 
 std::vector<ConceptPair> TaacoModel::RequiredScores(const Task& task) const {
@@ -186,7 +188,7 @@ nn::NetworkBatch<float> TaacoModel::MakeBatch(
   batch.tokens.reserve(rows);
   batch.layout.num_rows = rows;
   const bool own_texts = !config_.use_concepts;
-  if (own_texts) text_storage.resize(own_rows, concept_texts_.cols());
+  if (own_texts) text_storage.resize(own_rows, network_.shape().text_dim);
   int own_offset = 0;
   for (const Sample* sample : samples) {
     batch.layout.offsets.push_back(static_cast<int>(batch.tokens.size()));
@@ -248,6 +250,10 @@ std::vector<int> TaacoModel::ExplanationPositions(const Sample& sample,
 absl::StatusOr<TrainingReport> TaacoModel::Train(
     const std::vector<Datapoint>& datapoints, const ConceptScoreTable& scores,
     const std::vector<StateConflict>& conflicts) {
+  if (predict_only_) {
+    return absl::FailedPreconditionError(
+        "a model loaded for prediction only cannot be trained");
+  }
   const auto start = std::chrono::steady_clock::now();
   TrainingReport report;
   report.datapoints = static_cast<int>(datapoints.size());
@@ -352,7 +358,7 @@ absl::StatusOr<TrainingReport> TaacoModel::Train(
     if (argmax == example.label) ++correct;
   }
   report.train_accuracy = double(correct) / examples.size();
-  RefreshProjectedConcepts();
+  PrepareForPrediction();
   report.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
           .count();
@@ -366,19 +372,33 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   if (!sample.ok()) return sample.status();
   nn::Matrix<float> text_storage;
   nn::NetworkBatch<float> batch = MakeBatch({&*sample}, 0, text_storage);
-  if (config_.use_concepts &&
-      projected_concepts_.rows() == concept_texts_.rows()) {
+  if (config_.use_concepts && projected_concepts_.rows() > 0) {
     batch.projected_texts = &projected_concepts_;
   }
-  nn::TaacoNetwork<float>::Output output;
-  network_.Forward(batch, 0.0, nullptr, output);
+  nn::InferenceNetwork::Output output;
+  if (inference_ != nullptr) {
+    nn::Matrix<float> embedded;
+    network_.Embed(batch, embedded);
+    inference_->Forward(embedded, output);
+  } else {
+    // The training network itself, in float (after network() handed out
+    // mutable weights, the packed copy may be stale).
+    nn::TaacoNetwork<float>::Output reference;
+    network_.Forward(batch, 0.0, nullptr, reference);
+    for (int c = 0; c < kNumAdaptations; ++c) {
+      output.logits[c] = reference.logits(0, c);
+    }
+    const nn::RowVector<float>& attention = reference.out_attention[0];
+    output.out_attention.assign(attention.data(),
+                                attention.data() + attention.size());
+  }
 
   Prediction prediction;
-  const auto logits = output.logits.row(0);
-  const float max_logit = logits.maxCoeff();
+  const auto& logits = output.logits;
+  const float max_logit = *std::max_element(logits.begin(), logits.end());
   double sum = 0;
   for (int c = 0; c < kNumAdaptations; ++c) {
-    prediction.probabilities[c] = std::exp(double(logits(c) - max_logit));
+    prediction.probabilities[c] = std::exp(double(logits[c] - max_logit));
     sum += prediction.probabilities[c];
   }
   int best = 0;
@@ -388,7 +408,7 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   }
   prediction.adaptation = static_cast<Adaptation>(best);
 
-  const auto& attention = output.out_attention[0];
+  const std::vector<float>& attention = output.out_attention;
   // A fact that does not hold explains nothing ("because the user is
   // asleep" while they are awake), so only true state facts compete.
   std::vector<int> candidates;
@@ -405,14 +425,14 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
       std::clamp(num_explanations, 0, static_cast<int>(candidates.size()));
   std::partial_sort(candidates.begin(), candidates.begin() + k,
                     candidates.end(), [&](int a, int b) {
-                      return attention(a) > attention(b) ||
-                             (attention(a) == attention(b) && a < b);
+                      return attention[a] > attention[b] ||
+                             (attention[a] == attention[b] && a < b);
                     });
   for (int i = 0; i < k; ++i) {
     const TokenOrigin& origin = sample->origins[candidates[i]];
     ExplanationItem item;
     item.probability =
-        nn::ExplanationProbability(double(attention(candidates[i])));
+        nn::ExplanationProbability(double(attention[candidates[i]]));
     if (origin.kind == nn::TokenKind::kState) {
       item.is_state = true;
       item.state_variable = vocabulary_.state_variables[origin.state_index];
@@ -431,7 +451,11 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   return prediction;
 }
 
-std::string TaacoModel::Serialize() const {
+absl::StatusOr<std::string> TaacoModel::Serialize() const {
+  if (predict_only_) {
+    return absl::FailedPreconditionError(
+        "a model loaded for prediction only has no float weights to save");
+  }
   ModelBlobWriter writer;
   writer.PutString(config_.ToString());
   for (ComponentType type : kAllComponentTypes) {
@@ -440,8 +464,7 @@ std::string TaacoModel::Serialize() const {
   writer.PutStringList(vocabulary_.state_variables);
   writer.PutString(embedder_name_);
   writer.PutMatrix("concept_texts", concept_texts_);
-  auto& network = const_cast<nn::TaacoNetwork<float>&>(network_);
-  const auto params = network.Params();
+  const auto params = network_.Params();
   writer.PutU64(params.size());
   for (const nn::Param<float>* param : params) {
     writer.PutMatrix(param->name, param->value);
@@ -450,7 +473,7 @@ std::string TaacoModel::Serialize() const {
 }
 
 absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
-    const std::string& bytes, const TextEmbedder* embedder) {
+    const std::string& bytes, const TextEmbedder* embedder, ModelUse use) {
   absl::StatusOr<ModelBlobReader> reader = ModelBlobReader::Open(bytes);
   if (!reader.ok()) return reader.status();
   std::unique_ptr<TaacoModel> model(new TaacoModel());
@@ -528,8 +551,26 @@ absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
   if (!reader->AtEnd()) {
     return absl::DataLossError("model blob: trailing bytes");
   }
-  model->RefreshProjectedConcepts();
+  model->PrepareForPrediction();
+  if (use == ModelUse::kPredictOnly) model->ReleaseTrainingState();
   return model;
+}
+
+void TaacoModel::ReleaseTrainingState() {
+  predict_only_ = true;
+  // Predict reads the packed encoder and the projected concept texts; the
+  // projection itself is still needed where items bring their own texts.
+  for (nn::Param<float>* param : network_.Params()) {
+    const bool projection =
+        absl::StartsWith(param->name, "embedding.concept_projector");
+    if (absl::StartsWith(param->name, "encoder.") ||
+        absl::StartsWith(param->name, "head.") ||
+        (projection && config_.use_concepts)) {
+      nn::Matrix<float>().swap(param->value);
+      nn::Matrix<float>().swap(param->grad);
+    }
+  }
+  if (config_.use_concepts) nn::Matrix<float>().swap(concept_texts_);
 }
 
 }  // namespace taaco

@@ -2,12 +2,14 @@
 #define TAACO_COMMON_CORE_TAACO_MODEL_H_
 
 #include <array>
+#include <cstdlib>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/status/statusor.h"
 #include "common/core/concept_score_table.h"
+#include "common/core/inference_network.h"
 #include "common/core/model_config.h"
 #include "common/core/network_batch.h"
 #include "common/core/taaco_network.h"
@@ -78,18 +80,31 @@ class TaacoModel {
 
   // Versioned, checksummed bytes holding config, vocabulary, concept
   // embeddings and weights. Load gives bit-identical predictions.
-  std::string Serialize() const;
+  // FAILED_PRECONDITION for a model loaded with ModelUse::kPredictOnly.
+  absl::StatusOr<std::string> Serialize() const;
+  // kPredictOnly keeps only what Predict reads (the packed half-float
+  // encoder, not the float weights): about 40 % of the memory, for a
+  // service holding thousands of users' models. Such a model cannot be
+  // trained or saved.
+  enum class ModelUse { kTrainAndPredict, kPredictOnly };
+  // Turns this model into a predict-only one (e.g. once it is saved).
+  void ReleaseTrainingState();
   // `embedder` is needed only for no-concepts models (item texts).
   static absl::StatusOr<std::unique_ptr<TaacoModel>> Deserialize(
-      const std::string& bytes, const TextEmbedder* embedder);
+      const std::string& bytes, const TextEmbedder* embedder,
+      ModelUse use = ModelUse::kTrainAndPredict);
 
   const ModelConfig& config() const { return config_; }
   const Vocabulary& vocabulary() const { return vocabulary_; }
   const std::string& embedder_name() const { return embedder_name_; }
   int64_t NumParameters() { return network_.NumParameters(); }
-  // Mutable access (tests) drops the cached concept projection.
+  // Mutable access (tests) drops the cached concept projection and the
+  // packed encoder: Predict then runs the float network itself. Not for
+  // predict-only models.
   nn::TaacoNetwork<float>& network() {
+    if (predict_only_) std::abort();
     projected_concepts_.resize(0, 0);
+    inference_.reset();
     for (nn::Param<float>* param : network_.Params()) {
       if (param->grad.size() != param->value.size()) {
         param->grad.setZero(param->value.rows(), param->value.cols());
@@ -145,10 +160,12 @@ class TaacoModel {
   nn::Matrix<float> concept_texts_;  // one row per vocabulary concept
   std::array<int, kNumComponentTypes> concept_row_offset_{};
   nn::TaacoNetwork<float> network_;
-  // concept_texts_ through the trained projection, for Predict; refreshed
-  // after training and loading.
+  // For Predict, rebuilt after training and loading: concept_texts_
+  // through the trained projection, and the network repacked.
   nn::Matrix<float> projected_concepts_;
-  void RefreshProjectedConcepts();
+  std::unique_ptr<nn::InferenceNetwork> inference_;
+  bool predict_only_ = false;
+  void PrepareForPrediction();
 };
 
 }  // namespace taaco

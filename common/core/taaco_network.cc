@@ -30,6 +30,21 @@ std::vector<Param<T>*> TaacoNetwork<T>::Params() {
 }
 
 template <typename T>
+std::vector<const Param<T>*> TaacoNetwork<T>::Params() const {
+  // Collecting only reads; the mutable overload hands out the same list.
+  const std::vector<Param<T>*> mutable_params =
+      const_cast<TaacoNetwork<T>*>(this)->Params();
+  return std::vector<const Param<T>*>(mutable_params.begin(),
+                                      mutable_params.end());
+}
+
+template <typename T>
+void TaacoNetwork<T>::Embed(const NetworkBatch<T>& batch, Matrix<T>& x) const {
+  typename TokenEmbedding<T>::Cache cache;
+  embedding_.Forward(batch, x, cache);
+}
+
+template <typename T>
 int64_t TaacoNetwork<T>::NumParameters() {
   int64_t total = 0;
   for (Param<T>* param : Params()) total += param->value.size();

@@ -48,6 +48,10 @@ class TaacoNetwork {
   void Forward(const NetworkBatch<T>& batch, double dropout, Rng* dropout_rng,
                Output& output) const;
 
+  // The embedded tokens of `batch` (the first layer's input), as Forward
+  // computes them. Thread-safe.
+  void Embed(const NetworkBatch<T>& batch, Matrix<T>& x) const;
+
   // See TokenEmbedding::ProjectTexts.
   void ProjectTexts(const Matrix<T>& texts, Matrix<T>& out) const {
     embedding_.ProjectTexts(texts, out);
@@ -64,6 +68,7 @@ class TaacoNetwork {
   LossBreakdown Loss(const NetworkBatch<T>& batch, double explanation_weight);
 
   std::vector<Param<T>*> Params();
+  std::vector<const Param<T>*> Params() const;
   const NetworkShape& shape() const { return shape_; }
   int64_t NumParameters();
 

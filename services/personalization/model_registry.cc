@@ -24,8 +24,8 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
   if (!record->has_value()) {
     return absl::NotFoundError(absl::StrCat("user ", user_id, " has no model"));
   }
-  absl::StatusOr<std::unique_ptr<TaacoModel>> model =
-      TaacoModel::Deserialize((*record)->blob, nullptr);
+  absl::StatusOr<std::unique_ptr<TaacoModel>> model = TaacoModel::Deserialize(
+      (*record)->blob, nullptr, TaacoModel::ModelUse::kPredictOnly);
   if (!model.ok()) return model.status();
   auto serving = std::make_shared<ServingModel>();
   serving->model = std::move(*model);

@@ -177,7 +177,11 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   if (!report.ok()) return report.status();
 
   ModelRecord record;
-  record.blob = (*model)->Serialize();
+  absl::StatusOr<std::string> blob = (*model)->Serialize();
+  if (!blob.ok()) return blob.status();
+  record.blob = *std::move(blob);
+  // From here on the model only answers Predict.
+  (*model)->ReleaseTrainingState();
   record.meta.feedback_count = static_cast<int>(tasks.size());
   record.meta.datapoints = report->datapoints;
   record.meta.train_loss = report->final_loss;

@@ -134,41 +134,82 @@ TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
   config.state_augmentation = 0.5;  // seeded rng too
   auto a = Trained(config);
   auto b = Trained(config);
-  EXPECT_EQ(a->Serialize(), b->Serialize());
+  EXPECT_EQ(*a->Serialize(), *b->Serialize());
   config.seed += 1;
   auto c = Trained(config);
-  EXPECT_NE(a->Serialize(), c->Serialize());
+  EXPECT_NE(*a->Serialize(), *c->Serialize());
 }
 
-TEST_F(TaacoModelTest, PrecomputedConceptProjectionChangesNoPrediction) {
+// Predict runs a packed, half-float copy of the encoder; network() makes it
+// fall back to the float training network and per-call concept projection.
+TEST_F(TaacoModelTest, PackedPredictionsMatchTheFloatNetwork) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 30;
   auto model = Trained(config);
-  std::vector<Prediction> cached;
+  std::vector<Prediction> packed;
   for (const Datapoint& point : points_) {
-    cached.push_back(*model->Predict(point.task, point.state, user_.scores));
+    packed.push_back(*model->Predict(point.task, point.state, user_.scores));
   }
-  model->network();  // drops the precomputed projection: computed per call
+  model->network();
+  int same_adaptation = 0;
   for (size_t i = 0; i < points_.size(); ++i) {
-    const Prediction fresh =
+    const Prediction reference =
         *model->Predict(points_[i].task, points_[i].state, user_.scores);
-    EXPECT_EQ(fresh.probabilities, cached[i].probabilities);
-    ASSERT_EQ(fresh.explanations.size(), cached[i].explanations.size());
-    for (size_t k = 0; k < fresh.explanations.size(); ++k) {
-      EXPECT_EQ(fresh.explanations[k].probability,
-                cached[i].explanations[k].probability);
+    for (int c = 0; c < kNumAdaptations; ++c) {
+      EXPECT_NEAR(packed[i].probabilities[c], reference.probabilities[c], 5e-3);
+    }
+    same_adaptation += packed[i].adaptation == reference.adaptation;
+    ASSERT_EQ(packed[i].explanations.size(), reference.explanations.size());
+    for (size_t k = 0; k < reference.explanations.size(); ++k) {
+      EXPECT_NEAR(packed[i].explanations[k].probability,
+                  reference.explanations[k].probability, 5e-3);
     }
   }
+  EXPECT_GE(same_adaptation, static_cast<int>(points_.size()) - 1);
+}
+
+TEST_F(TaacoModelTest, PredictOnlyModelsPredictTheSameAndRefuseToTrainOrSave) {
+  ModelConfig config = OverfitConfig();
+  config.max_epochs = 30;
+  auto model = Trained(config);
+  const std::string blob = *model->Serialize();
+  auto loaded = TaacoModel::Deserialize(blob, &embedder_,
+                                        TaacoModel::ModelUse::kPredictOnly);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  for (const Datapoint& point : points_) {
+    const Prediction full =
+        *model->Predict(point.task, point.state, user_.scores, 2);
+    const Prediction slim =
+        *(*loaded)->Predict(point.task, point.state, user_.scores, 2);
+    EXPECT_EQ(full.probabilities, slim.probabilities);
+    ASSERT_EQ(full.explanations.size(), slim.explanations.size());
+    for (size_t k = 0; k < full.explanations.size(); ++k) {
+      EXPECT_EQ(full.explanations[k].sentence, slim.explanations[k].sentence);
+    }
+  }
+  EXPECT_EQ((*loaded)->Serialize().status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ((*loaded)->Train(points_, user_.scores).status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  // A model that was trained here can be slimmed once it is saved.
+  model->ReleaseTrainingState();
+  EXPECT_EQ(model->Serialize().status().code(),
+            absl::StatusCode::kFailedPrecondition);
+  EXPECT_EQ(model->Predict(points_[0].task, points_[0].state, user_.scores, 2)
+                ->probabilities,
+            (*loaded)
+                ->Predict(points_[0].task, points_[0].state, user_.scores, 2)
+                ->probabilities);
 }
 
 TEST_F(TaacoModelTest, SerializationRoundTripIsBitIdentical) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 30;
   auto model = Trained(config);
-  const std::string blob = model->Serialize();
+  const std::string blob = *model->Serialize();
   auto loaded = TaacoModel::Deserialize(blob, &embedder_);
   ASSERT_TRUE(loaded.ok()) << loaded.status();
-  EXPECT_EQ((*loaded)->Serialize(), blob);
+  EXPECT_EQ(*(*loaded)->Serialize(), blob);
   EXPECT_EQ((*loaded)->config().ToString(), config.ToString());
   for (const Datapoint& point : points_) {
     auto before = model->Predict(point.task, point.state, user_.scores, 2);
@@ -191,7 +232,7 @@ TEST_F(TaacoModelTest, SerializationRoundTripIsBitIdentical) {
 TEST_F(TaacoModelTest, CorruptOrTruncatedBlobsFailCleanly) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 1;
-  const std::string blob = Trained(config)->Serialize();
+  const std::string blob = *Trained(config)->Serialize();
   std::string flipped = blob;
   flipped[blob.size() / 2] ^= 0x40;
   EXPECT_EQ(TaacoModel::Deserialize(flipped, &embedder_).status().code(),

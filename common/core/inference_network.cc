@@ -1,0 +1,178 @@
+#include "common/core/inference_network.h"
+
+#include <cmath>
+#include <string>
+
+#include "absl/container/flat_hash_map.h"
+
+namespace taaco::nn {
+namespace {
+
+std::vector<float> RowOf(const Matrix<float>& m) {
+  return std::vector<float>(m.data(), m.data() + m.size());
+}
+
+// y = LN(a + b) for one row of `width`.
+void AddAndNormalize(int width, const float* a, const float* b,
+                     const std::vector<float>& gain,
+                     const std::vector<float>& bias, float* y) {
+  Eigen::Map<Eigen::ArrayXf> out(y, width);
+  out = Eigen::Map<const Eigen::ArrayXf>(a, width) +
+        Eigen::Map<const Eigen::ArrayXf>(b, width);
+  const float mean = out.mean();
+  out -= mean;
+  const float inv_std = 1.f / std::sqrt(out.square().mean() + 1e-5f);
+  out = out * inv_std * Eigen::Map<const Eigen::ArrayXf>(gain.data(), width) +
+        Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
+}
+
+}  // namespace
+
+// Grown once per thread to the largest sample seen, then reused.
+struct InferenceNetwork::Scratch {
+  std::vector<float> layer_a, layer_b;  // layer inputs/outputs, ping-pong
+  std::vector<float> query, key_value, keys_transposed, scores, context;
+  std::vector<float> attention, x1, hidden, ff;
+  std::vector<float> head_hidden, logits;
+
+  static void Fit(std::vector<float>& buffer, size_t size) {
+    if (buffer.size() < size) buffer.resize(size);
+  }
+};
+
+InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network)
+    : width_(3 * network.shape().part_width), heads_(network.shape().heads) {
+  absl::flat_hash_map<std::string, const Matrix<float>*> params;
+  for (const Param<float>* param : network.Params()) {
+    params[param->name] = &param->value;
+  }
+  auto get = [&](const std::string& name) -> const Matrix<float>& {
+    return *params.at(name);
+  };
+  layers_.resize(network.shape().layers);
+  for (int l = 0; l < network.shape().layers; ++l) {
+    const std::string prefix = "encoder.layers." + std::to_string(l) + ".";
+    const std::string attention = prefix + "self_attn.";
+    Layer& layer = layers_[l];
+    layer.query = HalfWeights(get(attention + "q.weight"));
+    Matrix<float> key_value(2 * width_, width_);
+    key_value << get(attention + "k.weight"), get(attention + "v.weight");
+    layer.key_value = HalfWeights(key_value);
+    layer.output = HalfWeights(get(attention + "out.weight"));
+    layer.ff1 = HalfWeights(get(prefix + "linear1.weight"));
+    layer.ff2 = HalfWeights(get(prefix + "linear2.weight"));
+    layer.query_bias = RowOf(get(attention + "q.bias"));
+    layer.key_value_bias = RowOf(get(attention + "k.bias"));
+    const std::vector<float> value_bias = RowOf(get(attention + "v.bias"));
+    layer.key_value_bias.insert(layer.key_value_bias.end(), value_bias.begin(),
+                                value_bias.end());
+    layer.output_bias = RowOf(get(attention + "out.bias"));
+    layer.ff1_bias = RowOf(get(prefix + "linear1.bias"));
+    layer.ff2_bias = RowOf(get(prefix + "linear2.bias"));
+    layer.norm1_gain = RowOf(get(prefix + "norm1.weight"));
+    layer.norm1_bias = RowOf(get(prefix + "norm1.bias"));
+    layer.norm2_gain = RowOf(get(prefix + "norm2.weight"));
+    layer.norm2_bias = RowOf(get(prefix + "norm2.bias"));
+  }
+  head_hidden_ = HalfWeights(get("head.0.weight"));
+  head_hidden_bias_ = RowOf(get("head.0.bias"));
+  head_output_ = HalfWeights(get("head.2.weight"));
+  head_output_bias_ = RowOf(get("head.2.bias"));
+}
+
+void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
+                                const float* x, float* y, Scratch& s,
+                                float* out_attention) const {
+  const int d = width_;
+  const int head_width = d / heads_;
+  const float scale = 1.f / std::sqrt(static_cast<float>(head_width));
+  const int queries = out_only ? 1 : n;  // <OUT> is row 0
+  const int ff_width = layer.ff1.out();
+  Scratch::Fit(s.query, static_cast<size_t>(queries) * d);
+  Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
+  Scratch::Fit(s.keys_transposed, static_cast<size_t>(n) * d);
+  Scratch::Fit(s.scores, static_cast<size_t>(queries) * n);
+  Scratch::Fit(s.context, static_cast<size_t>(queries) * d);
+  Scratch::Fit(s.attention, static_cast<size_t>(queries) * d);
+  Scratch::Fit(s.x1, static_cast<size_t>(queries) * d);
+  Scratch::Fit(s.hidden, static_cast<size_t>(queries) * ff_width);
+  Scratch::Fit(s.ff, static_cast<size_t>(queries) * d);
+
+  MultiplyHalf(queries, x, d, layer.query, layer.query_bias.data(),
+               s.query.data(), d);
+  MultiplyHalf(n, x, d, layer.key_value, layer.key_value_bias.data(),
+               s.key_value.data(), 2 * d);
+  // Keys as columns, so that a query's scores are one product row.
+  for (int j = 0; j < n; ++j) {
+    const float* key = s.key_value.data() + static_cast<size_t>(j) * 2 * d;
+    for (int c = 0; c < d; ++c) s.keys_transposed[c * n + j] = key[c];
+  }
+  if (out_attention != nullptr)
+    std::fill(out_attention, out_attention + n, 0.f);
+  for (int h = 0; h < heads_; ++h) {
+    const int col = h * head_width;
+    MultiplyFloat(queries, head_width, n, s.query.data() + col, d,
+                  s.keys_transposed.data() + col * n, n, s.scores.data(), n);
+    for (int r = 0; r < queries; ++r) {
+      Eigen::Map<Eigen::ArrayXf> row(s.scores.data() + r * n, n);
+      row = ((row - row.maxCoeff()) * scale).exp();
+      row /= row.sum();
+    }
+    if (out_attention != nullptr) {
+      Eigen::Map<Eigen::ArrayXf>(out_attention, n) +=
+          Eigen::Map<const Eigen::ArrayXf>(s.scores.data(), n) / heads_;
+    }
+    MultiplyFloat(queries, n, head_width, s.scores.data(), n,
+                  s.key_value.data() + d + col, 2 * d, s.context.data() + col,
+                  d);
+  }
+  MultiplyHalf(queries, s.context.data(), d, layer.output,
+               layer.output_bias.data(), s.attention.data(), d);
+  for (int r = 0; r < queries; ++r) {
+    AddAndNormalize(d, x + r * d, s.attention.data() + r * d, layer.norm1_gain,
+                    layer.norm1_bias, s.x1.data() + r * d);
+  }
+  MultiplyHalf(queries, s.x1.data(), d, layer.ff1, layer.ff1_bias.data(),
+               s.hidden.data(), ff_width);
+  for (int i = 0; i < queries * ff_width; ++i) {
+    s.hidden[i] = std::max(s.hidden[i], 0.f);
+  }
+  MultiplyHalf(queries, s.hidden.data(), ff_width, layer.ff2,
+               layer.ff2_bias.data(), s.ff.data(), d);
+  for (int r = 0; r < queries; ++r) {
+    AddAndNormalize(d, s.x1.data() + r * d, s.ff.data() + r * d,
+                    layer.norm2_gain, layer.norm2_bias, y + r * d);
+  }
+}
+
+void InferenceNetwork::Forward(const Matrix<float>& x, Output& output) const {
+  thread_local Scratch scratch;
+  Scratch& s = scratch;
+  const int n = static_cast<int>(x.rows());
+  const int d = width_;
+  Scratch::Fit(s.layer_a, static_cast<size_t>(n) * d);
+  Scratch::Fit(s.layer_b, static_cast<size_t>(n) * d);
+  output.out_attention.assign(n, 0.f);
+  const float* input = x.data();
+  float* out = s.layer_a.data();
+  for (size_t l = 0; l < layers_.size(); ++l) {
+    const bool last = l + 1 == layers_.size();
+    RunLayer(layers_[l], n, last, input, out, s,
+             last ? output.out_attention.data() : nullptr);
+    input = out;
+    out = out == s.layer_a.data() ? s.layer_b.data() : s.layer_a.data();
+  }
+  // `input` now holds the last layer's <OUT> row.
+  Scratch::Fit(s.head_hidden, head_hidden_.out());
+  Scratch::Fit(s.logits, head_output_.stride());
+  MultiplyHalf(1, input, d, head_hidden_, head_hidden_bias_.data(),
+               s.head_hidden.data(), head_hidden_.out());
+  for (int i = 0; i < head_hidden_.out(); ++i) {
+    s.head_hidden[i] = std::max(s.head_hidden[i], 0.f);
+  }
+  MultiplyHalf(1, s.head_hidden.data(), head_hidden_.out(), head_output_,
+               head_output_bias_.data(), s.logits.data(), head_output_.out());
+  for (int c = 0; c < 4; ++c) output.logits[c] = s.logits[c];
+}
+
+}  // namespace taaco::nn
