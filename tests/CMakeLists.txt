@@ -14,6 +14,8 @@ endfunction()
 
 taaco_test(gradient_check_test SOURCES core/gradient_check_test.cc LIBS taaco_core)
 taaco_test(small_gemm_test SOURCES core/small_gemm_test.cc LIBS taaco_core)
+taaco_test(huge_page_arena_test SOURCES util/huge_page_arena_test.cc
+  LIBS taaco_util)
 add_library(taaco_test_support STATIC core/synthetic_user.cc)
 target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)

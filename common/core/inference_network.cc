@@ -91,7 +91,10 @@ void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
   Scratch::Fit(s.query, static_cast<size_t>(queries) * d);
   Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
   Scratch::Fit(s.keys_transposed, static_cast<size_t>(n) * d);
-  Scratch::Fit(s.scores, static_cast<size_t>(queries) * n);
+  // Score rows padded to whole vectors: the padding holds a huge negative
+  // score, so exp runs vectorized over the row and the padding adds 0.
+  const int padded = (n + 15) / 16 * 16;
+  Scratch::Fit(s.scores, static_cast<size_t>(queries) * padded);
   Scratch::Fit(s.context, static_cast<size_t>(queries) * d);
   Scratch::Fit(s.attention, static_cast<size_t>(queries) * d);
   Scratch::Fit(s.x1, static_cast<size_t>(queries) * d);
@@ -112,17 +115,22 @@ void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
   for (int h = 0; h < heads_; ++h) {
     const int col = h * head_width;
     MultiplyFloat(queries, head_width, n, s.query.data() + col, d,
-                  s.keys_transposed.data() + col * n, n, s.scores.data(), n);
+                  s.keys_transposed.data() + col * n, n, s.scores.data(),
+                  padded);
     for (int r = 0; r < queries; ++r) {
-      Eigen::Map<Eigen::ArrayXf> row(s.scores.data() + r * n, n);
-      row = ((row - row.maxCoeff()) * scale).exp();
+      float* scores = s.scores.data() + r * padded;
+      const float max_score =
+          Eigen::Map<const Eigen::ArrayXf>(scores, n).maxCoeff();
+      std::fill(scores + n, scores + padded, max_score - 1e30f);
+      Eigen::Map<Eigen::ArrayXf> row(scores, padded);
+      row = ((row - max_score) * scale).exp();
       row /= row.sum();
     }
     if (out_attention != nullptr) {
       Eigen::Map<Eigen::ArrayXf>(out_attention, n) +=
           Eigen::Map<const Eigen::ArrayXf>(s.scores.data(), n) / heads_;
     }
-    MultiplyFloat(queries, n, head_width, s.scores.data(), n,
+    MultiplyFloat(queries, n, head_width, s.scores.data(), padded,
                   s.key_value.data() + d + col, 2 * d, s.context.data() + col,
                   d);
   }

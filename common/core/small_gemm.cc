@@ -67,7 +67,7 @@ HalfWeights::HalfWeights(const Matrix<float>& weight)
     : in_(static_cast<int>(weight.cols())),
       out_(static_cast<int>(weight.rows())),
       stride_((out_ + 15) / 16 * 16),
-      data_(static_cast<size_t>(in_) * stride_, 0) {
+      data_(static_cast<size_t>(in_) * stride_) {
   for (int p = 0; p < in_; ++p) {
     for (int j = 0; j < out_; ++j) {
       data_[static_cast<size_t>(p) * stride_ + j] = FloatToHalf(weight(j, p));

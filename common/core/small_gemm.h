@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "common/core/nn_tensor.h"
+#include "common/util/huge_page_arena.h"
 
 namespace taaco::nn {
 
@@ -12,7 +13,8 @@ namespace taaco::nn {
 // IEEE half floats, for Predict: a serving model's weights are read from
 // memory once per prediction (there are too many models to stay in cache),
 // so halving their bytes shortens the matrix products that dominate it.
-// Rows are padded with zero columns to a multiple of 16.
+// Rows are padded with zero columns to a multiple of 16. The storage comes
+// from the HugePageArena.
 class HalfWeights {
  public:
   HalfWeights() = default;
@@ -28,7 +30,7 @@ class HalfWeights {
   int in_ = 0;
   int out_ = 0;
   int stride_ = 0;
-  std::vector<uint16_t> data_;
+  HugePageArray<uint16_t> data_;
 };
 
 uint16_t FloatToHalf(float value);

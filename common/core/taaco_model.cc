@@ -110,6 +110,15 @@ std::vector<ConceptPair> TaacoModel::RequiredScores(const Task& task) const {
 absl::StatusOr<TaacoModel::Sample> TaacoModel::Featurize(
     const Task& task, const std::vector<StateValue>& state,
     const ConceptScoreTable& scores) const {
+  return FeaturizeWith(
+      task, state,
+      [&](int /*pair_index*/, ComponentType type, const std::string& item,
+          const std::string& text) { return scores.Find(type, item, text); });
+}
+
+absl::StatusOr<TaacoModel::Sample> TaacoModel::FeaturizeWith(
+    const Task& task, const std::vector<StateValue>& state,
+    ScoreLookup scores) const {
   const size_t num_states = vocabulary_.state_variables.size();
   if (state.size() != num_states) {
     return absl::InvalidArgumentError(
@@ -120,11 +129,13 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::Featurize(
   sample.tokens.push_back({nn::TokenKind::kOut, 0, 0, 0, 0});
   sample.origins.push_back({});
   if (config_.use_concepts) {
+    int pair_index = 0;  // RequiredScores' order
     for (ComponentType type : kAllComponentTypes) {
       const auto& concepts = vocabulary_.ConceptsOf(type);
       for (const std::string& item : task.Items(type)) {
         for (size_t c = 0; c < concepts.size(); ++c) {
-          std::optional<double> score = scores.Find(type, item, concepts[c]);
+          std::optional<double> score =
+              scores(pair_index++, type, item, concepts[c]);
           if (!score.has_value()) {
             return absl::NotFoundError(
                 absl::StrCat("no concept score for (", ComponentTypeName(type),
@@ -370,8 +381,41 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
     const ConceptScoreTable& scores, int num_explanations) const {
   absl::StatusOr<Sample> sample = Featurize(task, state, scores);
   if (!sample.ok()) return sample.status();
+  return PredictSample(*sample, state, num_explanations);
+}
+
+absl::StatusOr<Prediction> TaacoModel::Predict(
+    const Task& task, const std::vector<StateValue>& state,
+    const std::vector<double>& pair_scores, int num_explanations) const {
+  const size_t expected = config_.use_concepts ? CountPairs(task) : 0;
+  if (pair_scores.size() != expected) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(pair_scores.size(), " pair scores for a task with ",
+                     expected, " concept pairs"));
+  }
+  absl::StatusOr<Sample> sample =
+      FeaturizeWith(task, state,
+                    [&](int pair_index, ComponentType, const std::string&,
+                        const std::string&) -> std::optional<double> {
+                      return pair_scores[pair_index];
+                    });
+  if (!sample.ok()) return sample.status();
+  return PredictSample(*sample, state, num_explanations);
+}
+
+size_t TaacoModel::CountPairs(const Task& task) const {
+  size_t count = 0;
+  for (ComponentType type : kAllComponentTypes) {
+    count += task.Items(type).size() * vocabulary_.ConceptsOf(type).size();
+  }
+  return count;
+}
+
+absl::StatusOr<Prediction> TaacoModel::PredictSample(
+    const Sample& sample, const std::vector<StateValue>& state,
+    int num_explanations) const {
   nn::Matrix<float> text_storage;
-  nn::NetworkBatch<float> batch = MakeBatch({&*sample}, 0, text_storage);
+  nn::NetworkBatch<float> batch = MakeBatch({&sample}, 0, text_storage);
   if (config_.use_concepts && projected_concepts_.rows() > 0) {
     batch.projected_texts = &projected_concepts_;
   }
@@ -412,9 +456,9 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
   // A fact that does not hold explains nothing ("because the user is
   // asleep" while they are awake), so only true state facts compete.
   std::vector<int> candidates;
-  candidates.reserve(sample->tokens.size());
-  for (int t = 1; t < static_cast<int>(sample->tokens.size()); ++t) {
-    const TokenOrigin& origin = sample->origins[t];
+  candidates.reserve(sample.tokens.size());
+  for (int t = 1; t < static_cast<int>(sample.tokens.size()); ++t) {
+    const TokenOrigin& origin = sample.origins[t];
     if (origin.kind == nn::TokenKind::kState &&
         state[origin.state_index] != StateValue::kTrue) {
       continue;
@@ -429,7 +473,7 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
                              (attention[a] == attention[b] && a < b);
                     });
   for (int i = 0; i < k; ++i) {
-    const TokenOrigin& origin = sample->origins[candidates[i]];
+    const TokenOrigin& origin = sample.origins[candidates[i]];
     ExplanationItem item;
     item.probability =
         nn::ExplanationProbability(double(attention[candidates[i]]));

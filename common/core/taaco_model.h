@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/functional/function_ref.h"
 #include "absl/status/statusor.h"
 #include "common/core/concept_score_table.h"
 #include "common/core/inference_network.h"
@@ -77,6 +78,13 @@ class TaacoModel {
                                      const std::vector<StateValue>& state,
                                      const ConceptScoreTable& scores,
                                      int num_explanations = 3) const;
+  // The same with the scores given by position, parallel to
+  // RequiredScores(task): what a service that fetched exactly those pairs
+  // holds, with no table to build and no texts to normalize again.
+  absl::StatusOr<Prediction> Predict(const Task& task,
+                                     const std::vector<StateValue>& state,
+                                     const std::vector<double>& pair_scores,
+                                     int num_explanations = 3) const;
 
   // Versioned, checksummed bytes holding config, vocabulary, concept
   // embeddings and weights. Load gives bit-identical predictions.
@@ -141,6 +149,16 @@ class TaacoModel {
 
  private:
   TaacoModel() = default;
+  using ScoreLookup = absl::FunctionRef<std::optional<double>(
+      int pair_index, ComponentType type, const std::string& item,
+      const std::string& concept_text)>;
+  absl::StatusOr<Sample> FeaturizeWith(const Task& task,
+                                       const std::vector<StateValue>& state,
+                                       ScoreLookup scores) const;
+  size_t CountPairs(const Task& task) const;
+  absl::StatusOr<Prediction> PredictSample(const Sample& sample,
+                                           const std::vector<StateValue>& state,
+                                           int num_explanations) const;
   absl::Status InitTextTable(const TextEmbedder& embedder);
   int ConceptRow(ComponentType type, int concept_index) const {
     return concept_row_offset_[static_cast<int>(type)] + concept_index;

@@ -5,7 +5,9 @@ add_library(taaco_util STATIC
   data_dir.cc
   allocator_tuning.cc
   worker_pool.cc
-  fnv_hash.cc)
+  fnv_hash.cc
+  huge_page_arena.cc)
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC
-  absl::status absl::statusor absl::strings absl::time absl::synchronization)
+  absl::status absl::statusor absl::strings absl::time absl::synchronization
+  absl::flat_hash_map)

@@ -173,7 +173,7 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   if (!scores.ok()) return scores.status();
 
   absl::StatusOr<TrainingReport> report =
-      (*model)->Train(*datapoints, scores->table);
+      (*model)->Train(*datapoints, scores->Table(pairs));
   if (!report.ok()) return report.status();
 
   ModelRecord record;
@@ -257,7 +257,7 @@ grpc::Status PersonalizationService::PredictOne(
       model.RequiredScores(task), options_.predict_cache_only);
   if (!scores.ok()) return ToGrpcStatus(scores.status());
   absl::StatusOr<Prediction> prediction =
-      model.Predict(task, state, scores->table, num_explanations);
+      model.Predict(task, state, scores->in_order, num_explanations);
   if (!prediction.ok()) return ToGrpcStatus(prediction.status());
 
   response->set_adaptation(AdaptationToProto(prediction->adaptation));

@@ -18,28 +18,37 @@ std::string ScoreFetcher::Key(const ConceptPair& pair) {
                       NormalizeText(pair.concept_text));
 }
 
+ConceptScoreTable ScoreFetcher::Scores::Table(
+    const std::vector<ConceptPair>& pairs) const {
+  ConceptScoreTable table;
+  for (size_t i = 0; i < pairs.size() && i < in_order.size(); ++i) {
+    table.Set(pairs[i].type, pairs[i].item, pairs[i].concept_text, in_order[i]);
+  }
+  return table;
+}
+
 absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
     const std::vector<ConceptPair>& pairs, bool cache_only) {
   Scores out;
-  std::vector<const ConceptPair*> remote;
+  out.in_order.assign(pairs.size(), 0.0);
+  std::vector<size_t> remote;
   {
     absl::ReaderMutexLock lock(&mutex_);
-    for (const ConceptPair& pair : pairs) {
-      auto it = local_.find(Key(pair));
+    for (size_t i = 0; i < pairs.size(); ++i) {
+      auto it = local_.find(Key(pairs[i]));
       if (it != local_.end()) {
-        out.table.Set(pair.type, pair.item, pair.concept_text, it->second);
+        out.in_order[i] = it->second;
       } else {
-        remote.push_back(&pair);
+        remote.push_back(i);
       }
     }
   }
-  if (remote.empty()) return out;
   constexpr size_t kBatch = 1024;  // concept-scoring's per-call limit
   for (size_t begin = 0; begin < remote.size(); begin += kBatch) {
-    const std::vector<const ConceptPair*> chunk(
+    const std::vector<size_t> chunk(
         remote.begin() + begin,
         remote.begin() + std::min(remote.size(), begin + kBatch));
-    if (absl::Status status = FetchRemote(chunk, cache_only, out);
+    if (absl::Status status = FetchRemote(pairs, chunk, cache_only, out);
         !status.ok()) {
       return status;
     }
@@ -47,16 +56,17 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   return out;
 }
 
-absl::Status ScoreFetcher::FetchRemote(
-    const std::vector<const ConceptPair*>& pairs, bool cache_only,
-    Scores& out) {
+absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
+                                       const std::vector<size_t>& indices,
+                                       bool cache_only, Scores& out) {
   v1::ScoreRequest request;
   request.set_cache_only(cache_only);
-  for (const ConceptPair* pair : pairs) {
+  for (size_t index : indices) {
+    const ConceptPair& pair = pairs[index];
     v1::ScoreQuery* query = request.add_queries();
-    query->set_component_type(ComponentTypeToProto(pair->type));
-    query->set_component(pair->item);
-    query->set_concept_text(pair->concept_text);
+    query->set_component_type(ComponentTypeToProto(pair.type));
+    query->set_component(pair.item);
+    query->set_concept_text(pair.concept_text);
   }
   grpc::ClientContext context;
   context.set_deadline(std::chrono::system_clock::now() +
@@ -68,24 +78,24 @@ absl::Status ScoreFetcher::FetchRemote(
         absl::StrCat("concept-scoring: ", status.error_message(), " (",
                      static_cast<int>(status.error_code()), ")"));
   }
-  if (response.results_size() != static_cast<int>(pairs.size())) {
+  if (response.results_size() != static_cast<int>(indices.size())) {
     return absl::InternalError(
         "concept-scoring answered the wrong number of results");
   }
-  std::vector<const ConceptPair*> failed;
+  std::vector<size_t> failed;
   std::vector<std::pair<std::string, double>> rated;
   for (int i = 0; i < response.results_size(); ++i) {
     const v1::ScoreResult& result = response.results(i);
+    const size_t index = indices[i];
     if (!result.error().empty()) {
-      failed.push_back(pairs[i]);
+      failed.push_back(index);
       continue;
     }
-    out.table.Set(pairs[i]->type, pairs[i]->item, pairs[i]->concept_text,
-                  result.score());
+    out.in_order[index] = result.score();
     if (result.source() == v1::SCORE_SOURCE_ESTIMATED) {
       out.any_estimated = true;
     } else {
-      rated.emplace_back(Key(*pairs[i]), result.score());
+      rated.emplace_back(Key(pairs[index]), result.score());
     }
   }
   if (!rated.empty()) {
@@ -98,7 +108,7 @@ absl::Status ScoreFetcher::FetchRemote(
     if (cache_only)
       return absl::InternalError("estimates failed for some pairs");
     // The LLM could not rate them: estimate, and say so.
-    return FetchRemote(failed, /*cache_only=*/true, out);
+    return FetchRemote(pairs, failed, /*cache_only=*/true, out);
   }
   return absl::OkStatus();
 }

@@ -26,8 +26,10 @@ class ScoreFetcher {
                size_t max_local_entries = 1 << 20);
 
   struct Scores {
-    ConceptScoreTable table;
+    std::vector<double> in_order;  // parallel to the pairs asked for
     bool any_estimated = false;
+    // The same as a table, for training.
+    ConceptScoreTable Table(const std::vector<ConceptPair>& pairs) const;
   };
   // Scores for every pair. Pairs the LLM failed on are estimated instead
   // (and flagged). UNAVAILABLE when concept-scoring cannot be reached.
@@ -38,8 +40,10 @@ class ScoreFetcher {
   static std::string Key(const ConceptPair& pair);
 
  private:
-  absl::Status FetchRemote(const std::vector<const ConceptPair*>& pairs,
-                           bool cache_only, Scores& out);
+  // Fills out.in_order[i] for each i of `indices` (into `pairs`).
+  absl::Status FetchRemote(const std::vector<ConceptPair>& pairs,
+                           const std::vector<size_t>& indices, bool cache_only,
+                           Scores& out);
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;
   size_t max_local_entries_;
