@@ -197,11 +197,19 @@ int Run() {
     }
     requests.push_back(std::move(request));
   }
+  // Call i asks for situation i mod S of user 7919 i mod U; a ring of
+  // ready-made requests keeps building them out of the measured loop (the
+  // client shares the two cores with the server).
+  constexpr int kRing = 8192;
+  std::vector<v1::PredictRequest> ring(kRing);
+  for (int i = 0; i < kRing; ++i) {
+    ring[i] = requests[i % requests.size()];
+    ring[i].set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
+  }
   auto issue_predict = [&](int i, grpc::ClientContext* context,
                            grpc::CompletionQueue* queue) {
-    v1::PredictRequest request = requests[i % requests.size()];
-    request.set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
-    return personalization->PrepareAsyncPredict(context, request, queue);
+    return personalization->PrepareAsyncPredict(context, ring[i % kRing],
+                                                queue);
   };
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();

@@ -28,14 +28,17 @@ void AddAndNormalize(int width, const float* a, const float* b,
 
 }  // namespace
 
-// Grown once per thread to the largest sample seen, then reused.
+// Grown once per thread to the largest sample seen, then reused. Buffers
+// are 64-byte aligned, so that rows padded to 16 floats are whole vectors
+// for Eigen too (an unaligned row would send its ends to scalar code).
 struct InferenceNetwork::Scratch {
-  std::vector<float> layer_a, layer_b;  // layer inputs/outputs, ping-pong
-  std::vector<float> query, key_value, keys_transposed, scores, context;
-  std::vector<float> attention, x1, hidden, ff;
-  std::vector<float> head_hidden, logits;
+  using Buffer = std::vector<float, Eigen::aligned_allocator<float>>;
+  Buffer layer_a, layer_b;  // layer inputs/outputs, ping-pong
+  Buffer query, key_value, keys_transposed, scores, context;
+  Buffer attention, x1, hidden, ff;
+  Buffer head_hidden, logits;
 
-  static void Fit(std::vector<float>& buffer, size_t size) {
+  static void Fit(Buffer& buffer, size_t size) {
     if (buffer.size() < size) buffer.resize(size);
   }
 };
@@ -91,8 +94,9 @@ void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
   Scratch::Fit(s.query, static_cast<size_t>(queries) * d);
   Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
   Scratch::Fit(s.keys_transposed, static_cast<size_t>(n) * d);
-  // Score rows padded to whole vectors: the padding holds a huge negative
-  // score, so exp runs vectorized over the row and the padding adds 0.
+  // Score rows padded to whole vectors: the padding holds a score far below
+  // the row's maximum, so exp runs vectorized over the row and the padding
+  // adds (next to) nothing.
   const int padded = (n + 15) / 16 * 16;
   Scratch::Fit(s.scores, static_cast<size_t>(queries) * padded);
   Scratch::Fit(s.context, static_cast<size_t>(queries) * d);
@@ -121,7 +125,7 @@ void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
       float* scores = s.scores.data() + r * padded;
       const float max_score =
           Eigen::Map<const Eigen::ArrayXf>(scores, n).maxCoeff();
-      std::fill(scores + n, scores + padded, max_score - 1e30f);
+      std::fill(scores + n, scores + padded, max_score - 1e4f);
       Eigen::Map<Eigen::ArrayXf> row(scores, padded);
       row = ((row - max_score) * scale).exp();
       row /= row.sum();

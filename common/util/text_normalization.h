@@ -11,6 +11,8 @@ namespace taaco {
 // Components and concepts are matched in this form everywhere, so that
 // "Coffee  Mug " and "coffee mug" are the same item.
 std::string NormalizeText(absl::string_view text);
+// Appends NormalizeText(text) to `out`, for keys built in a reused buffer.
+void AppendNormalizedText(absl::string_view text, std::string& out);
 
 }  // namespace taaco
 

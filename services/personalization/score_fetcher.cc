@@ -13,9 +13,17 @@ ScoreFetcher::ScoreFetcher(v1::ConceptScoring::StubInterface* stub,
     : stub_(stub), deadline_(deadline), max_local_entries_(max_local_entries) {}
 
 std::string ScoreFetcher::Key(const ConceptPair& pair) {
-  return absl::StrCat(static_cast<int>(pair.type), "\x1f",
-                      NormalizeText(pair.item), "\x1f",
-                      NormalizeText(pair.concept_text));
+  std::string key;
+  AppendKey(pair, key);
+  return key;
+}
+
+void ScoreFetcher::AppendKey(const ConceptPair& pair, std::string& key) {
+  key += static_cast<char>('0' + static_cast<int>(pair.type));
+  key += '\x1f';
+  AppendNormalizedText(pair.item, key);
+  key += '\x1f';
+  AppendNormalizedText(pair.concept_text, key);
 }
 
 ConceptScoreTable ScoreFetcher::Scores::Table(
@@ -33,9 +41,12 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   out.in_order.assign(pairs.size(), 0.0);
   std::vector<size_t> remote;
   {
+    std::string key;  // one buffer for every pair's key
     absl::ReaderMutexLock lock(&mutex_);
     for (size_t i = 0; i < pairs.size(); ++i) {
-      auto it = local_.find(Key(pairs[i]));
+      key.clear();
+      AppendKey(pairs[i], key);
+      auto it = local_.find(key);
       if (it != local_.end()) {
         out.in_order[i] = it->second;
       } else {

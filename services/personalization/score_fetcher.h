@@ -38,6 +38,7 @@ class ScoreFetcher {
 
   // The identity of a pair: type and normalized texts.
   static std::string Key(const ConceptPair& pair);
+  static void AppendKey(const ConceptPair& pair, std::string& key);
 
  private:
   // Fills out.in_order[i] for each i of `indices` (into `pairs`).
