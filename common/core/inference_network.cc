@@ -4,6 +4,7 @@
 #include <string>
 
 #include "absl/container/flat_hash_map.h"
+#include "common/core/row_l2_normalize.h"
 
 namespace taaco::nn {
 namespace {
@@ -33,7 +34,8 @@ void AddAndNormalize(int width, const float* a, const float* b,
 // for Eigen too (an unaligned row would send its ends to scalar code).
 struct InferenceNetwork::Scratch {
   using Buffer = std::vector<float, Eigen::aligned_allocator<float>>;
-  Buffer layer_a, layer_b;  // layer inputs/outputs, ping-pong
+  Buffer input;             // the embedded tokens
+  Buffer layer_a, layer_b;  // layer outputs, ping-pong
   Buffer query, key_value, keys_transposed, scores, context;
   Buffer attention, x1, hidden, ff;
   Buffer head_hidden, logits;
@@ -44,7 +46,9 @@ struct InferenceNetwork::Scratch {
 };
 
 InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network)
-    : width_(3 * network.shape().part_width), heads_(network.shape().heads) {
+    : width_(3 * network.shape().part_width),
+      part_(network.shape().part_width),
+      heads_(network.shape().heads) {
   absl::flat_hash_map<std::string, const Matrix<float>*> params;
   for (const Param<float>* param : network.Params()) {
     params[param->name] = &param->value;
@@ -52,6 +56,17 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network)
   auto get = [&](const std::string& name) -> const Matrix<float>& {
     return *params.at(name);
   };
+  Eigen::VectorXf unused_norms;
+  RowL2NormalizeForward<float>(get("embedding.type"), type_parts_,
+                               unused_norms);
+  RowL2NormalizeForward<float>(get("embedding.state"), state_parts_,
+                               unused_norms);
+  out_token_ = RowOf(get("embedding.out_token"));
+  score_hidden_weight_ = RowOf(get("embedding.score_projector.0.weight"));
+  score_hidden_bias_ = RowOf(get("embedding.score_projector.0.bias"));
+  score_output_transposed_ =
+      get("embedding.score_projector.2.weight").transpose();
+  score_output_bias_ = RowOf(get("embedding.score_projector.2.bias"));
   layers_.resize(network.shape().layers);
   for (int l = 0; l < network.shape().layers; ++l) {
     const std::string prefix = "encoder.layers." + std::to_string(l) + ".";
@@ -110,10 +125,10 @@ void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
   MultiplyHalf(n, x, d, layer.key_value, layer.key_value_bias.data(),
                s.key_value.data(), 2 * d);
   // Keys as columns, so that a query's scores are one product row.
-  for (int j = 0; j < n; ++j) {
-    const float* key = s.key_value.data() + static_cast<size_t>(j) * 2 * d;
-    for (int c = 0; c < d; ++c) s.keys_transposed[c * n + j] = key[c];
-  }
+  Eigen::Map<Matrix<float>>(s.keys_transposed.data(), d, n) =
+      Eigen::Map<const Matrix<float>, 0, Eigen::OuterStride<>>(
+          s.key_value.data(), n, d, Eigen::OuterStride<>(2 * d))
+          .transpose();
   if (out_attention != nullptr)
     std::fill(out_attention, out_attention + n, 0.f);
   for (int h = 0; h < heads_; ++h) {
@@ -157,15 +172,59 @@ void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
   }
 }
 
-void InferenceNetwork::Forward(const Matrix<float>& x, Output& output) const {
+void InferenceNetwork::Embed(const std::vector<TokenSpec>& tokens,
+                             const Matrix<float>& projected_texts,
+                             float* x) const {
+  const int p = part_;
+  const int hidden_width = static_cast<int>(score_hidden_bias_.size());
+  for (size_t r = 0; r < tokens.size(); ++r) {
+    const TokenSpec& token = tokens[r];
+    float* row = x + r * width_;
+    if (token.kind == TokenKind::kOut) {
+      std::copy(out_token_.begin(), out_token_.end(), row);
+      continue;
+    }
+    if (token.kind == TokenKind::kPadding) {
+      std::fill(row, row + width_, 0.f);
+      continue;
+    }
+    const bool is_concept = token.kind == TokenKind::kConcept;
+    const float* type_part =
+        type_parts_.row(is_concept ? token.type_slot : kStateTypeSlot).data();
+    const float* middle = is_concept
+                              ? projected_texts.row(token.text_row).data()
+                              : state_parts_.row(token.state_index).data();
+    std::copy(type_part, type_part + p, row);
+    std::copy(middle, middle + p, row + p);
+    // The score part: 1 -> 16 -> ReLU -> part, then unit length.
+    float* score = row + 2 * p;
+    std::copy(score_output_bias_.begin(), score_output_bias_.end(), score);
+    for (int k = 0; k < hidden_width; ++k) {
+      const float h = std::max(
+          0.f, score_hidden_weight_[k] * token.value + score_hidden_bias_[k]);
+      const float* weights = score_output_transposed_.row(k).data();
+      for (int j = 0; j < p; ++j) score[j] += h * weights[j];
+    }
+    float norm = 0;
+    for (int j = 0; j < p; ++j) norm += score[j] * score[j];
+    const float inv_norm = 1.f / std::max(std::sqrt(norm), 1e-12f);
+    for (int j = 0; j < p; ++j) score[j] *= inv_norm;
+  }
+}
+
+void InferenceNetwork::Forward(const std::vector<TokenSpec>& tokens,
+                               const Matrix<float>& projected_texts,
+                               Output& output) const {
   thread_local Scratch scratch;
   Scratch& s = scratch;
-  const int n = static_cast<int>(x.rows());
+  const int n = static_cast<int>(tokens.size());
   const int d = width_;
+  Scratch::Fit(s.input, static_cast<size_t>(n) * d);
   Scratch::Fit(s.layer_a, static_cast<size_t>(n) * d);
   Scratch::Fit(s.layer_b, static_cast<size_t>(n) * d);
+  Embed(tokens, projected_texts, s.input.data());
   output.out_attention.assign(n, 0.f);
-  const float* input = x.data();
+  const float* input = s.input.data();
   float* out = s.layer_a.data();
   for (size_t l = 0; l < layers_.size(); ++l) {
     const bool last = l + 1 == layers_.size();

@@ -25,9 +25,11 @@ class InferenceNetwork {
     // Final-layer attention from <OUT> to each token, averaged over heads.
     std::vector<float> out_attention;
   };
-  // `x`: the embedded tokens of one sample (TaacoNetwork::Embed), <OUT>
-  // first. Thread-safe.
-  void Forward(const Matrix<float>& x, Output& output) const;
+  // One sample's tokens (<OUT> first); concept tokens' text rows index
+  // `projected_texts` (TokenEmbedding::ProjectTexts of the texts).
+  // Thread-safe.
+  void Forward(const std::vector<TokenSpec>& tokens,
+               const Matrix<float>& projected_texts, Output& output) const;
 
  private:
   struct Layer {
@@ -38,13 +40,24 @@ class InferenceNetwork {
   };
   struct Scratch;
 
+  // Writes the first layer's input rows, as TokenEmbedding::Forward does.
+  void Embed(const std::vector<TokenSpec>& tokens,
+             const Matrix<float>& projected_texts, float* x) const;
+
   // One layer over all n rows of `x` (all rows query) or, for the last
   // layer, only row 0; writes the output rows to `y`.
   void RunLayer(const Layer& layer, int n, bool out_only, const float* x,
                 float* y, Scratch& scratch, float* out_attention) const;
 
   int width_ = 0;
+  int part_ = 0;  // a third of the width
   int heads_ = 0;
+  // Token embedding, normalized where TokenEmbedding normalizes per call.
+  Matrix<float> type_parts_, state_parts_;
+  std::vector<float> out_token_;
+  std::vector<float> score_hidden_weight_, score_hidden_bias_;  // 1 -> 16
+  Matrix<float> score_output_transposed_;                       // 16 x part
+  std::vector<float> score_output_bias_;
   std::vector<Layer> layers_;
   HalfWeights head_hidden_, head_output_;
   std::vector<float> head_hidden_bias_, head_output_bias_;

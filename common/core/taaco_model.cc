@@ -414,17 +414,21 @@ size_t TaacoModel::CountPairs(const Task& task) const {
 absl::StatusOr<Prediction> TaacoModel::PredictSample(
     const Sample& sample, const std::vector<StateValue>& state,
     int num_explanations) const {
-  nn::Matrix<float> text_storage;
-  nn::NetworkBatch<float> batch = MakeBatch({&sample}, 0, text_storage);
-  if (config_.use_concepts && projected_concepts_.rows() > 0) {
-    batch.projected_texts = &projected_concepts_;
-  }
   nn::InferenceNetwork::Output output;
   if (inference_ != nullptr) {
-    nn::Matrix<float> embedded;
-    network_.Embed(batch, embedded);
-    inference_->Forward(embedded, output);
+    if (config_.use_concepts) {
+      inference_->Forward(sample.tokens, projected_concepts_, output);
+    } else {
+      nn::Matrix<float> projected;  // the items' own texts
+      network_.ProjectTexts(sample.own_texts, projected);
+      inference_->Forward(sample.tokens, projected, output);
+    }
   } else {
+    nn::Matrix<float> text_storage;
+    nn::NetworkBatch<float> batch = MakeBatch({&sample}, 0, text_storage);
+    if (config_.use_concepts && projected_concepts_.rows() > 0) {
+      batch.projected_texts = &projected_concepts_;
+    }
     // The training network itself, in float (after network() handed out
     // mutable weights, the packed copy may be stale).
     nn::TaacoNetwork<float>::Output reference;

@@ -39,12 +39,6 @@ std::vector<const Param<T>*> TaacoNetwork<T>::Params() const {
 }
 
 template <typename T>
-void TaacoNetwork<T>::Embed(const NetworkBatch<T>& batch, Matrix<T>& x) const {
-  typename TokenEmbedding<T>::Cache cache;
-  embedding_.Forward(batch, x, cache);
-}
-
-template <typename T>
 int64_t TaacoNetwork<T>::NumParameters() {
   int64_t total = 0;
   for (Param<T>* param : Params()) total += param->value.size();

@@ -48,10 +48,6 @@ class TaacoNetwork {
   void Forward(const NetworkBatch<T>& batch, double dropout, Rng* dropout_rng,
                Output& output) const;
 
-  // The embedded tokens of `batch` (the first layer's input), as Forward
-  // computes them. Thread-safe.
-  void Embed(const NetworkBatch<T>& batch, Matrix<T>& x) const;
-
   // See TokenEmbedding::ProjectTexts.
   void ProjectTexts(const Matrix<T>& texts, Matrix<T>& out) const {
     embedding_.ProjectTexts(texts, out);

@@ -41,6 +41,9 @@ class TaacoModelTest : public ::testing::Test {
     return *std::move(model);
   }
 
+  // Predict's packed path against the float network, on every point.
+  void ExpectPackedMatchesFloat(std::unique_ptr<TaacoModel> model);
+
   testing::SyntheticUser user_;
   std::vector<Datapoint> points_;
   HashedNgramEmbedder embedder_;
@@ -143,9 +146,17 @@ TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
 // Predict runs a packed, half-float copy of the encoder; network() makes it
 // fall back to the float training network and per-call concept projection.
 TEST_F(TaacoModelTest, PackedPredictionsMatchTheFloatNetwork) {
-  ModelConfig config = OverfitConfig();
-  config.max_epochs = 30;
-  auto model = Trained(config);
+  for (bool use_concepts : {true, false}) {
+    SCOPED_TRACE(use_concepts ? "concepts" : "no concepts (own texts)");
+    ModelConfig config = OverfitConfig();
+    config.max_epochs = 30;
+    config.use_concepts = use_concepts;
+    ExpectPackedMatchesFloat(Trained(config));
+  }
+}
+
+void TaacoModelTest::ExpectPackedMatchesFloat(
+    std::unique_ptr<TaacoModel> model) {
   std::vector<Prediction> packed;
   for (const Datapoint& point : points_) {
     packed.push_back(*model->Predict(point.task, point.state, user_.scores));
