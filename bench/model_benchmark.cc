@@ -170,8 +170,78 @@ void BM_PredictOneTask(benchmark::State& state) {
     state.counters["fraction_of_gemm_peak"] =
         flops / seconds / MeasuredPeakFlops();
   }
+  // The same predictions through the float training network (what Predict
+  // ran before the packed half-float copy), in this run.
+  model->network();
+  constexpr int kReferenceCalls = 500;
+  const auto reference_start = std::chrono::steady_clock::now();
+  for (int r = 0; r < kReferenceCalls; ++r) {
+    const Datapoint& point =
+        persona.test_points[r % persona.test_points.size()];
+    benchmark::DoNotOptimize(
+        model->Predict(point.task, point.state, persona.scores, 3));
+  }
+  const double reference_us =
+      std::chrono::duration<double, std::micro>(
+          std::chrono::steady_clock::now() - reference_start)
+          .count() /
+      kReferenceCalls;
+  state.counters["float_network_us"] = reference_us;
+  state.counters["speedup_vs_float_network"] =
+      reference_us / (seconds * 1e6 / state.iterations());
 }
 BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);
+
+// What the personalization service does: 1,000 users' predict-only models
+// resident, each Predict for another user (cold caches), against one model
+// predicting over and over (hot), measured in this run.
+void BM_PredictServedModels(benchmark::State& state) {
+  const PersonaFixture& persona = PersonaA();
+  const HashedNgramEmbedder embedder;
+  ModelConfig config;
+  config.max_epochs = 5;
+  auto trained = *TaacoModel::Create(config, persona.vocabulary, embedder);
+  (void)trained->Train(persona.train_points, persona.scores);
+  const std::string blob = *trained->Serialize();
+  constexpr int kUsers = 1000;
+  std::vector<std::unique_ptr<TaacoModel>> models;
+  for (int u = 0; u < kUsers; ++u) {
+    models.push_back(*TaacoModel::Deserialize(
+        blob, nullptr, TaacoModel::ModelUse::kPredictOnly));
+  }
+  auto run = [&](int calls, bool one_model) {
+    const auto start = std::chrono::steady_clock::now();
+    for (int i = 0; i < calls; ++i) {
+      const Datapoint& point =
+          persona.test_points[i % persona.test_points.size()];
+      const TaacoModel& model = *models[one_model ? 0 : (i * 7919) % kUsers];
+      benchmark::DoNotOptimize(
+          model.Predict(point.task, point.state, persona.scores, 3));
+    }
+    return std::chrono::duration<double, std::micro>(
+               std::chrono::steady_clock::now() - start)
+               .count() /
+           calls;
+  };
+  int calls = 0;
+  const auto start = std::chrono::steady_clock::now();
+  for (auto _ : state) {
+    const Datapoint& point =
+        persona.test_points[calls % persona.test_points.size()];
+    benchmark::DoNotOptimize(models[(calls * 7919) % kUsers]->Predict(
+        point.task, point.state, persona.scores, 3));
+    ++calls;
+  }
+  const double cold_us = std::chrono::duration<double, std::micro>(
+                             std::chrono::steady_clock::now() - start)
+                             .count() /
+                         std::max(1, calls);
+  const double hot_us = run(2000, /*one_model=*/true);
+  state.counters["users"] = kUsers;
+  state.counters["one_hot_model_us"] = hot_us;
+  state.counters["cold_over_hot"] = cold_us / hot_us;
+}
+BENCHMARK(BM_PredictServedModels)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 }  // namespace taaco
