@@ -135,13 +135,39 @@ BENCHMARK_CAPTURE(BM_TrainFortyTasks, paper_config, true)
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
-void BM_PredictOneTask(benchmark::State& state) {
-  const PersonaFixture& persona = PersonaA();
-  const HashedNgramEmbedder embedder;
+// A default-configuration personaA model after a few epochs: Predict costs
+// the same whatever the weights.
+std::unique_ptr<TaacoModel> QuicklyTrained(const PersonaFixture& persona,
+                                           const TextEmbedder& embedder) {
   ModelConfig config;
   config.max_epochs = 5;
   auto model = *TaacoModel::Create(config, persona.vocabulary, embedder);
   (void)model->Train(persona.train_points, persona.scores);
+  return model;
+}
+
+// Mean time of `calls` predictions over the persona's test points, for
+// comparisons inside one benchmark run.
+double MicrosPerPredict(const TaacoModel& model, const PersonaFixture& persona,
+                        int calls) {
+  const auto start = std::chrono::steady_clock::now();
+  for (int i = 0; i < calls; ++i) {
+    const Datapoint& point =
+        persona.test_points[i % persona.test_points.size()];
+    benchmark::DoNotOptimize(
+        model.Predict(point.task, point.state, persona.scores, 3));
+  }
+  return std::chrono::duration<double, std::micro>(
+             std::chrono::steady_clock::now() - start)
+             .count() /
+         calls;
+}
+
+void BM_PredictOneTask(benchmark::State& state) {
+  const PersonaFixture& persona = PersonaA();
+  const HashedNgramEmbedder embedder;
+  const ModelConfig config;
+  auto model = QuicklyTrained(persona, embedder);
   size_t i = 0;
   int64_t tokens = 0;
   double flops = 0;
@@ -173,19 +199,7 @@ void BM_PredictOneTask(benchmark::State& state) {
   // The same predictions through the float training network (what Predict
   // ran before the packed half-float copy), in this run.
   model->network();
-  constexpr int kReferenceCalls = 500;
-  const auto reference_start = std::chrono::steady_clock::now();
-  for (int r = 0; r < kReferenceCalls; ++r) {
-    const Datapoint& point =
-        persona.test_points[r % persona.test_points.size()];
-    benchmark::DoNotOptimize(
-        model->Predict(point.task, point.state, persona.scores, 3));
-  }
-  const double reference_us =
-      std::chrono::duration<double, std::micro>(
-          std::chrono::steady_clock::now() - reference_start)
-          .count() /
-      kReferenceCalls;
+  const double reference_us = MicrosPerPredict(*model, persona, 500);
   state.counters["float_network_us"] = reference_us;
   state.counters["speedup_vs_float_network"] =
       reference_us / (seconds * 1e6 / state.iterations());
@@ -198,31 +212,13 @@ BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);
 void BM_PredictServedModels(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
-  ModelConfig config;
-  config.max_epochs = 5;
-  auto trained = *TaacoModel::Create(config, persona.vocabulary, embedder);
-  (void)trained->Train(persona.train_points, persona.scores);
-  const std::string blob = *trained->Serialize();
+  const std::string blob = *QuicklyTrained(persona, embedder)->Serialize();
   constexpr int kUsers = 1000;
   std::vector<std::unique_ptr<TaacoModel>> models;
   for (int u = 0; u < kUsers; ++u) {
     models.push_back(*TaacoModel::Deserialize(
         blob, nullptr, TaacoModel::ModelUse::kPredictOnly));
   }
-  auto run = [&](int calls, bool one_model) {
-    const auto start = std::chrono::steady_clock::now();
-    for (int i = 0; i < calls; ++i) {
-      const Datapoint& point =
-          persona.test_points[i % persona.test_points.size()];
-      const TaacoModel& model = *models[one_model ? 0 : (i * 7919) % kUsers];
-      benchmark::DoNotOptimize(
-          model.Predict(point.task, point.state, persona.scores, 3));
-    }
-    return std::chrono::duration<double, std::micro>(
-               std::chrono::steady_clock::now() - start)
-               .count() /
-           calls;
-  };
   int calls = 0;
   const auto start = std::chrono::steady_clock::now();
   for (auto _ : state) {
@@ -236,7 +232,7 @@ void BM_PredictServedModels(benchmark::State& state) {
                              std::chrono::steady_clock::now() - start)
                              .count() /
                          std::max(1, calls);
-  const double hot_us = run(2000, /*one_model=*/true);
+  const double hot_us = MicrosPerPredict(*models[0], persona, 2000);
   state.counters["users"] = kUsers;
   state.counters["one_hot_model_us"] = hot_us;
   state.counters["cold_over_hot"] = cold_us / hot_us;
