@@ -228,9 +228,8 @@ int Run() {
       "explanations)\n",
       users);
   std::printf(
-      "| concurrency | calls | failures | throughput /s | p50 ms | p90 ms | "
-      "p99 "
-      "ms | p99.9 ms |\n"
+      "| concurrency | calls | failures | throughput /s | p50 ms | p90 ms "
+      "| p99 ms | p99.9 ms |\n"
       "|---|---|---|---|---|---|---|---|\n");
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
     const int concurrency = std::stoi(level);
