@@ -9,12 +9,12 @@
 
 namespace taaco::nn {
 
-// The encoder stack and head of a trained TaacoNetwork<float>, repacked for
-// answering one sample at a time: half-float weights (see HalfWeights),
-// products without packing or allocation, per-thread scratch space. It
-// computes what TaacoNetwork::Forward computes for one sample without
-// dropout, up to the rounding of the weights (the tests bound the
-// difference).
+// A trained TaacoNetwork<float> (token embedding, encoder stack, head)
+// repacked for answering one sample at a time: half-float encoder and head
+// weights (see HalfWeights), products without packing or allocation,
+// per-thread scratch space. It computes what TaacoNetwork::Forward computes
+// for one sample without dropout, up to the rounding of the weights (the
+// tests bound the difference).
 class InferenceNetwork {
  public:
   // Copies what it needs; `network` may change or go away afterwards.
