@@ -166,8 +166,8 @@ double MicrosPerPredict(const TaacoModel& model, const PersonaFixture& persona,
 void BM_PredictOneTask(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
-  const ModelConfig config;
   auto model = QuicklyTrained(persona, embedder);
+  const ModelConfig& config = model->config();
   size_t i = 0;
   int64_t tokens = 0;
   double flops = 0;

@@ -4,6 +4,7 @@
 #include <string>
 
 #include "absl/container/flat_hash_map.h"
+#include "common/core/layer_norm.h"
 #include "common/core/row_l2_normalize.h"
 
 namespace taaco::nn {
@@ -22,7 +23,7 @@ void AddAndNormalize(int width, const float* a, const float* b,
         Eigen::Map<const Eigen::ArrayXf>(b, width);
   const float mean = out.mean();
   out -= mean;
-  const float inv_std = 1.f / std::sqrt(out.square().mean() + 1e-5f);
+  const float inv_std = 1.f / std::sqrt(out.square().mean() + float(kLayerNormEpsilon));
   out = out * inv_std * Eigen::Map<const Eigen::ArrayXf>(gain.data(), width) +
         Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
 }
@@ -207,7 +208,7 @@ void InferenceNetwork::Embed(const std::vector<TokenSpec>& tokens,
     }
     float norm = 0;
     for (int j = 0; j < p; ++j) norm += score[j] * score[j];
-    const float inv_norm = 1.f / std::max(std::sqrt(norm), 1e-12f);
+    const float inv_norm = 1.f / std::max(std::sqrt(norm), float(kMinRowNorm));
     for (int j = 0; j < p; ++j) score[j] *= inv_norm;
   }
 }

@@ -24,7 +24,7 @@ void LayerNorm<T>::Forward(const Matrix<T>& x, Matrix<T>& y,
     const T mean = x.row(r).sum() / width;
     auto centered = x.row(r).array() - mean;
     const T variance = centered.square().sum() / width;
-    const T inv_std = T(1) / std::sqrt(variance + T(1e-5));
+    const T inv_std = T(1) / std::sqrt(variance + T(kLayerNormEpsilon));
     cache.inv_std(r) = inv_std;
     cache.normalized.row(r) = centered * inv_std;
   }

@@ -8,7 +8,10 @@
 
 namespace taaco::nn {
 
-// Per-row layer normalization with learned gain and bias (eps 1e-5).
+// Added to the variance before its square root, as PyTorch's LayerNorm.
+inline constexpr double kLayerNormEpsilon = 1e-5;
+
+// Per-row layer normalization with learned gain and bias.
 template <typename T>
 class LayerNorm {
  public:

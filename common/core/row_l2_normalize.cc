@@ -3,15 +3,10 @@
 #include <algorithm>
 
 namespace taaco::nn {
-namespace {
-template <typename T>
-constexpr T kMinNorm = T(1e-12);
-}  // namespace
-
 template <typename T>
 void RowL2NormalizeForward(const Matrix<T>& x, Matrix<T>& y,
                            Eigen::Matrix<T, Eigen::Dynamic, 1>& norms) {
-  norms = x.rowwise().norm().cwiseMax(kMinNorm<T>);
+  norms = x.rowwise().norm().cwiseMax(T(kMinRowNorm));
   y = x.array().colwise() / norms.array();
 }
 

@@ -5,6 +5,9 @@
 
 namespace taaco::nn {
 
+// Rows shorter than this are divided by it instead of their length.
+inline constexpr double kMinRowNorm = 1e-12;
+
 // y_r = x_r / max(||x_r||, eps): the token parts are unit vectors so that
 // type, concept and score weigh alike.
 template <typename T>

@@ -91,7 +91,8 @@ class TaacoModel {
   // FAILED_PRECONDITION for a model loaded with ModelUse::kPredictOnly.
   absl::StatusOr<std::string> Serialize() const;
   // kPredictOnly keeps only what Predict reads (the packed half-float
-  // encoder, not the float weights): about 40 % of the memory, for a
+  // encoder, not the float weights): about half the memory (440 KB against
+  // 835 KB a model, measured in the personalization service), for a
   // service holding thousands of users' models. Such a model cannot be
   // trained or saved.
   enum class ModelUse { kTrainAndPredict, kPredictOnly };
