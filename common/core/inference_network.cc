@@ -23,7 +23,8 @@ void AddAndNormalize(int width, const float* a, const float* b,
         Eigen::Map<const Eigen::ArrayXf>(b, width);
   const float mean = out.mean();
   out -= mean;
-  const float inv_std = 1.f / std::sqrt(out.square().mean() + float(kLayerNormEpsilon));
+  const float inv_std =
+      1.f / std::sqrt(out.square().mean() + float(kLayerNormEpsilon));
   out = out * inv_std * Eigen::Map<const Eigen::ArrayXf>(gain.data(), width) +
         Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
 }
