@@ -6,11 +6,15 @@
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
 // library) stored for every user, so set-up takes seconds, not hours.
+#include <sys/resource.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <sstream>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
@@ -53,6 +57,32 @@ namespace {
 
 using testing::TaacoStack;
 using Service = TaacoStack::Service;
+
+// CPU time (user + system, all threads) a process has used so far, from
+// /proc/<pid>/stat; -1 if it cannot be read.
+double ProcessCpuSeconds(pid_t pid) {
+  std::ifstream stat(absl::StrCat("/proc/", pid, "/stat"));
+  std::string text((std::istreambuf_iterator<char>(stat)),
+                   std::istreambuf_iterator<char>());
+  // Fields after the command name, which is in parentheses and may hold
+  // spaces: state is field 3, utime and stime are fields 14 and 15.
+  const size_t close = text.rfind(')');
+  if (close == std::string::npos) return -1;
+  std::istringstream fields(text.substr(close + 2));
+  std::string field;
+  double ticks = 0;
+  for (int i = 3; i <= 15 && fields >> field; ++i) {
+    if (i >= 14) ticks += std::stod(field);
+  }
+  return ticks / sysconf(_SC_CLK_TCK);
+}
+
+double SelfCpuSeconds() {
+  rusage usage;
+  getrusage(RUSAGE_SELF, &usage);
+  auto seconds = [](const timeval& t) { return t.tv_sec + t.tv_usec * 1e-6; };
+  return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
 
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return 0;
@@ -227,22 +257,32 @@ int Run() {
       "\nPredict end to end (gRPC loopback, %d users resident, 3 "
       "explanations)\n",
       users);
+  // CPU per call is far steadier than latency on a shared VM, so it is what
+  // to compare two builds by.
   std::printf(
       "| concurrency | calls | failures | throughput /s | p50 ms | p90 ms "
-      "| p99 ms | p99.9 ms |\n"
-      "|---|---|---|---|---|---|---|---|\n");
+      "| p99 ms | p99.9 ms | server CPU us/call | client CPU us/call |\n"
+      "|---|---|---|---|---|---|---|---|---|---|\n");
+  const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
     const int concurrency = std::stoi(level);
+    const double server_cpu = ProcessCpuSeconds(server_pid);
+    const double client_cpu = SelfCpuSeconds();
     LevelResult result = RunLevel<v1::PredictResponse>(
         concurrency, absl::GetFlag(FLAGS_seconds_per_level),
         absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
-    std::printf("| %d | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f |\n",
-                concurrency, result.latencies_ms.size(), result.failures,
-                result.latencies_ms.size() / result.seconds,
-                Percentile(result.latencies_ms, 0.5),
-                Percentile(result.latencies_ms, 0.9),
-                Percentile(result.latencies_ms, 0.99),
-                Percentile(result.latencies_ms, 0.999));
+    const double calls =
+        std::max<double>(1, result.latencies_ms.size() + result.failures);
+    std::printf(
+        "| %d | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f | %.0f | %.0f |\n",
+        concurrency, result.latencies_ms.size(), result.failures,
+        result.latencies_ms.size() / result.seconds,
+        Percentile(result.latencies_ms, 0.5),
+        Percentile(result.latencies_ms, 0.9),
+        Percentile(result.latencies_ms, 0.99),
+        Percentile(result.latencies_ms, 0.999),
+        (ProcessCpuSeconds(server_pid) - server_cpu) / calls * 1e6,
+        (SelfCpuSeconds() - client_cpu) / calls * 1e6);
     if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
         !prefix.empty()) {
       // In completion order, so that stalls show up as runs in time.

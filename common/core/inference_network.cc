@@ -10,6 +10,8 @@
 namespace taaco::nn {
 namespace {
 
+using RowMajorMap = Eigen::Map<const Matrix<float>>;
+
 std::vector<float> RowOf(const Matrix<float>& m) {
   return std::vector<float>(m.data(), m.data() + m.size());
 }
@@ -29,6 +31,18 @@ void AddAndNormalize(int width, const float* a, const float* b,
         Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
 }
 
+// In place: softmax of scale * row over its first n entries. The row is
+// padded to whole vectors: the padding gets a score far below the maximum,
+// so exp runs vectorized over the row and the padding adds (next to)
+// nothing.
+void PaddedSoftmax(int n, int padded, float scale, float* row) {
+  const float max_score = Eigen::Map<const Eigen::ArrayXf>(row, n).maxCoeff();
+  std::fill(row + n, row + padded, max_score - 1e4f);
+  Eigen::Map<Eigen::ArrayXf> all(row, padded);
+  all = ((all - max_score) * scale).exp();
+  all /= all.sum();
+}
+
 }  // namespace
 
 // Grown once per thread to the largest sample seen, then reused. Buffers
@@ -41,13 +55,22 @@ struct InferenceNetwork::Scratch {
   Buffer query, key_value, keys_transposed, scores, context;
   Buffer attention, x1, hidden, ff;
   Buffer head_hidden, logits;
+  // First layer: the distinct scores, their score parts and projections,
+  // and each token's index among them.
+  std::vector<float> distinct_scores;
+  Buffer score_parts, score_projections;
+  std::vector<int> score_slot;
+  // Last layer: per head, the vector <OUT>'s scores are taken with, and the
+  // attention-weighted input row.
+  Buffer score_vectors, weighted_input;
 
   static void Fit(Buffer& buffer, size_t size) {
     if (buffer.size() < size) buffer.resize(size);
   }
 };
 
-InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network)
+InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
+                                   const Matrix<float>* projected_concepts)
     : width_(3 * network.shape().part_width),
       part_(network.shape().part_width),
       heads_(network.shape().heads) {
@@ -58,35 +81,59 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network)
   auto get = [&](const std::string& name) -> const Matrix<float>& {
     return *params.at(name);
   };
+  auto attention_weights = [&](int l, const char* which) -> decltype(auto) {
+    return get("encoder.layers." + std::to_string(l) + ".self_attn." + which);
+  };
+  const int d = width_;
+  const int p = part_;
+  const int head_width = d / heads_;
+  const int num_layers = network.shape().layers;
   Eigen::VectorXf unused_norms;
   RowL2NormalizeForward<float>(get("embedding.type"), type_parts_,
                                unused_norms);
   RowL2NormalizeForward<float>(get("embedding.state"), state_parts_,
                                unused_norms);
+  if (projected_concepts != nullptr) concept_parts_ = *projected_concepts;
   out_token_ = RowOf(get("embedding.out_token"));
   score_hidden_weight_ = RowOf(get("embedding.score_projector.0.weight"));
   score_hidden_bias_ = RowOf(get("embedding.score_projector.0.bias"));
   score_output_transposed_ =
       get("embedding.score_projector.2.weight").transpose();
   score_output_bias_ = RowOf(get("embedding.score_projector.2.bias"));
-  layers_.resize(network.shape().layers);
-  for (int l = 0; l < network.shape().layers; ++l) {
+
+  layers_.resize(num_layers);
+  for (int l = 0; l < num_layers; ++l) {
     const std::string prefix = "encoder.layers." + std::to_string(l) + ".";
-    const std::string attention = prefix + "self_attn.";
+    const bool first = l == 0 && num_layers > 1;
+    const bool last = l + 1 == num_layers;
     Layer& layer = layers_[l];
-    layer.query = HalfWeights(get(attention + "q.weight"));
-    Matrix<float> key_value(2 * width_, width_);
-    key_value << get(attention + "k.weight"), get(attention + "v.weight");
-    layer.key_value = HalfWeights(key_value);
-    layer.output = HalfWeights(get(attention + "out.weight"));
+    const Matrix<float>& key = attention_weights(l, "k.weight");
+    const Matrix<float>& value = attention_weights(l, "v.weight");
+    if (!first) layer.query = HalfWeights(attention_weights(l, "q.weight"));
+    if (!first && !last) {
+      Matrix<float> key_value(2 * d, d);
+      key_value << key, value;
+      layer.key_value = HalfWeights(key_value);
+    }
+    layer.query_bias = RowOf(attention_weights(l, "q.bias"));
+    layer.key_value_bias = RowOf(attention_weights(l, "k.bias"));
+    layer.value_bias = RowOf(attention_weights(l, "v.bias"));
+    layer.key_value_bias.insert(layer.key_value_bias.end(),
+                                layer.value_bias.begin(),
+                                layer.value_bias.end());
+    if (last) {
+      for (int h = 0; h < heads_; ++h) {
+        const int col = h * head_width;
+        layer.head_keys.emplace_back(
+            Matrix<float>(key.middleRows(col, head_width).transpose()));
+        layer.head_values.emplace_back(
+            Matrix<float>(value.middleRows(col, head_width)));
+      }
+    }
+    layer.output = HalfWeights(get(prefix + "self_attn.out.weight"));
     layer.ff1 = HalfWeights(get(prefix + "linear1.weight"));
     layer.ff2 = HalfWeights(get(prefix + "linear2.weight"));
-    layer.query_bias = RowOf(get(attention + "q.bias"));
-    layer.key_value_bias = RowOf(get(attention + "k.bias"));
-    const std::vector<float> value_bias = RowOf(get(attention + "v.bias"));
-    layer.key_value_bias.insert(layer.key_value_bias.end(), value_bias.begin(),
-                                value_bias.end());
-    layer.output_bias = RowOf(get(attention + "out.bias"));
+    layer.output_bias = RowOf(get(prefix + "self_attn.out.bias"));
     layer.ff1_bias = RowOf(get(prefix + "linear1.bias"));
     layer.ff2_bias = RowOf(get(prefix + "linear2.bias"));
     layer.norm1_gain = RowOf(get(prefix + "norm1.weight"));
@@ -94,92 +141,78 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network)
     layer.norm2_gain = RowOf(get(prefix + "norm2.weight"));
     layer.norm2_bias = RowOf(get(prefix + "norm2.bias"));
   }
+
+  if (num_layers > 1) {
+    // [q | k | v] weights of the first layer, (3d x d), split by part.
+    Matrix<float> all(3 * d, d);
+    all << attention_weights(0, "q.weight"), attention_weights(0, "k.weight"),
+        attention_weights(0, "v.weight");
+    Eigen::RowVectorXf bias(3 * d);
+    bias << Eigen::Map<const Eigen::RowVectorXf>(layers_[0].query_bias.data(),
+                                                 d),
+        Eigen::Map<const Eigen::RowVectorXf>(layers_[0].key_value_bias.data(),
+                                             2 * d);
+    first_.type_rows = type_parts_ * all.leftCols(p).transpose();
+    first_.type_rows.rowwise() += bias;
+    first_.state_rows = state_parts_ * all.middleCols(p, p).transpose();
+    if (concept_parts_.rows() > 0) {
+      first_.concept_rows = concept_parts_ * all.middleCols(p, p).transpose();
+    } else {
+      first_.middle = HalfWeights(Matrix<float>(all.middleCols(p, p)));
+    }
+    first_.score = HalfWeights(Matrix<float>(all.rightCols(p)));
+    const Eigen::RowVectorXf out_row =
+        Eigen::Map<const Eigen::RowVectorXf>(out_token_.data(), d) *
+            all.transpose() +
+        bias;
+    first_.out_row.assign(out_row.data(), out_row.data() + out_row.size());
+  }
+
   head_hidden_ = HalfWeights(get("head.0.weight"));
   head_hidden_bias_ = RowOf(get("head.0.bias"));
   head_output_ = HalfWeights(get("head.2.weight"));
   head_output_bias_ = RowOf(get("head.2.bias"));
 }
 
-void InferenceNetwork::RunLayer(const Layer& layer, int n, bool out_only,
-                                const float* x, float* y, Scratch& s,
-                                float* out_attention) const {
-  const int d = width_;
-  const int head_width = d / heads_;
-  const float scale = 1.f / std::sqrt(static_cast<float>(head_width));
-  const int queries = out_only ? 1 : n;  // <OUT> is row 0
-  const int ff_width = layer.ff1.out();
-  Scratch::Fit(s.query, static_cast<size_t>(queries) * d);
-  Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
-  Scratch::Fit(s.keys_transposed, static_cast<size_t>(n) * d);
-  // Score rows padded to whole vectors: the padding holds a score far below
-  // the row's maximum, so exp runs vectorized over the row and the padding
-  // adds (next to) nothing.
-  const int padded = (n + 15) / 16 * 16;
-  Scratch::Fit(s.scores, static_cast<size_t>(queries) * padded);
-  Scratch::Fit(s.context, static_cast<size_t>(queries) * d);
-  Scratch::Fit(s.attention, static_cast<size_t>(queries) * d);
-  Scratch::Fit(s.x1, static_cast<size_t>(queries) * d);
-  Scratch::Fit(s.hidden, static_cast<size_t>(queries) * ff_width);
-  Scratch::Fit(s.ff, static_cast<size_t>(queries) * d);
-
-  MultiplyHalf(queries, x, d, layer.query, layer.query_bias.data(),
-               s.query.data(), d);
-  MultiplyHalf(n, x, d, layer.key_value, layer.key_value_bias.data(),
-               s.key_value.data(), 2 * d);
-  // Keys as columns, so that a query's scores are one product row.
-  Eigen::Map<Matrix<float>>(s.keys_transposed.data(), d, n) =
-      Eigen::Map<const Matrix<float>, 0, Eigen::OuterStride<>>(
-          s.key_value.data(), n, d, Eigen::OuterStride<>(2 * d))
-          .transpose();
-  if (out_attention != nullptr)
-    std::fill(out_attention, out_attention + n, 0.f);
-  for (int h = 0; h < heads_; ++h) {
-    const int col = h * head_width;
-    MultiplyFloat(queries, head_width, n, s.query.data() + col, d,
-                  s.keys_transposed.data() + col * n, n, s.scores.data(),
-                  padded);
-    for (int r = 0; r < queries; ++r) {
-      float* scores = s.scores.data() + r * padded;
-      const float max_score =
-          Eigen::Map<const Eigen::ArrayXf>(scores, n).maxCoeff();
-      std::fill(scores + n, scores + padded, max_score - 1e4f);
-      Eigen::Map<Eigen::ArrayXf> row(scores, padded);
-      row = ((row - max_score) * scale).exp();
-      row /= row.sum();
-    }
-    if (out_attention != nullptr) {
-      Eigen::Map<Eigen::ArrayXf>(out_attention, n) +=
-          Eigen::Map<const Eigen::ArrayXf>(s.scores.data(), n) / heads_;
-    }
-    MultiplyFloat(queries, n, head_width, s.scores.data(), padded,
-                  s.key_value.data() + d + col, 2 * d, s.context.data() + col,
-                  d);
-  }
-  MultiplyHalf(queries, s.context.data(), d, layer.output,
-               layer.output_bias.data(), s.attention.data(), d);
-  for (int r = 0; r < queries; ++r) {
-    AddAndNormalize(d, x + r * d, s.attention.data() + r * d, layer.norm1_gain,
-                    layer.norm1_bias, s.x1.data() + r * d);
-  }
-  MultiplyHalf(queries, s.x1.data(), d, layer.ff1, layer.ff1_bias.data(),
-               s.hidden.data(), ff_width);
-  for (int i = 0; i < queries * ff_width; ++i) {
-    s.hidden[i] = std::max(s.hidden[i], 0.f);
-  }
-  MultiplyHalf(queries, s.hidden.data(), ff_width, layer.ff2,
-               layer.ff2_bias.data(), s.ff.data(), d);
-  for (int r = 0; r < queries; ++r) {
-    AddAndNormalize(d, s.x1.data() + r * d, s.ff.data() + r * d,
-                    layer.norm2_gain, layer.norm2_bias, y + r * d);
-  }
-}
-
 void InferenceNetwork::Embed(const std::vector<TokenSpec>& tokens,
-                             const Matrix<float>& projected_texts,
-                             float* x) const {
+                             const float* middle_texts, float* x,
+                             Scratch& s) const {
   const int p = part_;
   const int hidden_width = static_cast<int>(score_hidden_bias_.size());
-  for (size_t r = 0; r < tokens.size(); ++r) {
+  const size_t n = tokens.size();
+  s.distinct_scores.clear();
+  s.score_slot.assign(n, -1);
+  for (size_t r = 0; r < n; ++r) {
+    const TokenSpec& token = tokens[r];
+    if (token.kind != TokenKind::kConcept && token.kind != TokenKind::kState)
+      continue;
+    // Scores are ratings on a 10-point scale and state values are 0 or 1,
+    // so a linear search over the few distinct ones is enough.
+    const auto found = std::find(s.distinct_scores.begin(),
+                                 s.distinct_scores.end(), token.value);
+    s.score_slot[r] = static_cast<int>(found - s.distinct_scores.begin());
+    if (found == s.distinct_scores.end())
+      s.distinct_scores.push_back(token.value);
+  }
+  // The score part: 1 -> 16 -> ReLU -> part, then unit length.
+  const size_t distinct = s.distinct_scores.size();
+  Scratch::Fit(s.score_parts, distinct * p);
+  for (size_t v = 0; v < distinct; ++v) {
+    float* score = s.score_parts.data() + v * p;
+    std::copy(score_output_bias_.begin(), score_output_bias_.end(), score);
+    for (int k = 0; k < hidden_width; ++k) {
+      const float h =
+          std::max(0.f, score_hidden_weight_[k] * s.distinct_scores[v] +
+                            score_hidden_bias_[k]);
+      const float* weights = score_output_transposed_.row(k).data();
+      for (int j = 0; j < p; ++j) score[j] += h * weights[j];
+    }
+    float norm = 0;
+    for (int j = 0; j < p; ++j) norm += score[j] * score[j];
+    const float inv_norm = 1.f / std::max(std::sqrt(norm), float(kMinRowNorm));
+    for (int j = 0; j < p; ++j) score[j] *= inv_norm;
+  }
+  for (size_t r = 0; r < n; ++r) {
     const TokenSpec& token = tokens[r];
     float* row = x + r * width_;
     if (token.kind == TokenKind::kOut) {
@@ -194,29 +227,167 @@ void InferenceNetwork::Embed(const std::vector<TokenSpec>& tokens,
     const float* type_part =
         type_parts_.row(is_concept ? token.type_slot : kStateTypeSlot).data();
     const float* middle = is_concept
-                              ? projected_texts.row(token.text_row).data()
+                              ? middle_texts + token.text_row * p
                               : state_parts_.row(token.state_index).data();
+    const float* score = s.score_parts.data() + s.score_slot[r] * p;
     std::copy(type_part, type_part + p, row);
     std::copy(middle, middle + p, row + p);
-    // The score part: 1 -> 16 -> ReLU -> part, then unit length.
-    float* score = row + 2 * p;
-    std::copy(score_output_bias_.begin(), score_output_bias_.end(), score);
-    for (int k = 0; k < hidden_width; ++k) {
-      const float h = std::max(
-          0.f, score_hidden_weight_[k] * token.value + score_hidden_bias_[k]);
-      const float* weights = score_output_transposed_.row(k).data();
-      for (int j = 0; j < p; ++j) score[j] += h * weights[j];
-    }
-    float norm = 0;
-    for (int j = 0; j < p; ++j) norm += score[j] * score[j];
-    const float inv_norm = 1.f / std::max(std::sqrt(norm), float(kMinRowNorm));
-    for (int j = 0; j < p; ++j) score[j] *= inv_norm;
+    std::copy(score, score + p, row + 2 * p);
   }
+}
+
+void InferenceNetwork::FirstLayerProjections(
+    const std::vector<TokenSpec>& tokens, const Matrix<float>& text_rows,
+    Scratch& s) const {
+  const int d = width_;
+  const int n = static_cast<int>(tokens.size());
+  const int distinct = static_cast<int>(s.distinct_scores.size());
+  Scratch::Fit(s.score_projections, static_cast<size_t>(distinct) * 3 * d);
+  Scratch::Fit(s.query, static_cast<size_t>(n) * d);
+  Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
+  MultiplyHalf(distinct, s.score_parts.data(), part_, first_.score, nullptr,
+               s.score_projections.data(), 3 * d);
+  using Row = Eigen::Map<const Eigen::ArrayXf>;
+  for (int r = 0; r < n; ++r) {
+    const TokenSpec& token = tokens[r];
+    Eigen::Map<Eigen::ArrayXf> query(s.query.data() + r * d, d);
+    Eigen::Map<Eigen::ArrayXf> key_value(s.key_value.data() + r * 2 * d, 2 * d);
+    if (token.kind == TokenKind::kOut) {
+      query = Row(first_.out_row.data(), d);
+      key_value = Row(first_.out_row.data() + d, 2 * d);
+      continue;
+    }
+    if (token.kind == TokenKind::kPadding) {  // a zero row: the biases
+      query = Row(layers_[0].query_bias.data(), d);
+      key_value = Row(layers_[0].key_value_bias.data(), 2 * d);
+      continue;
+    }
+    const bool is_concept = token.kind == TokenKind::kConcept;
+    const float* type_row =
+        first_.type_rows.row(is_concept ? token.type_slot : kStateTypeSlot)
+            .data();
+    const float* middle_row =
+        is_concept ? text_rows.row(token.text_row).data()
+                   : first_.state_rows.row(token.state_index).data();
+    const float* score_row =
+        s.score_projections.data() + s.score_slot[r] * 3 * d;
+    query = Row(type_row, d) + Row(middle_row, d) + Row(score_row, d);
+    key_value = Row(type_row + d, 2 * d) + Row(middle_row + d, 2 * d) +
+                Row(score_row + d, 2 * d);
+  }
+}
+
+void InferenceNetwork::AttendAll(int n, Scratch& s) const {
+  const int d = width_;
+  const int head_width = d / heads_;
+  const float scale = 1.f / std::sqrt(static_cast<float>(head_width));
+  const int padded = (n + 15) / 16 * 16;
+  Scratch::Fit(s.keys_transposed, static_cast<size_t>(n) * d);
+  Scratch::Fit(s.scores, static_cast<size_t>(n) * padded);
+  Scratch::Fit(s.context, static_cast<size_t>(n) * d);
+  // Keys as columns, so that a query's scores are one product row.
+  Eigen::Map<Matrix<float>>(s.keys_transposed.data(), d, n) =
+      Eigen::Map<const Matrix<float>, 0, Eigen::OuterStride<>>(
+          s.key_value.data(), n, d, Eigen::OuterStride<>(2 * d))
+          .transpose();
+  for (int h = 0; h < heads_; ++h) {
+    const int col = h * head_width;
+    MultiplyFloat(n, head_width, n, s.query.data() + col, d,
+                  s.keys_transposed.data() + col * n, n, s.scores.data(),
+                  padded);
+    for (int r = 0; r < n; ++r) {
+      PaddedSoftmax(n, padded, scale, s.scores.data() + r * padded);
+    }
+    MultiplyFloat(n, n, head_width, s.scores.data(), padded,
+                  s.key_value.data() + d + col, 2 * d, s.context.data() + col,
+                  d);
+  }
+}
+
+void InferenceNetwork::AttendFromOut(const Layer& layer, int n, const float* x,
+                                     Scratch& s, float* out_attention) const {
+  const int d = width_;
+  const int head_width = d / heads_;
+  const float scale = 1.f / std::sqrt(static_cast<float>(head_width));
+  const int padded = (n + 15) / 16 * 16;
+  Scratch::Fit(s.query, d);
+  Scratch::Fit(s.score_vectors, static_cast<size_t>(heads_) * d);
+  Scratch::Fit(s.scores, padded);
+  Scratch::Fit(s.weighted_input, d);
+  Scratch::Fit(s.context, d);
+  MultiplyHalf(1, x, d, layer.query, layer.query_bias.data(), s.query.data(),
+               d);
+  const RowMajorMap input(x, n, d);
+  std::fill(out_attention, out_attention + n, 0.f);
+  for (int h = 0; h < heads_; ++h) {
+    const int col = h * head_width;
+    // score_i = q_h . (W_h x_i + b_h) = (W_h^T q_h) . x_i + (q_h . b_h).
+    float* score_vector = s.score_vectors.data() + h * d;
+    MultiplyHalf(1, s.query.data() + col, head_width, layer.head_keys[h],
+                 nullptr, score_vector, d);
+    Eigen::Map<Eigen::VectorXf> scores(s.scores.data(), n);
+    scores.noalias() =
+        input * Eigen::Map<const Eigen::VectorXf>(score_vector, d);
+    PaddedSoftmax(n, padded, scale, s.scores.data());
+    Eigen::Map<Eigen::ArrayXf>(out_attention, n) +=
+        Eigen::Map<const Eigen::ArrayXf>(s.scores.data(), n) / heads_;
+    // sum_i a_i (V_h x_i + c_h) = V_h (sum_i a_i x_i) + c_h.
+    Eigen::Map<Eigen::RowVectorXf>(s.weighted_input.data(), d).noalias() =
+        Eigen::Map<const Eigen::RowVectorXf>(s.scores.data(), n) * input;
+    MultiplyHalf(1, s.weighted_input.data(), d, layer.head_values[h],
+                 layer.value_bias.data() + col, s.context.data() + col, d);
+  }
+}
+
+void InferenceNetwork::FinishLayer(const Layer& layer, int rows, const float* x,
+                                   float* y, Scratch& s) const {
+  const int d = width_;
+  const int ff_width = layer.ff1.out();
+  Scratch::Fit(s.attention, static_cast<size_t>(rows) * d);
+  Scratch::Fit(s.x1, static_cast<size_t>(rows) * d);
+  Scratch::Fit(s.hidden, static_cast<size_t>(rows) * ff_width);
+  Scratch::Fit(s.ff, static_cast<size_t>(rows) * d);
+  MultiplyHalf(rows, s.context.data(), d, layer.output,
+               layer.output_bias.data(), s.attention.data(), d);
+  for (int r = 0; r < rows; ++r) {
+    AddAndNormalize(d, x + r * d, s.attention.data() + r * d, layer.norm1_gain,
+                    layer.norm1_bias, s.x1.data() + r * d);
+  }
+  MultiplyHalf(rows, s.x1.data(), d, layer.ff1, layer.ff1_bias.data(),
+               s.hidden.data(), ff_width);
+  for (int i = 0; i < rows * ff_width; ++i) {
+    s.hidden[i] = std::max(s.hidden[i], 0.f);
+  }
+  MultiplyHalf(rows, s.hidden.data(), ff_width, layer.ff2,
+               layer.ff2_bias.data(), s.ff.data(), d);
+  for (int r = 0; r < rows; ++r) {
+    AddAndNormalize(d, s.x1.data() + r * d, s.ff.data() + r * d,
+                    layer.norm2_gain, layer.norm2_bias, y + r * d);
+  }
+}
+
+void InferenceNetwork::Forward(const std::vector<TokenSpec>& tokens,
+                               Output& output) const {
+  Run(tokens, concept_parts_.data(), first_.concept_rows, output);
 }
 
 void InferenceNetwork::Forward(const std::vector<TokenSpec>& tokens,
                                const Matrix<float>& projected_texts,
                                Output& output) const {
+  Matrix<float> text_rows;
+  if (layers_.size() > 1 && projected_texts.rows() > 0) {
+    text_rows.resize(projected_texts.rows(), 3 * width_);
+    MultiplyHalf(static_cast<int>(projected_texts.rows()),
+                 projected_texts.data(), part_, first_.middle, nullptr,
+                 text_rows.data(), 3 * width_);
+  }
+  Run(tokens, projected_texts.data(), text_rows, output);
+}
+
+void InferenceNetwork::Run(const std::vector<TokenSpec>& tokens,
+                           const float* middle_texts,
+                           const Matrix<float>& text_rows,
+                           Output& output) const {
   thread_local Scratch scratch;
   Scratch& s = scratch;
   const int n = static_cast<int>(tokens.size());
@@ -224,14 +395,29 @@ void InferenceNetwork::Forward(const std::vector<TokenSpec>& tokens,
   Scratch::Fit(s.input, static_cast<size_t>(n) * d);
   Scratch::Fit(s.layer_a, static_cast<size_t>(n) * d);
   Scratch::Fit(s.layer_b, static_cast<size_t>(n) * d);
-  Embed(tokens, projected_texts, s.input.data());
+  Embed(tokens, middle_texts, s.input.data(), s);
   output.out_attention.assign(n, 0.f);
   const float* input = s.input.data();
   float* out = s.layer_a.data();
   for (size_t l = 0; l < layers_.size(); ++l) {
-    const bool last = l + 1 == layers_.size();
-    RunLayer(layers_[l], n, last, input, out, s,
-             last ? output.out_attention.data() : nullptr);
+    const Layer& layer = layers_[l];
+    if (l + 1 == layers_.size()) {
+      AttendFromOut(layer, n, input, s, output.out_attention.data());
+      FinishLayer(layer, 1, input, out, s);
+    } else {
+      if (l == 0) {
+        FirstLayerProjections(tokens, text_rows, s);
+      } else {
+        Scratch::Fit(s.query, static_cast<size_t>(n) * d);
+        Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
+        MultiplyHalf(n, input, d, layer.query, layer.query_bias.data(),
+                     s.query.data(), d);
+        MultiplyHalf(n, input, d, layer.key_value, layer.key_value_bias.data(),
+                     s.key_value.data(), 2 * d);
+      }
+      AttendAll(n, s);
+      FinishLayer(layer, n, input, out, s);
+    }
     input = out;
     out = out == s.layer_a.data() ? s.layer_b.data() : s.layer_a.data();
   }

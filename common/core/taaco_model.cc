@@ -91,7 +91,8 @@ absl::Status TaacoModel::InitTextTable(const TextEmbedder& embedder) {
 void TaacoModel::PrepareForPrediction() {
   if (concept_texts_.rows() > 0)
     network_.ProjectTexts(concept_texts_, projected_concepts_);
-  inference_ = std::make_unique<nn::InferenceNetwork>(network_);
+  inference_ = std::make_unique<nn::InferenceNetwork>(
+      network_, config_.use_concepts ? &projected_concepts_ : nullptr);
 }
 
 std::vector<ConceptPair> TaacoModel::RequiredScores(const Task& task) const {
@@ -417,7 +418,7 @@ absl::StatusOr<Prediction> TaacoModel::PredictSample(
   nn::InferenceNetwork::Output output;
   if (inference_ != nullptr) {
     if (config_.use_concepts) {
-      inference_->Forward(sample.tokens, projected_concepts_, output);
+      inference_->Forward(sample.tokens, output);
     } else {
       nn::Matrix<float> projected;  // the items' own texts
       network_.ProjectTexts(sample.own_texts, projected);
@@ -618,7 +619,11 @@ void TaacoModel::ReleaseTrainingState() {
       nn::Matrix<float>().swap(param->grad);
     }
   }
-  if (config_.use_concepts) nn::Matrix<float>().swap(concept_texts_);
+  if (config_.use_concepts) {
+    // The packed network keeps its own copy of the projected texts.
+    nn::Matrix<float>().swap(concept_texts_);
+    nn::Matrix<float>().swap(projected_concepts_);
+  }
 }
 
 }  // namespace taaco

@@ -34,6 +34,7 @@ class ServiceProcess {
 
   std::string address() const { return "127.0.0.1:" + std::to_string(port_); }
   const std::string& work_dir() const { return work_dir_; }
+  pid_t pid() const { return pid_; }
 
   // SIGTERM, then waits; returns the exit status (0 on clean shutdown).
   int Stop();

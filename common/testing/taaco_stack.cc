@@ -54,6 +54,11 @@ std::string TaacoStack::address(Service service) const {
   return absl::StrCat("127.0.0.1:", ports_[static_cast<int>(service)]);
 }
 
+pid_t TaacoStack::pid(Service service) const {
+  const auto& process = processes_[static_cast<int>(service)];
+  return process != nullptr ? process->pid() : -1;
+}
+
 absl::Status TaacoStack::Launch(Service service) {
   const int index = static_cast<int>(service);
   const std::string work_dir = absl::StrCat(root_, "/", kNames[index]);

@@ -38,6 +38,8 @@ class TaacoStack {
   ~TaacoStack();
 
   std::string address(Service service) const;
+  // The running process's id (for load tools that account its CPU time).
+  pid_t pid(Service service) const;
   absl::Status Restart(Service service);
   int Stop(Service service);
   void Kill(Service service);

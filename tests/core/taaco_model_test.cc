@@ -2,6 +2,10 @@
 // is deterministic, serializes losslessly, and packs/pads consistently.
 #include "common/core/taaco_model.h"
 
+#include <random>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 #include "common/core/datapoint_expansion.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "gtest/gtest.h"
@@ -43,6 +47,26 @@ class TaacoModelTest : public ::testing::Test {
 
   // Predict's packed path against the float network, on every point.
   void ExpectPackedMatchesFloat(std::unique_ptr<TaacoModel> model);
+
+  // The model with noise added to every bias, packed anew. Trained on this
+  // little data, biases stay near their zero start, and a packing that lost
+  // or misplaced one would go unseen.
+  std::unique_ptr<TaacoModel> WithLargeBiases(
+      std::unique_ptr<TaacoModel> model) {
+    std::mt19937 random(7);
+    std::normal_distribution<float> noise(0.f, 0.3f);
+    for (nn::Param<float>* param : model->network().Params()) {
+      if (!absl::EndsWith(param->name, ".bias")) continue;
+      for (int i = 0; i < param->value.size(); ++i) {
+        param->value.data()[i] += noise(random);
+      }
+    }
+    auto blob = model->Serialize();
+    EXPECT_TRUE(blob.ok()) << blob.status();
+    auto repacked = TaacoModel::Deserialize(*blob, &embedder_);
+    EXPECT_TRUE(repacked.ok()) << repacked.status();
+    return *std::move(repacked);
+  }
 
   testing::SyntheticUser user_;
   std::vector<Datapoint> points_;
@@ -145,13 +169,20 @@ TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
 
 // Predict runs a packed, half-float copy of the encoder; network() makes it
 // fall back to the float training network and per-call concept projection.
+// One layer is both the first (precomputed projections) and the last (<OUT>
+// only); two and three layers have neither, or a middle layer too.
 TEST_F(TaacoModelTest, PackedPredictionsMatchTheFloatNetwork) {
   for (bool use_concepts : {true, false}) {
-    SCOPED_TRACE(use_concepts ? "concepts" : "no concepts (own texts)");
-    ModelConfig config = OverfitConfig();
-    config.max_epochs = 30;
-    config.use_concepts = use_concepts;
-    ExpectPackedMatchesFloat(Trained(config));
+    for (int layers : {1, 2, 3}) {
+      SCOPED_TRACE(
+          absl::StrCat(use_concepts ? "concepts" : "no concepts (own texts)",
+                       ", ", layers, " layers"));
+      ModelConfig config = OverfitConfig();
+      config.max_epochs = 30;
+      config.use_concepts = use_concepts;
+      config.layers = layers;
+      ExpectPackedMatchesFloat(WithLargeBiases(Trained(config)));
+    }
   }
 }
 
