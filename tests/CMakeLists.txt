@@ -39,6 +39,10 @@ add_dependencies(eval_quick_test taaco-eval)
 taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock)
 
+taaco_test(score_fetcher_test SOURCES services/score_fetcher_test.cc
+  LIBS personalization_service taaco_testing taaco_test_support)
+add_dependencies(score_fetcher_test taaco-concept-scoring)
+
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_testing taaco_api taaco_core taaco_util GTest::gmock)
 add_dependencies(end_to_end_test

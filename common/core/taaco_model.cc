@@ -127,13 +127,20 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::FeaturizeWith(
                      num_states, " state variables"));
   }
   Sample sample;
+  const size_t num_tokens =
+      1 + (config_.use_concepts ? CountPairs(task) : CountItems(task)) +
+      num_states;
+  sample.tokens.reserve(num_tokens);
+  sample.origins.reserve(num_tokens);
   sample.tokens.push_back({nn::TokenKind::kOut, 0, 0, 0, 0});
   sample.origins.push_back({});
   if (config_.use_concepts) {
     int pair_index = 0;  // RequiredScores' order
     for (ComponentType type : kAllComponentTypes) {
       const auto& concepts = vocabulary_.ConceptsOf(type);
-      for (const std::string& item : task.Items(type)) {
+      const absl::Span<const std::string> items = task.Items(type);
+      for (size_t i = 0; i < items.size(); ++i) {
+        const std::string& item = items[i];
         for (size_t c = 0; c < concepts.size(); ++c) {
           std::optional<double> score =
               scores(pair_index++, type, item, concepts[c]);
@@ -146,8 +153,9 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::FeaturizeWith(
                                    static_cast<int>(type),
                                    ConceptRow(type, static_cast<int>(c)), 0,
                                    static_cast<float>(*score)});
-          sample.origins.push_back(
-              {nn::TokenKind::kConcept, type, item, static_cast<int>(c), -1});
+          sample.origins.push_back({nn::TokenKind::kConcept, type,
+                                    static_cast<int>(i), static_cast<int>(c),
+                                    -1});
         }
       }
     }
@@ -158,12 +166,14 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::FeaturizeWith(
     }
     std::vector<std::string> texts;
     for (ComponentType type : kAllComponentTypes) {
-      for (const std::string& item : task.Items(type)) {
+      const absl::Span<const std::string> items = task.Items(type);
+      for (size_t i = 0; i < items.size(); ++i) {
         sample.tokens.push_back({nn::TokenKind::kConcept,
                                  static_cast<int>(type),
                                  static_cast<int>(texts.size()), 0, 1.0f});
-        sample.origins.push_back({nn::TokenKind::kConcept, type, item, -1, -1});
-        texts.push_back(item);
+        sample.origins.push_back(
+            {nn::TokenKind::kConcept, type, static_cast<int>(i), -1, -1});
+        texts.push_back(items[i]);
       }
     }
     absl::StatusOr<std::vector<std::vector<float>>> vectors =
@@ -181,7 +191,7 @@ absl::StatusOr<TaacoModel::Sample> TaacoModel::FeaturizeWith(
   for (size_t j = 0; j < num_states; ++j) {
     sample.tokens.push_back({nn::TokenKind::kState, nn::kStateTypeSlot, 0,
                              static_cast<int>(j), StateTokenValue(state[j])});
-    sample.origins.push_back({nn::TokenKind::kState, ComponentType::kAction, "",
+    sample.origins.push_back({nn::TokenKind::kState, ComponentType::kAction, -1,
                               -1, static_cast<int>(j)});
   }
   return sample;
@@ -243,7 +253,8 @@ std::vector<int> TaacoModel::ExplanationPositions(const Sample& sample,
       const TokenOrigin& origin = sample.origins[i];
       if (origin.kind == nn::TokenKind::kConcept && origin.type == pair.type &&
           origin.concept_index == concept_index &&
-          NormalizeText(origin.item) == item) {
+          NormalizeText(datapoint.task.Items(origin.type)[origin.item_index]) ==
+              item) {
         positions.push_back(static_cast<int>(i));
         matched = true;
       }
@@ -382,7 +393,7 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
     const ConceptScoreTable& scores, int num_explanations) const {
   absl::StatusOr<Sample> sample = Featurize(task, state, scores);
   if (!sample.ok()) return sample.status();
-  return PredictSample(*sample, state, num_explanations);
+  return PredictSample(*sample, task, state, num_explanations);
 }
 
 absl::StatusOr<Prediction> TaacoModel::Predict(
@@ -401,7 +412,15 @@ absl::StatusOr<Prediction> TaacoModel::Predict(
                       return pair_scores[pair_index];
                     });
   if (!sample.ok()) return sample.status();
-  return PredictSample(*sample, state, num_explanations);
+  return PredictSample(*sample, task, state, num_explanations);
+}
+
+size_t TaacoModel::CountItems(const Task& task) {
+  size_t count = 0;
+  for (ComponentType type : kAllComponentTypes) {
+    count += task.Items(type).size();
+  }
+  return count;
 }
 
 size_t TaacoModel::CountPairs(const Task& task) const {
@@ -413,8 +432,8 @@ size_t TaacoModel::CountPairs(const Task& task) const {
 }
 
 absl::StatusOr<Prediction> TaacoModel::PredictSample(
-    const Sample& sample, const std::vector<StateValue>& state,
-    int num_explanations) const {
+    const Sample& sample, const Task& task,
+    const std::vector<StateValue>& state, int num_explanations) const {
   nn::InferenceNetwork::Output output;
   if (inference_ != nullptr) {
     if (config_.use_concepts) {
@@ -488,7 +507,7 @@ absl::StatusOr<Prediction> TaacoModel::PredictSample(
       item.sentence = item.state_variable;
     } else {
       item.pair.type = origin.type;
-      item.pair.item = origin.item;
+      item.pair.item = task.Items(origin.type)[origin.item_index];
       if (origin.concept_index >= 0) {
         item.pair.concept_text =
             vocabulary_.ConceptsOf(origin.type)[origin.concept_index];

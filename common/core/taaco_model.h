@@ -126,7 +126,7 @@ class TaacoModel {
   struct TokenOrigin {
     nn::TokenKind kind = nn::TokenKind::kOut;
     ComponentType type = ComponentType::kAction;
-    std::string item;
+    int item_index = -1;  // into the task's Items(type)
     int concept_index = -1;
     int state_index = -1;
   };
@@ -157,7 +157,10 @@ class TaacoModel {
                                        const std::vector<StateValue>& state,
                                        ScoreLookup scores) const;
   size_t CountPairs(const Task& task) const;
+  static size_t CountItems(const Task& task);
+  // `task` and `state` are what `sample` was featurized from.
   absl::StatusOr<Prediction> PredictSample(const Sample& sample,
+                                           const Task& task,
                                            const std::vector<StateValue>& state,
                                            int num_explanations) const;
   absl::Status InitTextTable(const TextEmbedder& embedder);

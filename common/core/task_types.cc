@@ -57,12 +57,12 @@ absl::StatusOr<Adaptation> ParseAdaptation(absl::string_view name) {
                    "\" (expected do_now, do_later, remind or no_action)"));
 }
 
-std::vector<std::string> Task::Items(ComponentType type) const {
+absl::Span<const std::string> Task::Items(ComponentType type) const {
   switch (type) {
     case ComponentType::kAction:
-      return {action};
+      return absl::MakeConstSpan(&action, 1);
     case ComponentType::kActivity:
-      return {activity};
+      return absl::MakeConstSpan(&activity, 1);
     case ComponentType::kObject:
       return objects;
     case ComponentType::kLocation:

@@ -9,6 +9,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "absl/types/span.h"
 
 namespace taaco {
 
@@ -49,8 +50,9 @@ struct Task {
   std::vector<std::string> objects;
   std::vector<std::string> locations;
 
-  // The items of one component type (a single one for action and activity).
-  std::vector<std::string> Items(ComponentType type) const;
+  // The items of one component type (a single one for action and
+  // activity), without copying them.
+  absl::Span<const std::string> Items(ComponentType type) const;
 };
 
 // A (component, concept) pair, e.g. (object, "knife", "can easily hurt ...").

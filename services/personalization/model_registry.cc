@@ -27,9 +27,8 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
   absl::StatusOr<std::unique_ptr<TaacoModel>> model = TaacoModel::Deserialize(
       (*record)->blob, nullptr, TaacoModel::ModelUse::kPredictOnly);
   if (!model.ok()) return model.status();
-  auto serving = std::make_shared<ServingModel>();
-  serving->model = std::move(*model);
-  serving->meta = (*record)->meta;
+  auto serving =
+      std::make_shared<ServingModel>(*std::move(model), (*record)->meta);
   absl::MutexLock lock(&mutex_);
   auto it = entries_.find(user_id);
   // A retrain may have installed a newer version meanwhile.

@@ -11,14 +11,21 @@
 #include "absl/synchronization/mutex.h"
 #include "common/core/taaco_model.h"
 #include "services/personalization/model_store.h"
+#include "services/personalization/score_fetcher.h"
 
 namespace taaco {
 
 // A deserialized model ready to answer, with its metadata. Immutable:
 // Predict calls share it across threads; a retrain installs a new one.
 struct ServingModel {
-  std::unique_ptr<TaacoModel> model;
-  ModelMeta meta;
+  ServingModel(std::unique_ptr<TaacoModel> model, ModelMeta meta)
+      : model(std::move(model)),
+        meta(std::move(meta)),
+        concept_keys(*this->model) {}
+
+  const std::unique_ptr<TaacoModel> model;
+  const ModelMeta meta;
+  const ScoreFetcher::ConceptKeys concept_keys;  // of `model`
 };
 
 // Users' serving models: an LRU of at most `capacity` in memory, the rest

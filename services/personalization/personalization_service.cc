@@ -192,9 +192,7 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   if (!version.ok()) return version.status();
   record.meta.version = *version;
 
-  auto serving = std::make_shared<ServingModel>();
-  serving->model = std::move(*model);
-  serving->meta = record.meta;
+  auto serving = std::make_shared<ServingModel>(*std::move(model), record.meta);
   registry_.Install(user_id, std::move(serving));
 
   const double millis = absl::ToDoubleMilliseconds(absl::Now() - start);
@@ -253,8 +251,8 @@ grpc::Status PersonalizationService::PredictOne(
     state[index] = variable.value() ? StateValue::kTrue : StateValue::kFalse;
   }
   const Task task = TaskFromProto(task_proto);
-  absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.Fetch(
-      model.RequiredScores(task), options_.predict_cache_only);
+  absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.FetchForTask(
+      task, serving.concept_keys, options_.predict_cache_only);
   if (!scores.ok()) return ToGrpcStatus(scores.status());
   absl::StatusOr<Prediction> prediction =
       model.Predict(task, state, scores->in_order, num_explanations);

@@ -39,7 +39,8 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
     const std::vector<ConceptPair>& pairs, bool cache_only) {
   Scores out;
   out.in_order.assign(pairs.size(), 0.0);
-  std::vector<size_t> remote;
+  std::vector<ConceptPair> missing;
+  std::vector<size_t> slots;
   {
     std::string key;  // one buffer for every pair's key
     absl::ReaderMutexLock lock(&mutex_);
@@ -50,30 +51,96 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
       if (it != local_.end()) {
         out.in_order[i] = it->second;
       } else {
-        remote.push_back(i);
+        missing.push_back(pairs[i]);
+        slots.push_back(i);
       }
     }
   }
-  constexpr size_t kBatch = 1024;  // concept-scoring's per-call limit
-  for (size_t begin = 0; begin < remote.size(); begin += kBatch) {
-    const std::vector<size_t> chunk(
-        remote.begin() + begin,
-        remote.begin() + std::min(remote.size(), begin + kBatch));
-    if (absl::Status status = FetchRemote(pairs, chunk, cache_only, out);
-        !status.ok()) {
-      return status;
-    }
+  if (absl::Status status = FetchMissing(missing, slots, cache_only, out);
+      !status.ok()) {
+    return status;
   }
   return out;
 }
 
+ScoreFetcher::ConceptKeys::ConceptKeys(const TaacoModel& model) {
+  if (!model.config().use_concepts) return;
+  vocabulary_ = &model.vocabulary();
+  for (ComponentType type : kAllComponentTypes) {
+    for (const std::string& text : vocabulary_->ConceptsOf(type)) {
+      std::string& normalized =
+          normalized_[static_cast<int>(type)].emplace_back();
+      AppendNormalizedText(text, normalized);
+    }
+  }
+}
+
+absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::FetchForTask(
+    const Task& task, const ConceptKeys& concepts, bool cache_only) {
+  Scores out;
+  if (concepts.vocabulary_ == nullptr) return out;
+  std::vector<ConceptPair> missing;
+  std::vector<size_t> slots;
+  {
+    std::string key;  // as AppendKey writes it, built once per item
+    absl::ReaderMutexLock lock(&mutex_);
+    for (ComponentType type : kAllComponentTypes) {
+      const std::vector<std::string>& normalized =
+          concepts.normalized_[static_cast<int>(type)];
+      for (const std::string& item : task.Items(type)) {
+        key.clear();
+        key += static_cast<char>('0' + static_cast<int>(type));
+        key += '\x1f';
+        AppendNormalizedText(item, key);
+        key += '\x1f';
+        const size_t prefix = key.size();
+        for (size_t c = 0; c < normalized.size(); ++c) {
+          key.resize(prefix);
+          key += normalized[c];
+          auto it = local_.find(key);
+          if (it != local_.end()) {
+            out.in_order.push_back(it->second);
+            continue;
+          }
+          missing.push_back(
+              {type, item, concepts.vocabulary_->ConceptsOf(type)[c]});
+          slots.push_back(out.in_order.size());
+          out.in_order.push_back(0.0);
+        }
+      }
+    }
+  }
+  if (absl::Status status = FetchMissing(missing, slots, cache_only, out);
+      !status.ok()) {
+    return status;
+  }
+  return out;
+}
+
+absl::Status ScoreFetcher::FetchMissing(const std::vector<ConceptPair>& pairs,
+                                        const std::vector<size_t>& slots,
+                                        bool cache_only, Scores& out) {
+  constexpr size_t kBatch = 1024;  // concept-scoring's per-call limit
+  for (size_t begin = 0; begin < pairs.size(); begin += kBatch) {
+    const size_t end = std::min(pairs.size(), begin + kBatch);
+    const std::vector<ConceptPair> chunk(pairs.begin() + begin,
+                                         pairs.begin() + end);
+    const std::vector<size_t> chunk_slots(slots.begin() + begin,
+                                          slots.begin() + end);
+    if (absl::Status status = FetchRemote(chunk, chunk_slots, cache_only, out);
+        !status.ok()) {
+      return status;
+    }
+  }
+  return absl::OkStatus();
+}
+
 absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
-                                       const std::vector<size_t>& indices,
+                                       const std::vector<size_t>& slots,
                                        bool cache_only, Scores& out) {
   v1::ScoreRequest request;
   request.set_cache_only(cache_only);
-  for (size_t index : indices) {
-    const ConceptPair& pair = pairs[index];
+  for (const ConceptPair& pair : pairs) {
     v1::ScoreQuery* query = request.add_queries();
     query->set_component_type(ComponentTypeToProto(pair.type));
     query->set_component(pair.item);
@@ -89,24 +156,25 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
         absl::StrCat("concept-scoring: ", status.error_message(), " (",
                      static_cast<int>(status.error_code()), ")"));
   }
-  if (response.results_size() != static_cast<int>(indices.size())) {
+  if (response.results_size() != static_cast<int>(pairs.size())) {
     return absl::InternalError(
         "concept-scoring answered the wrong number of results");
   }
-  std::vector<size_t> failed;
+  std::vector<ConceptPair> failed;
+  std::vector<size_t> failed_slots;
   std::vector<std::pair<std::string, double>> rated;
   for (int i = 0; i < response.results_size(); ++i) {
     const v1::ScoreResult& result = response.results(i);
-    const size_t index = indices[i];
     if (!result.error().empty()) {
-      failed.push_back(index);
+      failed.push_back(pairs[i]);
+      failed_slots.push_back(slots[i]);
       continue;
     }
-    out.in_order[index] = result.score();
+    out.in_order[slots[i]] = result.score();
     if (result.source() == v1::SCORE_SOURCE_ESTIMATED) {
       out.any_estimated = true;
     } else {
-      rated.emplace_back(Key(pairs[index]), result.score());
+      rated.emplace_back(Key(pairs[i]), result.score());
     }
   }
   if (!rated.empty()) {
@@ -119,7 +187,7 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     if (cache_only)
       return absl::InternalError("estimates failed for some pairs");
     // The LLM could not rate them: estimate, and say so.
-    return FetchRemote(pairs, failed, /*cache_only=*/true, out);
+    return FetchRemote(failed, failed_slots, /*cache_only=*/true, out);
   }
   return absl::OkStatus();
 }

@@ -1,6 +1,7 @@
 #ifndef TAACO_SERVICES_PERSONALIZATION_SCORE_FETCHER_H_
 #define TAACO_SERVICES_PERSONALIZATION_SCORE_FETCHER_H_
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -11,6 +12,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "common/core/concept_score_table.h"
+#include "common/core/taaco_model.h"
 #include "common/core/task_types.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
@@ -36,15 +38,40 @@ class ScoreFetcher {
   absl::StatusOr<Scores> Fetch(const std::vector<ConceptPair>& pairs,
                                bool cache_only);
 
+  // A model's concepts as parts of keys, normalized once when the model is
+  // loaded, so that a warm Predict normalizes only the task's few items and
+  // copies no text.
+  class ConceptKeys {
+   public:
+    ConceptKeys() = default;
+    // Empty for a model that does not use concepts; `model` must outlive it.
+    explicit ConceptKeys(const TaacoModel& model);
+
+   private:
+    friend class ScoreFetcher;
+    const Vocabulary* vocabulary_ = nullptr;
+    std::array<std::vector<std::string>, kNumComponentTypes> normalized_;
+  };
+  // The same as Fetch(model.RequiredScores(task)), in that order.
+  absl::StatusOr<Scores> FetchForTask(const Task& task,
+                                      const ConceptKeys& concepts,
+                                      bool cache_only);
+
   // The identity of a pair: type and normalized texts.
   static std::string Key(const ConceptPair& pair);
   static void AppendKey(const ConceptPair& pair, std::string& key);
 
  private:
-  // Fills out.in_order[i] for each i of `indices` (into `pairs`).
+  // Asks concept-scoring for `pairs` and fills out.in_order[slots[i]] with
+  // pair i's score.
   absl::Status FetchRemote(const std::vector<ConceptPair>& pairs,
-                           const std::vector<size_t>& indices, bool cache_only,
+                           const std::vector<size_t>& slots, bool cache_only,
                            Scores& out);
+  // Fetches the pairs that were not found locally (slots as above), in
+  // batches concept-scoring accepts.
+  absl::Status FetchMissing(const std::vector<ConceptPair>& pairs,
+                            const std::vector<size_t>& slots, bool cache_only,
+                            Scores& out);
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;
   size_t max_local_entries_;

@@ -37,7 +37,7 @@ RuleBasedBaseline::Decision RuleBasedBaseline::Decide(
   std::array<int, kNumAdaptations> votes{};
   std::array<const Rule*, kNumAdaptations> first_rule{};
   for (const Rule& rule : rules_) {
-    const std::vector<std::string> items = task.Items(rule.type);
+    const absl::Span<const std::string> items = task.Items(rule.type);
     if (std::find(items.begin(), items.end(), rule.item) == items.end()) {
       continue;
     }

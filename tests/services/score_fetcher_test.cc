@@ -1,0 +1,113 @@
+// Personalization's ScoreFetcher against the real concept-scoring binary
+// (SQLite cache, fake OpenAI-compatible LLM): the per-task path Predict uses
+// answers in RequiredScores order and shares its local map with the general
+// path, so a warm Predict needs no scoring call.
+#include "services/personalization/score_fetcher.h"
+
+#include "absl/strings/str_cat.h"
+#include "common/core/hashed_ngram_embedder.h"
+#include "common/testing/fake_llm_server.h"
+#include "common/testing/service_process.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "tests/core/synthetic_user.h"
+
+namespace taaco {
+namespace {
+
+using ::taaco::testing::FakeLlmServer;
+using ::taaco::testing::FakeReply;
+using ::taaco::testing::ServiceProcess;
+
+class ScoreFetcherTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    // A rating that depends on the pair, so that order mistakes show.
+    llm_ = std::make_unique<FakeLlmServer>(
+        [](const std::string&, const nlohmann::json& body) {
+          const std::string prompt = body.dump();
+          return FakeReply::Chat(
+              absl::StrCat(1 + std::hash<std::string>()(prompt) % 10));
+        });
+    ASSERT_TRUE(llm_->Start().ok());
+    auto scoring = ServiceProcess::Start(
+        "taaco-concept-scoring",
+        {absl::StrCat("--llm_base_url=", llm_->base_url()),
+         "--llm_model=fake-model", "--llm_initial_backoff_ms=10"});
+    ASSERT_TRUE(scoring.ok()) << scoring.status();
+    scoring_ = *std::move(scoring);
+    stub_ = v1::ConceptScoring::NewStub(grpc::CreateChannel(
+        scoring_->address(), grpc::InsecureChannelCredentials()));
+    user_ = testing::MakeSyntheticUser();
+    auto model =
+        TaacoModel::Create(ModelConfig::Default(), user_.vocabulary, embedder_);
+    ASSERT_TRUE(model.ok()) << model.status();
+    model_ = *std::move(model);
+    // Two objects, one spelled the way a robot might send it.
+    task_.action = "Moving the  Towel";
+    task_.activity = "tidying up";
+    task_.objects = {"towel", "Wine Glass "};
+    task_.locations = {"kitchen"};
+  }
+
+  std::unique_ptr<FakeLlmServer> llm_;
+  std::unique_ptr<ServiceProcess> scoring_;
+  std::unique_ptr<v1::ConceptScoring::Stub> stub_;
+  testing::SyntheticUser user_;
+  HashedNgramEmbedder embedder_;
+  std::unique_ptr<TaacoModel> model_;
+  Task task_;
+};
+
+TEST_F(ScoreFetcherTest, TaskPathMatchesThePairPathAndStaysWarm) {
+  const std::vector<ConceptPair> pairs = model_->RequiredScores(task_);
+  ASSERT_GT(pairs.size(), 4u);
+  const ScoreFetcher::ConceptKeys keys(*model_);
+
+  ScoreFetcher by_pairs(stub_.get(), absl::Seconds(20));
+  auto expected = by_pairs.Fetch(pairs, /*cache_only=*/false);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+  EXPECT_FALSE(expected->any_estimated);
+  ASSERT_EQ(expected->in_order.size(), pairs.size());
+
+  ScoreFetcher by_task(stub_.get(), absl::Seconds(20));
+  auto cold = by_task.FetchForTask(task_, keys, /*cache_only=*/false);
+  ASSERT_TRUE(cold.ok()) << cold.status();
+  EXPECT_EQ(cold->in_order, expected->in_order);
+  // The ratings differ between pairs, so equal vectors mean the same order.
+  EXPECT_NE(*std::min_element(cold->in_order.begin(), cold->in_order.end()),
+            *std::max_element(cold->in_order.begin(), cold->in_order.end()));
+
+  // With concept-scoring gone, both fetchers still answer both ways: the
+  // two paths build the same keys.
+  ASSERT_EQ(scoring_->Stop(), 0);
+  for (ScoreFetcher* fetcher : {&by_pairs, &by_task}) {
+    auto warm_task = fetcher->FetchForTask(task_, keys, false);
+    ASSERT_TRUE(warm_task.ok()) << warm_task.status();
+    EXPECT_EQ(warm_task->in_order, expected->in_order);
+    auto warm_pairs = fetcher->Fetch(pairs, false);
+    ASSERT_TRUE(warm_pairs.ok()) << warm_pairs.status();
+    EXPECT_EQ(warm_pairs->in_order, expected->in_order);
+  }
+  // A new item does need concept-scoring, which is down.
+  Task other = task_;
+  other.objects.push_back("electric drill");
+  auto unavailable = by_task.FetchForTask(other, keys, false);
+  EXPECT_EQ(unavailable.status().code(), absl::StatusCode::kUnavailable);
+}
+
+TEST_F(ScoreFetcherTest, ModelsWithoutConceptsNeedNoScores) {
+  ModelConfig config = ModelConfig::Default();
+  config.use_concepts = false;
+  auto model = TaacoModel::Create(config, user_.vocabulary, embedder_);
+  ASSERT_TRUE(model.ok()) << model.status();
+  ScoreFetcher fetcher(stub_.get(), absl::Seconds(20));
+  ASSERT_EQ(scoring_->Stop(), 0);
+  auto scores = fetcher.FetchForTask(task_, ScoreFetcher::ConceptKeys(**model),
+                                     /*cache_only=*/false);
+  ASSERT_TRUE(scores.ok()) << scores.status();
+  EXPECT_TRUE(scores->in_order.empty());
+}
+
+}  // namespace
+}  // namespace taaco
