@@ -1,5 +1,9 @@
 // Training and inference speed of the core model on personaA's data.
+#include <unistd.h>
+
+#include <algorithm>
 #include <chrono>
+#include <fstream>
 
 #include "Eigen/Dense"
 #include "benchmark/benchmark.h"
@@ -52,6 +56,31 @@ double ForwardFlops(const ModelConfig& config, int tokens) {
     flops += 2 * queries * d * d * 2;  // queries and output projection
     flops += 2 * queries * t * d * 2;  // scores and weighted values
     flops += 2 * queries * d * f * 2;  // feed-forward
+  }
+  return flops + 2 * d * d + 2 * d * 4;  // head
+}
+
+// What Predict's packed network (InferenceNetwork) computes for one sample
+// with `distinct_scores` different score values: the score MLP and the
+// first layer's score-part projection once per distinct score (the other
+// parts' projections are precomputed), the middle layers in full, and the
+// last layer's attention taken over the input rows for <OUT> alone.
+double PackedForwardFlops(const ModelConfig& config, int tokens,
+                          int distinct_scores) {
+  const double d = 3.0 * config.part_width, f = config.ff_width, t = tokens,
+               p = config.part_width, s = distinct_scores;
+  double flops = s * 2 * (16 + 16.0 * p);  // score MLP
+  for (int layer = 0; layer < config.layers; ++layer) {
+    if (layer + 1 == config.layers) {
+      flops += 2 * d * d * 5;                 // query, key fold, values, output
+      flops += 2 * t * d * config.heads * 2;  // scores and weighted input
+      flops += 2 * d * f * 2;                 // feed-forward
+      continue;
+    }
+    flops += layer == 0 ? 2 * s * p * 3 * d : 2 * t * d * 3 * d;  // q, k, v
+    flops += 2 * t * t * d * 2;  // scores and weighted values
+    flops += 2 * t * d * d;      // output projection
+    flops += 2 * t * d * f * 2;  // feed-forward
   }
   return flops + 2 * d * d + 2 * d * 4;  // head
 }
@@ -168,22 +197,38 @@ void BM_PredictOneTask(benchmark::State& state) {
   const HashedNgramEmbedder embedder;
   auto model = QuicklyTrained(persona, embedder);
   const ModelConfig& config = model->config();
+  // Each test point's packed arithmetic, counted before the timed loop.
+  std::vector<double> point_flops;
+  std::vector<int> point_tokens;
+  for (const Datapoint& point : persona.test_points) {
+    auto sample = model->Featurize(point.task, point.state, persona.scores);
+    if (!sample.ok()) {
+      state.SkipWithError(sample.status().ToString().c_str());
+      return;
+    }
+    std::vector<float> values;
+    for (const nn::TokenSpec& token : sample->tokens) {
+      if (token.kind != nn::TokenKind::kOut &&
+          std::find(values.begin(), values.end(), token.value) == values.end())
+        values.push_back(token.value);
+    }
+    const int task_tokens = static_cast<int>(sample->tokens.size());
+    point_tokens.push_back(task_tokens);
+    point_flops.push_back(PackedForwardFlops(config, task_tokens,
+                                             static_cast<int>(values.size())));
+  }
   size_t i = 0;
   int64_t tokens = 0;
   double flops = 0;
   const auto start = std::chrono::steady_clock::now();
   for (auto _ : state) {
-    const Datapoint& point =
-        persona.test_points[i++ % persona.test_points.size()];
+    const size_t index = i++ % persona.test_points.size();
+    const Datapoint& point = persona.test_points[index];
     auto prediction =
         model->Predict(point.task, point.state, persona.scores, 3);
     benchmark::DoNotOptimize(prediction);
-    const int task_tokens =
-        static_cast<int>(model->RequiredScores(point.task).size()) + 1 +
-        static_cast<int>(persona.vocabulary.state_variables.size());
-    tokens += task_tokens;
-    // The concept projection is precomputed once per model, not per call.
-    flops += ForwardFlops(config, task_tokens);
+    tokens += point_tokens[index];
+    flops += point_flops[index];
   }
   const double seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
@@ -209,16 +254,29 @@ BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);
 // What the personalization service does: 1,000 users' predict-only models
 // resident, each Predict for another user (cold caches), against one model
 // predicting over and over (hot), measured in this run.
+// This process's resident memory, from /proc/self/statm.
+double ResidentBytes() {
+  std::ifstream statm("/proc/self/statm");
+  double size_pages = 0, resident_pages = 0;
+  statm >> size_pages >> resident_pages;
+  return resident_pages * sysconf(_SC_PAGESIZE);
+}
+
 void BM_PredictServedModels(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
   const std::string blob = *QuicklyTrained(persona, embedder)->Serialize();
   constexpr int kUsers = 1000;
   std::vector<std::unique_ptr<TaacoModel>> models;
+  const double resident_before = ResidentBytes();
   for (int u = 0; u < kUsers; ++u) {
     models.push_back(*TaacoModel::Deserialize(
         blob, nullptr, TaacoModel::ModelUse::kPredictOnly));
   }
+  // Measured on the first run only: later runs reuse the memory the first
+  // one freed (the huge-page arena keeps its regions).
+  static const double resident_per_model =
+      (ResidentBytes() - resident_before) / kUsers;
   int calls = 0;
   const auto start = std::chrono::steady_clock::now();
   for (auto _ : state) {
@@ -234,6 +292,7 @@ void BM_PredictServedModels(benchmark::State& state) {
                          std::max(1, calls);
   const double hot_us = MicrosPerPredict(*models[0], persona, 2000);
   state.counters["users"] = kUsers;
+  state.counters["resident_KB_per_model"] = resident_per_model / 1024;
   state.counters["one_hot_model_us"] = hot_us;
   state.counters["cold_over_hot"] = cold_us / hot_us;
 }

@@ -184,9 +184,21 @@ void Multiply(int n, int k, int m, const float* x, int ldx, const W* w, int ldw,
       RowBlock<4>(vecs, k, x + i * ldx, ldx, w + j, ldw, panel_bias, last_mask,
                   y + i * ldy + j, ldy);
     }
-    for (; i < n; ++i) {
-      RowBlock<1>(vecs, k, x + i * ldx, ldx, w + j, ldw, panel_bias, last_mask,
-                  y + i * ldy + j, ldy);
+    // The last rows in one block too: each weight vector is then loaded and
+    // converted once for all of them.
+    switch (n - i) {
+      case 3:
+        RowBlock<3>(vecs, k, x + i * ldx, ldx, w + j, ldw, panel_bias,
+                    last_mask, y + i * ldy + j, ldy);
+        break;
+      case 2:
+        RowBlock<2>(vecs, k, x + i * ldx, ldx, w + j, ldw, panel_bias,
+                    last_mask, y + i * ldy + j, ldy);
+        break;
+      case 1:
+        RowBlock<1>(vecs, k, x + i * ldx, ldx, w + j, ldw, panel_bias,
+                    last_mask, y + i * ldy + j, ldy);
+        break;
     }
   }
 }

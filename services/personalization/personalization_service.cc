@@ -94,7 +94,9 @@ PersonalizationService::PersonalizationService(
       training_scores_(scoring, options_.training_scoring_deadline),
       registry_(store, options_.max_resident_models),
       training_([this](const std::string& user) { return TrainUser(user); },
-                options_.training_threads) {}
+                options_.training_threads) {
+  SetMessageAllocatorFor_Predict(&predict_messages_);
+}
 
 absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
     const std::string& user_id) {

@@ -6,6 +6,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/core/model_config.h"
+#include "common/server/arena_message_allocator.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
 #include "services/personalization/score_fetcher.h"
@@ -77,6 +78,9 @@ class PersonalizationService final
   ModelStore* store_;
   v1::ConceptScoring::StubInterface* scoring_;
   v1::FeedbackIngest::StubInterface* feedback_;
+  // Predict's messages on reused arenas (see ArenaMessageAllocator).
+  ArenaMessageAllocator<v1::PredictRequest, v1::PredictResponse>
+      predict_messages_;
   ScoreFetcher predict_scores_;
   ScoreFetcher training_scores_;
   ModelRegistry registry_;

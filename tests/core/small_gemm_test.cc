@@ -59,9 +59,9 @@ Matrix<float> Random(int rows, int cols, Rng& rng) {
 // Every shape Predict uses, and the edges of the 4-row and 16-column blocks.
 TEST(SmallGemmTest, HalfProductsEqualTheFloatProductOfTheRoundedWeights) {
   Rng rng(7);
-  for (int n : {1, 3, 4, 5, 17, 40}) {
-    for (int k : {1, 24, 96, 128}) {
-      for (int m : {4, 16, 24, 40, 96, 128, 192}) {
+  for (int n : {1, 2, 3, 4, 5, 6, 7, 17, 40}) {
+    for (int k : {1, 24, 32, 96, 128}) {
+      for (int m : {4, 16, 24, 40, 96, 128, 192, 288}) {
         const Matrix<float> x = Random(n, k, rng);
         const Matrix<float> weight = Random(m, k, rng);
         const Matrix<float> bias = Random(1, m, rng);
@@ -91,7 +91,7 @@ TEST(SmallGemmTest, HalfProductsEqualTheFloatProductOfTheRoundedWeights) {
 
 TEST(SmallGemmTest, FloatProductsMatchEigenWithStrides) {
   Rng rng(9);
-  for (int n : {1, 4, 6, 40}) {
+  for (int n : {1, 2, 3, 4, 6, 7, 40}) {
     for (int k : {1, 24, 40}) {
       for (int m : {1, 24, 40, 70}) {
         // Sub-blocks of wider matrices, as attention reads one head.
