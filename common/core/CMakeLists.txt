@@ -15,6 +15,7 @@ add_library(taaco_core STATIC
   multi_head_attention.cc
   row_l2_normalize.cc
   small_gemm.cc
+  state_variable_index.cc
   taaco_model.cc
   taaco_network.cc
   task_types.cc

@@ -9,6 +9,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "common/core/state_variable_index.h"
 #include "common/core/taaco_model.h"
 #include "services/personalization/model_store.h"
 #include "services/personalization/score_fetcher.h"
@@ -21,11 +22,14 @@ struct ServingModel {
   ServingModel(std::unique_ptr<TaacoModel> model, ModelMeta meta)
       : model(std::move(model)),
         meta(std::move(meta)),
-        concept_keys(*this->model) {}
+        concept_keys(*this->model),
+        state_index(this->model->vocabulary()) {}
 
   const std::unique_ptr<TaacoModel> model;
   const ModelMeta meta;
-  const ScoreFetcher::ConceptKeys concept_keys;  // of `model`
+  // Lookups for `model`'s vocabulary, prepared once for every Predict.
+  const ScoreFetcher::ConceptKeys concept_keys;
+  const StateVariableIndex state_index;
 };
 
 // Users' serving models: an LRU of at most `capacity` in memory, the rest

@@ -238,7 +238,7 @@ grpc::Status PersonalizationService::PredictOne(
   std::vector<bool> given(state.size(), false);
   for (int i = 0; i < state_proto.variables_size(); ++i) {
     const v1::StateVariable& variable = state_proto.variables(i);
-    const int index = vocabulary.StateIndex(variable.name());
+    const int index = serving.state_index.Find(variable.name());
     auto field = [&] {
       return absl::StrCat(prefix, "state.variables[", i, "].name");
     };
