@@ -55,6 +55,8 @@ ABSL_FLAG(int, feedback_train_epochs, 10,
 namespace taaco {
 namespace {
 
+volatile uint64_t benchmark_sink;  // keeps the calibration loop
+
 using testing::TaacoStack;
 using Service = TaacoStack::Service;
 
@@ -82,6 +84,21 @@ double SelfCpuSeconds() {
   getrusage(RUSAGE_SELF, &usage);
   auto seconds = [](const timeval& t) { return t.tv_sec + t.tv_usec * 1e-6; };
   return seconds(usage.ru_utime) + seconds(usage.ru_stime);
+}
+
+// Milliseconds a fixed single-threaded computation takes with the machine
+// otherwise idle: how fast this VM runs right now. On a shared host it
+// drifts by tens of percent between runs, and every latency with it.
+double CalibrationMillis() {
+  const absl::Time start = absl::Now();
+  uint64_t x = 88172645463325252ull;
+  for (int i = 0; i < 50'000'000; ++i) {  // xorshift: no memory traffic
+    x ^= x << 13;
+    x ^= x >> 7;
+    x ^= x << 17;
+  }
+  benchmark_sink = x;
+  return absl::ToDoubleMilliseconds(absl::Now() - start);
 }
 
 double Percentile(std::vector<double> values, double p) {
@@ -252,13 +269,15 @@ int Run() {
       warm.failures ? (" (" + warm.first_error + ")").c_str() : "",
       absl::ToDoubleSeconds(absl::Now() - warm_start), users);
   if (warm.failures > 0) return 1;
+  std::printf("calibration (fixed loop, idle machine): %.1f ms\n",
+              CalibrationMillis());
 
   std::printf(
       "\nPredict end to end (gRPC loopback, %d users resident, 3 "
       "explanations)\n",
       users);
-  // CPU per call is far steadier than latency on a shared VM, so it is what
-  // to compare two builds by.
+  // CPU per call says where the time goes (server or this client) and is
+  // steadier than latency on a shared VM.
   std::printf(
       "| concurrency | calls | failures | throughput /s | p50 ms | p90 ms "
       "| p99 ms | p99.9 ms | server CPU us/call | client CPU us/call |\n"
