@@ -41,6 +41,9 @@ add_dependencies(eval_quick_test taaco-eval)
 taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock)
 
+taaco_test(arena_message_allocator_test
+  SOURCES services/arena_message_allocator_test.cc LIBS taaco_proto taaco_server)
+
 taaco_test(score_fetcher_test SOURCES services/score_fetcher_test.cc
   LIBS personalization_service taaco_testing taaco_test_support)
 add_dependencies(score_fetcher_test taaco-concept-scoring)

@@ -13,9 +13,9 @@ namespace taaco {
 // Request and response of a callback-API method on a protobuf arena that is
 // reused from call to call. A Predict request holds dozens of short strings
 // (task items, state variable names) and its response a few more; parsed
-// into heap messages, each is a malloc and a free, and the mallocs of one
-// call interleave with other calls' on the same heap. On a reused arena they
-// are a pointer bump in a block that stays warm in cache.
+// into heap messages, each is a malloc and a free. On a reused arena they
+// are pointer bumps in a block the holder keeps, and the call's end frees
+// them all at once.
 template <typename Request, typename Response>
 class ArenaMessageAllocator : public grpc::MessageAllocator<Request, Response> {
  public:
