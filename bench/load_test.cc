@@ -55,7 +55,7 @@ ABSL_FLAG(int, feedback_train_epochs, 10,
 namespace taaco {
 namespace {
 
-volatile uint64_t benchmark_sink;  // keeps the calibration loop
+volatile uint64_t calibration_sink;  // keeps the calibration loop
 
 using testing::TaacoStack;
 using Service = TaacoStack::Service;
@@ -87,8 +87,8 @@ double SelfCpuSeconds() {
 }
 
 // Milliseconds a fixed single-threaded computation takes with the machine
-// otherwise idle: how fast this VM runs right now. On a shared host it
-// drifts by tens of percent between runs, and every latency with it.
+// otherwise idle: how fast this VM's CPU runs in this run. It exercises the
+// ALU alone, so contention for memory and caches on the host does not show.
 double CalibrationMillis() {
   const absl::Time start = absl::Now();
   uint64_t x = 88172645463325252ull;
@@ -97,7 +97,7 @@ double CalibrationMillis() {
     x ^= x >> 7;
     x ^= x << 17;
   }
-  benchmark_sink = x;
+  calibration_sink = x;
   return absl::ToDoubleMilliseconds(absl::Now() - start);
 }
 

@@ -19,11 +19,16 @@ std::string ScoreFetcher::Key(const ConceptPair& pair) {
 }
 
 void ScoreFetcher::AppendKey(const ConceptPair& pair, std::string& key) {
-  key += static_cast<char>('0' + static_cast<int>(pair.type));
-  key += '\x1f';
-  AppendNormalizedText(pair.item, key);
-  key += '\x1f';
+  AppendKeyPrefix(pair.type, pair.item, key);
   AppendNormalizedText(pair.concept_text, key);
+}
+
+void ScoreFetcher::AppendKeyPrefix(ComponentType type, absl::string_view item,
+                                   std::string& key) {
+  key += static_cast<char>('0' + static_cast<int>(type));
+  key += '\x1f';
+  AppendNormalizedText(item, key);
+  key += '\x1f';
 }
 
 ConceptScoreTable ScoreFetcher::Scores::Table(
@@ -82,17 +87,14 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::FetchForTask(
   std::vector<ConceptPair> missing;
   std::vector<size_t> slots;
   {
-    std::string key;  // as AppendKey writes it, built once per item
+    std::string key;  // the item's prefix once, then each concept's part
     absl::ReaderMutexLock lock(&mutex_);
     for (ComponentType type : kAllComponentTypes) {
       const std::vector<std::string>& normalized =
           concepts.normalized_[static_cast<int>(type)];
       for (const std::string& item : task.Items(type)) {
         key.clear();
-        key += static_cast<char>('0' + static_cast<int>(type));
-        key += '\x1f';
-        AppendNormalizedText(item, key);
-        key += '\x1f';
+        AppendKeyPrefix(type, item, key);
         const size_t prefix = key.size();
         for (size_t c = 0; c < normalized.size(); ++c) {
           key.resize(prefix);

@@ -9,6 +9,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "common/core/concept_score_table.h"
@@ -60,6 +61,9 @@ class ScoreFetcher {
   // The identity of a pair: type and normalized texts.
   static std::string Key(const ConceptPair& pair);
   static void AppendKey(const ConceptPair& pair, std::string& key);
+  // The key up to the concept part, which is the concept's normalized text.
+  static void AppendKeyPrefix(ComponentType type, absl::string_view item,
+                              std::string& key);
 
  private:
   // Asks concept-scoring for `pairs` and fills out.in_order[slots[i]] with
