@@ -169,8 +169,9 @@ TEST_F(TaacoModelTest, SameSeedSameWeightsAndPredictions) {
 
 // Predict runs a packed, half-float copy of the encoder; network() makes it
 // fall back to the float training network and per-call concept projection.
-// One layer is both the first (precomputed projections) and the last (<OUT>
-// only); two and three layers have neither, or a middle layer too.
+// One layer: it is the last (<OUT> only), with no precomputed projections;
+// two: a first layer from the precomputed tables, then the last; three: a
+// plain middle layer between them too.
 TEST_F(TaacoModelTest, PackedPredictionsMatchTheFloatNetwork) {
   for (bool use_concepts : {true, false}) {
     for (int layers : {1, 2, 3}) {
