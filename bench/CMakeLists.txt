@@ -10,5 +10,6 @@ target_link_libraries(concept_scoring_benchmark PRIVATE
 add_executable(taaco-load load_test.cc)
 target_include_directories(taaco-load PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco-load PRIVATE
-  personalization_service taaco_testing taaco_api taaco_core taaco_util absl::flags absl::flags_parse)
+  personalization_service taaco_testing taaco_api taaco_core taaco_util absl::flags absl::flags_parse
+  absl::str_format)
 add_dependencies(taaco-load taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

@@ -19,6 +19,7 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
 #include "common/core/datapoint_expansion.h"
@@ -292,15 +293,21 @@ int Run() {
         absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
     const double calls =
         std::max<double>(1, result.latencies_ms.size() + result.failures);
+    const double server_after = ProcessCpuSeconds(server_pid);
+    // "n/a" rather than a made-up number when /proc could not be read.
+    const std::string server_us =
+        server_cpu < 0 || server_after < 0
+            ? "n/a"
+            : absl::StrFormat("%.0f",
+                              (server_after - server_cpu) / calls * 1e6);
     std::printf(
-        "| %d | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f | %.0f | %.0f |\n",
+        "| %d | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f | %s | %.0f |\n",
         concurrency, result.latencies_ms.size(), result.failures,
         result.latencies_ms.size() / result.seconds,
         Percentile(result.latencies_ms, 0.5),
         Percentile(result.latencies_ms, 0.9),
         Percentile(result.latencies_ms, 0.99),
-        Percentile(result.latencies_ms, 0.999),
-        (ProcessCpuSeconds(server_pid) - server_cpu) / calls * 1e6,
+        Percentile(result.latencies_ms, 0.999), server_us.c_str(),
         (SelfCpuSeconds() - client_cpu) / calls * 1e6);
     if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
         !prefix.empty()) {

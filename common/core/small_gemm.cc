@@ -68,10 +68,25 @@ HalfWeights::HalfWeights(const Matrix<float>& weight)
       out_(static_cast<int>(weight.rows())),
       stride_((out_ + 15) / 16 * 16),
       data_(static_cast<size_t>(in_) * stride_) {
+  // Every model load packs all its weights, so the conversion runs 16 at a
+  // time where the CPU converts (rounding to nearest even, as FloatToHalf;
+  // the tests check the two agree). Padding columns convert zeros.
+  const Matrix<float> transposed = weight.transpose();
   for (int p = 0; p < in_; ++p) {
-    for (int j = 0; j < out_; ++j) {
-      data_[static_cast<size_t>(p) * stride_ + j] = FloatToHalf(weight(j, p));
+    const float* from = transposed.row(p).data();
+    uint16_t* to = data_.data() + static_cast<size_t>(p) * stride_;
+#if defined(__AVX512F__)
+    for (int j = 0; j < out_; j += 16) {
+      const int count = std::min(16, out_ - j);
+      const __m512 values = _mm512_maskz_loadu_ps(
+          static_cast<__mmask16>((1u << count) - 1), from + j);
+      _mm256_storeu_si256(reinterpret_cast<__m256i*>(to + j),
+                          _mm512_cvtps_ph(values, _MM_FROUND_TO_NEAREST_INT |
+                                                      _MM_FROUND_NO_EXC));
     }
+#else
+    for (int j = 0; j < out_; ++j) to[j] = FloatToHalf(from[j]);
+#endif
   }
 }
 

@@ -91,10 +91,10 @@ class TaacoModel {
   // FAILED_PRECONDITION for a model loaded with ModelUse::kPredictOnly.
   absl::StatusOr<std::string> Serialize() const;
   // kPredictOnly keeps only what Predict reads (the packed half-float
-  // encoder, not the float weights): about half the memory (440 KB against
-  // 835 KB a model, measured in the personalization service), for a
-  // service holding thousands of users' models. Such a model cannot be
-  // trained or saved.
+  // encoder, not the float weights): about half the memory (457 KB resident
+  // a model in model_benchmark's 1,000 served models, against about 835 KB
+  // with the float weights), for a service holding thousands of users'
+  // models. Such a model cannot be trained or saved.
   enum class ModelUse { kTrainAndPredict, kPredictOnly };
   // Turns this model into a predict-only one (e.g. once it is saved).
   void ReleaseTrainingState();
