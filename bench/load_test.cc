@@ -20,6 +20,7 @@
 #include "absl/flags/parse.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
 #include "common/core/datapoint_expansion.h"
@@ -172,6 +173,10 @@ LevelResult RunLevel(int concurrency, double seconds, int max_calls,
 
 int Run() {
   TuneAllocatorForTraining();
+  // As in the services (ServiceHost): Debian's Abseil checks every lock for
+  // deadlock cycles, which gRPC's locks pay for on each call (~4 % of this
+  // client's CPU in a profile).
+  absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
   const std::string data_dir = ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
   TaacoDataset dataset(data_dir);
   const Vocabulary vocabulary = *dataset.LoadPersonaVocabulary("personaA");

@@ -1,11 +1,17 @@
 #include "common/core/inference_network.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include "absl/container/flat_hash_map.h"
 #include "common/core/layer_norm.h"
 #include "common/core/row_l2_normalize.h"
+
+#if defined(__AVX512F__)
+#include <immintrin.h>
+#endif
 
 namespace taaco::nn {
 namespace {
@@ -31,16 +37,42 @@ void AddAndNormalize(int width, const float* a, const float* b,
         Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
 }
 
-// In place: softmax of scale * row over its first n entries. The row is
-// padded to whole vectors: the padding gets a score far below the maximum,
-// so exp runs vectorized over the row and the padding adds (next to)
-// nothing.
+// In place: softmax of scale * row over its first n entries; the padding
+// up to `padded` (a multiple of 16) becomes 0. The row is 64-byte aligned.
+// Written with AVX-512 where the CPU has it: over rows of a few dozen
+// scores, Eigen's expression set-up per pass cost more than the exps.
 void PaddedSoftmax(int n, int padded, float scale, float* row) {
+#if defined(__AVX512F__)
+  auto valid = [n](int first) {
+    const int count = std::clamp(n - first, 0, 16);
+    return static_cast<__mmask16>((1u << count) - 1);
+  };
+  __m512 max = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
+  for (int j = 0; j < padded; j += 16) {
+    max = _mm512_max_ps(max, _mm512_mask_load_ps(max, valid(j), row + j));
+  }
+  const __m512 shift = _mm512_set1_ps(_mm512_reduce_max_ps(max));
+  const __m512 factor = _mm512_set1_ps(scale);
+  __m512 sum = _mm512_setzero_ps();
+  for (int j = 0; j < padded; j += 16) {
+    const __m512 x =
+        _mm512_mul_ps(_mm512_sub_ps(_mm512_load_ps(row + j), shift), factor);
+    const __m512 e =
+        _mm512_maskz_mov_ps(valid(j), Eigen::internal::pexp<__m512>(x));
+    _mm512_store_ps(row + j, e);
+    sum = _mm512_add_ps(sum, e);
+  }
+  const __m512 inverse = _mm512_set1_ps(1.f / _mm512_reduce_add_ps(sum));
+  for (int j = 0; j < padded; j += 16) {
+    _mm512_store_ps(row + j, _mm512_mul_ps(_mm512_load_ps(row + j), inverse));
+  }
+#else
   const float max_score = Eigen::Map<const Eigen::ArrayXf>(row, n).maxCoeff();
-  std::fill(row + n, row + padded, max_score - 1e4f);
-  Eigen::Map<Eigen::ArrayXf> all(row, padded);
-  all = ((all - max_score) * scale).exp();
-  all /= all.sum();
+  Eigen::Map<Eigen::ArrayXf> scores(row, n);
+  scores = ((scores - max_score) * scale).exp();
+  scores /= scores.sum();
+  std::fill(row + n, row + padded, 0.f);
+#endif
 }
 
 }  // namespace
