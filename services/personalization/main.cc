@@ -1,4 +1,5 @@
 // taaco-personalization: every user's model: Predict, Train, model info.
+#include <algorithm>
 #include <string>
 
 #include "absl/flags/flag.h"
@@ -33,6 +34,9 @@ ABSL_FLAG(std::string, config_overrides, "",
           "separated by spaces (e.g. \"max_epochs=10\" for load tests)");
 ABSL_FLAG(bool, predict_cache_only, false,
           "Predict never waits for the LLM: uncached scores are estimated");
+ABSL_FLAG(int, cold_predict_threads, 4,
+          "Threads for Predicts that must fetch scores first (they may wait "
+          "on an LLM); warm Predicts never wait for them");
 
 int main(int argc, char** argv) {
   taaco::TuneAllocatorForTraining();
@@ -70,6 +74,8 @@ int main(int argc, char** argv) {
   options.max_resident_models = absl::GetFlag(FLAGS_max_resident_models);
   options.training_threads = absl::GetFlag(FLAGS_training_threads);
   options.predict_cache_only = absl::GetFlag(FLAGS_predict_cache_only);
+  options.cold_predict_threads =
+      std::max(1, absl::GetFlag(FLAGS_cold_predict_threads));
   taaco::PersonalizationService service(options, store->get(), scoring.get(),
                                         feedback.get());
   taaco::ServiceHost host("personalization");

@@ -94,7 +94,8 @@ PersonalizationService::PersonalizationService(
       training_scores_(scoring, options_.training_scoring_deadline),
       registry_(store, options_.max_resident_models),
       training_([this](const std::string& user) { return TrainUser(user); },
-                options_.training_threads) {
+                options_.training_threads),
+      cold_predicts_(options_.cold_predict_threads) {
   SetMessageAllocatorFor_Predict(&predict_messages_);
 }
 
@@ -227,14 +228,11 @@ PersonalizationService::ModelFor(const std::string& user_id) {
       training_.InProgress(user_id) ? " (training is in progress now)" : ""));
 }
 
-grpc::Status PersonalizationService::PredictOne(
-    const ServingModel& serving, const v1::Task& task_proto,
-    const v1::WorldState& state_proto, int num_explanations,
-    const std::string& prefix, v1::PredictResponse* response) {
-  const TaacoModel& model = *serving.model;
-  const Vocabulary& vocabulary = model.vocabulary();
-  std::vector<StateValue> state(vocabulary.state_variables.size(),
-                                StateValue::kUnknown);
+grpc::Status PersonalizationService::ParseState(
+    const ServingModel& serving, const v1::WorldState& state_proto,
+    const std::string& prefix, std::vector<StateValue>& state) {
+  const Vocabulary& vocabulary = serving.model->vocabulary();
+  state.assign(vocabulary.state_variables.size(), StateValue::kUnknown);
   std::vector<bool> given(state.size(), false);
   for (int i = 0; i < state_proto.variables_size(); ++i) {
     const v1::StateVariable& variable = state_proto.variables(i);
@@ -252,12 +250,15 @@ grpc::Status PersonalizationService::PredictOne(
     given[index] = true;
     state[index] = variable.value() ? StateValue::kTrue : StateValue::kFalse;
   }
-  const Task task = TaskFromProto(task_proto);
-  absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.FetchForTask(
-      task, serving.concept_keys, options_.predict_cache_only);
-  if (!scores.ok()) return ToGrpcStatus(scores.status());
+  return grpc::Status::OK;
+}
+
+grpc::Status PersonalizationService::Answer(
+    const ServingModel& serving, const Task& task,
+    const std::vector<StateValue>& state, const ScoreFetcher::Scores& scores,
+    int num_explanations, v1::PredictResponse* response) {
   absl::StatusOr<Prediction> prediction =
-      model.Predict(task, state, scores->in_order, num_explanations);
+      serving.model->Predict(task, state, scores.in_order, num_explanations);
   if (!prediction.ok()) return ToGrpcStatus(prediction.status());
 
   response->set_adaptation(AdaptationToProto(prediction->adaptation));
@@ -277,20 +278,66 @@ grpc::Status PersonalizationService::PredictOne(
     explanation->set_sentence(item.sentence);
   }
   response->set_model_version(serving.meta.version);
-  response->set_used_estimated_scores(scores->any_estimated);
+  response->set_used_estimated_scores(scores.any_estimated);
   return grpc::Status::OK;
 }
+
+grpc::Status PersonalizationService::PredictOne(
+    const ServingModel& serving, const v1::Task& task_proto,
+    const v1::WorldState& state_proto, int num_explanations,
+    const std::string& prefix, v1::PredictResponse* response) {
+  std::vector<StateValue> state;
+  if (grpc::Status s = ParseState(serving, state_proto, prefix, state);
+      !s.ok()) {
+    return s;
+  }
+  const Task task = TaskFromProto(task_proto);
+  absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.FetchForTask(
+      task, serving.concept_keys, options_.predict_cache_only);
+  if (!scores.ok()) return ToGrpcStatus(scores.status());
+  return Answer(serving, task, state, *scores, num_explanations, response);
+}
+
+// What a Predict that must fetch scores carries to the pool thread.
+struct PersonalizationService::ColdPredict {
+  std::shared_ptr<const ServingModel> serving;
+  Task task;
+  std::vector<StateValue> state;
+  ScoreFetcher::TaskScores scores;
+  int num_explanations = 1;
+};
 
 grpc::ServerUnaryReactor* PersonalizationService::Predict(
     grpc::CallbackServerContext* context, const v1::PredictRequest* request,
     v1::PredictResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  reactor->Finish(PredictNow(*request, response));
+  auto cold = std::make_shared<ColdPredict>();
+  if (grpc::Status s = StartPredict(*request, *cold); !s.ok()) {
+    reactor->Finish(s);
+    return reactor;
+  }
+  if (cold->scores.complete()) {
+    reactor->Finish(Answer(*cold->serving, cold->task, cold->state,
+                           cold->scores.scores, cold->num_explanations,
+                           response));
+    return reactor;
+  }
+  // Fetching may mean an LLM call that takes seconds: not on gRPC's few
+  // callback threads, which every warm Predict needs.
+  cold_predicts_.Schedule([this, reactor, response, cold] {
+    grpc::Status status = ToGrpcStatus(
+        predict_scores_.FetchRest(cold->scores, options_.predict_cache_only));
+    if (status.ok()) {
+      status = Answer(*cold->serving, cold->task, cold->state,
+                      cold->scores.scores, cold->num_explanations, response);
+    }
+    reactor->Finish(status);
+  });
   return reactor;
 }
 
-grpc::Status PersonalizationService::PredictNow(
-    const v1::PredictRequest& request, v1::PredictResponse* response) {
+grpc::Status PersonalizationService::StartPredict(
+    const v1::PredictRequest& request, ColdPredict& predict) {
   if (grpc::Status s = CheckUserId(request.user_id()); !s.ok()) return s;
   if (grpc::Status s = CheckTask(request.task(), ""); !s.ok()) return s;
   if (request.num_explanations() < 0 ||
@@ -301,8 +348,17 @@ grpc::Status PersonalizationService::PredictNow(
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request.user_id());
   if (!serving.ok()) return ToGrpcStatus(serving.status());
-  return PredictOne(**serving, request.task(), request.state(),
-                    std::max(1, request.num_explanations()), "", response);
+  predict.serving = *std::move(serving);
+  if (grpc::Status s =
+          ParseState(*predict.serving, request.state(), "", predict.state);
+      !s.ok()) {
+    return s;
+  }
+  predict.task = TaskFromProto(request.task());
+  predict.num_explanations = std::max(1, request.num_explanations());
+  predict.scores =
+      predict_scores_.LookUpTask(predict.task, predict.serving->concept_keys);
+  return grpc::Status::OK;
 }
 
 grpc::Status PersonalizationService::PredictBatch(

@@ -7,6 +7,7 @@
 #include "absl/status/statusor.h"
 #include "common/core/model_config.h"
 #include "common/server/arena_message_allocator.h"
+#include "common/util/worker_pool.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
 #include "services/personalization/score_fetcher.h"
@@ -24,6 +25,9 @@ struct PersonalizationOptions {
   // Predict asks concept-scoring for cached scores only (misses estimated),
   // so a robot never waits for an LLM.
   bool predict_cache_only = false;
+  // Threads for Predicts whose scores are not all local yet (they wait on
+  // concept-scoring, maybe on an LLM): the most such Predicts in progress.
+  int cold_predict_threads = 4;
   absl::Duration scoring_deadline = absl::Seconds(10);
   absl::Duration training_scoring_deadline = absl::Seconds(120);
 };
@@ -31,9 +35,10 @@ struct PersonalizationOptions {
 // Hosts every user's model. Feedback is read from feedback-ingest (the
 // single owner of feedback), scores and embeddings from concept-scoring;
 // models live in this service's own SQLite file.
-// Predict is served with gRPC's callback API: the model runs on the thread
-// that read the request, with no hand-off to a pool thread, which halves
-// the CPU a warm Predict costs.
+// Predict is served with gRPC's callback API: a warm Predict (every score
+// local) runs on the thread that read the request, with no hand-off to a
+// pool thread, which halves the CPU it costs; one that must fetch scores
+// goes to a pool, so that a slow LLM never holds up warm ones.
 class PersonalizationService final
     : public v1::Personalization::WithCallbackMethod_Predict<
           v1::Personalization::Service> {
@@ -48,8 +53,6 @@ class PersonalizationService final
   grpc::ServerUnaryReactor* Predict(grpc::CallbackServerContext* context,
                                     const v1::PredictRequest* request,
                                     v1::PredictResponse* response) override;
-  grpc::Status PredictNow(const v1::PredictRequest& request,
-                          v1::PredictResponse* response);
   grpc::Status PredictBatch(grpc::ServerContext* context,
                             const v1::PredictBatchRequest* request,
                             v1::PredictBatchResponse* response) override;
@@ -69,6 +72,24 @@ class PersonalizationService final
  private:
   absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
       const std::string& user_id);
+  struct ColdPredict;
+  // Validates the request, finds the model and looks up the scores that
+  // are local.
+  grpc::Status StartPredict(const v1::PredictRequest& request,
+                            ColdPredict& predict);
+  // The request's state as the model's vector; INVALID_ARGUMENT names the
+  // field (after `field_prefix`).
+  static grpc::Status ParseState(const ServingModel& serving,
+                                 const v1::WorldState& state_proto,
+                                 const std::string& field_prefix,
+                                 std::vector<StateValue>& state);
+  // Runs the model and fills the response.
+  static grpc::Status Answer(const ServingModel& serving, const Task& task,
+                             const std::vector<StateValue>& state,
+                             const ScoreFetcher::Scores& scores,
+                             int num_explanations,
+                             v1::PredictResponse* response);
+  // One PredictBatch item, on the calling thread.
   grpc::Status PredictOne(const ServingModel& serving, const v1::Task& task,
                           const v1::WorldState& state, int num_explanations,
                           const std::string& field_prefix,
@@ -85,6 +106,9 @@ class PersonalizationService final
   ScoreFetcher training_scores_;
   ModelRegistry registry_;
   TrainingQueue training_;
+  // Last, so that it is destroyed first: its queued Predicts still use the
+  // members above.
+  WorkerPool cold_predicts_;
 };
 
 }  // namespace taaco

@@ -82,41 +82,48 @@ ScoreFetcher::ConceptKeys::ConceptKeys(const TaacoModel& model) {
 
 absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::FetchForTask(
     const Task& task, const ConceptKeys& concepts, bool cache_only) {
-  Scores out;
+  TaskScores partial = LookUpTask(task, concepts);
+  if (absl::Status status = FetchRest(partial, cache_only); !status.ok()) {
+    return status;
+  }
+  return std::move(partial.scores);
+}
+
+ScoreFetcher::TaskScores ScoreFetcher::LookUpTask(const Task& task,
+                                                  const ConceptKeys& concepts) {
+  TaskScores out;
   if (concepts.vocabulary_ == nullptr) return out;
-  std::vector<ConceptPair> missing;
-  std::vector<size_t> slots;
-  {
-    std::string key;  // the item's prefix once, then each concept's part
-    absl::ReaderMutexLock lock(&mutex_);
-    for (ComponentType type : kAllComponentTypes) {
-      const std::vector<std::string>& normalized =
-          concepts.normalized_[static_cast<int>(type)];
-      for (const std::string& item : task.Items(type)) {
-        key.clear();
-        AppendKeyPrefix(type, item, key);
-        const size_t prefix = key.size();
-        for (size_t c = 0; c < normalized.size(); ++c) {
-          key.resize(prefix);
-          key += normalized[c];
-          auto it = local_.find(key);
-          if (it != local_.end()) {
-            out.in_order.push_back(it->second);
-            continue;
-          }
-          missing.push_back(
-              {type, item, concepts.vocabulary_->ConceptsOf(type)[c]});
-          slots.push_back(out.in_order.size());
-          out.in_order.push_back(0.0);
+  std::vector<double>& in_order = out.scores.in_order;
+  std::string key;  // the item's prefix once, then each concept's part
+  absl::ReaderMutexLock lock(&mutex_);
+  for (ComponentType type : kAllComponentTypes) {
+    const std::vector<std::string>& normalized =
+        concepts.normalized_[static_cast<int>(type)];
+    for (const std::string& item : task.Items(type)) {
+      key.clear();
+      AppendKeyPrefix(type, item, key);
+      const size_t prefix = key.size();
+      for (size_t c = 0; c < normalized.size(); ++c) {
+        key.resize(prefix);
+        key += normalized[c];
+        auto it = local_.find(key);
+        if (it != local_.end()) {
+          in_order.push_back(it->second);
+          continue;
         }
+        out.missing.push_back(
+            {type, item, concepts.vocabulary_->ConceptsOf(type)[c]});
+        out.slots.push_back(in_order.size());
+        in_order.push_back(0.0);
       }
     }
   }
-  if (absl::Status status = FetchMissing(missing, slots, cache_only, out);
-      !status.ok()) {
-    return status;
-  }
   return out;
+}
+
+absl::Status ScoreFetcher::FetchRest(TaskScores& partial, bool cache_only) {
+  return FetchMissing(partial.missing, partial.slots, cache_only,
+                      partial.scores);
 }
 
 absl::Status ScoreFetcher::FetchMissing(const std::vector<ConceptPair>& pairs,

@@ -58,6 +58,20 @@ class ScoreFetcher {
                                       const ConceptKeys& concepts,
                                       bool cache_only);
 
+  // FetchForTask in two steps, so that a caller can tell a task it can
+  // answer at once from one that needs concept-scoring (and maybe an LLM,
+  // for seconds) before it commits a thread to it.
+  struct TaskScores {
+    Scores scores;  // the pairs not found locally hold 0 until fetched
+    std::vector<ConceptPair> missing;
+    std::vector<size_t> slots;  // of the missing pairs in scores.in_order
+    bool complete() const { return missing.empty(); }
+  };
+  // The task's pairs from the local map; no remote call.
+  TaskScores LookUpTask(const Task& task, const ConceptKeys& concepts);
+  // Fetches what LookUpTask did not find.
+  absl::Status FetchRest(TaskScores& partial, bool cache_only);
+
   // The identity of a pair: type and normalized texts.
   static std::string Key(const ConceptPair& pair);
   static void AppendKey(const ConceptPair& pair, std::string& key);

@@ -9,6 +9,7 @@
 #include <set>
 #include <thread>
 
+#include "absl/cleanup/cleanup.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -19,6 +20,7 @@
 #include "common/core/dataset_loader.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "common/core/taaco_model.h"
+#include "common/testing/fake_llm_server.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/data_dir.h"
 #include "gmock/gmock.h"
@@ -534,6 +536,102 @@ TEST_F(EndToEndTest, ManyUsersAtOnceNeverSeeEachOthersModels) {
   // Each user's model answers with that user's own preference.
   EXPECT_GE(right.load(), total.load() * 9 / 10)
       << right.load() << "/" << total.load();
+}
+
+// A Predict whose scores must come from the LLM waits seconds; the warm
+// Predicts of other robots must not wait behind it. More slow Predicts
+// than gRPC has callback threads (at most 16) are in flight at once.
+TEST_F(EndToEndTest, PredictsWaitingForTheLlmDoNotHoldUpWarmOnes) {
+  constexpr int kSlow = 20;
+  const absl::Duration llm_delay = absl::Seconds(2);
+  testing::FakeLlmServer llm(
+      [&](const std::string&, const nlohmann::json& body) {
+        testing::FakeReply reply = testing::FakeReply::Chat("6");
+        if (absl::StrContains(body.dump(), "slow object")) {
+          reply.delay = llm_delay;
+        }
+        return reply;
+      });
+  ASSERT_TRUE(llm.Start().ok());
+  TaacoStack::Options options;
+  options.data_dir = DataDir();
+  options.scoring_flags = {absl::StrCat("--llm_base_url=", llm.base_url()),
+                           "--llm_model=fake-model"};
+  options.feedback_flags = {"--retrain_quiet_ms=200"};
+  absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
+      TaacoStack::Start(options);
+  ASSERT_TRUE(stack.ok()) << stack.status();
+  Clients clients(**stack);
+  GiveSmallVocabulary(*clients.feedback, "patient");
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "patient", 1).ok());
+
+  v1::PredictRequest warm;
+  warm.set_user_id("patient");
+  *warm.mutable_task() = SmallTask("patient", 0, v1::ADAPTATION_DO_NOW).task();
+  auto predict_warm = [&](int deadline_ms) {
+    grpc::ClientContext context;
+    context.set_deadline(std::chrono::system_clock::now() +
+                         std::chrono::milliseconds(deadline_ms));
+    v1::PredictResponse response;
+    return clients.personalization->Predict(&context, warm, &response);
+  };
+  ASSERT_TRUE(predict_warm(20000).ok());  // its scores are now local
+
+  struct Slow {
+    grpc::ClientContext context;
+    v1::PredictResponse response;
+    grpc::Status status;
+    std::unique_ptr<grpc::ClientAsyncResponseReader<v1::PredictResponse>>
+        reader;
+  };
+  grpc::CompletionQueue queue;
+  std::vector<std::unique_ptr<Slow>> slow(kSlow);
+  int outstanding = 0;
+  // Whatever fails below, no call outlives its queue.
+  absl::Cleanup drain = [&] {
+    for (auto& call : slow) {
+      if (call != nullptr) call->context.TryCancel();
+    }
+    void* tag;
+    bool ok;
+    while (outstanding > 0 && queue.Next(&tag, &ok)) --outstanding;
+  };
+  const absl::Time slow_start = absl::Now();
+  for (int i = 0; i < kSlow; ++i) {
+    slow[i] = std::make_unique<Slow>();
+    v1::PredictRequest request = warm;
+    request.mutable_task()->set_objects(0, absl::StrCat("slow object ", i));
+    slow[i]->context.set_deadline(In(120));
+    slow[i]->reader = clients.personalization->AsyncPredict(&slow[i]->context,
+                                                            request, &queue);
+    slow[i]->reader->Finish(&slow[i]->response, &slow[i]->status,
+                            slow[i].get());
+    ++outstanding;
+  }
+  absl::SleepFor(absl::Milliseconds(300));  // the slow ones are waiting now
+
+  // Twenty warm Predicts, each answered well within the LLM's delay.
+  const absl::Time warm_start = absl::Now();
+  for (int i = 0; i < 20; ++i) {
+    const grpc::Status status = predict_warm(1000);
+    ASSERT_TRUE(status.ok()) << i << ": " << status.error_message();
+  }
+  EXPECT_LT(absl::Now() - warm_start, llm_delay);
+  EXPECT_LT(absl::Now() - slow_start, llm_delay)
+      << "the warm Predicts finished only after the LLM answered";
+
+  // And every slow one is answered, from the LLM's ratings.
+  for (int i = 0; i < kSlow; ++i) {
+    void* tag;
+    bool ok;
+    ASSERT_TRUE(queue.Next(&tag, &ok));
+    --outstanding;
+    const Slow& done = *static_cast<Slow*>(tag);
+    ASSERT_TRUE(done.status.ok()) << done.status.error_message();
+    EXPECT_FALSE(done.response.used_estimated_scores());
+    EXPECT_EQ(done.response.probabilities_size(), 4);
+  }
+  EXPECT_GE(llm.requests(), kSlow);
 }
 
 TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {

@@ -96,6 +96,46 @@ TEST_F(ScoreFetcherTest, TaskPathMatchesThePairPathAndStaysWarm) {
   EXPECT_EQ(unavailable.status().code(), absl::StatusCode::kUnavailable);
 }
 
+// The two steps Predict uses to keep LLM waits off gRPC's threads.
+TEST_F(ScoreFetcherTest, LookUpTaskReportsWhatIsMissingAndFetchRestFillsIt) {
+  const std::vector<ConceptPair> pairs = model_->RequiredScores(task_);
+  const ScoreFetcher::ConceptKeys keys(*model_);
+  ScoreFetcher reference(stub_.get(), absl::Seconds(20));
+  auto expected = reference.Fetch(pairs, /*cache_only=*/false);
+  ASSERT_TRUE(expected.ok()) << expected.status();
+
+  ScoreFetcher fetcher(stub_.get(), absl::Seconds(20));
+  ScoreFetcher::TaskScores cold = fetcher.LookUpTask(task_, keys);
+  EXPECT_FALSE(cold.complete());
+  ASSERT_EQ(cold.missing.size(), pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    EXPECT_EQ(cold.missing[i].item, pairs[cold.slots[i]].item);
+    EXPECT_EQ(cold.missing[i].concept_text, pairs[cold.slots[i]].concept_text);
+  }
+  ASSERT_TRUE(fetcher.FetchRest(cold, /*cache_only=*/false).ok());
+  EXPECT_EQ(cold.scores.in_order, expected->in_order);
+
+  ScoreFetcher::TaskScores warm = fetcher.LookUpTask(task_, keys);
+  EXPECT_TRUE(warm.complete());
+  EXPECT_EQ(warm.scores.in_order, expected->in_order);
+
+  // One new object: only its pairs are missing, in their places.
+  Task other = task_;
+  other.objects.push_back("electric drill");
+  const std::vector<ConceptPair> other_pairs = model_->RequiredScores(other);
+  ScoreFetcher::TaskScores partial = fetcher.LookUpTask(other, keys);
+  ASSERT_EQ(partial.missing.size(),
+            user_.vocabulary.ConceptsOf(ComponentType::kObject).size());
+  for (size_t i = 0; i < partial.missing.size(); ++i) {
+    EXPECT_EQ(partial.missing[i].item, "electric drill");
+    EXPECT_EQ(other_pairs[partial.slots[i]].item, "electric drill");
+  }
+  ASSERT_TRUE(fetcher.FetchRest(partial, /*cache_only=*/false).ok());
+  auto direct = reference.Fetch(other_pairs, /*cache_only=*/false);
+  ASSERT_TRUE(direct.ok()) << direct.status();
+  EXPECT_EQ(partial.scores.in_order, direct->in_order);
+}
+
 TEST_F(ScoreFetcherTest, ModelsWithoutConceptsNeedNoScores) {
   ModelConfig config = ModelConfig::Default();
   config.use_concepts = false;
