@@ -48,6 +48,9 @@ taaco_test(score_fetcher_test SOURCES services/score_fetcher_test.cc
   LIBS personalization_service taaco_testing taaco_test_support)
 add_dependencies(score_fetcher_test taaco-concept-scoring)
 
+taaco_test(feedback_store_test SOURCES services/feedback_store_test.cc
+  LIBS feedback_ingest_service taaco_storage)
+
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_testing taaco_api taaco_core taaco_util GTest::gmock)
 add_dependencies(end_to_end_test

@@ -26,6 +26,12 @@ const std::vector<std::string>& Migrations() {
       "CREATE TABLE retrain_outbox ("
       "  user_id TEXT PRIMARY KEY, generation INTEGER NOT NULL,"
       "  requested_unix_ms INTEGER NOT NULL);",
+      // 2: the last sequence given per user, so that deleting the newest
+      // record does not hand its number (a page token) to the next one.
+      "CREATE TABLE feedback_sequences ("
+      "  user_id TEXT PRIMARY KEY, last INTEGER NOT NULL);"
+      "INSERT INTO feedback_sequences (user_id, last)"
+      "  SELECT user_id, MAX(sequence) FROM feedback GROUP BY user_id;",
   };
   return *migrations;
 }
@@ -201,8 +207,12 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
       "INSERT INTO feedback (feedback_id, user_id, client_request_id, sequence,"
       " record, received_unix_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
   absl::StatusOr<SqliteStatement> next = database_->Prepare(
-      "SELECT COALESCE(MAX(sequence), 0) + 1 FROM feedback WHERE user_id = ?1");
-  if (!find.ok() || !insert.ok() || !next.ok()) {
+      "SELECT COALESCE((SELECT last FROM feedback_sequences"
+      " WHERE user_id = ?1), 0) + 1");
+  absl::StatusOr<SqliteStatement> advance = database_->Prepare(
+      "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, ?2)"
+      " ON CONFLICT (user_id) DO UPDATE SET last = excluded.last");
+  if (!find.ok() || !insert.ok() || !next.ok() || !advance.ok()) {
     return fail(absl::InternalError("cannot prepare feedback statements"));
   }
   absl::flat_hash_map<std::string, SubmitResult> in_this_job;
@@ -251,6 +261,9 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
         .BindBlob(5, record.SerializeAsString())
         .Bind(6, now);
     if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
+    advance->Reset();
+    advance->Bind(1, job.user_id).Bind(2, sequence);
+    if (absl::Status s = advance->Run(); !s.ok()) return fail(s);
     SubmitResult stored{record.feedback_id(), sequence, false};
     in_this_job[submission.client_request_id()] = stored;
     result.submissions.push_back(stored);
@@ -358,9 +371,13 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
       database_->Prepare("DELETE FROM feedback WHERE user_id = ?1");
   absl::StatusOr<SqliteStatement> remove_user =
       database_->Prepare("DELETE FROM users WHERE user_id = ?1");
+  // A person who withdrew is forgotten entirely, their numbering too.
+  absl::StatusOr<SqliteStatement> remove_sequence =
+      database_->Prepare("DELETE FROM feedback_sequences WHERE user_id = ?1");
   absl::Status status = count.status();
   if (status.ok()) status = remove_feedback.status();
   if (status.ok()) status = remove_user.status();
+  if (status.ok()) status = remove_sequence.status();
   if (status.ok()) {
     count->Bind(1, user_id);
     absl::StatusOr<bool> row = count->Step();
@@ -370,6 +387,7 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
   }
   if (status.ok()) status = remove_feedback->Bind(1, user_id).Run();
   if (status.ok()) status = remove_user->Bind(1, user_id).Run();
+  if (status.ok()) status = remove_sequence->Bind(1, user_id).Run();
   if (status.ok()) {
     absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
     status = generation.status();
