@@ -34,6 +34,8 @@ taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
 add_dependencies(service_binaries_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
 
+taaco_test(score_calibration_test SOURCES tools/score_calibration_test.cc
+  LIBS taaco_eval)
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
   LIBS nlohmann_json::nlohmann_json)
 add_dependencies(eval_quick_test taaco-eval)

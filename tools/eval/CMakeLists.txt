@@ -3,7 +3,8 @@ add_library(taaco_eval STATIC
   evaluation_report.cc
   evaluation_runner.cc
   llm_fewshot_baseline.cc
-  rule_based_baseline.cc)
+  rule_based_baseline.cc
+  score_calibration.cc)
 target_include_directories(taaco_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_eval PUBLIC taaco_core taaco_llm taaco_util Threads::Threads)
 

@@ -17,6 +17,7 @@
 #include "common/util/text_normalization.h"
 #include "tools/eval/llm_fewshot_baseline.h"
 #include "tools/eval/rule_based_baseline.h"
+#include "tools/eval/score_calibration.h"
 
 namespace taaco::eval {
 namespace {
@@ -67,71 +68,6 @@ ConceptScoreTable NamedPairsToOne(const ConceptScoreTable& base,
         }
       }
     }
-  }
-  return table;
-}
-
-double Cosine(const std::vector<float>& a, const std::vector<float>& b) {
-  double dot = 0;
-  for (size_t i = 0; i < a.size(); ++i) dot += double{a[i]} * b[i];
-  return dot;  // both are unit vectors
-}
-
-// Per-user commonsense calibration from training feedback only: named pairs
-// take the user's verdict, similar components move toward it in proportion
-// to their similarity.
-ConceptScoreTable Calibrate(const ConceptScoreTable& base,
-                            const std::vector<TaskFeedback>& training,
-                            const std::vector<TaskFeedback>& test,
-                            double similarity_threshold,
-                            const HashedNgramEmbedder& embedder) {
-  ConceptScoreTable table = base;
-  std::vector<ConceptPair> named;
-  for (const TaskFeedback& task : training) {
-    for (const PreferenceLevel& level : task.levels) {
-      for (const auto* list :
-           {&level.explanations, &level.opposing_explanations}) {
-        named.insert(named.end(), list->begin(), list->end());
-      }
-    }
-  }
-  // Components that will be scored: every item of the training and test
-  // tasks (their texts are inputs, not labels).
-  struct Component {
-    ComponentType type;
-    std::string item;
-    std::vector<float> embedding;  // embedded once, compared many times
-  };
-  std::vector<Component> components;
-  for (const auto* tasks : {&training, &test}) {
-    for (const TaskFeedback& task : *tasks) {
-      for (ComponentType type : kAllComponentTypes) {
-        for (const std::string& item : task.task.Items(type)) {
-          components.push_back({type, item, embedder.EmbedOne(item)});
-        }
-      }
-    }
-  }
-  for (const ConceptPair& pair : named) {
-    const std::vector<float> named_vector = embedder.EmbedOne(pair.item);
-    for (const Component& component : components) {
-      const ComponentType type = component.type;
-      const std::string& item = component.item;
-      if (type != pair.type ||
-          NormalizeText(item) == NormalizeText(pair.item)) {
-        continue;
-      }
-      const double similarity = Cosine(named_vector, component.embedding);
-      if (similarity < similarity_threshold) continue;
-      const std::optional<double> score =
-          table.Find(type, item, pair.concept_text);
-      if (!score.has_value()) continue;
-      table.Set(type, item, pair.concept_text,
-                *score + similarity * (1.0 - *score));
-    }
-  }
-  for (const ConceptPair& pair : named) {
-    table.Set(pair.type, pair.item, pair.concept_text, 1.0);
   }
   return table;
 }
@@ -239,8 +175,9 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
     config.explanation_weight = 0;
   } else if (job.condition == "taaco_plus") {
     if (options.plus.calibration) {
-      calibrated = Calibrate(gpt4_scores, training, test_tasks,
-                             options.plus.calibration_similarity, embedder);
+      calibrated =
+          CalibrateScores(gpt4_scores, training, test_tasks,
+                          options.plus.calibration_similarity, embedder);
       scores = &calibrated;
     }
     ensemble = std::max(1, options.plus.ensemble);
