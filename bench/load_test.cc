@@ -49,7 +49,7 @@ ABSL_FLAG(std::string, latencies_out, "",
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8,
           "Users receiving feedback in the feedback phase");
-ABSL_FLAG(int, settle_seconds, 180,
+ABSL_FLAG(int, settle_seconds, 600,
           "How long to wait for retraining to finish");
 ABSL_FLAG(int, feedback_train_epochs, 10,
           "Epochs of the retrainings the feedback phase causes");

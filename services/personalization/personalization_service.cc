@@ -298,8 +298,9 @@ grpc::Status PersonalizationService::PredictOne(
   return Answer(serving, task, state, *scores, num_explanations, response);
 }
 
-// What a Predict that must fetch scores carries to the pool thread.
-struct PersonalizationService::ColdPredict {
+// A Predict between StartPredict and Answer: all it needs, also on a pool
+// thread.
+struct PersonalizationService::PendingPredict {
   std::shared_ptr<const ServingModel> serving;
   Task task;
   std::vector<StateValue> state;
@@ -311,25 +312,26 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
     grpc::CallbackServerContext* context, const v1::PredictRequest* request,
     v1::PredictResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  auto cold = std::make_shared<ColdPredict>();
-  if (grpc::Status s = StartPredict(*request, *cold); !s.ok()) {
+  auto pending = std::make_shared<PendingPredict>();
+  if (grpc::Status s = StartPredict(*request, *pending); !s.ok()) {
     reactor->Finish(s);
     return reactor;
   }
-  if (cold->scores.complete()) {
-    reactor->Finish(Answer(*cold->serving, cold->task, cold->state,
-                           cold->scores.scores, cold->num_explanations,
+  if (pending->scores.complete()) {
+    reactor->Finish(Answer(*pending->serving, pending->task, pending->state,
+                           pending->scores.scores, pending->num_explanations,
                            response));
     return reactor;
   }
   // Fetching may mean an LLM call that takes seconds: not on gRPC's few
   // callback threads, which every warm Predict needs.
-  cold_predicts_.Schedule([this, reactor, response, cold] {
-    grpc::Status status = ToGrpcStatus(
-        predict_scores_.FetchRest(cold->scores, options_.predict_cache_only));
+  cold_predicts_.Schedule([this, reactor, response, pending] {
+    grpc::Status status = ToGrpcStatus(predict_scores_.FetchRest(
+        pending->scores, options_.predict_cache_only));
     if (status.ok()) {
-      status = Answer(*cold->serving, cold->task, cold->state,
-                      cold->scores.scores, cold->num_explanations, response);
+      status =
+          Answer(*pending->serving, pending->task, pending->state,
+                 pending->scores.scores, pending->num_explanations, response);
     }
     reactor->Finish(status);
   });
@@ -337,7 +339,7 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
 }
 
 grpc::Status PersonalizationService::StartPredict(
-    const v1::PredictRequest& request, ColdPredict& predict) {
+    const v1::PredictRequest& request, PendingPredict& predict) {
   if (grpc::Status s = CheckUserId(request.user_id()); !s.ok()) return s;
   if (grpc::Status s = CheckTask(request.task(), ""); !s.ok()) return s;
   if (request.num_explanations() < 0 ||

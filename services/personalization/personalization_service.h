@@ -72,11 +72,11 @@ class PersonalizationService final
  private:
   absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
       const std::string& user_id);
-  struct ColdPredict;
+  struct PendingPredict;
   // Validates the request, finds the model and looks up the scores that
   // are local.
   grpc::Status StartPredict(const v1::PredictRequest& request,
-                            ColdPredict& predict);
+                            PendingPredict& predict);
   // The request's state as the model's vector; INVALID_ARGUMENT names the
   // field (after `field_prefix`).
   static grpc::Status ParseState(const ServingModel& serving,
