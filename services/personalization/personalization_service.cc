@@ -325,7 +325,14 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
   }
   // Fetching may mean an LLM call that takes seconds: not on gRPC's few
   // callback threads, which every warm Predict needs.
-  cold_predicts_.Schedule([this, reactor, response, pending] {
+  cold_predicts_.Schedule([this, context, reactor, response, pending] {
+    // A robot that gave up while this waited in the queue (its deadline
+    // passed) gets no LLM calls made on its behalf.
+    if (context->IsCancelled()) {
+      reactor->Finish(grpc::Status(grpc::StatusCode::CANCELLED,
+                                   "cancelled before its scores were fetched"));
+      return;
+    }
     grpc::Status status = ToGrpcStatus(predict_scores_.FetchRest(
         pending->scores, options_.predict_cache_only));
     if (status.ok()) {

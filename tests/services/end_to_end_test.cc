@@ -634,6 +634,61 @@ TEST_F(EndToEndTest, PredictsWaitingForTheLlmDoNotHoldUpWarmOnes) {
   EXPECT_GE(llm.requests(), kSlow);
 }
 
+// Cold Predicts whose robots gave up while they waited for a pool thread
+// cost no LLM calls.
+TEST_F(EndToEndTest, AbandonedColdPredictsAskTheLlmNothing) {
+  constexpr int kSlow = 20;
+  testing::FakeLlmServer llm(
+      [](const std::string&, const nlohmann::json& body) {
+        testing::FakeReply reply = testing::FakeReply::Chat("6");
+        if (absl::StrContains(body.dump(), "slow object")) {
+          reply.delay = absl::Seconds(2);
+        }
+        return reply;
+      });
+  ASSERT_TRUE(llm.Start().ok());
+  TaacoStack::Options options;
+  options.data_dir = DataDir();
+  options.scoring_flags = {absl::StrCat("--llm_base_url=", llm.base_url()),
+                           "--llm_model=fake-model"};
+  options.personalization_flags = {"--cold_predict_threads=2"};
+  options.feedback_flags = {"--retrain_quiet_ms=200"};
+  absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
+      TaacoStack::Start(options);
+  ASSERT_TRUE(stack.ok()) << stack.status();
+  Clients clients(**stack);
+  GiveSmallVocabulary(*clients.feedback, "hasty");
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "hasty", 1).ok());
+  const int64_t before = llm.requests();
+
+  // Each gives up after 500 ms; only the first two reach a pool thread
+  // before that, each asking the LLM once per object concept (2).
+  std::vector<std::thread> robots;
+  std::atomic<int> expired{0};
+  for (int i = 0; i < kSlow; ++i) {
+    robots.emplace_back([&, i] {
+      v1::PredictRequest request;
+      request.set_user_id("hasty");
+      *request.mutable_task() =
+          SmallTask("hasty", 0, v1::ADAPTATION_DO_NOW).task();
+      request.mutable_task()->set_objects(0, absl::StrCat("slow object ", i));
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() +
+                           std::chrono::milliseconds(500));
+      v1::PredictResponse response;
+      if (clients.personalization->Predict(&context, request, &response)
+              .error_code() == grpc::StatusCode::DEADLINE_EXCEEDED) {
+        ++expired;
+      }
+    });
+  }
+  for (std::thread& robot : robots) robot.join();
+  EXPECT_EQ(expired.load(), kSlow);
+  absl::SleepFor(absl::Seconds(5));  // the first ones finish; the rest skip
+  EXPECT_LE(llm.requests() - before, 2 * 2 * 2)
+      << "abandoned Predicts still asked the LLM";
+}
+
 TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
   std::unique_ptr<TaacoStack> stack = StartStack(false);
   ASSERT_NE(stack, nullptr);
