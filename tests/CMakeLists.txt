@@ -14,6 +14,7 @@ endfunction()
 
 taaco_test(gradient_check_test SOURCES core/gradient_check_test.cc LIBS taaco_core)
 taaco_test(small_gemm_test SOURCES core/small_gemm_test.cc LIBS taaco_core)
+taaco_test(tile_gemm_test SOURCES core/tile_gemm_test.cc LIBS taaco_core)
 taaco_test(state_variable_index_test SOURCES core/state_variable_index_test.cc
   LIBS taaco_core)
 taaco_test(huge_page_arena_test SOURCES util/huge_page_arena_test.cc

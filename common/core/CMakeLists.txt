@@ -13,8 +13,10 @@ add_library(taaco_core STATIC
   model_blob.cc
   model_config.cc
   multi_head_attention.cc
+  packed_weights.cc
   row_l2_normalize.cc
   small_gemm.cc
+  tile_gemm.cc
   state_variable_index.cc
   taaco_model.cc
   taaco_network.cc

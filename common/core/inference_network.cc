@@ -141,11 +141,16 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
     Layer& layer = layers_[l];
     const Matrix<float>& key = attention_weights(l, "k.weight");
     const Matrix<float>& value = attention_weights(l, "v.weight");
-    if (!first) layer.query = HalfWeights(attention_weights(l, "q.weight"));
+    // The last layer works on <OUT>'s row only; the others on every row.
+    const PackedWeights::Use use =
+        last ? PackedWeights::Use::kOneRow : PackedWeights::Use::kAllTokenRows;
+    if (!first) {
+      layer.query = PackedWeights(attention_weights(l, "q.weight"), use);
+    }
     if (!first && !last) {
       Matrix<float> key_value(2 * d, d);
       key_value << key, value;
-      layer.key_value = HalfWeights(key_value);
+      layer.key_value = PackedWeights(key_value, use);
     }
     layer.query_bias = RowOf(attention_weights(l, "q.bias"));
     layer.key_value_bias = RowOf(attention_weights(l, "k.bias"));
@@ -162,9 +167,9 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
             Matrix<float>(value.middleRows(col, head_width)));
       }
     }
-    layer.output = HalfWeights(get(prefix + "self_attn.out.weight"));
-    layer.ff1 = HalfWeights(get(prefix + "linear1.weight"));
-    layer.ff2 = HalfWeights(get(prefix + "linear2.weight"));
+    layer.output = PackedWeights(get(prefix + "self_attn.out.weight"), use);
+    layer.ff1 = PackedWeights(get(prefix + "linear1.weight"), use);
+    layer.ff2 = PackedWeights(get(prefix + "linear2.weight"), use);
     layer.output_bias = RowOf(get(prefix + "self_attn.out.bias"));
     layer.ff1_bias = RowOf(get(prefix + "linear1.bias"));
     layer.ff2_bias = RowOf(get(prefix + "linear2.bias"));
@@ -347,8 +352,7 @@ void InferenceNetwork::AttendFromOut(const Layer& layer, int n, const float* x,
   Scratch::Fit(s.scores, padded);
   Scratch::Fit(s.weighted_input, d);
   Scratch::Fit(s.context, d);
-  MultiplyHalf(1, x, d, layer.query, layer.query_bias.data(), s.query.data(),
-               d);
+  layer.query.Multiply(1, x, d, layer.query_bias.data(), s.query.data(), d);
   const RowMajorMap input(x, n, d);
   std::fill(out_attention, out_attention + n, 0.f);
   for (int h = 0; h < heads_; ++h) {
@@ -379,19 +383,19 @@ void InferenceNetwork::FinishLayer(const Layer& layer, int rows, const float* x,
   Scratch::Fit(s.x1, static_cast<size_t>(rows) * d);
   Scratch::Fit(s.hidden, static_cast<size_t>(rows) * ff_width);
   Scratch::Fit(s.ff, static_cast<size_t>(rows) * d);
-  MultiplyHalf(rows, s.context.data(), d, layer.output,
-               layer.output_bias.data(), s.attention.data(), d);
+  layer.output.Multiply(rows, s.context.data(), d, layer.output_bias.data(),
+                        s.attention.data(), d);
   for (int r = 0; r < rows; ++r) {
     AddAndNormalize(d, x + r * d, s.attention.data() + r * d, layer.norm1_gain,
                     layer.norm1_bias, s.x1.data() + r * d);
   }
-  MultiplyHalf(rows, s.x1.data(), d, layer.ff1, layer.ff1_bias.data(),
-               s.hidden.data(), ff_width);
+  layer.ff1.Multiply(rows, s.x1.data(), d, layer.ff1_bias.data(),
+                     s.hidden.data(), ff_width);
   for (int i = 0; i < rows * ff_width; ++i) {
     s.hidden[i] = std::max(s.hidden[i], 0.f);
   }
-  MultiplyHalf(rows, s.hidden.data(), ff_width, layer.ff2,
-               layer.ff2_bias.data(), s.ff.data(), d);
+  layer.ff2.Multiply(rows, s.hidden.data(), ff_width, layer.ff2_bias.data(),
+                     s.ff.data(), d);
   for (int r = 0; r < rows; ++r) {
     AddAndNormalize(d, s.x1.data() + r * d, s.ff.data() + r * d,
                     layer.norm2_gain, layer.norm2_bias, y + r * d);
@@ -442,10 +446,10 @@ void InferenceNetwork::Run(const std::vector<TokenSpec>& tokens,
       } else {
         Scratch::Fit(s.query, static_cast<size_t>(n) * d);
         Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
-        MultiplyHalf(n, input, d, layer.query, layer.query_bias.data(),
-                     s.query.data(), d);
-        MultiplyHalf(n, input, d, layer.key_value, layer.key_value_bias.data(),
-                     s.key_value.data(), 2 * d);
+        layer.query.Multiply(n, input, d, layer.query_bias.data(),
+                             s.query.data(), d);
+        layer.key_value.Multiply(n, input, d, layer.key_value_bias.data(),
+                                 s.key_value.data(), 2 * d);
       }
       AttendAll(n, s);
       FinishLayer(layer, n, input, out, s);

@@ -4,6 +4,7 @@
 #include <array>
 #include <vector>
 
+#include "common/core/packed_weights.h"
 #include "common/core/small_gemm.h"
 #include "common/core/taaco_network.h"
 
@@ -11,10 +12,10 @@ namespace taaco::nn {
 
 // A trained TaacoNetwork<float> (token embedding, encoder stack, head)
 // repacked for answering one sample at a time: half-float encoder and head
-// weights (see HalfWeights), products without packing or allocation,
-// per-thread scratch space. It computes what TaacoNetwork::Forward computes
-// for one sample without dropout, up to the rounding of the weights (the
-// tests bound the difference).
+// weights (see PackedWeights: on AMX tiles where the CPU has them),
+// products without packing or allocation, per-thread scratch space. It computes
+// what TaacoNetwork::Forward computes for one sample without dropout, up to the
+// rounding of the weights (the tests bound the difference).
 //
 // Two rewrites make it cheaper than the layers it copies, with the same
 // result in exact arithmetic:
@@ -55,8 +56,8 @@ class InferenceNetwork {
   struct Layer {
     // Empty in the first layer (see FirstProjection) and, for key_value, in
     // the last one.
-    HalfWeights query, key_value;
-    HalfWeights output, ff1, ff2;
+    PackedWeights query, key_value;
+    PackedWeights output, ff1, ff2;
     std::vector<float> query_bias, key_value_bias, output_bias, ff1_bias,
         ff2_bias;
     std::vector<float> norm1_gain, norm1_bias, norm2_gain, norm2_bias;
