@@ -51,11 +51,15 @@ TileWeights::TileWeights(const Matrix<float>& weight)
       out_(static_cast<int>(weight.rows())),
       data_(static_cast<size_t>(column_tiles()) * depth_tiles() *
             kTileElements) {
-  for (int column = 0; column < out_; ++column) {
-    for (int input = 0; input < in_; ++input) {
+  // Every model load packs its weights: converted 16 at a time by the CPU
+  // (HalfWeights), then each half moved to its place in tile order.
+  const HalfWeights half(weight);
+  for (int input = 0; input < in_; ++input) {
+    const uint16_t* row =
+        half.data() + static_cast<size_t>(input) * half.stride();
+    for (int column = 0; column < out_; ++column) {
       data_.data()[BlockOffset(column / kColumns, input / kDepth) +
-                   OffsetInBlock(column, input)] =
-          FloatToHalf(weight(column, input));
+                   OffsetInBlock(column, input)] = row[column];
     }
   }
 }
