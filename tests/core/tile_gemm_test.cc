@@ -70,26 +70,37 @@ constexpr int kRows[] = {1, 2, 15, 16, 17, 40, 49};
 constexpr int kDepths[] = {1, 24, 32, 33, 96, 128};
 constexpr int kColumns[] = {4, 16, 17, 40, 96, 288};
 
-TEST(TileGemmTest, PortableSplitsGiveTheHalfFloatProduct) {
-  Rng rng(11);
+struct Product {
+  int n, k, m;
+  Matrix<float> x, weight, bias;
+};
+// Every shape above with random inputs, weight and bias.
+std::vector<Product> Products(uint64_t seed) {
+  Rng rng(seed);
+  std::vector<Product> products;
   for (int n : kRows) {
     for (int k : kDepths) {
       for (int m : kColumns) {
-        const Matrix<float> x = Random(n, k, rng);
-        const Matrix<float> weight = Random(m, k, rng);
-        const Matrix<float> bias = Random(1, m, rng);
-        Eigen::MatrixXd expected, magnitude;
-        Reference(x, weight, bias, expected, magnitude);
-        Matrix<float> y(n, m);
-        MultiplyTilesPortable(n, x.data(), k, TileWeights(weight), bias.data(),
-                              y.data(), m);
-        for (int i = 0; i < n; ++i) {
-          for (int j = 0; j < m; ++j) {
-            // The inputs' rest parts keep ~16 significant bits.
-            ASSERT_NEAR(y(i, j), expected(i, j), 3e-5 * magnitude(i, j))
-                << n << "x" << k << "x" << m << " at " << i << "," << j;
-          }
-        }
+        products.push_back(
+            {n, k, m, Random(n, k, rng), Random(m, k, rng), Random(1, m, rng)});
+      }
+    }
+  }
+  return products;
+}
+
+TEST(TileGemmTest, PortableSplitsGiveTheHalfFloatProduct) {
+  for (const auto& [n, k, m, x, weight, bias] : Products(11)) {
+    Eigen::MatrixXd expected, magnitude;
+    Reference(x, weight, bias, expected, magnitude);
+    Matrix<float> y(n, m);
+    MultiplyTilesPortable(n, x.data(), k, TileWeights(weight), bias.data(),
+                          y.data(), m);
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < m; ++j) {
+        // The inputs' rest parts keep ~16 significant bits.
+        ASSERT_NEAR(y(i, j), expected(i, j), 3e-5 * magnitude(i, j))
+            << n << "x" << k << "x" << m << " at " << i << "," << j;
       }
     }
   }
@@ -99,40 +110,33 @@ TEST(TileGemmTest, PortableSplitsGiveTheHalfFloatProduct) {
 // does; elsewhere PackedWeights must not pick them, and then computes what
 // MultiplyHalf does.
 TEST(TileGemmTest, PackedWeightsUseTheMatrixUnitsExactlyWhereTheyWork) {
-  Rng rng(13);
-  for (int n : kRows) {
-    for (int k : kDepths) {
-      for (int m : kColumns) {
-        const Matrix<float> x = Random(n, k, rng);
-        const Matrix<float> weight = Random(m, k, rng);
-        const Matrix<float> bias = Random(1, m, rng);
-        const PackedWeights packed(weight, PackedWeights::Use::kAllTokenRows);
-        ASSERT_EQ(packed.on_tiles(), TileProductsAvailable());
-        ASSERT_EQ(packed.in(), k);
-        ASSERT_EQ(packed.out(), m);
-        // Output rows wider than m: nothing may be written past column m.
-        Matrix<float> fast = Matrix<float>::Constant(n, m + 3, 42.f);
-        packed.Multiply(n, x.data(), k, bias.data(), fast.data(), m + 3);
-        Matrix<float> expected(n, m);
-        if (TileProductsAvailable()) {
-          MultiplyTilesPortable(n, x.data(), k, TileWeights(weight),
-                                bias.data(), expected.data(), m);
-        } else {
-          MultiplyHalf(n, x.data(), k, HalfWeights(weight), bias.data(),
-                       expected.data(), m);
-        }
-        for (int i = 0; i < n; ++i) {
-          for (int j = 0; j < m; ++j) {
-            // Only the order of the float additions differs.
-            ASSERT_NEAR(fast(i, j), expected(i, j), 2e-5 * (1 + k))
-                << n << "x" << k << "x" << m << " at " << i << "," << j;
-          }
-          for (int j = m; j < m + 3; ++j) ASSERT_EQ(fast(i, j), 42.f);
-        }
+  for (const auto& [n, k, m, x, weight, bias] : Products(13)) {
+    const PackedWeights packed(weight, PackedWeights::Use::kAllTokenRows);
+    ASSERT_EQ(packed.on_tiles(), TileProductsAvailable());
+    ASSERT_EQ(packed.in(), k);
+    ASSERT_EQ(packed.out(), m);
+    // Output rows wider than m: nothing may be written past column m.
+    Matrix<float> fast = Matrix<float>::Constant(n, m + 3, 42.f);
+    packed.Multiply(n, x.data(), k, bias.data(), fast.data(), m + 3);
+    Matrix<float> expected(n, m);
+    if (TileProductsAvailable()) {
+      MultiplyTilesPortable(n, x.data(), k, TileWeights(weight), bias.data(),
+                            expected.data(), m);
+    } else {
+      MultiplyHalf(n, x.data(), k, HalfWeights(weight), bias.data(),
+                   expected.data(), m);
+    }
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < m; ++j) {
+        // Only the order of the float additions differs.
+        ASSERT_NEAR(fast(i, j), expected(i, j), 2e-5 * (1 + k))
+            << n << "x" << k << "x" << m << " at " << i << "," << j;
       }
+      for (int j = m; j < m + 3; ++j) ASSERT_EQ(fast(i, j), 42.f);
     }
   }
   // One-row weights always stay in half floats.
+  Rng rng(17);
   EXPECT_FALSE(
       PackedWeights(Random(8, 8, rng), PackedWeights::Use::kOneRow).on_tiles());
 }

@@ -538,32 +538,53 @@ TEST_F(EndToEndTest, ManyUsersAtOnceNeverSeeEachOthersModels) {
       << right.load() << "/" << total.load();
 }
 
+// A fake LLM that rates every pair 6 (on the 1-10 scale), taking `delay`
+// for components named "slow object ...".
+std::unique_ptr<testing::FakeLlmServer> SlowForSlowObjects(
+    absl::Duration delay) {
+  auto llm = std::make_unique<testing::FakeLlmServer>(
+      [delay](const std::string&, const nlohmann::json& body) {
+        testing::FakeReply reply = testing::FakeReply::Chat("6");
+        if (absl::StrContains(body.dump(), "slow object")) reply.delay = delay;
+        return reply;
+      });
+  return llm->Start().ok() ? std::move(llm) : nullptr;
+}
+
+// The three services, concept-scoring asking `llm` on a miss, and `user`
+// given the small vocabulary and a first model.
+std::unique_ptr<TaacoStack> StartWithLlm(
+    const testing::FakeLlmServer& llm, const std::string& user,
+    std::vector<std::string> personalization_flags = {}) {
+  TaacoStack::Options options;
+  options.data_dir = ResolveDataDir("");
+  options.scoring_flags = {absl::StrCat("--llm_base_url=", llm.base_url()),
+                           "--llm_model=fake-model"};
+  options.personalization_flags = std::move(personalization_flags);
+  options.feedback_flags = {"--retrain_quiet_ms=200"};
+  absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
+      TaacoStack::Start(options);
+  EXPECT_TRUE(stack.ok()) << stack.status();
+  if (!stack.ok()) return nullptr;
+  Clients clients(**stack);
+  GiveSmallVocabulary(*clients.feedback, user);
+  absl::StatusOr<v1::ModelInfo> model =
+      WaitForModel(*clients.personalization, user, 1);
+  EXPECT_TRUE(model.ok()) << model.status();
+  return model.ok() ? std::move(*stack) : nullptr;
+}
+
 // A Predict whose scores must come from the LLM waits seconds; the warm
 // Predicts of other robots must not wait behind it. More slow Predicts
 // than gRPC has callback threads (at most 16) are in flight at once.
 TEST_F(EndToEndTest, PredictsWaitingForTheLlmDoNotHoldUpWarmOnes) {
   constexpr int kSlow = 20;
   const absl::Duration llm_delay = absl::Seconds(2);
-  testing::FakeLlmServer llm(
-      [&](const std::string&, const nlohmann::json& body) {
-        testing::FakeReply reply = testing::FakeReply::Chat("6");
-        if (absl::StrContains(body.dump(), "slow object")) {
-          reply.delay = llm_delay;
-        }
-        return reply;
-      });
-  ASSERT_TRUE(llm.Start().ok());
-  TaacoStack::Options options;
-  options.data_dir = DataDir();
-  options.scoring_flags = {absl::StrCat("--llm_base_url=", llm.base_url()),
-                           "--llm_model=fake-model"};
-  options.feedback_flags = {"--retrain_quiet_ms=200"};
-  absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
-      TaacoStack::Start(options);
-  ASSERT_TRUE(stack.ok()) << stack.status();
-  Clients clients(**stack);
-  GiveSmallVocabulary(*clients.feedback, "patient");
-  ASSERT_TRUE(WaitForModel(*clients.personalization, "patient", 1).ok());
+  std::unique_ptr<testing::FakeLlmServer> llm = SlowForSlowObjects(llm_delay);
+  ASSERT_NE(llm, nullptr);
+  std::unique_ptr<TaacoStack> stack = StartWithLlm(*llm, "patient");
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
 
   v1::PredictRequest warm;
   warm.set_user_id("patient");
@@ -631,35 +652,21 @@ TEST_F(EndToEndTest, PredictsWaitingForTheLlmDoNotHoldUpWarmOnes) {
     EXPECT_FALSE(done.response.used_estimated_scores());
     EXPECT_EQ(done.response.probabilities_size(), 4);
   }
-  EXPECT_GE(llm.requests(), kSlow);
+  EXPECT_GE(llm->requests(), kSlow);
 }
 
 // Cold Predicts whose robots gave up while they waited for a pool thread
 // cost no LLM calls.
 TEST_F(EndToEndTest, AbandonedColdPredictsAskTheLlmNothing) {
   constexpr int kSlow = 20;
-  testing::FakeLlmServer llm(
-      [](const std::string&, const nlohmann::json& body) {
-        testing::FakeReply reply = testing::FakeReply::Chat("6");
-        if (absl::StrContains(body.dump(), "slow object")) {
-          reply.delay = absl::Seconds(2);
-        }
-        return reply;
-      });
-  ASSERT_TRUE(llm.Start().ok());
-  TaacoStack::Options options;
-  options.data_dir = DataDir();
-  options.scoring_flags = {absl::StrCat("--llm_base_url=", llm.base_url()),
-                           "--llm_model=fake-model"};
-  options.personalization_flags = {"--cold_predict_threads=2"};
-  options.feedback_flags = {"--retrain_quiet_ms=200"};
-  absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
-      TaacoStack::Start(options);
-  ASSERT_TRUE(stack.ok()) << stack.status();
-  Clients clients(**stack);
-  GiveSmallVocabulary(*clients.feedback, "hasty");
-  ASSERT_TRUE(WaitForModel(*clients.personalization, "hasty", 1).ok());
-  const int64_t before = llm.requests();
+  std::unique_ptr<testing::FakeLlmServer> llm =
+      SlowForSlowObjects(absl::Seconds(2));
+  ASSERT_NE(llm, nullptr);
+  std::unique_ptr<TaacoStack> stack =
+      StartWithLlm(*llm, "hasty", {"--cold_predict_threads=2"});
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  const int64_t before = llm->requests();
 
   // Each gives up after 500 ms; only the first two reach a pool thread
   // before that, each asking the LLM once per object concept (2).
@@ -685,7 +692,7 @@ TEST_F(EndToEndTest, AbandonedColdPredictsAskTheLlmNothing) {
   for (std::thread& robot : robots) robot.join();
   EXPECT_EQ(expired.load(), kSlow);
   absl::SleepFor(absl::Seconds(5));  // the first ones finish; the rest skip
-  EXPECT_LE(llm.requests() - before, 2 * 2 * 2)
+  EXPECT_LE(llm->requests() - before, 2 * 2 * 2)
       << "abandoned Predicts still asked the LLM";
 }
 
