@@ -16,11 +16,11 @@ add_library(taaco_core STATIC
   packed_weights.cc
   row_l2_normalize.cc
   small_gemm.cc
-  tile_gemm.cc
   state_variable_index.cc
   taaco_model.cc
   taaco_network.cc
   task_types.cc
+  tile_gemm.cc
   token_embedding.cc)
 target_include_directories(taaco_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_core PUBLIC

@@ -13,9 +13,10 @@ namespace taaco::nn {
 // A trained TaacoNetwork<float> (token embedding, encoder stack, head)
 // repacked for answering one sample at a time: half-float encoder and head
 // weights (see PackedWeights: on AMX tiles where the CPU has them),
-// products without packing or allocation, per-thread scratch space. It computes
-// what TaacoNetwork::Forward computes for one sample without dropout, up to the
-// rounding of the weights (the tests bound the difference).
+// products that allocate nothing once their per-thread scratch has grown.
+// It computes what TaacoNetwork::Forward computes for one sample without
+// dropout, up to the rounding of the weights (the tests bound the
+// difference).
 //
 // Two rewrites make it cheaper than the layers it copies, with the same
 // result in exact arithmetic:

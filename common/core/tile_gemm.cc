@@ -112,6 +112,15 @@ struct TileScratch {
   AlignedBufferF bias;
 };
 
+// Sixteen bfloat16 as floats (exact: a bfloat16 is a float's top half).
+// The masked forms throughout: GCC 12 warns about the unmasked ones'
+// undefined pass-through operand.
+__attribute__((target("avx512f,avx512bw"))) inline __m512 Bfloat16sToFloats(
+    __m256i bfloat) {
+  return _mm512_castsi512_ps(_mm512_maskz_slli_epi32(
+      0xffff, _mm512_maskz_cvtepu16_epi32(0xffff, bfloat), 16));
+}
+
 // x's rows split into bfloat16 high and rest parts, row-major with
 // `width` (whole depth tiles) per row, rows padded to whole row tiles;
 // zeros in the padding.
@@ -124,10 +133,8 @@ __attribute__((target("avx512f,avx512bw,avx512bf16"))) void SplitRows(
       const __mmask16 mask = static_cast<__mmask16>((1u << valid) - 1);
       const __m512 value = _mm512_maskz_loadu_ps(mask, x + r * ldx + c);
       const __m256i value_high = (__m256i)_mm512_cvtneps_pbh(value);
-      const __m512 high_float = _mm512_castsi512_ps(_mm512_maskz_slli_epi32(
-          0xffff, _mm512_maskz_cvtepu16_epi32(0xffff, value_high), 16));
-      const __m256i value_rest =
-          (__m256i)_mm512_cvtneps_pbh(_mm512_sub_ps(value, high_float));
+      const __m256i value_rest = (__m256i)_mm512_cvtneps_pbh(
+          _mm512_sub_ps(value, Bfloat16sToFloats(value_high)));
       _mm256_store_si256(reinterpret_cast<__m256i*>(high + r * width + c),
                          value_high);
       _mm256_store_si256(reinterpret_cast<__m256i*>(rest + r * width + c),
@@ -140,24 +147,20 @@ __attribute__((target("avx512f,avx512bw,avx512bf16"))) void SplitRows(
 // are (high, then rest), into `split` (64-byte aligned).
 __attribute__((target("avx512f,avx512bw,avx512bf16"))) void SplitBlock(
     const uint16_t* block, uint16_t* split) {
-  auto as_float = [](__m256i bfloat) {
-    return _mm512_castsi512_ps(_mm512_maskz_slli_epi32(
-        0xffff, _mm512_maskz_cvtepu16_epi32(0xffff, bfloat), 16));
-  };
   for (int i = 0; i < TileWeights::kTileElements; i += 32) {
     const __m512i halves =
         _mm512_loadu_si512(reinterpret_cast<const void*>(block + i));
-    // (Masked forms throughout: GCC 12 warns about the unmasked ones'
-    // undefined pass-through operand.)
     const __m512 first = _mm512_maskz_cvtph_ps(
         0xffff, _mm512_maskz_extracti64x4_epi64(0xf, halves, 0));
     const __m512 second = _mm512_maskz_cvtph_ps(
         0xffff, _mm512_maskz_extracti64x4_epi64(0xf, halves, 1));
     const __m512i high = (__m512i)_mm512_cvtne2ps_pbh(second, first);
     const __m512 first_rest = _mm512_sub_ps(
-        first, as_float(_mm512_maskz_extracti64x4_epi64(0xf, high, 0)));
+        first,
+        Bfloat16sToFloats(_mm512_maskz_extracti64x4_epi64(0xf, high, 0)));
     const __m512 second_rest = _mm512_sub_ps(
-        second, as_float(_mm512_maskz_extracti64x4_epi64(0xf, high, 1)));
+        second,
+        Bfloat16sToFloats(_mm512_maskz_extracti64x4_epi64(0xf, high, 1)));
     _mm512_store_si512(split + i, high);
     _mm512_store_si512(split + TileWeights::kTileElements + i,
                        (__m512i)_mm512_cvtne2ps_pbh(second_rest, first_rest));

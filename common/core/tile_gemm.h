@@ -25,11 +25,11 @@ float Bfloat16ToFloat(uint16_t value);
 //
 // The matrix units only multiply bfloat16 (8 significant bits). A half
 // float (11) is exactly the sum of two bfloat16, its high part and its
-// rest, so the product splits each block so just before it is used, and
-// the input rows the same way (to about 16 bits); three tile products
-// (high·high, high·rest, rest·high) then give what the half-float product
-// gives, and the units still do them several times faster than AVX-512
-// does in float.
+// rest, so the product splits each block into those two just before using
+// it, and the input rows the same way (to about 16 bits); three tile
+// products (high·high, high·rest, rest·high) then give what the half-float
+// product gives, and the units still do them several times faster than
+// AVX-512 does in float.
 class TileWeights {
  public:
   static constexpr int kColumns = 16;  // outputs per tile
@@ -44,8 +44,6 @@ class TileWeights {
   int out() const { return out_; }
   int column_tiles() const { return (out_ + kColumns - 1) / kColumns; }
   int depth_tiles() const { return (in_ + kDepth - 1) / kDepth; }
-  const uint16_t* data() const { return data_.data(); }
-  size_t bytes() const { return data_.size() * sizeof(uint16_t); }
   // The half floats of a block.
   const uint16_t* block(int column_tile, int depth_tile) const {
     return data_.data() + BlockOffset(column_tile, depth_tile);

@@ -253,12 +253,39 @@ grpc::Status PersonalizationService::ParseState(
   return grpc::Status::OK;
 }
 
-grpc::Status PersonalizationService::Answer(
-    const ServingModel& serving, const Task& task,
-    const std::vector<StateValue>& state, const ScoreFetcher::Scores& scores,
-    int num_explanations, v1::PredictResponse* response) {
-  absl::StatusOr<Prediction> prediction =
-      serving.model->Predict(task, state, scores.in_order, num_explanations);
+// A Predict between preparing and answering: all it needs, also on a pool
+// thread.
+struct PersonalizationService::PendingPredict {
+  std::shared_ptr<const ServingModel> serving;
+  Task task;
+  std::vector<StateValue> state;
+  ScoreFetcher::TaskScores scores;
+  int num_explanations = 1;
+};
+
+grpc::Status PersonalizationService::PreparePredict(
+    std::shared_ptr<const ServingModel> serving, const v1::Task& task_proto,
+    const v1::WorldState& state_proto, int num_explanations,
+    const std::string& prefix, PendingPredict& predict) {
+  predict.serving = std::move(serving);
+  if (grpc::Status s =
+          ParseState(*predict.serving, state_proto, prefix, predict.state);
+      !s.ok()) {
+    return s;
+  }
+  predict.task = TaskFromProto(task_proto);
+  predict.num_explanations = std::max(1, num_explanations);
+  predict.scores =
+      predict_scores_.LookUpTask(predict.task, predict.serving->concept_keys);
+  return grpc::Status::OK;
+}
+
+grpc::Status PersonalizationService::Answer(const PendingPredict& predict,
+                                            v1::PredictResponse* response) {
+  const ServingModel& serving = *predict.serving;
+  absl::StatusOr<Prediction> prediction = serving.model->Predict(
+      predict.task, predict.state, predict.scores.scores.in_order,
+      predict.num_explanations);
   if (!prediction.ok()) return ToGrpcStatus(prediction.status());
 
   response->set_adaptation(AdaptationToProto(prediction->adaptation));
@@ -278,54 +305,47 @@ grpc::Status PersonalizationService::Answer(
     explanation->set_sentence(item.sentence);
   }
   response->set_model_version(serving.meta.version);
-  response->set_used_estimated_scores(scores.any_estimated);
+  response->set_used_estimated_scores(predict.scores.scores.any_estimated);
   return grpc::Status::OK;
 }
 
 grpc::Status PersonalizationService::PredictOne(
-    const ServingModel& serving, const v1::Task& task_proto,
+    std::shared_ptr<const ServingModel> serving, const v1::Task& task_proto,
     const v1::WorldState& state_proto, int num_explanations,
     const std::string& prefix, v1::PredictResponse* response) {
-  std::vector<StateValue> state;
-  if (grpc::Status s = ParseState(serving, state_proto, prefix, state);
+  PendingPredict predict;
+  if (grpc::Status s =
+          PreparePredict(std::move(serving), task_proto, state_proto,
+                         num_explanations, prefix, predict);
       !s.ok()) {
     return s;
   }
-  const Task task = TaskFromProto(task_proto);
-  absl::StatusOr<ScoreFetcher::Scores> scores = predict_scores_.FetchForTask(
-      task, serving.concept_keys, options_.predict_cache_only);
-  if (!scores.ok()) return ToGrpcStatus(scores.status());
-  return Answer(serving, task, state, *scores, num_explanations, response);
+  if (grpc::Status s = ToGrpcStatus(predict_scores_.FetchRest(
+          predict.scores, options_.predict_cache_only));
+      !s.ok()) {
+    return s;
+  }
+  return Answer(predict, response);
 }
-
-// A Predict between StartPredict and Answer: all it needs, also on a pool
-// thread.
-struct PersonalizationService::PendingPredict {
-  std::shared_ptr<const ServingModel> serving;
-  Task task;
-  std::vector<StateValue> state;
-  ScoreFetcher::TaskScores scores;
-  int num_explanations = 1;
-};
 
 grpc::ServerUnaryReactor* PersonalizationService::Predict(
     grpc::CallbackServerContext* context, const v1::PredictRequest* request,
     v1::PredictResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
-  auto pending = std::make_shared<PendingPredict>();
-  if (grpc::Status s = StartPredict(*request, *pending); !s.ok()) {
+  PendingPredict pending;  // moved to the heap only if it must wait
+  if (grpc::Status s = StartPredict(*request, pending); !s.ok()) {
     reactor->Finish(s);
     return reactor;
   }
-  if (pending->scores.complete()) {
-    reactor->Finish(Answer(*pending->serving, pending->task, pending->state,
-                           pending->scores.scores, pending->num_explanations,
-                           response));
+  if (pending.scores.complete()) {
+    reactor->Finish(Answer(pending, response));
     return reactor;
   }
   // Fetching may mean an LLM call that takes seconds: not on gRPC's few
   // callback threads, which every warm Predict needs.
-  cold_predicts_.Schedule([this, context, reactor, response, pending] {
+  cold_predicts_.Schedule([this, context, reactor, response,
+                           cold = std::make_shared<PendingPredict>(
+                               std::move(pending))] {
     // A robot that gave up while this waited in the queue (its deadline
     // passed) gets no LLM calls made on its behalf.
     if (context->IsCancelled()) {
@@ -333,13 +353,9 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
                                    "cancelled before its scores were fetched"));
       return;
     }
-    grpc::Status status = ToGrpcStatus(predict_scores_.FetchRest(
-        pending->scores, options_.predict_cache_only));
-    if (status.ok()) {
-      status =
-          Answer(*pending->serving, pending->task, pending->state,
-                 pending->scores.scores, pending->num_explanations, response);
-    }
+    grpc::Status status = ToGrpcStatus(
+        predict_scores_.FetchRest(cold->scores, options_.predict_cache_only));
+    if (status.ok()) status = Answer(*cold, response);
     reactor->Finish(status);
   });
   return reactor;
@@ -357,17 +373,8 @@ grpc::Status PersonalizationService::StartPredict(
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request.user_id());
   if (!serving.ok()) return ToGrpcStatus(serving.status());
-  predict.serving = *std::move(serving);
-  if (grpc::Status s =
-          ParseState(*predict.serving, request.state(), "", predict.state);
-      !s.ok()) {
-    return s;
-  }
-  predict.task = TaskFromProto(request.task());
-  predict.num_explanations = std::max(1, request.num_explanations());
-  predict.scores =
-      predict_scores_.LookUpTask(predict.task, predict.serving->concept_keys);
-  return grpc::Status::OK;
+  return PreparePredict(*std::move(serving), request.task(), request.state(),
+                        request.num_explanations(), "", predict);
 }
 
 grpc::Status PersonalizationService::PredictBatch(
@@ -395,10 +402,9 @@ grpc::Status PersonalizationService::PredictBatch(
   if (!serving.ok()) return ToGrpcStatus(serving.status());
   for (int i = 0; i < request->items_size(); ++i) {
     v1::PredictResponse* one = response->add_responses();
-    if (grpc::Status s = PredictOne(**serving, request->items(i).task(),
-                                    request->items(i).state(),
-                                    std::max(1, request->num_explanations()),
-                                    absl::StrCat("items[", i, "]."), one);
+    if (grpc::Status s = PredictOne(
+            *serving, request->items(i).task(), request->items(i).state(),
+            request->num_explanations(), absl::StrCat("items[", i, "]."), one);
         !s.ok()) {
       response->Clear();
       return s;

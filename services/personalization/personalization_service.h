@@ -73,26 +73,28 @@ class PersonalizationService final
   absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
       const std::string& user_id);
   struct PendingPredict;
-  // Validates the request, finds the model and looks up the scores that
-  // are local.
+  // Validates the request, finds the model, then PreparePredict.
   grpc::Status StartPredict(const v1::PredictRequest& request,
                             PendingPredict& predict);
+  // Reads the state and the task and looks up the scores that are local.
+  grpc::Status PreparePredict(std::shared_ptr<const ServingModel> serving,
+                              const v1::Task& task, const v1::WorldState& state,
+                              int num_explanations,
+                              const std::string& field_prefix,
+                              PendingPredict& predict);
   // The request's state as the model's vector; INVALID_ARGUMENT names the
   // field (after `field_prefix`).
   static grpc::Status ParseState(const ServingModel& serving,
                                  const v1::WorldState& state_proto,
                                  const std::string& field_prefix,
                                  std::vector<StateValue>& state);
-  // Runs the model and fills the response.
-  static grpc::Status Answer(const ServingModel& serving, const Task& task,
-                             const std::vector<StateValue>& state,
-                             const ScoreFetcher::Scores& scores,
-                             int num_explanations,
+  // Runs the model (every score fetched) and fills the response.
+  static grpc::Status Answer(const PendingPredict& predict,
                              v1::PredictResponse* response);
   // One PredictBatch item, on the calling thread.
-  grpc::Status PredictOne(const ServingModel& serving, const v1::Task& task,
-                          const v1::WorldState& state, int num_explanations,
-                          const std::string& field_prefix,
+  grpc::Status PredictOne(std::shared_ptr<const ServingModel> serving,
+                          const v1::Task& task, const v1::WorldState& state,
+                          int num_explanations, const std::string& field_prefix,
                           v1::PredictResponse* response);
 
   PersonalizationOptions options_;

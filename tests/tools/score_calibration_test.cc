@@ -1,5 +1,6 @@
 #include "tools/eval/score_calibration.h"
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -33,6 +34,15 @@ class ScoreCalibrationTest : public ::testing::Test {
     for (size_t i = 0; i < x.size(); ++i) dot += double{x[i]} * y[i];
     return dot;
   }
+  // `items` (objects) scoring `score` for the concept.
+  static ConceptScoreTable Base(const std::vector<std::string>& items,
+                                double score) {
+    ConceptScoreTable table;
+    for (const std::string& item : items) {
+      table.Set(ComponentType::kObject, item, kSharp, score);
+    }
+    return table;
+  }
   double Score(const ConceptScoreTable& table, const std::string& item) const {
     return table.Find(ComponentType::kObject, item, kSharp).value_or(-1);
   }
@@ -41,10 +51,8 @@ class ScoreCalibrationTest : public ::testing::Test {
 };
 
 TEST_F(ScoreCalibrationTest, EachSimilarComponentMovesOnceTowardTheNamedOne) {
-  ConceptScoreTable base;
-  for (const char* item : {"kitchen knife", "bread knife", "teddy bear"}) {
-    base.Set(ComponentType::kObject, item, kSharp, 0.4);
-  }
+  const ConceptScoreTable base =
+      Base({"kitchen knife", "bread knife", "teddy bear"}, 0.4);
   const double near = Similarity("kitchen knife", "bread knife");
   const double far = Similarity("kitchen knife", "teddy bear");
   ASSERT_GT(near, far + 0.1);
@@ -73,12 +81,12 @@ TEST_F(ScoreCalibrationTest, EachSimilarComponentMovesOnceTowardTheNamedOne) {
 }
 
 TEST_F(ScoreCalibrationTest, SeveralSimilarNamedItemsPullByTheClosestOne) {
-  ConceptScoreTable base;
-  for (const char* item : {"kitchen knife", "butter knife", "bread knife"}) {
-    base.Set(ComponentType::kObject, item, kSharp, 0.2);
-  }
+  const ConceptScoreTable base =
+      Base({"kitchen knife", "butter knife", "bread knife"}, 0.2);
   const double kitchen = Similarity("kitchen knife", "bread knife");
   const double butter = Similarity("butter knife", "bread knife");
+  // Far enough apart that the closest one is told from the other.
+  ASSERT_GT(std::abs(kitchen - butter), 0.01);
   const std::vector<TaskFeedback> training = {
       TaskWithObject("kitchen knife", true),
       TaskWithObject("butter knife", true)};
@@ -90,8 +98,7 @@ TEST_F(ScoreCalibrationTest, SeveralSimilarNamedItemsPullByTheClosestOne) {
 }
 
 TEST_F(ScoreCalibrationTest, PairsTheBaseLacksStayMissing) {
-  ConceptScoreTable base;
-  base.Set(ComponentType::kObject, "kitchen knife", kSharp, 0.4);
+  const ConceptScoreTable base = Base({"kitchen knife"}, 0.4);
   const ConceptScoreTable calibrated =
       CalibrateScores(base, {TaskWithObject("kitchen knife", true)},
                       {TaskWithObject("bread knife", false)}, 0.0, embedder_);
