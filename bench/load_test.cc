@@ -6,6 +6,7 @@
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
 // library) stored for every user, so set-up takes seconds, not hours.
+#include <sched.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
@@ -45,7 +46,7 @@ ABSL_FLAG(std::vector<std::string>, concurrency,
           "Predict concurrency levels");
 ABSL_FLAG(std::string, latencies_out, "",
           "If set, each level's per-call latencies (ms) go to "
-          "<prefix><concurrency>.txt");
+          "<prefix><concurrency>-<client scheduling>.txt");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8,
           "Users receiving feedback in the feedback phase");
@@ -53,6 +54,10 @@ ABSL_FLAG(int, settle_seconds, 600,
           "How long to wait for retraining to finish");
 ABSL_FLAG(int, feedback_train_epochs, 10,
           "Epochs of the retrainings the feedback phase causes");
+ABSL_FLAG(std::vector<std::string>, client_scheduling,
+          std::vector<std::string>({"batch", "normal"}),
+          "Linux scheduling policies of this client's threads; each "
+          "concurrency level runs once under each (see SetClientScheduling)");
 
 namespace taaco {
 namespace {
@@ -101,6 +106,34 @@ double CalibrationMillis() {
   }
   calibration_sink = x;
   return absl::ToDoubleMilliseconds(absl::Now() - start);
+}
+
+// Sets the scheduling policy of every thread of this process (the services
+// it started are other processes and keep theirs). The client shares the
+// two cores with the server it measures, which robots on other machines
+// would not: under SCHED_BATCH a response's wake-up no longer preempts a
+// server thread in the middle of a Predict; the client runs when a core is
+// free and then handles every completion that arrived.
+absl::Status SetClientScheduling(const std::string& name) {
+  int policy;
+  if (name == "batch") {
+    policy = SCHED_BATCH;
+  } else if (name == "normal") {
+    policy = SCHED_OTHER;
+  } else {
+    return absl::InvalidArgumentError(
+        absl::StrCat("--client_scheduling: unknown policy ", name));
+  }
+  const sched_param priority{};
+  for (const auto& task :
+       std::filesystem::directory_iterator("/proc/self/task")) {
+    const pid_t tid = std::stoi(task.path().filename().string());
+    if (sched_setscheduler(tid, policy, &priority) != 0) {
+      return absl::InternalError(
+          absl::StrCat("sched_setscheduler(", tid, "): ", strerror(errno)));
+    }
+  }
+  return absl::OkStatus();
 }
 
 double Percentile(std::vector<double> values, double p) {
@@ -285,41 +318,56 @@ int Run() {
   // CPU per call says where the time goes (server or this client) and is
   // steadier than latency on a shared VM.
   std::printf(
-      "| concurrency | calls | failures | throughput /s | p50 ms | p90 ms "
-      "| p99 ms | p99.9 ms | server CPU us/call | client CPU us/call |\n"
-      "|---|---|---|---|---|---|---|---|---|---|\n");
+      "| concurrency | client scheduling | calls | failures | throughput /s "
+      "| p50 ms | p90 ms | p99 ms | p99.9 ms | server CPU us/call | client CPU "
+      "us/call |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|\n");
   const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
-    const int concurrency = std::stoi(level);
-    const double server_cpu = ProcessCpuSeconds(server_pid);
-    const double client_cpu = SelfCpuSeconds();
-    LevelResult result = RunLevel<v1::PredictResponse>(
-        concurrency, absl::GetFlag(FLAGS_seconds_per_level),
-        absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
-    const double calls =
-        std::max<double>(1, result.latencies_ms.size() + result.failures);
-    const double server_after = ProcessCpuSeconds(server_pid);
-    // "n/a" rather than a made-up number when /proc could not be read.
-    const std::string server_us =
-        server_cpu < 0 || server_after < 0
-            ? "n/a"
-            : absl::StrFormat("%.0f",
-                              (server_after - server_cpu) / calls * 1e6);
-    std::printf(
-        "| %d | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f | %s | %.0f |\n",
-        concurrency, result.latencies_ms.size(), result.failures,
-        result.latencies_ms.size() / result.seconds,
-        Percentile(result.latencies_ms, 0.5),
-        Percentile(result.latencies_ms, 0.9),
-        Percentile(result.latencies_ms, 0.99),
-        Percentile(result.latencies_ms, 0.999), server_us.c_str(),
-        (SelfCpuSeconds() - client_cpu) / calls * 1e6);
-    if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
-        !prefix.empty()) {
-      // In completion order, so that stalls show up as runs in time.
-      std::ofstream out(absl::StrCat(prefix, concurrency, ".txt"));
-      for (double ms : result.latencies_ms) out << ms << "\n";
+    for (const std::string& scheduling :
+         absl::GetFlag(FLAGS_client_scheduling)) {
+      if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
+        std::fprintf(stderr, "%s\n", s.ToString().c_str());
+        return 1;
+      }
+      const int concurrency = std::stoi(level);
+      const double server_cpu = ProcessCpuSeconds(server_pid);
+      const double client_cpu = SelfCpuSeconds();
+      LevelResult result = RunLevel<v1::PredictResponse>(
+          concurrency, absl::GetFlag(FLAGS_seconds_per_level),
+          absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
+      const double calls =
+          std::max<double>(1, result.latencies_ms.size() + result.failures);
+      const double server_after = ProcessCpuSeconds(server_pid);
+      // "n/a" rather than a made-up number when /proc could not be read.
+      const std::string server_us =
+          server_cpu < 0 || server_after < 0
+              ? "n/a"
+              : absl::StrFormat("%.0f",
+                                (server_after - server_cpu) / calls * 1e6);
+      std::printf(
+          "| %d | %s | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f | %s | %.0f "
+          "|\n",
+          concurrency, scheduling.c_str(), result.latencies_ms.size(),
+          result.failures, result.latencies_ms.size() / result.seconds,
+          Percentile(result.latencies_ms, 0.5),
+          Percentile(result.latencies_ms, 0.9),
+          Percentile(result.latencies_ms, 0.99),
+          Percentile(result.latencies_ms, 0.999), server_us.c_str(),
+          (SelfCpuSeconds() - client_cpu) / calls * 1e6);
+      if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
+          !prefix.empty()) {
+        // In completion order, so that stalls show up as runs in time.
+        std::ofstream out(
+            absl::StrCat(prefix, concurrency, "-", scheduling, ".txt"));
+        for (double ms : result.latencies_ms) out << ms << "\n";
+      }
     }
+  }
+  // The feedback phase with the policy the services have.
+  if (absl::Status s = SetClientScheduling("normal"); !s.ok()) {
+    std::fprintf(stderr, "%s\n", s.ToString().c_str());
+    return 1;
   }
 
   // Feedback phase.
