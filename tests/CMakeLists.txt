@@ -67,3 +67,6 @@ set_tests_properties(deploy_config_check PROPERTIES
 
 taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
   LIBS taaco_eval taaco_testing)
+
+taaco_test(grpc_executor_test SOURCES services/grpc_executor_test.cc
+  LIBS taaco_server grpc_standard_proto)

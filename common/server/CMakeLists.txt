@@ -1,9 +1,10 @@
 # Hosting of gRPC services: reflection, health, signals. Depends on gRPC, so
 # the core model library must never link it.
 add_library(taaco_server STATIC
+  grpc_executor.cc
   service_host.cc
   termination_signal.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_server PUBLIC
   taaco_util gRPC::grpc++ gRPC::grpc++_reflection Threads::Threads
-  absl::status absl::statusor absl::strings)
+  absl::flags absl::status absl::statusor absl::strings)

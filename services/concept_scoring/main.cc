@@ -9,6 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
+#include "common/server/grpc_executor.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
@@ -61,6 +62,7 @@ std::string EnvOrEmpty(const std::string& name) {
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
+  taaco::ConfigureGrpcExecutor();
 
   taaco::ConceptScoringOptions options;
   options.llm.base_url = absl::GetFlag(FLAGS_llm_base_url);

@@ -6,6 +6,7 @@
 #include "absl/flags/parse.h"
 #include "common/api/grpc_status.h"
 #include "common/core/dataset_loader.h"
+#include "common/server/grpc_executor.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/data_dir.h"
@@ -32,6 +33,7 @@ ABSL_FLAG(int, retrain_max_delay_ms, 3000,
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
+  taaco::ConfigureGrpcExecutor();
 
   const std::string data_dir =
       taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));

@@ -4,6 +4,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "common/server/grpc_executor.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/allocator_tuning.h"
@@ -42,6 +43,7 @@ int main(int argc, char** argv) {
   taaco::TuneAllocatorForTraining();
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
+  taaco::ConfigureGrpcExecutor();
 
   absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
       taaco::ModelStore::Open(absl::GetFlag(FLAGS_db));
