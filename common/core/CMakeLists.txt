@@ -5,6 +5,7 @@ add_library(taaco_core STATIC
   concept_score_table.cc
   datapoint_expansion.cc
   dataset_loader.cc
+  embedding_similarity.cc
   encoder_layer.cc
   hashed_ngram_embedder.cc
   inference_network.cc

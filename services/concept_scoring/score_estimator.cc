@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_split.h"
 #include "common/core/concept_score_table.h"
+#include "common/core/embedding_similarity.h"
 
 namespace taaco {
 namespace {
@@ -23,12 +24,6 @@ double WordOverlap(const std::vector<std::string>& words_a,
   const double jaccard = static_cast<double>(shared.size()) /
                          (words_a.size() + words_b.size() - shared.size());
   return std::min(1.0, head_a == head_b ? 0.5 + 0.5 * jaccard : jaccard);
-}
-
-double Cosine(const std::vector<float>& a, const std::vector<float>& b) {
-  double dot = 0;
-  for (size_t i = 0; i < a.size() && i < b.size(); ++i) dot += a[i] * b[i];
-  return dot;  // both are L2-normalized
 }
 
 }  // namespace
@@ -72,7 +67,7 @@ void ScoreEstimator::Build(const std::vector<CachedRating>& ratings) {
 
 double ScoreEstimator::Similarity(const TextFeatures& a,
                                   const TextFeatures& b) {
-  return std::clamp(std::max(Cosine(a.embedding, b.embedding),
+  return std::clamp(std::max(EmbeddingSimilarity(a.embedding, b.embedding),
                              WordOverlap(a.words, a.head, b.words, b.head)),
                     0.0, 1.0);
 }

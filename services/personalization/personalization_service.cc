@@ -25,6 +25,15 @@ grpc::Status CheckUserId(const std::string& user_id) {
   return ToGrpcStatus(ValidateId(user_id, "user_id"));
 }
 
+grpc::Status CheckNumExplanations(int num_explanations) {
+  if (num_explanations < 0 ||
+      num_explanations > PersonalizationService::kMaxExplanations) {
+    return Invalid(absl::StrCat("num_explanations: must be 0-",
+                                PersonalizationService::kMaxExplanations));
+  }
+  return grpc::Status::OK;
+}
+
 grpc::Status CheckTask(const v1::Task& task, const std::string& prefix) {
   auto blank = [](const std::string& text) {
     return NormalizeText(text).empty();
@@ -365,10 +374,9 @@ grpc::Status PersonalizationService::StartPredict(
     const v1::PredictRequest& request, PendingPredict& predict) {
   if (grpc::Status s = CheckUserId(request.user_id()); !s.ok()) return s;
   if (grpc::Status s = CheckTask(request.task(), ""); !s.ok()) return s;
-  if (request.num_explanations() < 0 ||
-      request.num_explanations() > kMaxExplanations) {
-    return Invalid(
-        absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
+  if (grpc::Status s = CheckNumExplanations(request.num_explanations());
+      !s.ok()) {
+    return s;
   }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request.user_id());
@@ -385,10 +393,9 @@ grpc::Status PersonalizationService::PredictBatch(
   if (request->items_size() > kMaxBatchItems) {
     return Invalid(absl::StrCat("items: at most ", kMaxBatchItems));
   }
-  if (request->num_explanations() < 0 ||
-      request->num_explanations() > kMaxExplanations) {
-    return Invalid(
-        absl::StrCat("num_explanations: must be 0-", kMaxExplanations));
+  if (grpc::Status s = CheckNumExplanations(request->num_explanations());
+      !s.ok()) {
+    return s;
   }
   for (int i = 0; i < request->items_size(); ++i) {
     if (grpc::Status s = CheckTask(request->items(i).task(),

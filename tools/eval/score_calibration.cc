@@ -7,18 +7,10 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "common/core/embedding_similarity.h"
 #include "common/util/text_normalization.h"
 
 namespace taaco {
-namespace {
-
-double Cosine(const std::vector<float>& a, const std::vector<float>& b) {
-  double dot = 0;
-  for (size_t i = 0; i < a.size(); ++i) dot += double{a[i]} * b[i];
-  return dot;  // both are unit vectors
-}
-
-}  // namespace
 
 ConceptScoreTable CalibrateScores(const ConceptScoreTable& base,
                                   const std::vector<TaskFeedback>& training,
@@ -81,7 +73,8 @@ ConceptScoreTable CalibrateScores(const ConceptScoreTable& base,
       if (component.type != pair.type || component.normalized == named_item) {
         continue;
       }
-      const double similarity = Cosine(named_vector, component.embedding);
+      const double similarity =
+          EmbeddingSimilarity(named_vector, component.embedding);
       if (similarity < similarity_threshold) continue;
       double& pull = pulls[{c, pair.concept_text}];
       pull = std::max(pull, similarity);
