@@ -324,13 +324,13 @@ int Run() {
       "|---|---|---|---|---|---|---|---|---|---|---|\n");
   const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
+    const int concurrency = std::stoi(level);
     for (const std::string& scheduling :
          absl::GetFlag(FLAGS_client_scheduling)) {
       if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
         std::fprintf(stderr, "%s\n", s.ToString().c_str());
         return 1;
       }
-      const int concurrency = std::stoi(level);
       const double server_cpu = ProcessCpuSeconds(server_pid);
       const double client_cpu = SelfCpuSeconds();
       LevelResult result = RunLevel<v1::PredictResponse>(

@@ -5,10 +5,10 @@ namespace taaco {
 
 // With --grpc_inline_executor (the default), switches off the thread pool
 // of gRPC's default executor, so that the transport work gRPC hands to it
-// (a write that another thread's call also wanted, a combiner that stayed
-// busy) runs on the thread that queued it. On two cores each such hand-off
-// was a wake-up, a context switch and often a preempted lock holder: at
-// concurrency 8 the executor took a quarter of the server's socket writes.
+// runs on the thread that queued it. On two cores each such hand-off was a
+// wake-up and a context switch, often preempting the thread that queued
+// it: at concurrency 8 the executor thread made a quarter of the
+// personalization server's socket writes.
 // Call first thing in main, before any gRPC object exists: gRPC allows the
 // switch only while nothing is queued. gRPC stays initialized for the
 // process's lifetime. The switch is gRPC's internal
