@@ -27,9 +27,12 @@ class ConceptScoreTable {
 
   size_t size() const { return scores_.size(); }
 
- private:
+  // A pair's identity: equal for texts that differ only in case and
+  // spacing.
   static std::string Key(ComponentType type, absl::string_view item,
                          absl::string_view concept_text);
+
+ private:
   absl::flat_hash_map<std::string, double> scores_;
 };
 

@@ -112,6 +112,8 @@ TEST_F(FeedbackStoreTest, AUserWhoWithdrewStartsAgainFromOne) {
 // continues its users' numbering after the upgrade.
 TEST_F(FeedbackStoreTest, UpgradedFilesContinueEachUsersNumbering) {
   {
+    // A frozen copy of the store's first migration, on purpose: it must
+    // stay what version-1 files hold when the store's schema moves on.
     const std::vector<std::string> version_one = {
         "CREATE TABLE users ("
         "  user_id TEXT PRIMARY KEY, vocabulary BLOB NOT NULL);"

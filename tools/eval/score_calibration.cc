@@ -26,9 +26,8 @@ ConceptScoreTable CalibrateScores(const ConceptScoreTable& base,
            {&level.explanations, &level.opposing_explanations}) {
         for (const ConceptPair& pair : *list) {
           if (named_keys
-                  .insert(absl::StrCat(static_cast<int>(pair.type), "|",
-                                       NormalizeText(pair.item), "|",
-                                       pair.concept_text))
+                  .insert(ConceptScoreTable::Key(pair.type, pair.item,
+                                                 pair.concept_text))
                   .second) {
             named.push_back(pair);
           }
@@ -68,6 +67,7 @@ ConceptScoreTable CalibrateScores(const ConceptScoreTable& base,
   for (const ConceptPair& pair : named) {
     const std::vector<float> named_vector = embedder.EmbedOne(pair.item);
     const std::string named_item = NormalizeText(pair.item);
+    const std::string named_concept = NormalizeText(pair.concept_text);
     for (size_t c = 0; c < components.size(); ++c) {
       const Component& component = components[c];
       if (component.type != pair.type || component.normalized == named_item) {
@@ -76,7 +76,7 @@ ConceptScoreTable CalibrateScores(const ConceptScoreTable& base,
       const double similarity =
           EmbeddingSimilarity(named_vector, component.embedding);
       if (similarity < similarity_threshold) continue;
-      double& pull = pulls[{c, pair.concept_text}];
+      double& pull = pulls[{c, named_concept}];
       pull = std::max(pull, similarity);
     }
   }
