@@ -1,21 +1,25 @@
 // taaco-load: end-to-end load on the three service binaries over loopback
 // gRPC, with an async client (bounded by time and by count):
 //  1. Predict for 1,000 users whose models are resident (warm caches), at
-//     concurrency 1, 8 and 64: p50/p99 latency and throughput;
+//     concurrency 1, 8 and 64: p50/p99 latency and throughput, closed-loop
+//     and at fixed offered rates (open loop, --paced_rates);
 //  2. SubmitFeedback at concurrency 64: acknowledged submissions per second,
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
 // library) stored for every user, so set-up takes seconds, not hours.
 #include <sched.h>
+#include <sys/prctl.h>
 #include <sys/resource.h>
 #include <unistd.h>
 
 #include <algorithm>
 #include <cstdio>
+#include <deque>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <thread>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
@@ -54,6 +58,11 @@ ABSL_FLAG(int, settle_seconds, 600,
           "How long to wait for retraining to finish");
 ABSL_FLAG(int, feedback_train_epochs, 10,
           "Epochs of the retrainings the feedback phase causes");
+ABSL_FLAG(std::vector<std::string>, paced_rates,
+          std::vector<std::string>({"2000"}),
+          "Offered Predict rates (calls/s) of the open-loop table: calls "
+          "arrive at random (Poisson) times at this mean rate, at most "
+          "<concurrency> in flight; empty for none");
 ABSL_FLAG(std::vector<std::string>, client_scheduling,
           std::vector<std::string>({"batch", "normal"}),
           "Linux scheduling policies of this client's threads; each "
@@ -144,12 +153,12 @@ double Percentile(std::vector<double> values, double p) {
   return values[index];
 }
 
-// Runs `concurrency` calls at a time until time or count runs out. `issue`
-// starts call number i with the given tag on the queue; returns latencies (ms)
-// of successful calls and the failure count.
+// One level's outcome: latencies (ms) of successful calls, failures, and
+// how many calls found every slot busy when they arrived (paced levels).
 struct LevelResult {
   std::vector<double> latencies_ms;
   int failures = 0;
+  int waited_for_slot = 0;
   double seconds = 0;
   std::string first_error;
 };
@@ -163,17 +172,25 @@ struct PendingCall {
   absl::Time start;
 };
 
+// Issues calls until time or count runs out, never more than `concurrency`
+// in flight; `issue` starts call number i with the given tag on the queue.
+// With `rate_per_second` 0 the loop is closed: each completion starts the
+// next call at once. Otherwise calls arrive at Poisson times of that mean
+// rate (seeded, so runs are comparable), and a call arriving while every
+// slot is busy waits for one. Its latency counts from its arrival, not from
+// when it was sent, so that a slow server cannot hide its backlog by
+// delaying the client (coordinated omission).
 template <typename Response, typename Issue>
 LevelResult RunLevel(int concurrency, double seconds, int max_calls,
-                     Issue issue) {
+                     double rate_per_second, Issue issue) {
   grpc::CompletionQueue queue;
   LevelResult result;
   const absl::Time start = absl::Now();
   const absl::Time stop = start + absl::Seconds(seconds);
   int issued = 0, in_flight = 0;
-  auto launch = [&] {
+  auto launch = [&](absl::Time arrival) {
     auto* call = new PendingCall<Response>();
-    call->start = absl::Now();
+    call->start = arrival;
     call->context.set_deadline(std::chrono::system_clock::now() +
                                std::chrono::seconds(30));
     call->reader = issue(issued++, &call->context, &queue);
@@ -181,21 +198,73 @@ LevelResult RunLevel(int concurrency, double seconds, int max_calls,
     call->reader->Finish(&call->response, &call->status, call);
     ++in_flight;
   };
-  for (int i = 0; i < concurrency; ++i) launch();
-  void* tag;
-  bool ok;
-  while (in_flight > 0 && queue.Next(&tag, &ok)) {
-    auto* call = static_cast<PendingCall<Response>*>(tag);
+  auto record = [&](PendingCall<Response>* call) {
     --in_flight;
     if (call->status.ok()) {
       result.latencies_ms.push_back(
           absl::ToDoubleMilliseconds(absl::Now() - call->start));
-    } else {
-      if (result.failures++ == 0)
-        result.first_error = call->status.error_message();
+    } else if (result.failures++ == 0) {
+      result.first_error = call->status.error_message();
     }
     delete call;
-    if (absl::Now() < stop && issued < max_calls) launch();
+  };
+  void* tag;
+  bool ok;
+  if (rate_per_second <= 0) {
+    for (int i = 0; i < concurrency; ++i) launch(absl::Now());
+    while (in_flight > 0 && queue.Next(&tag, &ok)) {
+      record(static_cast<PendingCall<Response>*>(tag));
+      if (absl::Now() < stop && issued < max_calls) launch(absl::Now());
+    }
+  } else {
+    // A thread of its own sleeps until each arrival: a completion queue's
+    // timed wait wakes at millisecond granularity, which would add up to a
+    // millisecond to every call. The lock guards the calls' bookkeeping.
+    absl::Mutex mutex;
+    std::deque<absl::Time> waiting;  // arrivals that found no free slot
+    bool arrivals_done = false;
+    auto launch_waiting = [&] {
+      while (!waiting.empty() && in_flight < concurrency) {
+        launch(waiting.front());
+        waiting.pop_front();
+      }
+    };
+    std::thread pacer([&] {
+      prctl(PR_SET_TIMERSLACK, 1);  // wake on time, not up to 50 us late
+      std::mt19937_64 random(20261216);
+      std::exponential_distribution<double> gap_seconds(rate_per_second);
+      absl::Time next_arrival = start;
+      for (int arrived = 0; next_arrival < stop && arrived < max_calls;
+           ++arrived) {
+        absl::SleepFor(next_arrival - absl::Now());
+        absl::MutexLock lock(&mutex);
+        if (in_flight + static_cast<int>(waiting.size()) >= concurrency) {
+          ++result.waited_for_slot;
+        }
+        waiting.push_back(next_arrival);
+        launch_waiting();
+        next_arrival += absl::Seconds(gap_seconds(random));
+      }
+      absl::MutexLock lock(&mutex);
+      arrivals_done = true;
+    });
+    while (true) {
+      {
+        absl::MutexLock lock(&mutex);
+        if (arrivals_done && in_flight == 0 && waiting.empty()) break;
+      }
+      // The timeout only bounds how late the end of the arrivals is noticed.
+      const grpc::CompletionQueue::NextStatus next = queue.AsyncNext(
+          &tag, &ok,
+          std::chrono::system_clock::now() + std::chrono::milliseconds(20));
+      if (next == grpc::CompletionQueue::SHUTDOWN) break;
+      if (next == grpc::CompletionQueue::GOT_EVENT) {
+        absl::MutexLock lock(&mutex);
+        record(static_cast<PendingCall<Response>*>(tag));
+        launch_waiting();
+      }
+    }
+    pacer.join();
   }
   result.seconds = absl::ToDoubleSeconds(absl::Now() - start);
   queue.Shutdown();
@@ -300,7 +369,7 @@ int Run() {
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();
   LevelResult warm = RunLevel<v1::PredictResponse>(
-      8, 600, std::max<int>(users, requests.size()) * 2, issue_predict);
+      8, 600, std::max<int>(users, requests.size()) * 2, 0, issue_predict);
   std::printf(
       "warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from "
       "SQLite)\n",
@@ -310,57 +379,75 @@ int Run() {
   if (warm.failures > 0) return 1;
   std::printf("calibration (fixed loop, idle machine): %.1f ms\n",
               CalibrationMillis());
+  std::fflush(stdout);  // progress shows while the levels run
 
   std::printf(
       "\nPredict end to end (gRPC loopback, %d users resident, 3 "
       "explanations)\n",
       users);
-  // CPU per call says where the time goes (server or this client) and is
-  // steadier than latency on a shared VM.
+  // Each concurrency level runs closed-loop (the most the server can answer
+  // with that many calls in flight: latency there is mostly queueing, by
+  // Little's law about concurrency / throughput) and at each offered rate
+  // (the latency callers see while the server is asked for that many per
+  // second). CPU per call says where the time goes (server or this client)
+  // and is steadier than latency on a shared VM.
   std::printf(
-      "| concurrency | client scheduling | calls | failures | throughput /s "
-      "| p50 ms | p90 ms | p99 ms | p99.9 ms | server CPU us/call | client CPU "
-      "us/call |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|\n");
+      "| concurrency | arrivals | client scheduling | calls | failures | "
+      "throughput /s | waited for a slot | p50 ms | p90 ms | p99 ms | p99.9 ms "
+      "| server CPU us/call | client CPU us/call |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+  std::vector<double> rates = {0};
+  for (const std::string& rate : absl::GetFlag(FLAGS_paced_rates)) {
+    rates.push_back(std::stod(rate));
+  }
   const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
   for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
     const int concurrency = std::stoi(level);
-    for (const std::string& scheduling :
-         absl::GetFlag(FLAGS_client_scheduling)) {
-      if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
-        std::fprintf(stderr, "%s\n", s.ToString().c_str());
-        return 1;
-      }
-      const double server_cpu = ProcessCpuSeconds(server_pid);
-      const double client_cpu = SelfCpuSeconds();
-      LevelResult result = RunLevel<v1::PredictResponse>(
-          concurrency, absl::GetFlag(FLAGS_seconds_per_level),
-          absl::GetFlag(FLAGS_max_requests_per_level), issue_predict);
-      const double calls =
-          std::max<double>(1, result.latencies_ms.size() + result.failures);
-      const double server_after = ProcessCpuSeconds(server_pid);
-      // "n/a" rather than a made-up number when /proc could not be read.
-      const std::string server_us =
-          server_cpu < 0 || server_after < 0
-              ? "n/a"
-              : absl::StrFormat("%.0f",
-                                (server_after - server_cpu) / calls * 1e6);
-      std::printf(
-          "| %d | %s | %zu | %d | %.0f | %.3f | %.3f | %.3f | %.3f | %s | %.0f "
-          "|\n",
-          concurrency, scheduling.c_str(), result.latencies_ms.size(),
-          result.failures, result.latencies_ms.size() / result.seconds,
-          Percentile(result.latencies_ms, 0.5),
-          Percentile(result.latencies_ms, 0.9),
-          Percentile(result.latencies_ms, 0.99),
-          Percentile(result.latencies_ms, 0.999), server_us.c_str(),
-          (SelfCpuSeconds() - client_cpu) / calls * 1e6);
-      if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
-          !prefix.empty()) {
-        // In completion order, so that stalls show up as runs in time.
-        std::ofstream out(
-            absl::StrCat(prefix, concurrency, "-", scheduling, ".txt"));
-        for (double ms : result.latencies_ms) out << ms << "\n";
+    for (const double rate : rates) {
+      for (const std::string& scheduling :
+           absl::GetFlag(FLAGS_client_scheduling)) {
+        if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
+          std::fprintf(stderr, "%s\n", s.ToString().c_str());
+          return 1;
+        }
+        const double server_cpu = ProcessCpuSeconds(server_pid);
+        const double client_cpu = SelfCpuSeconds();
+        LevelResult result = RunLevel<v1::PredictResponse>(
+            concurrency, absl::GetFlag(FLAGS_seconds_per_level),
+            absl::GetFlag(FLAGS_max_requests_per_level), rate, issue_predict);
+        const double calls =
+            std::max<double>(1, result.latencies_ms.size() + result.failures);
+        const double server_after = ProcessCpuSeconds(server_pid);
+        // "n/a" rather than a made-up number when /proc could not be read.
+        const std::string server_us =
+            server_cpu < 0 || server_after < 0
+                ? "n/a"
+                : absl::StrFormat("%.0f",
+                                  (server_after - server_cpu) / calls * 1e6);
+        const std::string arrivals =
+            rate > 0 ? absl::StrFormat("Poisson %.0f/s", rate) : "closed loop";
+        std::printf(
+            "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | %.3f | "
+            "%.3f | %s | %.0f |\n",
+            concurrency, arrivals.c_str(), scheduling.c_str(),
+            result.latencies_ms.size(), result.failures,
+            result.latencies_ms.size() / result.seconds,
+            100.0 * result.waited_for_slot / calls,
+            Percentile(result.latencies_ms, 0.5),
+            Percentile(result.latencies_ms, 0.9),
+            Percentile(result.latencies_ms, 0.99),
+            Percentile(result.latencies_ms, 0.999), server_us.c_str(),
+            (SelfCpuSeconds() - client_cpu) / calls * 1e6);
+        std::fflush(stdout);
+        if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
+            !prefix.empty()) {
+          // In completion order, so that stalls show up as runs in time.
+          std::ofstream out(
+              absl::StrCat(prefix, concurrency, "-",
+                           rate > 0 ? absl::StrFormat("r%.0f-", rate) : "",
+                           scheduling, ".txt"));
+          for (double ms : result.latencies_ms) out << ms << "\n";
+        }
       }
     }
   }
@@ -401,7 +488,7 @@ int Run() {
     return feedback->PrepareAsyncSubmitFeedback(context, request, queue);
   };
   LevelResult ingest = RunLevel<v1::SubmitFeedbackResponse>(
-      64, absl::GetFlag(FLAGS_feedback_seconds), 1000000, issue_feedback);
+      64, absl::GetFlag(FLAGS_feedback_seconds), 1000000, 0, issue_feedback);
   std::printf("\nSubmitFeedback at concurrency 64 (%d users)\n",
               feedback_users);
   std::printf(
