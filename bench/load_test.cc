@@ -63,6 +63,11 @@ ABSL_FLAG(std::vector<std::string>, paced_rates,
           "Offered Predict rates (calls/s) of the open-loop table: calls "
           "arrive at random (Poisson) times at this mean rate, at most "
           "<concurrency> in flight; empty for none");
+ABSL_FLAG(bool, client_minimal_stack, true,
+          "This client's channels without gRPC's optional client filters "
+          "(the per-call deadline timer, message-size checks): it shares the "
+          "server's two cores, so its own CPU per call is interference. The "
+          "deadline is still sent, and the server enforces it.");
 ABSL_FLAG(std::vector<std::string>, client_scheduling,
           std::vector<std::string>({"batch", "normal"}),
           "Linux scheduling policies of this client's threads; each "
@@ -330,12 +335,16 @@ int Run() {
     std::fprintf(stderr, "%s\n", stack.status().ToString().c_str());
     return 1;
   }
-  auto personalization = v1::Personalization::NewStub(
-      grpc::CreateChannel((*stack)->address(Service::kPersonalization),
-                          grpc::InsecureChannelCredentials()));
-  auto feedback = v1::FeedbackIngest::NewStub(
-      grpc::CreateChannel((*stack)->address(Service::kFeedback),
-                          grpc::InsecureChannelCredentials()));
+  grpc::ChannelArguments client_args;
+  if (absl::GetFlag(FLAGS_client_minimal_stack)) {
+    client_args.SetInt(GRPC_ARG_MINIMAL_STACK, 1);
+  }
+  auto personalization = v1::Personalization::NewStub(grpc::CreateCustomChannel(
+      (*stack)->address(Service::kPersonalization),
+      grpc::InsecureChannelCredentials(), client_args));
+  auto feedback = v1::FeedbackIngest::NewStub(grpc::CreateCustomChannel(
+      (*stack)->address(Service::kFeedback), grpc::InsecureChannelCredentials(),
+      client_args));
 
   // Robot requests: held-out tasks in complete world states.
   const std::vector<Datapoint> situations =
