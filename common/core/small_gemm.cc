@@ -80,9 +80,10 @@ HalfWeights::HalfWeights(const Matrix<float>& weight)
       const int count = std::min(16, out_ - j);
       const __m512 values = _mm512_maskz_loadu_ps(
           static_cast<__mmask16>((1u << count) - 1), from + j);
-      _mm256_storeu_si256(reinterpret_cast<__m256i*>(to + j),
-                          _mm512_cvtps_ph(values, _MM_FROUND_TO_NEAREST_INT |
-                                                      _MM_FROUND_NO_EXC));
+      _mm256_storeu_si256(
+          reinterpret_cast<__m256i*>(to + j),
+          _mm512_maskz_cvtps_ph(0xffff, values,
+                                _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC));
     }
 #else
     for (int j = 0; j < out_; ++j) to[j] = FloatToHalf(from[j]);
@@ -125,8 +126,9 @@ namespace {
 // Loads 16 weights of row p starting at column j as floats. Half rows are
 // padded to whole vectors; float rows are read under `mask`.
 inline __m512 LoadWeights(const uint16_t* row, __mmask16 /*mask*/) {
-  return _mm512_cvtph_ps(
-      _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row)));
+  // The masked form with every lane: GCC 12 warns about the unmasked one.
+  return _mm512_maskz_cvtph_ps(
+      0xffff, _mm256_loadu_si256(reinterpret_cast<const __m256i*>(row)));
 }
 inline __m512 LoadWeights(const float* row, __mmask16 mask) {
   return _mm512_maskz_loadu_ps(mask, row);
