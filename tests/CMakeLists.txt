@@ -47,6 +47,9 @@ taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
 taaco_test(arena_message_allocator_test
   SOURCES services/arena_message_allocator_test.cc LIBS taaco_proto taaco_server)
 
+taaco_test(concept_ids_test SOURCES services/concept_ids_test.cc
+  LIBS personalization_service)
+
 taaco_test(score_fetcher_test SOURCES services/score_fetcher_test.cc
   LIBS personalization_service taaco_testing taaco_test_support)
 add_dependencies(score_fetcher_test taaco-concept-scoring)

@@ -1,4 +1,5 @@
 add_library(personalization_service STATIC
+  concept_ids.cc
   model_registry.cc
   model_store.cc
   personalization_service.cc

@@ -1,10 +1,12 @@
 #include "services/personalization/score_fetcher.h"
 
 #include <chrono>
+#include <optional>
 
 #include "absl/strings/str_cat.h"
 #include "common/api/proto_conversion.h"
 #include "common/util/text_normalization.h"
+#include "services/personalization/concept_ids.h"
 
 namespace taaco {
 
@@ -46,19 +48,30 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   out.in_order.assign(pairs.size(), 0.0);
   std::vector<ConceptPair> missing;
   std::vector<size_t> slots;
+  // Keys first, so that the map's lock is taken once; a concept without an
+  // id has no score here yet.
+  std::vector<std::string> item_keys(pairs.size());
+  std::vector<std::optional<uint32_t>> ids(pairs.size());
+  std::string concept_text;
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    AppendKeyPrefix(pairs[i].type, pairs[i].item, item_keys[i]);
+    concept_text.clear();
+    AppendNormalizedText(pairs[i].concept_text, concept_text);
+    ids[i] = ConceptIds::Global().Find(concept_text);
+  }
   {
-    std::string key;  // one buffer for every pair's key
     absl::ReaderMutexLock lock(&mutex_);
     for (size_t i = 0; i < pairs.size(); ++i) {
-      key.clear();
-      AppendKey(pairs[i], key);
-      auto it = local_.find(key);
-      if (it != local_.end()) {
-        out.in_order[i] = it->second;
-      } else {
-        missing.push_back(pairs[i]);
-        slots.push_back(i);
+      if (ids[i].has_value()) {
+        if (auto item = local_.find(item_keys[i]); item != local_.end()) {
+          if (auto it = item->second.find(*ids[i]); it != item->second.end()) {
+            out.in_order[i] = it->second;
+            continue;
+          }
+        }
       }
+      missing.push_back(pairs[i]);
+      slots.push_back(i);
     }
   }
   if (absl::Status status = FetchMissing(missing, slots, cache_only, out);
@@ -71,11 +84,13 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
 ScoreFetcher::ConceptKeys::ConceptKeys(const TaacoModel& model) {
   if (!model.config().use_concepts) return;
   vocabulary_ = &model.vocabulary();
+  std::string normalized;
   for (ComponentType type : kAllComponentTypes) {
     for (const std::string& text : vocabulary_->ConceptsOf(type)) {
-      std::string& normalized =
-          normalized_[static_cast<int>(type)].emplace_back();
+      normalized.clear();
       AppendNormalizedText(text, normalized);
+      ids_[static_cast<int>(type)].push_back(
+          ConceptIds::Global().Intern(normalized));
     }
   }
 }
@@ -94,22 +109,21 @@ ScoreFetcher::TaskScores ScoreFetcher::LookUpTask(const Task& task,
   TaskScores out;
   if (concepts.vocabulary_ == nullptr) return out;
   std::vector<double>& in_order = out.scores.in_order;
-  std::string key;  // the item's prefix once, then each concept's part
+  std::string key;  // each item's key, in one buffer
   absl::ReaderMutexLock lock(&mutex_);
   for (ComponentType type : kAllComponentTypes) {
-    const std::vector<std::string>& normalized =
-        concepts.normalized_[static_cast<int>(type)];
+    const std::vector<uint32_t>& ids = concepts.ids_[static_cast<int>(type)];
     for (const std::string& item : task.Items(type)) {
       key.clear();
       AppendKeyPrefix(type, item, key);
-      const size_t prefix = key.size();
-      for (size_t c = 0; c < normalized.size(); ++c) {
-        key.resize(prefix);
-        key += normalized[c];
-        auto it = local_.find(key);
-        if (it != local_.end()) {
-          in_order.push_back(it->second);
-          continue;
+      const auto item_scores = local_.find(key);
+      for (size_t c = 0; c < ids.size(); ++c) {
+        if (item_scores != local_.end()) {
+          if (auto it = item_scores->second.find(ids[c]);
+              it != item_scores->second.end()) {
+            in_order.push_back(it->second);
+            continue;
+          }
         }
         out.missing.push_back(
             {type, item, concepts.vocabulary_->ConceptsOf(type)[c]});
@@ -171,7 +185,7 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
   }
   std::vector<ConceptPair> failed;
   std::vector<size_t> failed_slots;
-  std::vector<std::pair<std::string, double>> rated;
+  std::vector<RatedPair> rated;
   for (int i = 0; i < response.results_size(); ++i) {
     const v1::ScoreResult& result = response.results(i);
     if (!result.error().empty()) {
@@ -183,15 +197,15 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     if (result.source() == v1::SCORE_SOURCE_ESTIMATED) {
       out.any_estimated = true;
     } else {
-      rated.emplace_back(Key(pairs[i]), result.score());
+      RatedPair& pair = rated.emplace_back();
+      AppendKeyPrefix(pairs[i].type, pairs[i].item, pair.item_key);
+      std::string concept_text;
+      AppendNormalizedText(pairs[i].concept_text, concept_text);
+      pair.concept_id = ConceptIds::Global().Intern(concept_text);
+      pair.score = result.score();
     }
   }
-  if (!rated.empty()) {
-    absl::MutexLock lock(&mutex_);
-    if (local_.size() + rated.size() > max_local_entries_) local_.clear();
-    for (auto& [key, score] : rated)
-      local_.insert_or_assign(std::move(key), score);
-  }
+  RememberLocally(std::move(rated));
   if (!failed.empty()) {
     if (cache_only)
       return absl::InternalError("estimates failed for some pairs");
@@ -199,6 +213,23 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     return FetchRemote(failed, failed_slots, /*cache_only=*/true, out);
   }
   return absl::OkStatus();
+}
+
+void ScoreFetcher::RememberLocally(std::vector<RatedPair> rated) {
+  if (rated.empty()) return;
+  absl::MutexLock lock(&mutex_);
+  // Bounded by pairs; starting over is simplest, and the scores come back
+  // from concept-scoring's cache.
+  if (local_pairs_ + rated.size() > max_local_entries_) {
+    local_.clear();
+    local_pairs_ = 0;
+  }
+  for (RatedPair& pair : rated) {
+    auto& by_concept = local_[std::move(pair.item_key)];
+    if (by_concept.insert_or_assign(pair.concept_id, pair.score).second) {
+      ++local_pairs_;
+    }
+  }
 }
 
 }  // namespace taaco

@@ -39,9 +39,9 @@ class ScoreFetcher {
   absl::StatusOr<Scores> Fetch(const std::vector<ConceptPair>& pairs,
                                bool cache_only);
 
-  // A model's concepts as parts of keys, normalized once when the model is
-  // loaded, so that a warm Predict normalizes only the task's few items and
-  // copies no text.
+  // A model's concepts as ids, normalized and interned once when the model
+  // is loaded, so that a warm Predict normalizes and hashes only the task's
+  // few items.
   class ConceptKeys {
    public:
     ConceptKeys() = default;
@@ -51,7 +51,8 @@ class ScoreFetcher {
    private:
     friend class ScoreFetcher;
     const Vocabulary* vocabulary_ = nullptr;
-    std::array<std::vector<std::string>, kNumComponentTypes> normalized_;
+    // Per component type, each concept's ConceptIds id, in vocabulary order.
+    std::array<std::vector<uint32_t>, kNumComponentTypes> ids_;
   };
   // The same as Fetch(model.RequiredScores(task)), in that order.
   absl::StatusOr<Scores> FetchForTask(const Task& task,
@@ -93,8 +94,20 @@ class ScoreFetcher {
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;
   size_t max_local_entries_;
+  // One rated pair for the local map: its item's key prefix and concept id.
+  struct RatedPair {
+    std::string item_key;
+    uint32_t concept_id;
+    double score;
+  };
+  void RememberLocally(std::vector<RatedPair> rated);
+
   absl::Mutex mutex_;
-  absl::flat_hash_map<std::string, double> local_ ABSL_GUARDED_BY(mutex_);
+  // Rated scores by item (AppendKeyPrefix), then by concept id: a task's
+  // pairs share a few items, so a lookup hashes each item's text once.
+  absl::flat_hash_map<std::string, absl::flat_hash_map<uint32_t, double>> local_
+      ABSL_GUARDED_BY(mutex_);
+  size_t local_pairs_ ABSL_GUARDED_BY(mutex_) = 0;
 };
 
 }  // namespace taaco

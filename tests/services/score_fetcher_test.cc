@@ -136,6 +136,38 @@ TEST_F(ScoreFetcherTest, LookUpTaskReportsWhatIsMissingAndFetchRestFillsIt) {
   EXPECT_EQ(partial.scores.in_order, direct->in_order);
 }
 
+// The local map is bounded by pairs: when a new item's pairs would pass the
+// bound, it starts over with them, and evicted pairs come back from
+// concept-scoring with the same scores.
+TEST_F(ScoreFetcherTest, LocalMapStartsOverAtItsBound) {
+  const std::vector<ConceptPair> pairs = model_->RequiredScores(task_);
+  const ScoreFetcher::ConceptKeys keys(*model_);
+  ScoreFetcher fetcher(stub_.get(), absl::Seconds(20),
+                       /*max_local_entries=*/pairs.size());
+  ScoreFetcher::TaskScores first = fetcher.LookUpTask(task_, keys);
+  ASSERT_TRUE(fetcher.FetchRest(first, /*cache_only=*/false).ok());
+  EXPECT_TRUE(fetcher.LookUpTask(task_, keys).complete());
+
+  Task other = task_;
+  other.objects = {"electric drill"};
+  ScoreFetcher::TaskScores second = fetcher.LookUpTask(other, keys);
+  ASSERT_FALSE(second.complete());
+  ASSERT_TRUE(fetcher.FetchRest(second, /*cache_only=*/false).ok());
+  // Only the new item's pairs are local now.
+  const ScoreFetcher::TaskScores after = fetcher.LookUpTask(other, keys);
+  EXPECT_EQ(after.missing.size(),
+            model_->RequiredScores(other).size() - second.missing.size());
+  for (const ConceptPair& pair : after.missing) {
+    EXPECT_NE(pair.item, "electric drill");
+  }
+  const ScoreFetcher::TaskScores evicted = fetcher.LookUpTask(task_, keys);
+  EXPECT_EQ(evicted.missing.size(), pairs.size());
+
+  auto again = fetcher.FetchForTask(task_, keys, /*cache_only=*/false);
+  ASSERT_TRUE(again.ok()) << again.status();
+  EXPECT_EQ(again->in_order, first.scores.in_order);
+}
+
 TEST_F(ScoreFetcherTest, ModelsWithoutConceptsNeedNoScores) {
   ModelConfig config = ModelConfig::Default();
   config.use_concepts = false;
