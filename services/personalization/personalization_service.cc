@@ -9,6 +9,7 @@
 #include "common/api/grpc_status.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
+#include "common/core/concept_score_table.h"
 #include "common/core/datapoint_expansion.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
@@ -175,7 +176,9 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   absl::flat_hash_set<std::string> seen;
   for (const TaskFeedback& task : tasks) {
     for (ConceptPair& pair : (*model)->RequiredScores(task.task)) {
-      if (seen.insert(ScoreFetcher::Key(pair)).second) {
+      if (seen.insert(ConceptScoreTable::Key(pair.type, pair.item,
+                                             pair.concept_text))
+              .second) {
         pairs.push_back(std::move(pair));
       }
     }

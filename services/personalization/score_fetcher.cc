@@ -14,23 +14,19 @@ ScoreFetcher::ScoreFetcher(v1::ConceptScoring::StubInterface* stub,
                            absl::Duration deadline, size_t max_local_entries)
     : stub_(stub), deadline_(deadline), max_local_entries_(max_local_entries) {}
 
-std::string ScoreFetcher::Key(const ConceptPair& pair) {
-  std::string key;
-  AppendKey(pair, key);
-  return key;
-}
-
-void ScoreFetcher::AppendKey(const ConceptPair& pair, std::string& key) {
-  AppendKeyPrefix(pair.type, pair.item, key);
-  AppendNormalizedText(pair.concept_text, key);
-}
-
-void ScoreFetcher::AppendKeyPrefix(ComponentType type, absl::string_view item,
-                                   std::string& key) {
+void ScoreFetcher::AppendItemKey(ComponentType type, absl::string_view item,
+                                 std::string& key) {
   key += static_cast<char>('0' + static_cast<int>(type));
   key += '\x1f';
   AppendNormalizedText(item, key);
-  key += '\x1f';
+}
+
+void ScoreFetcher::PairKeyParts(const ConceptPair& pair, std::string& item_key,
+                                std::string& concept_text) {
+  item_key.clear();
+  AppendItemKey(pair.type, pair.item, item_key);
+  concept_text.clear();
+  AppendNormalizedText(pair.concept_text, concept_text);
 }
 
 ConceptScoreTable ScoreFetcher::Scores::Table(
@@ -54,9 +50,7 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   std::vector<std::optional<uint32_t>> ids(pairs.size());
   std::string concept_text;
   for (size_t i = 0; i < pairs.size(); ++i) {
-    AppendKeyPrefix(pairs[i].type, pairs[i].item, item_keys[i]);
-    concept_text.clear();
-    AppendNormalizedText(pairs[i].concept_text, concept_text);
+    PairKeyParts(pairs[i], item_keys[i], concept_text);
     ids[i] = ConceptIds::Global().Find(concept_text);
   }
   {
@@ -115,7 +109,7 @@ ScoreFetcher::TaskScores ScoreFetcher::LookUpTask(const Task& task,
     const std::vector<uint32_t>& ids = concepts.ids_[static_cast<int>(type)];
     for (const std::string& item : task.Items(type)) {
       key.clear();
-      AppendKeyPrefix(type, item, key);
+      AppendItemKey(type, item, key);
       const auto item_scores = local_.find(key);
       for (size_t c = 0; c < ids.size(); ++c) {
         if (item_scores != local_.end()) {
@@ -198,9 +192,8 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
       out.any_estimated = true;
     } else {
       RatedPair& pair = rated.emplace_back();
-      AppendKeyPrefix(pairs[i].type, pairs[i].item, pair.item_key);
       std::string concept_text;
-      AppendNormalizedText(pairs[i].concept_text, concept_text);
+      PairKeyParts(pairs[i], pair.item_key, concept_text);
       pair.concept_id = ConceptIds::Global().Intern(concept_text);
       pair.score = result.score();
     }

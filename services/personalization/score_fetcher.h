@@ -73,14 +73,14 @@ class ScoreFetcher {
   // Fetches what LookUpTask did not find.
   absl::Status FetchRest(TaskScores& partial, bool cache_only);
 
-  // The identity of a pair: type and normalized texts.
-  static std::string Key(const ConceptPair& pair);
-  static void AppendKey(const ConceptPair& pair, std::string& key);
-  // The key up to the concept part, which is the concept's normalized text.
-  static void AppendKeyPrefix(ComponentType type, absl::string_view item,
-                              std::string& key);
-
  private:
+  // The local map's key of an item: its type and normalized text.
+  static void AppendItemKey(ComponentType type, absl::string_view item,
+                            std::string& key);
+  // A pair's item key and normalized concept text, the parts the local map
+  // is keyed by (the concept through its ConceptIds id).
+  static void PairKeyParts(const ConceptPair& pair, std::string& item_key,
+                           std::string& concept_text);
   // Asks concept-scoring for `pairs` and fills out.in_order[slots[i]] with
   // pair i's score.
   absl::Status FetchRemote(const std::vector<ConceptPair>& pairs,
@@ -94,7 +94,7 @@ class ScoreFetcher {
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;
   size_t max_local_entries_;
-  // One rated pair for the local map: its item's key prefix and concept id.
+  // One rated pair for the local map: its item's key and concept id.
   struct RatedPair {
     std::string item_key;
     uint32_t concept_id;
@@ -103,7 +103,7 @@ class ScoreFetcher {
   void RememberLocally(std::vector<RatedPair> rated);
 
   absl::Mutex mutex_;
-  // Rated scores by item (AppendKeyPrefix), then by concept id: a task's
+  // Rated scores by item (AppendItemKey), then by concept id: a task's
   // pairs share a few items, so a lookup hashes each item's text once.
   absl::flat_hash_map<std::string, absl::flat_hash_map<uint32_t, double>> local_
       ABSL_GUARDED_BY(mutex_);
