@@ -13,6 +13,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cstdio>
 #include <deque>
 #include <filesystem>
@@ -69,7 +70,7 @@ ABSL_FLAG(bool, client_minimal_stack, true,
           "server's two cores, so its own CPU per call is interference. The "
           "deadline is still sent, and the server enforces it.");
 ABSL_FLAG(std::vector<std::string>, client_scheduling,
-          std::vector<std::string>({"batch", "normal"}),
+          std::vector<std::string>({"realtime", "batch", "normal"}),
           "Linux scheduling policies of this client's threads; each "
           "concurrency level runs once under each (see SetClientScheduling)");
 
@@ -125,26 +126,39 @@ double CalibrationMillis() {
 // Sets the scheduling policy of every thread of this process (the services
 // it started are other processes and keep theirs). The client shares the
 // two cores with the server it measures, which robots on other machines
-// would not: under SCHED_BATCH a response's wake-up no longer preempts a
-// server thread in the middle of a Predict; the client runs when a core is
-// free and then handles every completion that arrived.
+// would not, and each policy distorts differently:
+//  - realtime (SCHED_FIFO, lowest priority): a response's wake-up runs the
+//    client at once, for the few tens of microseconds it needs; the server
+//    loses that time, but no response waits for the client to get a core.
+//  - batch (SCHED_BATCH): the wake-up never preempts a server thread; the
+//    client runs when a core is free and handles every completion that
+//    arrived, so each waits for that (0.5 ms median at concurrency 8 in a
+//    scheduler trace), and the server idles when it runs out of calls.
+//  - normal: the scheduler decides, and often let the client preempt a
+//    server thread that still held gRPC's transport lock.
 absl::Status SetClientScheduling(const std::string& name) {
   int policy;
+  sched_param priority{};
   if (name == "batch") {
     policy = SCHED_BATCH;
   } else if (name == "normal") {
     policy = SCHED_OTHER;
+  } else if (name == "realtime") {
+    policy = SCHED_FIFO;
+    priority.sched_priority = 1;
   } else {
     return absl::InvalidArgumentError(
         absl::StrCat("--client_scheduling: unknown policy ", name));
   }
-  const sched_param priority{};
   for (const auto& task :
        std::filesystem::directory_iterator("/proc/self/task")) {
     const pid_t tid = std::stoi(task.path().filename().string());
     if (sched_setscheduler(tid, policy, &priority) != 0) {
-      return absl::InternalError(
-          absl::StrCat("sched_setscheduler(", tid, "): ", strerror(errno)));
+      const std::string message = absl::StrCat("sched_setscheduler(", tid,
+                                               "): ", strerror(errno));
+      // Real-time policies need CAP_SYS_NICE, which containers often drop.
+      return errno == EPERM ? absl::PermissionDeniedError(message)
+                            : absl::InternalError(message);
     }
   }
   return absl::OkStatus();
@@ -416,8 +430,15 @@ int Run() {
       for (const std::string& scheduling :
            absl::GetFlag(FLAGS_client_scheduling)) {
         if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
-          std::fprintf(stderr, "%s\n", s.ToString().c_str());
-          return 1;
+          if (!absl::IsPermissionDenied(s)) {
+            std::fprintf(stderr, "%s\n", s.ToString().c_str());
+            return 1;
+          }
+          std::printf("| %d | %s | %s | not permitted here (%s) |\n",
+                      concurrency, rate > 0 ? "paced" : "closed loop",
+                      scheduling.c_str(), std::string(s.message()).c_str());
+          std::fflush(stdout);
+          continue;
         }
         const double server_cpu = ProcessCpuSeconds(server_pid);
         const double client_cpu = SelfCpuSeconds();
