@@ -154,8 +154,8 @@ absl::Status SetClientScheduling(const std::string& name) {
        std::filesystem::directory_iterator("/proc/self/task")) {
     const pid_t tid = std::stoi(task.path().filename().string());
     if (sched_setscheduler(tid, policy, &priority) != 0) {
-      const std::string message = absl::StrCat("sched_setscheduler(", tid,
-                                               "): ", strerror(errno));
+      const std::string message =
+          absl::StrCat("sched_setscheduler(", tid, "): ", strerror(errno));
       // Real-time policies need CAP_SYS_NICE, which containers often drop.
       return errno == EPERM ? absl::PermissionDeniedError(message)
                             : absl::InternalError(message);
