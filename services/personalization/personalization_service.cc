@@ -321,25 +321,6 @@ grpc::Status PersonalizationService::Answer(const PendingPredict& predict,
   return grpc::Status::OK;
 }
 
-grpc::Status PersonalizationService::PredictOne(
-    std::shared_ptr<const ServingModel> serving, const v1::Task& task_proto,
-    const v1::WorldState& state_proto, int num_explanations,
-    const std::string& prefix, v1::PredictResponse* response) {
-  PendingPredict predict;
-  if (grpc::Status s =
-          PreparePredict(std::move(serving), task_proto, state_proto,
-                         num_explanations, prefix, predict);
-      !s.ok()) {
-    return s;
-  }
-  if (grpc::Status s = ToGrpcStatus(predict_scores_.FetchRest(
-          predict.scores, options_.predict_cache_only));
-      !s.ok()) {
-    return s;
-  }
-  return Answer(predict, response);
-}
-
 grpc::ServerUnaryReactor* PersonalizationService::Predict(
     grpc::CallbackServerContext* context, const v1::PredictRequest* request,
     v1::PredictResponse* response) {
@@ -410,12 +391,26 @@ grpc::Status PersonalizationService::PredictBatch(
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request->user_id());
   if (!serving.ok()) return ToGrpcStatus(serving.status());
+  // Every item first, so that what their scores miss is fetched in one call.
+  std::vector<PendingPredict> items(request->items_size());
+  std::vector<ScoreFetcher::TaskScores*> partials;
   for (int i = 0; i < request->items_size(); ++i) {
-    v1::PredictResponse* one = response->add_responses();
-    if (grpc::Status s = PredictOne(
+    if (grpc::Status s = PreparePredict(
             *serving, request->items(i).task(), request->items(i).state(),
-            request->num_explanations(), absl::StrCat("items[", i, "]."), one);
+            request->num_explanations(), absl::StrCat("items[", i, "]."),
+            items[i]);
         !s.ok()) {
+      return s;
+    }
+    if (!items[i].scores.complete()) partials.push_back(&items[i].scores);
+  }
+  if (grpc::Status s = ToGrpcStatus(
+          predict_scores_.FetchRest(partials, options_.predict_cache_only));
+      !s.ok()) {
+    return s;
+  }
+  for (const PendingPredict& item : items) {
+    if (grpc::Status s = Answer(item, response->add_responses()); !s.ok()) {
       response->Clear();
       return s;
     }

@@ -91,11 +91,6 @@ class PersonalizationService final
   // Runs the model (every score fetched) and fills the response.
   static grpc::Status Answer(const PendingPredict& predict,
                              v1::PredictResponse* response);
-  // One PredictBatch item, on the calling thread.
-  grpc::Status PredictOne(std::shared_ptr<const ServingModel> serving,
-                          const v1::Task& task, const v1::WorldState& state,
-                          int num_explanations, const std::string& field_prefix,
-                          v1::PredictResponse* response);
 
   PersonalizationOptions options_;
   ModelStore* store_;

@@ -130,13 +130,67 @@ ScoreFetcher::TaskScores ScoreFetcher::LookUpTask(const Task& task,
 }
 
 absl::Status ScoreFetcher::FetchRest(TaskScores& partial, bool cache_only) {
-  return FetchMissing(partial.missing, partial.slots, cache_only,
-                      partial.scores);
+  if (absl::Status status = FetchMissing(partial.missing, partial.slots,
+                                         cache_only, partial.scores);
+      !status.ok()) {
+    return status;
+  }
+  partial.missing.clear();
+  partial.slots.clear();
+  return absl::OkStatus();
+}
+
+absl::Status ScoreFetcher::FetchRest(absl::Span<TaskScores* const> partials,
+                                     bool cache_only) {
+  // Where each distinct missing pair's score goes: (partial, slot) pairs.
+  struct Destination {
+    TaskScores* partial;
+    size_t slot;
+  };
+  std::vector<ConceptPair> distinct;
+  std::vector<std::vector<Destination>> destinations;
+  absl::flat_hash_map<std::string, size_t> index;
+  for (TaskScores* partial : partials) {
+    for (size_t m = 0; m < partial->missing.size(); ++m) {
+      const ConceptPair& pair = partial->missing[m];
+      const auto [it, inserted] = index.try_emplace(
+          ConceptScoreTable::Key(pair.type, pair.item, pair.concept_text),
+          distinct.size());
+      if (inserted) {
+        distinct.push_back(pair);
+        destinations.emplace_back();
+      }
+      destinations[it->second].push_back({partial, partial->slots[m]});
+    }
+  }
+  if (distinct.empty()) return absl::OkStatus();
+  std::vector<size_t> slots(distinct.size());
+  for (size_t i = 0; i < slots.size(); ++i) slots[i] = i;
+  Scores fetched;
+  fetched.in_order.assign(distinct.size(), 0.0);
+  std::vector<bool> estimated(distinct.size(), false);
+  if (absl::Status status =
+          FetchMissing(distinct, slots, cache_only, fetched, &estimated);
+      !status.ok()) {
+    return status;
+  }
+  for (size_t i = 0; i < distinct.size(); ++i) {
+    for (const Destination& to : destinations[i]) {
+      to.partial->scores.in_order[to.slot] = fetched.in_order[i];
+      if (estimated[i]) to.partial->scores.any_estimated = true;
+    }
+  }
+  for (TaskScores* partial : partials) {
+    partial->missing.clear();
+    partial->slots.clear();
+  }
+  return absl::OkStatus();
 }
 
 absl::Status ScoreFetcher::FetchMissing(const std::vector<ConceptPair>& pairs,
                                         const std::vector<size_t>& slots,
-                                        bool cache_only, Scores& out) {
+                                        bool cache_only, Scores& out,
+                                        std::vector<bool>* estimated) {
   constexpr size_t kBatch = 1024;  // concept-scoring's per-call limit
   for (size_t begin = 0; begin < pairs.size(); begin += kBatch) {
     const size_t end = std::min(pairs.size(), begin + kBatch);
@@ -144,7 +198,8 @@ absl::Status ScoreFetcher::FetchMissing(const std::vector<ConceptPair>& pairs,
                                          pairs.begin() + end);
     const std::vector<size_t> chunk_slots(slots.begin() + begin,
                                           slots.begin() + end);
-    if (absl::Status status = FetchRemote(chunk, chunk_slots, cache_only, out);
+    if (absl::Status status =
+            FetchRemote(chunk, chunk_slots, cache_only, out, estimated);
         !status.ok()) {
       return status;
     }
@@ -154,7 +209,8 @@ absl::Status ScoreFetcher::FetchMissing(const std::vector<ConceptPair>& pairs,
 
 absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
                                        const std::vector<size_t>& slots,
-                                       bool cache_only, Scores& out) {
+                                       bool cache_only, Scores& out,
+                                       std::vector<bool>* estimated) {
   v1::ScoreRequest request;
   request.set_cache_only(cache_only);
   for (const ConceptPair& pair : pairs) {
@@ -190,6 +246,7 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     out.in_order[slots[i]] = result.score();
     if (result.source() == v1::SCORE_SOURCE_ESTIMATED) {
       out.any_estimated = true;
+      if (estimated != nullptr) (*estimated)[slots[i]] = true;
     } else {
       RatedPair& pair = rated.emplace_back();
       std::string concept_text;
@@ -203,7 +260,8 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     if (cache_only)
       return absl::InternalError("estimates failed for some pairs");
     // The LLM could not rate them: estimate, and say so.
-    return FetchRemote(failed, failed_slots, /*cache_only=*/true, out);
+    return FetchRemote(failed, failed_slots, /*cache_only=*/true, out,
+                       estimated);
   }
   return absl::OkStatus();
 }

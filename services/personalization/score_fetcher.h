@@ -12,6 +12,7 @@
 #include "absl/strings/string_view.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
+#include "absl/types/span.h"
 #include "common/core/concept_score_table.h"
 #include "common/core/taaco_model.h"
 #include "common/core/task_types.h"
@@ -70,8 +71,13 @@ class ScoreFetcher {
   };
   // The task's pairs from the local map; no remote call.
   TaskScores LookUpTask(const Task& task, const ConceptKeys& concepts);
-  // Fetches what LookUpTask did not find.
+  // Fetches what LookUpTask did not find; `partial` is then complete.
   absl::Status FetchRest(TaskScores& partial, bool cache_only);
+  // The same for several lookups at once (a PredictBatch's items): each
+  // distinct missing pair is asked for once, in one batched call, so that a
+  // cold routine waits for one round of LLM calls instead of one per item.
+  absl::Status FetchRest(absl::Span<TaskScores* const> partials,
+                         bool cache_only);
 
  private:
   // The local map's key of an item: its type and normalized text.
@@ -82,15 +88,17 @@ class ScoreFetcher {
   static void PairKeyParts(const ConceptPair& pair, std::string& item_key,
                            std::string& concept_text);
   // Asks concept-scoring for `pairs` and fills out.in_order[slots[i]] with
-  // pair i's score.
+  // pair i's score; `estimated`, if given, gets true at the slots of the
+  // pairs that were estimated.
   absl::Status FetchRemote(const std::vector<ConceptPair>& pairs,
                            const std::vector<size_t>& slots, bool cache_only,
-                           Scores& out);
+                           Scores& out, std::vector<bool>* estimated);
   // Fetches the pairs that were not found locally (slots as above), in
   // batches concept-scoring accepts.
   absl::Status FetchMissing(const std::vector<ConceptPair>& pairs,
                             const std::vector<size_t>& slots, bool cache_only,
-                            Scores& out);
+                            Scores& out,
+                            std::vector<bool>* estimated = nullptr);
   v1::ConceptScoring::StubInterface* stub_;
   absl::Duration deadline_;
   size_t max_local_entries_;

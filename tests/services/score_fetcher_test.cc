@@ -4,11 +4,16 @@
 // path, so a warm Predict needs no scoring call.
 #include "services/personalization/score_fetcher.h"
 
+#include <memory>
+#include <string>
+
 #include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "common/testing/fake_llm_server.h"
 #include "common/testing/service_process.h"
 #include "grpcpp/grpcpp.h"
+#include "grpcpp/support/client_interceptor.h"
 #include "gtest/gtest.h"
 #include "tests/core/synthetic_user.h"
 
@@ -18,6 +23,64 @@ namespace {
 using ::taaco::testing::FakeLlmServer;
 using ::taaco::testing::FakeReply;
 using ::taaco::testing::ServiceProcess;
+
+// Counts the Score calls made on a channel and the queries they carried:
+// the calls themselves go to the real service.
+class ScoreCallCounter {
+ public:
+  struct Counts {
+    int calls = 0;
+    int queries = 0;
+  };
+  Counts counts() const {
+    absl::MutexLock lock(&mutex_);
+    return counts_;
+  }
+  std::unique_ptr<grpc::experimental::ClientInterceptorFactoryInterface>
+  Factory() {
+    return std::make_unique<InterceptorFactory>(this);
+  }
+
+ private:
+  class Interceptor : public grpc::experimental::Interceptor {
+   public:
+    explicit Interceptor(ScoreCallCounter* counter) : counter_(counter) {}
+    void Intercept(
+        grpc::experimental::InterceptorBatchMethods* methods) override {
+      if (methods->QueryInterceptionHookPoint(
+              grpc::experimental::InterceptionHookPoints::PRE_SEND_MESSAGE)) {
+        const auto* request =
+            static_cast<const v1::ScoreRequest*>(methods->GetSendMessage());
+        absl::MutexLock lock(&counter_->mutex_);
+        ++counter_->counts_.calls;
+        counter_->counts_.queries += request->queries_size();
+      }
+      methods->Proceed();
+    }
+
+   private:
+    ScoreCallCounter* counter_;
+  };
+  class InterceptorFactory
+      : public grpc::experimental::ClientInterceptorFactoryInterface {
+   public:
+    explicit InterceptorFactory(ScoreCallCounter* counter)
+        : counter_(counter) {}
+    grpc::experimental::Interceptor* CreateClientInterceptor(
+        grpc::experimental::ClientRpcInfo* info) override {
+      if (std::string(info->method()) != "/taaco.v1.ConceptScoring/Score") {
+        return nullptr;
+      }
+      return new Interceptor(counter_);
+    }
+
+   private:
+    ScoreCallCounter* counter_;
+  };
+
+  mutable absl::Mutex mutex_;
+  Counts counts_ ABSL_GUARDED_BY(mutex_);
+};
 
 class ScoreFetcherTest : public ::testing::Test {
  protected:
@@ -113,6 +176,7 @@ TEST_F(ScoreFetcherTest, LookUpTaskReportsWhatIsMissingAndFetchRestFillsIt) {
     EXPECT_EQ(cold.missing[i].concept_text, pairs[cold.slots[i]].concept_text);
   }
   ASSERT_TRUE(fetcher.FetchRest(cold, /*cache_only=*/false).ok());
+  EXPECT_TRUE(cold.complete());
   EXPECT_EQ(cold.scores.in_order, expected->in_order);
 
   ScoreFetcher::TaskScores warm = fetcher.LookUpTask(task_, keys);
@@ -152,11 +216,13 @@ TEST_F(ScoreFetcherTest, LocalMapStartsOverAtItsBound) {
   other.objects = {"electric drill"};
   ScoreFetcher::TaskScores second = fetcher.LookUpTask(other, keys);
   ASSERT_FALSE(second.complete());
+  const size_t new_pairs = second.missing.size();
   ASSERT_TRUE(fetcher.FetchRest(second, /*cache_only=*/false).ok());
+  EXPECT_TRUE(second.complete());
   // Only the new item's pairs are local now.
   const ScoreFetcher::TaskScores after = fetcher.LookUpTask(other, keys);
   EXPECT_EQ(after.missing.size(),
-            model_->RequiredScores(other).size() - second.missing.size());
+            model_->RequiredScores(other).size() - new_pairs);
   for (const ConceptPair& pair : after.missing) {
     EXPECT_NE(pair.item, "electric drill");
   }
@@ -166,6 +232,60 @@ TEST_F(ScoreFetcherTest, LocalMapStartsOverAtItsBound) {
   auto again = fetcher.FetchForTask(task_, keys, /*cache_only=*/false);
   ASSERT_TRUE(again.ok()) << again.status();
   EXPECT_EQ(again->in_order, first.scores.in_order);
+}
+
+// A PredictBatch's items, cold: what they miss is fetched in one call that
+// asks for each distinct pair once, and every item gets the scores a
+// fetch of its own would have given it.
+TEST_F(ScoreFetcherTest, SeveralLookupsAreFetchedInOneCall) {
+  ScoreCallCounter counter;
+  std::vector<
+      std::unique_ptr<grpc::experimental::ClientInterceptorFactoryInterface>>
+      interceptors;
+  interceptors.push_back(counter.Factory());
+  auto counted_stub = v1::ConceptScoring::NewStub(
+      grpc::experimental::CreateCustomChannelWithInterceptors(
+          scoring_->address(), grpc::InsecureChannelCredentials(),
+          grpc::ChannelArguments(), std::move(interceptors)));
+  const ScoreFetcher::ConceptKeys keys(*model_);
+  Task other = task_;  // shares every item but one with task_
+  other.objects.push_back("electric drill");
+  Task same_as_first = task_;  // the same task again, as in a routine
+
+  ScoreFetcher fetcher(counted_stub.get(), absl::Seconds(20));
+  ScoreFetcher::TaskScores first = fetcher.LookUpTask(task_, keys);
+  ScoreFetcher::TaskScores second = fetcher.LookUpTask(other, keys);
+  ScoreFetcher::TaskScores third = fetcher.LookUpTask(same_as_first, keys);
+  ASSERT_FALSE(first.complete());
+  ScoreFetcher::TaskScores* partials[] = {&first, &second, &third};
+  ASSERT_TRUE(fetcher.FetchRest(partials, /*cache_only=*/false).ok());
+  EXPECT_EQ(counter.counts().calls, 1);
+  // Every pair of `other` is distinct and covers task_'s.
+  EXPECT_EQ(counter.counts().queries,
+            static_cast<int>(model_->RequiredScores(other).size()));
+  EXPECT_TRUE(first.complete());
+  EXPECT_TRUE(second.complete());
+  EXPECT_TRUE(third.complete());
+
+  ScoreFetcher reference(stub_.get(), absl::Seconds(20));
+  auto expected_first =
+      reference.Fetch(model_->RequiredScores(task_), /*cache_only=*/false);
+  auto expected_second =
+      reference.Fetch(model_->RequiredScores(other), /*cache_only=*/false);
+  ASSERT_TRUE(expected_first.ok()) << expected_first.status();
+  ASSERT_TRUE(expected_second.ok()) << expected_second.status();
+  EXPECT_EQ(first.scores.in_order, expected_first->in_order);
+  EXPECT_EQ(second.scores.in_order, expected_second->in_order);
+  EXPECT_EQ(third.scores.in_order, expected_first->in_order);
+  EXPECT_FALSE(second.scores.any_estimated);
+
+  // Warm now: nothing is missing, and nothing is asked for.
+  ScoreFetcher::TaskScores warm = fetcher.LookUpTask(other, keys);
+  EXPECT_TRUE(warm.complete());
+  ScoreFetcher::TaskScores* warm_partials[] = {&warm};
+  ASSERT_TRUE(fetcher.FetchRest(warm_partials, /*cache_only=*/false).ok());
+  EXPECT_EQ(counter.counts().calls, 1);
+  EXPECT_EQ(warm.scores.in_order, expected_second->in_order);
 }
 
 TEST_F(ScoreFetcherTest, ModelsWithoutConceptsNeedNoScores) {
