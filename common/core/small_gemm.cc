@@ -135,33 +135,43 @@ inline __m512 LoadWeights(const float* row, __mmask16 mask) {
 }
 
 // One block of kRows rows x kVecs vectors of 16 columns: the accumulators
-// stay in registers for the whole k loop.
+// stay in registers for the whole k loop. GCC 12 keeps them there only when
+// the loops over rows and vectors are unrolled completely, hence the
+// pragmas; without them it stored every accumulator to the stack on each
+// step of k (a third of the attention products' samples in perf).
 template <int kRows, int kVecs, typename W>
 inline void Block(int k, const float* x, int ldx, const W* w, int ldw,
                   const float* bias, __mmask16 last_mask, float* y, int ldy) {
   __m512 acc[kRows][kVecs];
+#pragma GCC unroll 4
   for (int v = 0; v < kVecs; ++v) {
     const __mmask16 mask = v + 1 == kVecs ? last_mask : __mmask16(0xffff);
     const __m512 init = bias != nullptr
                             ? _mm512_maskz_loadu_ps(mask, bias + 16 * v)
                             : _mm512_setzero_ps();
+#pragma GCC unroll 4
     for (int r = 0; r < kRows; ++r) acc[r][v] = init;
   }
   for (int p = 0; p < k; ++p) {
     const W* wp = w + static_cast<size_t>(p) * ldw;
     __m512 weights[kVecs];
+#pragma GCC unroll 4
     for (int v = 0; v < kVecs; ++v) {
       weights[v] = LoadWeights(wp + 16 * v,
                                v + 1 == kVecs ? last_mask : __mmask16(0xffff));
     }
+#pragma GCC unroll 4
     for (int r = 0; r < kRows; ++r) {
       const __m512 a = _mm512_set1_ps(x[r * ldx + p]);
+#pragma GCC unroll 4
       for (int v = 0; v < kVecs; ++v) {
         acc[r][v] = _mm512_fmadd_ps(a, weights[v], acc[r][v]);
       }
     }
   }
+#pragma GCC unroll 4
   for (int r = 0; r < kRows; ++r) {
+#pragma GCC unroll 4
     for (int v = 0; v < kVecs; ++v) {
       const __mmask16 mask = v + 1 == kVecs ? last_mask : __mmask16(0xffff);
       _mm512_mask_storeu_ps(y + r * ldy + 16 * v, mask, acc[r][v]);
