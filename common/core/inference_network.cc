@@ -37,41 +37,68 @@ void AddAndNormalize(int width, const float* a, const float* b,
         Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
 }
 
-// In place: softmax of scale * row over its first n entries; the padding
-// up to `padded` (a multiple of 16) becomes 0. The row is 64-byte aligned.
-// Written with AVX-512 where the CPU has it: over rows of a few dozen
-// scores, Eigen's expression set-up per pass cost more than the exps.
-void PaddedSoftmax(int n, int padded, float scale, float* row) {
+// In place: softmax of scale * row over its first n entries, for kRows
+// consecutive rows `padded` floats apart; the padding up to `padded` (a
+// multiple of 16) becomes 0. Rows are 64-byte aligned. Written with AVX-512
+// where the CPU has it: over rows of a few dozen scores, Eigen's expression
+// set-up per pass cost more than the exps. Several rows go side by side
+// because one row is a chain of dependent steps (maximum, exps, sum,
+// division) that left the core waiting; the rows' chains overlap.
+template <int kRows>
+void PaddedSoftmax(int n, int padded, float scale, float* rows) {
 #if defined(__AVX512F__)
   auto valid = [n](int first) {
     const int count = std::clamp(n - first, 0, 16);
     return static_cast<__mmask16>((1u << count) - 1);
   };
-  __m512 max = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
-  for (int j = 0; j < padded; j += 16) {
-    max = _mm512_max_ps(max, _mm512_mask_load_ps(max, valid(j), row + j));
+  __m512 max[kRows];
+#pragma GCC unroll 4
+  for (int r = 0; r < kRows; ++r) {
+    max[r] = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
   }
-  const __m512 shift = _mm512_set1_ps(_mm512_reduce_max_ps(max));
+  for (int j = 0; j < padded; j += 16) {
+#pragma GCC unroll 4
+    for (int r = 0; r < kRows; ++r) {
+      max[r] = _mm512_max_ps(
+          max[r], _mm512_mask_load_ps(max[r], valid(j), rows + r * padded + j));
+    }
+  }
   const __m512 factor = _mm512_set1_ps(scale);
-  __m512 sum = _mm512_setzero_ps();
-  for (int j = 0; j < padded; j += 16) {
-    const __m512 x =
-        _mm512_mul_ps(_mm512_sub_ps(_mm512_load_ps(row + j), shift), factor);
-    const __m512 e =
-        _mm512_maskz_mov_ps(valid(j), Eigen::internal::pexp<__m512>(x));
-    _mm512_store_ps(row + j, e);
-    sum = _mm512_add_ps(sum, e);
+  __m512 shift[kRows], sum[kRows];
+#pragma GCC unroll 4
+  for (int r = 0; r < kRows; ++r) {
+    shift[r] = _mm512_set1_ps(_mm512_reduce_max_ps(max[r]));
+    sum[r] = _mm512_setzero_ps();
   }
-  const __m512 inverse = _mm512_set1_ps(1.f / _mm512_reduce_add_ps(sum));
   for (int j = 0; j < padded; j += 16) {
-    _mm512_store_ps(row + j, _mm512_mul_ps(_mm512_load_ps(row + j), inverse));
+#pragma GCC unroll 4
+    for (int r = 0; r < kRows; ++r) {
+      float* row = rows + r * padded;
+      const __m512 x = _mm512_mul_ps(
+          _mm512_sub_ps(_mm512_load_ps(row + j), shift[r]), factor);
+      const __m512 e =
+          _mm512_maskz_mov_ps(valid(j), Eigen::internal::pexp<__m512>(x));
+      _mm512_store_ps(row + j, e);
+      sum[r] = _mm512_add_ps(sum[r], e);
+    }
+  }
+#pragma GCC unroll 4
+  for (int r = 0; r < kRows; ++r) {
+    float* row = rows + r * padded;
+    const __m512 inverse = _mm512_set1_ps(1.f / _mm512_reduce_add_ps(sum[r]));
+    for (int j = 0; j < padded; j += 16) {
+      _mm512_store_ps(row + j, _mm512_mul_ps(_mm512_load_ps(row + j), inverse));
+    }
   }
 #else
-  const float max_score = Eigen::Map<const Eigen::ArrayXf>(row, n).maxCoeff();
-  Eigen::Map<Eigen::ArrayXf> scores(row, n);
-  scores = ((scores - max_score) * scale).exp();
-  scores /= scores.sum();
-  std::fill(row + n, row + padded, 0.f);
+  for (int r = 0; r < kRows; ++r) {
+    float* row = rows + r * padded;
+    const float max_score = Eigen::Map<const Eigen::ArrayXf>(row, n).maxCoeff();
+    Eigen::Map<Eigen::ArrayXf> scores(row, n);
+    scores = ((scores - max_score) * scale).exp();
+    scores /= scores.sum();
+    std::fill(row + n, row + padded, 0.f);
+  }
 #endif
 }
 
@@ -332,8 +359,12 @@ void InferenceNetwork::AttendAll(int n, Scratch& s) const {
     MultiplyFloat(n, head_width, n, s.query.data() + col, d,
                   s.keys_transposed.data() + col * n, n, s.scores.data(),
                   padded);
-    for (int r = 0; r < n; ++r) {
-      PaddedSoftmax(n, padded, scale, s.scores.data() + r * padded);
+    int r = 0;
+    for (; r + 4 <= n; r += 4) {
+      PaddedSoftmax<4>(n, padded, scale, s.scores.data() + r * padded);
+    }
+    for (; r < n; ++r) {
+      PaddedSoftmax<1>(n, padded, scale, s.scores.data() + r * padded);
     }
     MultiplyFloat(n, n, head_width, s.scores.data(), padded,
                   s.key_value.data() + d + col, 2 * d, s.context.data() + col,
@@ -364,7 +395,7 @@ void InferenceNetwork::AttendFromOut(const Layer& layer, int n, const float* x,
     Eigen::Map<Eigen::VectorXf> scores(s.scores.data(), n);
     scores.noalias() =
         input * Eigen::Map<const Eigen::VectorXf>(score_vector, d);
-    PaddedSoftmax(n, padded, scale, s.scores.data());
+    PaddedSoftmax<1>(n, padded, scale, s.scores.data());
     Eigen::Map<Eigen::ArrayXf>(out_attention, n) +=
         Eigen::Map<const Eigen::ArrayXf>(s.scores.data(), n) / heads_;
     // sum_i a_i (V_h x_i + c_h) = V_h (sum_i a_i x_i) + c_h.
