@@ -402,7 +402,7 @@ grpc::Status PersonalizationService::PredictBatch(
         !s.ok()) {
       return s;
     }
-    if (!items[i].scores.complete()) partials.push_back(&items[i].scores);
+    partials.push_back(&items[i].scores);
   }
   if (grpc::Status s = ToGrpcStatus(
           predict_scores_.FetchRest(partials, options_.predict_cache_only));

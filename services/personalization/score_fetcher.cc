@@ -29,6 +29,19 @@ void ScoreFetcher::PairKeyParts(const ConceptPair& pair, std::string& item_key,
   AppendNormalizedText(pair.concept_text, concept_text);
 }
 
+const ScoreFetcher::ItemScores* ScoreFetcher::FindItemLocked(
+    const std::string& item_key) const {
+  const auto it = local_.find(item_key);
+  return it == local_.end() ? nullptr : &it->second;
+}
+
+const double* ScoreFetcher::FindInItem(const ItemScores* item,
+                                       uint32_t concept_id) {
+  if (item == nullptr) return nullptr;
+  const auto it = item->find(concept_id);
+  return it == item->end() ? nullptr : &it->second;
+}
+
 ConceptScoreTable ScoreFetcher::Scores::Table(
     const std::vector<ConceptPair>& pairs) const {
   ConceptScoreTable table;
@@ -56,13 +69,11 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   {
     absl::ReaderMutexLock lock(&mutex_);
     for (size_t i = 0; i < pairs.size(); ++i) {
-      if (ids[i].has_value()) {
-        if (auto item = local_.find(item_keys[i]); item != local_.end()) {
-          if (auto it = item->second.find(*ids[i]); it != item->second.end()) {
-            out.in_order[i] = it->second;
-            continue;
-          }
-        }
+      const ItemScores* item = FindItemLocked(item_keys[i]);
+      if (const double* score =
+              ids[i].has_value() ? FindInItem(item, *ids[i]) : nullptr) {
+        out.in_order[i] = *score;
+        continue;
       }
       missing.push_back(pairs[i]);
       slots.push_back(i);
@@ -110,14 +121,11 @@ ScoreFetcher::TaskScores ScoreFetcher::LookUpTask(const Task& task,
     for (const std::string& item : task.Items(type)) {
       key.clear();
       AppendItemKey(type, item, key);
-      const auto item_scores = local_.find(key);
+      const ItemScores* item_scores = FindItemLocked(key);
       for (size_t c = 0; c < ids.size(); ++c) {
-        if (item_scores != local_.end()) {
-          if (auto it = item_scores->second.find(ids[c]);
-              it != item_scores->second.end()) {
-            in_order.push_back(it->second);
-            continue;
-          }
+        if (const double* score = FindInItem(item_scores, ids[c])) {
+          in_order.push_back(*score);
+          continue;
         }
         out.missing.push_back(
             {type, item, concepts.vocabulary_->ConceptsOf(type)[c]});
@@ -130,14 +138,8 @@ ScoreFetcher::TaskScores ScoreFetcher::LookUpTask(const Task& task,
 }
 
 absl::Status ScoreFetcher::FetchRest(TaskScores& partial, bool cache_only) {
-  if (absl::Status status = FetchMissing(partial.missing, partial.slots,
-                                         cache_only, partial.scores);
-      !status.ok()) {
-    return status;
-  }
-  partial.missing.clear();
-  partial.slots.clear();
-  return absl::OkStatus();
+  TaskScores* const partials[] = {&partial};
+  return FetchRest(partials, cache_only);
 }
 
 absl::Status ScoreFetcher::FetchRest(absl::Span<TaskScores* const> partials,
@@ -236,6 +238,7 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
   std::vector<ConceptPair> failed;
   std::vector<size_t> failed_slots;
   std::vector<RatedPair> rated;
+  std::string concept_text;  // each rated pair's, in one buffer
   for (int i = 0; i < response.results_size(); ++i) {
     const v1::ScoreResult& result = response.results(i);
     if (!result.error().empty()) {
@@ -249,7 +252,6 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
       if (estimated != nullptr) (*estimated)[slots[i]] = true;
     } else {
       RatedPair& pair = rated.emplace_back();
-      std::string concept_text;
       PairKeyParts(pairs[i], pair.item_key, concept_text);
       pair.concept_id = ConceptIds::Global().Intern(concept_text);
       pair.score = result.score();

@@ -110,11 +110,18 @@ class ScoreFetcher {
   };
   void RememberLocally(std::vector<RatedPair> rated);
 
+  // One item's rated scores by concept id.
+  using ItemScores = absl::flat_hash_map<uint32_t, double>;
+  // The item's scores in the local map, or null.
+  const ItemScores* FindItemLocked(const std::string& item_key) const
+      ABSL_SHARED_LOCKS_REQUIRED(mutex_);
+  // The concept's score among an item's (which may be null), or null.
+  static const double* FindInItem(const ItemScores* item, uint32_t concept_id);
+
   absl::Mutex mutex_;
   // Rated scores by item (AppendItemKey), then by concept id: a task's
   // pairs share a few items, so a lookup hashes each item's text once.
-  absl::flat_hash_map<std::string, absl::flat_hash_map<uint32_t, double>> local_
-      ABSL_GUARDED_BY(mutex_);
+  absl::flat_hash_map<std::string, ItemScores> local_ ABSL_GUARDED_BY(mutex_);
   size_t local_pairs_ ABSL_GUARDED_BY(mutex_) = 0;
 };
 
