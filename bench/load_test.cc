@@ -2,7 +2,8 @@
 // gRPC, with an async client (bounded by time and by count):
 //  1. Predict for 1,000 users whose models are resident (warm caches), at
 //     concurrency 1, 8 and 64: p50/p99 latency and throughput, closed-loop
-//     and at fixed offered rates (open loop, --paced_rates);
+//     and at fixed offered rates (open loop, --paced_rates); repeated
+//     (--repetitions), with how many repetitions met the p99 target;
 //  2. SubmitFeedback at concurrency 64: acknowledged submissions per second,
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
@@ -73,6 +74,13 @@ ABSL_FLAG(std::vector<std::string>, client_scheduling,
           std::vector<std::string>({"realtime", "batch", "normal"}),
           "Linux scheduling policies of this client's threads; each "
           "concurrency level runs once under each (see SetClientScheduling)");
+ABSL_FLAG(int, repetitions, 1,
+          "How many times the Predict levels run, one after another against "
+          "the same services; with more than one, a summary follows: per "
+          "row, how many repetitions met --target_p99_ms and the percentiles "
+          "of all their calls together");
+ABSL_FLAG(double, target_p99_ms, 2.0,
+          "The p99 latency the repetition summary counts runs against");
 
 namespace taaco {
 namespace {
@@ -170,6 +178,45 @@ double Percentile(std::vector<double> values, double p) {
   const size_t index = std::min(
       values.size() - 1, static_cast<size_t>(p * (values.size() - 1) + 0.5));
   return values[index];
+}
+
+// One row of the Predict table over all repetitions.
+struct RowSummary {
+  std::string label;  // the row's first three cells
+  std::vector<double> p99_ms, throughputs;
+  std::vector<double> all_latencies_ms;
+  int failures = 0;
+};
+
+// Per row: how many repetitions met the target, the spread of their p99s,
+// and the percentiles of all their calls taken together (each repetition
+// is a sample of the machine's moods; the pooled percentiles are what a
+// caller saw over the whole time).
+void PrintRepetitionSummary(const std::vector<RowSummary>& summaries) {
+  const double target = absl::GetFlag(FLAGS_target_p99_ms);
+  std::printf(
+      "\nOver %d repetitions (target p99 <= %.2f ms)\n"
+      "| concurrency | arrivals | client scheduling | repetitions meeting "
+      "the target | p99 min / median / max ms | all calls p50 / p99 / p99.9 "
+      "ms | throughput min / max /s | failures |\n"
+      "|---|---|---|---|---|---|---|---|\n",
+      absl::GetFlag(FLAGS_repetitions), target);
+  for (const RowSummary& summary : summaries) {
+    const int met = static_cast<int>(
+        std::count_if(summary.p99_ms.begin(), summary.p99_ms.end(),
+                      [target](double p99) { return p99 <= target; }));
+    std::printf(
+        "%s | %d of %zu | %.3f / %.3f / %.3f | %.3f / %.3f / %.3f | %.0f / "
+        "%.0f | %d |\n",
+        summary.label.c_str(), met, summary.p99_ms.size(),
+        Percentile(summary.p99_ms, 0), Percentile(summary.p99_ms, 0.5),
+        Percentile(summary.p99_ms, 1), Percentile(summary.all_latencies_ms, 0.5),
+        Percentile(summary.all_latencies_ms, 0.99),
+        Percentile(summary.all_latencies_ms, 0.999),
+        Percentile(summary.throughputs, 0), Percentile(summary.throughputs, 1),
+        summary.failures);
+  }
+  std::fflush(stdout);
 }
 
 // One level's outcome: latencies (ms) of successful calls, failures, and
@@ -414,73 +461,96 @@ int Run() {
   // (the latency callers see while the server is asked for that many per
   // second). CPU per call says where the time goes (server or this client)
   // and is steadier than latency on a shared VM.
-  std::printf(
-      "| concurrency | arrivals | client scheduling | calls | failures | "
-      "throughput /s | waited for a slot | p50 ms | p90 ms | p99 ms | p99.9 ms "
-      "| server CPU us/call | client CPU us/call |\n"
-      "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
   std::vector<double> rates = {0};
   for (const std::string& rate : absl::GetFlag(FLAGS_paced_rates)) {
     rates.push_back(std::stod(rate));
   }
   const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
-  for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
-    const int concurrency = std::stoi(level);
-    for (const double rate : rates) {
-      for (const std::string& scheduling :
-           absl::GetFlag(FLAGS_client_scheduling)) {
-        if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
-          if (!absl::IsPermissionDenied(s)) {
-            std::fprintf(stderr, "%s\n", s.ToString().c_str());
-            return 1;
-          }
-          std::printf("| %d | %s | %s | not permitted here (%s) |\n",
-                      concurrency, rate > 0 ? "paced" : "closed loop",
-                      scheduling.c_str(), std::string(s.message()).c_str());
-          std::fflush(stdout);
-          continue;
-        }
-        const double server_cpu = ProcessCpuSeconds(server_pid);
-        const double client_cpu = SelfCpuSeconds();
-        LevelResult result = RunLevel<v1::PredictResponse>(
-            concurrency, absl::GetFlag(FLAGS_seconds_per_level),
-            absl::GetFlag(FLAGS_max_requests_per_level), rate, issue_predict);
-        const double calls =
-            std::max<double>(1, result.latencies_ms.size() + result.failures);
-        const double server_after = ProcessCpuSeconds(server_pid);
-        // "n/a" rather than a made-up number when /proc could not be read.
-        const std::string server_us =
-            server_cpu < 0 || server_after < 0
-                ? "n/a"
-                : absl::StrFormat("%.0f",
-                                  (server_after - server_cpu) / calls * 1e6);
+  const int repetitions = std::max(1, absl::GetFlag(FLAGS_repetitions));
+  // One per row of a repetition's table, in order.
+  std::vector<RowSummary> summaries;
+  for (int repetition = 1; repetition <= repetitions; ++repetition) {
+    if (repetitions > 1) {
+      std::printf("\nRepetition %d of %d\n", repetition, repetitions);
+    }
+    std::printf(
+        "| concurrency | arrivals | client scheduling | calls | failures | "
+        "throughput /s | waited for a slot | p50 ms | p90 ms | p99 ms | p99.9 "
+        "ms | server CPU us/call | client CPU us/call |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    size_t row = 0;
+    for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
+      const int concurrency = std::stoi(level);
+      for (const double rate : rates) {
         const std::string arrivals =
             rate > 0 ? absl::StrFormat("Poisson %.0f/s", rate) : "closed loop";
-        std::printf(
-            "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | %.3f | "
-            "%.3f | %s | %.0f |\n",
-            concurrency, arrivals.c_str(), scheduling.c_str(),
-            result.latencies_ms.size(), result.failures,
-            result.latencies_ms.size() / result.seconds,
-            100.0 * result.waited_for_slot / calls,
-            Percentile(result.latencies_ms, 0.5),
-            Percentile(result.latencies_ms, 0.9),
-            Percentile(result.latencies_ms, 0.99),
-            Percentile(result.latencies_ms, 0.999), server_us.c_str(),
-            (SelfCpuSeconds() - client_cpu) / calls * 1e6);
-        std::fflush(stdout);
-        if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
-            !prefix.empty()) {
-          // In completion order, so that stalls show up as runs in time.
-          std::ofstream out(
-              absl::StrCat(prefix, concurrency, "-",
-                           rate > 0 ? absl::StrFormat("r%.0f-", rate) : "",
-                           scheduling, ".txt"));
-          for (double ms : result.latencies_ms) out << ms << "\n";
+        for (const std::string& scheduling :
+             absl::GetFlag(FLAGS_client_scheduling)) {
+          if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
+            if (!absl::IsPermissionDenied(s)) {
+              std::fprintf(stderr, "%s\n", s.ToString().c_str());
+              return 1;
+            }
+            std::printf("| %d | %s | %s | not permitted here (%s) |\n",
+                        concurrency, arrivals.c_str(), scheduling.c_str(),
+                        std::string(s.message()).c_str());
+            std::fflush(stdout);
+            continue;
+          }
+          const double server_cpu = ProcessCpuSeconds(server_pid);
+          const double client_cpu = SelfCpuSeconds();
+          LevelResult result = RunLevel<v1::PredictResponse>(
+              concurrency, absl::GetFlag(FLAGS_seconds_per_level),
+              absl::GetFlag(FLAGS_max_requests_per_level), rate,
+              issue_predict);
+          const double calls =
+              std::max<double>(1, result.latencies_ms.size() + result.failures);
+          const double server_after = ProcessCpuSeconds(server_pid);
+          // "n/a" rather than a made-up number when /proc could not be read.
+          const std::string server_us =
+              server_cpu < 0 || server_after < 0
+                  ? "n/a"
+                  : absl::StrFormat("%.0f",
+                                    (server_after - server_cpu) / calls * 1e6);
+          const double throughput =
+              result.latencies_ms.size() / result.seconds;
+          const double p99 = Percentile(result.latencies_ms, 0.99);
+          std::printf(
+              "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | %.3f "
+              "| %.3f | %s | %.0f |\n",
+              concurrency, arrivals.c_str(), scheduling.c_str(),
+              result.latencies_ms.size(), result.failures, throughput,
+              100.0 * result.waited_for_slot / calls,
+              Percentile(result.latencies_ms, 0.5),
+              Percentile(result.latencies_ms, 0.9), p99,
+              Percentile(result.latencies_ms, 0.999), server_us.c_str(),
+              (SelfCpuSeconds() - client_cpu) / calls * 1e6);
+          std::fflush(stdout);
+          if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
+              !prefix.empty()) {
+            // In completion order, so that stalls show up as runs in time.
+            std::ofstream out(absl::StrCat(
+                prefix, concurrency, "-",
+                rate > 0 ? absl::StrFormat("r%.0f-", rate) : "", scheduling,
+                repetitions > 1 ? absl::StrCat("-", repetition) : "", ".txt"));
+            for (double ms : result.latencies_ms) out << ms << "\n";
+          }
+          if (row == summaries.size()) {
+            summaries.push_back({absl::StrFormat("| %d | %s | %s", concurrency,
+                                                 arrivals, scheduling)});
+          }
+          RowSummary& summary = summaries[row++];
+          summary.p99_ms.push_back(p99);
+          summary.throughputs.push_back(throughput);
+          summary.failures += result.failures;
+          summary.all_latencies_ms.insert(summary.all_latencies_ms.end(),
+                                          result.latencies_ms.begin(),
+                                          result.latencies_ms.end());
         }
       }
     }
   }
+  if (repetitions > 1) PrintRepetitionSummary(summaries);
   // The feedback phase with the policy the services have.
   if (absl::Status s = SetClientScheduling("normal"); !s.ok()) {
     std::fprintf(stderr, "%s\n", s.ToString().c_str());
