@@ -210,7 +210,8 @@ void PrintRepetitionSummary(const std::vector<RowSummary>& summaries) {
         "%.0f | %d |\n",
         summary.label.c_str(), met, summary.p99_ms.size(),
         Percentile(summary.p99_ms, 0), Percentile(summary.p99_ms, 0.5),
-        Percentile(summary.p99_ms, 1), Percentile(summary.all_latencies_ms, 0.5),
+        Percentile(summary.p99_ms, 1),
+        Percentile(summary.all_latencies_ms, 0.5),
         Percentile(summary.all_latencies_ms, 0.99),
         Percentile(summary.all_latencies_ms, 0.999),
         Percentile(summary.throughputs, 0), Percentile(summary.throughputs, 1),
@@ -501,8 +502,7 @@ int Run() {
           const double client_cpu = SelfCpuSeconds();
           LevelResult result = RunLevel<v1::PredictResponse>(
               concurrency, absl::GetFlag(FLAGS_seconds_per_level),
-              absl::GetFlag(FLAGS_max_requests_per_level), rate,
-              issue_predict);
+              absl::GetFlag(FLAGS_max_requests_per_level), rate, issue_predict);
           const double calls =
               std::max<double>(1, result.latencies_ms.size() + result.failures);
           const double server_after = ProcessCpuSeconds(server_pid);
@@ -512,8 +512,7 @@ int Run() {
                   ? "n/a"
                   : absl::StrFormat("%.0f",
                                     (server_after - server_cpu) / calls * 1e6);
-          const double throughput =
-              result.latencies_ms.size() / result.seconds;
+          const double throughput = result.latencies_ms.size() / result.seconds;
           const double p99 = Percentile(result.latencies_ms, 0.99);
           std::printf(
               "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | %.3f "
