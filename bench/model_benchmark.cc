@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <fstream>
+#include <thread>
 
 #include "Eigen/Dense"
 #include "benchmark/benchmark.h"
@@ -250,6 +251,36 @@ void BM_PredictOneTask(benchmark::State& state) {
       reference_us / (seconds * 1e6 / state.iterations());
 }
 BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);
+
+// One hot model's Predict right after this thread slept for range(0)
+// microseconds (its core idle, unless something else ran there), against
+// back to back in this run: what a server thread pays on each wake-up at a
+// modest request rate, beyond the wake-up itself.
+void BM_PredictAfterIdle(benchmark::State& state) {
+  const PersonaFixture& persona = PersonaA();
+  const HashedNgramEmbedder embedder;
+  auto model = QuicklyTrained(persona, embedder);
+  const auto idle = std::chrono::microseconds(state.range(0));
+  size_t i = 0;
+  for (auto _ : state) {
+    std::this_thread::sleep_for(idle);
+    const Datapoint& point =
+        persona.test_points[i++ % persona.test_points.size()];
+    const auto start = std::chrono::steady_clock::now();
+    benchmark::DoNotOptimize(
+        model->Predict(point.task, point.state, persona.scores, 3));
+    state.SetIterationTime(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count());
+  }
+  state.counters["back_to_back_us"] = MicrosPerPredict(*model, persona, 2000);
+}
+BENCHMARK(BM_PredictAfterIdle)
+    ->Arg(20)
+    ->Arg(300)
+    ->Arg(2000)
+    ->UseManualTime()
+    ->Unit(benchmark::kMicrosecond);
 
 // What the personalization service does: 1,000 users' predict-only models
 // resident, each Predict for another user (cold caches), against one model
