@@ -3,7 +3,9 @@
 //  1. Predict for 1,000 users whose models are resident (warm caches), at
 //     concurrency 1, 8 and 64: p50/p99 latency and throughput, closed-loop
 //     and at fixed offered rates (open loop, --paced_rates); repeated
-//     (--repetitions), with how many repetitions met the p99 target;
+//     (--repetitions), with how many repetitions met the p99 target; each
+//     caller on a connection of its own unless --predict_connections says
+//     otherwise;
 //  2. SubmitFeedback at concurrency 64: acknowledged submissions per second,
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
@@ -74,6 +76,11 @@ ABSL_FLAG(std::vector<std::string>, client_scheduling,
           std::vector<std::string>({"realtime", "batch", "normal"}),
           "Linux scheduling policies of this client's threads; each "
           "concurrency level runs once under each (see SetClientScheduling)");
+ABSL_FLAG(int, predict_connections, 0,
+          "TCP connections the Predict callers use: 0 gives each of them its "
+          "own, as robots on their own machines would have (caller i of a "
+          "level uses connection i); N makes the callers share N (1: one "
+          "robot with all the calls in flight)");
 ABSL_FLAG(int, repetitions, 1,
           "How many times the Predict levels run, one after another against "
           "the same services; with more than one, a summary follows: per "
@@ -232,6 +239,7 @@ struct LevelResult {
 
 template <typename Response>
 struct PendingCall {
+  int slot = 0;  // which of the `concurrency` callers made it
   grpc::ClientContext context;
   Response response;
   grpc::Status status;
@@ -240,7 +248,9 @@ struct PendingCall {
 };
 
 // Issues calls until time or count runs out, never more than `concurrency`
-// in flight; `issue` starts call number i with the given tag on the queue.
+// in flight; `issue` starts call number i of caller `slot` (0 to
+// concurrency - 1, each with at most one call in flight) with the given tag
+// on the queue.
 // With `rate_per_second` 0 the loop is closed: each completion starts the
 // next call at once. Otherwise calls arrive at Poisson times of that mean
 // rate (seeded, so runs are comparable), and a call arriving while every
@@ -255,18 +265,25 @@ LevelResult RunLevel(int concurrency, double seconds, int max_calls,
   const absl::Time start = absl::Now();
   const absl::Time stop = start + absl::Seconds(seconds);
   int issued = 0, in_flight = 0;
+  std::vector<int> free_slots;  // callers without a call in flight
+  for (int slot = concurrency - 1; slot >= 0; --slot) {
+    free_slots.push_back(slot);
+  }
   auto launch = [&](absl::Time arrival) {
     auto* call = new PendingCall<Response>();
+    call->slot = free_slots.back();
+    free_slots.pop_back();
     call->start = arrival;
     call->context.set_deadline(std::chrono::system_clock::now() +
                                std::chrono::seconds(30));
-    call->reader = issue(issued++, &call->context, &queue);
+    call->reader = issue(issued++, call->slot, &call->context, &queue);
     call->reader->StartCall();
     call->reader->Finish(&call->response, &call->status, call);
     ++in_flight;
   };
   auto record = [&](PendingCall<Response>* call) {
     --in_flight;
+    free_slots.push_back(call->slot);
     if (call->status.ok()) {
       result.latencies_ms.push_back(
           absl::ToDoubleMilliseconds(absl::Now() - call->start));
@@ -404,6 +421,30 @@ int Run() {
   auto personalization = v1::Personalization::NewStub(grpc::CreateCustomChannel(
       (*stack)->address(Service::kPersonalization),
       grpc::InsecureChannelCredentials(), client_args));
+  // Predict callers: by default one connection each (robots each have
+  // their own), opened before any level. Channels with different arguments
+  // never share a connection.
+  int connections = absl::GetFlag(FLAGS_predict_connections);
+  if (connections <= 0) {
+    connections = 8;  // the warm-up's concurrency
+    for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
+      connections = std::max(connections, std::stoi(level));
+    }
+  }
+  std::vector<std::unique_ptr<v1::Personalization::Stub>> predict_stubs;
+  for (int c = 0; c < connections; ++c) {
+    grpc::ChannelArguments args = client_args;
+    args.SetInt("taaco.load_connection", c);
+    std::shared_ptr<grpc::Channel> channel =
+        grpc::CreateCustomChannel((*stack)->address(Service::kPersonalization),
+                                  grpc::InsecureChannelCredentials(), args);
+    if (!channel->WaitForConnected(std::chrono::system_clock::now() +
+                                   std::chrono::seconds(10))) {
+      std::fprintf(stderr, "Predict connection %d did not connect\n", c);
+      return 1;
+    }
+    predict_stubs.push_back(v1::Personalization::NewStub(channel));
+  }
   auto feedback = v1::FeedbackIngest::NewStub(grpc::CreateCustomChannel(
       (*stack)->address(Service::kFeedback), grpc::InsecureChannelCredentials(),
       client_args));
@@ -432,10 +473,10 @@ int Run() {
     ring[i] = requests[i % requests.size()];
     ring[i].set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
   }
-  auto issue_predict = [&](int i, grpc::ClientContext* context,
+  auto issue_predict = [&](int i, int slot, grpc::ClientContext* context,
                            grpc::CompletionQueue* queue) {
-    return personalization->PrepareAsyncPredict(context, ring[i % kRing],
-                                                queue);
+    return predict_stubs[slot % predict_stubs.size()]->PrepareAsyncPredict(
+        context, ring[i % kRing], queue);
   };
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();
@@ -579,7 +620,7 @@ int Run() {
                         request.mutable_preferences());
     submissions.push_back(std::move(request));
   }
-  auto issue_feedback = [&](int i, grpc::ClientContext* context,
+  auto issue_feedback = [&](int i, int /*slot*/, grpc::ClientContext* context,
                             grpc::CompletionQueue* queue) {
     v1::SubmitFeedbackRequest request = submissions[i % submissions.size()];
     request.set_user_id(absl::StrCat("fb-user-", i % feedback_users));
