@@ -94,6 +94,9 @@ namespace {
 
 volatile uint64_t calibration_sink;  // keeps the calibration loop
 
+// Calls in flight while every user's model is loaded before the levels.
+constexpr int kWarmUpConcurrency = 8;
+
 using testing::TaacoStack;
 using Service = TaacoStack::Service;
 
@@ -426,7 +429,7 @@ int Run() {
   // never share a connection.
   int connections = absl::GetFlag(FLAGS_predict_connections);
   if (connections <= 0) {
-    connections = 8;  // the warm-up's concurrency
+    connections = kWarmUpConcurrency;
     for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
       connections = std::max(connections, std::stoi(level));
     }
@@ -481,7 +484,8 @@ int Run() {
   // Warm-up: every user's model into the LRU, every task's scores cached.
   const absl::Time warm_start = absl::Now();
   LevelResult warm = RunLevel<v1::PredictResponse>(
-      8, 600, std::max<int>(users, requests.size()) * 2, 0, issue_predict);
+      kWarmUpConcurrency, 600, std::max<int>(users, requests.size()) * 2, 0,
+      issue_predict);
   std::printf(
       "warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from "
       "SQLite)\n",

@@ -394,6 +394,7 @@ grpc::Status PersonalizationService::PredictBatch(
   // Every item first, so that what their scores miss is fetched in one call.
   std::vector<PendingPredict> items(request->items_size());
   std::vector<ScoreFetcher::TaskScores*> partials;
+  partials.reserve(items.size());
   for (int i = 0; i < request->items_size(); ++i) {
     if (grpc::Status s = PreparePredict(
             *serving, request->items(i).task(), request->items(i).state(),

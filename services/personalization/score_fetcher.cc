@@ -69,9 +69,11 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   {
     absl::ReaderMutexLock lock(&mutex_);
     for (size_t i = 0; i < pairs.size(); ++i) {
-      const ItemScores* item = FindItemLocked(item_keys[i]);
+      // A concept never interned has no score anywhere: no item lookup.
       if (const double* score =
-              ids[i].has_value() ? FindInItem(item, *ids[i]) : nullptr) {
+              ids[i].has_value()
+                  ? FindInItem(FindItemLocked(item_keys[i]), *ids[i])
+                  : nullptr) {
         out.in_order[i] = *score;
         continue;
       }
