@@ -1,20 +1,31 @@
 include(GoogleTest)
 
-# taaco_test(<name> <sources...> LIBS <libs...>)
+# taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>])
+# Label "kernels": tests of the model's arithmetic, which .ci/run repeats at
+# every kernel level the CPU supports (TAACO_KERNELS).
 function(taaco_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  # A test that skips (e.g. for a CPU feature this machine lacks) is
+  # reported as skipped, not as passed.
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     PROPERTIES ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin"
+      SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]"
+      LABELS "${ARG_LABELS}"
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
-taaco_test(gradient_check_test SOURCES core/gradient_check_test.cc LIBS taaco_core)
-taaco_test(small_gemm_test SOURCES core/small_gemm_test.cc LIBS taaco_core)
-taaco_test(tile_gemm_test SOURCES core/tile_gemm_test.cc LIBS taaco_core)
+taaco_test(gradient_check_test SOURCES core/gradient_check_test.cc LIBS taaco_core LABELS kernels)
+taaco_test(cpu_features_test SOURCES core/kernels/cpu_features_test.cc
+  LIBS taaco_kernels LABELS kernels)
+taaco_test(half_float_test SOURCES core/kernels/half_float_test.cc
+  LIBS taaco_kernels LABELS kernels)
+taaco_test(kernels_test SOURCES core/kernels/kernels_test.cc LIBS taaco_kernels LABELS kernels)
+taaco_test(tile_weights_test SOURCES core/kernels/tile_weights_test.cc
+  LIBS taaco_kernels LABELS kernels)
 taaco_test(state_variable_index_test SOURCES core/state_variable_index_test.cc
   LIBS taaco_core)
 taaco_test(huge_page_arena_test SOURCES util/huge_page_arena_test.cc
@@ -24,7 +35,7 @@ target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)
 
 taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
-  LIBS taaco_core taaco_test_support)
+  LIBS taaco_core taaco_test_support LABELS kernels)
 taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
 
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc

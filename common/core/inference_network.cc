@@ -2,16 +2,12 @@
 
 #include <algorithm>
 #include <cmath>
-#include <limits>
 #include <string>
 
 #include "absl/container/flat_hash_map.h"
+#include "common/core/kernels/aligned_buffer.h"
 #include "common/core/layer_norm.h"
 #include "common/core/row_l2_normalize.h"
-
-#if defined(__AVX512F__)
-#include <immintrin.h>
-#endif
 
 namespace taaco::nn {
 namespace {
@@ -22,93 +18,14 @@ std::vector<float> RowOf(const Matrix<float>& m) {
   return std::vector<float>(m.data(), m.data() + m.size());
 }
 
-// y = LN(a + b) for one row of `width`.
-void AddAndNormalize(int width, const float* a, const float* b,
-                     const std::vector<float>& gain,
-                     const std::vector<float>& bias, float* y) {
-  Eigen::Map<Eigen::ArrayXf> out(y, width);
-  out = Eigen::Map<const Eigen::ArrayXf>(a, width) +
-        Eigen::Map<const Eigen::ArrayXf>(b, width);
-  const float mean = out.mean();
-  out -= mean;
-  const float inv_std =
-      1.f / std::sqrt(out.square().mean() + float(kLayerNormEpsilon));
-  out = out * inv_std * Eigen::Map<const Eigen::ArrayXf>(gain.data(), width) +
-        Eigen::Map<const Eigen::ArrayXf>(bias.data(), width);
-}
-
-// In place: softmax of scale * row over its first n entries, for kRows
-// consecutive rows `padded` floats apart; the padding up to `padded` (a
-// multiple of 16) becomes 0. Rows are 64-byte aligned. Written with AVX-512
-// where the CPU has it: over rows of a few dozen scores, Eigen's expression
-// set-up per pass cost more than the exps. Several rows go side by side
-// because one row is a chain of dependent steps (maximum, exps, sum,
-// division) that left the core waiting; the rows' chains overlap.
-template <int kRows>
-void PaddedSoftmax(int n, int padded, float scale, float* rows) {
-#if defined(__AVX512F__)
-  auto valid = [n](int first) {
-    const int count = std::clamp(n - first, 0, 16);
-    return static_cast<__mmask16>((1u << count) - 1);
-  };
-  __m512 max[kRows];
-#pragma GCC unroll 4
-  for (int r = 0; r < kRows; ++r) {
-    max[r] = _mm512_set1_ps(-std::numeric_limits<float>::infinity());
-  }
-  for (int j = 0; j < padded; j += 16) {
-#pragma GCC unroll 4
-    for (int r = 0; r < kRows; ++r) {
-      max[r] = _mm512_max_ps(
-          max[r], _mm512_mask_load_ps(max[r], valid(j), rows + r * padded + j));
-    }
-  }
-  const __m512 factor = _mm512_set1_ps(scale);
-  __m512 shift[kRows], sum[kRows];
-#pragma GCC unroll 4
-  for (int r = 0; r < kRows; ++r) {
-    shift[r] = _mm512_set1_ps(_mm512_reduce_max_ps(max[r]));
-    sum[r] = _mm512_setzero_ps();
-  }
-  for (int j = 0; j < padded; j += 16) {
-#pragma GCC unroll 4
-    for (int r = 0; r < kRows; ++r) {
-      float* row = rows + r * padded;
-      const __m512 x = _mm512_mul_ps(
-          _mm512_sub_ps(_mm512_load_ps(row + j), shift[r]), factor);
-      const __m512 e =
-          _mm512_maskz_mov_ps(valid(j), Eigen::internal::pexp<__m512>(x));
-      _mm512_store_ps(row + j, e);
-      sum[r] = _mm512_add_ps(sum[r], e);
-    }
-  }
-#pragma GCC unroll 4
-  for (int r = 0; r < kRows; ++r) {
-    float* row = rows + r * padded;
-    const __m512 inverse = _mm512_set1_ps(1.f / _mm512_reduce_add_ps(sum[r]));
-    for (int j = 0; j < padded; j += 16) {
-      _mm512_store_ps(row + j, _mm512_mul_ps(_mm512_load_ps(row + j), inverse));
-    }
-  }
-#else
-  for (int r = 0; r < kRows; ++r) {
-    float* row = rows + r * padded;
-    const float max_score = Eigen::Map<const Eigen::ArrayXf>(row, n).maxCoeff();
-    Eigen::Map<Eigen::ArrayXf> scores(row, n);
-    scores = ((scores - max_score) * scale).exp();
-    scores /= scores.sum();
-    std::fill(row + n, row + padded, 0.f);
-  }
-#endif
-}
-
 }  // namespace
 
-// Grown once per thread to the largest sample seen, then reused. Buffers
-// are 64-byte aligned, so that rows padded to 16 floats are whole vectors
-// for Eigen too (an unaligned row would send its ends to scalar code).
+// Grown once per thread to the largest sample seen, then reused; given
+// back after a sample far larger than usual (kernels::kKeptScratchFloats).
+// Rows of 64-byte aligned buffers padded to 16 floats stay off cache-line
+// splits.
 struct InferenceNetwork::Scratch {
-  using Buffer = std::vector<float, Eigen::aligned_allocator<float>>;
+  using Buffer = kernels::AlignedBuffer<float>;
   Buffer input;             // the embedded tokens
   Buffer layer_a, layer_b;  // layer outputs, ping-pong
   Buffer query, key_value, keys_transposed, scores, context;
@@ -119,18 +36,36 @@ struct InferenceNetwork::Scratch {
   std::vector<float> distinct_scores;
   Buffer score_parts, score_projections;
   std::vector<int> score_slot;
-  // Last layer: per head, the vector <OUT>'s scores are taken with, and the
-  // attention-weighted input row.
-  Buffer score_vectors, weighted_input;
+  // Last layer: the vectors <OUT>'s scores are taken with (d x heads, a
+  // column per head), the scores (heads x n), and the attention-weighted
+  // input rows (heads x d).
+  Buffer score_vectors, head_scores, weighted_input;
 
-  static void Fit(Buffer& buffer, size_t size) {
-    if (buffer.size() < size) buffer.resize(size);
+  static void Fit(Buffer& buffer, size_t size) { buffer.Fit(size); }
+  void ShrinkAfterLargeSample() {
+    for (Buffer* buffer :
+         {&input, &layer_a, &layer_b, &query, &key_value, &keys_transposed,
+          &scores, &context, &attention, &x1, &hidden, &ff, &score_parts,
+          &score_projections, &score_vectors, &head_scores, &weighted_input}) {
+      buffer->ShrinkTo(kernels::kKeptScratchFloats);
+    }
+    if (score_slot.capacity() > kernels::kKeptScratchFloats) {
+      std::vector<int>().swap(score_slot);
+    }
   }
 };
 
+InferenceNetwork::PackedWeights InferenceNetwork::Pack(
+    const Matrix<float>& weight, PackedWeights::Use use) const {
+  return PackedWeights(weight.data(), static_cast<int>(weight.rows()),
+                       static_cast<int>(weight.cols()), use, *kernels_);
+}
+
 InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
-                                   const Matrix<float>* projected_concepts)
-    : width_(3 * network.shape().part_width),
+                                   const Matrix<float>* projected_concepts,
+                                   const kernels::Kernels& kernels)
+    : kernels_(&kernels),
+      width_(3 * network.shape().part_width),
       part_(network.shape().part_width),
       heads_(network.shape().heads) {
   absl::flat_hash_map<std::string, const Matrix<float>*> params;
@@ -172,12 +107,12 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
     const PackedWeights::Use use =
         last ? PackedWeights::Use::kOneRow : PackedWeights::Use::kAllTokenRows;
     if (!first) {
-      layer.query = PackedWeights(attention_weights(l, "q.weight"), use);
+      layer.query = Pack(attention_weights(l, "q.weight"), use);
     }
     if (!first && !last) {
       Matrix<float> key_value(2 * d, d);
       key_value << key, value;
-      layer.key_value = PackedWeights(key_value, use);
+      layer.key_value = Pack(key_value, use);
     }
     layer.query_bias = RowOf(attention_weights(l, "q.bias"));
     layer.key_value_bias = RowOf(attention_weights(l, "k.bias"));
@@ -188,15 +123,15 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
     if (last) {
       for (int h = 0; h < heads_; ++h) {
         const int col = h * head_width;
-        layer.head_keys.emplace_back(
-            Matrix<float>(key.middleRows(col, head_width).transpose()));
-        layer.head_values.emplace_back(
-            Matrix<float>(value.middleRows(col, head_width)));
+        layer.head_keys.push_back(
+            Pack(Matrix<float>(key.middleRows(col, head_width).transpose())));
+        layer.head_values.push_back(
+            Pack(Matrix<float>(value.middleRows(col, head_width))));
       }
     }
-    layer.output = PackedWeights(get(prefix + "self_attn.out.weight"), use);
-    layer.ff1 = PackedWeights(get(prefix + "linear1.weight"), use);
-    layer.ff2 = PackedWeights(get(prefix + "linear2.weight"), use);
+    layer.output = Pack(get(prefix + "self_attn.out.weight"), use);
+    layer.ff1 = Pack(get(prefix + "linear1.weight"), use);
+    layer.ff2 = Pack(get(prefix + "linear2.weight"), use);
     layer.output_bias = RowOf(get(prefix + "self_attn.out.bias"));
     layer.ff1_bias = RowOf(get(prefix + "linear1.bias"));
     layer.ff2_bias = RowOf(get(prefix + "linear2.bias"));
@@ -222,9 +157,9 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
     if (concept_parts_.rows() > 0) {
       first_.concept_rows = concept_parts_ * all.middleCols(p, p).transpose();
     } else {
-      first_.middle = HalfWeights(Matrix<float>(all.middleCols(p, p)));
+      first_.middle = Pack(Matrix<float>(all.middleCols(p, p)));
     }
-    first_.score = HalfWeights(Matrix<float>(all.rightCols(p)));
+    first_.score = Pack(Matrix<float>(all.rightCols(p)));
     const Eigen::RowVectorXf out_row =
         Eigen::Map<const Eigen::RowVectorXf>(out_token_.data(), d) *
             all.transpose() +
@@ -232,9 +167,9 @@ InferenceNetwork::InferenceNetwork(const TaacoNetwork<float>& network,
     first_.out_row.assign(out_row.data(), out_row.data() + out_row.size());
   }
 
-  head_hidden_ = HalfWeights(get("head.0.weight"));
+  head_hidden_ = Pack(get("head.0.weight"));
   head_hidden_bias_ = RowOf(get("head.0.bias"));
-  head_output_ = HalfWeights(get("head.2.weight"));
+  head_output_ = Pack(get("head.2.weight"));
   head_output_bias_ = RowOf(get("head.2.bias"));
 }
 
@@ -309,8 +244,8 @@ void InferenceNetwork::FirstLayerProjections(
   Scratch::Fit(s.score_projections, static_cast<size_t>(distinct) * 3 * d);
   Scratch::Fit(s.query, static_cast<size_t>(n) * d);
   Scratch::Fit(s.key_value, static_cast<size_t>(n) * 2 * d);
-  MultiplyHalf(distinct, s.score_parts.data(), part_, first_.score, nullptr,
-               s.score_projections.data(), 3 * d);
+  first_.score.Multiply(distinct, s.score_parts.data(), part_, nullptr,
+                        s.score_projections.data(), 3 * d);
   using Row = Eigen::Map<const Eigen::ArrayXf>;
   for (int r = 0; r < n; ++r) {
     const TokenSpec& token = tokens[r];
@@ -356,19 +291,13 @@ void InferenceNetwork::AttendAll(int n, Scratch& s) const {
           .transpose();
   for (int h = 0; h < heads_; ++h) {
     const int col = h * head_width;
-    MultiplyFloat(n, head_width, n, s.query.data() + col, d,
-                  s.keys_transposed.data() + col * n, n, s.scores.data(),
-                  padded);
-    int r = 0;
-    for (; r + 4 <= n; r += 4) {
-      PaddedSoftmax<4>(n, padded, scale, s.scores.data() + r * padded);
-    }
-    for (; r < n; ++r) {
-      PaddedSoftmax<1>(n, padded, scale, s.scores.data() + r * padded);
-    }
-    MultiplyFloat(n, n, head_width, s.scores.data(), padded,
-                  s.key_value.data() + d + col, 2 * d, s.context.data() + col,
-                  d);
+    kernels_->multiply_float(n, head_width, n, s.query.data() + col, d,
+                             s.keys_transposed.data() + col * n, n, nullptr,
+                             s.scores.data(), padded);
+    kernels_->softmax_rows(n, n, padded, scale, s.scores.data());
+    kernels_->multiply_float(n, n, head_width, s.scores.data(), padded,
+                             s.key_value.data() + d + col, 2 * d, nullptr,
+                             s.context.data() + col, d);
   }
 }
 
@@ -377,32 +306,44 @@ void InferenceNetwork::AttendFromOut(const Layer& layer, int n, const float* x,
   const int d = width_;
   const int head_width = d / heads_;
   const float scale = 1.f / std::sqrt(static_cast<float>(head_width));
-  const int padded = (n + 15) / 16 * 16;
   Scratch::Fit(s.query, d);
-  Scratch::Fit(s.score_vectors, static_cast<size_t>(heads_) * d);
-  Scratch::Fit(s.scores, padded);
-  Scratch::Fit(s.weighted_input, d);
+  Scratch::Fit(s.score_vectors, static_cast<size_t>(d) * heads_);
+  Scratch::Fit(s.scores, static_cast<size_t>(n) * heads_);
+  Scratch::Fit(s.head_scores, static_cast<size_t>(heads_) * n);
+  Scratch::Fit(s.weighted_input, static_cast<size_t>(heads_) * d);
   Scratch::Fit(s.context, d);
   layer.query.Multiply(1, x, d, layer.query_bias.data(), s.query.data(), d);
-  const RowMajorMap input(x, n, d);
+  // score_i = q_h . (W_h x_i + b_h) = (W_h^T q_h) . x_i + (q_h . b_h): one
+  // vector per head, in column h, and the scores of all heads in one
+  // product over the input rows.
+  for (int h = 0; h < heads_; ++h) {
+    layer.head_keys[h].Multiply(1, s.query.data() + h * head_width, head_width,
+                                nullptr, s.context.data(), d);
+    for (int j = 0; j < d; ++j) {
+      s.score_vectors.data()[j * heads_ + h] = s.context.data()[j];
+    }
+  }
+  kernels_->multiply_float(n, d, heads_, x, d, s.score_vectors.data(), heads_,
+                           nullptr, s.scores.data(), heads_);
+  for (int h = 0; h < heads_; ++h) {
+    for (int i = 0; i < n; ++i) {
+      s.head_scores.data()[h * n + i] = s.scores.data()[i * heads_ + h];
+    }
+  }
+  kernels_->softmax_rows(heads_, n, n, scale, s.head_scores.data());
   std::fill(out_attention, out_attention + n, 0.f);
   for (int h = 0; h < heads_; ++h) {
+    const float* attention = s.head_scores.data() + h * n;
+    for (int i = 0; i < n; ++i) out_attention[i] += attention[i] / heads_;
+  }
+  // sum_i a_i (V_h x_i + c_h) = V_h (sum_i a_i x_i) + c_h.
+  kernels_->multiply_float(heads_, n, d, s.head_scores.data(), n, x, d, nullptr,
+                           s.weighted_input.data(), d);
+  for (int h = 0; h < heads_; ++h) {
     const int col = h * head_width;
-    // score_i = q_h . (W_h x_i + b_h) = (W_h^T q_h) . x_i + (q_h . b_h).
-    float* score_vector = s.score_vectors.data() + h * d;
-    MultiplyHalf(1, s.query.data() + col, head_width, layer.head_keys[h],
-                 nullptr, score_vector, d);
-    Eigen::Map<Eigen::VectorXf> scores(s.scores.data(), n);
-    scores.noalias() =
-        input * Eigen::Map<const Eigen::VectorXf>(score_vector, d);
-    PaddedSoftmax<1>(n, padded, scale, s.scores.data());
-    Eigen::Map<Eigen::ArrayXf>(out_attention, n) +=
-        Eigen::Map<const Eigen::ArrayXf>(s.scores.data(), n) / heads_;
-    // sum_i a_i (V_h x_i + c_h) = V_h (sum_i a_i x_i) + c_h.
-    Eigen::Map<Eigen::RowVectorXf>(s.weighted_input.data(), d).noalias() =
-        Eigen::Map<const Eigen::RowVectorXf>(s.scores.data(), n) * input;
-    MultiplyHalf(1, s.weighted_input.data(), d, layer.head_values[h],
-                 layer.value_bias.data() + col, s.context.data() + col, d);
+    layer.head_values[h].Multiply(1, s.weighted_input.data() + h * d, d,
+                                  layer.value_bias.data() + col,
+                                  s.context.data() + col, d);
   }
 }
 
@@ -416,20 +357,23 @@ void InferenceNetwork::FinishLayer(const Layer& layer, int rows, const float* x,
   Scratch::Fit(s.ff, static_cast<size_t>(rows) * d);
   layer.output.Multiply(rows, s.context.data(), d, layer.output_bias.data(),
                         s.attention.data(), d);
+  const float epsilon = static_cast<float>(kLayerNormEpsilon);
   for (int r = 0; r < rows; ++r) {
-    AddAndNormalize(d, x + r * d, s.attention.data() + r * d, layer.norm1_gain,
-                    layer.norm1_bias, s.x1.data() + r * d);
+    kernels_->add_and_normalize(
+        d, x + r * d, s.attention.data() + r * d, layer.norm1_gain.data(),
+        layer.norm1_bias.data(), epsilon, s.x1.data() + r * d);
   }
   layer.ff1.Multiply(rows, s.x1.data(), d, layer.ff1_bias.data(),
                      s.hidden.data(), ff_width);
-  for (int i = 0; i < rows * ff_width; ++i) {
-    s.hidden[i] = std::max(s.hidden[i], 0.f);
-  }
+  float* hidden = s.hidden.data();
+  for (int i = 0; i < rows * ff_width; ++i)
+    hidden[i] = std::max(hidden[i], 0.f);
   layer.ff2.Multiply(rows, s.hidden.data(), ff_width, layer.ff2_bias.data(),
                      s.ff.data(), d);
   for (int r = 0; r < rows; ++r) {
-    AddAndNormalize(d, s.x1.data() + r * d, s.ff.data() + r * d,
-                    layer.norm2_gain, layer.norm2_bias, y + r * d);
+    kernels_->add_and_normalize(d, s.x1.data() + r * d, s.ff.data() + r * d,
+                                layer.norm2_gain.data(),
+                                layer.norm2_bias.data(), epsilon, y + r * d);
   }
 }
 
@@ -444,9 +388,9 @@ void InferenceNetwork::Forward(const std::vector<TokenSpec>& tokens,
   Matrix<float> text_rows;
   if (layers_.size() > 1 && projected_texts.rows() > 0) {
     text_rows.resize(projected_texts.rows(), 3 * width_);
-    MultiplyHalf(static_cast<int>(projected_texts.rows()),
-                 projected_texts.data(), part_, first_.middle, nullptr,
-                 text_rows.data(), 3 * width_);
+    first_.middle.Multiply(static_cast<int>(projected_texts.rows()),
+                           projected_texts.data(), part_, nullptr,
+                           text_rows.data(), 3 * width_);
   }
   Run(tokens, projected_texts.data(), text_rows, output);
 }
@@ -490,15 +434,17 @@ void InferenceNetwork::Run(const std::vector<TokenSpec>& tokens,
   }
   // `input` now holds the last layer's <OUT> row.
   Scratch::Fit(s.head_hidden, head_hidden_.out());
-  Scratch::Fit(s.logits, head_output_.stride());
-  MultiplyHalf(1, input, d, head_hidden_, head_hidden_bias_.data(),
-               s.head_hidden.data(), head_hidden_.out());
+  Scratch::Fit(s.logits, head_output_.out());
+  head_hidden_.Multiply(1, input, d, head_hidden_bias_.data(),
+                        s.head_hidden.data(), head_hidden_.out());
   for (int i = 0; i < head_hidden_.out(); ++i) {
-    s.head_hidden[i] = std::max(s.head_hidden[i], 0.f);
+    s.head_hidden.data()[i] = std::max(s.head_hidden.data()[i], 0.f);
   }
-  MultiplyHalf(1, s.head_hidden.data(), head_hidden_.out(), head_output_,
-               head_output_bias_.data(), s.logits.data(), head_output_.out());
-  for (int c = 0; c < 4; ++c) output.logits[c] = s.logits[c];
+  head_output_.Multiply(1, s.head_hidden.data(), head_hidden_.out(),
+                        head_output_bias_.data(), s.logits.data(),
+                        head_output_.out());
+  for (int c = 0; c < 4; ++c) output.logits[c] = s.logits.data()[c];
+  s.ShrinkAfterLargeSample();
 }
 
 }  // namespace taaco::nn

@@ -4,16 +4,17 @@
 #include <array>
 #include <vector>
 
-#include "common/core/packed_weights.h"
-#include "common/core/small_gemm.h"
+#include "common/core/kernels/kernels.h"
+#include "common/core/kernels/packed_weights.h"
 #include "common/core/taaco_network.h"
 
 namespace taaco::nn {
 
 // A trained TaacoNetwork<float> (token embedding, encoder stack, head)
-// repacked for answering one sample at a time: half-float encoder and head
-// weights (see PackedWeights: on AMX tiles where the CPU has them),
-// products that allocate nothing once their per-thread scratch has grown.
+// repacked for answering one sample at a time at one kernel level: weights
+// in that level's format (see kernels::PackedWeights: half floats where the
+// CPU converts them, on AMX tiles where it has them), products that
+// allocate nothing once their per-thread scratch has grown.
 // It computes what TaacoNetwork::Forward computes for one sample without
 // dropout, up to the rounding of the weights (the tests bound the
 // difference).
@@ -37,8 +38,10 @@ class InferenceNetwork {
   // away afterwards. `projected_concepts` (TokenEmbedding::ProjectTexts of the
   // model's concept texts) are the rows that concept tokens' text rows index
   // in the Forward without texts; null if every sample brings its own.
+  // `kernels` must outlive the network.
   InferenceNetwork(const TaacoNetwork<float>& network,
-                   const Matrix<float>* projected_concepts);
+                   const Matrix<float>* projected_concepts,
+                   const kernels::Kernels& kernels = kernels::ActiveKernels());
 
   struct Output {
     std::array<float, 4> logits{};
@@ -54,6 +57,7 @@ class InferenceNetwork {
                const Matrix<float>& projected_texts, Output& output) const;
 
  private:
+  using PackedWeights = kernels::PackedWeights;
   struct Layer {
     // Empty in the first layer (see FirstProjection) and, for key_value, in
     // the last one.
@@ -65,7 +69,7 @@ class InferenceNetwork {
     // Last layer only, per head h: the transposed key rows of h (so that
     // <OUT>'s query times them gives the vector its scores are taken with),
     // and the value rows of h with their bias.
-    std::vector<HalfWeights> head_keys, head_values;
+    std::vector<PackedWeights> head_keys, head_values;
     std::vector<float> value_bias;
   };
   // The first layer's [query | key | value] rows, by token part.
@@ -74,8 +78,8 @@ class InferenceNetwork {
     Matrix<float> state_rows;    // per state variable (middle part)
     Matrix<float> concept_rows;  // per projected concept text (middle part)
     std::vector<float> out_row;  // the <OUT> token's whole row
-    HalfWeights middle;          // for texts given per call
-    HalfWeights score;
+    PackedWeights middle;        // for texts given per call
+    PackedWeights score;
   };
   struct Scratch;
 
@@ -103,6 +107,12 @@ class InferenceNetwork {
   void FinishLayer(const Layer& layer, int rows, const float* x, float* y,
                    Scratch& scratch) const;
 
+  // A (rows x cols) row-major weight packed at this network's level.
+  PackedWeights Pack(
+      const Matrix<float>& weight,
+      PackedWeights::Use use = PackedWeights::Use::kOneRow) const;
+
+  const kernels::Kernels* kernels_;
   int width_ = 0;
   int part_ = 0;  // a third of the width
   int heads_ = 0;
@@ -115,7 +125,7 @@ class InferenceNetwork {
   std::vector<float> score_output_bias_;
   FirstProjection first_;
   std::vector<Layer> layers_;
-  HalfWeights head_hidden_, head_output_;
+  PackedWeights head_hidden_, head_output_;
   std::vector<float> head_hidden_bias_, head_output_bias_;
 };
 

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "common/core/matrix_product.h"
+
 namespace taaco::nn {
 
 template <typename T>
@@ -26,16 +28,25 @@ void Linear<T>::InitXavier(const std::string& name, int in, int out, Rng& rng) {
 
 template <typename T>
 void Linear<T>::Forward(const Matrix<T>& x, Matrix<T>& y) const {
-  y.noalias() = x * weight_.value.transpose();
+  const int rows = static_cast<int>(x.rows());
+  y.resize(rows, out());
+  MatrixProduct<T>(false, true, rows, out(), in(), T(1), x.data(), in(),
+                   weight_.value.data(), in(), T(0), y.data(), out());
   y.rowwise() += bias_.value.row(0);
 }
 
 template <typename T>
 void Linear<T>::Backward(const Matrix<T>& x, const Matrix<T>& dy,
                          Matrix<T>* dx) {
-  weight_.grad.noalias() += dy.transpose() * x;
+  const int rows = static_cast<int>(x.rows());
+  MatrixProduct<T>(true, false, out(), in(), rows, T(1), dy.data(), out(),
+                   x.data(), in(), T(1), weight_.grad.data(), in());
   bias_.grad.row(0) += dy.colwise().sum();
-  if (dx != nullptr) dx->noalias() = dy * weight_.value;
+  if (dx != nullptr) {
+    dx->resize(rows, in());
+    MatrixProduct<T>(false, false, rows, in(), out(), T(1), dy.data(), out(),
+                     weight_.value.data(), in(), T(0), dx->data(), in());
+  }
 }
 
 template class Linear<float>;

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "common/core/matrix_product.h"
+
 namespace taaco::nn {
 
 template <typename T>
@@ -39,10 +41,15 @@ void MultiHeadAttention<T>::Forward(const Matrix<T>& x, const Matrix<T>& xq,
   query_.Forward(xq, cache.q);
   key_.Forward(x, cache.k);
   value_.Forward(x, cache.v);
-  const int head_width = width_ / heads_;
+  const int d = width_;
+  const int head_width = d / heads_;
   const T scale = static_cast<T>(1.0 / std::sqrt(double(head_width)));
-  cache.context.setZero(xq.rows(), width_);
+  cache.context.setZero(xq.rows(), d);
   cache.attention.resize(layout.num_samples() * heads_);
+  // Row-major blocks: row r, column c of a d-wide matrix is at r * d + c.
+  auto at = [d](const Matrix<T>& m, int row, int col) {
+    return m.data() + static_cast<size_t>(row) * d + col;
+  };
   for (int s = 0; s < layout.num_samples(); ++s) {
     const auto [q_begin, q_count] = QueryBlock(layout, query_rows, s);
     const int k_begin = layout.offsets[s];
@@ -50,16 +57,15 @@ void MultiHeadAttention<T>::Forward(const Matrix<T>& x, const Matrix<T>& xq,
     for (int h = 0; h < heads_; ++h) {
       const int col = h * head_width;
       Matrix<T>& a = cache.attention[s * heads_ + h];
-      a.noalias() = scale * cache.q.block(q_begin, col, q_count, head_width) *
-                    cache.k.block(k_begin, col, length, head_width).transpose();
-      // Row softmax, shifted by the row max for stability.
-      for (int r = 0; r < q_count; ++r) {
-        const T max_value = a.row(r).maxCoeff();
-        a.row(r) = (a.row(r).array() - max_value).exp();
-        a.row(r) /= a.row(r).sum();
-      }
-      cache.context.block(q_begin, col, q_count, head_width).noalias() =
-          a * cache.v.block(k_begin, col, length, head_width);
+      a.resize(q_count, length);
+      MatrixProduct<T>(false, true, q_count, length, head_width, scale,
+                       at(cache.q, q_begin, col), d, at(cache.k, k_begin, col),
+                       d, T(0), a.data(), length);
+      SoftmaxRows<T>(q_count, length, length, a.data());
+      MatrixProduct<T>(
+          false, false, q_count, head_width, length, T(1), a.data(), length,
+          at(cache.v, k_begin, col), d, T(0),
+          cache.context.data() + static_cast<size_t>(q_begin) * d + col, d);
     }
   }
   output_.Forward(cache.context, y);
@@ -73,12 +79,17 @@ void MultiHeadAttention<T>::Backward(
     Matrix<T>& dxq) {
   Matrix<T> dcontext;
   output_.Backward(cache.context, dy, &dcontext);
-  const int head_width = width_ / heads_;
+  const int d = width_;
+  const int head_width = d / heads_;
   const T scale = static_cast<T>(1.0 / std::sqrt(double(head_width)));
-  Matrix<T> dq = Matrix<T>::Zero(cache.q.rows(), width_);
-  Matrix<T> dk = Matrix<T>::Zero(cache.k.rows(), width_);
-  Matrix<T> dv = Matrix<T>::Zero(cache.v.rows(), width_);
+  Matrix<T> dq = Matrix<T>::Zero(cache.q.rows(), d);
+  Matrix<T> dk = Matrix<T>::Zero(cache.k.rows(), d);
+  Matrix<T> dv = Matrix<T>::Zero(cache.v.rows(), d);
   Matrix<T> da;
+  // Row-major blocks: row r, column c of a d-wide matrix is at r * d + c.
+  auto at = [d](auto& m, int row, int col) {
+    return m.data() + static_cast<size_t>(row) * d + col;
+  };
   for (int s = 0; s < layout.num_samples(); ++s) {
     const auto [q_begin, q_count] = QueryBlock(layout, query_rows, s);
     const int k_begin = layout.offsets[s];
@@ -86,13 +97,14 @@ void MultiHeadAttention<T>::Backward(
     for (int h = 0; h < heads_; ++h) {
       const int col = h * head_width;
       const Matrix<T>& a = cache.attention[s * heads_ + h];
-      const auto dcontext_block =
-          dcontext.block(q_begin, col, q_count, head_width);
-      dv.block(k_begin, col, length, head_width).noalias() +=
-          a.transpose() * dcontext_block;
-      da.noalias() =
-          dcontext_block *
-          cache.v.block(k_begin, col, length, head_width).transpose();
+      const T* dcontext_block = at(dcontext, q_begin, col);
+      MatrixProduct<T>(true, false, length, head_width, q_count, T(1), a.data(),
+                       length, dcontext_block, d, T(1), at(dv, k_begin, col),
+                       d);
+      da.resize(q_count, length);
+      MatrixProduct<T>(false, true, q_count, length, head_width, T(1),
+                       dcontext_block, d, at(cache.v, k_begin, col), d, T(0),
+                       da.data(), length);
       if (attention_grad != nullptr) da.row(0) += (*attention_grad)[s].row(h);
       // Softmax backward: ds = a * (da - sum(da * a)).
       for (int r = 0; r < q_count; ++r) {
@@ -100,10 +112,12 @@ void MultiHeadAttention<T>::Backward(
         da.row(r) = (a.row(r).array() * (da.row(r).array() - dot)).matrix();
       }
       da *= scale;
-      dq.block(q_begin, col, q_count, head_width).noalias() +=
-          da * cache.k.block(k_begin, col, length, head_width);
-      dk.block(k_begin, col, length, head_width).noalias() +=
-          da.transpose() * cache.q.block(q_begin, col, q_count, head_width);
+      MatrixProduct<T>(false, false, q_count, head_width, length, T(1),
+                       da.data(), length, at(cache.k, k_begin, col), d, T(1),
+                       at(dq, q_begin, col), d);
+      MatrixProduct<T>(true, false, length, head_width, q_count, T(1),
+                       da.data(), length, at(cache.q, q_begin, col), d, T(1),
+                       at(dk, k_begin, col), d);
     }
   }
   Matrix<T> dx_from_v;

@@ -92,7 +92,8 @@ void TaacoModel::PrepareForPrediction() {
   if (concept_texts_.rows() > 0)
     network_.ProjectTexts(concept_texts_, projected_concepts_);
   inference_ = std::make_unique<nn::InferenceNetwork>(
-      network_, config_.use_concepts ? &projected_concepts_ : nullptr);
+      network_, config_.use_concepts ? &projected_concepts_ : nullptr,
+      *kernels_);
 }
 
 std::vector<ConceptPair> TaacoModel::RequiredScores(const Task& task) const {
@@ -541,10 +542,12 @@ absl::StatusOr<std::string> TaacoModel::Serialize() const {
 }
 
 absl::StatusOr<std::unique_ptr<TaacoModel>> TaacoModel::Deserialize(
-    const std::string& bytes, const TextEmbedder* embedder, ModelUse use) {
+    const std::string& bytes, const TextEmbedder* embedder, ModelUse use,
+    const kernels::Kernels& kernels) {
   absl::StatusOr<ModelBlobReader> reader = ModelBlobReader::Open(bytes);
   if (!reader.ok()) return reader.status();
   std::unique_ptr<TaacoModel> model(new TaacoModel());
+  model->kernels_ = &kernels;
   absl::StatusOr<std::string> config_text = reader->GetString();
   if (!config_text.ok()) return config_text.status();
   // Blobs written before state_true_only existed were trained on signed

@@ -99,9 +99,12 @@ class TaacoModel {
   // Turns this model into a predict-only one (e.g. once it is saved).
   void ReleaseTrainingState();
   // `embedder` is needed only for no-concepts models (item texts).
+  // Predict runs on `kernels` (the process's unless a test compares
+  // levels); they must outlive the model.
   static absl::StatusOr<std::unique_ptr<TaacoModel>> Deserialize(
       const std::string& bytes, const TextEmbedder* embedder,
-      ModelUse use = ModelUse::kTrainAndPredict);
+      ModelUse use = ModelUse::kTrainAndPredict,
+      const kernels::Kernels& kernels = kernels::ActiveKernels());
 
   const ModelConfig& config() const { return config_; }
   const Vocabulary& vocabulary() const { return vocabulary_; }
@@ -186,6 +189,7 @@ class TaacoModel {
   // through the trained projection, and the network repacked.
   nn::Matrix<float> projected_concepts_;
   std::unique_ptr<nn::InferenceNetwork> inference_;
+  const kernels::Kernels* kernels_ = &kernels::ActiveKernels();
   bool predict_only_ = false;
   void PrepareForPrediction();
 };

@@ -6,5 +6,5 @@ add_library(taaco_server STATIC
   termination_signal.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_server PUBLIC
-  taaco_util gRPC::grpc++ gRPC::grpc++_reflection Threads::Threads
+  taaco_kernels taaco_util gRPC::grpc++ gRPC::grpc++_reflection Threads::Threads
   absl::flags absl::status absl::statusor absl::strings)

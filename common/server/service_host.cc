@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "common/core/kernels/kernels.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
@@ -26,6 +27,14 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // Deadlock detection of absl::Mutex is on in Debian's build and costs a
   // graph update per lock; services do not pay for it in production.
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
+  // The model's kernels are chosen now, so that a TAACO_KERNELS this CPU
+  // cannot run stops the service here rather than at the first Predict.
+  if (absl::StatusOr<kernels::KernelLevel> level = kernels::InitKernels();
+      !level.ok()) {
+    return level.status();
+  }
+  Log(LogLevel::kInfo, "kernels",
+      {{"service", name_}, {"choice", kernels::DescribeKernelChoice()}});
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;

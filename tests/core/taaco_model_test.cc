@@ -211,6 +211,23 @@ void TaacoModelTest::ExpectPackedMatchesFloat(
   EXPECT_GE(same_adaptation, static_cast<int>(points_.size()) - 1);
 }
 
+// The same blob loaded at every kernel level this CPU supports predicts what
+// the float network predicts, up to each level's weight rounding (floats
+// at the portable level, half floats or tiles at the others).
+TEST_F(TaacoModelTest, EveryKernelLevelPredictsWhatTheFloatNetworkDoes) {
+  ModelConfig config = OverfitConfig();
+  config.max_epochs = 40;
+  const std::string blob = *WithLargeBiases(Trained(config))->Serialize();
+  for (kernels::KernelLevel level : kernels::SupportedKernelLevels()) {
+    SCOPED_TRACE(kernels::KernelLevelName(level));
+    auto model = TaacoModel::Deserialize(blob, &embedder_,
+                                         TaacoModel::ModelUse::kTrainAndPredict,
+                                         **kernels::KernelsFor(level));
+    ASSERT_TRUE(model.ok()) << model.status();
+    ExpectPackedMatchesFloat(*std::move(model));
+  }
+}
+
 TEST_F(TaacoModelTest, PredictOnlyModelsPredictTheSameAndRefuseToTrainOrSave) {
   ModelConfig config = OverfitConfig();
   config.max_epochs = 30;

@@ -4,6 +4,7 @@ engine: the compose file must pass `docker-compose config`, point at real
 Dockerfile stages, pass only flags the binaries accept, health-check with the
 gRPC health service, and keep each SQLite file on a volume; the Dockerfile's
 runtime stage must install every shared library the binaries load."""
+import json
 import os
 import re
 import subprocess
@@ -92,6 +93,18 @@ def main():
         check("--no-install-recommends" in install, "apt-get install without --no-install-recommends")
     check(dockerfile.count("rm -rf /var/lib/apt/lists/*") >= 2, "apt lists not removed")
     check("USER taaco" in "\n".join(stages.get("runtime", [])), "runtime stage runs as root")
+    # What ships is what CI tests: the image is configured by the "ship"
+    # preset, and the preset scripts/build (the README's test command) uses
+    # differs from it only by building the tests and benchmarks too.
+    check("cmake --preset ship" in dockerfile, "the Dockerfile does not configure with --preset ship")
+    check(not re.search(r"cmake [^\n]*-D", dockerfile), "the Dockerfile adds CMake options to its preset")
+    presets = {p["name"]: p for p in json.load(open(os.path.join(ROOT, "CMakePresets.json")))["configurePresets"]}
+    release = presets.get("release", {})
+    check(release.get("inherits") == "ship", "preset release does not inherit ship")
+    check(set(release.get("cacheVariables", {})) <= {"TAACO_BUILD_TESTS", "TAACO_BUILD_BENCHMARKS"},
+          "preset release changes more than the tests and benchmarks: %s" % release.get("cacheVariables"))
+    check("cmake --preset release" in open(os.path.join(ROOT, "scripts", "build")).read(),
+          "scripts/build does not configure with --preset release")
     built = re.search(r"--target \\\s*\n((?:.*\\\s*\n)*.*)", dockerfile)
     built_targets = set(built.group(1).replace("\\", " ").split()) if built else set()
     for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-grpc-call"]:
