@@ -39,7 +39,7 @@ taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
 taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
 
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
-  LIBS taaco_testing taaco_proto grpc_standard_proto reflection_client)
+  LIBS taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client)
 taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
   LIBS taaco_proto)
 # The binaries under test must be built before the test runs.

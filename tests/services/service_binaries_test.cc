@@ -2,9 +2,15 @@
 // the standard health service, lists its services through server reflection
 // (taaco-grpc-call's reflection client), answers methods, and
 // shuts down cleanly on SIGTERM.
+#include <sys/wait.h>
+
+#include <cstdio>
+#include <cstdlib>
 #include <set>
 
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "common/core/kernels/cpu_features.h"
 #include "common/testing/service_process.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
@@ -91,6 +97,51 @@ TEST_P(ServiceBinaryTest, HealthReflectionAndCleanShutdown) {
   EXPECT_EQ(methods.size(), c.methods.size());
 
   EXPECT_EQ((*process)->Stop(), 0);
+}
+
+// What a binary prints (stdout and stderr) and its exit status.
+struct Outcome {
+  std::string output;
+  int exit_status = -1;
+};
+Outcome RunCommand(const std::string& command) {
+  Outcome outcome;
+  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
+  if (pipe == nullptr) return outcome;
+  char buffer[4096];
+  size_t read;
+  while ((read = fread(buffer, 1, sizeof(buffer), pipe)) > 0) {
+    outcome.output.append(buffer, read);
+  }
+  const int status = pclose(pipe);
+  outcome.exit_status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return outcome;
+}
+
+// A kernel level the CPU lacks, or no level at all, stops the service at
+// start-up with the reason; it never gets to run unsupported instructions.
+TEST_P(ServiceBinaryTest, RefusesToStartWithKernelsTheCpuCannotRun) {
+  const std::string binary =
+      std::string(std::getenv("TAACO_BIN_DIR")) + "/" + GetParam().binary;
+  const std::string work_dir = ::testing::TempDir();
+  const std::string flags = " --listen=127.0.0.1:0 --db=" + work_dir + "/" +
+                            GetParam().binary + ".db";
+  const Outcome unknown = RunCommand("TAACO_KERNELS=avx1024 " + binary + flags);
+  EXPECT_EQ(unknown.exit_status, 1) << unknown.output;
+  EXPECT_NE(unknown.output.find("unknown kernel level \\\"avx1024\\\""),
+            std::string::npos)
+      << unknown.output;
+  for (kernels::KernelLevel level : kernels::kAllKernelLevels) {
+    if (kernels::CpuFeatures::OfThisProcess().Supports(level)) continue;
+    const Outcome lacking = RunCommand(absl::StrCat(
+        "TAACO_KERNELS=", kernels::KernelLevelName(level), " ", binary, flags));
+    EXPECT_EQ(lacking.exit_status, 1) << lacking.output;
+    EXPECT_NE(lacking.output.find(
+                  "this CPU cannot run that level (missing: " +
+                  kernels::CpuFeatures::OfThisProcess().MissingFor(level)),
+              std::string::npos)
+        << lacking.output;
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(
