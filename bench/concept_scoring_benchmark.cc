@@ -47,7 +47,7 @@ WarmService& Warm() {
       std::exit(1);
     }
     const std::vector<CachedRating> all =
-        w->service->cache().Snapshot({"gpt-4 (dataset)"});
+        *w->service->cache().Snapshot({"gpt-4 (dataset)"}, 1 << 20);
     for (size_t i = 0; i < all.size() && w->batch.queries_size() < 50;
          i += 97) {
       v1::ScoreQuery* query = w->batch.add_queries();

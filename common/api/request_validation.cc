@@ -1,25 +1,181 @@
 #include "common/api/request_validation.h"
 
+#include <vector>
+
+#include "absl/functional/function_ref.h"
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "common/util/text_normalization.h"
 
 namespace taaco {
+namespace {
 
-absl::Status ValidateId(const std::string& id, absl::string_view field) {
-  if (id.empty()) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(field, ": must not be empty"));
+// What is wrong with a text, or empty: kept apart from the field's path,
+// which is built only when something is.
+std::string TextProblem(absl::string_view text) {
+  if (text.size() > limits::kTextBytes) {
+    return absl::StrCat("at most ", limits::kTextBytes, " bytes, got ",
+                        text.size());
   }
-  if (id.size() > kMaxIdBytes) {
-    return absl::InvalidArgumentError(
-        absl::StrCat(field, ": at most ", kMaxIdBytes, " bytes"));
+  if (absl::StripAsciiWhitespace(text).empty()) return "must not be empty";
+  return "";
+}
+
+// A repeated text field's entries: each valid, none twice once normalized.
+// `field` builds the list's path, only when an entry is wrong.
+template <typename Texts>
+absl::Status ValidateDistinctTexts(const Texts& texts,
+                                   absl::FunctionRef<std::string()> field,
+                                   const char* what) {
+  // Few entries (the limits keep them so): pairwise comparison of the
+  // normalized forms allocates one small vector and no hash set.
+  std::vector<std::string> seen;
+  seen.reserve(texts.size());
+  int i = 0;
+  for (const auto& text : texts) {
+    if (const std::string problem = TextProblem(text); !problem.empty()) {
+      return InvalidField(absl::StrCat(field(), "[", i, "]"), problem);
+    }
+    std::string normalized = NormalizeText(text);
+    for (const std::string& earlier : seen) {
+      if (earlier == normalized) {
+        return InvalidField(
+            absl::StrCat(field(), "[", i, "]"),
+            absl::StrCat("\"", text, "\" is listed twice as ", what));
+      }
+    }
+    seen.push_back(std::move(normalized));
+    ++i;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateItems(
+    const google::protobuf::RepeatedPtrField<std::string>& items,
+    absl::string_view prefix, const char* name, const char* what) {
+  if (items.empty()) {
+    return InvalidField(absl::StrCat(prefix, name),
+                        absl::StrCat("at least one ", what));
+  }
+  if (items.size() > limits::kItemsPerComponentType) {
+    return InvalidField(absl::StrCat(prefix, name),
+                        absl::StrCat("at most ", limits::kItemsPerComponentType,
+                                     ", got ", items.size()));
+  }
+  return ValidateDistinctTexts(
+      items, [&] { return absl::StrCat(prefix, name); }, what);
+}
+
+}  // namespace
+
+absl::Status InvalidField(absl::string_view field, absl::string_view problem) {
+  return absl::InvalidArgumentError(absl::StrCat(field, ": ", problem));
+}
+
+absl::Status ValidateId(absl::string_view id, absl::string_view field) {
+  if (id.empty()) return InvalidField(field, "must not be empty");
+  if (id.size() > limits::kIdBytes) {
+    return InvalidField(field,
+                        absl::StrCat("at most ", limits::kIdBytes, " bytes"));
   }
   for (char c : id) {
     if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
-      return absl::InvalidArgumentError(
-          absl::StrCat(field, ": must not contain control characters"));
+      return InvalidField(field, "must not contain control characters");
     }
   }
   return absl::OkStatus();
+}
+
+absl::Status ValidateText(absl::string_view text, absl::string_view field) {
+  if (const std::string problem = TextProblem(text); !problem.empty()) {
+    return InvalidField(field, problem);
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateTask(const v1::Task& task, absl::string_view prefix) {
+  if (const std::string problem = TextProblem(task.action());
+      !problem.empty()) {
+    return InvalidField(absl::StrCat(prefix, "task.action"), problem);
+  }
+  if (const std::string problem = TextProblem(task.activity());
+      !problem.empty()) {
+    return InvalidField(absl::StrCat(prefix, "task.activity"), problem);
+  }
+  if (absl::Status s =
+          ValidateItems(task.objects(), prefix, "task.objects", "object");
+      !s.ok()) {
+    return s;
+  }
+  return ValidateItems(task.locations(), prefix, "task.locations", "location");
+}
+
+absl::Status ValidateWorldState(const v1::WorldState& state,
+                                absl::string_view prefix) {
+  if (state.variables_size() > limits::kStateVariables) {
+    return InvalidField(absl::StrCat(prefix, "state.variables"),
+                        absl::StrCat("at most ", limits::kStateVariables,
+                                     ", got ", state.variables_size()));
+  }
+  for (int i = 0; i < state.variables_size(); ++i) {
+    if (const std::string problem = TextProblem(state.variables(i).name());
+        !problem.empty()) {
+      return InvalidField(absl::StrCat(prefix, "state.variables[", i, "].name"),
+                          problem);
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateVocabulary(const Vocabulary& vocabulary,
+                                absl::string_view field) {
+  if (vocabulary.TotalConcepts() > limits::kConceptsPerVocabulary) {
+    return InvalidField(
+        field,
+        absl::StrCat("at most ", limits::kConceptsPerVocabulary,
+                     " concepts in all, got ", vocabulary.TotalConcepts()));
+  }
+  if (vocabulary.state_variables.size() > limits::kStateVariables) {
+    return InvalidField(field, absl::StrCat("at most ", limits::kStateVariables,
+                                            " state variables, got ",
+                                            vocabulary.state_variables.size()));
+  }
+  for (ComponentType type : kAllComponentTypes) {
+    if (absl::Status s = ValidateDistinctTexts(
+            vocabulary.ConceptsOf(type),
+            [&] {
+              return absl::StrCat(field, ".", ComponentTypeName(type),
+                                  "_concepts");
+            },
+            "a concept");
+        !s.ok()) {
+      return s;
+    }
+  }
+  return ValidateDistinctTexts(
+      vocabulary.state_variables,
+      [&] { return absl::StrCat(field, ".state_variables"); },
+      "a state variable");
+}
+
+absl::Status ValidateNumExplanations(int num_explanations,
+                                     absl::string_view field) {
+  if (num_explanations < 0 || num_explanations > limits::kExplanations) {
+    return InvalidField(field, absl::StrCat("must be 0-", limits::kExplanations,
+                                            ", got ", num_explanations));
+  }
+  return absl::OkStatus();
+}
+
+int64_t PredictionTokens(const v1::Task& task, const Vocabulary& vocabulary) {
+  auto concepts = [&](ComponentType type) {
+    return static_cast<int64_t>(vocabulary.ConceptsOf(type).size());
+  };
+  return 1 + concepts(ComponentType::kAction) +
+         concepts(ComponentType::kActivity) +
+         task.objects_size() * concepts(ComponentType::kObject) +
+         task.locations_size() * concepts(ComponentType::kLocation) +
+         static_cast<int64_t>(vocabulary.state_variables.size());
 }
 
 }  // namespace taaco

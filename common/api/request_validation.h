@@ -1,20 +1,55 @@
 #ifndef TAACO_COMMON_API_REQUEST_VALIDATION_H_
 #define TAACO_COMMON_API_REQUEST_VALIDATION_H_
 
-#include <cstddef>
+#include <cstdint>
 #include <string>
 
 #include "absl/status/status.h"
 #include "absl/strings/string_view.h"
+#include "common/api/limits.h"
+#include "common/core/task_types.h"
+#include "taaco/v1/common.pb.h"
 
 namespace taaco {
 
-inline constexpr size_t kMaxIdBytes = 256;
+// The checks every service applies to what callers send, against the
+// table in limits.h. Each error is INVALID_ARGUMENT and its message starts
+// with the field's path, e.g. "items[2].task.objects[3]: ..."; `field`
+// and `prefix` arguments are that path (a prefix ends in '.' or is empty).
+// Paths are built only on failure: these run on every Predict.
 
-// Checks a user, request or record id the same way in every service:
-// non-empty, at most kMaxIdBytes, no control characters. The error is
-// INVALID_ARGUMENT and starts with `field`.
-absl::Status ValidateId(const std::string& id, absl::string_view field);
+// "<field>: <problem>".
+absl::Status InvalidField(absl::string_view field, absl::string_view problem);
+
+// A user, request or record id: non-empty, at most limits::kIdBytes, no
+// control characters.
+absl::Status ValidateId(absl::string_view id, absl::string_view field);
+
+// A text: at most limits::kTextBytes, not blank.
+absl::Status ValidateText(absl::string_view text, absl::string_view field);
+
+// A task: action and activity; 1 to limits::kItemsPerComponentType objects
+// and locations, none listed twice (compared normalized, as tokens are).
+absl::Status ValidateTask(const v1::Task& task, absl::string_view prefix);
+
+// A world state's shape: at most limits::kStateVariables variables with
+// valid names. Whether the names are the user's is the model's business.
+absl::Status ValidateWorldState(const v1::WorldState& state,
+                                absl::string_view prefix);
+
+// A vocabulary: at most limits::kConceptsPerVocabulary concepts and
+// limits::kStateVariables state variables, each a valid text, none twice
+// within its kind (compared normalized).
+absl::Status ValidateVocabulary(const Vocabulary& vocabulary,
+                                absl::string_view field);
+
+// num_explanations: 0 (meaning 1) to limits::kExplanations.
+absl::Status ValidateNumExplanations(int num_explanations,
+                                     absl::string_view field);
+
+// The tokens a prediction of `task` costs under `vocabulary` (see
+// limits::kTokensPerPredict), computed from counts alone.
+int64_t PredictionTokens(const v1::Task& task, const Vocabulary& vocabulary);
 
 }  // namespace taaco
 

@@ -1,6 +1,8 @@
 #ifndef TAACO_COMMON_LLM_HTTP_POST_H_
 #define TAACO_COMMON_LLM_HTTP_POST_H_
 
+#include <atomic>
+#include <cstddef>
 #include <memory>
 #include <optional>
 #include <string>
@@ -29,11 +31,17 @@ class HttpPoster {
 
   // POSTs `body` as application/json. Transport failures (refused, timed
   // out) are UNAVAILABLE / DEADLINE_EXCEEDED; any HTTP status is returned
-  // as a response for the caller to judge.
+  // as a response for the caller to judge. A reply body over
+  // `max_reply_bytes` is cut off and the call fails (RESOURCE_EXHAUSTED):
+  // an endpoint cannot make us buffer without bound. `abort`, if given,
+  // ends a transfer within a fraction of a second of turning true
+  // (UNAVAILABLE), e.g. at shutdown.
   absl::StatusOr<HttpResponse> Post(const std::string& url,
                                     const std::vector<std::string>& headers,
                                     const std::string& body,
-                                    absl::Duration timeout);
+                                    absl::Duration timeout,
+                                    size_t max_reply_bytes,
+                                    const std::atomic<bool>* abort = nullptr);
 
  private:
   void* curl_ = nullptr;  // CURL*, kept opaque to spare includers curl.h

@@ -1,6 +1,8 @@
 #include "common/llm/openai_client.h"
 
 #include <algorithm>
+#include <cmath>
+#include <limits>
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
@@ -31,7 +33,31 @@ std::string Excerpt(const std::string& body) {
 }  // namespace
 
 OpenAiClient::OpenAiClient(OpenAiClientOptions options)
-    : options_(std::move(options)) {}
+    : options_(std::move(options)),
+      rate_(options_.max_requests_per_second,
+            std::max(1.0, options_.max_requests_per_second),
+            TokenBucket::Clock::now()) {}
+
+void OpenAiClient::Stop() {
+  stopping_.store(true);
+  if (!stopped_.HasBeenNotified()) stopped_.Notify();
+}
+
+bool OpenAiClient::AwaitRequestSlot() {
+  while (!stopping_.load()) {
+    if (options_.max_requests_per_second <= 0) return true;
+    TokenBucket::Clock::duration wait;
+    {
+      absl::MutexLock lock(&rate_mutex_);
+      wait = rate_.TryTake(1, TokenBucket::Clock::now());
+    }
+    if (wait == TokenBucket::Clock::duration::zero()) return true;
+    if (stopped_.WaitForNotificationWithTimeout(absl::FromChrono(wait))) {
+      return false;
+    }
+  }
+  return false;
+}
 
 absl::Duration OpenAiClient::Backoff(int attempt) {
   // splitmix64 step: cheap, lock-free jitter shared across threads.
@@ -50,7 +76,7 @@ absl::Duration OpenAiClient::Backoff(int attempt) {
 }
 
 absl::StatusOr<std::string> OpenAiClient::PostWithRetries(
-    const std::string& path, const std::string& body) {
+    const std::string& path, const std::string& body, size_t max_reply_bytes) {
   thread_local HttpPoster poster;
   const std::string url = JoinUrl(options_.base_url, path);
   std::vector<std::string> headers;
@@ -59,7 +85,10 @@ absl::StatusOr<std::string> OpenAiClient::PostWithRetries(
   }
   const absl::Time start = absl::Now();
   absl::Status last_error;
+  const absl::Status stopped =
+      absl::UnavailableError("the LLM client is shutting down");
   for (int attempt = 0; attempt < options_.max_attempts; ++attempt) {
+    if (!AwaitRequestSlot()) return stopped;
     if (attempt > 0) {
       absl::MutexLock lock(&stats_mutex_);
       ++stats_.retries;
@@ -69,9 +98,17 @@ absl::StatusOr<std::string> OpenAiClient::PostWithRetries(
       ++stats_.requests;
     }
     absl::StatusOr<HttpResponse> response =
-        poster.Post(url, headers, body, options_.request_timeout);
+        poster.Post(url, headers, body, options_.request_timeout,
+                    max_reply_bytes, &stopping_);
+    if (stopping_.load()) return stopped;
     absl::Duration wait = Backoff(attempt);
     if (!response.ok()) {
+      if (response.status().code() == absl::StatusCode::kResourceExhausted) {
+        // An oversized reply is not retried: it would only come again.
+        absl::MutexLock lock(&stats_mutex_);
+        ++stats_.failures;
+        return absl::DataLossError(response.status().message());
+      }
       last_error = response.status();
     } else if (response->status_code >= 200 && response->status_code < 300) {
       absl::MutexLock lock(&stats_mutex_);
@@ -98,7 +135,10 @@ absl::StatusOr<std::string> OpenAiClient::PostWithRetries(
                         absl::Seconds(*response->retry_after_seconds));
       }
     }
-    if (attempt + 1 < options_.max_attempts) absl::SleepFor(wait);
+    if (attempt + 1 < options_.max_attempts &&
+        stopped_.WaitForNotificationWithTimeout(wait)) {
+      return stopped;
+    }
   }
   absl::MutexLock lock(&stats_mutex_);
   ++stats_.failures;
@@ -116,49 +156,97 @@ absl::StatusOr<std::string> OpenAiClient::Complete(
       {"temperature", 0},
       {"max_tokens", max_tokens},
   };
-  absl::StatusOr<std::string> body =
-      PostWithRetries("/chat/completions", request.dump());
+  absl::StatusOr<std::string> body = PostWithRetries(
+      "/chat/completions", request.dump(), options_.max_reply_bytes);
   if (!body.ok()) return body.status();
-  const json parsed = json::parse(body->begin(), body->end(), nullptr, false);
-  if (parsed.is_discarded() || !parsed.contains("choices") ||
-      !parsed["choices"].is_array() || parsed["choices"].empty()) {
+  return ParseCompletion(*body);
+}
+
+absl::StatusOr<std::string> OpenAiClient::ParseCompletion(
+    const std::string& body) {
+  // Every access checks the type first: nlohmann throws on a wrong one,
+  // and a reply must never end the process.
+  const json parsed = json::parse(body, nullptr, /*allow_exceptions=*/false);
+  if (parsed.is_discarded() || !parsed.is_object()) {
     return absl::DataLossError(
-        absl::StrCat("chat completion without choices: ", Excerpt(*body)));
+        absl::StrCat("chat completion is not a JSON object: ", Excerpt(body)));
   }
-  const json& message = parsed["choices"][0].value("message", json::object());
-  if (!message.contains("content") || !message["content"].is_string()) {
+  const auto choices = parsed.find("choices");
+  if (choices == parsed.end() || !choices->is_array() || choices->empty() ||
+      !(*choices)[0].is_object()) {
+    return absl::DataLossError(
+        absl::StrCat("chat completion without choices: ", Excerpt(body)));
+  }
+  const json& choice = (*choices)[0];
+  const auto message = choice.find("message");
+  if (message == choice.end() || !message->is_object()) {
+    return absl::DataLossError(
+        absl::StrCat("chat completion without a message: ", Excerpt(body)));
+  }
+  const auto content = message->find("content");
+  if (content == message->end() || !content->is_string()) {
     return absl::DataLossError(absl::StrCat(
-        "chat completion without message content: ", Excerpt(*body)));
+        "chat completion without message content: ", Excerpt(body)));
   }
-  return message["content"].get<std::string>();
+  return content->get<std::string>();
 }
 
 absl::StatusOr<std::vector<std::vector<float>>> OpenAiClient::Embed(
     const std::vector<std::string>& texts) {
   const json request = {{"model", options_.model}, {"input", texts}};
   absl::StatusOr<std::string> body =
-      PostWithRetries("/embeddings", request.dump());
+      PostWithRetries("/embeddings", request.dump(), options_.max_reply_bytes);
   if (!body.ok()) return body.status();
-  const json parsed = json::parse(body->begin(), body->end(), nullptr, false);
-  if (parsed.is_discarded() || !parsed.contains("data") ||
-      !parsed["data"].is_array() || parsed["data"].size() != texts.size()) {
-    return absl::DataLossError(absl::StrCat("embeddings answer does not hold ",
-                                            texts.size(),
-                                            " vectors: ", Excerpt(*body)));
+  return ParseEmbeddings(*body, texts.size());
+}
+
+absl::StatusOr<std::vector<std::vector<float>>> OpenAiClient::ParseEmbeddings(
+    const std::string& body, size_t count) {
+  const json parsed = json::parse(body, nullptr, /*allow_exceptions=*/false);
+  if (parsed.is_discarded() || !parsed.is_object()) {
+    return absl::DataLossError(absl::StrCat(
+        "embeddings answer is not a JSON object: ", Excerpt(body)));
   }
-  std::vector<std::vector<float>> vectors(texts.size());
+  const auto data = parsed.find("data");
+  if (data == parsed.end() || !data->is_array() || data->size() != count) {
+    return absl::DataLossError(absl::StrCat("embeddings answer does not hold ",
+                                            count,
+                                            " vectors: ", Excerpt(body)));
+  }
+  std::vector<std::vector<float>> vectors(count);
+  std::vector<bool> filled(count, false);
   size_t dimension = 0;
-  for (const json& item : parsed["data"]) {
-    const size_t index = item.value("index", static_cast<size_t>(0));
-    if (index >= texts.size() || !item.contains("embedding") ||
-        !item["embedding"].is_array()) {
+  size_t position = 0;
+  for (const json& item : *data) {
+    if (!item.is_object())
+      return absl::DataLossError("malformed embeddings item");
+    // "index" is optional (items are then in input order); if present it
+    // must name each input once.
+    size_t index = position++;
+    if (const auto given = item.find("index"); given != item.end()) {
+      if (!given->is_number_unsigned()) {
+        return absl::DataLossError("embeddings item with a malformed index");
+      }
+      index = given->get<size_t>();
+    }
+    const auto embedding = item.find("embedding");
+    if (index >= count || filled[index] || embedding == item.end() ||
+        !embedding->is_array()) {
       return absl::DataLossError("malformed embeddings item");
     }
+    filled[index] = true;
     std::vector<float>& vector = vectors[index];
-    for (const json& value : item["embedding"]) {
-      if (!value.is_number())
+    vector.reserve(embedding->size());
+    for (const json& value : *embedding) {
+      if (!value.is_number()) {
         return absl::DataLossError("non-numeric embedding");
-      vector.push_back(value.get<float>());
+      }
+      const double number = value.get<double>();
+      if (!std::isfinite(number) ||
+          std::abs(number) > std::numeric_limits<float>::max()) {
+        return absl::DataLossError("non-finite embedding");
+      }
+      vector.push_back(static_cast<float>(number));
     }
     if (dimension == 0) dimension = vector.size();
     if (vector.empty() || vector.size() != dimension) {

@@ -8,8 +8,10 @@
 
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
 #include "common/llm/http_post.h"
+#include "common/util/token_bucket.h"
 
 namespace taaco {
 
@@ -27,6 +29,11 @@ struct OpenAiClientOptions {
   // Caps any server-requested Retry-After, so one answer cannot park a
   // worker for minutes.
   absl::Duration max_retry_after = absl::Seconds(60);
+  // HTTP requests a second at most, retries included, over all threads
+  // (0: no limit): what one service may spend.
+  double max_requests_per_second = 0;
+  // A reply body larger than this fails the call.
+  size_t max_reply_bytes = size_t{1} << 20;
 };
 
 struct OpenAiClientStats {
@@ -40,8 +47,11 @@ struct OpenAiClientStats {
 // A blocking client for the OpenAI-compatible chat-completions and
 // embeddings endpoints with retries: 429, 5xx, timeouts and connection
 // errors are retried with exponential backoff and full jitter, honouring
-// Retry-After. Thread-safe; each calling thread keeps its own connection, so
-// concurrency is whatever the caller's thread pool allows.
+// Retry-After. Replies are untrusted: any shape that is not the documented
+// one, a number that is not finite, a body over max_reply_bytes, is an
+// error of that call, never an exception. Thread-safe; each calling thread
+// keeps its own connection, so concurrency is whatever the caller's thread
+// pool allows.
 class OpenAiClient {
  public:
   explicit OpenAiClient(OpenAiClientOptions options);
@@ -57,15 +67,32 @@ class OpenAiClient {
   OpenAiClientStats stats() const;
   const OpenAiClientOptions& options() const { return options_; }
 
+  // From now on no request starts, waits end, and transfers in progress
+  // are abandoned: calls fail with UNAVAILABLE (at shutdown).
+  void Stop();
+
+  // The assistant's text in a chat-completions reply body.
+  static absl::StatusOr<std::string> ParseCompletion(const std::string& body);
+  // The vectors of an embeddings reply body for `count` inputs.
+  static absl::StatusOr<std::vector<std::vector<float>>> ParseEmbeddings(
+      const std::string& body, size_t count);
+
  private:
   absl::StatusOr<std::string> PostWithRetries(const std::string& path,
-                                              const std::string& body);
+                                              const std::string& body,
+                                              size_t max_reply_bytes);
   absl::Duration Backoff(int attempt);
+  // Waits for the rate limit; false if stopped meanwhile.
+  bool AwaitRequestSlot();
 
   OpenAiClientOptions options_;
   mutable absl::Mutex stats_mutex_;
   OpenAiClientStats stats_ ABSL_GUARDED_BY(stats_mutex_);
   std::atomic<uint64_t> jitter_state_{0x9e3779b97f4a7c15ULL};
+  absl::Mutex rate_mutex_;
+  TokenBucket rate_ ABSL_GUARDED_BY(rate_mutex_);
+  std::atomic<bool> stopping_{false};
+  absl::Notification stopped_;
 };
 
 }  // namespace taaco

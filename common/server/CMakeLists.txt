@@ -1,6 +1,7 @@
 # Hosting of gRPC services: reflection, health, signals. Depends on gRPC, so
 # the core model library must never link it.
 add_library(taaco_server STATIC
+  caller_identity.cc
   grpc_executor.cc
   service_host.cc
   termination_signal.cc)

@@ -6,6 +6,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "common/api/limits.h"
 #include "common/core/kernels/kernels.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
@@ -39,8 +40,10 @@ absl::Status ServiceHost::Start(const std::string& listen,
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port_);
-  // Feedback imports and batch predictions can exceed the 4 MB default.
-  builder.SetMaxReceiveMessageSize(64 << 20);
+  // Feedback imports and batch predictions can exceed gRPC's 4 MB default;
+  // the limits keep every legal request below this.
+  builder.SetMaxReceiveMessageSize(static_cast<int>(limits::kMessageBytes));
+  builder.SetMaxSendMessageSize(static_cast<int>(limits::kMessageBytes));
   for (auto& [service, unused_name] : services_) {
     builder.RegisterService(service);
   }
@@ -77,10 +80,12 @@ void ServiceHost::SetServing(bool serving) {
   }
 }
 
-void ServiceHost::RunUntilTerminated(double grace_seconds) {
+void ServiceHost::RunUntilTerminated(double grace_seconds,
+                                     const std::function<void()>& on_signal) {
   const int signal_number = WaitForTerminationSignal();
   Log(LogLevel::kInfo, "shutting_down",
       {{"service", name_}, {"signal", absl::StrCat(signal_number)}});
+  if (on_signal) on_signal();
   Shutdown(grace_seconds);
 }
 

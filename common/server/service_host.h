@@ -1,6 +1,7 @@
 #ifndef TAACO_COMMON_SERVER_SERVICE_HOST_H_
 #define TAACO_COMMON_SERVER_SERVICE_HOST_H_
 
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -37,9 +38,11 @@ class ServiceHost {
   // NOT_SERVING, e.g. while a dependency such as the cache is unusable.
   void SetServing(bool serving);
 
-  // Blocks until SIGINT/SIGTERM, then shuts down gracefully (in-flight calls
-  // get `grace_seconds` to finish).
-  void RunUntilTerminated(double grace_seconds = 2.0);
+  // Blocks until SIGINT/SIGTERM, runs `on_signal` (e.g. to stop waiting on
+  // a dependency, so that in-flight calls can finish), then shuts down
+  // gracefully (in-flight calls get `grace_seconds` to finish).
+  void RunUntilTerminated(double grace_seconds = 2.0,
+                          const std::function<void()>& on_signal = nullptr);
 
   // Shuts down now; used by tests and by RunUntilTerminated.
   void Shutdown(double grace_seconds);

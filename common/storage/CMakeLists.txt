@@ -1,3 +1,4 @@
-add_library(taaco_storage STATIC sqlite_database.cc sqlite_statement.cc)
+add_library(taaco_storage STATIC sqlite_database.cc sqlite_error.cc sqlite_statement.cc)
 target_include_directories(taaco_storage PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(taaco_storage PUBLIC SQLite::SQLite3 absl::status absl::statusor absl::strings)
+target_link_libraries(taaco_storage PUBLIC
+  taaco_util SQLite::SQLite3 absl::status absl::statusor absl::strings)

@@ -7,6 +7,7 @@
 #include <system_error>
 
 #include "absl/strings/str_cat.h"
+#include "common/storage/sqlite_error.h"
 
 namespace taaco {
 
@@ -59,32 +60,23 @@ absl::StatusOr<SqliteStatement> SqliteDatabase::Prepare(absl::string_view sql) {
   sqlite3_stmt* statement = nullptr;
   const int rc = sqlite3_prepare_v2(
       db_, sql.data(), static_cast<int>(sql.size()), &statement, nullptr);
-  if (rc != SQLITE_OK) {
-    return absl::InternalError(
-        absl::StrCat("sqlite prepare: ", sqlite3_errmsg(db_), " in: ", sql));
-  }
+  if (rc != SQLITE_OK) return SqliteError(db_, rc, sql);
   return SqliteStatement(db_, statement);
 }
 
 absl::Status SqliteDatabase::Execute(absl::string_view sql) {
-  char* error = nullptr;
   const std::string owned(sql);
-  const int rc = sqlite3_exec(db_, owned.c_str(), nullptr, nullptr, &error);
-  if (rc != SQLITE_OK) {
-    const std::string message = error != nullptr ? error : sqlite3_errstr(rc);
-    sqlite3_free(error);
-    const std::string full = absl::StrCat("sqlite: ", message, " in: ", sql);
-    if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED || rc == SQLITE_IOERR ||
-        rc == SQLITE_CANTOPEN || rc == SQLITE_READONLY || rc == SQLITE_FULL) {
-      return absl::UnavailableError(full);
-    }
-    return absl::InternalError(full);
-  }
+  const int rc = sqlite3_exec(db_, owned.c_str(), nullptr, nullptr, nullptr);
+  if (rc != SQLITE_OK) return SqliteError(db_, rc, sql);
   return absl::OkStatus();
 }
 
 void SqliteDatabase::Rollback() {
   sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
+bool SqliteDatabase::InTransaction() const {
+  return sqlite3_get_autocommit(db_) == 0;
 }
 
 absl::Status SqliteDatabase::CheckHealth() {

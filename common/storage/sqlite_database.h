@@ -38,6 +38,9 @@ class SqliteDatabase {
   absl::Status Begin() { return Execute("BEGIN IMMEDIATE"); }
   absl::Status Commit() { return Execute("COMMIT"); }
   void Rollback();
+  // False once SQLite has rolled a transaction back by itself, as it may
+  // after a full disk or an I/O error: what ran after that ran outside it.
+  bool InTransaction() const;
 
   const std::string& path() const { return path_; }
 

@@ -5,6 +5,7 @@
 #include <utility>
 
 #include "absl/strings/str_cat.h"
+#include "common/storage/sqlite_error.h"
 
 namespace taaco {
 
@@ -48,13 +49,7 @@ absl::StatusOr<bool> SqliteStatement::Step() {
   const int rc = sqlite3_step(statement_);
   if (rc == SQLITE_ROW) return true;
   if (rc == SQLITE_DONE) return false;
-  const std::string message =
-      absl::StrCat("sqlite: ", sqlite3_errmsg(db_), " (", rc, ")");
-  if (rc == SQLITE_BUSY || rc == SQLITE_LOCKED) {
-    return absl::UnavailableError(message);
-  }
-  if (rc == SQLITE_CONSTRAINT) return absl::AlreadyExistsError(message);
-  return absl::InternalError(message);
+  return SqliteError(db_, rc, sqlite3_sql(statement_));
 }
 
 absl::Status SqliteStatement::Run() {

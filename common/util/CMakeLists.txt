@@ -6,7 +6,8 @@ add_library(taaco_util STATIC
   allocator_tuning.cc
   worker_pool.cc
   fnv_hash.cc
-  huge_page_arena.cc)
+  huge_page_arena.cc
+  token_bucket.cc)
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC
   absl::status absl::statusor absl::strings absl::time absl::synchronization

@@ -6,7 +6,7 @@ add_library(concept_scoring_service STATIC
   score_estimator.cc)
 target_include_directories(concept_scoring_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(concept_scoring_service PUBLIC
-  taaco_api taaco_proto taaco_core taaco_util taaco_storage taaco_llm)
+  taaco_api taaco_proto taaco_core taaco_util taaco_storage taaco_llm taaco_server)
 
 add_executable(taaco-concept-scoring main.cc)
 target_link_libraries(taaco-concept-scoring PRIVATE

@@ -1,10 +1,15 @@
 #include "services/concept_scoring/concept_scoring_service.h"
 
+#include <chrono>
+#include <cmath>
 #include <filesystem>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "common/api/grpc_status.h"
+#include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
+#include "common/server/caller_identity.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
 
@@ -42,7 +47,11 @@ std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
 
 ConceptScoringService::ConceptScoringService(ConceptScoringOptions options,
                                              std::unique_ptr<ScoreCache> cache)
-    : options_(std::move(options)), cache_(std::move(cache)) {
+    : options_(std::move(options)),
+      cache_(std::move(cache)),
+      new_pair_quota_(options_.new_pairs_per_minute_per_caller / 60.0,
+                      options_.new_pairs_per_minute_per_caller,
+                      /*max_keys=*/65536) {
   if (!options_.llm.base_url.empty()) {
     llm_ =
         std::make_unique<LlmScorer>(options_.llm, options_.llm_concurrency,
@@ -63,13 +72,28 @@ std::string ConceptScoringService::active_scorer() const {
   return llm_ != nullptr ? llm_->scorer() : "estimator";
 }
 
+void ConceptScoringService::Shutdown() {
+  if (llm_ != nullptr) llm_->Shutdown();
+}
+
 void ConceptScoringService::RebuildEstimator() {
   auto estimator = std::make_shared<ScoreEstimator>(hashed_embedder_);
-  const int64_t size = cache_->size();
-  estimator->Build(cache_->Snapshot(hit_scorers_));
+  const int64_t writes = cache_->writes();
+  absl::StatusOr<std::vector<CachedRating>> ratings =
+      cache_->Snapshot(hit_scorers_, options_.estimator_max_ratings);
+  if (!ratings.ok()) {
+    // Keep estimating from the index there is; try again after more writes.
+    Log(LogLevel::kWarning, "estimator_rebuild_failed",
+        {{"error", std::string(ratings.status().message())}});
+    absl::MutexLock lock(&estimator_mutex_);
+    if (estimator_ == nullptr) estimator_ = std::move(estimator);
+    estimator_built_at_writes_ = writes;
+    return;
+  }
+  estimator->Build(*ratings);
   absl::MutexLock lock(&estimator_mutex_);
   estimator_ = std::move(estimator);
-  estimator_built_at_size_ = size;
+  estimator_built_at_writes_ = writes;
 }
 
 std::shared_ptr<const ScoreEstimator>
@@ -77,7 +101,7 @@ ConceptScoringService::CurrentEstimator() {
   bool stale = false;
   {
     absl::MutexLock lock(&estimator_mutex_);
-    stale = cache_->size() - estimator_built_at_size_ >=
+    stale = cache_->writes() - estimator_built_at_writes_ >=
             options_.estimator_rebuild_every;
   }
   if (stale) RebuildEstimator();
@@ -104,14 +128,14 @@ void ConceptScoringService::FillEstimate(ComponentType type,
   estimated_.fetch_add(1, std::memory_order_relaxed);
 }
 
-grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
+grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
                                           const v1::ScoreRequest* request,
                                           v1::ScoreResponse* response) {
   const absl::Time start = absl::Now();
   if (request->queries_size() == 0)
     return Invalid("queries: must not be empty");
-  if (request->queries_size() > kMaxBatch) {
-    return Invalid(absl::StrCat("queries: at most ", kMaxBatch,
+  if (request->queries_size() > limits::kScoreQueries) {
+    return Invalid(absl::StrCat("queries: at most ", limits::kScoreQueries,
                                 " per call, got ", request->queries_size()));
   }
   const int n = request->queries_size();
@@ -129,13 +153,13 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
     if (auto error = CheckText(
             query.component(),
             [i] { return absl::StrCat("queries[", i, "].component"); },
-            kMaxTextBytes, components[i])) {
+            limits::kTextBytes, components[i])) {
       return *error;
     }
     if (auto error = CheckText(
             query.concept_text(),
             [i] { return absl::StrCat("queries[", i, "].concept_text"); },
-            kMaxTextBytes, concepts[i])) {
+            limits::kTextBytes, concepts[i])) {
       return *error;
     }
     types[i] = *type;
@@ -161,11 +185,33 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* /*context*/,
   queries_.fetch_add(n, std::memory_order_relaxed);
 
   if (!misses.empty() && llm_ != nullptr && !request->cache_only()) {
+    // A caller that already gave up is owed no LLM calls.
+    if (context->IsCancelled()) {
+      return {grpc::StatusCode::CANCELLED, "the caller cancelled"};
+    }
+    const auto wait =
+        new_pair_quota_.TryTake(CallerOf(*context), misses.size());
+    if (wait != TokenBucket::Clock::duration::zero()) {
+      const int64_t retry_ms =
+          std::chrono::duration_cast<std::chrono::milliseconds>(wait).count();
+      context->AddTrailingMetadata("retry-after-ms", std::to_string(retry_ms));
+      response->Clear();
+      return {grpc::StatusCode::RESOURCE_EXHAUSTED,
+              absl::StrCat("queries: ", misses.size(),
+                           " pairs are not in the cache, and this caller may "
+                           "have at most ",
+                           options_.new_pairs_per_minute_per_caller,
+                           " rated a minute; retry in ", retry_ms, " ms")};
+    }
     std::vector<PairToRate> pairs;
     pairs.reserve(misses.size());
     for (int i : misses)
       pairs.push_back({types[i], components[i], concepts[i]});
-    const std::vector<absl::StatusOr<int>> ratings = llm_->RateAll(pairs);
+    const std::vector<absl::StatusOr<int>> ratings =
+        llm_->RateAll(pairs, [context] { return context->IsCancelled(); });
+    if (context->IsCancelled()) {
+      return {grpc::StatusCode::CANCELLED, "the caller cancelled"};
+    }
     for (size_t k = 0; k < misses.size(); ++k) {
       v1::ScoreResult* result = response->mutable_results(misses[k]);
       if (ratings[k].ok()) {
@@ -193,14 +239,14 @@ grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
                                           const v1::EmbedRequest* request,
                                           v1::EmbedResponse* response) {
   if (request->texts_size() == 0) return Invalid("texts: must not be empty");
-  if (request->texts_size() > kMaxBatch) {
-    return Invalid(absl::StrCat("texts: at most ", kMaxBatch, " per call, got ",
-                                request->texts_size()));
+  if (request->texts_size() > limits::kScoreQueries) {
+    return Invalid(absl::StrCat("texts: at most ", limits::kScoreQueries,
+                                " per call, got ", request->texts_size()));
   }
   for (int i = 0; i < request->texts_size(); ++i) {
     if (auto error = CheckText(
             request->texts(i), [i] { return absl::StrCat("texts[", i, "]"); },
-            kMaxTextBytes)) {
+            limits::kTextBytes)) {
       return *error;
     }
   }
@@ -235,14 +281,26 @@ grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
       return {grpc::StatusCode::UNAVAILABLE,
               absl::StrCat("embedding endpoint: ", fetched.status().message())};
     }
+    // Every vector, cached or new, must have one width: a model is built on
+    // one embedder's vectors.
+    const size_t width = (*fetched)[0].size();
+    for (const auto& vector : vectors) {
+      if (vector.has_value() && vector->size() != width) {
+        return {grpc::StatusCode::UNAVAILABLE,
+                "embedding endpoint: vectors of a different width than "
+                "the cached ones"};
+      }
+    }
     for (size_t k = 0; k < missing.size(); ++k) {
       std::vector<float>& vector = (*fetched)[k];
       double norm = 0;
       for (float v : vector) norm += static_cast<double>(v) * v;
       norm = std::sqrt(norm);
-      if (norm > 0) {
-        for (float& v : vector) v = static_cast<float>(v / norm);
+      if (!(norm > 0) || !std::isfinite(norm)) {
+        return {grpc::StatusCode::UNAVAILABLE,
+                "embedding endpoint: a zero or non-finite vector"};
       }
+      for (float& v : vector) v = static_cast<float>(v / norm);
       if (absl::Status stored =
               cache_->PutEmbedding(embedder, missing[k], vector);
           !stored.ok()) {
@@ -271,16 +329,27 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportRatings(
 grpc::Status ConceptScoringService::ImportScores(
     grpc::ServerContext* /*context*/, const v1::ImportScoresRequest* request,
     v1::ImportScoresResponse* response) {
+  std::string scorer;
   if (auto error = CheckText(
           request->scorer(), [] { return std::string("scorer"); },
-          kMaxTextBytes)) {
+          limits::kTextBytes, scorer)) {
     return *error;
+  }
+  if (!options_.allow_reserved_score_import &&
+      (scorer == NormalizeText(kDatasetScorer) ||
+       (llm_ != nullptr && scorer == NormalizeText(llm_->scorer())))) {
+    return {grpc::StatusCode::PERMISSION_DENIED,
+            absl::StrCat("scorer: \"", request->scorer(),
+                         "\" is written only by this service itself (start "
+                         "it with --allow_reserved_score_import to import "
+                         "under it)")};
   }
   if (request->records_size() == 0)
     return Invalid("records: must not be empty");
-  constexpr int kMaxRecords = 100000;
-  if (request->records_size() > kMaxRecords) {
-    return Invalid(absl::StrCat("records: at most ", kMaxRecords, " per call"));
+  if (request->records_size() > limits::kImportScoresRecords) {
+    return Invalid(absl::StrCat("records: at most ",
+                                limits::kImportScoresRecords, " per call, got ",
+                                request->records_size()));
   }
   std::vector<CachedRating> ratings;
   ratings.reserve(request->records_size());
@@ -292,12 +361,12 @@ grpc::Status ConceptScoringService::ImportScores(
     if (!type.ok()) return Invalid(field + ".component_type: unknown value");
     if (auto error = CheckText(
             record.component(), [&] { return field + ".component"; },
-            kMaxTextBytes)) {
+            limits::kTextBytes)) {
       return *error;
     }
     if (auto error = CheckText(
             record.concept_text(), [&] { return field + ".concept_text"; },
-            kMaxTextBytes)) {
+            limits::kTextBytes)) {
       return *error;
     }
     if (record.rating() < 1 || record.rating() > 10) {
@@ -313,10 +382,7 @@ grpc::Status ConceptScoringService::ImportScores(
          record.rating()});
   }
   absl::StatusOr<ScoreCache::ImportCounts> counts = ImportRatings(ratings);
-  if (!counts.ok()) {
-    return {grpc::StatusCode::UNAVAILABLE,
-            std::string(counts.status().message())};
-  }
+  if (!counts.ok()) return ToGrpcStatus(counts.status());
   response->set_written(counts->written);
   response->set_unchanged(counts->unchanged);
   return grpc::Status::OK;

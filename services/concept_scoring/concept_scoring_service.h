@@ -12,6 +12,7 @@
 #include "common/core/dataset_loader.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
+#include "common/util/token_bucket.h"
 #include "services/concept_scoring/llm_scorer.h"
 #include "services/concept_scoring/score_cache.h"
 #include "services/concept_scoring/score_estimator.h"
@@ -30,16 +31,26 @@ struct ConceptScoringOptions {
   // LLM scorer), e.g. the imported GPT-4 ratings. Each result names its
   // scorer, so nothing is passed off as another model's answer.
   std::vector<std::string> trusted_scorers = {"gpt-4 (dataset)"};
-  // Rebuild the estimator's index once this many entries were added.
+  // Rebuild the estimator's index once this many ratings were written.
   int estimator_rebuild_every = 256;
+  // The estimator indexes at most this many ratings (those of the trusted
+  // scorers first, then the newest), whatever the cache grows to.
+  int64_t estimator_max_ratings = 200000;
+  // Pairs not in the cache one caller may have asked of the LLM per
+  // minute (the burst is a minute's worth); beyond it Score fails with
+  // RESOURCE_EXHAUSTED and the delay to retry after. Callers are told
+  // apart by CallerOf (common/server/caller_identity.h).
+  double new_pairs_per_minute_per_caller = 3000;
+  // ImportScores may write under the dataset's scorer or the live LLM's
+  // only if this is set: otherwise any caller could rewrite the ratings
+  // every user's model is built on.
+  bool allow_reserved_score_import = false;
 };
 
 // The commonsense step as a service: scores from the SQLite cache, the LLM
 // on a miss, the estimator offline; embeddings for concept texts.
 class ConceptScoringService final : public v1::ConceptScoring::Service {
  public:
-  static constexpr int kMaxBatch = 1024;
-  static constexpr size_t kMaxTextBytes = 1024;
   static constexpr char kDatasetScorer[] = "gpt-4 (dataset)";
 
   ConceptScoringService(ConceptScoringOptions options,
@@ -67,6 +78,10 @@ class ConceptScoringService final : public v1::ConceptScoring::Service {
   std::string active_scorer() const;
   ScoreCache& cache() { return *cache_; }
 
+  // No LLM request starts from now on; Score calls waiting for one end
+  // (at SIGTERM, before the server drains).
+  void Shutdown();
+
  private:
   absl::StatusOr<ScoreCache::ImportCounts> ImportRatings(
       const std::vector<CachedRating>& ratings);
@@ -86,7 +101,8 @@ class ConceptScoringService final : public v1::ConceptScoring::Service {
   absl::Mutex estimator_mutex_;
   std::shared_ptr<const ScoreEstimator> estimator_
       ABSL_GUARDED_BY(estimator_mutex_);
-  int64_t estimator_built_at_size_ ABSL_GUARDED_BY(estimator_mutex_) = -1;
+  int64_t estimator_built_at_writes_ ABSL_GUARDED_BY(estimator_mutex_) = -1;
+  KeyedTokenBuckets new_pair_quota_;
 
   std::atomic<int64_t> queries_{0};
   std::atomic<int64_t> cache_hits_{0};

@@ -46,6 +46,20 @@ absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
 
 void LlmScorer::Resolve(const std::string& key, PairToRate pair,
                         std::shared_ptr<Flight> flight) {
+  {
+    // Nobody waits any more (every caller gave up), or the service stops:
+    // no LLM request for it.
+    absl::MutexLock lock(&flights_mutex_);
+    if (flight->waiters == 0 || stopping_.load()) {
+      flight->result =
+          stopping_.load()
+              ? absl::UnavailableError("concept-scoring is shutting down")
+              : absl::CancelledError("every caller gave up");
+      flights_.erase(key);
+      flight->done.Notify();
+      return;
+    }
+  }
   absl::StatusOr<int> rating = AskOnce(pair);
   if (rating.ok()) {
     CachedRating row{pair.type, pair.component, pair.concept_text, scorer_,
@@ -56,21 +70,24 @@ void LlmScorer::Resolve(const std::string& key, PairToRate pair,
           {{"error", std::string(stored.message())}});
     }
   }
+  absl::MutexLock lock(&flights_mutex_);
   flight->result = rating;
-  {
-    // Erase only after the cache holds the answer, so that a request
-    // arriving now finds either the flight or the cache entry.
-    absl::MutexLock lock(&flights_mutex_);
-    flights_.erase(key);
-  }
+  // Erased only after the cache holds the answer, so that a request
+  // arriving now finds either the flight or the cache entry.
+  flights_.erase(key);
   flight->done.Notify();
 }
 
 std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
-    const std::vector<PairToRate>& pairs) {
+    const std::vector<PairToRate>& pairs, absl::FunctionRef<bool()> cancelled) {
   std::vector<std::shared_ptr<Flight>> waits(pairs.size());
   std::vector<absl::StatusOr<int>> results(pairs.size(),
                                            absl::UnknownError("pending"));
+  if (stopping_.load()) {
+    results.assign(pairs.size(),
+                   absl::UnavailableError("concept-scoring is shutting down"));
+    return results;
+  }
   {
     absl::MutexLock lock(&flights_mutex_);
     for (size_t i = 0; i < pairs.size(); ++i) {
@@ -78,6 +95,7 @@ std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
       auto it = flights_.find(key);
       if (it != flights_.end()) {
         waits[i] = it->second;
+        ++waits[i]->waiters;
         continue;
       }
       if (std::optional<ScoreCache::Hit> cached =
@@ -88,6 +106,7 @@ std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
         continue;
       }
       auto flight = std::make_shared<Flight>();
+      flight->waiters = 1;
       flights_.emplace(key, flight);
       waits[i] = flight;
       workers_.Schedule([this, key, pair = pairs[i], flight]() mutable {
@@ -95,12 +114,29 @@ std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
       });
     }
   }
+  bool gave_up = false;
   for (size_t i = 0; i < pairs.size(); ++i) {
     if (waits[i] == nullptr) continue;
-    waits[i]->done.WaitForNotification();
-    results[i] = waits[i]->result;
+    while (!gave_up && !waits[i]->done.WaitForNotificationWithTimeout(
+                           absl::Milliseconds(50))) {
+      gave_up = cancelled();
+    }
+    if (waits[i]->done.HasBeenNotified()) {
+      absl::MutexLock lock(&flights_mutex_);
+      results[i] = waits[i]->result;
+      --waits[i]->waiters;
+      continue;
+    }
+    absl::MutexLock lock(&flights_mutex_);
+    --waits[i]->waiters;
+    results[i] = absl::CancelledError("the caller gave up");
   }
   return results;
+}
+
+void LlmScorer::Shutdown() {
+  stopping_.store(true);
+  client_.Stop();
 }
 
 }  // namespace taaco

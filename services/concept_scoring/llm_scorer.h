@@ -1,12 +1,14 @@
 #ifndef TAACO_SERVICES_CONCEPT_SCORING_LLM_SCORER_H_
 #define TAACO_SERVICES_CONCEPT_SCORING_LLM_SCORER_H_
 
+#include <atomic>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
 #include "absl/container/flat_hash_map.h"
+#include "absl/functional/function_ref.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
@@ -28,7 +30,8 @@ struct PairToRate {
 // parsed into a 1-10 rating (unparseable answers are asked again, then
 // reported), successful ratings written to the cache under `scorer()`.
 // Misses run on `concurrency` worker threads; concurrent requests for the
-// same pair share one LLM call (single-flight).
+// same pair share one LLM call (single-flight). A pair whose every caller
+// has given up by the time a worker reaches it is not asked at all.
 class LlmScorer {
  public:
   // Bump when the prompt changes: the scorer name carries it, so answers to
@@ -45,9 +48,15 @@ class LlmScorer {
   static std::string Prompt(const PairToRate& pair);
 
   // Rates every pair (in parallel, deduplicated against in-flight calls and
-  // the cache); one result per pair, in order.
-  std::vector<absl::StatusOr<int>> RateAll(
-      const std::vector<PairToRate>& pairs);
+  // the cache); one result per pair, in order. `cancelled` is polled while
+  // waiting: once it says true, the call stops waiting and its unanswered
+  // pairs are CANCELLED (and asked of nobody, if no one else wants them).
+  std::vector<absl::StatusOr<int>> RateAll(const std::vector<PairToRate>& pairs,
+                                           absl::FunctionRef<bool()> cancelled);
+
+  // From now on no LLM request starts: queued pairs and waiting calls end
+  // with UNAVAILABLE, requests in progress are abandoned (at SIGTERM).
+  void Shutdown();
 
   OpenAiClientStats client_stats() const { return client_.stats(); }
 
@@ -55,6 +64,8 @@ class LlmScorer {
   struct Flight {
     absl::Notification done;
     absl::StatusOr<int> result = absl::UnknownError("pending");
+    // Calls still waiting for it; changed under flights_mutex_.
+    int waiters = 0;
   };
   static std::string Key(const PairToRate& pair);
   absl::StatusOr<int> AskOnce(const PairToRate& pair);
@@ -68,6 +79,7 @@ class LlmScorer {
   absl::Mutex flights_mutex_;
   absl::flat_hash_map<std::string, std::shared_ptr<Flight>> flights_
       ABSL_GUARDED_BY(flights_mutex_);
+  std::atomic<bool> stopping_{false};
   // Last member: its destructor drains the queue while the rest still lives.
   WorkerPool workers_;
 };

@@ -46,6 +46,15 @@ ABSL_FLAG(std::string, embed_model, "text-embedding-3-small",
           "Embedding model");
 ABSL_FLAG(std::string, embed_api_key_env, "OPENAI_API_KEY",
           "Environment variable holding the embeddings API key");
+ABSL_FLAG(double, llm_requests_per_second, 50,
+          "LLM requests started per second at most, retries included "
+          "(0: no limit)");
+ABSL_FLAG(double, llm_new_pairs_per_minute, 3000,
+          "Pairs not in the cache one caller may have rated per minute; "
+          "beyond it Score fails with RESOURCE_EXHAUSTED and a retry delay");
+ABSL_FLAG(bool, allow_reserved_score_import, false,
+          "Let ImportScores write under the dataset's scorer or the live "
+          "LLM's (otherwise only --import_scores and the LLM write them)");
 ABSL_FLAG(std::vector<std::string>, trusted_scorers,
           {taaco::ConceptScoringService::kDatasetScorer},
           "Other scorers whose cached ratings are served as hits");
@@ -73,11 +82,19 @@ int main(int argc, char** argv) {
   options.llm.max_attempts = absl::GetFlag(FLAGS_llm_max_attempts);
   options.llm.initial_backoff =
       absl::Milliseconds(absl::GetFlag(FLAGS_llm_initial_backoff_ms));
+  options.llm.max_requests_per_second =
+      absl::GetFlag(FLAGS_llm_requests_per_second);
   options.llm_concurrency = absl::GetFlag(FLAGS_llm_concurrency);
+  options.new_pairs_per_minute_per_caller =
+      absl::GetFlag(FLAGS_llm_new_pairs_per_minute);
+  options.allow_reserved_score_import =
+      absl::GetFlag(FLAGS_allow_reserved_score_import);
   options.llm_parse_attempts = absl::GetFlag(FLAGS_llm_parse_attempts);
   options.embed.base_url = absl::GetFlag(FLAGS_embed_base_url);
   options.embed.model = absl::GetFlag(FLAGS_embed_model);
   options.embed.api_key = EnvOrEmpty(absl::GetFlag(FLAGS_embed_api_key_env));
+  // 1,024 texts of a few thousand floats each, as JSON.
+  options.embed.max_reply_bytes = size_t{64} << 20;
   options.trusted_scorers = absl::GetFlag(FLAGS_trusted_scorers);
 
   absl::StatusOr<std::unique_ptr<taaco::ScoreCache>> cache =
@@ -137,7 +154,9 @@ int main(int argc, char** argv) {
       }
     }
   });
-  host.RunUntilTerminated();
+  // Queued LLM work is dropped at once, so that shutdown takes seconds,
+  // not the hours a queue of misses could take.
+  host.RunUntilTerminated(2.0, [&service] { service.Shutdown(); });
   stop.Notify();
   health.join();
   return 0;

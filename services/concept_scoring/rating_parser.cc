@@ -5,6 +5,7 @@
 #include <vector>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 
 namespace taaco {
 namespace {
@@ -62,26 +63,30 @@ bool FollowedByOutOfTen(const std::string& text, size_t pos) {
 }
 
 // True if the text just before `pos` ends with a rating cue ("rating:",
-// "rate it a", "score of", ...), ignoring spaces, '*' and ':'.
-bool PrecededByCue(const std::string& text, size_t pos) {
+// "rate it a", "score of", ...), ignoring spaces, '*' and ':'. Looks only
+// at the few characters before `pos`, so that a reply full of numbers
+// costs time linear in its length.
+bool PrecededByCue(absl::string_view text, size_t pos) {
   size_t end = pos;
   while (end > 0 && (text[end - 1] == ' ' || text[end - 1] == '*' ||
                      text[end - 1] == ':' || text[end - 1] == '='))
     --end;
-  const std::string head = text.substr(0, end);
-  for (const char* cue :
+  const absl::string_view head = text.substr(0, end);
+  for (absl::string_view cue :
        {"rating", "rate", "rated", "score", "rate it", "rate it a", "rate this",
         "rate this a", "score of", "rating of", "rating is", "score is",
         "answer", "answer is", "a"}) {
-    const std::string c(cue);
-    if (head.size() >= c.size() &&
-        head.compare(head.size() - c.size(), c.size(), c) == 0) {
-      // "a" alone is only a cue after "rate it"/"give it" phrasing.
-      if (c == "a" && head.find("rat") == std::string::npos &&
-          head.find("give") == std::string::npos)
+    if (!absl::EndsWith(head, cue)) continue;
+    // "a" alone is only a cue after "rate it"/"give it" phrasing, looked for
+    // in the few words before it.
+    if (cue == "a") {
+      const absl::string_view before =
+          head.substr(head.size() > 64 ? head.size() - 64 : 0);
+      if (!absl::StrContains(before, "rat") &&
+          !absl::StrContains(before, "give"))
         continue;
-      return true;
     }
+    return true;
   }
   return false;
 }

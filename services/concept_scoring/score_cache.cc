@@ -3,7 +3,9 @@
 #include <cstring>
 #include <ctime>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
+#include "common/util/structured_log.h"
 
 namespace taaco {
 namespace {
@@ -34,13 +36,15 @@ std::string EmbeddingKey(absl::string_view embedder, absl::string_view text) {
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<ScoreCache>> ScoreCache::Open(
-    const std::string& path) {
-  absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
+    const std::string& path, ScoreCacheOptions options) {
+  absl::StatusOr<std::unique_ptr<SqliteDatabase>> writer =
       SqliteDatabase::Open(path, Migrations());
-  if (!database.ok()) return database.status();
-  std::unique_ptr<ScoreCache> cache(new ScoreCache(std::move(*database)));
-  if (absl::Status status = cache->LoadMirror(); !status.ok()) return status;
-  return cache;
+  if (!writer.ok()) return writer.status();
+  absl::StatusOr<std::unique_ptr<SqliteDatabase>> reader =
+      SqliteDatabase::Open(path, Migrations());
+  if (!reader.ok()) return reader.status();
+  return std::unique_ptr<ScoreCache>(
+      new ScoreCache(*std::move(writer), *std::move(reader), options));
 }
 
 std::string ScoreCache::Key(absl::string_view scorer, ComponentType type,
@@ -50,58 +54,55 @@ std::string ScoreCache::Key(absl::string_view scorer, ComponentType type,
                       "\x1f", concept_text);
 }
 
-absl::Status ScoreCache::LoadMirror() {
-  absl::MutexLock db_lock(&database_mutex_);
-  absl::MutexLock lock(&mirror_mutex_);
-  absl::StatusOr<SqliteStatement> scores = database_->Prepare(
-      "SELECT scorer, component_type, component, concept, rating FROM scores");
-  if (!scores.ok()) return scores.status();
-  while (true) {
-    absl::StatusOr<bool> row = scores->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
-    CachedRating rating;
-    rating.scorer = scores->ColumnText(0);
-    rating.type = static_cast<ComponentType>(scores->ColumnInt(1));
-    rating.component = scores->ColumnText(2);
-    rating.concept_text = scores->ColumnText(3);
-    rating.rating = static_cast<int>(scores->ColumnInt(4));
-    mirror_[Key(rating.scorer, rating.type, rating.component,
-                rating.concept_text)] = std::move(rating);
-  }
-  absl::StatusOr<SqliteStatement> embeddings = database_->Prepare(
-      "SELECT embedder, text, dimension, vector FROM embeddings");
-  if (!embeddings.ok()) return embeddings.status();
-  while (true) {
-    absl::StatusOr<bool> row = embeddings->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
-    const std::string blob = embeddings->ColumnBlob(3);
-    const int64_t dimension = embeddings->ColumnInt(2);
-    if (static_cast<int64_t>(blob.size()) != dimension * 4) continue;
-    std::vector<float> vector(dimension);
-    std::memcpy(vector.data(), blob.data(), blob.size());
-    embeddings_[EmbeddingKey(embeddings->ColumnText(0),
-                             embeddings->ColumnText(1))] = std::move(vector);
-  }
-  return absl::OkStatus();
+absl::StatusOr<int> ScoreCache::StoredRating(absl::string_view scorer,
+                                             ComponentType type,
+                                             absl::string_view component,
+                                             absl::string_view concept_text) {
+  absl::MutexLock lock(&reader_mutex_);
+  absl::StatusOr<SqliteStatement> select = reader_->Prepare(
+      "SELECT rating FROM scores WHERE scorer = ?1 AND component_type = ?2"
+      " AND component = ?3 AND concept = ?4");
+  if (!select.ok()) return select.status();
+  select->Bind(1, scorer)
+      .Bind(2, static_cast<int64_t>(type))
+      .Bind(3, component)
+      .Bind(4, concept_text);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  return *row ? static_cast<int>(select->ColumnInt(0)) : 0;
 }
 
 std::optional<ScoreCache::Hit> ScoreCache::Find(
     ComponentType type, absl::string_view component,
-    absl::string_view concept_text,
-    const std::vector<std::string>& scorers) const {
-  absl::ReaderMutexLock lock(&mirror_mutex_);
+    absl::string_view concept_text, const std::vector<std::string>& scorers) {
   for (size_t i = 0; i < scorers.size(); ++i) {
-    auto it = mirror_.find(Key(scorers[i], type, component, concept_text));
-    if (it != mirror_.end()) return Hit{it->second.rating, static_cast<int>(i)};
+    const std::string key = Key(scorers[i], type, component, concept_text);
+    uint64_t epoch;
+    {
+      absl::MutexLock lock(&memory_mutex_);
+      if (const int* rating = ratings_.Find(key)) {
+        if (*rating > 0) return Hit{*rating, static_cast<int>(i)};
+        continue;  // known: this scorer has none
+      }
+      epoch = write_epoch_;
+    }
+    absl::StatusOr<int> stored =
+        StoredRating(scorers[i], type, component, concept_text);
+    if (!stored.ok()) {
+      Log(LogLevel::kWarning, "score_lookup_failed",
+          {{"error", std::string(stored.status().message())}});
+      continue;
+    }
+    absl::MutexLock lock(&memory_mutex_);
+    if (*stored > 0 || epoch == write_epoch_) ratings_.Put(key, *stored);
+    if (*stored > 0) return Hit{*stored, static_cast<int>(i)};
   }
   return std::nullopt;
 }
 
 absl::Status ScoreCache::WriteRows(
     const std::vector<const CachedRating*>& ratings) {
-  absl::StatusOr<SqliteStatement> insert = database_->Prepare(
+  absl::StatusOr<SqliteStatement> insert = writer_->Prepare(
       "INSERT INTO scores (scorer, component_type, component, concept, rating,"
       " created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
       " ON CONFLICT (scorer, component_type, component, concept)"
@@ -122,14 +123,21 @@ absl::Status ScoreCache::WriteRows(
   return absl::OkStatus();
 }
 
+void ScoreCache::Remember(const CachedRating& rating) {
+  ratings_.Put(
+      Key(rating.scorer, rating.type, rating.component, rating.concept_text),
+      rating.rating);
+}
+
 absl::Status ScoreCache::Put(const CachedRating& rating) {
   {
-    absl::MutexLock lock(&database_mutex_);
+    absl::MutexLock lock(&writer_mutex_);
     if (absl::Status status = WriteRows({&rating}); !status.ok()) return status;
   }
-  absl::MutexLock lock(&mirror_mutex_);
-  mirror_[Key(rating.scorer, rating.type, rating.component,
-              rating.concept_text)] = rating;
+  writes_.fetch_add(1, std::memory_order_relaxed);
+  absl::MutexLock lock(&memory_mutex_);
+  ++write_epoch_;
+  Remember(rating);
   return absl::OkStatus();
 }
 
@@ -145,74 +153,117 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
     auto [it, inserted] = latest.insert_or_assign(key, &rating);
     if (inserted) order.push_back(std::move(key));
   }
-  std::vector<const std::string*> changed_keys;
   std::vector<const CachedRating*> changed;
-  {
-    absl::ReaderMutexLock lock(&mirror_mutex_);
-    for (const std::string& key : order) {
-      const CachedRating* rating = latest[key];
-      auto it = mirror_.find(key);
-      if (it != mirror_.end() && it->second.rating == rating->rating) {
-        ++counts.unchanged;
-      } else {
-        changed_keys.push_back(&key);
-        changed.push_back(rating);
-      }
+  for (const std::string& key : order) {
+    const CachedRating* rating = latest[key];
+    absl::StatusOr<int> stored = StoredRating(
+        rating->scorer, rating->type, rating->component, rating->concept_text);
+    if (!stored.ok()) return stored.status();
+    if (*stored == rating->rating) {
+      ++counts.unchanged;
+    } else {
+      changed.push_back(rating);
     }
   }
   if (changed.empty()) return counts;
   {
-    absl::MutexLock lock(&database_mutex_);
-    if (absl::Status status = database_->Begin(); !status.ok()) return status;
+    absl::MutexLock lock(&writer_mutex_);
+    if (absl::Status status = writer_->Begin(); !status.ok()) return status;
     absl::Status status = WriteRows(changed);
-    if (status.ok()) status = database_->Commit();
+    if (status.ok()) status = writer_->Commit();
     if (!status.ok()) {
-      database_->Rollback();
+      writer_->Rollback();
       return status;
     }
   }
-  absl::MutexLock lock(&mirror_mutex_);
-  for (size_t i = 0; i < changed.size(); ++i) {
-    mirror_.insert_or_assign(*changed_keys[i], *changed[i]);
-  }
+  writes_.fetch_add(static_cast<int64_t>(changed.size()),
+                    std::memory_order_relaxed);
+  absl::MutexLock lock(&memory_mutex_);
+  ++write_epoch_;
+  for (const CachedRating* rating : changed) Remember(*rating);
   counts.written = static_cast<int64_t>(changed.size());
   return counts;
 }
 
-std::vector<CachedRating> ScoreCache::Snapshot(
-    const std::vector<std::string>& scorers) const {
+absl::StatusOr<std::vector<CachedRating>> ScoreCache::Snapshot(
+    const std::vector<std::string>& scorers, int64_t limit) {
   std::vector<CachedRating> out;
-  absl::ReaderMutexLock lock(&mirror_mutex_);
-  for (const auto& [key, rating] : mirror_) {
-    for (const std::string& scorer : scorers) {
-      if (rating.scorer == scorer) {
-        out.push_back(rating);
-        break;
-      }
-    }
+  if (scorers.empty()) return out;
+  // ?1 is the limit; ?2... the scorers, in the order of their priority.
+  std::string in_list, priority;
+  for (size_t i = 0; i < scorers.size(); ++i) {
+    absl::StrAppend(&in_list, i == 0 ? "" : ", ", "?", i + 2);
+    absl::StrAppend(&priority, " WHEN ?", i + 2, " THEN ", i);
+  }
+  absl::MutexLock lock(&reader_mutex_);
+  absl::StatusOr<SqliteStatement> select = reader_->Prepare(absl::StrCat(
+      "SELECT scorer, component_type, component, concept, rating FROM scores"
+      " WHERE scorer IN (",
+      in_list, ") ORDER BY CASE scorer", priority,
+      " END, created_unix DESC LIMIT ?1"));
+  if (!select.ok()) return select.status();
+  select->Bind(1, limit);
+  for (size_t i = 0; i < scorers.size(); ++i) {
+    select->Bind(static_cast<int>(i) + 2, scorers[i]);
+  }
+  while (true) {
+    absl::StatusOr<bool> row = select->Step();
+    if (!row.ok()) return row.status();
+    if (!*row) break;
+    CachedRating& rating = out.emplace_back();
+    rating.scorer = select->ColumnText(0);
+    rating.type = static_cast<ComponentType>(select->ColumnInt(1));
+    rating.component = select->ColumnText(2);
+    rating.concept_text = select->ColumnText(3);
+    rating.rating = static_cast<int>(select->ColumnInt(4));
   }
   return out;
 }
 
-int64_t ScoreCache::size() const {
-  absl::ReaderMutexLock lock(&mirror_mutex_);
-  return static_cast<int64_t>(mirror_.size());
+int64_t ScoreCache::size() {
+  absl::MutexLock lock(&reader_mutex_);
+  absl::StatusOr<SqliteStatement> count =
+      reader_->Prepare("SELECT count(*) FROM scores");
+  if (!count.ok() || !count->Step().value_or(false)) return -1;
+  return count->ColumnInt(0);
 }
 
 std::optional<std::vector<float>> ScoreCache::FindEmbedding(
-    absl::string_view embedder, absl::string_view text) const {
-  absl::ReaderMutexLock lock(&mirror_mutex_);
-  auto it = embeddings_.find(EmbeddingKey(embedder, text));
-  if (it == embeddings_.end()) return std::nullopt;
-  return it->second;
+    absl::string_view embedder, absl::string_view text) {
+  const std::string key = EmbeddingKey(embedder, text);
+  {
+    absl::MutexLock lock(&memory_mutex_);
+    if (const std::vector<float>* vector = embeddings_.Find(key)) {
+      return *vector;
+    }
+  }
+  absl::MutexLock lock(&reader_mutex_);
+  absl::StatusOr<SqliteStatement> select = reader_->Prepare(
+      "SELECT dimension, vector FROM embeddings WHERE embedder = ?1 AND text = "
+      "?2");
+  if (!select.ok()) return std::nullopt;
+  select->Bind(1, embedder).Bind(2, text);
+  if (!select->Step().value_or(false)) return std::nullopt;
+  const int64_t dimension = select->ColumnInt(0);
+  const std::string blob = select->ColumnBlob(1);
+  if (dimension <= 0 || static_cast<int64_t>(blob.size()) != dimension * 4) {
+    Log(LogLevel::kWarning, "corrupt_embedding_row",
+        {{"embedder", std::string(embedder)}});
+    return std::nullopt;
+  }
+  std::vector<float> vector(dimension);
+  std::memcpy(vector.data(), blob.data(), blob.size());
+  absl::MutexLock memory_lock(&memory_mutex_);
+  embeddings_.Put(key, vector);
+  return vector;
 }
 
 absl::Status ScoreCache::PutEmbedding(absl::string_view embedder,
                                       absl::string_view text,
                                       const std::vector<float>& vector) {
   {
-    absl::MutexLock lock(&database_mutex_);
-    absl::StatusOr<SqliteStatement> insert = database_->Prepare(
+    absl::MutexLock lock(&writer_mutex_);
+    absl::StatusOr<SqliteStatement> insert = writer_->Prepare(
         "INSERT OR REPLACE INTO embeddings (embedder, text, dimension, vector)"
         " VALUES (?1, ?2, ?3, ?4)");
     if (!insert.ok()) return insert.status();
@@ -224,19 +275,22 @@ absl::Status ScoreCache::PutEmbedding(absl::string_view embedder,
                                  vector.size() * sizeof(float)));
     if (absl::Status status = insert->Run(); !status.ok()) return status;
   }
-  absl::MutexLock lock(&mirror_mutex_);
-  embeddings_[EmbeddingKey(embedder, text)] = vector;
+  absl::MutexLock lock(&memory_mutex_);
+  embeddings_.Put(EmbeddingKey(embedder, text), vector);
   return absl::OkStatus();
 }
 
-int64_t ScoreCache::embedding_count() const {
-  absl::ReaderMutexLock lock(&mirror_mutex_);
-  return static_cast<int64_t>(embeddings_.size());
+int64_t ScoreCache::embedding_count() {
+  absl::MutexLock lock(&reader_mutex_);
+  absl::StatusOr<SqliteStatement> count =
+      reader_->Prepare("SELECT count(*) FROM embeddings");
+  if (!count.ok() || !count->Step().value_or(false)) return -1;
+  return count->ColumnInt(0);
 }
 
 absl::Status ScoreCache::CheckHealth() {
-  absl::MutexLock lock(&database_mutex_);
-  return database_->CheckHealth();
+  absl::MutexLock lock(&writer_mutex_);
+  return writer_->CheckHealth();
 }
 
 }  // namespace taaco

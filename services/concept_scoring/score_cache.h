@@ -1,6 +1,7 @@
 #ifndef TAACO_SERVICES_CONCEPT_SCORING_SCORE_CACHE_H_
 #define TAACO_SERVICES_CONCEPT_SCORING_SCORE_CACHE_H_
 
+#include <atomic>
 #include <cstdint>
 #include <memory>
 #include <optional>
@@ -8,12 +9,12 @@
 #include <vector>
 
 #include "absl/base/thread_annotations.h"
-#include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/synchronization/mutex.h"
 #include "common/core/task_types.h"
 #include "common/storage/sqlite_database.h"
+#include "common/util/lru_map.h"
 
 namespace taaco {
 
@@ -26,15 +27,24 @@ struct CachedRating {
   int rating = 1;            // the raw 1-10 answer
 };
 
-// The persistent score and embedding cache: SQLite (WAL) as the durable
-// store, with an in-memory mirror of all score rows so that hits cost a hash
-// lookup rather than a query (every Predict asks for ~50 pairs). Keys are
-// normalized texts (NormalizeText) plus the scorer, so entries of different
-// models never mix. Thread-safe.
+struct ScoreCacheOptions {
+  // Ratings (and known absences) kept in memory, most recently used; the
+  // rest are read from SQLite when asked for. Every Predict asks for ~50
+  // pairs, mostly the same ones, so a hit costs a hash lookup.
+  size_t memory_ratings = 500000;
+  size_t memory_embeddings = 100000;
+};
+
+// The persistent score and embedding cache: SQLite (WAL) is the store and
+// the source of truth; bounded LRU maps in front of it answer the pairs in
+// use without a query, whatever callers ask for. Keys are normalized texts
+// (NormalizeText) plus the scorer, so entries of different models never
+// mix. Writes go through one connection, lookups of what memory lacks
+// through another (WAL lets them run side by side). Thread-safe.
 class ScoreCache {
  public:
   static absl::StatusOr<std::unique_ptr<ScoreCache>> Open(
-      const std::string& path);
+      const std::string& path, ScoreCacheOptions options = {});
 
   // A hit: the rating and the index into the `scorers` argument of the
   // scorer that produced it.
@@ -43,10 +53,10 @@ class ScoreCache {
     int scorer_index = 0;
   };
   // The rating of the first scorer in `scorers` that has the pair. Texts must
-  // already be normalized.
+  // already be normalized. A storage error counts as a miss (and is logged).
   std::optional<Hit> Find(ComponentType type, absl::string_view component,
                           absl::string_view concept_text,
-                          const std::vector<std::string>& scorers) const;
+                          const std::vector<std::string>& scorers);
 
   // Stores (or replaces) one rating durably, then in memory.
   absl::Status Put(const CachedRating& rating);
@@ -59,41 +69,60 @@ class ScoreCache {
   // same rating count as unchanged, so importing twice writes nothing.
   absl::StatusOr<ImportCounts> Import(const std::vector<CachedRating>& ratings);
 
-  // Every cached rating of `scorers` (for the estimator).
-  std::vector<CachedRating> Snapshot(
-      const std::vector<std::string>& scorers) const;
+  // At most `limit` cached ratings of `scorers`, those of earlier scorers
+  // first, then the newest (for the estimator).
+  absl::StatusOr<std::vector<CachedRating>> Snapshot(
+      const std::vector<std::string>& scorers, int64_t limit);
 
-  int64_t size() const;
+  // Rows in the store (a query: for stats and logs).
+  int64_t size();
+  // Ratings written since the cache was opened (for rebuilding what
+  // depends on them now and then).
+  int64_t writes() const { return writes_.load(std::memory_order_relaxed); }
 
   // Embeddings by (normalized text, embedder).
   std::optional<std::vector<float>> FindEmbedding(absl::string_view embedder,
-                                                  absl::string_view text) const;
+                                                  absl::string_view text);
   absl::Status PutEmbedding(absl::string_view embedder, absl::string_view text,
                             const std::vector<float>& vector);
-  int64_t embedding_count() const;
+  int64_t embedding_count();
 
   // Fails when the file has become unusable (the health service reports it).
   absl::Status CheckHealth();
 
  private:
-  explicit ScoreCache(std::unique_ptr<SqliteDatabase> database)
-      : database_(std::move(database)) {}
+  ScoreCache(std::unique_ptr<SqliteDatabase> writer,
+             std::unique_ptr<SqliteDatabase> reader, ScoreCacheOptions options)
+      : writer_(std::move(writer)),
+        reader_(std::move(reader)),
+        ratings_(options.memory_ratings),
+        embeddings_(options.memory_embeddings) {}
   static std::string Key(absl::string_view scorer, ComponentType type,
                          absl::string_view component,
                          absl::string_view concept_text);
-  absl::Status LoadMirror();
+  // The pair's rating by `scorer` as stored (0 if none).
+  absl::StatusOr<int> StoredRating(absl::string_view scorer, ComponentType type,
+                                   absl::string_view component,
+                                   absl::string_view concept_text);
   // Upserts the rows with one prepared statement.
   absl::Status WriteRows(const std::vector<const CachedRating*>& ratings)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(writer_mutex_);
+  void Remember(const CachedRating& rating);
 
-  mutable absl::Mutex database_mutex_;
-  std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(database_mutex_);
+  absl::Mutex writer_mutex_;
+  std::unique_ptr<SqliteDatabase> writer_ ABSL_GUARDED_BY(writer_mutex_);
+  absl::Mutex reader_mutex_;
+  std::unique_ptr<SqliteDatabase> reader_ ABSL_GUARDED_BY(reader_mutex_);
 
-  mutable absl::Mutex mirror_mutex_;
-  absl::flat_hash_map<std::string, CachedRating> mirror_
-      ABSL_GUARDED_BY(mirror_mutex_);
-  absl::flat_hash_map<std::string, std::vector<float>> embeddings_
-      ABSL_GUARDED_BY(mirror_mutex_);
+  absl::Mutex memory_mutex_;
+  // Rating by Key; 0 records that the store has none for that scorer.
+  LruMap<std::string, int> ratings_ ABSL_GUARDED_BY(memory_mutex_);
+  LruMap<std::string, std::vector<float>> embeddings_
+      ABSL_GUARDED_BY(memory_mutex_);
+  // Bumped by every write, so that a lookup that read the store before a
+  // write finished does not remember an absence the write just ended.
+  uint64_t write_epoch_ ABSL_GUARDED_BY(memory_mutex_) = 0;
+  std::atomic<int64_t> writes_{0};
 };
 
 }  // namespace taaco

@@ -7,7 +7,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "common/api/grpc_status.h"
+#include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
+#include "common/api/request_validation.h"
 #include "common/core/dataset_loader.h"
 #include "common/util/fnv_hash.h"
 #include "common/util/structured_log.h"
@@ -62,8 +64,9 @@ grpc::Status FeedbackIngestService::ListFeedback(
     return ToGrpcStatus(s);
   }
   int page_size = request->page_size() == 0 ? 100 : request->page_size();
-  if (page_size < 1 || page_size > 1000) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, "page_size: must be 0-1000"};
+  if (page_size < 1 || page_size > limits::kFeedbackPageSize) {
+    return {grpc::StatusCode::INVALID_ARGUMENT,
+            absl::StrCat("page_size: must be 0-", limits::kFeedbackPageSize)};
   }
   int64_t after = 0;
   if (!request->page_token().empty() &&
@@ -74,8 +77,19 @@ grpc::Status FeedbackIngestService::ListFeedback(
   absl::StatusOr<std::vector<v1::Feedback>> page =
       store_->List(request->user_id(), after, page_size + 1);
   if (!page.ok()) return ToGrpcStatus(page.status());
-  const bool more = static_cast<int>(page->size()) > page_size;
+  bool more = static_cast<int>(page->size()) > page_size;
   if (more) page->resize(page_size);
+  // A page never outgrows what callers' channels accept: it ends early,
+  // with a token, once its records reach limits::kFeedbackPageBytes.
+  size_t bytes = 0;
+  for (size_t i = 0; i < page->size(); ++i) {
+    bytes += (*page)[i].ByteSizeLong();
+    if (i > 0 && bytes > limits::kFeedbackPageBytes) {
+      page->resize(i);
+      more = true;
+      break;
+    }
+  }
   for (v1::Feedback& record : *page)
     *response->add_feedback() = std::move(record);
   if (more) {
@@ -158,10 +172,8 @@ grpc::Status FeedbackIngestService::AddConcept(
             "definition.component_type: unknown component type"};
   }
   const std::string& text = request->definition().concept_text();
-  if (text.size() > kMaxTextBytes || absl::StripAsciiWhitespace(text).empty()) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrCat("definition.concept_text: must be 1-", kMaxTextBytes,
-                         " bytes")};
+  if (absl::Status s = ValidateText(text, "definition.concept_text"); !s.ok()) {
+    return ToGrpcStatus(s);
   }
   FeedbackStore::WriteJob job;
   job.user_id = request->user_id();
@@ -208,6 +220,12 @@ grpc::Status FeedbackIngestService::ImportPersona(
   if (tasks->empty()) {
     return {grpc::StatusCode::INVALID_ARGUMENT, "preferences_jsonl: no tasks"};
   }
+  if (tasks->size() > static_cast<size_t>(limits::kImportPersonaTasks)) {
+    return {
+        grpc::StatusCode::INVALID_ARGUMENT,
+        absl::StrCat("preferences_jsonl: at most ", limits::kImportPersonaTasks,
+                     " tasks, got ", tasks->size())};
+  }
   std::optional<Vocabulary> replacement;
   if (!request->all_concepts_json().empty()) {
     absl::StatusOr<Vocabulary> parsed =
@@ -215,6 +233,10 @@ grpc::Status FeedbackIngestService::ImportPersona(
     if (!parsed.ok()) {
       return {grpc::StatusCode::INVALID_ARGUMENT,
               absl::StrCat("all_concepts_json: ", parsed.status().message())};
+    }
+    if (absl::Status s = ValidateVocabulary(*parsed, "all_concepts_json");
+        !s.ok()) {
+      return ToGrpcStatus(s);
     }
     replacement = *std::move(parsed);
   }

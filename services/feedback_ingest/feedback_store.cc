@@ -7,6 +7,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
+#include "common/api/request_validation.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
@@ -106,6 +107,16 @@ void FeedbackStore::WriterLoop() {
           break;
         }
         absl::Status job_status = ApplyJob(*queued);
+        if (!database_->InTransaction()) {
+          // SQLite rolled the whole transaction back by itself (a full
+          // disk, an I/O error): every job of the batch is lost, and
+          // nothing more may run outside it.
+          status = job_status.ok() ? absl::UnavailableError(
+                                         "storage: the transaction was "
+                                         "rolled back")
+                                   : job_status;
+          break;
+        }
         if (job_status.ok()) {
           (void)database_->Execute("RELEASE job");
         } else {
@@ -118,7 +129,8 @@ void FeedbackStore::WriterLoop() {
     if (!status.ok()) {
       database_->Rollback();
       for (QueuedJob* queued : batch) {
-        vocabularies_.erase(queued->job.user_id);  // reloads what was committed
+        vocabularies_.Erase(queued->job.user_id);  // reloads what was committed
+        // Nothing of the batch is stored: every caller may retry.
         queued->result = absl::UnavailableError(
             absl::StrCat("feedback not stored: ", status.message()));
       }
@@ -129,26 +141,20 @@ void FeedbackStore::WriterLoop() {
 
 absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
     const std::string& user_id) {
-  if (auto it = vocabularies_.find(user_id); it != vocabularies_.end()) {
-    return it->second;
-  }
+  if (const Vocabulary* cached = vocabularies_.Find(user_id)) return *cached;
   absl::StatusOr<SqliteStatement> select =
       database_->Prepare("SELECT vocabulary FROM users WHERE user_id = ?1");
   if (!select.ok()) return select.status();
   select->Bind(1, user_id);
   absl::StatusOr<bool> row = select->Step();
   if (!row.ok()) return row.status();
-  Vocabulary vocabulary = factory_vocabulary_;
-  if (*row) {
-    v1::Vocabulary proto;
-    if (!proto.ParseFromString(select->ColumnBlob(0))) {
-      return absl::DataLossError(
-          absl::StrCat("vocabulary of ", user_id, " is corrupt"));
-    }
-    vocabulary = VocabularyFromProto(proto);
+  if (!*row) return factory_vocabulary_;
+  v1::Vocabulary proto;
+  if (!proto.ParseFromString(select->ColumnBlob(0))) {
+    return absl::DataLossError(
+        absl::StrCat("vocabulary of ", user_id, " is corrupt"));
   }
-  vocabularies_[user_id] = vocabulary;
-  return vocabulary;
+  return vocabularies_.Put(user_id, VocabularyFromProto(proto));
 }
 
 absl::Status FeedbackStore::StoreVocabulary(const std::string& user_id,
@@ -160,7 +166,7 @@ absl::Status FeedbackStore::StoreVocabulary(const std::string& user_id,
   upsert->Bind(1, user_id)
       .BindBlob(2, VocabularyToProto(vocabulary).SerializeAsString());
   if (absl::Status s = upsert->Run(); !s.ok()) return s;
-  vocabularies_[user_id] = vocabulary;
+  vocabularies_.Put(user_id, vocabulary);
   return absl::OkStatus();
 }
 
@@ -186,9 +192,10 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
   WriteResult result;
   absl::StatusOr<Vocabulary> vocabulary = LoadVocabulary(job.user_id);
   if (!vocabulary.ok()) return vocabulary.status();
-  const Vocabulary before = *vocabulary;
   auto fail = [&](absl::Status status) {
-    vocabularies_[job.user_id] = before;  // the savepoint rolls back the rows
+    // The savepoint rolls back the rows; the cache must not keep what it
+    // wrote.
+    vocabularies_.Erase(job.user_id);
     return status;
   };
   Vocabulary current = job.replace_vocabulary.value_or(*vocabulary);
@@ -269,6 +276,14 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     result.submissions.push_back(stored);
   }
   if (changed) {
+    // Checked here, against what is committed, so that concurrent
+    // additions cannot together pass the limits each passed alone.
+    if (absl::Status s = ValidateVocabulary(current, "vocabulary"); !s.ok()) {
+      return fail(InvalidField(
+          job.add_concepts.empty() ? "new_concepts" : "definition",
+          absl::StrCat("the user's vocabulary would exceed its limits (",
+                       s.message(), ")")));
+    }
     if (absl::Status s = StoreVocabulary(job.user_id, current); !s.ok())
       return fail(s);
     absl::StatusOr<int64_t> generation = BumpRetrain(job.user_id);
@@ -398,7 +413,7 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
     database_->Rollback();
     return status;
   }
-  vocabularies_.erase(user_id);
+  vocabularies_.Erase(user_id);
   return deleted;
 }
 

@@ -16,6 +16,7 @@
 #include "absl/synchronization/notification.h"
 #include "common/core/task_types.h"
 #include "common/storage/sqlite_database.h"
+#include "common/util/lru_map.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 
 namespace taaco {
@@ -107,9 +108,12 @@ class FeedbackStore {
   absl::Mutex database_mutex_;
   std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(database_mutex_);
   const Vocabulary factory_vocabulary_;
-  // Vocabularies as committed, so validation needs no query.
-  absl::flat_hash_map<std::string, Vocabulary> vocabularies_
-      ABSL_GUARDED_BY(database_mutex_);
+  // Recently used users' vocabularies as committed, so that validation
+  // needs no query. Users without a vocabulary of their own (the factory
+  // one) are not cached: callers naming random user ids cannot grow it.
+  static constexpr size_t kCachedVocabularies = 4096;
+  LruMap<std::string, Vocabulary> vocabularies_
+      ABSL_GUARDED_BY(database_mutex_){kCachedVocabularies};
 
   absl::Mutex queue_mutex_;
   std::deque<QueuedJob*> queue_ ABSL_GUARDED_BY(queue_mutex_);

@@ -1,27 +1,27 @@
 #include "services/feedback_ingest/feedback_validation.h"
 
+#include <algorithm>
+#include <vector>
+
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
+#include "common/api/request_validation.h"
 #include "common/util/text_normalization.h"
 
 namespace taaco {
 namespace {
 
 absl::Status Invalid(absl::string_view field, absl::string_view problem) {
-  return absl::InvalidArgumentError(absl::StrCat(field, ": ", problem));
+  return InvalidField(field, problem);
 }
 
 // Trims `text` into `out`; fails if empty or too long.
 absl::Status CheckText(const std::string& text, absl::string_view field,
                        std::string* out) {
-  if (text.size() > kMaxTextBytes) {
-    return Invalid(field, absl::StrCat("at most ", kMaxTextBytes,
-                                       " bytes, got ", text.size()));
-  }
-  const absl::string_view trimmed = absl::StripAsciiWhitespace(text);
-  if (trimmed.empty()) return Invalid(field, "must not be empty");
-  *out = std::string(trimmed);
+  if (absl::Status s = ValidateText(text, field); !s.ok()) return s;
+  *out = std::string(absl::StripAsciiWhitespace(text));
   return absl::OkStatus();
 }
 
@@ -61,6 +61,11 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
     return s;
   }
   // New concepts first: explanations may use them.
+  if (request.new_concepts_size() > limits::kNewConceptsPerRequest) {
+    return Invalid("new_concepts",
+                   absl::StrCat("at most ", limits::kNewConceptsPerRequest,
+                                ", got ", request.new_concepts_size()));
+  }
   for (int i = 0; i < request.new_concepts_size(); ++i) {
     const v1::ConceptDefinition& definition = request.new_concepts(i);
     const std::string field = absl::StrCat("new_concepts[", i, "]");
@@ -75,56 +80,34 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
     }
   }
   const Vocabulary extended = WithNewConcepts(vocabulary, request);
+  if (absl::Status s = ValidateVocabulary(extended, "new_concepts"); !s.ok()) {
+    return Invalid("new_concepts",
+                   absl::StrCat("the user's vocabulary would exceed its "
+                                "limits (",
+                                s.message(), ")"));
+  }
 
   const v1::Task& task = request.task();
+  if (absl::Status s = ValidateTask(task, ""); !s.ok()) return s;
   v1::Task* out_task = canonical->mutable_task();
-  if (absl::Status s =
-          CheckText(task.action(), "task.action", out_task->mutable_action());
-      !s.ok()) {
-    return s;
-  }
-  if (absl::Status s = CheckText(task.activity(), "task.activity",
-                                 out_task->mutable_activity());
-      !s.ok()) {
-    return s;
-  }
-  if (task.objects_size() == 0)
-    return Invalid("task.objects", "at least one object");
-  if (task.locations_size() == 0) {
-    return Invalid("task.locations", "at least one location");
-  }
-  if (task.objects_size() > kMaxComponentsPerType) {
-    return Invalid("task.objects",
-                   absl::StrCat("at most ", kMaxComponentsPerType));
-  }
-  if (task.locations_size() > kMaxComponentsPerType) {
-    return Invalid("task.locations",
-                   absl::StrCat("at most ", kMaxComponentsPerType));
-  }
-  for (int i = 0; i < task.objects_size(); ++i) {
-    if (absl::Status s =
-            CheckText(task.objects(i), absl::StrCat("task.objects[", i, "]"),
-                      out_task->mutable_objects(i));
-        !s.ok()) {
-      return s;
-    }
-  }
-  for (int i = 0; i < task.locations_size(); ++i) {
-    if (absl::Status s = CheckText(task.locations(i),
-                                   absl::StrCat("task.locations[", i, "]"),
-                                   out_task->mutable_locations(i));
-        !s.ok()) {
-      return s;
-    }
+  auto trim = [](std::string* text) {
+    *text = std::string(absl::StripAsciiWhitespace(*text));
+  };
+  trim(out_task->mutable_action());
+  trim(out_task->mutable_activity());
+  for (std::string& object : *out_task->mutable_objects()) trim(&object);
+  for (std::string& location : *out_task->mutable_locations()) {
+    trim(&location);
   }
   const Task core_task = TaskFromProto(*out_task);
 
   if (request.preferences_size() == 0) {
     return Invalid("preferences", "at least one preference level");
   }
-  if (request.preferences_size() > kMaxPreferenceLevels) {
+  if (request.preferences_size() > limits::kPreferenceLevels) {
     return Invalid("preferences",
-                   absl::StrCat("at most ", kMaxPreferenceLevels));
+                   absl::StrCat("at most ", limits::kPreferenceLevels, ", got ",
+                                request.preferences_size()));
   }
   for (int level = 0; level < request.preferences_size(); ++level) {
     const v1::Preference& preference = request.preferences(level);
@@ -134,9 +117,19 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
       return Invalid(field + ".adaptation",
                      "must be DO_NOW, DO_LATER, REMIND or NO_ACTION");
     }
+    if (preference.conditions_size() > limits::kConditionsPerLevel) {
+      return Invalid(field + ".conditions",
+                     absl::StrCat("at most ", limits::kConditionsPerLevel,
+                                  ", got ", preference.conditions_size()));
+    }
+    std::vector<int> seen_conditions;
     for (int c = 0; c < preference.conditions_size(); ++c) {
       const std::string condition(
           absl::StripAsciiWhitespace(preference.conditions(c)));
+      if (condition.size() > limits::kTextBytes) {
+        return Invalid(absl::StrCat(field, ".conditions[", c, "]"),
+                       absl::StrCat("at most ", limits::kTextBytes, " bytes"));
+      }
       const int found = extended.StateIndex(condition);
       if (found < 0) {
         return Invalid(
@@ -144,6 +137,12 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
             absl::StrCat("\"", condition, "\" is not one of the user's ",
                          extended.state_variables.size(), " state variables"));
       }
+      if (std::find(seen_conditions.begin(), seen_conditions.end(), found) !=
+          seen_conditions.end()) {
+        return Invalid(absl::StrCat(field, ".conditions[", c, "]"),
+                       absl::StrCat("\"", condition, "\" is listed twice"));
+      }
+      seen_conditions.push_back(found);
       out->set_conditions(c, extended.state_variables[found]);
     }
     for (int list = 0; list < 2; ++list) {
@@ -151,11 +150,12 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
                                     : preference.opposing_explanations();
       auto* out_pairs = list == 0 ? out->mutable_explanations()
                                   : out->mutable_opposing_explanations();
-      const char* name =
+      const absl::string_view name =
           list == 0 ? ".explanations[" : ".opposing_explanations[";
-      if (pairs.size() > kMaxNamedPairs) {
-        return Invalid(absl::StrCat(field, name, "]"),
-                       absl::StrCat("at most ", kMaxNamedPairs));
+      if (pairs.size() > limits::kExplanationsPerLevel) {
+        return Invalid(absl::StrCat(field, name.substr(0, name.size() - 1)),
+                       absl::StrCat("at most ", limits::kExplanationsPerLevel,
+                                    ", got ", pairs.size()));
       }
       for (int e = 0; e < pairs.size(); ++e) {
         const std::string pair_field = absl::StrCat(field, name, e, "]");
@@ -189,6 +189,12 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
         (*out_pairs)[e].set_concept_text(concept_text);
       }
     }
+  }
+  if (const size_t bytes = canonical->ByteSizeLong();
+      bytes > limits::kFeedbackBytes) {
+    return Invalid("preferences",
+                   absl::StrCat("the feedback takes ", bytes,
+                                " bytes, at most ", limits::kFeedbackBytes));
   }
   return absl::OkStatus();
 }

@@ -8,17 +8,14 @@
 
 namespace taaco {
 
-inline constexpr size_t kMaxTextBytes = 1024;
-inline constexpr int kMaxPreferenceLevels = 16;
-inline constexpr int kMaxComponentsPerType = 32;
-inline constexpr int kMaxNamedPairs = 64;
-
-// Checks a submission against the user's current vocabulary: a known
-// adaptation at every level; non-empty action and activity; at least one
-// object and one location; conditions that are the user's state variables;
-// explanations whose component is one of the task's components of that type
-// and whose concept is in the vocabulary or added by this request. Errors are
-// INVALID_ARGUMENT and start with the offending field ("preferences[1].
+// Checks a submission against the user's current vocabulary and the limits
+// (common/api/limits.h): a known adaptation at every level; a valid task
+// (common/api/request_validation.h); distinct conditions that are the
+// user's state variables; explanations whose component is one of the
+// task's components of that type and whose concept is in the vocabulary or
+// added by this request; a vocabulary within its limits once the request's
+// new concepts are added; at most limits::kFeedbackBytes in all. Errors
+// are INVALID_ARGUMENT and start with the offending field ("preferences[1].
 // explanations[0].concept_text: ..."). On success `canonical` holds the
 // request with texts trimmed and explanation texts spelled as in the task
 // and the vocabulary, so that training matches them exactly.

@@ -1,12 +1,14 @@
 #include "services/personalization/personalization_service.h"
 
 #include <chrono>
+#include <cmath>
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "common/api/grpc_status.h"
+#include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/core/concept_score_table.h"
@@ -24,55 +26,6 @@ grpc::Status Invalid(const std::string& message) {
 
 grpc::Status CheckUserId(const std::string& user_id) {
   return ToGrpcStatus(ValidateId(user_id, "user_id"));
-}
-
-grpc::Status CheckNumExplanations(int num_explanations) {
-  if (num_explanations < 0 ||
-      num_explanations > PersonalizationService::kMaxExplanations) {
-    return Invalid(absl::StrCat("num_explanations: must be 0-",
-                                PersonalizationService::kMaxExplanations));
-  }
-  return grpc::Status::OK;
-}
-
-grpc::Status CheckTask(const v1::Task& task, const std::string& prefix) {
-  auto blank = [](const std::string& text) {
-    return NormalizeText(text).empty();
-  };
-  if (blank(task.action()))
-    return Invalid(prefix + "task.action: must not be empty");
-  if (blank(task.activity()))
-    return Invalid(prefix + "task.activity: must not be empty");
-  if (task.objects_size() == 0)
-    return Invalid(prefix + "task.objects: at least one object");
-  if (task.locations_size() == 0) {
-    return Invalid(prefix + "task.locations: at least one location");
-  }
-  for (int i = 0; i < task.objects_size(); ++i) {
-    if (blank(task.objects(i))) {
-      return Invalid(
-          absl::StrCat(prefix, "task.objects[", i, "]: must not be empty"));
-    }
-  }
-  for (int i = 0; i < task.locations_size(); ++i) {
-    if (blank(task.locations(i))) {
-      return Invalid(
-          absl::StrCat(prefix, "task.locations[", i, "]: must not be empty"));
-    }
-  }
-  auto too_long = [](const std::string& text) { return text.size() > 1024; };
-  if (too_long(task.action()) || too_long(task.activity())) {
-    return Invalid(prefix + "task: texts are at most 1024 bytes");
-  }
-  for (const std::string& text : task.objects()) {
-    if (too_long(text))
-      return Invalid(prefix + "task.objects: at most 1024 bytes each");
-  }
-  for (const std::string& text : task.locations()) {
-    if (too_long(text))
-      return Invalid(prefix + "task.locations: at most 1024 bytes each");
-  }
-  return grpc::Status::OK;
 }
 
 std::chrono::system_clock::time_point DeadlineIn(absl::Duration duration) {
@@ -299,6 +252,19 @@ grpc::Status PersonalizationService::Answer(const PendingPredict& predict,
       predict.task, predict.state, predict.scores.scores.in_order,
       predict.num_explanations);
   if (!prediction.ok()) return ToGrpcStatus(prediction.status());
+  // A robot must never act on a NaN read as DO_NOW.
+  bool finite = true;
+  for (double p : prediction->probabilities)
+    finite = finite && std::isfinite(p);
+  for (const ExplanationItem& item : prediction->explanations) {
+    finite = finite && std::isfinite(item.probability);
+  }
+  if (!finite) {
+    Log(LogLevel::kError, "non_finite_prediction",
+        {{"model_version", std::to_string(serving.meta.version)}});
+    return {grpc::StatusCode::INTERNAL,
+            "the model produced no valid probabilities for this task"};
+  }
 
   response->set_adaptation(AdaptationToProto(prediction->adaptation));
   for (int c = 0; c < kNumAdaptations; ++c) {
@@ -357,40 +323,75 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
 grpc::Status PersonalizationService::StartPredict(
     const v1::PredictRequest& request, PendingPredict& predict) {
   if (grpc::Status s = CheckUserId(request.user_id()); !s.ok()) return s;
-  if (grpc::Status s = CheckTask(request.task(), ""); !s.ok()) return s;
-  if (grpc::Status s = CheckNumExplanations(request.num_explanations());
+  if (absl::Status s = ValidateTask(request.task(), ""); !s.ok()) {
+    return ToGrpcStatus(s);
+  }
+  if (absl::Status s = ValidateWorldState(request.state(), ""); !s.ok()) {
+    return ToGrpcStatus(s);
+  }
+  if (absl::Status s = ValidateNumExplanations(request.num_explanations(),
+                                               "num_explanations");
       !s.ok()) {
-    return s;
+    return ToGrpcStatus(s);
   }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request.user_id());
   if (!serving.ok()) return ToGrpcStatus(serving.status());
+  if (const int64_t tokens =
+          PredictionTokens(request.task(), (*serving)->model->vocabulary());
+      tokens > limits::kTokensPerPredict) {
+    return Invalid(absl::StrCat(
+        "task: ", tokens, " tokens under this user's vocabulary, at most ",
+        limits::kTokensPerPredict, " (fewer objects or locations)"));
+  }
   return PreparePredict(*std::move(serving), request.task(), request.state(),
                         request.num_explanations(), "", predict);
 }
 
 grpc::Status PersonalizationService::PredictBatch(
-    grpc::ServerContext* /*context*/, const v1::PredictBatchRequest* request,
+    grpc::ServerContext* context, const v1::PredictBatchRequest* request,
     v1::PredictBatchResponse* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   if (request->items_size() == 0) return Invalid("items: must not be empty");
-  if (request->items_size() > kMaxBatchItems) {
-    return Invalid(absl::StrCat("items: at most ", kMaxBatchItems));
+  if (request->items_size() > limits::kBatchItems) {
+    return Invalid(absl::StrCat("items: at most ", limits::kBatchItems,
+                                ", got ", request->items_size()));
   }
-  if (grpc::Status s = CheckNumExplanations(request->num_explanations());
+  if (absl::Status s = ValidateNumExplanations(request->num_explanations(),
+                                               "num_explanations");
       !s.ok()) {
-    return s;
+    return ToGrpcStatus(s);
   }
   for (int i = 0; i < request->items_size(); ++i) {
-    if (grpc::Status s = CheckTask(request->items(i).task(),
-                                   absl::StrCat("items[", i, "]."));
+    const std::string prefix = absl::StrCat("items[", i, "].");
+    if (absl::Status s = ValidateTask(request->items(i).task(), prefix);
         !s.ok()) {
-      return s;
+      return ToGrpcStatus(s);
+    }
+    if (absl::Status s = ValidateWorldState(request->items(i).state(), prefix);
+        !s.ok()) {
+      return ToGrpcStatus(s);
     }
   }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       ModelFor(request->user_id());
   if (!serving.ok()) return ToGrpcStatus(serving.status());
+  int64_t tokens = 0;
+  for (int i = 0; i < request->items_size(); ++i) {
+    const int64_t item_tokens = PredictionTokens(
+        request->items(i).task(), (*serving)->model->vocabulary());
+    if (item_tokens > limits::kTokensPerPredict) {
+      return Invalid(absl::StrCat(
+          "items[", i, "].task: ", item_tokens,
+          " tokens under this user's vocabulary, at most ",
+          limits::kTokensPerPredict, " (fewer objects or locations)"));
+    }
+    tokens += item_tokens;
+  }
+  if (tokens > limits::kTokensPerBatch) {
+    return Invalid(absl::StrCat("items: ", tokens, " tokens in all, at most ",
+                                limits::kTokensPerBatch, " (split the batch)"));
+  }
   // Every item first, so that what their scores miss is fetched in one call.
   std::vector<PendingPredict> items(request->items_size());
   std::vector<ScoreFetcher::TaskScores*> partials;
@@ -405,12 +406,20 @@ grpc::Status PersonalizationService::PredictBatch(
     }
     partials.push_back(&items[i].scores);
   }
+  // A caller that gave up is owed no LLM calls and no more arithmetic.
+  if (context->IsCancelled()) {
+    return {grpc::StatusCode::CANCELLED, "the caller cancelled"};
+  }
   if (grpc::Status s = ToGrpcStatus(
           predict_scores_.FetchRest(partials, options_.predict_cache_only));
       !s.ok()) {
     return s;
   }
   for (const PendingPredict& item : items) {
+    if (context->IsCancelled()) {
+      response->Clear();
+      return {grpc::StatusCode::CANCELLED, "the caller cancelled"};
+    }
     if (grpc::Status s = Answer(item, response->add_responses()); !s.ok()) {
       response->Clear();
       return s;

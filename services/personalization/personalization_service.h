@@ -43,9 +43,6 @@ class PersonalizationService final
     : public v1::Personalization::WithCallbackMethod_Predict<
           v1::Personalization::Service> {
  public:
-  static constexpr int kMaxBatchItems = 256;
-  static constexpr int kMaxExplanations = 32;
-
   PersonalizationService(PersonalizationOptions options, ModelStore* store,
                          v1::ConceptScoring::StubInterface* scoring,
                          v1::FeedbackIngest::StubInterface* feedback);

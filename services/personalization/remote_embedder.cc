@@ -1,6 +1,7 @@
 #include "services/personalization/remote_embedder.h"
 
 #include <chrono>
+#include <cmath>
 
 #include "absl/strings/str_cat.h"
 
@@ -13,6 +14,10 @@ absl::StatusOr<std::unique_ptr<RemoteEmbedder>> RemoteEmbedder::Connect(
   if (!probe.ok()) return probe.status();
   embedder->name_ = probe->embedder();
   embedder->dimension_ = probe->dimension();
+  if (embedder->dimension_ <= 0 || embedder->dimension_ > 65536) {
+    return absl::InternalError(absl::StrCat("concept-scoring Embed: dimension ",
+                                            embedder->dimension_));
+  }
   return embedder;
 }
 
@@ -52,6 +57,18 @@ absl::StatusOr<std::vector<std::vector<float>>> RemoteEmbedder::Embed(
                        response->embedder()));
     }
     for (const v1::Embedding& embedding : response->embeddings()) {
+      // Every vector the model's width, every value finite: a NaN in a
+      // concept's text embedding would poison every prediction.
+      if (embedding.values_size() != dimension_) {
+        return absl::InternalError(
+            "concept-scoring Embed: a vector of the wrong width");
+      }
+      for (float value : embedding.values()) {
+        if (!std::isfinite(value)) {
+          return absl::InternalError(
+              "concept-scoring Embed: a non-finite value");
+        }
+      }
       out.emplace_back(embedding.values().begin(), embedding.values().end());
     }
   }

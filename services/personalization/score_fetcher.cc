@@ -243,7 +243,14 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
   std::string concept_text;  // each rated pair's, in one buffer
   for (int i = 0; i < response.results_size(); ++i) {
     const v1::ScoreResult& result = response.results(i);
-    if (!result.error().empty()) {
+    // A score outside [0, 1] (NaN included) is as good as none: it must
+    // never reach a model.
+    const bool valid = result.score() >= 0.0 && result.score() <= 1.0;
+    if (!result.error().empty() || !valid) {
+      if (cache_only) {
+        return absl::InternalError(absl::StrCat(
+            "concept-scoring gave no valid score for queries[", i, "]"));
+      }
       failed.push_back(pairs[i]);
       failed_slots.push_back(slots[i]);
       continue;
@@ -261,8 +268,6 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
   }
   RememberLocally(std::move(rated));
   if (!failed.empty()) {
-    if (cache_only)
-      return absl::InternalError("estimates failed for some pairs");
     // The LLM could not rate them: estimate, and say so.
     return FetchRemote(failed, failed_slots, /*cache_only=*/true, out,
                        estimated);

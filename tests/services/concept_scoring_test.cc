@@ -11,6 +11,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
+#include "common/api/limits.h"
 #include "common/server/service_host.h"
 #include "common/testing/fake_llm_server.h"
 #include "common/util/data_dir.h"
@@ -423,7 +424,7 @@ TEST(ConceptScoringTest, BadInputNamesTheFieldAndStoresNothing) {
                             std::string(10 << 20, 'x'), "is sharp"),
                    "queries[0].component"});
   v1::ScoreRequest too_many;
-  for (int i = 0; i <= ConceptScoringService::kMaxBatch; ++i) {
+  for (int i = 0; i <= limits::kScoreQueries; ++i) {
     *too_many.add_queries() =
         OneQuery(v1::COMPONENT_TYPE_OBJECT, "knife", "is sharp").queries(0);
   }
@@ -465,9 +466,13 @@ TEST(ConceptScoringTest, BadInputNamesTheFieldAndStoresNothing) {
 }
 
 TEST(ConceptScoringTest, OfflineMissesAreEstimatedFromSimilarComponents) {
-  RunningService running(TempDbPath("estimate"), ConceptScoringOptions());
+  // Ratings imported under a scorer of the operator's that is trusted for
+  // hits (the dataset's own name is reserved for --import_scores).
+  ConceptScoringOptions options;
+  options.trusted_scorers = {"curated ratings"};
+  RunningService running(TempDbPath("estimate"), options);
   v1::ImportScoresRequest import;
-  import.set_scorer("gpt-4 (dataset)");
+  import.set_scorer("curated ratings");
   auto add = [&](const std::string& component, const std::string& concept_text,
                  int rating) {
     v1::ScoreRecord* record = import.add_records();
@@ -520,7 +525,7 @@ TEST(ConceptScoringTest, EstimatorBeatsTheConceptMeanLeavingOneComponentOut) {
   ConceptScoringService service(ConceptScoringOptions(), std::move(*cache));
   ASSERT_TRUE(
       service.ImportDirectory(ResolveDataDir("") + "/concept_scores").ok());
-  estimator.Build(service.cache().Snapshot({"gpt-4 (dataset)"}));
+  estimator.Build(*service.cache().Snapshot({"gpt-4 (dataset)"}, 1 << 20));
   const ScoreEstimator::Evaluation evaluation =
       estimator.EvaluateLeaveOneComponentOut();
   EXPECT_GT(evaluation.pairs, 11000);
