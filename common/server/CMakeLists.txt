@@ -2,6 +2,7 @@
 # the core model library must never link it.
 add_library(taaco_server STATIC
   caller_identity.cc
+  client_channel.cc
   grpc_executor.cc
   service_host.cc
   termination_signal.cc)

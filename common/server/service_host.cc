@@ -77,6 +77,21 @@ void ServiceHost::SetServing(bool serving) {
   health->SetServingStatus(serving);
   for (auto& [unused_service, full_name] : services_) {
     health->SetServingStatus(full_name, serving);
+    health->SetServingStatus(full_name + ".storage",
+                             serving && storage_healthy_.load());
+  }
+}
+
+void ServiceHost::SetStorageHealthy(bool healthy) {
+  if (storage_healthy_.exchange(healthy) != healthy) {
+    Log(healthy ? LogLevel::kInfo : LogLevel::kError, "storage_health",
+        {{"service", name_}, {"healthy", healthy ? "true" : "false"}});
+  }
+  if (server_ == nullptr) return;
+  grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
+  if (health == nullptr) return;
+  for (auto& [unused_service, full_name] : services_) {
+    health->SetServingStatus(full_name + ".storage", healthy);
   }
 }
 

@@ -1,6 +1,7 @@
 #ifndef TAACO_COMMON_SERVER_SERVICE_HOST_H_
 #define TAACO_COMMON_SERVER_SERVICE_HOST_H_
 
+#include <atomic>
 #include <functional>
 #include <memory>
 #include <string>
@@ -38,6 +39,13 @@ class ServiceHost {
   // NOT_SERVING, e.g. while a dependency such as the cache is unusable.
   void SetServing(bool serving);
 
+  // Reports whether the service's stored data is sound, as the health
+  // entry "<full name>.storage" of each registered service (e.g.
+  // "taaco.v1.Personalization.storage"): NOT_SERVING once a corrupt record
+  // or model blob was found, while the service itself keeps answering
+  // everything else. Thread-safe; may be called before Start.
+  void SetStorageHealthy(bool healthy);
+
   // Blocks until SIGINT/SIGTERM, runs `on_signal` (e.g. to stop waiting on
   // a dependency, so that in-flight calls can finish), then shuts down
   // gracefully (in-flight calls get `grace_seconds` to finish).
@@ -52,6 +60,7 @@ class ServiceHost {
   std::vector<std::pair<grpc::Service*, std::string>> services_;
   std::unique_ptr<grpc::Server> server_;
   int port_ = 0;
+  std::atomic<bool> storage_healthy_{true};
 };
 
 }  // namespace taaco

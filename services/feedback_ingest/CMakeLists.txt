@@ -2,6 +2,7 @@ add_library(feedback_ingest_service STATIC
   feedback_ingest_service.cc
   feedback_store.cc
   feedback_validation.cc
+  personalization_trainer.cc
   retrain_scheduler.cc)
 target_include_directories(feedback_ingest_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(feedback_ingest_service PUBLIC

@@ -8,6 +8,7 @@
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
+#include "common/util/structured_log.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
@@ -65,6 +66,18 @@ FeedbackStore::~FeedbackStore() {
     stopping_ = true;
   }
   writer_.join();
+}
+
+absl::Status FeedbackStore::CorruptRecord(absl::string_view feedback_id,
+                                          int64_t sequence) {
+  Log(LogLevel::kError, "corrupt_feedback_record",
+      {{"feedback_id", std::string(feedback_id)},
+       {"sequence", std::to_string(sequence)}});
+  if (on_corrupt_record_) on_corrupt_record_();
+  return absl::DataLossError(
+      absl::StrCat("feedback record ", feedback_id, " (sequence ", sequence,
+                   ") is corrupt and cannot be read; delete it "
+                   "(DeleteFeedback) or restore the database from a backup"));
 }
 
 absl::StatusOr<FeedbackStore::WriteResult> FeedbackStore::Write(WriteJob job) {
@@ -305,8 +318,8 @@ absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
     const std::string& user_id, int64_t after, int limit) {
   absl::MutexLock lock(&database_mutex_);
   absl::StatusOr<SqliteStatement> select = database_->Prepare(
-      "SELECT record FROM feedback WHERE user_id = ?1 AND sequence > ?2"
-      " ORDER BY sequence LIMIT ?3");
+      "SELECT record, feedback_id, sequence FROM feedback WHERE user_id = ?1"
+      " AND sequence > ?2 ORDER BY sequence LIMIT ?3");
   if (!select.ok()) return select.status();
   select->Bind(1, user_id).Bind(2, after).Bind(3, static_cast<int64_t>(limit));
   std::vector<v1::Feedback> out;
@@ -316,7 +329,7 @@ absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
     if (!*row) break;
     v1::Feedback record;
     if (!record.ParseFromString(select->ColumnBlob(0))) {
-      return absl::DataLossError("corrupt feedback record");
+      return CorruptRecord(select->ColumnText(1), select->ColumnInt(2));
     }
     out.push_back(std::move(record));
   }
@@ -327,7 +340,8 @@ absl::StatusOr<v1::Feedback> FeedbackStore::Get(
     const std::string& user_id, const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
   absl::StatusOr<SqliteStatement> select = database_->Prepare(
-      "SELECT record FROM feedback WHERE user_id = ?1 AND feedback_id = ?2");
+      "SELECT record, sequence FROM feedback WHERE user_id = ?1 AND"
+      " feedback_id = ?2");
   if (!select.ok()) return select.status();
   select->Bind(1, user_id).Bind(2, feedback_id);
   absl::StatusOr<bool> row = select->Step();
@@ -338,7 +352,7 @@ absl::StatusOr<v1::Feedback> FeedbackStore::Get(
   }
   v1::Feedback record;
   if (!record.ParseFromString(select->ColumnBlob(0))) {
-    return absl::DataLossError("corrupt feedback record");
+    return CorruptRecord(feedback_id, select->ColumnInt(1));
   }
   return record;
 }

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <deque>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -32,6 +33,12 @@ class FeedbackStore {
   static absl::StatusOr<std::unique_ptr<FeedbackStore>> Open(
       const std::string& path, Vocabulary factory_vocabulary);
   ~FeedbackStore();
+
+  // Called (once per record) when a stored record cannot be read, e.g. for
+  // health; set before the store is used.
+  void set_on_corrupt_record(std::function<void()> on_corrupt) {
+    on_corrupt_record_ = std::move(on_corrupt);
+  }
 
   struct SubmitResult {
     std::string feedback_id;
@@ -105,9 +112,13 @@ class FeedbackStore {
   absl::StatusOr<int64_t> BumpRetrain(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
 
+  // DATA_LOSS naming the record (its id and sequence, no content).
+  absl::Status CorruptRecord(absl::string_view feedback_id, int64_t sequence);
+
   absl::Mutex database_mutex_;
   std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(database_mutex_);
   const Vocabulary factory_vocabulary_;
+  std::function<void()> on_corrupt_record_;
   // Recently used users' vocabularies as committed, so that validation
   // needs no query. Users without a vocabulary of their own (the factory
   // one) are not cached: callers naming random user ids cannot grow it.

@@ -1,11 +1,12 @@
 // taaco-feedback-ingest: durable feedback store that triggers retraining.
-#include <chrono>
+#include <algorithm>
 #include <string>
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "common/api/grpc_status.h"
 #include "common/core/dataset_loader.h"
+#include "common/server/client_channel.h"
 #include "common/server/grpc_executor.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
@@ -13,6 +14,7 @@
 #include "common/util/structured_log.h"
 #include "grpcpp/grpcpp.h"
 #include "services/feedback_ingest/feedback_ingest_service.h"
+#include "services/feedback_ingest/personalization_trainer.h"
 
 ABSL_FLAG(std::string, listen, "127.0.0.1:50053",
           "HOST:PORT to serve on; port 0 picks a free port");
@@ -29,6 +31,11 @@ ABSL_FLAG(int, retrain_quiet_ms, 300,
           "Send a user's retrain once their feedback paused this long");
 ABSL_FLAG(int, retrain_max_delay_ms, 3000,
           "... or at the latest this long after the first change");
+ABSL_FLAG(int, retrain_concurrency, 4,
+          "Retrains in flight at once (each waits until its model is built)");
+ABSL_FLAG(int, retrain_deadline_s, 900,
+          "How long one retrain may take, queueing in personalization "
+          "included, before it is sent again");
 
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
@@ -54,26 +61,20 @@ int main(int argc, char** argv) {
     return 1;
   }
   std::unique_ptr<taaco::v1::Personalization::Stub> personalization =
-      taaco::v1::Personalization::NewStub(
-          grpc::CreateChannel(absl::GetFlag(FLAGS_personalization_addr),
-                              grpc::InsecureChannelCredentials()));
+      taaco::v1::Personalization::NewStub(taaco::MakeServiceChannel(
+          absl::GetFlag(FLAGS_personalization_addr)));
+  taaco::PersonalizationTrainer trainer(
+      personalization.get(),
+      absl::Seconds(absl::GetFlag(FLAGS_retrain_deadline_s)));
   taaco::RetrainSchedulerOptions options;
   options.quiet_period =
       absl::Milliseconds(absl::GetFlag(FLAGS_retrain_quiet_ms));
   options.max_delay =
       absl::Milliseconds(absl::GetFlag(FLAGS_retrain_max_delay_ms));
+  options.concurrency = std::max(1, absl::GetFlag(FLAGS_retrain_concurrency));
   taaco::RetrainScheduler scheduler(
       store->get(),
-      [&personalization](const std::string& user_id) -> absl::Status {
-        grpc::ClientContext context;
-        context.set_deadline(std::chrono::system_clock::now() +
-                             std::chrono::seconds(5));
-        taaco::v1::TrainRequest request;
-        request.set_user_id(user_id);
-        taaco::v1::TrainResponse response;
-        return taaco::FromGrpcStatus(
-            personalization->Train(&context, request, &response));
-      },
+      [&trainer](const std::string& user_id) { return trainer.Train(user_id); },
       options);
   if (absl::Status status = scheduler.Start(); !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "outbox_load_failed",
@@ -83,6 +84,7 @@ int main(int argc, char** argv) {
   taaco::FeedbackIngestService service(store->get(), &scheduler,
                                        personalization.get());
   taaco::ServiceHost host("feedback-ingest");
+  (*store)->set_on_corrupt_record([&host] { host.SetStorageHealthy(false); });
   host.AddService(&service, "taaco.v1.FeedbackIngest");
   if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
                                        absl::GetFlag(FLAGS_port_file));
@@ -91,6 +93,9 @@ int main(int argc, char** argv) {
                {{"error", std::string(status.message())}});
     return 1;
   }
-  host.RunUntilTerminated();
+  // Retrains waiting on personalization are abandoned at once (they stay
+  // in the outbox for the next start).
+  host.RunUntilTerminated(2.0, [&trainer] { trainer.CancelAll(); });
+  trainer.CancelAll();
   return 0;
 }

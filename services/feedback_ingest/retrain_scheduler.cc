@@ -3,14 +3,24 @@
 #include <algorithm>
 #include <vector>
 
-#include "absl/time/clock.h"
 #include "common/util/structured_log.h"
 
 namespace taaco {
+namespace {
+
+MonotonicClock::Duration ToClock(absl::Duration duration) {
+  return std::chrono::duration_cast<MonotonicClock::Duration>(
+      absl::ToChronoNanoseconds(duration));
+}
+
+}  // namespace
 
 RetrainScheduler::RetrainScheduler(FeedbackStore* store, Trigger trigger,
                                    RetrainSchedulerOptions options)
-    : store_(store), trigger_(std::move(trigger)), options_(options) {}
+    : store_(store),
+      trigger_(std::move(trigger)),
+      options_(options),
+      senders_(std::make_unique<WorkerPool>(std::max(1, options.concurrency))) {}
 
 RetrainScheduler::~RetrainScheduler() {
   {
@@ -18,6 +28,7 @@ RetrainScheduler::~RetrainScheduler() {
     stopping_ = true;
   }
   if (thread_.joinable()) thread_.join();
+  senders_.reset();  // finishes the sends in progress
 }
 
 absl::Status RetrainScheduler::Start() {
@@ -26,76 +37,109 @@ absl::Status RetrainScheduler::Start() {
   if (!outbox.ok()) return outbox.status();
   {
     absl::MutexLock lock(&mutex_);
-    const absl::Time now = absl::Now();
+    const TimePoint now = options_.clock->Now();
     for (const FeedbackStore::PendingRetrain& entry : *outbox) {
-      pending_[entry.user_id] = {entry.generation, now - options_.max_delay,
-                                 now, now, options_.initial_retry};
+      Pending& pending = pending_[entry.user_id];
+      pending.generation = entry.generation;
+      pending.first_change = now - ToClock(options_.max_delay);
+      pending.last_change = now;
+      pending.not_before = now;
+      pending.backoff = options_.initial_retry;
     }
   }
   if (!outbox->empty()) {
     Log(LogLevel::kInfo, "retrain_outbox_loaded",
         {{"users", std::to_string(outbox->size())}});
   }
-  thread_ = std::thread([this] { Loop(); });
+  if (options_.poll_interval > absl::ZeroDuration()) {
+    thread_ = std::thread([this] { Loop(); });
+  }
   return absl::OkStatus();
 }
 
 void RetrainScheduler::Notify(const std::string& user_id, int64_t generation) {
   absl::MutexLock lock(&mutex_);
-  const absl::Time now = absl::Now();
-  auto [it, inserted] = pending_.try_emplace(
-      user_id, Pending{generation, now, now, now, options_.initial_retry});
-  if (!inserted) {
-    it->second.generation = std::max(it->second.generation, generation);
-    it->second.last_change = now;
+  const TimePoint now = options_.clock->Now();
+  auto [it, inserted] = pending_.try_emplace(user_id);
+  Pending& pending = it->second;
+  if (inserted) {
+    pending.first_change = now;
+    pending.not_before = now;
+    pending.backoff = options_.initial_retry;
   }
+  pending.generation = std::max(pending.generation, generation);
+  pending.last_change = now;
+}
+
+size_t RetrainScheduler::pending() const {
+  absl::MutexLock lock(&mutex_);
+  return pending_.size();
+}
+
+void RetrainScheduler::DispatchDue() {
+  std::vector<std::pair<std::string, int64_t>> due;
+  {
+    absl::MutexLock lock(&mutex_);
+    if (stopping_) return;
+    const TimePoint now = options_.clock->Now();
+    for (auto& [user, entry] : pending_) {
+      if (entry.in_flight) continue;
+      const bool settled =
+          now - entry.last_change >= ToClock(options_.quiet_period) ||
+          now - entry.first_change >= ToClock(options_.max_delay);
+      if (settled && now >= entry.not_before) {
+        entry.in_flight = true;
+        due.emplace_back(user, entry.generation);
+      }
+    }
+  }
+  for (auto& [user, generation] : due) {
+    senders_->Schedule([this, user = std::move(user), generation] {
+      Send(user, generation);
+    });
+  }
+}
+
+void RetrainScheduler::Send(const std::string& user, int64_t generation) {
+  const absl::Status status = trigger_(user);
+  absl::MutexLock lock(&mutex_);
+  auto it = pending_.find(user);
+  if (it == pending_.end()) return;
+  Pending& entry = it->second;
+  entry.in_flight = false;
+  if (status.ok()) {
+    // The model now covers everything up to `generation`: clear the outbox
+    // that far, and no further (a change made meanwhile stays pending).
+    if (absl::Status cleared = store_->CompleteRetrain(user, generation);
+        !cleared.ok()) {
+      Log(LogLevel::kWarning, "retrain_outbox_clear_failed",
+          {{"user_id", user}, {"error", std::string(cleared.message())}});
+    }
+    if (entry.generation <= generation) {
+      pending_.erase(it);
+    } else {
+      entry.first_change = entry.last_change;
+      entry.backoff = options_.initial_retry;
+    }
+    return;
+  }
+  entry.not_before = options_.clock->Now() + ToClock(entry.backoff);
+  Log(LogLevel::kWarning, "retrain_failed",
+      {{"user_id", user},
+       {"error", std::string(status.message())},
+       {"retry_in_ms", std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});
+  entry.backoff = std::min(options_.max_retry, entry.backoff * 2);
 }
 
 void RetrainScheduler::Loop() {
   while (true) {
-    std::vector<std::pair<std::string, int64_t>> due;
     {
       absl::MutexLock lock(&mutex_);
       mutex_.AwaitWithTimeout(absl::Condition(&stopping_),
-                              absl::Milliseconds(50));
+                              options_.poll_interval);
       if (stopping_) return;
-      const absl::Time now = absl::Now();
-      for (const auto& [user, entry] : pending_) {
-        const bool settled = now - entry.last_change >= options_.quiet_period ||
-                             now - entry.first_change >= options_.max_delay;
-        if (settled && now >= entry.not_before)
-          due.emplace_back(user, entry.generation);
-      }
     }
-    for (const auto& [user, generation] : due) {
-      const absl::Status status = trigger_(user);
-      absl::MutexLock lock(&mutex_);
-      auto it = pending_.find(user);
-      if (it == pending_.end()) continue;
-      if (status.ok()) {
-        // Clear the outbox only up to what this request covered.
-        if (absl::Status cleared = store_->CompleteRetrain(user, generation);
-            !cleared.ok()) {
-          Log(LogLevel::kWarning, "retrain_outbox_clear_failed",
-              {{"user_id", user}, {"error", std::string(cleared.message())}});
-        }
-        if (it->second.generation <= generation) {
-          pending_.erase(it);
-        } else {
-          it->second.first_change = it->second.last_change;
-          it->second.backoff = options_.initial_retry;
-        }
-      } else {
-        Pending& entry = it->second;
-        entry.not_before = absl::Now() + entry.backoff;
-        entry.backoff = std::min(options_.max_retry, entry.backoff * 2);
-        Log(LogLevel::kWarning, "retrain_request_failed",
-            {{"user_id", user},
-             {"error", std::string(status.message())},
-             {"retry_in_ms",
-              std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});
-      }
-    }
+    DispatchDue();
   }
 }
 

@@ -2,6 +2,7 @@
 #define TAACO_SERVICES_FEEDBACK_INGEST_RETRAIN_SCHEDULER_H_
 
 #include <functional>
+#include <memory>
 #include <string>
 #include <thread>
 
@@ -10,6 +11,8 @@
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
+#include "common/util/monotonic_clock.h"
+#include "common/util/worker_pool.h"
 #include "services/feedback_ingest/feedback_store.h"
 
 namespace taaco {
@@ -19,18 +22,28 @@ struct RetrainSchedulerOptions {
   absl::Duration quiet_period = absl::Milliseconds(300);
   // ... or at the latest this long after the first unsent change.
   absl::Duration max_delay = absl::Seconds(3);
-  // Backoff while personalization is unreachable (doubling, capped).
+  // Backoff after a retrain that failed (doubling, capped).
   absl::Duration initial_retry = absl::Milliseconds(500);
   absl::Duration max_retry = absl::Seconds(30);
+  // Retrains in flight at once (each waits for its model to be built).
+  int concurrency = 4;
+  // How often the sender thread looks for due retrains; 0: no thread
+  // (tests call DispatchDue themselves).
+  absl::Duration poll_interval = absl::Milliseconds(50);
+  const MonotonicClock* clock = &MonotonicClock::Real();
 };
 
-// Asks personalization to retrain users whose feedback changed: debounced
-// (a burst of submissions becomes one request), off the request path, and
-// durable — pending requests are the store's outbox, so they survive a
-// restart and are retried until personalization accepts them.
+// Has personalization retrain users whose feedback changed: debounced (a
+// burst of submissions becomes one request), off the request path, and
+// durable end to end — pending retrains are the store's outbox, and a
+// user's entry is cleared (up to the generation the request covered) only
+// once personalization answers that the model was built. A retrain that
+// fails, or whose answer is lost (personalization killed, restarted), is
+// sent again with backoff, also across restarts of this service.
 class RetrainScheduler {
  public:
-  // Sends one retrain request; OK once personalization accepted it.
+  // Has `user_id`'s model rebuilt from all their feedback and returns once
+  // it has been (OK) or has failed.
   using Trigger = std::function<absl::Status(const std::string& user_id)>;
 
   RetrainScheduler(FeedbackStore* store, Trigger trigger,
@@ -41,15 +54,22 @@ class RetrainScheduler {
   absl::Status Start();
   // Records that `user_id` changed (the outbox already holds `generation`).
   void Notify(const std::string& user_id, int64_t generation);
+  // Sends every retrain that is due and not in flight (to the pool).
+  void DispatchDue();
+  // Users with a retrain pending or in flight.
+  size_t pending() const;
 
  private:
+  using TimePoint = MonotonicClock::TimePoint;
   struct Pending {
     int64_t generation = 0;
-    absl::Time first_change;
-    absl::Time last_change;
-    absl::Time not_before;  // backoff after a failure
+    TimePoint first_change;
+    TimePoint last_change;
+    TimePoint not_before;  // backoff after a failure
     absl::Duration backoff;
+    bool in_flight = false;
   };
+  void Send(const std::string& user_id, int64_t generation);
   void Loop();
 
   FeedbackStore* store_;
@@ -59,6 +79,7 @@ class RetrainScheduler {
   absl::flat_hash_map<std::string, Pending> pending_ ABSL_GUARDED_BY(mutex_);
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
   std::thread thread_;
+  std::unique_ptr<WorkerPool> senders_;  // destroyed before the rest
 };
 
 }  // namespace taaco

@@ -10,9 +10,13 @@ ConceptIds& ConceptIds::Global() {
 uint32_t ConceptIds::Intern(absl::string_view normalized_concept) {
   if (std::optional<uint32_t> id = Find(normalized_concept)) return *id;
   absl::MutexLock lock(&mutex_);
-  return ids_
-      .try_emplace(normalized_concept, static_cast<uint32_t>(ids_.size()))
-      .first->second;
+  if (auto it = ids_.find(normalized_concept); it != ids_.end()) {
+    return it->second;
+  }
+  if (ids_.size() >= capacity_) return kNone;
+  const uint32_t id = static_cast<uint32_t>(ids_.size());
+  ids_.emplace(normalized_concept, id);
+  return id;
 }
 
 std::optional<uint32_t> ConceptIds::Find(

@@ -4,6 +4,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "common/server/client_channel.h"
 #include "common/server/grpc_executor.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
@@ -53,10 +54,11 @@ int main(int argc, char** argv) {
                 {"error", std::string(store.status().message())}});
     return 1;
   }
-  auto scoring = taaco::v1::ConceptScoring::NewStub(grpc::CreateChannel(
-      absl::GetFlag(FLAGS_scoring_addr), grpc::InsecureChannelCredentials()));
-  auto feedback = taaco::v1::FeedbackIngest::NewStub(grpc::CreateChannel(
-      absl::GetFlag(FLAGS_feedback_addr), grpc::InsecureChannelCredentials()));
+  auto scoring = taaco::v1::ConceptScoring::NewStub(
+      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_scoring_addr)));
+  auto feedback = taaco::v1::FeedbackIngest::NewStub(
+      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_feedback_addr)));
+  taaco::ServiceHost host("personalization");
 
   taaco::PersonalizationOptions options;
   options.model_config = absl::GetFlag(FLAGS_paper_config)
@@ -78,9 +80,11 @@ int main(int argc, char** argv) {
   options.predict_cache_only = absl::GetFlag(FLAGS_predict_cache_only);
   options.cold_predict_threads =
       std::max(1, absl::GetFlag(FLAGS_cold_predict_threads));
+  options.on_corrupt_model = [&host](const std::string&) {
+    host.SetStorageHealthy(false);
+  };
   taaco::PersonalizationService service(options, store->get(), scoring.get(),
                                         feedback.get());
-  taaco::ServiceHost host("personalization");
   host.AddService(&service, "taaco.v1.Personalization");
   if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
                                        absl::GetFlag(FLAGS_port_file));

@@ -1,14 +1,22 @@
 #include "services/personalization/model_registry.h"
 
+#include <limits>
+
 #include "absl/strings/str_cat.h"
+#include "common/util/structured_log.h"
 
 namespace taaco {
 
-ModelRegistry::ModelRegistry(ModelStore* store, size_t capacity)
-    : store_(store), capacity_(std::max<size_t>(1, capacity)) {}
+ModelRegistry::ModelRegistry(
+    ModelStore* store, size_t capacity,
+    std::function<void(const std::string& user_id)> on_corrupt_model)
+    : store_(store),
+      capacity_(std::max<size_t>(1, capacity)),
+      on_corrupt_model_(std::move(on_corrupt_model)) {}
 
 absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
     const std::string& user_id) {
+  uint64_t removals;
   {
     absl::MutexLock lock(&mutex_);
     auto it = entries_.find(user_id);
@@ -16,27 +24,64 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
       recency_.splice(recency_.begin(), recency_, it->second.position);
       return it->second.model;
     }
+    removals = removals_;
   }
   // Load outside the lock: deserializing takes a while and other users'
-  // predictions must not wait for it.
-  absl::StatusOr<std::optional<ModelRecord>> record = store_->Latest(user_id);
-  if (!record.ok()) return record.status();
-  if (!record->has_value()) {
+  // predictions must not wait for it. Newest version first; a corrupt one
+  // gives way to the one before.
+  std::shared_ptr<ServingModel> serving;
+  bool skipped_newest = false;
+  int64_t below = std::numeric_limits<int64_t>::max();
+  while (serving == nullptr) {
+    absl::StatusOr<std::optional<ModelRecord>> record =
+        store_->Latest(user_id, below);
+    if (!record.ok()) return record.status();
+    if (!record->has_value()) {
+      return skipped_newest
+                 ? absl::DataLossError(absl::StrCat(
+                       "the stored models of user ", user_id,
+                       " cannot be loaded; their next training replaces them"))
+                 : absl::NotFoundError(
+                       absl::StrCat("user ", user_id, " has no model"));
+    }
+    absl::StatusOr<std::unique_ptr<TaacoModel>> model =
+        TaacoModel::Deserialize((*record)->blob, nullptr,
+                                TaacoModel::ModelUse::kPredictOnly);
+    if (!model.ok()) {
+      Log(LogLevel::kError, "corrupt_model",
+          {{"user_id", user_id},
+           {"version", std::to_string((*record)->meta.version)},
+           {"error", std::string(model.status().message())}});
+      if (on_corrupt_model_) on_corrupt_model_(user_id);
+      skipped_newest = true;
+      below = (*record)->meta.version;
+      continue;
+    }
+    ModelMeta meta = (*record)->meta;
+    meta.older_than_stored = skipped_newest;
+    serving = std::make_shared<ServingModel>(*std::move(model), meta);
+  }
+  {
+    absl::MutexLock lock(&mutex_);
+    if (removals_ == removals) {
+      auto it = entries_.find(user_id);
+      // A retrain may have installed a newer version meanwhile.
+      if (it != entries_.end() &&
+          it->second.model->meta.version >= serving->meta.version) {
+        return it->second.model;
+      }
+      InsertLocked(user_id, serving);
+      return serving;
+    }
+  }
+  // A Remove ran meanwhile (perhaps deleting what was just loaded): answer
+  // only with what the store still holds, and keep nothing.
+  absl::StatusOr<std::optional<ModelRecord>> still =
+      store_->Latest(user_id, serving->meta.version + 1);
+  if (!still.ok()) return still.status();
+  if (!still->has_value() || (*still)->meta.version != serving->meta.version) {
     return absl::NotFoundError(absl::StrCat("user ", user_id, " has no model"));
   }
-  absl::StatusOr<std::unique_ptr<TaacoModel>> model = TaacoModel::Deserialize(
-      (*record)->blob, nullptr, TaacoModel::ModelUse::kPredictOnly);
-  if (!model.ok()) return model.status();
-  auto serving =
-      std::make_shared<ServingModel>(*std::move(model), (*record)->meta);
-  absl::MutexLock lock(&mutex_);
-  auto it = entries_.find(user_id);
-  // A retrain may have installed a newer version meanwhile.
-  if (it != entries_.end() &&
-      it->second.model->meta.version >= serving->meta.version) {
-    return it->second.model;
-  }
-  InsertLocked(user_id, serving);
   return serving;
 }
 
@@ -64,6 +109,7 @@ void ModelRegistry::Install(const std::string& user_id,
 
 void ModelRegistry::Remove(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
+  ++removals_;
   auto it = entries_.find(user_id);
   if (it == entries_.end()) return;
   recency_.erase(it->second.position);

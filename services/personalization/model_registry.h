@@ -1,6 +1,7 @@
 #ifndef TAACO_SERVICES_PERSONALIZATION_MODEL_REGISTRY_H_
 #define TAACO_SERVICES_PERSONALIZATION_MODEL_REGISTRY_H_
 
+#include <functional>
 #include <list>
 #include <memory>
 #include <string>
@@ -34,10 +35,15 @@ struct ServingModel {
 
 // Users' serving models: an LRU of at most `capacity` in memory, the rest
 // loaded on demand from the ModelStore. Install swaps a user's model
-// atomically; callers holding the old one finish with it.
+// atomically; callers holding the old one finish with it. A stored version
+// that cannot be loaded (a corrupt blob) is skipped for the one before it,
+// logged, and reported to `on_corrupt_model` (health). A Remove that
+// overtakes a load in progress wins: the loaded model is not kept.
 class ModelRegistry {
  public:
-  ModelRegistry(ModelStore* store, size_t capacity);
+  ModelRegistry(ModelStore* store, size_t capacity,
+                std::function<void(const std::string& user_id)>
+                    on_corrupt_model = nullptr);
 
   // The user's newest model; NOT_FOUND if they have none.
   absl::StatusOr<std::shared_ptr<const ServingModel>> Get(
@@ -57,7 +63,11 @@ class ModelRegistry {
 
   ModelStore* store_;
   size_t capacity_;
+  std::function<void(const std::string&)> on_corrupt_model_;
   mutable absl::Mutex mutex_;
+  // Counts Remove calls, so that a load that started before one does not
+  // put back what it removed.
+  uint64_t removals_ ABSL_GUARDED_BY(mutex_) = 0;
   std::list<std::string> recency_ ABSL_GUARDED_BY(mutex_);  // most recent first
   absl::flat_hash_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mutex_);
 };

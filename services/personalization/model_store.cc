@@ -68,15 +68,15 @@ absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
 }
 
 absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(
-    const std::string& user_id) {
+    const std::string& user_id, int64_t below) {
   absl::MutexLock lock(&mutex_);
   absl::StatusOr<SqliteStatement> select = database_->Prepare(
       "SELECT version, blob, feedback_count, datapoints, train_loss, "
       "train_accuracy,"
       " trained_unix_ms, config FROM models WHERE user_id = ?1"
-      " ORDER BY version DESC LIMIT 1");
+      " AND version < ?2 ORDER BY version DESC LIMIT 1");
   if (!select.ok()) return select.status();
-  select->Bind(1, user_id);
+  select->Bind(1, user_id).Bind(2, below);
   absl::StatusOr<bool> row = select->Step();
   if (!row.ok()) return row.status();
   if (!*row) return std::nullopt;

@@ -2,6 +2,7 @@
 #define TAACO_SERVICES_PERSONALIZATION_MODEL_STORE_H_
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <optional>
 #include <string>
@@ -22,6 +23,8 @@ struct ModelMeta {
   double train_accuracy = 0;
   int64_t trained_unix_ms = 0;
   std::string config;
+  // Set when loaded in place of a newer stored version that is corrupt.
+  bool older_than_stored = false;
 };
 
 struct ModelRecord {
@@ -42,8 +45,10 @@ class ModelStore {
   // Stores `record` as the user's next version; returns that version.
   absl::StatusOr<int64_t> Put(const std::string& user_id,
                               const ModelRecord& record);
-  // The newest version, or nullopt.
-  absl::StatusOr<std::optional<ModelRecord>> Latest(const std::string& user_id);
+  // The newest version below `below` (any, by default), or nullopt.
+  absl::StatusOr<std::optional<ModelRecord>> Latest(
+      const std::string& user_id,
+      int64_t below = std::numeric_limits<int64_t>::max());
   // Deletes every version; returns how many there were.
   absl::StatusOr<int> DeleteAll(const std::string& user_id);
 

@@ -55,15 +55,19 @@ PersonalizationService::PersonalizationService(
       feedback_(feedback),
       predict_scores_(scoring, options_.scoring_deadline),
       training_scores_(scoring, options_.training_scoring_deadline),
-      registry_(store, options_.max_resident_models),
-      training_([this](const std::string& user) { return TrainUser(user); },
-                options_.training_threads),
+      registry_(store, options_.max_resident_models, options_.on_corrupt_model),
+      training_(
+          [this](const std::string& user,
+                 const std::function<bool()>& still_wanted) {
+            return TrainUser(user, still_wanted);
+          },
+          {.threads = options_.training_threads}),
       cold_predicts_(options_.cold_predict_threads) {
   SetMessageAllocatorFor_Predict(&predict_messages_);
 }
 
 absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
-    const std::string& user_id) {
+    const std::string& user_id, const std::function<bool()>& still_wanted) {
   const absl::Time start = absl::Now();
   v1::Vocabulary vocabulary_proto;
   {
@@ -107,6 +111,7 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   response.set_feedback_count(static_cast<int>(tasks.size()));
   if (tasks.empty()) {
     // No feedback (withdrawn or deleted): no model may remain.
+    absl::MutexLock lock(&install_mutex_);
     absl::StatusOr<int> deleted = store_->DeleteAll(user_id);
     if (!deleted.ok()) return deleted.status();
     registry_.Remove(user_id);
@@ -156,12 +161,20 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
   record.meta.train_accuracy = report->train_accuracy;
   record.meta.trained_unix_ms = absl::ToUnixMillis(absl::Now());
   record.meta.config = options_.model_config.ToString();
-  absl::StatusOr<int64_t> version = store_->Put(user_id, record);
-  if (!version.ok()) return version.status();
-  record.meta.version = *version;
-
-  auto serving = std::make_shared<ServingModel>(*std::move(model), record.meta);
-  registry_.Install(user_id, std::move(serving));
+  absl::StatusOr<int64_t> version;
+  {
+    absl::MutexLock lock(&install_mutex_);
+    if (!still_wanted()) {
+      Log(LogLevel::kInfo, "training_discarded", {{"user_id", user_id}});
+      return absl::AbortedError(absl::StrCat(
+          "the model of user ", user_id, " was deleted during its training"));
+    }
+    version = store_->Put(user_id, record);
+    if (!version.ok()) return version.status();
+    record.meta.version = *version;
+    registry_.Install(user_id, std::make_shared<ServingModel>(
+                                   *std::move(model), record.meta));
+  }
 
   const double millis = absl::ToDoubleMilliseconds(absl::Now() - start);
   response.set_model_version(*version);
@@ -456,6 +469,15 @@ grpc::Status PersonalizationService::GetModelInfo(
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   response->set_user_id(request->user_id());
   response->set_training_in_progress(training_.InProgress(request->user_id()));
+  if (std::optional<TrainingQueue::Failure> failure =
+          training_.LastFailure(request->user_id())) {
+    response->set_last_training_error(failure->error);
+    const int64_t millis = absl::ToUnixMillis(failure->when);
+    response->mutable_last_training_error_time()->set_seconds(millis / 1000);
+    response->mutable_last_training_error_time()->set_nanos(
+        static_cast<int>((millis % 1000) * 1000000));
+    response->set_failed_training_attempts(failure->attempts);
+  }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       registry_.Get(request->user_id());
   if (!serving.ok()) {
@@ -473,6 +495,7 @@ grpc::Status PersonalizationService::GetModelInfo(
       static_cast<int>((meta.trained_unix_ms % 1000) * 1000000));
   response->set_train_loss(meta.train_loss);
   response->set_config(meta.config);
+  response->set_serving_older_version(meta.older_than_stored);
   return grpc::Status::OK;
 }
 
@@ -480,6 +503,8 @@ grpc::Status PersonalizationService::DeleteModel(
     grpc::ServerContext* /*context*/, const v1::DeleteModelRequest* request,
     v1::DeleteModelResponse* response) {
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
+  absl::MutexLock lock(&install_mutex_);
+  training_.NoteDeletion(request->user_id());
   absl::StatusOr<int> deleted = store_->DeleteAll(request->user_id());
   if (!deleted.ok()) return ToGrpcStatus(deleted.status());
   registry_.Remove(request->user_id());

@@ -1,6 +1,7 @@
 #ifndef TAACO_SERVICES_PERSONALIZATION_PERSONALIZATION_SERVICE_H_
 #define TAACO_SERVICES_PERSONALIZATION_PERSONALIZATION_SERVICE_H_
 
+#include <functional>
 #include <memory>
 #include <string>
 
@@ -30,6 +31,8 @@ struct PersonalizationOptions {
   int cold_predict_threads = 4;
   absl::Duration scoring_deadline = absl::Seconds(10);
   absl::Duration training_scoring_deadline = absl::Seconds(120);
+  // Called when a stored model cannot be loaded (health reports it).
+  std::function<void(const std::string& user_id)> on_corrupt_model;
 };
 
 // Hosts every user's model. Feedback is read from feedback-ingest (the
@@ -63,8 +66,11 @@ class PersonalizationService final
                            const v1::DeleteModelRequest* request,
                            v1::DeleteModelResponse* response) override;
 
-  // Trains now on the calling thread (TrainingQueue runs this).
-  absl::StatusOr<v1::TrainResponse> TrainUser(const std::string& user_id);
+  // Trains now on the calling thread (TrainingQueue runs this); stores and
+  // installs the model only while `still_wanted` (its model not deleted
+  // meanwhile).
+  absl::StatusOr<v1::TrainResponse> TrainUser(
+      const std::string& user_id, const std::function<bool()>& still_wanted);
 
  private:
   absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
@@ -99,6 +105,9 @@ class PersonalizationService final
   ScoreFetcher predict_scores_;
   ScoreFetcher training_scores_;
   ModelRegistry registry_;
+  // Held while a model is stored and installed, and while one is deleted,
+  // so that a deletion and a training's end never interleave.
+  absl::Mutex install_mutex_;
   TrainingQueue training_;
   // Last, so that it is destroyed first: its queued Predicts still use the
   // members above.

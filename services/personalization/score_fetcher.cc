@@ -285,6 +285,7 @@ void ScoreFetcher::RememberLocally(std::vector<RatedPair> rated) {
     local_pairs_ = 0;
   }
   for (RatedPair& pair : rated) {
+    if (pair.concept_id == ConceptIds::kNone) continue;  // no id to keep it by
     auto& by_concept = local_[std::move(pair.item_key)];
     if (by_concept.insert_or_assign(pair.concept_id, pair.score).second) {
       ++local_pairs_;

@@ -5,13 +5,10 @@
 
 namespace taaco {
 
-TrainingQueue::TrainingQueue(TrainFn train, int threads,
-                             absl::Duration initial_retry,
-                             absl::Duration max_retry)
+TrainingQueue::TrainingQueue(TrainFn train, Options options)
     : train_(std::move(train)),
-      initial_retry_(initial_retry),
-      max_retry_(max_retry),
-      pool_(std::max(1, threads)) {
+      options_(options),
+      pool_(std::max(1, options.threads)) {
   retry_thread_ = std::thread([this] { RetryLoop(); });
 }
 
@@ -26,7 +23,7 @@ TrainingQueue::~TrainingQueue() {
 void TrainingQueue::EnqueueLocked(const std::string& user_id,
                                   UserState& state) {
   state.queued = true;
-  state.retry_at = absl::InfiniteFuture();
+  state.retry_at.reset();
   pool_.Schedule([this, user_id] { Run(user_id); });
 }
 
@@ -39,7 +36,7 @@ std::shared_ptr<TrainingQueue::Waiter> TrainingQueue::Schedule(
   if (state.running) {
     state.rerun = true;
   } else if (!state.queued) {
-    state.backoff = initial_retry_;
+    state.backoff = options_.initial_retry;
     EnqueueLocked(user_id, state);
   }
   return waiter;
@@ -49,6 +46,27 @@ bool TrainingQueue::InProgress(const std::string& user_id) const {
   absl::MutexLock lock(&mutex_);
   auto it = users_.find(user_id);
   return it != users_.end() && (it->second.queued || it->second.running);
+}
+
+void TrainingQueue::NoteDeletion(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  failures_.Erase(user_id);
+  auto it = users_.find(user_id);
+  if (it == users_.end()) return;
+  UserState& state = it->second;
+  state.deleted = true;
+  // A retry of a run from before the deletion would store a model of the
+  // deleted feedback's time; only requests made after it may train.
+  state.retry_at.reset();
+  state.rerun = false;
+  if (!state.running && !state.queued) users_.erase(it);
+}
+
+std::optional<TrainingQueue::Failure> TrainingQueue::LastFailure(
+    const std::string& user_id) const {
+  absl::MutexLock lock(&mutex_);
+  if (const Failure* failure = failures_.Find(user_id)) return *failure;
+  return std::nullopt;
 }
 
 void TrainingQueue::Run(const std::string& user_id) {
@@ -64,14 +82,22 @@ void TrainingQueue::Run(const std::string& user_id) {
         waiter->done_.Notify();
       }
       state.waiting.clear();
+      state.queued = false;
       return;
     }
     state.queued = false;
     state.running = true;
     state.rerun = false;
+    state.deleted = false;
     served.swap(state.waiting);
   }
-  const absl::StatusOr<v1::TrainResponse> result = train_(user_id);
+  const std::function<bool()> still_wanted = [this, &user_id] {
+    absl::MutexLock lock(&mutex_);
+    auto it = users_.find(user_id);
+    return it != users_.end() && !it->second.deleted;
+  };
+  const absl::StatusOr<v1::TrainResponse> result =
+      train_(user_id, still_wanted);
   for (const std::shared_ptr<Waiter>& waiter : served) {
     waiter->result_ = result;
     waiter->done_.Notify();
@@ -79,18 +105,30 @@ void TrainingQueue::Run(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
   UserState& state = users_[user_id];
   state.running = false;
+  if (result.ok()) {
+    failures_.Erase(user_id);
+  } else if (!state.deleted) {
+    Failure* failure = failures_.Find(user_id);
+    const int attempts = failure != nullptr ? failure->attempts + 1 : 1;
+    failures_.Put(user_id, {std::string(result.status().message()),
+                            absl::Now(), attempts});
+  }
   if (state.rerun) {
-    state.backoff = initial_retry_;
+    state.backoff = options_.initial_retry;
     EnqueueLocked(user_id, state);
-  } else if (!result.ok() &&
-             result.status().code() == absl::StatusCode::kUnavailable) {
-    state.retry_at = absl::Now() + state.backoff;
-    Log(LogLevel::kWarning, "training_deferred",
+  } else if (!result.ok() && !state.deleted) {
+    const bool unavailable =
+        result.status().code() == absl::StatusCode::kUnavailable;
+    state.retry_at = Clock::now() + absl::ToChronoMilliseconds(state.backoff);
+    Log(unavailable ? LogLevel::kWarning : LogLevel::kError,
+        unavailable ? "training_deferred" : "training_failed",
         {{"user_id", user_id},
          {"error", std::string(result.status().message())},
          {"retry_in_ms",
           std::to_string(absl::ToInt64Milliseconds(state.backoff))}});
-    state.backoff = std::min(max_retry_, state.backoff * 2);
+    state.backoff =
+        std::min(unavailable ? options_.max_retry : options_.max_failure_retry,
+                 state.backoff * 2);
   } else {
     users_.erase(user_id);
   }
@@ -101,9 +139,10 @@ void TrainingQueue::RetryLoop() {
   while (!stopping_) {
     mutex_.AwaitWithTimeout(absl::Condition(&stopping_),
                             absl::Milliseconds(100));
-    const absl::Time now = absl::Now();
+    const Clock::time_point now = Clock::now();
     for (auto& [user_id, state] : users_) {
-      if (!state.queued && !state.running && state.retry_at <= now) {
+      if (!state.queued && !state.running && state.retry_at.has_value() &&
+          *state.retry_at <= now) {
         EnqueueLocked(user_id, state);
       }
     }

@@ -1,8 +1,10 @@
 #ifndef TAACO_SERVICES_PERSONALIZATION_TRAINING_QUEUE_H_
 #define TAACO_SERVICES_PERSONALIZATION_TRAINING_QUEUE_H_
 
+#include <chrono>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -13,6 +15,7 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
+#include "common/util/lru_map.h"
 #include "common/util/worker_pool.h"
 #include "taaco/v1/personalization.pb.h"
 
@@ -21,16 +24,26 @@ namespace taaco {
 // Runs users' trainings off the request path: at most `threads` at once;
 // requests for a user whose training is queued join it, requests during a
 // run cause exactly one more run afterwards (it must see the newer
-// feedback). A run that fails with UNAVAILABLE (a dependency is down) is
-// retried with backoff until it succeeds, so retraining catches up.
+// feedback). A run that fails is retried with backoff until one succeeds
+// (UNAVAILABLE, a dependency down, from `initial_retry` doubling to
+// `max_retry`; other failures doubling to `max_failure_retry`), and the
+// failure is remembered for GetModelInfo. Retry times are on the monotonic
+// clock.
 class TrainingQueue {
  public:
-  using TrainFn =
-      std::function<absl::StatusOr<v1::TrainResponse>(const std::string&)>;
+  // Trains `user_id` now. `still_wanted` turns false if the user's model
+  // was deleted since the run started: the run must then store nothing.
+  using TrainFn = std::function<absl::StatusOr<v1::TrainResponse>(
+      const std::string& user_id, const std::function<bool()>& still_wanted)>;
 
-  TrainingQueue(TrainFn train, int threads,
-                absl::Duration initial_retry = absl::Milliseconds(500),
-                absl::Duration max_retry = absl::Seconds(30));
+  struct Options {
+    int threads = 1;
+    absl::Duration initial_retry = absl::Milliseconds(500);
+    absl::Duration max_retry = absl::Seconds(30);
+    absl::Duration max_failure_retry = absl::Minutes(10);
+  };
+
+  TrainingQueue(TrainFn train, Options options);
   ~TrainingQueue();
 
   // Schedules a training of `user_id`. The returned waiter completes with
@@ -51,12 +64,26 @@ class TrainingQueue {
 
   bool InProgress(const std::string& user_id) const;
 
+  // The user's model is being deleted: a run in progress stores nothing,
+  // queued and retrying runs are dropped (the next Schedule starts anew).
+  void NoteDeletion(const std::string& user_id);
+
+  // Why the user's trainings have been failing, if they have.
+  struct Failure {
+    std::string error;
+    absl::Time when;
+    int attempts = 0;
+  };
+  std::optional<Failure> LastFailure(const std::string& user_id) const;
+
  private:
+  using Clock = std::chrono::steady_clock;
   struct UserState {
     bool queued = false;
     bool running = false;
     bool rerun = false;
-    absl::Time retry_at = absl::InfiniteFuture();
+    bool deleted = false;  // since the current run started
+    std::optional<Clock::time_point> retry_at;
     absl::Duration backoff;
     std::vector<std::shared_ptr<Waiter>> waiting;  // for the next run
   };
@@ -66,10 +93,12 @@ class TrainingQueue {
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
 
   TrainFn train_;
-  absl::Duration initial_retry_;
-  absl::Duration max_retry_;
+  Options options_;
   mutable absl::Mutex mutex_;
   absl::flat_hash_map<std::string, UserState> users_ ABSL_GUARDED_BY(mutex_);
+  // Failures of recent users, until their next success; bounded.
+  mutable LruMap<std::string, Failure> failures_ ABSL_GUARDED_BY(mutex_){
+      10000};
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
   std::thread retry_thread_;
   WorkerPool pool_;  // last: drains before the rest is destroyed

@@ -57,5 +57,19 @@ TEST(ConceptIdsTest, ThreadsInterningTheSameTextsAgree) {
   }
 }
 
+// Users adding ever new concepts cannot grow the interner: past its
+// capacity new texts get kNone (their scores are then fetched, not kept),
+// and the ids already given stay as they are.
+TEST(ConceptIdsTest, GivesAtMostItsCapacityOfIds) {
+  ConceptIds ids(/*capacity=*/3);
+  const uint32_t a = ids.Intern("a"), b = ids.Intern("b"), c = ids.Intern("c");
+  EXPECT_EQ(ids.Intern("d"), ConceptIds::kNone);
+  EXPECT_FALSE(ids.Find("d").has_value());
+  EXPECT_EQ(ids.Intern("a"), a);
+  EXPECT_EQ(ids.Intern("b"), b);
+  EXPECT_EQ(ids.Intern("c"), c);
+  EXPECT_EQ(std::set<uint32_t>({a, b, c}).size(), 3u);
+}
+
 }  // namespace
 }  // namespace taaco
