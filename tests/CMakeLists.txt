@@ -33,6 +33,10 @@ taaco_test(huge_page_arena_test SOURCES util/huge_page_arena_test.cc
 add_library(taaco_test_support STATIC core/synthetic_user.cc)
 target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)
+add_library(taaco_stack_test_support STATIC services/stack_test_support.cc)
+target_include_directories(taaco_stack_test_support PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(taaco_stack_test_support PUBLIC
+  taaco_testing taaco_proto taaco_util GTest::gtest)
 
 taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
@@ -69,7 +73,7 @@ taaco_test(feedback_store_test SOURCES services/feedback_store_test.cc
   LIBS feedback_ingest_service taaco_storage)
 
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
-  LIBS taaco_testing taaco_api taaco_core taaco_util GTest::gmock)
+  LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock)
 add_dependencies(end_to_end_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
 
@@ -84,3 +88,20 @@ taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
 
 taaco_test(grpc_executor_test SOURCES services/grpc_executor_test.cc
   LIBS taaco_server grpc_standard_proto)
+
+taaco_test(request_validation_test SOURCES api/request_validation_test.cc
+  LIBS taaco_api)
+
+taaco_test(llm_hardening_test SOURCES services/llm_hardening_test.cc
+  LIBS concept_scoring_service taaco_server taaco_testing)
+taaco_test(printable_excerpt_test SOURCES util/printable_excerpt_test.cc
+  LIBS taaco_util)
+
+taaco_test(hostile_input_test SOURCES services/hostile_input_test.cc
+  LIBS taaco_stack_test_support taaco_api personalization_service
+  grpc_standard_proto SQLite::SQLite3)
+add_dependencies(hostile_input_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(retrain_scheduler_test SOURCES services/retrain_scheduler_test.cc
+  LIBS feedback_ingest_service)

@@ -7,6 +7,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/strip.h"
+#include "common/util/printable_excerpt.h"
 #include "nlohmann/json.hpp"
 
 namespace taaco {
@@ -25,10 +26,8 @@ std::string JoinUrl(const std::string& base, const std::string& path) {
   return absl::StrCat(trimmed, path);
 }
 
-// The body of an error response, shortened for messages.
-std::string Excerpt(const std::string& body) {
-  return body.size() <= 200 ? body : body.substr(0, 200) + "...";
-}
+// The body of a reply, shortened and made printable for messages.
+std::string Excerpt(const std::string& body) { return PrintableExcerpt(body); }
 
 }  // namespace
 

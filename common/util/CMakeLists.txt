@@ -8,6 +8,7 @@ add_library(taaco_util STATIC
   fnv_hash.cc
   huge_page_arena.cc
   monotonic_clock.cc
+  printable_excerpt.cc
   token_bucket.cc)
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC

@@ -1,6 +1,7 @@
 #include "services/concept_scoring/llm_scorer.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/util/printable_excerpt.h"
 #include "common/util/structured_log.h"
 #include "services/concept_scoring/rating_parser.h"
 
@@ -37,8 +38,8 @@ absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
     if (std::optional<int> rating = ParseRating(*answer); rating.has_value()) {
       return *rating;
     }
-    last = absl::DataLossError(absl::StrCat("unparseable LLM answer: \"",
-                                            answer->substr(0, 120), "\""));
+    last = absl::DataLossError(absl::StrCat(
+        "unparseable LLM answer: \"", PrintableExcerpt(*answer, 120), "\""));
   }
   return absl::Status(last.code(), absl::StrCat(last.message(), " (after ",
                                                 parse_attempts_, " attempts)"));

@@ -20,7 +20,8 @@ RetrainScheduler::RetrainScheduler(FeedbackStore* store, Trigger trigger,
     : store_(store),
       trigger_(std::move(trigger)),
       options_(options),
-      senders_(std::make_unique<WorkerPool>(std::max(1, options.concurrency))) {}
+      senders_(std::make_unique<WorkerPool>(std::max(1, options.concurrency))) {
+}
 
 RetrainScheduler::~RetrainScheduler() {
   {
@@ -76,6 +77,12 @@ size_t RetrainScheduler::pending() const {
   return pending_.size();
 }
 
+void RetrainScheduler::AwaitNoneInFlight() const {
+  absl::MutexLock lock(&mutex_);
+  mutex_.Await(absl::Condition(
+      +[](const int* in_flight) { return *in_flight == 0; }, &in_flight_));
+}
+
 void RetrainScheduler::DispatchDue() {
   std::vector<std::pair<std::string, int64_t>> due;
   {
@@ -89,20 +96,21 @@ void RetrainScheduler::DispatchDue() {
           now - entry.first_change >= ToClock(options_.max_delay);
       if (settled && now >= entry.not_before) {
         entry.in_flight = true;
+        ++in_flight_;
         due.emplace_back(user, entry.generation);
       }
     }
   }
   for (auto& [user, generation] : due) {
-    senders_->Schedule([this, user = std::move(user), generation] {
-      Send(user, generation);
-    });
+    senders_->Schedule(
+        [this, user = std::move(user), generation] { Send(user, generation); });
   }
 }
 
 void RetrainScheduler::Send(const std::string& user, int64_t generation) {
   const absl::Status status = trigger_(user);
   absl::MutexLock lock(&mutex_);
+  --in_flight_;
   auto it = pending_.find(user);
   if (it == pending_.end()) return;
   Pending& entry = it->second;
@@ -127,7 +135,8 @@ void RetrainScheduler::Send(const std::string& user, int64_t generation) {
   Log(LogLevel::kWarning, "retrain_failed",
       {{"user_id", user},
        {"error", std::string(status.message())},
-       {"retry_in_ms", std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});
+       {"retry_in_ms",
+        std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});
   entry.backoff = std::min(options_.max_retry, entry.backoff * 2);
 }
 

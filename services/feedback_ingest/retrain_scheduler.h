@@ -58,6 +58,8 @@ class RetrainScheduler {
   void DispatchDue();
   // Users with a retrain pending or in flight.
   size_t pending() const;
+  // Waits until no retrain is in flight (its outcome recorded).
+  void AwaitNoneInFlight() const;
 
  private:
   using TimePoint = MonotonicClock::TimePoint;
@@ -77,6 +79,7 @@ class RetrainScheduler {
   RetrainSchedulerOptions options_;
   mutable absl::Mutex mutex_;
   absl::flat_hash_map<std::string, Pending> pending_ ABSL_GUARDED_BY(mutex_);
+  int in_flight_ ABSL_GUARDED_BY(mutex_) = 0;
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
   std::thread thread_;
   std::unique_ptr<WorkerPool> senders_;  // destroyed before the rest

@@ -21,6 +21,7 @@
 #include "nlohmann/json.hpp"
 #include "services/concept_scoring/concept_scoring_service.h"
 #include "services/concept_scoring/rating_parser.h"
+#include "tests/services/concept_scoring_test_support.h"
 
 namespace taaco {
 namespace {
@@ -28,79 +29,6 @@ namespace {
 using ::taaco::testing::FakeLlmServer;
 using ::taaco::testing::FakeReply;
 using ::testing::HasSubstr;
-
-std::string TempDbPath(const std::string& name) {
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() /
-      absl::StrCat("taaco_cs_test_", getpid(), "_", name);
-  std::filesystem::remove_all(dir);
-  std::filesystem::create_directories(dir);
-  return (dir / "cache.db").string();
-}
-
-// The service behind a real gRPC server on a free loopback port.
-class RunningService {
- public:
-  RunningService(const std::string& db, ConceptScoringOptions options) {
-    absl::StatusOr<std::unique_ptr<ScoreCache>> cache = ScoreCache::Open(db);
-    EXPECT_TRUE(cache.ok()) << cache.status();
-    service_ =
-        std::make_unique<ConceptScoringService>(options, std::move(*cache));
-    host_ = std::make_unique<ServiceHost>("concept-scoring-test");
-    host_->AddService(service_.get(), "taaco.v1.ConceptScoring");
-    EXPECT_TRUE(host_->Start("127.0.0.1:0", "").ok());
-    channel_ = grpc::CreateChannel(absl::StrCat("127.0.0.1:", host_->port()),
-                                   grpc::InsecureChannelCredentials());
-    stub_ = v1::ConceptScoring::NewStub(channel_);
-  }
-  ~RunningService() { host_->Shutdown(0); }
-
-  v1::ConceptScoring::Stub& stub() { return *stub_; }
-  ConceptScoringService& service() { return *service_; }
-
-  grpc::Status Score(const v1::ScoreRequest& request,
-                     v1::ScoreResponse* response) {
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() +
-                         std::chrono::seconds(60));
-    return stub_->Score(&context, request, response);
-  }
-  v1::GetStatsResponse Stats() {
-    grpc::ClientContext context;
-    v1::GetStatsResponse response;
-    EXPECT_TRUE(
-        stub_->GetStats(&context, v1::GetStatsRequest(), &response).ok());
-    return response;
-  }
-
- private:
-  std::unique_ptr<ConceptScoringService> service_;
-  std::unique_ptr<ServiceHost> host_;
-  std::shared_ptr<grpc::Channel> channel_;
-  std::unique_ptr<v1::ConceptScoring::Stub> stub_;
-};
-
-v1::ScoreRequest OneQuery(v1::ComponentType type, const std::string& component,
-                          const std::string& concept_text) {
-  v1::ScoreRequest request;
-  v1::ScoreQuery* query = request.add_queries();
-  query->set_component_type(type);
-  query->set_component(component);
-  query->set_concept_text(concept_text);
-  return request;
-}
-
-ConceptScoringOptions LlmOptions(const FakeLlmServer& server,
-                                 const std::string& model = "fake-model") {
-  ConceptScoringOptions options;
-  options.llm.base_url = server.base_url();
-  options.llm.model = model;
-  options.llm.request_timeout = absl::Seconds(5);
-  options.llm.initial_backoff = absl::Milliseconds(20);
-  options.llm.max_attempts = 3;
-  options.trusted_scorers = {};
-  return options;
-}
 
 TEST(RatingParserTest, ReadsTheRatingsModelsActuallyWrite) {
   EXPECT_EQ(ParseRating("7"), 7);

@@ -29,111 +29,20 @@
 #include "nlohmann/json.hpp"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
+#include "tests/services/stack_test_support.h"
 
 namespace taaco {
 namespace {
 
+using ::taaco::testing::Clients;
+using ::taaco::testing::GiveSmallVocabulary;
+using ::taaco::testing::In;
+using ::taaco::testing::SmallTask;
+using ::taaco::testing::Submit;
 using ::taaco::testing::TaacoStack;
+using ::taaco::testing::WaitForModel;
 using ::testing::HasSubstr;
 using Service = TaacoStack::Service;
-
-std::chrono::system_clock::time_point In(int seconds) {
-  return std::chrono::system_clock::now() + std::chrono::seconds(seconds);
-}
-
-struct Clients {
-  explicit Clients(const TaacoStack& stack)
-      : feedback(v1::FeedbackIngest::NewStub(
-            grpc::CreateChannel(stack.address(Service::kFeedback),
-                                grpc::InsecureChannelCredentials()))),
-        personalization(v1::Personalization::NewStub(
-            grpc::CreateChannel(stack.address(Service::kPersonalization),
-                                grpc::InsecureChannelCredentials()))) {}
-  std::unique_ptr<v1::FeedbackIngest::Stub> feedback;
-  std::unique_ptr<v1::Personalization::Stub> personalization;
-};
-
-// Polls until the user's serving model was trained from `feedback_count`
-// records and no training is pending.
-absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
-                                           const std::string& user,
-                                           int feedback_count,
-                                           int timeout_seconds = 120) {
-  const absl::Time deadline = absl::Now() + absl::Seconds(timeout_seconds);
-  v1::ModelInfo info;
-  while (absl::Now() < deadline) {
-    grpc::ClientContext context;
-    context.set_deadline(In(5));
-    v1::GetModelInfoRequest request;
-    request.set_user_id(user);
-    if (stub.GetModelInfo(&context, request, &info).ok() &&
-        info.model_version() > 0 && info.feedback_count() == feedback_count &&
-        !info.training_in_progress()) {
-      return info;
-    }
-    absl::SleepFor(absl::Milliseconds(100));
-  }
-  return absl::DeadlineExceededError(
-      absl::StrCat("no model for ", user, " from ", feedback_count,
-                   " records; last: ", info.ShortDebugString()));
-}
-
-// A small vocabulary and task set built here, in the dataset's JSON forms.
-const char kSmallVocabulary[] = R"({
-  "input": {
-    "action": ["is noisy", "is quick to do"],
-    "activity": ["is a chore"],
-    "object": ["is sharp", "is fragile"],
-    "location": ["is outdoors"]
-  },
-  "context": ["user is asleep", "guests are present", "weekend"],
-  "output": ["do_now", "do_later", "remind", "no_action"]
-})";
-
-v1::SubmitFeedbackRequest SmallTask(const std::string& user, int index,
-                                    v1::Adaptation adaptation) {
-  static const char* const kObjects[] = {"knife",    "glass", "towel",
-                                         "scissors", "plate", "broom"};
-  v1::SubmitFeedbackRequest request;
-  request.set_user_id(user);
-  request.set_client_request_id(absl::StrCat(user, "-task-", index));
-  v1::Task* task = request.mutable_task();
-  task->set_action(
-      absl::StrCat("handling the ", kObjects[index % 6], " ", index));
-  task->set_activity("tidying up");
-  task->add_objects(kObjects[index % 6]);
-  task->add_locations(index % 2 == 0 ? "kitchen" : "garden");
-  v1::Preference* preference = request.add_preferences();
-  preference->set_adaptation(adaptation);
-  v1::ConceptRef* why = preference->add_explanations();
-  why->set_component_type(v1::COMPONENT_TYPE_OBJECT);
-  why->set_component(kObjects[index % 6]);
-  why->set_concept_text("is sharp");
-  return request;
-}
-
-grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
-                    const v1::SubmitFeedbackRequest& request,
-                    v1::SubmitFeedbackResponse* response) {
-  grpc::ClientContext context;
-  context.set_deadline(In(10));
-  return stub.SubmitFeedback(&context, request, response);
-}
-
-// Gives `user` the small vocabulary (ImportPersona with one task).
-void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub,
-                         const std::string& user) {
-  v1::ImportPersonaRequest request;
-  request.set_user_id(user);
-  request.set_all_concepts_json(kSmallVocabulary);
-  request.set_preferences_jsonl(
-      R"({"action": "sweeping the porch", "activity": "tidying up", "object": ["broom"], )"
-      R"("location": ["garden"], "preferences": [{"action": "do now", "conditions": [], )"
-      R"("explanations": [["activity", "tidying up", "is a chore"]], "explanations_opposing": []}]})");
-  grpc::ClientContext context;
-  v1::ImportPersonaResponse response;
-  ASSERT_TRUE(stub.ImportPersona(&context, request, &response).ok());
-}
 
 class EndToEndTest : public ::testing::Test {
  protected:
@@ -141,15 +50,7 @@ class EndToEndTest : public ::testing::Test {
 
   std::unique_ptr<TaacoStack> StartStack(
       bool import_scores, std::vector<std::string> feedback_flags = {}) {
-    TaacoStack::Options options;
-    options.data_dir = DataDir();
-    if (import_scores) options.import_scores = DataDir() + "/concept_scores";
-    options.feedback_flags = std::move(feedback_flags);
-    options.feedback_flags.push_back("--retrain_quiet_ms=200");
-    absl::StatusOr<std::unique_ptr<TaacoStack>> stack =
-        TaacoStack::Start(options);
-    EXPECT_TRUE(stack.ok()) << stack.status();
-    return stack.ok() ? std::move(*stack) : nullptr;
+    return testing::StartTestStack(import_scores, std::move(feedback_flags));
   }
 };
 

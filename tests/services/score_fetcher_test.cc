@@ -4,6 +4,8 @@
 // path, so a warm Predict needs no scoring call.
 #include "services/personalization/score_fetcher.h"
 
+#include <atomic>
+#include <cmath>
 #include <memory>
 #include <string>
 
@@ -82,6 +84,57 @@ class ScoreCallCounter {
   Counts counts_ ABSL_GUARDED_BY(mutex_);
 };
 
+// Damages the scores of the first `calls` Score responses on a channel in
+// transit (NaN, infinity, outside [0, 1]): a dependency gone wrong, which
+// the real service never does.
+class ScoreDamager {
+ public:
+  explicit ScoreDamager(int calls) : left_(calls) {}
+  std::unique_ptr<grpc::experimental::ClientInterceptorFactoryInterface>
+  Factory() {
+    return std::make_unique<InterceptorFactory>(this);
+  }
+
+ private:
+  class Interceptor : public grpc::experimental::Interceptor {
+   public:
+    explicit Interceptor(ScoreDamager* damager) : damager_(damager) {}
+    void Intercept(
+        grpc::experimental::InterceptorBatchMethods* methods) override {
+      if (methods->QueryInterceptionHookPoint(
+              grpc::experimental::InterceptionHookPoints::POST_RECV_MESSAGE) &&
+          damager_->left_.fetch_sub(1) > 0) {
+        auto* response =
+            static_cast<v1::ScoreResponse*>(methods->GetRecvMessage());
+        const double bad[] = {std::nan(""), HUGE_VAL, -0.5, 1.5};
+        for (int i = 0; i < response->results_size(); ++i) {
+          response->mutable_results(i)->set_score(bad[i % 4]);
+        }
+      }
+      methods->Proceed();
+    }
+
+   private:
+    ScoreDamager* damager_;
+  };
+  class InterceptorFactory
+      : public grpc::experimental::ClientInterceptorFactoryInterface {
+   public:
+    explicit InterceptorFactory(ScoreDamager* damager) : damager_(damager) {}
+    grpc::experimental::Interceptor* CreateClientInterceptor(
+        grpc::experimental::ClientRpcInfo* info) override {
+      if (std::string(info->method()) != "/taaco.v1.ConceptScoring/Score") {
+        return nullptr;
+      }
+      return new Interceptor(damager_);
+    }
+
+   private:
+    ScoreDamager* damager_;
+  };
+  std::atomic<int> left_;
+};
+
 class ScoreFetcherTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -157,6 +210,31 @@ TEST_F(ScoreFetcherTest, TaskPathMatchesThePairPathAndStaysWarm) {
   other.objects.push_back("electric drill");
   auto unavailable = by_task.FetchForTask(other, keys, false);
   EXPECT_EQ(unavailable.status().code(), absl::StatusCode::kUnavailable);
+}
+
+// Scores outside [0, 1] from concept-scoring never reach a model: those
+// pairs are asked again (cache only), and the answer is what an undamaged
+// channel gives.
+TEST_F(ScoreFetcherTest, ScoresOutsideTheUnitIntervalAreNeverUsed) {
+  ScoreDamager damager(/*calls=*/1);
+  std::vector<
+      std::unique_ptr<grpc::experimental::ClientInterceptorFactoryInterface>>
+      interceptors;
+  interceptors.push_back(damager.Factory());
+  auto stub = v1::ConceptScoring::NewStub(
+      grpc::experimental::CreateCustomChannelWithInterceptors(
+          scoring_->address(), grpc::InsecureChannelCredentials(),
+          grpc::ChannelArguments(), std::move(interceptors)));
+  ScoreFetcher fetcher(stub.get(), absl::Seconds(20));
+  const std::vector<ConceptPair> pairs = model_->RequiredScores(task_);
+  absl::StatusOr<ScoreFetcher::Scores> scores =
+      fetcher.Fetch(pairs, /*cache_only=*/false);
+  ASSERT_TRUE(scores.ok()) << scores.status();
+  for (double score : scores->in_order) {
+    EXPECT_TRUE(score >= 0.0 && score <= 1.0) << score;
+  }
+  ScoreFetcher clean(stub_.get(), absl::Seconds(20));
+  EXPECT_EQ(scores->in_order, clean.Fetch(pairs, false)->in_order);
 }
 
 // The two steps Predict uses to keep LLM waits off gRPC's threads.

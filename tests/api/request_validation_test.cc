@@ -1,0 +1,136 @@
+#include "common/api/request_validation.h"
+
+#include <string>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "gtest/gtest.h"
+
+namespace taaco {
+namespace {
+
+v1::Task GoodTask() {
+  v1::Task task;
+  task.set_action("sharpening the knife");
+  task.set_activity("cooking");
+  task.add_objects("knife");
+  task.add_locations("kitchen");
+  return task;
+}
+
+void ExpectInvalid(const absl::Status& status, const std::string& field) {
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << status;
+  EXPECT_TRUE(absl::StartsWith(status.message(), field + ": "))
+      << status.message();
+}
+
+TEST(RequestValidationTest, TasksWithinTheLimitsPass) {
+  v1::Task task = GoodTask();
+  for (int i = 1; i < limits::kItemsPerComponentType; ++i) {
+    task.add_objects(absl::StrCat("object ", i));
+  }
+  EXPECT_TRUE(ValidateTask(task, "").ok());
+}
+
+TEST(RequestValidationTest, EachTaskFieldIsNamedWhenWrong) {
+  v1::Task task = GoodTask();
+  task.set_action("   ");
+  ExpectInvalid(ValidateTask(task, "items[3]."), "items[3].task.action");
+  task = GoodTask();
+  task.set_activity(std::string(limits::kTextBytes + 1, 'a'));
+  ExpectInvalid(ValidateTask(task, ""), "task.activity");
+  task = GoodTask();
+  task.clear_locations();
+  ExpectInvalid(ValidateTask(task, ""), "task.locations");
+  task = GoodTask();
+  task.add_objects("");
+  ExpectInvalid(ValidateTask(task, ""), "task.objects[1]");
+}
+
+// 12,000 copies of one object: refused for the count, before anything
+// looks at them one by one.
+TEST(RequestValidationTest, TooManyOrRepeatedItemsAreRefused) {
+  v1::Task task = GoodTask();
+  for (int i = 0; i < 12000; ++i) task.add_objects("knife");
+  const absl::Status many = ValidateTask(task, "");
+  ExpectInvalid(many, "task.objects");
+  EXPECT_TRUE(absl::StrContains(many.message(), "at most 32")) << many;
+
+  task = GoodTask();
+  task.add_locations("Kitchen ");  // the same item once normalized
+  const absl::Status twice = ValidateTask(task, "");
+  ExpectInvalid(twice, "task.locations[1]");
+  EXPECT_TRUE(absl::StrContains(twice.message(), "listed twice")) << twice;
+}
+
+TEST(RequestValidationTest, WorldStatesAreBoundedAndNamed) {
+  v1::WorldState state;
+  state.add_variables()->set_name("user is asleep");
+  EXPECT_TRUE(ValidateWorldState(state, "").ok());
+  state.add_variables()->set_name("");
+  ExpectInvalid(ValidateWorldState(state, ""), "state.variables[1].name");
+  state.Clear();
+  for (int i = 0; i <= limits::kStateVariables; ++i) {
+    state.add_variables()->set_name(absl::StrCat("fact ", i));
+  }
+  ExpectInvalid(ValidateWorldState(state, ""), "state.variables");
+}
+
+TEST(RequestValidationTest, VocabulariesAreBoundedAndHoldNoDuplicates) {
+  Vocabulary vocabulary;
+  vocabulary.concepts[static_cast<int>(ComponentType::kObject)] = {
+      "is sharp", "is fragile"};
+  vocabulary.state_variables = {"user is asleep"};
+  EXPECT_TRUE(ValidateVocabulary(vocabulary, "vocabulary").ok());
+
+  Vocabulary twice = vocabulary;
+  twice.concepts[static_cast<int>(ComponentType::kObject)].push_back(
+      "Is  Sharp");
+  ExpectInvalid(ValidateVocabulary(twice, "all_concepts_json"),
+                "all_concepts_json.object_concepts[2]");
+
+  Vocabulary large = vocabulary;
+  for (int i = 0; i < limits::kConceptsPerVocabulary; ++i) {
+    large.concepts[static_cast<int>(ComponentType::kAction)].push_back(
+        absl::StrCat("concept ", i));
+  }
+  ExpectInvalid(ValidateVocabulary(large, "vocabulary"), "vocabulary");
+
+  Vocabulary many_states = vocabulary;
+  for (int i = 0; i < limits::kStateVariables; ++i) {
+    many_states.state_variables.push_back(absl::StrCat("fact ", i));
+  }
+  ExpectInvalid(ValidateVocabulary(many_states, "vocabulary"), "vocabulary");
+}
+
+TEST(RequestValidationTest, IdsAndExplanationCounts) {
+  ExpectInvalid(ValidateId("", "user_id"), "user_id");
+  ExpectInvalid(ValidateId(std::string(limits::kIdBytes + 1, 'u'), "user_id"),
+                "user_id");
+  ExpectInvalid(ValidateId("bad\nid", "client_request_id"),
+                "client_request_id");
+  EXPECT_TRUE(ValidateId("demo-personaA", "user_id").ok());
+  EXPECT_TRUE(ValidateNumExplanations(0, "num_explanations").ok());
+  ExpectInvalid(ValidateNumExplanations(-1, "num_explanations"),
+                "num_explanations");
+  ExpectInvalid(
+      ValidateNumExplanations(limits::kExplanations + 1, "num_explanations"),
+      "num_explanations");
+}
+
+// <OUT>, a token per (item, concept of its type), one per state variable.
+TEST(RequestValidationTest, PredictionTokensCountEveryPairAndFact) {
+  Vocabulary vocabulary;
+  vocabulary.concepts[static_cast<int>(ComponentType::kAction)] = {"a", "b"};
+  vocabulary.concepts[static_cast<int>(ComponentType::kActivity)] = {"c"};
+  vocabulary.concepts[static_cast<int>(ComponentType::kObject)] = {"d", "e",
+                                                                   "f"};
+  vocabulary.concepts[static_cast<int>(ComponentType::kLocation)] = {"g"};
+  vocabulary.state_variables = {"s1", "s2"};
+  v1::Task task = GoodTask();
+  task.add_objects("fork");
+  EXPECT_EQ(PredictionTokens(task, vocabulary), 1 + 2 + 1 + 2 * 3 + 1 + 2);
+}
+
+}  // namespace
+}  // namespace taaco

@@ -1,0 +1,64 @@
+#ifndef TAACO_TESTS_SERVICES_STACK_TEST_SUPPORT_H_
+#define TAACO_TESTS_SERVICES_STACK_TEST_SUPPORT_H_
+
+// Helpers for tests that drive the three service binaries (TaacoStack).
+#include <chrono>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "common/testing/taaco_stack.h"
+#include "taaco/v1/concept_scoring.grpc.pb.h"
+#include "taaco/v1/feedback_ingest.grpc.pb.h"
+#include "taaco/v1/personalization.grpc.pb.h"
+
+namespace taaco::testing {
+
+std::chrono::system_clock::time_point In(int seconds);
+
+// A client stub per service of a running stack.
+struct Clients {
+  explicit Clients(const TaacoStack& stack);
+  std::unique_ptr<v1::FeedbackIngest::Stub> feedback;
+  std::unique_ptr<v1::Personalization::Stub> personalization;
+  std::unique_ptr<v1::ConceptScoring::Stub> scoring;
+};
+
+// The stack with the dataset's factory vocabulary (and its ratings if
+// `import_scores`), retrains sent after 200 ms of quiet; null on failure
+// (reported as a test failure).
+std::unique_ptr<TaacoStack> StartTestStack(
+    bool import_scores, std::vector<std::string> feedback_flags = {},
+    std::vector<std::string> personalization_flags = {},
+    std::vector<std::string> scoring_flags = {}, std::string root = "");
+
+// Polls until the user's serving model was trained from `feedback_count`
+// records and no training is pending.
+absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
+                                           const std::string& user,
+                                           int feedback_count,
+                                           int timeout_seconds = 120);
+
+// A small vocabulary built here, in the dataset's all_concepts.json form.
+extern const char kSmallVocabulary[];
+
+// Feedback on one small task (index picks the object and location) whose
+// explanation is (object, "is sharp").
+v1::SubmitFeedbackRequest SmallTask(const std::string& user, int index,
+                                    v1::Adaptation adaptation);
+
+grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
+                    const v1::SubmitFeedbackRequest& request,
+                    v1::SubmitFeedbackResponse* response);
+
+// Gives `user` the small vocabulary (ImportPersona with one task).
+void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub,
+                         const std::string& user);
+
+// A process's resident memory, from /proc/<pid>/status (bytes).
+int64_t ResidentBytes(pid_t pid);
+
+}  // namespace taaco::testing
+
+#endif  // TAACO_TESTS_SERVICES_STACK_TEST_SUPPORT_H_
