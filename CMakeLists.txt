@@ -17,6 +17,39 @@ if(TAACO_NATIVE)
   add_compile_options(-march=native)
 endif()
 add_compile_options(-Wall -Wextra)
+
+# Sanitizer builds (scripts/test --sanitize=..., scripts/fuzz), with clang.
+set(TAACO_SANITIZE "" CACHE STRING
+    "Sanitizers for every target: address,undefined or thread (empty: none)")
+option(TAACO_FUZZ "Build the libFuzzer targets of tests/fuzz" OFF)
+if(TAACO_SANITIZE)
+  add_compile_options(-fsanitize=${TAACO_SANITIZE} -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${TAACO_SANITIZE})
+  if(TAACO_SANITIZE MATCHES "undefined")
+    # A report ends the run, so that a test or fuzzer cannot pass over it.
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+endif()
+if(TAACO_FUZZ)
+  add_compile_options(-fsanitize=fuzzer-no-link)
+endif()
+if(TAACO_SANITIZE MATCHES "thread")
+  # Tells TSan how Debian's uninstrumented Abseil synchronizes (see the
+  # file): every binary's calls to these go through the bridge.
+  set(TAACO_ABSL_WRAPPED
+      _ZN4absl7debian35Mutex4LockEv
+      _ZN4absl7debian35Mutex6UnlockEv
+      _ZN4absl7debian35Mutex10ReaderLockEv
+      _ZN4absl7debian35Mutex12ReaderUnlockEv
+      _ZN4absl7debian35Mutex5AwaitERKNS0_9ConditionE
+      _ZN4absl7debian35Mutex16AwaitWithTimeoutERKNS0_9ConditionENS0_8DurationE
+      _ZN4absl7debian312Notification6NotifyEv
+      _ZNK4absl7debian312Notification19WaitForNotificationEv
+      _ZNK4absl7debian312Notification30WaitForNotificationWithTimeoutENS0_8DurationE)
+  foreach(symbol ${TAACO_ABSL_WRAPPED})
+    add_link_options(-Wl,--wrap=${symbol})
+  endforeach()
+endif()
 # The Docker image builds neither, so it needs neither GoogleTest nor
 # Google Benchmark.
 option(TAACO_BUILD_TESTS "Build the tests" ON)
@@ -39,6 +72,14 @@ endif()
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 
+if(TAACO_SANITIZE MATCHES "thread")
+  # Shared: the wrappers must be there even where only a shared library
+  # (gRPC, Abseil) refers to what they wrap, and once per binary.
+  add_library(taaco_tsan_bridge SHARED tests/sanitizers/abseil_tsan_bridge.cc)
+  target_link_libraries(taaco_tsan_bridge PUBLIC absl::synchronization)
+  link_libraries(taaco_tsan_bridge)
+endif()
+
 add_subdirectory(proto)
 add_subdirectory(common)
 add_subdirectory(services)
@@ -49,4 +90,7 @@ endif()
 if(TAACO_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(TAACO_FUZZ)
+  add_subdirectory(tests/fuzz)
 endif()

@@ -2,7 +2,9 @@ include(GoogleTest)
 
 # taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>])
 # Label "kernels": tests of the model's arithmetic, which .ci/run repeats at
-# every kernel level the CPU supports (TAACO_KERNELS).
+# every kernel level the CPU supports (TAACO_KERNELS). Label "threads":
+# tests that run several threads (in the test or in the service binaries
+# they start), which .ci/run runs under ThreadSanitizer.
 function(taaco_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
@@ -29,10 +31,15 @@ taaco_test(tile_weights_test SOURCES core/kernels/tile_weights_test.cc
 taaco_test(state_variable_index_test SOURCES core/state_variable_index_test.cc
   LIBS taaco_core)
 taaco_test(huge_page_arena_test SOURCES util/huge_page_arena_test.cc
-  LIBS taaco_util)
+  LIBS taaco_util LABELS threads)
 add_library(taaco_test_support STATIC core/synthetic_user.cc)
 target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)
+add_library(taaco_in_process_services STATIC services/in_process_services.cc)
+target_include_directories(taaco_in_process_services PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(taaco_in_process_services PUBLIC
+  concept_scoring_service feedback_ingest_service personalization_service
+  taaco_server taaco_testing)
 add_library(taaco_stack_test_support STATIC services/stack_test_support.cc)
 target_include_directories(taaco_stack_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_stack_test_support PUBLIC
@@ -43,7 +50,7 @@ taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
 taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
 
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
-  LIBS taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client)
+  LIBS taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client LABELS threads)
 taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
   LIBS taaco_proto)
 # The binaries under test must be built before the test runs.
@@ -53,27 +60,27 @@ add_dependencies(service_binaries_test
 taaco_test(score_calibration_test SOURCES tools/score_calibration_test.cc
   LIBS taaco_eval)
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
-  LIBS nlohmann_json::nlohmann_json)
+  LIBS nlohmann_json::nlohmann_json LABELS threads)
 add_dependencies(eval_quick_test taaco-eval)
 
 taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
-  LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock)
+  LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock LABELS threads)
 
 taaco_test(arena_message_allocator_test
-  SOURCES services/arena_message_allocator_test.cc LIBS taaco_proto taaco_server)
+  SOURCES services/arena_message_allocator_test.cc LIBS taaco_proto taaco_server LABELS threads)
 
 taaco_test(concept_ids_test SOURCES services/concept_ids_test.cc
-  LIBS personalization_service)
+  LIBS personalization_service LABELS threads)
 
 taaco_test(score_fetcher_test SOURCES services/score_fetcher_test.cc
-  LIBS personalization_service taaco_testing taaco_test_support)
+  LIBS personalization_service taaco_testing taaco_test_support LABELS threads)
 add_dependencies(score_fetcher_test taaco-concept-scoring)
 
 taaco_test(feedback_store_test SOURCES services/feedback_store_test.cc
-  LIBS feedback_ingest_service taaco_storage)
+  LIBS feedback_ingest_service taaco_storage LABELS threads)
 
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
-  LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock)
+  LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock LABELS threads)
 add_dependencies(end_to_end_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
 
@@ -84,24 +91,27 @@ set_tests_properties(deploy_config_check PROPERTIES
   ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
 
 taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
-  LIBS taaco_eval taaco_testing)
+  LIBS taaco_eval taaco_testing LABELS threads)
 
 taaco_test(grpc_executor_test SOURCES services/grpc_executor_test.cc
-  LIBS taaco_server grpc_standard_proto)
+  LIBS taaco_server grpc_standard_proto LABELS threads)
 
 taaco_test(request_validation_test SOURCES api/request_validation_test.cc
   LIBS taaco_api)
 
 taaco_test(llm_hardening_test SOURCES services/llm_hardening_test.cc
-  LIBS concept_scoring_service taaco_server taaco_testing)
+  LIBS concept_scoring_service taaco_server taaco_testing LABELS threads)
 taaco_test(printable_excerpt_test SOURCES util/printable_excerpt_test.cc
   LIBS taaco_util)
 
 taaco_test(hostile_input_test SOURCES services/hostile_input_test.cc
   LIBS taaco_stack_test_support taaco_api personalization_service
-  grpc_standard_proto SQLite::SQLite3)
+  grpc_standard_proto SQLite::SQLite3 LABELS threads)
 add_dependencies(hostile_input_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(retrain_scheduler_test SOURCES services/retrain_scheduler_test.cc
-  LIBS feedback_ingest_service)
+  LIBS feedback_ingest_service LABELS threads)
+
+taaco_test(concurrency_stress_test SOURCES services/concurrency_stress_test.cc
+  LIBS taaco_in_process_services LABELS threads)

@@ -141,8 +141,10 @@ absl::Status ModelBlobReader::GetMatrix(absl::string_view expected_name,
   if (!rows.ok()) return rows.status();
   absl::StatusOr<uint64_t> cols = GetU64();
   if (!cols.ok()) return cols.status();
+  // Divided, not multiplied: a product of two corrupted sizes can wrap
+  // around to a small number.
   if (*rows > kMaxElements || *cols > kMaxElements ||
-      *rows * *cols > kMaxElements) {
+      (*cols != 0 && *rows > kMaxElements / *cols)) {
     return absl::DataLossError("model blob: impossible tensor shape");
   }
   const uint64_t elements = *rows * *cols;

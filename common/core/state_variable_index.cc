@@ -13,7 +13,10 @@ StateVariableIndex::StateVariableIndex(const Vocabulary& vocabulary) {
                          static_cast<int>(i));
   }
   for (const std::string& name : vocabulary.state_variables) {
-    by_name_.try_emplace(name, by_name_.at(NormalizeText(name)));
+    // A copy: an insertion may rehash, and a reference into the map would
+    // then dangle while the new entry is built.
+    const int index = by_name_.at(NormalizeText(name));
+    by_name_.try_emplace(name, index);
   }
 }
 

@@ -38,8 +38,7 @@ OpenAiClient::OpenAiClient(OpenAiClientOptions options)
             TokenBucket::Clock::now()) {}
 
 void OpenAiClient::Stop() {
-  stopping_.store(true);
-  if (!stopped_.HasBeenNotified()) stopped_.Notify();
+  if (!stopping_.exchange(true)) stopped_.Notify();
 }
 
 bool OpenAiClient::AwaitRequestSlot() {

@@ -25,9 +25,12 @@ void ServiceHost::AddService(grpc::Service* service, std::string full_name) {
 
 absl::Status ServiceHost::Start(const std::string& listen,
                                 const std::string& port_file) {
+#ifdef NDEBUG
   // Deadlock detection of absl::Mutex is on in Debian's build and costs a
-  // graph update per lock; services do not pay for it in production.
+  // graph update per lock; release builds do not pay for it (Debug builds,
+  // the TSan one among them, keep it).
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
+#endif
   // The model's kernels are chosen now, so that a TAACO_KERNELS this CPU
   // cannot run stops the service here rather than at the first Predict.
   if (absl::StatusOr<kernels::KernelLevel> level = kernels::InitKernels();

@@ -101,9 +101,9 @@ void RetrainScheduler::DispatchDue() {
       }
     }
   }
-  for (auto& [user, generation] : due) {
-    senders_->Schedule(
-        [this, user = std::move(user), generation] { Send(user, generation); });
+  for (auto& entry : due) {
+    senders_->Schedule([this, user = std::move(entry.first),
+                        generation = entry.second] { Send(user, generation); });
   }
 }
 

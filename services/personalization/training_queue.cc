@@ -55,10 +55,10 @@ void TrainingQueue::NoteDeletion(const std::string& user_id) {
   if (it == users_.end()) return;
   UserState& state = it->second;
   state.deleted = true;
-  // A retry of a run from before the deletion would store a model of the
-  // deleted feedback's time; only requests made after it may train.
+  // A retry of a failed run is dropped (the next Schedule starts anew). A
+  // queued run or rerun stays: it starts after the deletion and reads the
+  // feedback as it is then, and callers wait for it.
   state.retry_at.reset();
-  state.rerun = false;
   if (!state.running && !state.queued) users_.erase(it);
 }
 
@@ -110,8 +110,8 @@ void TrainingQueue::Run(const std::string& user_id) {
   } else if (!state.deleted) {
     Failure* failure = failures_.Find(user_id);
     const int attempts = failure != nullptr ? failure->attempts + 1 : 1;
-    failures_.Put(user_id, {std::string(result.status().message()),
-                            absl::Now(), attempts});
+    failures_.Put(user_id, {std::string(result.status().message()), absl::Now(),
+                            attempts});
   }
   if (state.rerun) {
     state.backoff = options_.initial_retry;

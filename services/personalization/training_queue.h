@@ -64,8 +64,9 @@ class TrainingQueue {
 
   bool InProgress(const std::string& user_id) const;
 
-  // The user's model is being deleted: a run in progress stores nothing,
-  // queued and retrying runs are dropped (the next Schedule starts anew).
+  // The user's model is being deleted: a run in progress stores nothing and
+  // a pending retry of a failed run is dropped; runs still to start (which
+  // read the feedback as it will be then) stay.
   void NoteDeletion(const std::string& user_id);
 
   // Why the user's trainings have been failing, if they have.
@@ -97,8 +98,7 @@ class TrainingQueue {
   mutable absl::Mutex mutex_;
   absl::flat_hash_map<std::string, UserState> users_ ABSL_GUARDED_BY(mutex_);
   // Failures of recent users, until their next success; bounded.
-  mutable LruMap<std::string, Failure> failures_ ABSL_GUARDED_BY(mutex_){
-      10000};
+  mutable LruMap<std::string, Failure> failures_ ABSL_GUARDED_BY(mutex_){10000};
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
   std::thread retry_thread_;
   WorkerPool pool_;  // last: drains before the rest is destroyed

@@ -158,7 +158,8 @@ TEST(HostileInputTest, AHugePredictIsRefusedAtOnceAndCostsNoMemory) {
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_TRUE(absl::StartsWith(status.error_message(), "task.objects: "))
       << status.error_message();
-  EXPECT_LT(millis, 200);  // the round trip; the work is microseconds
+  // The round trip; the work is microseconds.
+  EXPECT_LT(millis, 200 * testing::kSlowdown);
   EXPECT_LT(after - before, 16 * kMiB);
 
   // Legal items, too many tokens for one prediction under the user's
@@ -258,6 +259,10 @@ TEST(HostileInputTest, FeedbackAndVocabulariesStayWithinTheirLimits) {
 // 100,000 GetVocabulary calls and 100,000 Predicts for random user ids,
 // 20,000 rejected submissions: the services stay within a fixed memory.
 TEST(HostileInputTest, RandomUserIdsCannotGrowTheServices) {
+  if (testing::kUnderSanitizer) {
+    GTEST_SKIP() << "under a sanitizer, resident memory measures its shadow "
+                    "and quarantine, not the services";
+  }
   std::unique_ptr<TaacoStack> stack = StartTestStack(false);
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
@@ -325,7 +330,9 @@ TEST(HostileInputTest, RandomUserIdsCannotGrowTheServices) {
 // a history larger than one page may be: ListFeedback pages by bytes, and
 // the trainer reads them all.
 TEST(HostileInputTest, LongFeedbackHistoriesStayReadableAndTrainable) {
-  std::unique_ptr<TaacoStack> stack = StartTestStack(false);
+  // A few epochs: what matters is that every record is read.
+  std::unique_ptr<TaacoStack> stack =
+      StartTestStack(false, {}, {"--config_overrides=max_epochs=5"});
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   GiveSmallVocabulary(*clients.feedback, "long");

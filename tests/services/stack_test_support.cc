@@ -53,7 +53,8 @@ absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
                                            const std::string& user,
                                            int feedback_count,
                                            int timeout_seconds) {
-  const absl::Time deadline = absl::Now() + absl::Seconds(timeout_seconds);
+  const absl::Time deadline =
+      absl::Now() + absl::Seconds(timeout_seconds * kSlowdown);
   v1::ModelInfo info;
   while (absl::Now() < deadline) {
     grpc::ClientContext context;

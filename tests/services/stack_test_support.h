@@ -15,6 +15,22 @@
 
 namespace taaco::testing {
 
+// Whether this build runs under ASan or TSan: its code is several times
+// slower, and its resident memory is mostly the sanitizer's.
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+inline constexpr bool kUnderSanitizer = true;
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+inline constexpr bool kUnderSanitizer = true;
+#else
+inline constexpr bool kUnderSanitizer = false;
+#endif
+#else
+inline constexpr bool kUnderSanitizer = false;
+#endif
+// How much longer waits for the services' work may be in such a build.
+inline constexpr int kSlowdown = kUnderSanitizer ? 8 : 1;
+
 std::chrono::system_clock::time_point In(int seconds);
 
 // A client stub per service of a running stack.
@@ -34,7 +50,7 @@ std::unique_ptr<TaacoStack> StartTestStack(
     std::vector<std::string> scoring_flags = {}, std::string root = "");
 
 // Polls until the user's serving model was trained from `feedback_count`
-// records and no training is pending.
+// records and no training is pending (the timeout is scaled by kSlowdown).
 absl::StatusOr<v1::ModelInfo> WaitForModel(v1::Personalization::Stub& stub,
                                            const std::string& user,
                                            int feedback_count,

@@ -146,9 +146,9 @@ json ConservativeTradeoff(const std::vector<const RunRecord*>& runs) {
   return curve;
 }
 
-std::string Format(const json& value, const char* format = "%.3f") {
+std::string Format(const json& value, int decimals = 3) {
   if (!value.is_number()) return "-";
-  return absl::StrFormat(format, value.get<double>());
+  return absl::StrFormat("%.*f", decimals, value.get<double>());
 }
 
 }  // namespace
@@ -235,11 +235,10 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
     std::vector<std::string> row = {condition};
     for (int n : options.train_sizes) {
       const std::string key = std::to_string(n);
-      row.push_back(
-          by_n.contains(key)
-              ? absl::StrCat(Format(by_n[key]["accuracy"]), " ± ",
-                             Format(by_n[key]["accuracy_std"], "%.2f"))
-              : "-");
+      row.push_back(by_n.contains(key)
+                        ? absl::StrCat(Format(by_n[key]["accuracy"]), " ± ",
+                                       Format(by_n[key]["accuracy_std"], 2))
+                        : "-");
     }
     const json& at = by_n.contains(largest) ? by_n[largest] : json::object();
     row.push_back(at.contains("explanation_accuracy")

@@ -40,8 +40,16 @@ int TileRowSplitWidth(int k) { return SplitWidth(k); }
 }  // namespace internal
 }  // namespace taaco::kernels
 
+#if defined(__clang__)
+#pragma clang attribute push(                                             \
+    __attribute__((target(                                                \
+        "avx2,fma,f16c,avx512f,avx512bw,avx512dq,avx512vl,avx512bf16"))), \
+    apply_to = function)
+#else
 #pragma GCC push_options
-#pragma GCC target("avx2,fma,f16c,avx512f,avx512bw,avx512dq,avx512vl,avx512bf16")
+#pragma GCC target( \
+    "avx2,fma,f16c,avx512f,avx512bw,avx512dq,avx512vl,avx512bf16")
+#endif
 
 namespace taaco::kernels {
 namespace {
@@ -246,7 +254,11 @@ void SplitRowsForTiles(int n, int k, const float* x, int ldx, uint16_t* high,
 }  // namespace internal
 }  // namespace taaco::kernels
 
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
 #pragma GCC pop_options
+#endif
 
 namespace taaco::kernels {
 

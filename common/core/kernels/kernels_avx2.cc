@@ -12,8 +12,13 @@
 #if defined(__x86_64__)
 #include <immintrin.h>
 
+#if defined(__clang__)
+#pragma clang attribute push(__attribute__((target("avx2,fma,f16c"))), \
+                             apply_to = function)
+#else
 #pragma GCC push_options
 #pragma GCC target("avx2,fma,f16c")
+#endif
 
 namespace taaco::kernels {
 namespace {
@@ -25,14 +30,16 @@ inline __m256i FirstLanes(int count) {
 }
 
 inline float HorizontalSum(__m256 v) {
-  __m128 sum = _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  __m128 sum =
+      _mm_add_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
   sum = _mm_add_ps(sum, _mm_movehl_ps(sum, sum));
   sum = _mm_add_ss(sum, _mm_movehdup_ps(sum));
   return _mm_cvtss_f32(sum);
 }
 
 inline float HorizontalMax(__m256 v) {
-  __m128 max = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
+  __m128 max =
+      _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps(v, 1));
   max = _mm_max_ps(max, _mm_movehl_ps(max, max));
   max = _mm_max_ss(max, _mm_movehdup_ps(max));
   return _mm_cvtss_f32(max);
@@ -41,7 +48,8 @@ inline float HorizontalMax(__m256 v) {
 // 8 weights of a row as floats. Half rows are padded to whole vectors of
 // 16; float rows are read under `mask`.
 inline __m256 LoadWeights(const uint16_t* row, __m256i /*mask*/) {
-  return _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(row)));
+  return _mm256_cvtph_ps(
+      _mm_loadu_si128(reinterpret_cast<const __m128i*>(row)));
 }
 inline __m256 LoadWeights(const float* row, __m256i mask) {
   return _mm256_maskload_ps(row, mask);
@@ -123,8 +131,8 @@ inline void RowBlock(int vecs, int k, const float* x, int ldx, const W* w,
 
 // Column panels of 16; within a panel, rows four at a time.
 template <bool kTransposedX, bool kGemm, typename W>
-void Multiply(int n, int k, int m, const float* x, int ldx, const W* w,
-              int ldw, Epilogue epilogue, float* y, int ldy) {
+void Multiply(int n, int k, int m, const float* x, int ldx, const W* w, int ldw,
+              Epilogue epilogue, float* y, int ldy) {
   const size_t row_step = kTransposedX ? 1 : static_cast<size_t>(ldx);
   const float* bias = epilogue.bias;
   for (int j = 0; j < m; j += 16) {
@@ -135,10 +143,9 @@ void Multiply(int n, int k, int m, const float* x, int ldx, const W* w,
     panel.bias = bias != nullptr ? bias + j : nullptr;
     int i = 0;
     for (; i + 4 <= n; i += 4) {
-      RowBlock<4, kTransposedX, kGemm>(vecs, k, x + i * row_step, ldx, w + j,
-                                       ldw, panel, last_mask,
-                                       y + static_cast<size_t>(i) * ldy + j,
-                                       ldy);
+      RowBlock<4, kTransposedX, kGemm>(
+          vecs, k, x + i * row_step, ldx, w + j, ldw, panel, last_mask,
+          y + static_cast<size_t>(i) * ldy + j, ldy);
     }
     float* rest = y + static_cast<size_t>(i) * ldy + j;
     switch (n - i) {
@@ -173,16 +180,16 @@ void MultiplyHalfWeights(int n, int k, int m, const float* x, int ldx,
 void FloatToHalfRow(const float* from, uint16_t* to, int count) {
   int j = 0;
   for (; j + 8 <= count; j += 8) {
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(to + j),
-                     _mm256_cvtps_ph(_mm256_loadu_ps(from + j),
-                                     _MM_FROUND_TO_NEAREST_INT));
+    _mm_storeu_si128(
+        reinterpret_cast<__m128i*>(to + j),
+        _mm256_cvtps_ph(_mm256_loadu_ps(from + j), _MM_FROUND_TO_NEAREST_INT));
   }
   if (j < count) {
     alignas(32) uint16_t halves[8];
-    _mm_store_si128(reinterpret_cast<__m128i*>(halves),
-                    _mm256_cvtps_ph(_mm256_maskload_ps(from + j,
-                                                       FirstLanes(count - j)),
-                                    _MM_FROUND_TO_NEAREST_INT));
+    _mm_store_si128(
+        reinterpret_cast<__m128i*>(halves),
+        _mm256_cvtps_ph(_mm256_maskload_ps(from + j, FirstLanes(count - j)),
+                        _MM_FROUND_TO_NEAREST_INT));
     std::memcpy(to + j, halves, sizeof(uint16_t) * (count - j));
   }
 }
@@ -193,9 +200,9 @@ inline __m256 ExpNonPositive(__m256 x) {
   const __m256 min_x = _mm256_set1_ps(-87.3f);
   const __m256 in_range = _mm256_cmp_ps(x, min_x, _CMP_GE_OQ);
   x = _mm256_max_ps(x, min_x);
-  const __m256 n = _mm256_round_ps(
-      _mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
-      _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
+  const __m256 n =
+      _mm256_round_ps(_mm256_mul_ps(x, _mm256_set1_ps(1.44269504088896341f)),
+                      _MM_FROUND_TO_NEAREST_INT | _MM_FROUND_NO_EXC);
   __m256 r = _mm256_fnmadd_ps(n, _mm256_set1_ps(0.693145751953125f), x);
   r = _mm256_fnmadd_ps(n, _mm256_set1_ps(1.428606765330187045e-06f), r);
   __m256 p = _mm256_set1_ps(1.f / 5040);
@@ -306,7 +313,11 @@ void Gemm(bool transpose_a, bool transpose_b, int n, int m, int k, float alpha,
 }  // namespace
 }  // namespace taaco::kernels
 
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
 #pragma GCC pop_options
+#endif
 
 namespace taaco::kernels {
 

@@ -12,15 +12,23 @@
 #if defined(__x86_64__)
 #include <immintrin.h>
 
+#if defined(__clang__)
+#pragma clang attribute push(                                         \
+    __attribute__((                                                   \
+        target("avx2,fma,f16c,avx512f,avx512bw,avx512dq,avx512vl"))), \
+    apply_to = function)
+#else
 #pragma GCC push_options
 #pragma GCC target("avx2,fma,f16c,avx512f,avx512bw,avx512dq,avx512vl")
+#endif
 
 namespace taaco::kernels {
 namespace {
 
 inline __mmask16 FirstLanes(int count) {
-  return count >= 16 ? __mmask16(0xffff)
-                     : static_cast<__mmask16>((1u << (count > 0 ? count : 0)) - 1);
+  return count >= 16
+             ? __mmask16(0xffff)
+             : static_cast<__mmask16>((1u << (count > 0 ? count : 0)) - 1);
 }
 
 // Horizontal sum and maximum of 16 floats. Here and below, the masked
@@ -98,9 +106,9 @@ inline void Block(int k, const float* x, int ldx, const W* w, int ldw,
     }
 #pragma GCC unroll 4
     for (int r = 0; r < kRows; ++r) {
-      const __m512 a = _mm512_set1_ps(
-          kTransposedX ? x[static_cast<size_t>(p) * ldx + r]
-                       : x[static_cast<size_t>(r) * ldx + p]);
+      const __m512 a =
+          _mm512_set1_ps(kTransposedX ? x[static_cast<size_t>(p) * ldx + r]
+                                      : x[static_cast<size_t>(r) * ldx + p]);
 #pragma GCC unroll 4
       for (int v = 0; v < kVecs; ++v) {
         acc[r][v] = _mm512_fmadd_ps(a, weights[v], acc[r][v]);
@@ -119,8 +127,8 @@ inline void Block(int k, const float* x, int ldx, const W* w, int ldw,
       if (kGemm) {
         value = _mm512_mul_ps(alpha, value);
         if (epilogue.beta != 0) {
-          value = _mm512_fmadd_ps(beta, _mm512_maskz_loadu_ps(mask, out),
-                                  value);
+          value =
+              _mm512_fmadd_ps(beta, _mm512_maskz_loadu_ps(mask, out), value);
         }
       }
       _mm512_mask_storeu_ps(out, mask, value);
@@ -153,8 +161,8 @@ inline void RowBlock(int vecs, int k, const float* x, int ldx, const W* w,
 // last rows go in one block too: each weight vector is then loaded and
 // converted once for all of them.
 template <bool kTransposedX, bool kGemm, typename W>
-void Multiply(int n, int k, int m, const float* x, int ldx, const W* w,
-              int ldw, Epilogue epilogue, float* y, int ldy) {
+void Multiply(int n, int k, int m, const float* x, int ldx, const W* w, int ldw,
+              Epilogue epilogue, float* y, int ldy) {
   // Row r of x starts at x + r * row_step.
   const size_t row_step = kTransposedX ? 1 : static_cast<size_t>(ldx);
   const float* bias = epilogue.bias;
@@ -166,10 +174,9 @@ void Multiply(int n, int k, int m, const float* x, int ldx, const W* w,
     panel.bias = bias != nullptr ? bias + j : nullptr;
     int i = 0;
     for (; i + 4 <= n; i += 4) {
-      RowBlock<4, kTransposedX, kGemm>(vecs, k, x + i * row_step, ldx, w + j,
-                                       ldw, panel, last_mask,
-                                       y + static_cast<size_t>(i) * ldy + j,
-                                       ldy);
+      RowBlock<4, kTransposedX, kGemm>(
+          vecs, k, x + i * row_step, ldx, w + j, ldw, panel, last_mask,
+          y + static_cast<size_t>(i) * ldy + j, ldy);
     }
     float* rest = y + static_cast<size_t>(i) * ldy + j;
     switch (n - i) {
@@ -257,7 +264,8 @@ inline void SoftmaxBlock(int n, int stride, float scale, float* data) {
     for (int r = 0; r < kRows; ++r) {
       max[r] = _mm512_mask_max_ps(
           max[r], mask, max[r],
-          _mm512_maskz_loadu_ps(mask, data + static_cast<size_t>(r) * stride + j));
+          _mm512_maskz_loadu_ps(mask,
+                                data + static_cast<size_t>(r) * stride + j));
     }
   }
   const __m512 factor = _mm512_set1_ps(scale);
@@ -365,7 +373,11 @@ void Gemm(bool transpose_a, bool transpose_b, int n, int m, int k, float alpha,
 }  // namespace
 }  // namespace taaco::kernels
 
+#if defined(__clang__)
+#pragma clang attribute pop
+#else
 #pragma GCC pop_options
+#endif
 
 namespace taaco::kernels {
 
