@@ -6,7 +6,10 @@
 //     (--repetitions), with how many repetitions met the p99 target; each
 //     caller on a connection of its own unless --predict_connections says
 //     otherwise;
-//  2. SubmitFeedback at concurrency 64: acknowledged submissions per second,
+//  2. the same levels once per --security mode (TLS with a robot's token
+//     per call, as deployed, and plaintext without tokens, personalization
+//     restarted in between), and the cost of security at concurrency 8;
+//  3. SubmitFeedback at concurrency 64: acknowledged submissions per second,
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
 // library) stored for every user, so set-up takes seconds, not hours.
@@ -36,9 +39,11 @@
 #include "common/core/dataset_loader.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "common/core/taaco_model.h"
+#include "common/client/channel_security.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/data_dir.h"
+#include "common/util/file_contents.h"
 #include "grpcpp/grpcpp.h"
 #include "services/personalization/model_store.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
@@ -88,6 +93,11 @@ ABSL_FLAG(int, repetitions, 1,
           "of all their calls together");
 ABSL_FLAG(double, target_p99_ms, 2.0,
           "The p99 latency the repetition summary counts runs against");
+ABSL_FLAG(std::vector<std::string>, security,
+          std::vector<std::string>({"tls_tokens", "plaintext"}),
+          "Security of personalization's port for the Predict levels, one "
+          "run of the levels each: tls_tokens (TLS, a robot token per user "
+          "on every call) or plaintext (no TLS, no tokens)");
 
 namespace taaco {
 namespace {
@@ -421,12 +431,36 @@ int Run() {
   if (absl::GetFlag(FLAGS_client_minimal_stack)) {
     client_args.SetInt(GRPC_ARG_MINIMAL_STACK, 1);
   }
-  auto personalization = v1::Personalization::NewStub(grpc::CreateCustomChannel(
-      (*stack)->address(Service::kPersonalization),
-      grpc::InsecureChannelCredentials(), client_args));
+  // The operator's view (set-up and the feedback phase), as deployed.
+  absl::StatusOr<std::string> operator_token =
+      (*stack)->IssueToken("operator", "taaco-load", {});
+  if (!operator_token.ok()) {
+    std::fprintf(stderr, "%s\n", operator_token.status().ToString().c_str());
+    return 1;
+  }
+  auto secure_channel = [&](Service service) {
+    ChannelSecurityOptions security;
+    security.tls_ca = (*stack)->ca_file();
+    security.token = *operator_token;
+    absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> credentials =
+        MakeChannelCredentials(security);
+    return grpc::CreateCustomChannel((*stack)->address(service), *credentials,
+                                     client_args);
+  };
+  // Each robot holds a token for its user; one is sent with every Predict.
+  std::vector<std::string> robot_tokens(users);
+  for (int u = 0; u < users; ++u) {
+    absl::StatusOr<std::string> token = (*stack)->IssueToken(
+        "robot", absl::StrCat("robot-", u), {absl::StrCat("load-user-", u)});
+    if (!token.ok()) {
+      std::fprintf(stderr, "%s\n", token.status().ToString().c_str());
+      return 1;
+    }
+    robot_tokens[u] = "Bearer " + *token;
+  }
   // Predict callers: by default one connection each (robots each have
-  // their own), opened before any level. Channels with different arguments
-  // never share a connection.
+  // their own), opened before each mode's levels. Channels with different
+  // arguments never share a connection.
   int connections = absl::GetFlag(FLAGS_predict_connections);
   if (connections <= 0) {
     connections = kWarmUpConcurrency;
@@ -435,22 +469,34 @@ int Run() {
     }
   }
   std::vector<std::unique_ptr<v1::Personalization::Stub>> predict_stubs;
-  for (int c = 0; c < connections; ++c) {
-    grpc::ChannelArguments args = client_args;
-    args.SetInt("taaco.load_connection", c);
-    std::shared_ptr<grpc::Channel> channel =
-        grpc::CreateCustomChannel((*stack)->address(Service::kPersonalization),
-                                  grpc::InsecureChannelCredentials(), args);
-    if (!channel->WaitForConnected(std::chrono::system_clock::now() +
-                                   std::chrono::seconds(10))) {
-      std::fprintf(stderr, "Predict connection %d did not connect\n", c);
-      return 1;
+  auto connect_predict_callers = [&]() -> absl::Status {
+    predict_stubs.clear();
+    std::shared_ptr<grpc::ChannelCredentials> credentials =
+        grpc::InsecureChannelCredentials();
+    if ((*stack)->secure(Service::kPersonalization)) {
+      ChannelSecurityOptions security;
+      security.tls_ca = (*stack)->ca_file();
+      absl::StatusOr<std::shared_ptr<grpc::ChannelCredentials>> tls =
+          MakeChannelCredentials(security);
+      if (!tls.ok()) return tls.status();
+      credentials = *tls;
     }
-    predict_stubs.push_back(v1::Personalization::NewStub(channel));
-  }
-  auto feedback = v1::FeedbackIngest::NewStub(grpc::CreateCustomChannel(
-      (*stack)->address(Service::kFeedback), grpc::InsecureChannelCredentials(),
-      client_args));
+    for (int c = 0; c < connections; ++c) {
+      grpc::ChannelArguments args = client_args;
+      args.SetInt("taaco.load_connection", c);
+      std::shared_ptr<grpc::Channel> channel = grpc::CreateCustomChannel(
+          (*stack)->address(Service::kPersonalization), credentials, args);
+      if (!channel->WaitForConnected(std::chrono::system_clock::now() +
+                                     std::chrono::seconds(10))) {
+        return absl::UnavailableError(
+            absl::StrCat("Predict connection ", c, " did not connect"));
+      }
+      predict_stubs.push_back(v1::Personalization::NewStub(channel));
+    }
+    return absl::OkStatus();
+  };
+  auto feedback =
+      v1::FeedbackIngest::NewStub(secure_channel(Service::kFeedback));
 
   // Robot requests: held-out tasks in complete world states.
   const std::vector<Datapoint> situations =
@@ -472,129 +518,202 @@ int Run() {
   // client shares the two cores with the server).
   constexpr int kRing = 8192;
   std::vector<v1::PredictRequest> ring(kRing);
+  std::vector<const std::string*> ring_tokens(kRing);
   for (int i = 0; i < kRing; ++i) {
     ring[i] = requests[i % requests.size()];
     ring[i].set_user_id(absl::StrCat("load-user", "-", (i * 7919) % users));
+    ring_tokens[i] = &robot_tokens[(i * 7919) % users];
   }
+  bool send_tokens = true;
   auto issue_predict = [&](int i, int slot, grpc::ClientContext* context,
                            grpc::CompletionQueue* queue) {
+    if (send_tokens) {
+      context->AddMetadata("authorization", *ring_tokens[i % kRing]);
+    }
     return predict_stubs[slot % predict_stubs.size()]->PrepareAsyncPredict(
         context, ring[i % kRing], queue);
   };
-  // Warm-up: every user's model into the LRU, every task's scores cached.
-  const absl::Time warm_start = absl::Now();
-  LevelResult warm = RunLevel<v1::PredictResponse>(
-      kWarmUpConcurrency, 600, std::max<int>(users, requests.size()) * 2, 0,
-      issue_predict);
-  std::printf(
-      "warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from "
-      "SQLite)\n",
-      warm.latencies_ms.size(), warm.failures,
-      warm.failures ? (" (" + warm.first_error + ")").c_str() : "",
-      absl::ToDoubleSeconds(absl::Now() - warm_start), users);
-  if (warm.failures > 0) return 1;
-  std::printf("calibration (fixed loop, idle machine): %.1f ms\n",
-              CalibrationMillis());
-  std::fflush(stdout);  // progress shows while the levels run
-
-  std::printf(
-      "\nPredict end to end (gRPC loopback, %d users resident, 3 "
-      "explanations)\n",
-      users);
-  // Each concurrency level runs closed-loop (the most the server can answer
-  // with that many calls in flight: latency there is mostly queueing, by
-  // Little's law about concurrency / throughput) and at each offered rate
-  // (the latency callers see while the server is asked for that many per
-  // second). CPU per call says where the time goes (server or this client)
-  // and is steadier than latency on a shared VM.
   std::vector<double> rates = {0};
   for (const std::string& rate : absl::GetFlag(FLAGS_paced_rates)) {
     rates.push_back(std::stod(rate));
   }
-  const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
   const int repetitions = std::max(1, absl::GetFlag(FLAGS_repetitions));
   // One per row of a repetition's table, in order.
   std::vector<RowSummary> summaries;
-  for (int repetition = 1; repetition <= repetitions; ++repetition) {
-    if (repetitions > 1) {
-      std::printf("\nRepetition %d of %d\n", repetition, repetitions);
+  // Concurrency 8, closed loop, first repetition: one per security mode.
+  struct ModeResult {
+    std::string mode;
+    double throughput = 0, p99_ms = 0;
+  };
+  std::vector<ModeResult> comparison;
+  bool calibrated = false;
+  for (const std::string& security_mode : absl::GetFlag(FLAGS_security)) {
+    if (security_mode != "tls_tokens" && security_mode != "plaintext") {
+      std::fprintf(stderr, "--security: unknown mode %s\n",
+                   security_mode.c_str());
+      return 1;
     }
+    const bool secure = security_mode == "tls_tokens";
+    if ((*stack)->secure(Service::kPersonalization) != secure) {
+      (*stack)->set_secure(Service::kPersonalization, secure);
+      if (absl::Status s = (*stack)->Restart(Service::kPersonalization);
+          !s.ok()) {
+        std::fprintf(stderr, "%s\n", s.ToString().c_str());
+        return 1;
+      }
+    }
+    send_tokens = secure;
+    if (absl::Status s = connect_predict_callers(); !s.ok()) {
+      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+      return 1;
+    }
+    // Warm-up: every user's model into the LRU, every task's scores cached.
+    const absl::Time warm_start = absl::Now();
+    LevelResult warm = RunLevel<v1::PredictResponse>(
+        kWarmUpConcurrency, 600, std::max<int>(users, requests.size()) * 2, 0,
+        issue_predict);
     std::printf(
-        "| concurrency | arrivals | client scheduling | calls | failures | "
-        "throughput /s | waited for a slot | p50 ms | p90 ms | p99 ms | p99.9 "
-        "ms | server CPU us/call | client CPU us/call |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
-    size_t row = 0;
-    for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
-      const int concurrency = std::stoi(level);
-      for (const double rate : rates) {
-        const std::string arrivals =
-            rate > 0 ? absl::StrFormat("Poisson %.0f/s", rate) : "closed loop";
-        for (const std::string& scheduling :
-             absl::GetFlag(FLAGS_client_scheduling)) {
-          if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
-            if (!absl::IsPermissionDenied(s)) {
-              std::fprintf(stderr, "%s\n", s.ToString().c_str());
-              return 1;
+        "warm-up: %zu predictions, %d failures%s, %.1f s (loads %d models from "
+        "SQLite)\n",
+        warm.latencies_ms.size(), warm.failures,
+        warm.failures ? (" (" + warm.first_error + ")").c_str() : "",
+        absl::ToDoubleSeconds(absl::Now() - warm_start), users);
+    if (warm.failures > 0) return 1;
+    if (!calibrated) {
+      std::printf("calibration (fixed loop, idle machine): %.1f ms\n",
+                  CalibrationMillis());
+      calibrated = true;
+    }
+    std::fflush(stdout);  // progress shows while the levels run
+
+    std::printf(
+        "\nPredict end to end (gRPC loopback, %s, %d users resident, 3 "
+        "explanations)\n",
+        security_mode.c_str(), users);
+    // Each concurrency level runs closed-loop (the most the server can answer
+    // with that many calls in flight: latency there is mostly queueing, by
+    // Little's law about concurrency / throughput) and at each offered rate
+    // (the latency callers see while the server is asked for that many per
+    // second). CPU per call says where the time goes (server or this client)
+    // and is steadier than latency on a shared VM.
+    const pid_t server_pid = (*stack)->pid(Service::kPersonalization);
+    summaries.clear();
+    for (int repetition = 1; repetition <= repetitions; ++repetition) {
+      if (repetitions > 1) {
+        std::printf("\nRepetition %d of %d\n", repetition, repetitions);
+      }
+      std::printf(
+          "| concurrency | arrivals | client scheduling | calls | failures | "
+          "throughput /s | waited for a slot | p50 ms | p90 ms | p99 ms | "
+          "p99.9 "
+          "ms | server CPU us/call | client CPU us/call |\n"
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+      size_t row = 0;
+      for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
+        const int concurrency = std::stoi(level);
+        for (const double rate : rates) {
+          const std::string arrivals =
+              rate > 0 ? absl::StrFormat("Poisson %.0f/s", rate)
+                       : "closed loop";
+          for (const std::string& scheduling :
+               absl::GetFlag(FLAGS_client_scheduling)) {
+            if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
+              if (!absl::IsPermissionDenied(s)) {
+                std::fprintf(stderr, "%s\n", s.ToString().c_str());
+                return 1;
+              }
+              std::printf("| %d | %s | %s | not permitted here (%s) |\n",
+                          concurrency, arrivals.c_str(), scheduling.c_str(),
+                          std::string(s.message()).c_str());
+              std::fflush(stdout);
+              continue;
             }
-            std::printf("| %d | %s | %s | not permitted here (%s) |\n",
-                        concurrency, arrivals.c_str(), scheduling.c_str(),
-                        std::string(s.message()).c_str());
+            const double server_cpu = ProcessCpuSeconds(server_pid);
+            const double client_cpu = SelfCpuSeconds();
+            LevelResult result = RunLevel<v1::PredictResponse>(
+                concurrency, absl::GetFlag(FLAGS_seconds_per_level),
+                absl::GetFlag(FLAGS_max_requests_per_level), rate,
+                issue_predict);
+            const double calls = std::max<double>(
+                1, result.latencies_ms.size() + result.failures);
+            const double server_after = ProcessCpuSeconds(server_pid);
+            // "n/a" rather than a made-up number when /proc could not be read.
+            const std::string server_us =
+                server_cpu < 0 || server_after < 0
+                    ? "n/a"
+                    : absl::StrFormat(
+                          "%.0f", (server_after - server_cpu) / calls * 1e6);
+            const double throughput =
+                result.latencies_ms.size() / result.seconds;
+            const double p99 = Percentile(result.latencies_ms, 0.99);
+            std::printf(
+                "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | "
+                "%.3f "
+                "| %.3f | %s | %.0f |\n",
+                concurrency, arrivals.c_str(), scheduling.c_str(),
+                result.latencies_ms.size(), result.failures, throughput,
+                100.0 * result.waited_for_slot / calls,
+                Percentile(result.latencies_ms, 0.5),
+                Percentile(result.latencies_ms, 0.9), p99,
+                Percentile(result.latencies_ms, 0.999), server_us.c_str(),
+                (SelfCpuSeconds() - client_cpu) / calls * 1e6);
             std::fflush(stdout);
-            continue;
+            if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
+                !prefix.empty()) {
+              // In completion order, so that stalls show up as runs in time.
+              std::ofstream out(absl::StrCat(
+                  prefix, concurrency, "-",
+                  rate > 0 ? absl::StrFormat("r%.0f-", rate) : "", scheduling,
+                  repetitions > 1 ? absl::StrCat("-", repetition) : "",
+                  ".txt"));
+              for (double ms : result.latencies_ms) out << ms << "\n";
+            }
+            if (row == summaries.size()) {
+              summaries.push_back({absl::StrFormat(
+                  "| %d | %s | %s", concurrency, arrivals, scheduling)});
+            }
+            if (concurrency == 8 && rate == 0 && repetition == 1 &&
+                scheduling == absl::GetFlag(FLAGS_client_scheduling)[0]) {
+              comparison.push_back({security_mode, throughput, p99});
+            }
+            RowSummary& summary = summaries[row++];
+            summary.p99_ms.push_back(p99);
+            summary.throughputs.push_back(throughput);
+            summary.failures += result.failures;
+            summary.all_latencies_ms.insert(summary.all_latencies_ms.end(),
+                                            result.latencies_ms.begin(),
+                                            result.latencies_ms.end());
           }
-          const double server_cpu = ProcessCpuSeconds(server_pid);
-          const double client_cpu = SelfCpuSeconds();
-          LevelResult result = RunLevel<v1::PredictResponse>(
-              concurrency, absl::GetFlag(FLAGS_seconds_per_level),
-              absl::GetFlag(FLAGS_max_requests_per_level), rate, issue_predict);
-          const double calls =
-              std::max<double>(1, result.latencies_ms.size() + result.failures);
-          const double server_after = ProcessCpuSeconds(server_pid);
-          // "n/a" rather than a made-up number when /proc could not be read.
-          const std::string server_us =
-              server_cpu < 0 || server_after < 0
-                  ? "n/a"
-                  : absl::StrFormat("%.0f",
-                                    (server_after - server_cpu) / calls * 1e6);
-          const double throughput = result.latencies_ms.size() / result.seconds;
-          const double p99 = Percentile(result.latencies_ms, 0.99);
-          std::printf(
-              "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | %.3f "
-              "| %.3f | %s | %.0f |\n",
-              concurrency, arrivals.c_str(), scheduling.c_str(),
-              result.latencies_ms.size(), result.failures, throughput,
-              100.0 * result.waited_for_slot / calls,
-              Percentile(result.latencies_ms, 0.5),
-              Percentile(result.latencies_ms, 0.9), p99,
-              Percentile(result.latencies_ms, 0.999), server_us.c_str(),
-              (SelfCpuSeconds() - client_cpu) / calls * 1e6);
-          std::fflush(stdout);
-          if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
-              !prefix.empty()) {
-            // In completion order, so that stalls show up as runs in time.
-            std::ofstream out(absl::StrCat(
-                prefix, concurrency, "-",
-                rate > 0 ? absl::StrFormat("r%.0f-", rate) : "", scheduling,
-                repetitions > 1 ? absl::StrCat("-", repetition) : "", ".txt"));
-            for (double ms : result.latencies_ms) out << ms << "\n";
-          }
-          if (row == summaries.size()) {
-            summaries.push_back({absl::StrFormat("| %d | %s | %s", concurrency,
-                                                 arrivals, scheduling)});
-          }
-          RowSummary& summary = summaries[row++];
-          summary.p99_ms.push_back(p99);
-          summary.throughputs.push_back(throughput);
-          summary.failures += result.failures;
-          summary.all_latencies_ms.insert(summary.all_latencies_ms.end(),
-                                          result.latencies_ms.begin(),
-                                          result.latencies_ms.end());
         }
       }
     }
+    if (repetitions > 1) PrintRepetitionSummary(summaries);
   }
-  if (repetitions > 1) PrintRepetitionSummary(summaries);
+  if (comparison.size() > 1) {
+    std::printf(
+        "\nSecurity's cost (concurrency 8, closed loop, same binaries)\n"
+        "| personalization port | throughput /s | p99 ms | throughput vs %s "
+        "|\n|---|---|---|---|\n",
+        comparison.back().mode.c_str());
+    for (const ModeResult& mode : comparison) {
+      std::printf("| %s | %.0f | %.3f | %.2f |\n", mode.mode.c_str(),
+                  mode.throughput, mode.p99_ms,
+                  mode.throughput / comparison.back().throughput);
+    }
+  }
+  // The feedback phase as deployed: every port secure again (the other
+  // services call personalization over TLS with their certificates).
+  if (!(*stack)->secure(Service::kPersonalization)) {
+    (*stack)->set_secure(Service::kPersonalization, true);
+    if (absl::Status s = (*stack)->Restart(Service::kPersonalization);
+        !s.ok()) {
+      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+      return 1;
+    }
+  }
+  auto personalization =
+      v1::Personalization::NewStub(secure_channel(Service::kPersonalization));
+
   // The feedback phase with the policy the services have.
   if (absl::Status s = SetClientScheduling("normal"); !s.ok()) {
     std::fprintf(stderr, "%s\n", s.ToString().c_str());

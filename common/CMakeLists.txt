@@ -1,5 +1,7 @@
 add_subdirectory(util)
 add_subdirectory(core)
+add_subdirectory(auth)
+add_subdirectory(client)
 add_subdirectory(server)
 add_subdirectory(storage)
 add_subdirectory(llm)

@@ -1,13 +1,17 @@
 # One build image for all three services; one small runtime image per
 # service (select with --target). Build from the repository root:
 #   docker build -f docker/Dockerfile --target concept-scoring -t taaco/concept-scoring .
+# The images listen on 0.0.0.0, so a service refuses to start until it is
+# given TLS and token flags (deploy/docker-compose.yml passes them). Health
+# checks live in the compose file: only it knows the certificates a probe
+# needs.
 FROM debian:bookworm AS build
 RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       build-essential cmake pkg-config \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libabsl-dev libeigen3-dev libcurl4-openssl-dev libsqlite3-dev \
-      nlohmann-json3-dev grpc-proto \
+      nlohmann-json3-dev grpc-proto libssl-dev libjwt-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt CMakePresets.json ./
@@ -21,16 +25,22 @@ COPY tools tools
 RUN cmake --preset ship \
  && cmake --build build-ship -j"$(nproc)" --target \
       taaco-concept-scoring taaco-personalization taaco-feedback-ingest \
-      taaco-health-probe taaco-grpc-call
+      taaco-health-probe taaco-grpc-call taaco-admin
 
 FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libgrpc++1.51 libprotobuf32 libabsl20220623 libsqlite3-0 libcurl4 ca-certificates \
+      libssl3 libjwt0 \
  && rm -rf /var/lib/apt/lists/* \
- && useradd --system --uid 10001 --home-dir /var/lib/taaco taaco \
- && mkdir -p /var/lib/taaco && chown taaco /var/lib/taaco
-COPY --from=build /src/build-ship/bin/taaco-health-probe /src/build-ship/bin/taaco-grpc-call /usr/local/bin/
+ && groupadd --system --gid 10001 taaco \
+ && useradd --system --uid 10001 --gid 10001 --home-dir /var/lib/taaco taaco \
+ && mkdir -p /var/lib/taaco /run/taaco-tokens \
+ && chown taaco:taaco /var/lib/taaco /run/taaco-tokens \
+ && chmod 700 /var/lib/taaco
+# taaco-admin issues the services' own tokens (deploy/docker-compose.yml's
+# service-tokens job); the probe is what health checks run.
+COPY --from=build /src/build-ship/bin/taaco-health-probe /src/build-ship/bin/taaco-grpc-call /src/build-ship/bin/taaco-admin /usr/local/bin/
 USER taaco
 WORKDIR /var/lib/taaco
 VOLUME ["/var/lib/taaco"]
@@ -38,20 +48,14 @@ VOLUME ["/var/lib/taaco"]
 FROM runtime AS concept-scoring
 COPY --from=build /src/build-ship/bin/taaco-concept-scoring /usr/local/bin/
 EXPOSE 50051
-HEALTHCHECK --interval=10s --timeout=5s --retries=3 \
-  CMD ["taaco-health-probe", "127.0.0.1:50051", "taaco.v1.ConceptScoring"]
 ENTRYPOINT ["taaco-concept-scoring", "--listen=0.0.0.0:50051", "--db=/var/lib/taaco/concept_scoring.db"]
 
 FROM runtime AS personalization
 COPY --from=build /src/build-ship/bin/taaco-personalization /usr/local/bin/
 EXPOSE 50052
-HEALTHCHECK --interval=10s --timeout=5s --retries=3 \
-  CMD ["taaco-health-probe", "127.0.0.1:50052", "taaco.v1.Personalization"]
 ENTRYPOINT ["taaco-personalization", "--listen=0.0.0.0:50052", "--db=/var/lib/taaco/personalization.db"]
 
 FROM runtime AS feedback-ingest
 COPY --from=build /src/build-ship/bin/taaco-feedback-ingest /usr/local/bin/
 EXPOSE 50053
-HEALTHCHECK --interval=10s --timeout=5s --retries=3 \
-  CMD ["taaco-health-probe", "127.0.0.1:50053", "taaco.v1.FeedbackIngest"]
 ENTRYPOINT ["taaco-feedback-ingest", "--listen=0.0.0.0:50053", "--db=/var/lib/taaco/feedback_ingest.db"]

@@ -43,14 +43,14 @@ target_link_libraries(taaco_in_process_services PUBLIC
 add_library(taaco_stack_test_support STATIC services/stack_test_support.cc)
 target_include_directories(taaco_stack_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_stack_test_support PUBLIC
-  taaco_testing taaco_proto taaco_util GTest::gtest)
+  taaco_testing taaco_proto taaco_client taaco_util GTest::gtest)
 
 taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
 taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
 
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
-  LIBS taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client LABELS threads)
+  LIBS taaco_stack_test_support taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client LABELS threads)
 taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
   LIBS taaco_proto)
 # The binaries under test must be built before the test runs.
@@ -66,9 +66,6 @@ add_dependencies(eval_quick_test taaco-eval)
 taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock LABELS threads)
 
-taaco_test(arena_message_allocator_test
-  SOURCES services/arena_message_allocator_test.cc LIBS taaco_proto taaco_server LABELS threads)
-
 taaco_test(concept_ids_test SOURCES services/concept_ids_test.cc
   LIBS personalization_service LABELS threads)
 
@@ -78,6 +75,19 @@ add_dependencies(score_fetcher_test taaco-concept-scoring)
 
 taaco_test(feedback_store_test SOURCES services/feedback_store_test.cc
   LIBS feedback_ingest_service taaco_storage LABELS threads)
+
+taaco_test(access_matrix_test SOURCES services/access_matrix_test.cc
+  LIBS taaco_stack_test_support taaco_auth grpc_standard_proto
+  reflection_client LABELS threads)
+target_compile_definitions(access_matrix_test PRIVATE
+  TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+add_dependencies(access_matrix_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(user_deletion_test SOURCES services/user_deletion_test.cc
+  LIBS taaco_stack_test_support LABELS threads)
+add_dependencies(user_deletion_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock LABELS threads)
@@ -90,11 +100,15 @@ add_test(NAME deploy_config_check
 set_tests_properties(deploy_config_check PROPERTIES
   ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
 
+# The README's flag tables are the binaries' own flags.
+add_test(NAME readme_flag_tables
+  COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/flag-tables --check
+    ${PROJECT_SOURCE_DIR}/README.md)
+set_tests_properties(readme_flag_tables PROPERTIES
+  ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
+
 taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
   LIBS taaco_eval taaco_testing LABELS threads)
-
-taaco_test(grpc_executor_test SOURCES services/grpc_executor_test.cc
-  LIBS taaco_server grpc_standard_proto LABELS threads)
 
 taaco_test(request_validation_test SOURCES api/request_validation_test.cc
   LIBS taaco_api)
@@ -110,8 +124,20 @@ taaco_test(hostile_input_test SOURCES services/hostile_input_test.cc
 add_dependencies(hostile_input_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
+# Time and memory bounds, meaningless under a sanitizer: .ci/run's
+# sanitizer stages leave the label out.
+taaco_test(resource_bounds_test SOURCES services/resource_bounds_test.cc
+  LIBS taaco_stack_test_support LABELS resources)
+add_dependencies(resource_bounds_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
 taaco_test(retrain_scheduler_test SOURCES services/retrain_scheduler_test.cc
   LIBS feedback_ingest_service LABELS threads)
 
 taaco_test(concurrency_stress_test SOURCES services/concurrency_stress_test.cc
   LIBS taaco_in_process_services LABELS threads)
+
+taaco_test(token_verifier_test SOURCES auth/token_verifier_test.cc LIBS taaco_auth)
+taaco_test(access_policy_test SOURCES auth/access_policy_test.cc
+  LIBS taaco_auth taaco_proto)
+taaco_test(watched_file_test SOURCES util/watched_file_test.cc LIBS taaco_util)

@@ -1,3 +1,4 @@
+add_subdirectory(admin)
 add_subdirectory(eval)
 add_subdirectory(demo)
 add_subdirectory(grpc_call)

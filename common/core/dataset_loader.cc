@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "common/util/file_contents.h"
 #include "nlohmann/json.hpp"
 
 namespace taaco {
@@ -76,14 +77,6 @@ std::vector<std::pair<int, absl::string_view>> Lines(absl::string_view text) {
 }
 
 }  // namespace
-
-absl::StatusOr<std::string> ReadFileToString(const std::string& path) {
-  std::ifstream in(path, std::ios::binary);
-  if (!in) return absl::NotFoundError(absl::StrCat("cannot open ", path));
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
-  return buffer.str();
-}
 
 absl::StatusOr<Vocabulary> ParseVocabularyJson(absl::string_view json_text) {
   absl::StatusOr<json> parsed = ParseJson(json_text, "vocabulary");

@@ -30,9 +30,6 @@ absl::StatusOr<std::vector<TaskFeedback>> ParsePreferencesJsonl(
 absl::StatusOr<std::vector<RatingRecord>> ParseRatingsJsonl(
     ComponentType type, absl::string_view jsonl_text);
 
-// Reads a whole file.
-absl::StatusOr<std::string> ReadFileToString(const std::string& path);
-
 // The public dataset on disk (see its README).
 class TaacoDataset {
  public:

@@ -1,12 +1,15 @@
-# Hosting of gRPC services: reflection, health, signals. Depends on gRPC, so
-# the core model library must never link it.
+# Hosting of gRPC services: reflection, health, signals, TLS, the token
+# check and the role matrix. Depends on gRPC, so the core model library
+# must never link it.
 add_library(taaco_server STATIC
+  call_authorizer.cc
   caller_identity.cc
-  client_channel.cc
-  grpc_executor.cc
+  server_security.cc
   service_host.cc
-  termination_signal.cc)
+  termination_signal.cc
+  token_auth_processor.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_server PUBLIC
-  taaco_kernels taaco_util gRPC::grpc++ gRPC::grpc++_reflection Threads::Threads
+  taaco_auth taaco_client taaco_kernels taaco_util gRPC::grpc++ gRPC::grpc++_reflection
+  Threads::Threads OpenSSL::Crypto
   absl::flags absl::status absl::statusor absl::strings)

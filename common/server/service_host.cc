@@ -8,10 +8,12 @@
 #include "absl/synchronization/mutex.h"
 #include "common/api/limits.h"
 #include "common/core/kernels/kernels.h"
+#include "common/server/authorized_service.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/health_check_service_interface.h"
+#include "grpcpp/impl/service_type.h"
 
 namespace taaco {
 
@@ -24,7 +26,8 @@ void ServiceHost::AddService(grpc::Service* service, std::string full_name) {
 }
 
 absl::Status ServiceHost::Start(const std::string& listen,
-                                const std::string& port_file) {
+                                const std::string& port_file,
+                                const ServerSecurityOptions& security) {
 #ifdef NDEBUG
   // Deadlock detection of absl::Mutex is on in Debian's build and costs a
   // graph update per lock; release builds do not pay for it (Debug builds,
@@ -39,21 +42,31 @@ absl::Status ServiceHost::Start(const std::string& listen,
   }
   Log(LogLevel::kInfo, "kernels",
       {{"service", name_}, {"choice", kernels::DescribeKernelChoice()}});
+  absl::StatusOr<std::unique_ptr<ServerSecurity>> port_security =
+      ServerSecurity::Create(security, listen);
+  if (!port_security.ok()) return port_security.status();
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
-  builder.AddListeningPort(listen, grpc::InsecureServerCredentials(), &port_);
+  builder.AddListeningPort(listen, (*port_security)->credentials(), &port_);
   // Feedback imports and batch predictions can exceed gRPC's 4 MB default;
   // the limits keep every legal request below this.
   builder.SetMaxReceiveMessageSize(static_cast<int>(limits::kMessageBytes));
   builder.SetMaxSendMessageSize(static_cast<int>(limits::kMessageBytes));
   for (auto& [service, unused_name] : services_) {
+    if (auto* authorized = dynamic_cast<AuthorizedService*>(service)) {
+      authorized->set_call_authorizer((*port_security)->call_authorizer());
+    }
     builder.RegisterService(service);
   }
-  server_ = builder.BuildAndStart();
-  if (server_ == nullptr || port_ == 0) {
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  if (server == nullptr || port_ == 0) {
     return absl::UnavailableError(
         absl::StrCat(name_, ": cannot listen on ", listen));
+  }
+  {
+    absl::MutexLock lock(&server_mutex_);
+    server_ = std::move(server);
   }
   SetServing(true);
   if (!port_file.empty()) {
@@ -68,13 +81,19 @@ absl::Status ServiceHost::Start(const std::string& listen,
       return absl::InternalError("cannot rename to " + port_file);
     }
   }
-  Log(LogLevel::kInfo, "listening",
-      {{"service", name_}, {"address", listen}, {"port", absl::StrCat(port_)}});
+  Log((*port_security)->description() == "plaintext" ? LogLevel::kWarning
+                                                     : LogLevel::kInfo,
+      "listening",
+      {{"service", name_},
+       {"address", listen},
+       {"port", absl::StrCat(port_)},
+       {"security", (*port_security)->description()}});
   return absl::OkStatus();
 }
 
 void ServiceHost::SetServing(bool serving) {
-  if (server_ == nullptr) return;
+  absl::MutexLock lock(&server_mutex_);
+  if (server_ == nullptr || shutting_down_) return;
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
   if (health == nullptr) return;
   health->SetServingStatus(serving);
@@ -90,7 +109,8 @@ void ServiceHost::SetStorageHealthy(bool healthy) {
     Log(healthy ? LogLevel::kInfo : LogLevel::kError, "storage_health",
         {{"service", name_}, {"healthy", healthy ? "true" : "false"}});
   }
-  if (server_ == nullptr) return;
+  absl::MutexLock lock(&server_mutex_);
+  if (server_ == nullptr || shutting_down_) return;
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
   if (health == nullptr) return;
   for (auto& [unused_service, full_name] : services_) {
@@ -108,14 +128,34 @@ void ServiceHost::RunUntilTerminated(double grace_seconds,
 }
 
 void ServiceHost::Shutdown(double grace_seconds) {
-  if (server_ == nullptr) return;
-  SetServing(false);
+  grpc::Server* server = nullptr;
+  {
+    absl::MutexLock lock(&server_mutex_);
+    if (server_ == nullptr || shutting_down_) return;
+    grpc::HealthCheckServiceInterface* health =
+        server_->GetHealthCheckService();
+    if (health != nullptr) health->SetServingStatus(false);
+    for (auto& [unused_service, full_name] : services_) {
+      if (health == nullptr) break;
+      health->SetServingStatus(full_name, false);
+      health->SetServingStatus(full_name + ".storage", false);
+    }
+    // From here on the health setters leave the server alone; the wait
+    // below happens without the lock, since a handler that is being
+    // waited for may itself report storage health.
+    shutting_down_ = true;
+    server = server_.get();
+  }
   const auto deadline =
       std::chrono::system_clock::now() +
       std::chrono::milliseconds(static_cast<int64_t>(grace_seconds * 1000));
-  server_->Shutdown(deadline);
-  server_->Wait();
-  server_.reset();
+  server->Shutdown(deadline);
+  server->Wait();
+  {
+    absl::MutexLock lock(&server_mutex_);
+    server_.reset();
+    shutting_down_ = false;
+  }
   Log(LogLevel::kInfo, "stopped", {{"service", name_}});
 }
 

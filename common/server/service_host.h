@@ -7,7 +7,10 @@
 #include <string>
 #include <vector>
 
+#include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
+#include "common/server/server_security.h"
 #include "grpcpp/grpcpp.h"
 
 namespace taaco {
@@ -27,16 +30,20 @@ class ServiceHost {
   // (e.g. "taaco.v1.ConceptScoring") is reported by the health service.
   void AddService(grpc::Service* service, std::string full_name);
 
-  // Binds `listen` (HOST:PORT; port 0 picks a free one) and starts serving.
-  // If `port_file` is non-empty, the bound port is written there once
-  // serving, so that tests can start binaries on free ports without races.
-  absl::Status Start(const std::string& listen, const std::string& port_file);
+  // Binds `listen` (HOST:PORT; port 0 picks a free one) and starts serving
+  // with `security` (TLS, client certificates, tokens; ServerSecurity
+  // refuses an unsafe combination). If `port_file` is non-empty, the bound
+  // port is written there once serving, so that tests can start binaries
+  // on free ports without races.
+  absl::Status Start(const std::string& listen, const std::string& port_file,
+                     const ServerSecurityOptions& security = {});
 
   // The port actually bound; valid after Start.
   int port() const { return port_; }
 
   // Sets every registered service (and the overall "" entry) SERVING or
   // NOT_SERVING, e.g. while a dependency such as the cache is unusable.
+  // Thread-safe, also against a concurrent Shutdown (then a no-op).
   void SetServing(bool serving);
 
   // Reports whether the service's stored data is sound, as the health
@@ -58,7 +65,10 @@ class ServiceHost {
  private:
   std::string name_;
   std::vector<std::pair<grpc::Service*, std::string>> services_;
-  std::unique_ptr<grpc::Server> server_;
+  absl::Mutex server_mutex_;
+  // Written only by Start and Shutdown; the health setters read it.
+  std::unique_ptr<grpc::Server> server_ ABSL_GUARDED_BY(server_mutex_);
+  bool shutting_down_ ABSL_GUARDED_BY(server_mutex_) = false;
   int port_ = 0;
   std::atomic<bool> storage_healthy_{true};
 };

@@ -1,8 +1,12 @@
 #include "common/storage/sqlite_database.h"
 
+#include <fcntl.h>
 #include <sqlite3.h>
 #include <sys/stat.h>
+#include <unistd.h>
 
+#include <cerrno>
+#include <cstring>
 #include <filesystem>
 #include <system_error>
 
@@ -23,6 +27,23 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
           "cannot create ", parent.string(), ": ", error.message()));
     }
   }
+  // What the files hold is about people: only the service's own account may
+  // read them. SQLite gives its -wal and -shm files the database file's
+  // mode, so the file is created 0600 before SQLite opens it, and a file
+  // left readable by an older deployment is narrowed.
+  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
+  if (fd < 0) {
+    return absl::UnavailableError(
+        absl::StrCat("cannot open ", path, ": ", std::strerror(errno)));
+  }
+  const int chmod_rc = ::fchmod(fd, 0600);
+  const int chmod_errno = errno;
+  ::close(fd);
+  if (chmod_rc != 0) {
+    return absl::UnavailableError(
+        absl::StrCat("cannot restrict ", path,
+                     " to mode 0600: ", std::strerror(chmod_errno)));
+  }
   sqlite3* db = nullptr;
   const int rc = sqlite3_open_v2(
       path.c_str(), &db,
@@ -41,10 +62,12 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
     database->inode_ = file_status.st_ino;
   sqlite3_busy_timeout(db, 5000);
   // WAL: readers never block the writer; FULL: an acknowledged commit
-  // survives power loss, which feedback acknowledgement relies on.
+  // survives power loss, which feedback acknowledgement relies on;
+  // secure_delete: a deleted person's rows are overwritten, not left in
+  // free pages.
   if (absl::Status status =
           database->Execute("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; "
-                            "PRAGMA foreign_keys=ON;");
+                            "PRAGMA foreign_keys=ON; PRAGMA secure_delete=ON;");
       !status.ok()) {
     return status;
   }
@@ -68,6 +91,15 @@ absl::Status SqliteDatabase::Execute(absl::string_view sql) {
   const std::string owned(sql);
   const int rc = sqlite3_exec(db_, owned.c_str(), nullptr, nullptr, nullptr);
   if (rc != SQLITE_OK) return SqliteError(db_, rc, sql);
+  return absl::OkStatus();
+}
+
+absl::Status SqliteDatabase::ScrubWriteAheadLog() {
+  int log_frames = 0;
+  int checkpointed = 0;
+  const int rc = sqlite3_wal_checkpoint_v2(
+      db_, nullptr, SQLITE_CHECKPOINT_TRUNCATE, &log_frames, &checkpointed);
+  if (rc != SQLITE_OK) return SqliteError(db_, rc, "PRAGMA wal_checkpoint");
   return absl::OkStatus();
 }
 

@@ -20,10 +20,11 @@ namespace taaco {
 // connection behind a mutex).
 class SqliteDatabase {
  public:
-  // Opens (creating the file and its parent directory if needed), sets WAL,
-  // synchronous=FULL and a busy timeout, then applies `migrations[i]` for
-  // every i >= the stored schema version, each in its own transaction.
-  // Fails if the file's schema is newer than `migrations` knows.
+  // Opens (creating the file, mode 0600, and its parent directory if
+  // needed), sets WAL, synchronous=FULL, secure_delete and a busy timeout, then
+  // applies `migrations[i]` for every i >= the stored schema version, each in
+  // its own transaction. Fails if the file's schema is newer than `migrations`
+  // knows.
   static absl::StatusOr<std::unique_ptr<SqliteDatabase>> Open(
       const std::string& path, const std::vector<std::string>& migrations);
 
@@ -43,6 +44,11 @@ class SqliteDatabase {
   bool InTransaction() const;
 
   const std::string& path() const { return path_; }
+
+  // Copies the write-ahead log into the database and truncates it, so
+  // that rows deleted (and, with secure_delete, zeroed) are gone from
+  // both files; called after deleting a person's data.
+  absl::Status ScrubWriteAheadLog();
 
   // Fails when the file became unusable: a query errors, or the file at
   // `path` is gone or was replaced (writes would go to a file nobody will

@@ -2,5 +2,9 @@
 # into services).
 add_library(taaco_testing STATIC fake_llm_server.cc service_process.cc taaco_stack.cc)
 target_include_directories(taaco_testing PUBLIC ${PROJECT_SOURCE_DIR})
-target_link_libraries(taaco_testing PUBLIC nlohmann_json::nlohmann_json Threads::Threads
+# The stack runs scripts/dev-certs from the source tree for its credentials.
+target_compile_definitions(taaco_testing PRIVATE
+  TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(taaco_testing PUBLIC taaco_auth taaco_util
+  nlohmann_json::nlohmann_json Threads::Threads
   absl::status absl::statusor absl::strings absl::time absl::synchronization)

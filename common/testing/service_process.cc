@@ -3,6 +3,7 @@
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/socket.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -41,9 +42,16 @@ absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
       path, "--listen=" + listen, "--port_file=" + port_file,
       "--db=" + process->work_dir_ + "/service.db"};
   args.insert(args.end(), extra_flags.begin(), extra_flags.end());
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) return absl::InternalError("fork failed");
   if (pid == 0) {
+    // A test that dies (an assertion, a sanitizer's report) must not leave
+    // its services running: they would hold ctest's output pipe open and
+    // the ports. (Tied to the forking thread; tests start services from
+    // their main thread.)
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (getppid() != parent) _exit(127);
     std::vector<char*> argv;
     for (std::string& arg : args) argv.push_back(arg.data());
     argv.push_back(nullptr);

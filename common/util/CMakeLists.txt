@@ -5,11 +5,13 @@ add_library(taaco_util STATIC
   data_dir.cc
   allocator_tuning.cc
   worker_pool.cc
+  file_contents.cc
   fnv_hash.cc
   huge_page_arena.cc
   monotonic_clock.cc
   printable_excerpt.cc
-  token_bucket.cc)
+  token_bucket.cc
+  watched_file.cc)
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC
   absl::status absl::statusor absl::strings absl::time absl::synchronization

@@ -9,7 +9,9 @@
 #include "common/api/grpc_status.h"
 #include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
+#include "common/auth/method_names.h"
 #include "common/server/caller_identity.h"
+#include "common/util/file_contents.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
 
@@ -131,6 +133,10 @@ void ConceptScoringService::FillEstimate(ComponentType type,
 grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
                                           const v1::ScoreRequest* request,
                                           v1::ScoreResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kScore, "");
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   const absl::Time start = absl::Now();
   if (request->queries_size() == 0)
     return Invalid("queries: must not be empty");
@@ -235,9 +241,13 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
   return grpc::Status::OK;
 }
 
-grpc::Status ConceptScoringService::Embed(grpc::ServerContext* /*context*/,
+grpc::Status ConceptScoringService::Embed(grpc::ServerContext* context,
                                           const v1::EmbedRequest* request,
                                           v1::EmbedResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kEmbed, "");
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (request->texts_size() == 0) return Invalid("texts: must not be empty");
   if (request->texts_size() > limits::kScoreQueries) {
     return Invalid(absl::StrCat("texts: at most ", limits::kScoreQueries,
@@ -327,8 +337,13 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportRatings(
 }
 
 grpc::Status ConceptScoringService::ImportScores(
-    grpc::ServerContext* /*context*/, const v1::ImportScoresRequest* request,
+    grpc::ServerContext* context, const v1::ImportScoresRequest* request,
     v1::ImportScoresResponse* response) {
+  if (absl::Status s =
+          AuthorizeCall(*context, auth::methods::kImportScores, "");
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   std::string scorer;
   if (auto error = CheckText(
           request->scorer(), [] { return std::string("scorer"); },
@@ -418,8 +433,12 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportDirectory(
 }
 
 grpc::Status ConceptScoringService::GetStats(
-    grpc::ServerContext* /*context*/, const v1::GetStatsRequest* /*request*/,
+    grpc::ServerContext* context, const v1::GetStatsRequest* /*request*/,
     v1::GetStatsResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetStats, "");
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   const int64_t queries = queries_.load();
   const int64_t hits = cache_hits_.load();
   response->set_cache_entries(cache_->size());

@@ -12,6 +12,7 @@
 #include "common/core/dataset_loader.h"
 #include "common/core/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
+#include "common/server/authorized_service.h"
 #include "common/util/token_bucket.h"
 #include "services/concept_scoring/llm_scorer.h"
 #include "services/concept_scoring/score_cache.h"
@@ -49,7 +50,8 @@ struct ConceptScoringOptions {
 
 // The commonsense step as a service: scores from the SQLite cache, the LLM
 // on a miss, the estimator offline; embeddings for concept texts.
-class ConceptScoringService final : public v1::ConceptScoring::Service {
+class ConceptScoringService final : public v1::ConceptScoring::Service,
+                                    public AuthorizedService {
  public:
   static constexpr char kDatasetScorer[] = "gpt-4 (dataset)";
 

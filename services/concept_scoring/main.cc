@@ -9,7 +9,6 @@
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
-#include "common/server/grpc_executor.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
@@ -71,7 +70,14 @@ std::string EnvOrEmpty(const std::string& name) {
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
-  taaco::ConfigureGrpcExecutor();
+  // Security flags are checked before any file is opened.
+  absl::StatusOr<taaco::ServerSecurityOptions> security =
+      taaco::ServerSecurityOptionsFromFlags();
+  if (!security.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "start_failed",
+               {{"error", std::string(security.status().message())}});
+    return 1;
+  }
 
   taaco::ConceptScoringOptions options;
   options.llm.base_url = absl::GetFlag(FLAGS_llm_base_url);
@@ -131,8 +137,9 @@ int main(int argc, char** argv) {
 
   taaco::ServiceHost host("concept-scoring");
   host.AddService(&service, "taaco.v1.ConceptScoring");
-  if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
-                                       absl::GetFlag(FLAGS_port_file));
+  if (absl::Status status =
+          host.Start(absl::GetFlag(FLAGS_listen),
+                     absl::GetFlag(FLAGS_port_file), *security);
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

@@ -10,6 +10,7 @@
 #include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
+#include "common/auth/method_names.h"
 #include "common/core/dataset_loader.h"
 #include "common/util/fnv_hash.h"
 #include "common/util/structured_log.h"
@@ -33,8 +34,13 @@ FeedbackIngestService::FeedbackIngestService(
     : store_(store), scheduler_(scheduler), personalization_(personalization) {}
 
 grpc::Status FeedbackIngestService::SubmitFeedback(
-    grpc::ServerContext* /*context*/, const v1::SubmitFeedbackRequest* request,
+    grpc::ServerContext* context, const v1::SubmitFeedbackRequest* request,
     v1::SubmitFeedbackResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kSubmitFeedback,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -58,8 +64,13 @@ grpc::Status FeedbackIngestService::SubmitFeedback(
 }
 
 grpc::Status FeedbackIngestService::ListFeedback(
-    grpc::ServerContext* /*context*/, const v1::ListFeedbackRequest* request,
+    grpc::ServerContext* context, const v1::ListFeedbackRequest* request,
     v1::ListFeedbackResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kListFeedback,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -100,8 +111,13 @@ grpc::Status FeedbackIngestService::ListFeedback(
 }
 
 grpc::Status FeedbackIngestService::GetFeedback(
-    grpc::ServerContext* /*context*/, const v1::GetFeedbackRequest* request,
+    grpc::ServerContext* context, const v1::GetFeedbackRequest* request,
     v1::Feedback* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetFeedback,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -117,8 +133,13 @@ grpc::Status FeedbackIngestService::GetFeedback(
 }
 
 grpc::Status FeedbackIngestService::DeleteFeedback(
-    grpc::ServerContext* /*context*/, const v1::DeleteFeedbackRequest* request,
+    grpc::ServerContext* context, const v1::DeleteFeedbackRequest* request,
     v1::DeleteFeedbackResponse* /*response*/) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kDeleteFeedback,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -134,8 +155,13 @@ grpc::Status FeedbackIngestService::DeleteFeedback(
 }
 
 grpc::Status FeedbackIngestService::DeleteUser(
-    grpc::ServerContext* /*context*/, const v1::DeleteUserRequest* request,
+    grpc::ServerContext* context, const v1::DeleteUserRequest* request,
     v1::DeleteUserResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kDeleteUser,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -144,7 +170,8 @@ grpc::Status FeedbackIngestService::DeleteUser(
   if (!deleted.ok()) return ToGrpcStatus(deleted.status());
   response->set_feedback_deleted(deleted->feedback_deleted);
   // Delete the model now if personalization is reachable; otherwise the
-  // queued retrain (of a user with no feedback) removes it later.
+  // queued retrain (of a user with no feedback) removes it later, and the
+  // outbox keeps the user's id until it has.
   if (personalization_ != nullptr) {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() +
@@ -156,14 +183,28 @@ grpc::Status FeedbackIngestService::DeleteUser(
         &context, delete_request, &delete_response);
     response->set_model_deleted(status.ok() &&
                                 delete_response.versions_deleted() > 0);
+    if (status.ok()) {
+      // Nothing is left to retrain, so nothing may keep the user's id.
+      if (absl::Status s = store_->FinishUserDeletion(
+              request->user_id(), deleted->retrain_generation);
+          !s.ok()) {
+        return ToGrpcStatus(s);
+      }
+      return grpc::Status::OK;
+    }
   }
   scheduler_->Notify(request->user_id(), deleted->retrain_generation);
   return grpc::Status::OK;
 }
 
 grpc::Status FeedbackIngestService::AddConcept(
-    grpc::ServerContext* /*context*/, const v1::AddConceptRequest* request,
+    grpc::ServerContext* context, const v1::AddConceptRequest* request,
     v1::Vocabulary* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kAddConcept,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -188,8 +229,13 @@ grpc::Status FeedbackIngestService::AddConcept(
 }
 
 grpc::Status FeedbackIngestService::GetVocabulary(
-    grpc::ServerContext* /*context*/, const v1::GetVocabularyRequest* request,
+    grpc::ServerContext* context, const v1::GetVocabularyRequest* request,
     v1::Vocabulary* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetVocabulary,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }
@@ -201,8 +247,13 @@ grpc::Status FeedbackIngestService::GetVocabulary(
 }
 
 grpc::Status FeedbackIngestService::ImportPersona(
-    grpc::ServerContext* /*context*/, const v1::ImportPersonaRequest* request,
+    grpc::ServerContext* context, const v1::ImportPersonaRequest* request,
     v1::ImportPersonaResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kImportPersona,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
     return ToGrpcStatus(s);
   }

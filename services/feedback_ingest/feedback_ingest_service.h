@@ -3,6 +3,7 @@
 
 #include <memory>
 
+#include "common/server/authorized_service.h"
 #include "services/feedback_ingest/feedback_store.h"
 #include "services/feedback_ingest/retrain_scheduler.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
@@ -12,7 +13,8 @@ namespace taaco {
 
 // The caregiver-facing service: validates feedback, stores it durably, and
 // has the user's model retrained (debounced, via the outbox).
-class FeedbackIngestService final : public v1::FeedbackIngest::Service {
+class FeedbackIngestService final : public v1::FeedbackIngest::Service,
+                                    public AuthorizedService {
  public:
   // `personalization` may be null (no model deletion on DeleteUser beyond the
   // queued retrain).

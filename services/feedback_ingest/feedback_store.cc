@@ -392,6 +392,17 @@ absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
 absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
     const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<DeletedUser> deleted = DeleteUserRows(user_id);
+  if (!deleted.ok()) return deleted.status();
+  vocabularies_.Erase(user_id);
+  // After the statements above are finalized: a checkpoint cannot run
+  // past a statement still open on the connection.
+  if (absl::Status s = database_->ScrubWriteAheadLog(); !s.ok()) return s;
+  return deleted;
+}
+
+absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
+    const std::string& user_id) {
   if (absl::Status s = database_->Begin(); !s.ok()) return s;
   DeletedUser deleted;
   absl::StatusOr<SqliteStatement> count =
@@ -427,8 +438,14 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
     database_->Rollback();
     return status;
   }
-  vocabularies_.Erase(user_id);
   return deleted;
+}
+
+absl::Status FeedbackStore::FinishUserDeletion(const std::string& user_id,
+                                               int64_t generation) {
+  if (absl::Status s = CompleteRetrain(user_id, generation); !s.ok()) return s;
+  absl::MutexLock lock(&database_mutex_);
+  return database_->ScrubWriteAheadLog();
 }
 
 absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>

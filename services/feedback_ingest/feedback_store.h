@@ -79,8 +79,13 @@ class FeedbackStore {
     int feedback_deleted = 0;
     int64_t retrain_generation = 0;
   };
-  // Feedback and vocabulary; queues a retrain (which removes the model).
+  // Feedback and vocabulary, overwritten in the file and its log; queues
+  // a retrain (which removes the model) until FinishUserDeletion.
   absl::StatusOr<DeletedUser> DeleteUser(const std::string& user_id);
+  // Once the model is gone too: clears that retrain, the last row naming
+  // the user, from the file and its log.
+  absl::Status FinishUserDeletion(const std::string& user_id,
+                                  int64_t generation);
 
   // The outbox: users whose model must be retrained, with a generation that
   // grows with every change, so a retrain that started before a change does
@@ -93,6 +98,8 @@ class FeedbackStore {
   absl::Status CompleteRetrain(const std::string& user_id, int64_t generation);
 
  private:
+  absl::StatusOr<DeletedUser> DeleteUserRows(const std::string& user_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   struct QueuedJob {
     WriteJob job;
     absl::StatusOr<WriteResult> result = absl::UnknownError("pending");

@@ -6,8 +6,7 @@
 #include "absl/flags/parse.h"
 #include "common/api/grpc_status.h"
 #include "common/core/dataset_loader.h"
-#include "common/server/client_channel.h"
-#include "common/server/grpc_executor.h"
+#include "common/client/service_client_flags.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/data_dir.h"
@@ -30,7 +29,8 @@ ABSL_FLAG(std::string, data_dir, "",
 ABSL_FLAG(int, retrain_quiet_ms, 300,
           "Send a user's retrain once their feedback paused this long");
 ABSL_FLAG(int, retrain_max_delay_ms, 3000,
-          "... or at the latest this long after the first change");
+          "Send a user's retrain at the latest this long after their first "
+          "unsent change, even while feedback keeps coming");
 ABSL_FLAG(int, retrain_concurrency, 4,
           "Retrains in flight at once (each waits until its model is built)");
 ABSL_FLAG(int, retrain_deadline_s, 900,
@@ -40,7 +40,14 @@ ABSL_FLAG(int, retrain_deadline_s, 900,
 int main(int argc, char** argv) {
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
-  taaco::ConfigureGrpcExecutor();
+  // Security flags are checked before any file is opened.
+  absl::StatusOr<taaco::ServerSecurityOptions> security =
+      taaco::ServerSecurityOptionsFromFlags();
+  if (!security.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "start_failed",
+               {{"error", std::string(security.status().message())}});
+    return 1;
+  }
 
   const std::string data_dir =
       taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
@@ -60,9 +67,17 @@ int main(int argc, char** argv) {
                 {"error", std::string(store.status().message())}});
     return 1;
   }
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> personalization_channel =
+      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_personalization_addr),
+                                taaco::ServiceClientSecurityFromFlags());
+  if (!personalization_channel.ok()) {
+    taaco::Log(
+        taaco::LogLevel::kError, "start_failed",
+        {{"error", std::string(personalization_channel.status().message())}});
+    return 1;
+  }
   std::unique_ptr<taaco::v1::Personalization::Stub> personalization =
-      taaco::v1::Personalization::NewStub(taaco::MakeServiceChannel(
-          absl::GetFlag(FLAGS_personalization_addr)));
+      taaco::v1::Personalization::NewStub(*personalization_channel);
   taaco::PersonalizationTrainer trainer(
       personalization.get(),
       absl::Seconds(absl::GetFlag(FLAGS_retrain_deadline_s)));
@@ -86,8 +101,9 @@ int main(int argc, char** argv) {
   taaco::ServiceHost host("feedback-ingest");
   (*store)->set_on_corrupt_record([&host] { host.SetStorageHealthy(false); });
   host.AddService(&service, "taaco.v1.FeedbackIngest");
-  if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
-                                       absl::GetFlag(FLAGS_port_file));
+  if (absl::Status status =
+          host.Start(absl::GetFlag(FLAGS_listen),
+                     absl::GetFlag(FLAGS_port_file), *security);
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

@@ -8,7 +8,7 @@ add_library(personalization_service STATIC
   training_queue.cc)
 target_include_directories(personalization_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(personalization_service PUBLIC
-  taaco_api taaco_proto taaco_core taaco_util taaco_storage)
+  taaco_api taaco_proto taaco_core taaco_util taaco_storage taaco_server)
 
 add_executable(taaco-personalization main.cc)
 target_link_libraries(taaco-personalization PRIVATE

@@ -4,8 +4,7 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
-#include "common/server/client_channel.h"
-#include "common/server/grpc_executor.h"
+#include "common/client/service_client_flags.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/allocator_tuning.h"
@@ -44,7 +43,14 @@ int main(int argc, char** argv) {
   taaco::TuneAllocatorForTraining();
   taaco::BlockTerminationSignals();
   absl::ParseCommandLine(argc, argv);
-  taaco::ConfigureGrpcExecutor();
+  // Security flags are checked before any file is opened.
+  absl::StatusOr<taaco::ServerSecurityOptions> security =
+      taaco::ServerSecurityOptionsFromFlags();
+  if (!security.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "start_failed",
+               {{"error", std::string(security.status().message())}});
+    return 1;
+  }
 
   absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
       taaco::ModelStore::Open(absl::GetFlag(FLAGS_db));
@@ -54,10 +60,21 @@ int main(int argc, char** argv) {
                 {"error", std::string(store.status().message())}});
     return 1;
   }
-  auto scoring = taaco::v1::ConceptScoring::NewStub(
-      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_scoring_addr)));
-  auto feedback = taaco::v1::FeedbackIngest::NewStub(
-      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_feedback_addr)));
+  const taaco::ChannelSecurityOptions outgoing =
+      taaco::ServiceClientSecurityFromFlags();
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> scoring_channel =
+      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_scoring_addr), outgoing);
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> feedback_channel =
+      taaco::MakeServiceChannel(absl::GetFlag(FLAGS_feedback_addr), outgoing);
+  for (const auto* channel : {&scoring_channel, &feedback_channel}) {
+    if (!channel->ok()) {
+      taaco::Log(taaco::LogLevel::kError, "start_failed",
+                 {{"error", std::string(channel->status().message())}});
+      return 1;
+    }
+  }
+  auto scoring = taaco::v1::ConceptScoring::NewStub(*scoring_channel);
+  auto feedback = taaco::v1::FeedbackIngest::NewStub(*feedback_channel);
   taaco::ServiceHost host("personalization");
 
   taaco::PersonalizationOptions options;
@@ -86,8 +103,9 @@ int main(int argc, char** argv) {
   taaco::PersonalizationService service(options, store->get(), scoring.get(),
                                         feedback.get());
   host.AddService(&service, "taaco.v1.Personalization");
-  if (absl::Status status = host.Start(absl::GetFlag(FLAGS_listen),
-                                       absl::GetFlag(FLAGS_port_file));
+  if (absl::Status status =
+          host.Start(absl::GetFlag(FLAGS_listen),
+                     absl::GetFlag(FLAGS_port_file), *security);
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

@@ -94,16 +94,21 @@ absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(
 
 absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqliteStatement> remove = database_->Prepare(
-      "DELETE FROM models WHERE user_id = ?1 RETURNING version");
-  if (!remove.ok()) return remove.status();
-  remove->Bind(1, user_id);
   int deleted = 0;
-  while (true) {
-    absl::StatusOr<bool> row = remove->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
-    ++deleted;
+  {
+    absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+        "DELETE FROM models WHERE user_id = ?1 RETURNING version");
+    if (!remove.ok()) return remove.status();
+    remove->Bind(1, user_id);
+    while (true) {
+      absl::StatusOr<bool> row = remove->Step();
+      if (!row.ok()) return row.status();
+      if (!*row) break;
+      ++deleted;
+    }
+  }
+  if (deleted > 0) {
+    if (absl::Status s = database_->ScrubWriteAheadLog(); !s.ok()) return s;
   }
   return deleted;
 }

@@ -49,7 +49,8 @@ class ModelStore {
   absl::StatusOr<std::optional<ModelRecord>> Latest(
       const std::string& user_id,
       int64_t below = std::numeric_limits<int64_t>::max());
-  // Deletes every version; returns how many there were.
+  // Deletes every version, leaving no trace of them in the file or its
+  // log; returns how many there were.
   absl::StatusOr<int> DeleteAll(const std::string& user_id);
 
  private:

@@ -11,6 +11,7 @@
 #include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
+#include "common/auth/method_names.h"
 #include "common/core/concept_score_table.h"
 #include "common/core/datapoint_expansion.h"
 #include "common/util/structured_log.h"
@@ -62,9 +63,7 @@ PersonalizationService::PersonalizationService(
             return TrainUser(user, still_wanted);
           },
           {.threads = options_.training_threads}),
-      cold_predicts_(options_.cold_predict_threads) {
-  SetMessageAllocatorFor_Predict(&predict_messages_);
-}
+      cold_predicts_(options_.cold_predict_threads) {}
 
 absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
     const std::string& user_id, const std::function<bool()>& still_wanted) {
@@ -172,8 +171,8 @@ absl::StatusOr<v1::TrainResponse> PersonalizationService::TrainUser(
     version = store_->Put(user_id, record);
     if (!version.ok()) return version.status();
     record.meta.version = *version;
-    registry_.Install(user_id, std::make_shared<ServingModel>(
-                                   *std::move(model), record.meta));
+    registry_.Install(user_id, std::make_shared<ServingModel>(*std::move(model),
+                                                              record.meta));
   }
 
   const double millis = absl::ToDoubleMilliseconds(absl::Now() - start);
@@ -304,6 +303,12 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
     grpc::CallbackServerContext* context, const v1::PredictRequest* request,
     v1::PredictResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  if (absl::Status s =
+          AuthorizeCall(*context, auth::methods::kPredict, request->user_id());
+      !s.ok()) {
+    reactor->Finish(ToGrpcStatus(s));
+    return reactor;
+  }
   PendingPredict pending;  // moved to the heap only if it must wait
   if (grpc::Status s = StartPredict(*request, pending); !s.ok()) {
     reactor->Finish(s);
@@ -364,6 +369,11 @@ grpc::Status PersonalizationService::StartPredict(
 grpc::Status PersonalizationService::PredictBatch(
     grpc::ServerContext* context, const v1::PredictBatchRequest* request,
     v1::PredictBatchResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kPredictBatch,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   if (request->items_size() == 0) return Invalid("items: must not be empty");
   if (request->items_size() > limits::kBatchItems) {
@@ -441,9 +451,14 @@ grpc::Status PersonalizationService::PredictBatch(
   return grpc::Status::OK;
 }
 
-grpc::Status PersonalizationService::Train(grpc::ServerContext* /*context*/,
+grpc::Status PersonalizationService::Train(grpc::ServerContext* context,
                                            const v1::TrainRequest* request,
                                            v1::TrainResponse* response) {
+  if (absl::Status s =
+          AuthorizeCall(*context, auth::methods::kTrain, request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   std::shared_ptr<TrainingQueue::Waiter> waiter =
       training_.Schedule(request->user_id());
@@ -464,8 +479,13 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* /*context*/,
 }
 
 grpc::Status PersonalizationService::GetModelInfo(
-    grpc::ServerContext* /*context*/, const v1::GetModelInfoRequest* request,
+    grpc::ServerContext* context, const v1::GetModelInfoRequest* request,
     v1::ModelInfo* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetModelInfo,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   response->set_user_id(request->user_id());
   response->set_training_in_progress(training_.InProgress(request->user_id()));
@@ -500,8 +520,13 @@ grpc::Status PersonalizationService::GetModelInfo(
 }
 
 grpc::Status PersonalizationService::DeleteModel(
-    grpc::ServerContext* /*context*/, const v1::DeleteModelRequest* request,
+    grpc::ServerContext* context, const v1::DeleteModelRequest* request,
     v1::DeleteModelResponse* response) {
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kDeleteModel,
+                                     request->user_id());
+      !s.ok()) {
+    return ToGrpcStatus(s);
+  }
   if (grpc::Status s = CheckUserId(request->user_id()); !s.ok()) return s;
   absl::MutexLock lock(&install_mutex_);
   training_.NoteDeletion(request->user_id());

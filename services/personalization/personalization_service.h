@@ -7,7 +7,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/core/model_config.h"
-#include "common/server/arena_message_allocator.h"
+#include "common/server/authorized_service.h"
 #include "common/util/worker_pool.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
@@ -44,7 +44,8 @@ struct PersonalizationOptions {
 // goes to a pool, so that a slow LLM never holds up warm ones.
 class PersonalizationService final
     : public v1::Personalization::WithCallbackMethod_Predict<
-          v1::Personalization::Service> {
+          v1::Personalization::Service>,
+      public AuthorizedService {
  public:
   PersonalizationService(PersonalizationOptions options, ModelStore* store,
                          v1::ConceptScoring::StubInterface* scoring,
@@ -99,9 +100,6 @@ class PersonalizationService final
   ModelStore* store_;
   v1::ConceptScoring::StubInterface* scoring_;
   v1::FeedbackIngest::StubInterface* feedback_;
-  // Predict's messages on reused arenas (see ArenaMessageAllocator).
-  ArenaMessageAllocator<v1::PredictRequest, v1::PredictResponse>
-      predict_messages_;
   ScoreFetcher predict_scores_;
   ScoreFetcher training_scores_;
   ModelRegistry registry_;

@@ -3,12 +3,17 @@
 engine: the compose file must pass `docker-compose config`, point at real
 Dockerfile stages, pass only flags the binaries accept, health-check with the
 gRPC health service, and keep each SQLite file on a volume; the Dockerfile's
-runtime stage must install every shared library the binaries load."""
+runtime stage must install every shared library the binaries load. Security:
+every port serves TLS and checks tokens, services call each other with their
+own certificate and token, every secret a service names is one it is granted
+and one scripts/dev-certs writes, and the token-signing key reaches only the
+job that issues the services' tokens."""
 import json
 import os
 import re
 import subprocess
 import sys
+import tempfile
 
 import yaml
 
@@ -49,10 +54,14 @@ def main():
     binaries = {"concept-scoring": "taaco-concept-scoring",
                 "personalization": "taaco-personalization",
                 "feedback-ingest": "taaco-feedback-ingest"}
-    check(set(compose["services"]) == set(binaries),
+    token_job = "service-tokens"
+    check(set(compose["services"]) == set(binaries) | {token_job},
           "services are %s" % sorted(compose["services"]))
+    check_security(compose, binaries, token_job, dockerfile)
     ports = {}
     for name, service in compose["services"].items():
+        if name == token_job:
+            continue
         target = service.get("build", {}).get("target")
         check(target in stages, "%s: build target %s is not a Dockerfile stage" % (name, target))
         stage = "\n".join(stages.get(target, []))
@@ -70,6 +79,13 @@ def main():
         health = service.get("healthcheck", {}).get("test", [])
         check("taaco-health-probe" in health and "127.0.0.1:" + port in health,
               "%s: health check %s does not probe port %s" % (name, health, port))
+        probe_help = subprocess.run([os.path.join(BIN, "taaco-health-probe"), "--helpfull"],
+                                    capture_output=True, text=True).stdout
+        for argument in health:
+            if argument.startswith("--"):
+                flag = argument.split("=")[0].lstrip("-")
+                check("--%s " % flag in probe_help or "--%s (" % flag in probe_help,
+                      "%s: taaco-health-probe does not define --%s" % (name, flag))
         # Every flag passed must be one the binary defines.
         helpfull = subprocess.run([os.path.join(BIN, binary), "--helpfull"],
                                   capture_output=True, text=True).stdout
@@ -107,14 +123,18 @@ def main():
           "scripts/build does not configure with --preset release")
     built = re.search(r"--target \\\s*\n((?:.*\\\s*\n)*.*)", dockerfile)
     built_targets = set(built.group(1).replace("\\", " ").split()) if built else set()
-    for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-grpc-call"]:
+    for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-grpc-call", "taaco-admin"]:
         check(binary in built_targets, "%s is not built in the build stage" % binary)
+    runtime_copies = "\n".join(l for l in stages.get("runtime", []) if l.startswith("COPY"))
+    check("taaco-admin" in runtime_copies, "the runtime image lacks taaco-admin (the token job runs it)")
+    check("--gid 10001" in "\n".join(stages.get("runtime", [])),
+          "the runtime image's taaco group is not 10001 (what TAACO_CERT_GROUP documents)")
 
     # The runtime packages must provide every shared library the binaries
     # load (resolved through the packages' dependency closure).
     runtime = "\n".join(stages.get("runtime", []))
-    packages = re.search(r"--no-install-recommends \\\s*\n(.*?)\\\s*\n", runtime, re.S)
-    wanted = set(packages.group(1).split()) if packages else set()
+    packages = re.search(r"--no-install-recommends \\\s*\n(.*?)&&", runtime, re.S)
+    wanted = set(packages.group(1).replace("\\", " ").split()) if packages else set()
     closure = subprocess.run(
         ["apt-cache", "depends", "--recurse", "--no-recommends", "--no-suggests",
          "--no-conflicts", "--no-breaks", "--no-replaces", "--no-enhances"] + sorted(wanted),
@@ -123,7 +143,7 @@ def main():
                 if line and not line.startswith(" ")}
     provided |= {"libc6", "libstdc++6", "libgcc-s1"}  # in every Debian image
     libraries = {}  # library path -> first binary needing it
-    for binary in list(binaries.values()) + ["taaco-health-probe"]:
+    for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-admin"]:
         ldd = subprocess.run(["ldd", os.path.join(BIN, binary)], capture_output=True, text=True)
         for line in ldd.stdout.splitlines():
             match = re.search(r"=> (/\S+)", line)
@@ -140,6 +160,91 @@ def main():
         owner = owners.get(os.path.realpath(library)) or owners.get(library)
         check(owner in provided, "%s needs %s (package %s), not in the runtime image"
               % (binary, library, owner or "?"))
+
+
+def volume_mounts(service):
+    """source -> target of a service's volumes, in either compose syntax."""
+    mounts = {}
+    for volume in service.get("volumes", []):
+        if isinstance(volume, dict):
+            mounts[volume.get("source")] = volume.get("target")
+        else:
+            parts = volume.split(":")
+            if len(parts) >= 2:
+                mounts[parts[0]] = parts[1]
+    return mounts
+
+
+def flag_values(arguments):
+    values = {}
+    for argument in arguments:
+        if argument.startswith("--"):
+            flag, _, value = argument.partition("=")
+            values[flag] = value
+    return values
+
+
+def check_security(compose, binaries, token_job, dockerfile):
+    text = open(os.path.join(ROOT, "deploy", "docker-compose.yml")).read()
+    check("TAACO_CERT_GROUP=10001" in text,
+          "the compose file does not say to run scripts/dev-certs with TAACO_CERT_GROUP=10001")
+    defined = compose.get("secrets", {})
+    # Every secret file is one scripts/dev-certs writes (same relative name).
+    written = set()
+    with tempfile.TemporaryDirectory() as folder:
+        made = subprocess.run(["bash", os.path.join(ROOT, "scripts", "dev-certs"), folder],
+                              capture_output=True, text=True)
+        check(made.returncode == 0, "scripts/dev-certs failed: " + made.stderr)
+        for base, _, files in os.walk(folder):
+            for f in files:
+                written.add(os.path.relpath(os.path.join(base, f), folder))
+    secrets_dir = os.path.join(ROOT, "deploy", "secrets")
+    for name, secret in defined.items():
+        relative = os.path.relpath(secret.get("file", ""), secrets_dir)
+        check(relative in written, "secret %s: %s is not a file scripts/dev-certs writes" % (name, relative))
+    for name, service in compose["services"].items():
+        granted = set()
+        for entry in service.get("secrets", []):
+            granted.add(entry if isinstance(entry, str) else entry.get("source"))
+        check(granted <= set(defined), "%s: undefined secrets %s" % (name, sorted(granted - set(defined))))
+        if name != token_job:
+            check("auth_private_key" not in granted,
+                  "%s holds the token-signing key; only %s may" % (name, token_job))
+        used = re.findall(r"/run/secrets/(\w+)",
+                          " ".join(service.get("command", []) or []) + " " +
+                          " ".join(service.get("healthcheck", {}).get("test", []) or []))
+        for secret in used:
+            check(secret in granted, "%s: uses /run/secrets/%s without being granted it" % (name, secret))
+    # The token job: signs with the private key, writes one token per
+    # calling service into the volume the services read.
+    job = compose["services"].get(token_job, {})
+    script = " ".join(job.get("command", []) or [])
+    check("taaco-admin token" in script and "--role=service" in script,
+          "%s does not issue service tokens with taaco-admin" % token_job)
+    loop = re.search(r"for \w+ in ([^;]+);", script)
+    issued = set(loop.group(1).split()) if loop else set()
+    job_mounts = volume_mounts(job)
+    for name, binary in binaries.items():
+        service = compose["services"].get(name, {})
+        flags = flag_values(service.get("command", []) or [])
+        for flag in ("--tls_cert", "--tls_key", "--tls_client_ca", "--auth_public_key"):
+            check(flags.get(flag), "%s: no %s (every port serves TLS and checks tokens)" % (name, flag))
+        check(not "--allow_insecure" in flags, "%s runs with --allow_insecure" % name)
+        if flags.get("--tls_client_auth") == "require":
+            health = service.get("healthcheck", {}).get("test", [])
+            check(any(a.startswith("--tls_client_cert=") for a in health),
+                  "%s requires client certificates but its probe shows none" % name)
+        if not any(flag.endswith("_addr") for flag in flags):
+            continue
+        for flag in ("--tls_ca", "--tls_client_cert", "--tls_client_key", "--auth_token_file"):
+            check(flags.get(flag), "%s calls other services without %s" % (name, flag))
+        token_file = flags.get("--auth_token_file", "")
+        check(os.path.basename(token_file) == name + ".token" and name in issued,
+              "%s: %s is not a token %s issues" % (name, token_file, token_job))
+        mounts = volume_mounts(service)
+        check(mounts.get("service-tokens") == os.path.dirname(token_file) ==
+              job_mounts.get("service-tokens"),
+              "%s: its token file is not on the volume %s writes" % (name, token_job))
 
 
 main()

@@ -23,6 +23,7 @@
 #include "common/testing/fake_llm_server.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/data_dir.h"
+#include "common/util/file_contents.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
@@ -668,14 +669,24 @@ std::string RunReflectionClient(const std::string& args, int* exit_code) {
   return output;
 }
 
+// The tool's TLS and token flags for a caller holding `token` (no client
+// certificate: robots and caregiver apps need none).
+std::string ToolFlags(const TaacoStack& stack, const std::string& token) {
+  return absl::StrCat("--tls_ca=", stack.ca_file(), " --token=", token, " ");
+}
+
 TEST_F(EndToEndTest, AReflectionOnlyClientCanSubmitFeedbackAndPredict) {
   std::unique_ptr<TaacoStack> stack = StartStack(false);
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   GiveSmallVocabulary(*clients.feedback, "json-user");
+  const std::string robot =
+      ToolFlags(*stack, StackToken(*stack, "robot", {"json-user"}));
+  const std::string caregiver =
+      ToolFlags(*stack, StackToken(*stack, "caregiver", {"json-user"}));
   int code = 0;
   const std::string listed = RunReflectionClient(
-      stack->address(Service::kPersonalization) + " list", &code);
+      robot + stack->address(Service::kPersonalization) + " list", &code);
   ASSERT_EQ(code, 0) << listed;
   EXPECT_THAT(listed, HasSubstr("taaco.v1.Personalization"));
   EXPECT_THAT(listed, HasSubstr("grpc.health.v1.Health"));
@@ -688,7 +699,7 @@ TEST_F(EndToEndTest, AReflectionOnlyClientCanSubmitFeedbackAndPredict) {
           {"componentType": "COMPONENT_TYPE_OBJECT", "component": "knife",
            "conceptText": "is sharp"}]}]}')";
   const std::string submitted = RunReflectionClient(
-      stack->address(Service::kFeedback) +
+      caregiver + stack->address(Service::kFeedback) +
           " taaco.v1.FeedbackIngest/SubmitFeedback " + submit,
       &code);
   ASSERT_EQ(code, 0) << submitted;
@@ -702,7 +713,7 @@ TEST_F(EndToEndTest, AReflectionOnlyClientCanSubmitFeedbackAndPredict) {
                "objects": ["knife"], "locations": ["kitchen"]},
       "state": {"variables": [{"name": "weekend", "value": true}]}}')";
   const std::string predicted =
-      RunReflectionClient(stack->address(Service::kPersonalization) +
+      RunReflectionClient(robot + stack->address(Service::kPersonalization) +
                               " taaco.v1.Personalization/Predict " + predict,
                           &code);
   ASSERT_EQ(code, 0) << predicted;
@@ -712,9 +723,17 @@ TEST_F(EndToEndTest, AReflectionOnlyClientCanSubmitFeedbackAndPredict) {
   EXPECT_EQ(answer["explanations"].size(), 2u);
   EXPECT_FALSE(answer["explanations"][0].value("sentence", "").empty());
 
-  // Errors come back as the gRPC status, readable.
+  // Errors come back as the gRPC status, readable: a refusal for another
+  // user, a bad field for an operator.
+  const std::string refused = RunReflectionClient(
+      robot + stack->address(Service::kPersonalization) +
+          R"( taaco.v1.Personalization/Predict '{"userId": "someone-else"}')",
+      &code);
+  EXPECT_NE(code, 0);
+  EXPECT_THAT(refused, HasSubstr("PERMISSION_DENIED"));
   const std::string bad = RunReflectionClient(
-      stack->address(Service::kPersonalization) +
+      ToolFlags(*stack, StackToken(*stack, "operator")) +
+          stack->address(Service::kPersonalization) +
           R"( taaco.v1.Personalization/Predict '{"userId": ""}')",
       &code);
   EXPECT_NE(code, 0);

@@ -37,11 +37,14 @@ namespace {
 using ::taaco::testing::Clients;
 using ::taaco::testing::GiveSmallVocabulary;
 using ::taaco::testing::In;
-using ::taaco::testing::ResidentBytes;
+using ::taaco::testing::Predict;
+using ::taaco::testing::SmallPredict;
 using ::taaco::testing::SmallTask;
+using ::taaco::testing::StackChannel;
 using ::taaco::testing::StartTestStack;
 using ::taaco::testing::Submit;
 using ::taaco::testing::TaacoStack;
+using ::taaco::testing::TrainedUser;
 using ::taaco::testing::WaitForModel;
 using Service = TaacoStack::Service;
 
@@ -91,10 +94,12 @@ int64_t CountRows(const std::string& db, const std::string& sql) {
   return count;
 }
 
+// Health is public: asked over TLS without a token.
 grpc::health::v1::HealthCheckResponse::ServingStatus Health(
-    const std::string& address, const std::string& service) {
+    const TaacoStack& stack, TaacoStack::Service of,
+    const std::string& service) {
   auto stub = grpc::health::v1::Health::NewStub(
-      grpc::CreateChannel(address, grpc::InsecureChannelCredentials()));
+      StackChannel(stack, of, /*token=*/"", /*with_certificate=*/false));
   grpc::ClientContext context;
   context.set_deadline(In(5));
   grpc::health::v1::HealthCheckRequest request;
@@ -103,73 +108,6 @@ grpc::health::v1::HealthCheckResponse::ServingStatus Health(
   const grpc::Status status = stub->Check(&context, request, &response);
   return status.ok() ? response.status()
                      : grpc::health::v1::HealthCheckResponse::SERVICE_UNKNOWN;
-}
-
-v1::PredictRequest SmallPredict(const std::string& user) {
-  v1::PredictRequest request;
-  request.set_user_id(user);
-  request.mutable_task()->set_action("handling the knife");
-  request.mutable_task()->set_activity("tidying up");
-  request.mutable_task()->add_objects("knife");
-  request.mutable_task()->add_locations("kitchen");
-  return request;
-}
-
-grpc::Status Predict(v1::Personalization::Stub& stub,
-                     const v1::PredictRequest& request,
-                     v1::PredictResponse* response) {
-  grpc::ClientContext context;
-  context.set_deadline(In(30));
-  return stub.Predict(&context, request, response);
-}
-
-// A user with the small vocabulary and a trained model.
-void TrainedUser(Clients& clients, const std::string& user) {
-  GiveSmallVocabulary(*clients.feedback, user);
-  ASSERT_TRUE(WaitForModel(*clients.personalization, user, 1).ok());
-}
-
-// The Predict of the report: one task whose objects list "knife" 12,000
-// times (108 KB). Refused for the count at once; no memory taken.
-TEST(HostileInputTest, AHugePredictIsRefusedAtOnceAndCostsNoMemory) {
-  std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
-  ASSERT_NE(stack, nullptr);
-  Clients clients(*stack);
-  TrainedUser(clients, "robot-user");
-  v1::PredictRequest huge = SmallPredict("robot-user");
-  for (int i = 0; i < 12000; ++i) huge.mutable_task()->add_objects("knife");
-  v1::PredictResponse response;
-  ASSERT_TRUE(
-      Predict(*clients.personalization, SmallPredict("robot-user"), &response)
-          .ok());
-  const int64_t before = ResidentBytes(stack->pid(Service::kPersonalization));
-  const auto start = std::chrono::steady_clock::now();
-  const grpc::Status status =
-      Predict(*clients.personalization, huge, &response);
-  const double millis = std::chrono::duration<double, std::milli>(
-                            std::chrono::steady_clock::now() - start)
-                            .count();
-  const int64_t after = ResidentBytes(stack->pid(Service::kPersonalization));
-  std::cout << "108 KB Predict (" << huge.ByteSizeLong()
-            << " bytes): " << status.error_code() << " \""
-            << status.error_message() << "\" in " << millis
-            << " ms; personalization resident " << before / kMiB << " -> "
-            << after / kMiB << " MiB\n";
-  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_TRUE(absl::StartsWith(status.error_message(), "task.objects: "))
-      << status.error_message();
-  // The round trip; the work is microseconds.
-  EXPECT_LT(millis, 200 * testing::kSlowdown);
-  EXPECT_LT(after - before, 16 * kMiB);
-
-  // Legal items, too many tokens for one prediction under the user's
-  // vocabulary: refused too, naming the task. (The small vocabulary has 2
-  // object concepts; 32 objects of it are within the token limit, so it
-  // is the count of items that bounds this user.)
-  v1::PredictRequest repeated = SmallPredict("robot-user");
-  repeated.mutable_task()->add_objects("Knife ");
-  EXPECT_EQ(Predict(*clients.personalization, repeated, &response).error_code(),
-            grpc::StatusCode::INVALID_ARGUMENT);
 }
 
 TEST(HostileInputTest, FeedbackAndVocabulariesStayWithinTheirLimits) {
@@ -254,76 +192,6 @@ TEST(HostileInputTest, FeedbackAndVocabulariesStayWithinTheirLimits) {
     expect_invalid(clients.feedback->ListFeedback(&context, request, &listed),
                    "page_size");
   }
-}
-
-// 100,000 GetVocabulary calls and 100,000 Predicts for random user ids,
-// 20,000 rejected submissions: the services stay within a fixed memory.
-TEST(HostileInputTest, RandomUserIdsCannotGrowTheServices) {
-  if (testing::kUnderSanitizer) {
-    GTEST_SKIP() << "under a sanitizer, resident memory measures its shadow "
-                    "and quarantine, not the services";
-  }
-  std::unique_ptr<TaacoStack> stack = StartTestStack(false);
-  ASSERT_NE(stack, nullptr);
-  Clients clients(*stack);
-  auto in_parallel = [](int calls, const std::function<void(int)>& call) {
-    constexpr int kThreads = 8;
-    std::vector<std::thread> threads;
-    for (int t = 0; t < kThreads; ++t) {
-      threads.emplace_back([&, t] {
-        for (int i = t; i < calls; i += kThreads) call(i);
-      });
-    }
-    for (std::thread& thread : threads) thread.join();
-  };
-  std::mt19937_64 seed(11);
-  const uint64_t salt = seed();
-  auto random_user = [salt](int i) {
-    return absl::StrCat("user-", salt ^ (uint64_t{2654435761u} * i));
-  };
-  // Warm up: the first calls allocate gRPC's buffers.
-  in_parallel(2000, [&](int i) {
-    grpc::ClientContext context;
-    v1::GetVocabularyRequest request;
-    request.set_user_id(random_user(-i - 1));
-    v1::Vocabulary vocabulary;
-    clients.feedback->GetVocabulary(&context, request, &vocabulary);
-  });
-  const pid_t feedback = stack->pid(Service::kFeedback);
-  const pid_t personalization = stack->pid(Service::kPersonalization);
-  const int64_t feedback_before = ResidentBytes(feedback);
-  const int64_t personalization_before = ResidentBytes(personalization);
-  in_parallel(100000, [&](int i) {
-    grpc::ClientContext context;
-    v1::GetVocabularyRequest request;
-    request.set_user_id(random_user(i));
-    v1::Vocabulary vocabulary;
-    ASSERT_TRUE(
-        clients.feedback->GetVocabulary(&context, request, &vocabulary).ok());
-  });
-  in_parallel(20000, [&](int i) {
-    v1::SubmitFeedbackRequest request =
-        SmallTask(random_user(i), i, v1::ADAPTATION_DO_NOW);
-    request.mutable_task()->clear_locations();  // rejected
-    v1::SubmitFeedbackResponse response;
-    ASSERT_EQ(Submit(*clients.feedback, request, &response).error_code(),
-              grpc::StatusCode::INVALID_ARGUMENT);
-  });
-  in_parallel(100000, [&](int i) {
-    v1::PredictResponse response;
-    ASSERT_EQ(Predict(*clients.personalization, SmallPredict(random_user(i)),
-                      &response)
-                  .error_code(),
-              grpc::StatusCode::FAILED_PRECONDITION);
-  });
-  const int64_t feedback_after = ResidentBytes(feedback);
-  const int64_t personalization_after = ResidentBytes(personalization);
-  std::cout << "feedback-ingest " << feedback_before / kMiB << " -> "
-            << feedback_after / kMiB << " MiB; personalization "
-            << personalization_before / kMiB << " -> "
-            << personalization_after / kMiB << " MiB\n";
-  EXPECT_LT(feedback_after - feedback_before, 24 * kMiB);
-  EXPECT_LT(personalization_after - personalization_before, 24 * kMiB);
 }
 
 // Twenty records of about 240 KB each (within the per-record limit) make
@@ -463,12 +331,11 @@ TEST(HostileInputTest, ACorruptRecordIsNamedReportedAndDoesNotStopTheModel) {
   EXPECT_TRUE(absl::StrContains(status.error_message(), "fb_"))
       << status.error_message();
   EXPECT_FALSE(absl::StrContains(status.error_message(), "SELECT"));
-  EXPECT_EQ(Health(stack->address(Service::kFeedback),
-                   "taaco.v1.FeedbackIngest.storage"),
-            grpc::health::v1::HealthCheckResponse::NOT_SERVING);
   EXPECT_EQ(
-      Health(stack->address(Service::kFeedback), "taaco.v1.FeedbackIngest"),
-      grpc::health::v1::HealthCheckResponse::SERVING);
+      Health(*stack, Service::kFeedback, "taaco.v1.FeedbackIngest.storage"),
+      grpc::health::v1::HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(Health(*stack, Service::kFeedback, "taaco.v1.FeedbackIngest"),
+            grpc::health::v1::HealthCheckResponse::SERVING);
 
   // Another submission makes a retrain that cannot read the history.
   v1::SubmitFeedbackResponse response;
@@ -538,7 +405,7 @@ TEST(HostileInputTest, ACorruptModelBlobGivesWayToThePreviousVersion) {
       clients.personalization->GetModelInfo(&context, request, &info).ok());
   EXPECT_TRUE(info.serving_older_version());
   EXPECT_EQ(info.model_version(), 1);
-  EXPECT_EQ(Health(stack->address(Service::kPersonalization),
+  EXPECT_EQ(Health(*stack, Service::kPersonalization,
                    "taaco.v1.Personalization.storage"),
             grpc::health::v1::HealthCheckResponse::NOT_SERVING);
 }

@@ -2,8 +2,6 @@
 // the standard health service, lists its services through server reflection
 // (taaco-grpc-call's reflection client), answers methods, and
 // shuts down cleanly on SIGTERM.
-#include <sys/wait.h>
-
 #include <cstdio>
 #include <cstdlib>
 #include <set>
@@ -18,6 +16,7 @@
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
+#include "tests/services/stack_test_support.h"
 #include "tools/grpc_call/reflection_client.h"
 
 namespace taaco {
@@ -36,7 +35,9 @@ class ServiceBinaryTest : public ::testing::TestWithParam<BinaryCase> {};
 // Service names through server reflection (the grpcurl-style client).
 std::set<std::string> ListServices(const std::string& address) {
   absl::StatusOr<std::vector<std::string>> services =
-      ReflectionClient(address).ListServices();
+      ReflectionClient(
+          grpc::CreateChannel(address, grpc::InsecureChannelCredentials()))
+          .ListServices();
   EXPECT_TRUE(services.ok()) << services.status();
   if (!services.ok()) return {};
   return {services->begin(), services->end()};
@@ -46,7 +47,9 @@ std::set<std::string> ListServices(const std::string& address) {
 std::set<std::string> ListMethods(const std::string& address,
                                   const std::string& service) {
   absl::StatusOr<std::vector<std::string>> methods =
-      ReflectionClient(address).DescribeService(service);
+      ReflectionClient(
+          grpc::CreateChannel(address, grpc::InsecureChannelCredentials()))
+          .DescribeService(service);
   EXPECT_TRUE(methods.ok()) << methods.status();
   std::set<std::string> names;
   if (!methods.ok()) return names;
@@ -99,25 +102,6 @@ TEST_P(ServiceBinaryTest, HealthReflectionAndCleanShutdown) {
   EXPECT_EQ((*process)->Stop(), 0);
 }
 
-// What a binary prints (stdout and stderr) and its exit status.
-struct Outcome {
-  std::string output;
-  int exit_status = -1;
-};
-Outcome RunCommand(const std::string& command) {
-  Outcome outcome;
-  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
-  if (pipe == nullptr) return outcome;
-  char buffer[4096];
-  size_t read;
-  while ((read = fread(buffer, 1, sizeof(buffer), pipe)) > 0) {
-    outcome.output.append(buffer, read);
-  }
-  const int status = pclose(pipe);
-  outcome.exit_status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return outcome;
-}
-
 // A kernel level the CPU lacks, or no level at all, stops the service at
 // start-up with the reason; it never gets to run unsupported instructions.
 TEST_P(ServiceBinaryTest, RefusesToStartWithKernelsTheCpuCannotRun) {
@@ -126,14 +110,15 @@ TEST_P(ServiceBinaryTest, RefusesToStartWithKernelsTheCpuCannotRun) {
   const std::string work_dir = ::testing::TempDir();
   const std::string flags = " --listen=127.0.0.1:0 --db=" + work_dir + "/" +
                             GetParam().binary + ".db";
-  const Outcome unknown = RunCommand("TAACO_KERNELS=avx1024 " + binary + flags);
+  const testing::CommandOutcome unknown =
+      testing::RunCommand("TAACO_KERNELS=avx1024 " + binary + flags);
   EXPECT_EQ(unknown.exit_status, 1) << unknown.output;
   EXPECT_NE(unknown.output.find("unknown kernel level \\\"avx1024\\\""),
             std::string::npos)
       << unknown.output;
   for (kernels::KernelLevel level : kernels::kAllKernelLevels) {
     if (kernels::CpuFeatures::OfThisProcess().Supports(level)) continue;
-    const Outcome lacking = RunCommand(absl::StrCat(
+    const testing::CommandOutcome lacking = testing::RunCommand(absl::StrCat(
         "TAACO_KERNELS=", kernels::KernelLevelName(level), " ", binary, flags));
     EXPECT_EQ(lacking.exit_status, 1) << lacking.output;
     EXPECT_NE(lacking.output.find(

@@ -1,10 +1,14 @@
 #include "tests/services/stack_test_support.h"
 
+#include <sys/wait.h>
+
+#include <cstdio>
 #include <fstream>
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "common/client/channel_security.h"
 #include "common/util/data_dir.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
@@ -17,16 +21,44 @@ std::chrono::system_clock::time_point In(int seconds) {
   return std::chrono::system_clock::now() + std::chrono::seconds(seconds);
 }
 
+std::shared_ptr<grpc::Channel> StackChannel(const TaacoStack& stack,
+                                            Service service,
+                                            const std::string& token,
+                                            bool with_certificate) {
+  ChannelSecurityOptions options;
+  if (stack.secure(service)) {
+    options.tls_ca = stack.ca_file();
+    options.token = token;
+    if (with_certificate) {
+      options.tls_client_cert = stack.client_cert_file("operator");
+      options.tls_client_key = stack.client_key_file("operator");
+    }
+  }
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+      MakeServiceChannel(stack.address(service), options);
+  EXPECT_TRUE(channel.ok()) << channel.status();
+  return channel.ok() ? *channel : nullptr;
+}
+
+std::string StackToken(const TaacoStack& stack, const std::string& role,
+                       const std::vector<std::string>& users, int ttl_seconds) {
+  absl::StatusOr<std::string> token =
+      stack.IssueToken(role, "test-" + role, users, ttl_seconds);
+  EXPECT_TRUE(token.ok()) << token.status();
+  return token.ok() ? *token : "";
+}
+
 Clients::Clients(const TaacoStack& stack)
+    : Clients(stack, StackToken(stack, "operator")) {}
+
+Clients::Clients(const TaacoStack& stack, const std::string& token,
+                 bool with_certificate)
     : feedback(v1::FeedbackIngest::NewStub(
-          grpc::CreateChannel(stack.address(Service::kFeedback),
-                              grpc::InsecureChannelCredentials()))),
-      personalization(v1::Personalization::NewStub(
-          grpc::CreateChannel(stack.address(Service::kPersonalization),
-                              grpc::InsecureChannelCredentials()))),
+          StackChannel(stack, Service::kFeedback, token, with_certificate))),
+      personalization(v1::Personalization::NewStub(StackChannel(
+          stack, Service::kPersonalization, token, with_certificate))),
       scoring(v1::ConceptScoring::NewStub(
-          grpc::CreateChannel(stack.address(Service::kScoring),
-                              grpc::InsecureChannelCredentials()))) {}
+          StackChannel(stack, Service::kScoring, token, with_certificate))) {}
 
 std::unique_ptr<TaacoStack> StartTestStack(
     bool import_scores, std::vector<std::string> feedback_flags,
@@ -127,6 +159,44 @@ void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub,
   grpc::ClientContext context;
   v1::ImportPersonaResponse response;
   ASSERT_TRUE(stub.ImportPersona(&context, request, &response).ok());
+}
+
+v1::PredictRequest SmallPredict(const std::string& user) {
+  v1::PredictRequest request;
+  request.set_user_id(user);
+  request.mutable_task()->set_action("handling the knife");
+  request.mutable_task()->set_activity("tidying up");
+  request.mutable_task()->add_objects("knife");
+  request.mutable_task()->add_locations("kitchen");
+  return request;
+}
+
+grpc::Status Predict(v1::Personalization::Stub& stub,
+                     const v1::PredictRequest& request,
+                     v1::PredictResponse* response) {
+  grpc::ClientContext context;
+  context.set_deadline(In(30));
+  return stub.Predict(&context, request, response);
+}
+
+// A user with the small vocabulary and a trained model.
+void TrainedUser(Clients& clients, const std::string& user) {
+  GiveSmallVocabulary(*clients.feedback, user);
+  ASSERT_TRUE(WaitForModel(*clients.personalization, user, 1).ok());
+}
+
+CommandOutcome RunCommand(const std::string& command) {
+  CommandOutcome outcome;
+  FILE* pipe = popen((command + " 2>&1").c_str(), "r");
+  if (pipe == nullptr) return outcome;
+  char buffer[4096];
+  size_t read;
+  while ((read = fread(buffer, 1, sizeof(buffer), pipe)) > 0) {
+    outcome.output.append(buffer, read);
+  }
+  const int status = pclose(pipe);
+  outcome.exit_status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return outcome;
 }
 
 int64_t ResidentBytes(pid_t pid) {

@@ -9,6 +9,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/testing/taaco_stack.h"
+#include "grpcpp/channel.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
@@ -33,9 +34,25 @@ inline constexpr int kSlowdown = kUnderSanitizer ? 8 : 1;
 
 std::chrono::system_clock::time_point In(int seconds);
 
-// A client stub per service of a running stack.
+// A channel to one service of the stack: over TLS with `token` (none if
+// empty) and, if `with_certificate`, the operator's client certificate when
+// the service runs secure; plaintext otherwise.
+std::shared_ptr<grpc::Channel> StackChannel(const TaacoStack& stack,
+                                            TaacoStack::Service service,
+                                            const std::string& token,
+                                            bool with_certificate = true);
+
+// A token of the stack's key (a test failure if it cannot be made).
+std::string StackToken(const TaacoStack& stack, const std::string& role,
+                       const std::vector<std::string>& users = {},
+                       int ttl_seconds = 3600);
+
+// A client stub per service of a running stack, as an operator (who may
+// call everything) unless given another token.
 struct Clients {
   explicit Clients(const TaacoStack& stack);
+  Clients(const TaacoStack& stack, const std::string& token,
+          bool with_certificate = true);
   std::unique_ptr<v1::FeedbackIngest::Stub> feedback;
   std::unique_ptr<v1::Personalization::Stub> personalization;
   std::unique_ptr<v1::ConceptScoring::Stub> scoring;
@@ -71,6 +88,22 @@ grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
 // Gives `user` the small vocabulary (ImportPersona with one task).
 void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub,
                          const std::string& user);
+
+// A Predict of one small task (a knife in the kitchen) for `user`.
+v1::PredictRequest SmallPredict(const std::string& user);
+grpc::Status Predict(v1::Personalization::Stub& stub,
+                     const v1::PredictRequest& request,
+                     v1::PredictResponse* response);
+
+// A user with the small vocabulary and a trained model.
+void TrainedUser(Clients& clients, const std::string& user);
+
+// What a command prints (stdout and stderr) and its exit status.
+struct CommandOutcome {
+  std::string output;
+  int exit_status = -1;  // -1 if it did not exit normally
+};
+CommandOutcome RunCommand(const std::string& command);
 
 // A process's resident memory, from /proc/<pid>/status (bytes).
 int64_t ResidentBytes(pid_t pid);

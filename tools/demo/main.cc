@@ -1,9 +1,13 @@
-// taaco-demo: drives the three running services the way their users do: a
-// caregiver app imports a persona's first 40 tasks as feedback, the model
-// retrains by itself, and a robot asks about the remaining tasks in complete
-// world states. Prints every answer with its explanation, and the accuracy.
+// taaco-demo: drives the three running services the way their users do: an
+// operator imports a persona's first 39 tasks as feedback, a caregiver app
+// submits the 40th, the model retrains by itself, and a robot asks about
+// the remaining tasks in complete world states. Prints every answer with
+// its explanation, and the accuracy. Each role calls with its own token
+// (--operator_token_file, --caregiver_token_file, --robot_token_file; any
+// not given falls back to --token/--token_file).
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <string>
 #include <thread>
 
@@ -15,7 +19,10 @@
 #include "common/api/proto_conversion.h"
 #include "common/core/datapoint_expansion.h"
 #include "common/core/dataset_loader.h"
+#include "common/client/channel_security.h"
+#include "common/client/tool_client_flags.h"
 #include "common/util/data_dir.h"
+#include "common/util/file_contents.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
@@ -33,18 +40,40 @@ ABSL_FLAG(int, train_tasks, 40,
           "Tasks imported as feedback; the rest are predicted");
 ABSL_FLAG(int, show, 12, "Predictions printed in full");
 ABSL_FLAG(int, wait_seconds, 180, "How long to wait for the model");
+ABSL_FLAG(std::string, operator_token_file, "",
+          "Token for the score lookup and the import (role operator)");
+ABSL_FLAG(std::string, caregiver_token_file, "",
+          "Token for the piece of feedback (role caregiver, for the user)");
+ABSL_FLAG(std::string, robot_token_file, "",
+          "Token for the predictions (role robot, for the user)");
 
 namespace {
 
 using namespace taaco;  // NOLINT: a demo reads better without prefixes
 
-std::shared_ptr<grpc::Channel> Connect(const std::string& address) {
-  return grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+// A channel to `address` as the role whose token is in `token_file` (the
+// tool's --token/--token_file if empty); exits on a bad flag.
+std::shared_ptr<grpc::Channel> Connect(const std::string& address,
+                                       const std::string& token_file) {
+  ChannelSecurityOptions options = ToolClientSecurityFromFlags();
+  if (!token_file.empty()) {
+    options.token.clear();
+    options.token_file = token_file;
+  }
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+      MakeServiceChannel(address, options);
+  if (!channel.ok()) {
+    std::fprintf(stderr, "demo: %s\n", channel.status().ToString().c_str());
+    std::exit(2);
+  }
+  return *std::move(channel);
 }
 
 bool WaitHealthy(const std::string& label, const std::string& address,
                  const std::string& service) {
-  auto stub = grpc::health::v1::Health::NewStub(Connect(address));
+  // Health needs no token; the operator's channel is as good as any.
+  auto stub = grpc::health::v1::Health::NewStub(
+      Connect(address, absl::GetFlag(FLAGS_operator_token_file)));
   grpc::Status status;
   for (int attempt = 0; attempt < 50; ++attempt) {
     grpc::ClientContext context;
@@ -85,6 +114,10 @@ int main(int argc, char** argv) {
   const std::string persona = absl::GetFlag(FLAGS_persona);
   const int train_tasks = absl::GetFlag(FLAGS_train_tasks);
   const std::string user = "demo-" + persona;
+  if (train_tasks < 2) {
+    std::fprintf(stderr, "demo: --train_tasks must be at least 2\n");
+    return 2;
+  }
 
   std::printf("== health (grpc.health.v1)\n");
   if (!WaitHealthy("concept-scoring", absl::GetFlag(FLAGS_scoring_addr),
@@ -95,12 +128,17 @@ int main(int argc, char** argv) {
                    "taaco.v1.Personalization")) {
     return 1;
   }
-  auto scoring =
-      v1::ConceptScoring::NewStub(Connect(absl::GetFlag(FLAGS_scoring_addr)));
-  auto feedback =
-      v1::FeedbackIngest::NewStub(Connect(absl::GetFlag(FLAGS_feedback_addr)));
+  const std::string operator_token = absl::GetFlag(FLAGS_operator_token_file);
+  auto scoring = v1::ConceptScoring::NewStub(
+      Connect(absl::GetFlag(FLAGS_scoring_addr), operator_token));
+  auto feedback_as_operator = v1::FeedbackIngest::NewStub(
+      Connect(absl::GetFlag(FLAGS_feedback_addr), operator_token));
+  auto feedback_as_caregiver = v1::FeedbackIngest::NewStub(
+      Connect(absl::GetFlag(FLAGS_feedback_addr),
+              absl::GetFlag(FLAGS_caregiver_token_file)));
   auto personalization = v1::Personalization::NewStub(
-      Connect(absl::GetFlag(FLAGS_personalization_addr)));
+      Connect(absl::GetFlag(FLAGS_personalization_addr),
+              absl::GetFlag(FLAGS_robot_token_file)));
 
   std::printf("\n== concept-scoring: two pairs\n");
   {
@@ -145,29 +183,62 @@ int main(int argc, char** argv) {
     return 1;
   }
 
+  absl::StatusOr<std::vector<TaskFeedback>> tasks =
+      ParsePreferencesJsonl(*preferences);
+  absl::StatusOr<Vocabulary> vocabulary = ParseVocabularyJson(*concepts);
+  if (!tasks.ok() || !vocabulary.ok() ||
+      tasks->size() < static_cast<size_t>(train_tasks)) {
+    std::fprintf(stderr, "demo: %s has fewer than %d tasks\n",
+                 persona_dir.c_str(), train_tasks);
+    return 1;
+  }
+
   std::printf(
-      "\n== feedback-ingest: ImportPersona(%s, first %d tasks) as user %s\n",
-      persona.c_str(), train_tasks, user.c_str());
+      "\n== feedback-ingest: ImportPersona(%s, first %d tasks) as user %s "
+      "(operator)\n",
+      persona.c_str(), train_tasks - 1, user.c_str());
   const absl::Time import_start = absl::Now();
   {
     v1::ImportPersonaRequest request;
     request.set_user_id(user);
     request.set_preferences_jsonl(*preferences);
     request.set_all_concepts_json(*concepts);
-    request.set_max_tasks(train_tasks);
+    request.set_max_tasks(train_tasks - 1);
     grpc::ClientContext context;
     v1::ImportPersonaResponse response;
-    if (grpc::Status s = feedback->ImportPersona(&context, request, &response);
+    if (grpc::Status s =
+            feedback_as_operator->ImportPersona(&context, request, &response);
         !s.ok()) {
       return Fail("ImportPersona", s);
     }
+    std::printf("  %d feedback records stored (%d new)\n",
+                response.feedback_ids_size(), response.imported());
+  }
+  std::printf("\n== feedback-ingest: SubmitFeedback(task %d) (caregiver)\n",
+              train_tasks);
+  {
+    v1::SubmitFeedbackRequest request;
+    request.set_user_id(user);
+    // The same id on every run: a retry or a second run stores nothing new.
+    request.set_client_request_id(
+        absl::StrCat("demo-", persona, "-task-", train_tasks));
+    TaskFeedbackToProto((*tasks)[train_tasks - 1], request.mutable_task(),
+                        request.mutable_preferences());
+    grpc::ClientContext context;
+    v1::SubmitFeedbackResponse response;
+    if (grpc::Status s =
+            feedback_as_caregiver->SubmitFeedback(&context, request, &response);
+        !s.ok()) {
+      return Fail("SubmitFeedback", s);
+    }
     std::printf(
-        "  %d feedback records stored (%d new); retraining is triggered by "
+        "  stored as %s%s; retraining is triggered by "
         "feedback-ingest\n",
-        response.feedback_ids_size(), response.imported());
+        response.feedback_id().c_str(),
+        response.duplicate() ? " (already there)" : "");
   }
 
-  std::printf("\n== personalization: waiting for the model\n");
+  std::printf("\n== personalization: waiting for the model (robot)\n");
   v1::ModelInfo info;
   const absl::Time deadline =
       absl::Now() + absl::Seconds(absl::GetFlag(FLAGS_wait_seconds));
@@ -196,10 +267,6 @@ int main(int argc, char** argv) {
 
   // The held-out tasks, each in complete world states (one per preference
   // level, irrelevant facts drawn at random), as a robot would see them.
-  absl::StatusOr<std::vector<TaskFeedback>> tasks =
-      ParsePreferencesJsonl(*preferences);
-  absl::StatusOr<Vocabulary> vocabulary = ParseVocabularyJson(*concepts);
-  if (!tasks.ok() || !vocabulary.ok()) return 1;
   const std::vector<TaskFeedback> held_out(
       tasks->begin() + std::min<size_t>(train_tasks, tasks->size()),
       tasks->end());

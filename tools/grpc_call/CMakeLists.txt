@@ -5,4 +5,5 @@ target_link_libraries(reflection_client PUBLIC grpc_standard_proto absl::status 
   absl::strings gRPC::grpc++)
 
 add_executable(taaco-grpc-call main.cc)
-target_link_libraries(taaco-grpc-call PRIVATE reflection_client absl::flags absl::flags_parse)
+target_link_libraries(taaco-grpc-call PRIVATE reflection_client taaco_client absl::flags
+  absl::flags_parse)

@@ -3,7 +3,8 @@
 //   taaco-grpc-call ADDRESS list
 //   taaco-grpc-call ADDRESS describe taaco.v1.Personalization
 //   taaco-grpc-call ADDRESS taaco.v1.Personalization/Predict '{"userId": ...}'
-// A request of "-" is read from standard input.
+// A request of "-" is read from standard input. Over TLS with a token:
+//   taaco-grpc-call --tls_ca=ca.pem --token_file=robot.token ADDRESS ...
 #include <cstdio>
 #include <iostream>
 #include <iterator>
@@ -11,6 +12,8 @@
 
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
+#include "common/client/channel_security.h"
+#include "common/client/tool_client_flags.h"
 #include "tools/grpc_call/reflection_client.h"
 
 ABSL_FLAG(double, timeout, 30, "Deadline of the call, seconds");
@@ -24,7 +27,13 @@ int main(int argc, char** argv) {
         args[0]);
     return 2;
   }
-  taaco::ReflectionClient client(args[1]);
+  absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+      taaco::MakeServiceChannel(args[1], taaco::ToolClientSecurityFromFlags());
+  if (!channel.ok()) {
+    std::fprintf(stderr, "%s\n", channel.status().ToString().c_str());
+    return 2;
+  }
+  taaco::ReflectionClient client(*std::move(channel));
   const std::string verb = args[2];
   if (verb == "list") {
     absl::StatusOr<std::vector<std::string>> services = client.ListServices();

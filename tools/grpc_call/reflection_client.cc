@@ -21,10 +21,6 @@ absl::Status FromGrpc(const grpc::Status& status) {
 
 }  // namespace
 
-ReflectionClient::ReflectionClient(const std::string& address)
-    : channel_(
-          grpc::CreateChannel(address, grpc::InsecureChannelCredentials())) {}
-
 absl::StatusOr<std::vector<grpc::reflection::v1alpha::ServerReflectionResponse>>
 ReflectionClient::Ask(const reflection::ServerReflectionRequest& request) {
   auto stub = reflection::ServerReflection::NewStub(channel_);

@@ -20,7 +20,8 @@ namespace taaco {
 // TAACo protos.
 class ReflectionClient {
  public:
-  explicit ReflectionClient(const std::string& address);
+  explicit ReflectionClient(std::shared_ptr<grpc::Channel> channel)
+      : channel_(std::move(channel)) {}
 
   // Services the server lists through reflection.
   absl::StatusOr<std::vector<std::string>> ListServices();

@@ -1,0 +1,37 @@
+#include "common/server/call_authorizer.h"
+
+#include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
+#include "common/auth/access_policy.h"
+
+namespace taaco {
+
+absl::StatusOr<absl::string_view> BearerToken(absl::string_view header) {
+  if (header.empty()) {
+    return absl::UnauthenticatedError(
+        "bearer token: missing (send authorization: Bearer <token>)");
+  }
+  constexpr absl::string_view kScheme = "bearer ";
+  if (!absl::StartsWithIgnoreCase(header, kScheme)) {
+    return absl::UnauthenticatedError(
+        "bearer token: the authorization header is not 'Bearer <token>'");
+  }
+  return absl::StripAsciiWhitespace(header.substr(kScheme.size()));
+}
+
+absl::Status CallAuthorizer::Authorize(const grpc::ServerContextBase& context,
+                                       absl::string_view method,
+                                       absl::string_view user_id) const {
+  const auto& metadata = context.client_metadata();
+  const auto header = metadata.find("authorization");
+  absl::StatusOr<absl::string_view> token = BearerToken(
+      header == metadata.end()
+          ? absl::string_view()
+          : absl::string_view(header->second.data(), header->second.size()));
+  if (!token.ok()) return token.status();
+  absl::StatusOr<auth::Principal> principal = verifier_->Verify(*token);
+  if (!principal.ok()) return principal.status();
+  return auth::Authorize(*principal, method, user_id);
+}
+
+}  // namespace taaco

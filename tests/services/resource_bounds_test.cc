@@ -1,0 +1,144 @@
+// What hostile calls cost the services: time and resident memory, read
+// from /proc. ctest label "resources": sanitizer runs leave these out
+// (.ci/run), since under a sanitizer a process's memory is mostly shadow
+// and quarantine and its time several times the service's.
+#include <chrono>
+#include <functional>
+#include <iostream>
+#include <random>
+#include <thread>
+#include <vector>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "gtest/gtest.h"
+#include "tests/services/stack_test_support.h"
+
+namespace taaco {
+namespace {
+
+using ::taaco::testing::Clients;
+using ::taaco::testing::Predict;
+using ::taaco::testing::ResidentBytes;
+using ::taaco::testing::SmallPredict;
+using ::taaco::testing::SmallTask;
+using ::taaco::testing::StartTestStack;
+using ::taaco::testing::Submit;
+using ::taaco::testing::TaacoStack;
+using ::taaco::testing::TrainedUser;
+using Service = TaacoStack::Service;
+
+constexpr double kMiB = 1 << 20;
+
+// The Predict of the report: one task whose objects list "knife" 12,000
+// times (108 KB). Refused for the count at once; no memory taken.
+TEST(ResourceBoundsTest, AHugePredictIsRefusedAtOnceAndCostsNoMemory) {
+  std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  TrainedUser(clients, "robot-user");
+  v1::PredictRequest huge = SmallPredict("robot-user");
+  for (int i = 0; i < 12000; ++i) huge.mutable_task()->add_objects("knife");
+  v1::PredictResponse response;
+  ASSERT_TRUE(
+      Predict(*clients.personalization, SmallPredict("robot-user"), &response)
+          .ok());
+  const int64_t before = ResidentBytes(stack->pid(Service::kPersonalization));
+  const auto start = std::chrono::steady_clock::now();
+  const grpc::Status status =
+      Predict(*clients.personalization, huge, &response);
+  const double millis = std::chrono::duration<double, std::milli>(
+                            std::chrono::steady_clock::now() - start)
+                            .count();
+  const int64_t after = ResidentBytes(stack->pid(Service::kPersonalization));
+  std::cout << "108 KB Predict (" << huge.ByteSizeLong()
+            << " bytes): " << status.error_code() << " \""
+            << status.error_message() << "\" in " << millis
+            << " ms; personalization resident " << before / kMiB << " -> "
+            << after / kMiB << " MiB\n";
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_TRUE(absl::StartsWith(status.error_message(), "task.objects: "))
+      << status.error_message();
+  // The round trip; the work is microseconds.
+  EXPECT_LT(millis, 200);
+  EXPECT_LT(after - before, 16 * kMiB);
+
+  // Legal items, too many tokens for one prediction under the user's
+  // vocabulary: refused too, naming the task. (The small vocabulary has 2
+  // object concepts; 32 objects of it are within the token limit, so it
+  // is the count of items that bounds this user.)
+  v1::PredictRequest repeated = SmallPredict("robot-user");
+  repeated.mutable_task()->add_objects("Knife ");
+  EXPECT_EQ(Predict(*clients.personalization, repeated, &response).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+// 100,000 GetVocabulary calls and 100,000 Predicts for random user ids,
+// 20,000 rejected submissions: the services stay within a fixed memory.
+TEST(ResourceBoundsTest, RandomUserIdsCannotGrowTheServices) {
+  std::unique_ptr<TaacoStack> stack = StartTestStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  auto in_parallel = [](int calls, const std::function<void(int)>& call) {
+    constexpr int kThreads = 8;
+    std::vector<std::thread> threads;
+    for (int t = 0; t < kThreads; ++t) {
+      threads.emplace_back([&, t] {
+        for (int i = t; i < calls; i += kThreads) call(i);
+      });
+    }
+    for (std::thread& thread : threads) thread.join();
+  };
+  std::mt19937_64 seed(11);
+  const uint64_t salt = seed();
+  auto random_user = [salt](int i) {
+    return absl::StrCat("user-", salt ^ (uint64_t{2654435761u} * i));
+  };
+  // Warm up: the first calls allocate gRPC's buffers.
+  in_parallel(2000, [&](int i) {
+    grpc::ClientContext context;
+    v1::GetVocabularyRequest request;
+    request.set_user_id(random_user(-i - 1));
+    v1::Vocabulary vocabulary;
+    clients.feedback->GetVocabulary(&context, request, &vocabulary);
+  });
+  const pid_t feedback = stack->pid(Service::kFeedback);
+  const pid_t personalization = stack->pid(Service::kPersonalization);
+  const int64_t feedback_before = ResidentBytes(feedback);
+  const int64_t personalization_before = ResidentBytes(personalization);
+  in_parallel(100000, [&](int i) {
+    grpc::ClientContext context;
+    v1::GetVocabularyRequest request;
+    request.set_user_id(random_user(i));
+    v1::Vocabulary vocabulary;
+    const grpc::Status status =
+        clients.feedback->GetVocabulary(&context, request, &vocabulary);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  });
+  in_parallel(20000, [&](int i) {
+    v1::SubmitFeedbackRequest request =
+        SmallTask(random_user(i), i, v1::ADAPTATION_DO_NOW);
+    request.mutable_task()->clear_locations();  // rejected
+    v1::SubmitFeedbackResponse response;
+    ASSERT_EQ(Submit(*clients.feedback, request, &response).error_code(),
+              grpc::StatusCode::INVALID_ARGUMENT);
+  });
+  in_parallel(100000, [&](int i) {
+    v1::PredictResponse response;
+    ASSERT_EQ(Predict(*clients.personalization, SmallPredict(random_user(i)),
+                      &response)
+                  .error_code(),
+              grpc::StatusCode::FAILED_PRECONDITION);
+  });
+  const int64_t feedback_after = ResidentBytes(feedback);
+  const int64_t personalization_after = ResidentBytes(personalization);
+  std::cout << "feedback-ingest " << feedback_before / kMiB << " -> "
+            << feedback_after / kMiB << " MiB; personalization "
+            << personalization_before / kMiB << " -> "
+            << personalization_after / kMiB << " MiB\n";
+  EXPECT_LT(feedback_after - feedback_before, 24 * kMiB);
+  EXPECT_LT(personalization_after - personalization_before, 24 * kMiB);
+}
+
+}  // namespace
+}  // namespace taaco
