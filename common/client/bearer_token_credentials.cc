@@ -12,6 +12,12 @@
 namespace taaco {
 namespace {
 
+// Both plugins are made on one thread and called and freed by gRPC on
+// others. gRPC orders that inside its own code, which ThreadSanitizer
+// cannot see (Debian's gRPC is not instrumented), so every access to a
+// plugin's state, its construction and destruction included, goes through
+// the plugin's mutex: uncontended, and the ordering becomes visible.
+
 // Non-blocking: the token is in memory; a changed file costs one read,
 // at most once a second, on the calling thread.
 class TokenFilePlugin : public grpc::MetadataCredentialsPlugin {
@@ -20,6 +26,7 @@ class TokenFilePlugin : public grpc::MetadataCredentialsPlugin {
     absl::MutexLock lock(&mutex_);
     Refresh();
   }
+  ~TokenFilePlugin() override { absl::MutexLock lock(&mutex_); }
 
   bool has_token() const {
     absl::MutexLock lock(&mutex_);
@@ -60,19 +67,24 @@ class TokenFilePlugin : public grpc::MetadataCredentialsPlugin {
 
 class FixedTokenPlugin : public grpc::MetadataCredentialsPlugin {
  public:
-  explicit FixedTokenPlugin(const std::string& token)
-      : header_(absl::StrCat("Bearer ", token)) {}
+  explicit FixedTokenPlugin(const std::string& token) {
+    absl::MutexLock lock(&mutex_);
+    header_ = absl::StrCat("Bearer ", token);
+  }
+  ~FixedTokenPlugin() override { absl::MutexLock lock(&mutex_); }
   bool IsBlocking() const override { return false; }
   const char* GetType() const override { return "taaco-token"; }
   grpc::Status GetMetadata(
       grpc::string_ref, grpc::string_ref, const grpc::AuthContext&,
       std::multimap<std::string, std::string>* metadata) override {
+    absl::MutexLock lock(&mutex_);
     metadata->insert({"authorization", header_});
     return grpc::Status::OK;
   }
 
  private:
-  const std::string header_;
+  absl::Mutex mutex_;
+  std::string header_ ABSL_GUARDED_BY(mutex_);
 };
 
 }  // namespace

@@ -112,10 +112,10 @@ TEST(LlmHardeningTest, MalformedEmbeddingRepliesAreErrorsAndNothingIsCached) {
   EXPECT_EQ(running.service().cache().embedding_count(), 0);
 }
 
-// A 100 MB answer is cut off at the reply limit: an error for the query,
-// not 100 MB held.
+// An answer eight times the reply limit (1 MiB) is cut off at the limit:
+// an error for the query, not the whole answer held.
 TEST(LlmHardeningTest, OversizedRepliesAreCutOff) {
-  const std::string huge(100 << 20, ' ');
+  const std::string huge(8 << 20, ' ');
   FakeLlmServer llm([&](const std::string&, const nlohmann::json&) {
     return Raw(absl::StrCat(R"({"choices":[{"message":{"content":"7)", huge,
                             R"("}}]})"));
