@@ -59,8 +59,9 @@ add_dependencies(service_binaries_test
 
 taaco_test(score_calibration_test SOURCES tools/score_calibration_test.cc
   LIBS taaco_eval)
+# Accuracy on the dataset: full-size trainings, left out of sanitizer runs.
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
-  LIBS nlohmann_json::nlohmann_json LABELS threads)
+  LIBS nlohmann_json::nlohmann_json LABELS accuracy)
 add_dependencies(eval_quick_test taaco-eval)
 
 taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
@@ -82,6 +83,11 @@ taaco_test(access_matrix_test SOURCES services/access_matrix_test.cc
 target_compile_definitions(access_matrix_test PRIVATE
   TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 add_dependencies(access_matrix_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(persona_accuracy_test SOURCES services/persona_accuracy_test.cc
+  LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
+add_dependencies(persona_accuracy_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(user_deletion_test SOURCES services/user_deletion_test.cc
