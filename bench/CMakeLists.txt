@@ -13,3 +13,8 @@ target_link_libraries(taaco-load PRIVATE
   personalization_service taaco_testing taaco_api taaco_core taaco_util absl::flags absl::flags_parse
   absl::str_format)
 add_dependencies(taaco-load taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+add_executable(allocator_benchmark allocator_benchmark.cc)
+target_include_directories(allocator_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(allocator_benchmark PRIVATE
+  taaco_core taaco_util absl::flags absl::flags_parse)

@@ -6,7 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "benchmark/benchmark.h"
-#include "common/core/dataset_loader.h"
+#include "common/core/domain/dataset_loader.h"
 #include "common/server/service_host.h"
 #include "common/testing/fake_llm_server.h"
 #include "common/util/data_dir.h"

@@ -13,7 +13,6 @@
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
 // library) stored for every user, so set-up takes seconds, not hours.
-#include <sched.h>
 #include <sys/prctl.h>
 #include <sys/resource.h>
 #include <unistd.h>
@@ -35,11 +34,11 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
-#include "common/core/datapoint_expansion.h"
-#include "common/core/dataset_loader.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/taaco_model.h"
 #include "common/client/channel_security.h"
+#include "common/core/domain/datapoint_expansion.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/core/model/model_trainer.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/data_dir.h"
@@ -59,7 +58,7 @@ ABSL_FLAG(std::vector<std::string>, concurrency,
           "Predict concurrency levels");
 ABSL_FLAG(std::string, latencies_out, "",
           "If set, each level's per-call latencies (ms) go to "
-          "<prefix><concurrency>-<client scheduling>.txt");
+          "<prefix><concurrency>-<arrivals>.txt");
 ABSL_FLAG(double, feedback_seconds, 5, "Length of the feedback phase");
 ABSL_FLAG(int, feedback_users, 8,
           "Users receiving feedback in the feedback phase");
@@ -72,15 +71,6 @@ ABSL_FLAG(std::vector<std::string>, paced_rates,
           "Offered Predict rates (calls/s) of the open-loop table: calls "
           "arrive at random (Poisson) times at this mean rate, at most "
           "<concurrency> in flight; empty for none");
-ABSL_FLAG(bool, client_minimal_stack, true,
-          "This client's channels without gRPC's optional client filters "
-          "(the per-call deadline timer, message-size checks): it shares the "
-          "server's two cores, so its own CPU per call is interference. The "
-          "deadline is still sent, and the server enforces it.");
-ABSL_FLAG(std::vector<std::string>, client_scheduling,
-          std::vector<std::string>({"realtime", "batch", "normal"}),
-          "Linux scheduling policies of this client's threads; each "
-          "concurrency level runs once under each (see SetClientScheduling)");
 ABSL_FLAG(int, predict_connections, 0,
           "TCP connections the Predict callers use: 0 gives each of them its "
           "own, as robots on their own machines would have (caller i of a "
@@ -151,47 +141,6 @@ double CalibrationMillis() {
   return absl::ToDoubleMilliseconds(absl::Now() - start);
 }
 
-// Sets the scheduling policy of every thread of this process (the services
-// it started are other processes and keep theirs). The client shares the
-// two cores with the server it measures, which robots on other machines
-// would not, and each policy distorts differently:
-//  - realtime (SCHED_FIFO, lowest priority): a response's wake-up runs the
-//    client at once, for the few tens of microseconds it needs; the server
-//    loses that time, but no response waits for the client to get a core.
-//  - batch (SCHED_BATCH): the wake-up never preempts a server thread; the
-//    client runs when a core is free and handles every completion that
-//    arrived, so each waits for that (0.5 ms median at concurrency 8 in a
-//    scheduler trace), and the server idles when it runs out of calls.
-//  - normal: the scheduler decides, and often let the client preempt a
-//    server thread that still held gRPC's transport lock.
-absl::Status SetClientScheduling(const std::string& name) {
-  int policy;
-  sched_param priority{};
-  if (name == "batch") {
-    policy = SCHED_BATCH;
-  } else if (name == "normal") {
-    policy = SCHED_OTHER;
-  } else if (name == "realtime") {
-    policy = SCHED_FIFO;
-    priority.sched_priority = 1;
-  } else {
-    return absl::InvalidArgumentError(
-        absl::StrCat("--client_scheduling: unknown policy ", name));
-  }
-  for (const auto& task :
-       std::filesystem::directory_iterator("/proc/self/task")) {
-    const pid_t tid = std::stoi(task.path().filename().string());
-    if (sched_setscheduler(tid, policy, &priority) != 0) {
-      const std::string message =
-          absl::StrCat("sched_setscheduler(", tid, "): ", strerror(errno));
-      // Real-time policies need CAP_SYS_NICE, which containers often drop.
-      return errno == EPERM ? absl::PermissionDeniedError(message)
-                            : absl::InternalError(message);
-    }
-  }
-  return absl::OkStatus();
-}
-
 double Percentile(std::vector<double> values, double p) {
   if (values.empty()) return 0;
   std::sort(values.begin(), values.end());
@@ -202,7 +151,7 @@ double Percentile(std::vector<double> values, double p) {
 
 // One row of the Predict table over all repetitions.
 struct RowSummary {
-  std::string label;  // the row's first three cells
+  std::string label;  // the row's first two cells
   std::vector<double> p99_ms, throughputs;
   std::vector<double> all_latencies_ms;
   int failures = 0;
@@ -216,10 +165,10 @@ void PrintRepetitionSummary(const std::vector<RowSummary>& summaries) {
   const double target = absl::GetFlag(FLAGS_target_p99_ms);
   std::printf(
       "\nOver %d repetitions (target p99 <= %.2f ms)\n"
-      "| concurrency | arrivals | client scheduling | repetitions meeting "
+      "| concurrency | arrivals | repetitions meeting "
       "the target | p99 min / median / max ms | all calls p50 / p99 / p99.9 "
       "ms | throughput min / max /s | failures |\n"
-      "|---|---|---|---|---|---|---|---|\n",
+      "|---|---|---|---|---|---|---|\n",
       absl::GetFlag(FLAGS_repetitions), target);
   for (const RowSummary& summary : summaries) {
     const int met = static_cast<int>(
@@ -388,8 +337,8 @@ int Run() {
       "set-up: training one personaA model (core library) for %d users\n",
       absl::GetFlag(FLAGS_users));
   const HashedNgramEmbedder embedder;
-  std::unique_ptr<TaacoModel> model =
-      *TaacoModel::Create(ModelConfig::Default(), vocabulary, embedder);
+  std::unique_ptr<ModelTrainer> model =
+      *ModelTrainer::Create(ModelConfig::Default(), vocabulary, embedder);
   if (!model
            ->Train(*ExpandForTraining(train, vocabulary),
                    *dataset.LoadScoreTable())
@@ -404,7 +353,7 @@ int Run() {
     std::unique_ptr<ModelStore> store = *ModelStore::Open(
         TaacoStack::DatabasePath(root, Service::kPersonalization));
     ModelRecord record;
-    record.blob = *model->Serialize();
+    record.blob = model->Serialize();
     record.meta.feedback_count = 40;
     record.meta.config = ModelConfig::Default().ToString();
     for (int u = 0; u < users; ++u) {
@@ -428,9 +377,6 @@ int Run() {
     return 1;
   }
   grpc::ChannelArguments client_args;
-  if (absl::GetFlag(FLAGS_client_minimal_stack)) {
-    client_args.SetInt(GRPC_ARG_MINIMAL_STACK, 1);
-  }
   // The operator's view (set-up and the feedback phase), as deployed.
   absl::StatusOr<std::string> operator_token =
       (*stack)->IssueToken("operator", "taaco-load", {});
@@ -603,11 +549,11 @@ int Run() {
         std::printf("\nRepetition %d of %d\n", repetition, repetitions);
       }
       std::printf(
-          "| concurrency | arrivals | client scheduling | calls | failures | "
+          "| concurrency | arrivals | calls | failures | "
           "throughput /s | waited for a slot | p50 ms | p90 ms | p99 ms | "
           "p99.9 "
           "ms | server CPU us/call | client CPU us/call |\n"
-          "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+          "|---|---|---|---|---|---|---|---|---|---|---|---|\n");
       size_t row = 0;
       for (const std::string& level : absl::GetFlag(FLAGS_concurrency)) {
         const int concurrency = std::stoi(level);
@@ -615,75 +561,58 @@ int Run() {
           const std::string arrivals =
               rate > 0 ? absl::StrFormat("Poisson %.0f/s", rate)
                        : "closed loop";
-          for (const std::string& scheduling :
-               absl::GetFlag(FLAGS_client_scheduling)) {
-            if (absl::Status s = SetClientScheduling(scheduling); !s.ok()) {
-              if (!absl::IsPermissionDenied(s)) {
-                std::fprintf(stderr, "%s\n", s.ToString().c_str());
-                return 1;
-              }
-              std::printf("| %d | %s | %s | not permitted here (%s) |\n",
-                          concurrency, arrivals.c_str(), scheduling.c_str(),
-                          std::string(s.message()).c_str());
-              std::fflush(stdout);
-              continue;
-            }
-            const double server_cpu = ProcessCpuSeconds(server_pid);
-            const double client_cpu = SelfCpuSeconds();
-            LevelResult result = RunLevel<v1::PredictResponse>(
-                concurrency, absl::GetFlag(FLAGS_seconds_per_level),
-                absl::GetFlag(FLAGS_max_requests_per_level), rate,
-                issue_predict);
-            const double calls = std::max<double>(
-                1, result.latencies_ms.size() + result.failures);
-            const double server_after = ProcessCpuSeconds(server_pid);
-            // "n/a" rather than a made-up number when /proc could not be read.
-            const std::string server_us =
-                server_cpu < 0 || server_after < 0
-                    ? "n/a"
-                    : absl::StrFormat(
-                          "%.0f", (server_after - server_cpu) / calls * 1e6);
-            const double throughput =
-                result.latencies_ms.size() / result.seconds;
-            const double p99 = Percentile(result.latencies_ms, 0.99);
-            std::printf(
-                "| %d | %s | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | "
-                "%.3f "
-                "| %.3f | %s | %.0f |\n",
-                concurrency, arrivals.c_str(), scheduling.c_str(),
-                result.latencies_ms.size(), result.failures, throughput,
-                100.0 * result.waited_for_slot / calls,
-                Percentile(result.latencies_ms, 0.5),
-                Percentile(result.latencies_ms, 0.9), p99,
-                Percentile(result.latencies_ms, 0.999), server_us.c_str(),
-                (SelfCpuSeconds() - client_cpu) / calls * 1e6);
-            std::fflush(stdout);
-            if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
-                !prefix.empty()) {
-              // In completion order, so that stalls show up as runs in time.
-              std::ofstream out(absl::StrCat(
-                  prefix, concurrency, "-",
-                  rate > 0 ? absl::StrFormat("r%.0f-", rate) : "", scheduling,
-                  repetitions > 1 ? absl::StrCat("-", repetition) : "",
-                  ".txt"));
-              for (double ms : result.latencies_ms) out << ms << "\n";
-            }
-            if (row == summaries.size()) {
-              summaries.push_back({absl::StrFormat(
-                  "| %d | %s | %s", concurrency, arrivals, scheduling)});
-            }
-            if (concurrency == 8 && rate == 0 && repetition == 1 &&
-                scheduling == absl::GetFlag(FLAGS_client_scheduling)[0]) {
-              comparison.push_back({security_mode, throughput, p99});
-            }
-            RowSummary& summary = summaries[row++];
-            summary.p99_ms.push_back(p99);
-            summary.throughputs.push_back(throughput);
-            summary.failures += result.failures;
-            summary.all_latencies_ms.insert(summary.all_latencies_ms.end(),
-                                            result.latencies_ms.begin(),
-                                            result.latencies_ms.end());
+          const double server_cpu = ProcessCpuSeconds(server_pid);
+          const double client_cpu = SelfCpuSeconds();
+          LevelResult result = RunLevel<v1::PredictResponse>(
+              concurrency, absl::GetFlag(FLAGS_seconds_per_level),
+              absl::GetFlag(FLAGS_max_requests_per_level), rate, issue_predict);
+          const double calls =
+              std::max<double>(1, result.latencies_ms.size() + result.failures);
+          const double server_after = ProcessCpuSeconds(server_pid);
+          // "n/a" rather than a made-up number when /proc could not be read.
+          const std::string server_us =
+              server_cpu < 0 || server_after < 0
+                  ? "n/a"
+                  : absl::StrFormat("%.0f",
+                                    (server_after - server_cpu) / calls * 1e6);
+          const double throughput = result.latencies_ms.size() / result.seconds;
+          const double p99 = Percentile(result.latencies_ms, 0.99);
+          std::printf(
+              "| %d | %s | %zu | %d | %.0f | %.1f %% | %.3f | %.3f | "
+              "%.3f "
+              "| %.3f | %s | %.0f |\n",
+              concurrency, arrivals.c_str(), result.latencies_ms.size(),
+              result.failures, throughput,
+              100.0 * result.waited_for_slot / calls,
+              Percentile(result.latencies_ms, 0.5),
+              Percentile(result.latencies_ms, 0.9), p99,
+              Percentile(result.latencies_ms, 0.999), server_us.c_str(),
+              (SelfCpuSeconds() - client_cpu) / calls * 1e6);
+          std::fflush(stdout);
+          if (const std::string prefix = absl::GetFlag(FLAGS_latencies_out);
+              !prefix.empty()) {
+            // In completion order, so that stalls show up as runs in time.
+            std::ofstream out(absl::StrCat(
+                prefix, concurrency, "-",
+                rate > 0 ? absl::StrFormat("r%.0f", rate) : "closed",
+                repetitions > 1 ? absl::StrCat("-", repetition) : "", ".txt"));
+            for (double ms : result.latencies_ms) out << ms << "\n";
           }
+          if (row == summaries.size()) {
+            RowSummary summary;
+            summary.label = absl::StrFormat("| %d | %s", concurrency, arrivals);
+            summaries.push_back(std::move(summary));
+          }
+          if (concurrency == 8 && rate == 0 && repetition == 1) {
+            comparison.push_back({security_mode, throughput, p99});
+          }
+          RowSummary& summary = summaries[row++];
+          summary.p99_ms.push_back(p99);
+          summary.throughputs.push_back(throughput);
+          summary.failures += result.failures;
+          summary.all_latencies_ms.insert(summary.all_latencies_ms.end(),
+                                          result.latencies_ms.begin(),
+                                          result.latencies_ms.end());
         }
       }
     }
@@ -713,12 +642,6 @@ int Run() {
   }
   auto personalization =
       v1::Personalization::NewStub(secure_channel(Service::kPersonalization));
-
-  // The feedback phase with the policy the services have.
-  if (absl::Status s = SetClientScheduling("normal"); !s.ok()) {
-    std::fprintf(stderr, "%s\n", s.ToString().c_str());
-    return 1;
-  }
 
   // Feedback phase.
   const int feedback_users = absl::GetFlag(FLAGS_feedback_users);
@@ -809,5 +732,11 @@ int Run() {
 
 int main(int argc, char** argv) {
   absl::ParseCommandLine(argc, argv);
+  // The service binaries sit beside this one unless told otherwise.
+  if (std::getenv("TAACO_BIN_DIR") == nullptr) {
+    const std::filesystem::path self =
+        std::filesystem::read_symlink("/proc/self/exe");
+    setenv("TAACO_BIN_DIR", self.parent_path().c_str(), 1);
+  }
   return taaco::Run();
 }

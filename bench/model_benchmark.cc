@@ -8,10 +8,12 @@
 
 #include "Eigen/Dense"
 #include "benchmark/benchmark.h"
-#include "common/core/datapoint_expansion.h"
-#include "common/core/dataset_loader.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/taaco_model.h"
+#include "common/core/domain/datapoint_expansion.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/core/model/float_network_prediction.h"
+#include "common/core/model/model_trainer.h"
+#include "common/core/model/served_model.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/data_dir.h"
 
@@ -125,7 +127,7 @@ void BM_TrainFortyTasks(benchmark::State& state, bool paper) {
   double accuracy = 0;
   double flops = 0, seconds = 0;
   for (auto _ : state) {
-    auto model = TaacoModel::Create(config, persona.vocabulary, embedder);
+    auto model = ModelTrainer::Create(config, persona.vocabulary, embedder);
     const auto start = std::chrono::steady_clock::now();
     auto report = (*model)->Train(persona.train_points, persona.scores);
     seconds +=
@@ -138,8 +140,9 @@ void BM_TrainFortyTasks(benchmark::State& state, bool paper) {
     double epoch = 0;
     for (const Datapoint& point : persona.train_points) {
       const int tokens =
-          static_cast<int>((*model)->RequiredScores(point.task).size()) + 1 +
-          static_cast<int>(persona.vocabulary.state_variables.size());
+          static_cast<int>(
+              (*model)->featurizer().RequiredScores(point.task).size()) +
+          1 + static_cast<int>(persona.vocabulary.state_variables.size());
       epoch += 3 * ForwardFlops(config, tokens);
     }
     const int batches =
@@ -167,18 +170,22 @@ BENCHMARK_CAPTURE(BM_TrainFortyTasks, paper_config, true)
 
 // A default-configuration personaA model after a few epochs: Predict costs
 // the same whatever the weights.
-std::unique_ptr<TaacoModel> QuicklyTrained(const PersonaFixture& persona,
-                                           const TextEmbedder& embedder) {
+std::unique_ptr<ModelTrainer> QuicklyTrained(const PersonaFixture& persona,
+                                             const TextEmbedder& embedder) {
   ModelConfig config;
   config.max_epochs = 5;
-  auto model = *TaacoModel::Create(config, persona.vocabulary, embedder);
+  auto model = *ModelTrainer::Create(config, persona.vocabulary, embedder);
   (void)model->Train(persona.train_points, persona.scores);
   return model;
 }
 
+std::unique_ptr<const ServedModel> Served(const ModelTrainer& trainer) {
+  return *ServedModel::FromSnapshot(trainer.snapshot(), nullptr);
+}
+
 // Mean time of `calls` predictions over the persona's test points, for
 // comparisons inside one benchmark run.
-double MicrosPerPredict(const TaacoModel& model, const PersonaFixture& persona,
+double MicrosPerPredict(const ServedModel& model, const PersonaFixture& persona,
                         int calls) {
   const auto start = std::chrono::steady_clock::now();
   for (int i = 0; i < calls; ++i) {
@@ -196,13 +203,16 @@ double MicrosPerPredict(const TaacoModel& model, const PersonaFixture& persona,
 void BM_PredictOneTask(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
-  auto model = QuicklyTrained(persona, embedder);
+  const std::unique_ptr<ModelTrainer> trainer =
+      QuicklyTrained(persona, embedder);
+  const std::unique_ptr<const ServedModel> model = Served(*trainer);
   const ModelConfig& config = model->config();
   // Each test point's packed arithmetic, counted before the timed loop.
   std::vector<double> point_flops;
   std::vector<int> point_tokens;
   for (const Datapoint& point : persona.test_points) {
-    auto sample = model->Featurize(point.task, point.state, persona.scores);
+    auto sample = trainer->featurizer().Featurize(point.task, point.state,
+                                                  persona.scores);
     if (!sample.ok()) {
       state.SkipWithError(sample.status().ToString().c_str());
       return;
@@ -242,10 +252,21 @@ void BM_PredictOneTask(benchmark::State& state) {
     state.counters["fraction_of_gemm_peak"] =
         flops / seconds / MeasuredPeakFlops();
   }
-  // The same predictions through the float training network (what Predict
-  // ran before the packed half-float copy), in this run.
-  model->network();
-  const double reference_us = MicrosPerPredict(*model, persona, 500);
+  // The same predictions through the float training network, in this run.
+  constexpr int kReferenceCalls = 500;
+  const auto reference_start = std::chrono::steady_clock::now();
+  for (int c = 0; c < kReferenceCalls; ++c) {
+    const Datapoint& point =
+        persona.test_points[c % persona.test_points.size()];
+    benchmark::DoNotOptimize(
+        PredictWithFloatNetwork(trainer->snapshot(), trainer->featurizer(),
+                                point.task, point.state, persona.scores, 3));
+  }
+  const double reference_us =
+      std::chrono::duration<double, std::micro>(
+          std::chrono::steady_clock::now() - reference_start)
+          .count() /
+      kReferenceCalls;
   state.counters["float_network_us"] = reference_us;
   state.counters["speedup_vs_float_network"] =
       reference_us / (seconds * 1e6 / state.iterations());
@@ -259,7 +280,8 @@ BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);
 void BM_PredictAfterIdle(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
-  auto model = QuicklyTrained(persona, embedder);
+  const std::unique_ptr<const ServedModel> model =
+      Served(*QuicklyTrained(persona, embedder));
   const auto idle = std::chrono::microseconds(state.range(0));
   size_t i = 0;
   for (auto _ : state) {
@@ -296,16 +318,15 @@ double ResidentBytes() {
 void BM_PredictServedModels(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
-  const std::string blob = *QuicklyTrained(persona, embedder)->Serialize();
+  const std::string blob = QuicklyTrained(persona, embedder)->Serialize();
   constexpr int kUsers = 1000;
-  std::vector<std::unique_ptr<TaacoModel>> models;
+  std::vector<std::unique_ptr<const ServedModel>> models;
   const double resident_before = ResidentBytes();
   for (int u = 0; u < kUsers; ++u) {
-    models.push_back(*TaacoModel::Deserialize(
-        blob, nullptr, TaacoModel::ModelUse::kPredictOnly));
+    models.push_back(*ServedModel::Load(blob, nullptr));
   }
   // Measured on the first run only: later runs reuse the memory the first
-  // one freed (the huge-page arena keeps its regions).
+  // one freed (the allocator keeps it).
   static const double resident_per_model =
       (ResidentBytes() - resident_before) / kUsers;
   int calls = 0;

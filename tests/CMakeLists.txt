@@ -20,7 +20,7 @@ function(taaco_test name)
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
-taaco_test(gradient_check_test SOURCES core/gradient_check_test.cc LIBS taaco_core LABELS kernels)
+taaco_test(gradient_check_test SOURCES core/nn/gradient_check_test.cc LIBS taaco_core LABELS kernels)
 taaco_test(cpu_features_test SOURCES core/kernels/cpu_features_test.cc
   LIBS taaco_kernels LABELS kernels)
 taaco_test(half_float_test SOURCES core/kernels/half_float_test.cc
@@ -28,10 +28,8 @@ taaco_test(half_float_test SOURCES core/kernels/half_float_test.cc
 taaco_test(kernels_test SOURCES core/kernels/kernels_test.cc LIBS taaco_kernels LABELS kernels)
 taaco_test(tile_weights_test SOURCES core/kernels/tile_weights_test.cc
   LIBS taaco_kernels LABELS kernels)
-taaco_test(state_variable_index_test SOURCES core/state_variable_index_test.cc
+taaco_test(state_variable_index_test SOURCES core/domain/state_variable_index_test.cc
   LIBS taaco_core)
-taaco_test(huge_page_arena_test SOURCES util/huge_page_arena_test.cc
-  LIBS taaco_util LABELS threads)
 add_library(taaco_test_support STATIC core/synthetic_user.cc)
 target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)
@@ -45,9 +43,21 @@ target_include_directories(taaco_stack_test_support PUBLIC ${PROJECT_SOURCE_DIR}
 target_link_libraries(taaco_stack_test_support PUBLIC
   taaco_testing taaco_proto taaco_client taaco_util GTest::gtest)
 
-taaco_test(taaco_model_test SOURCES core/taaco_model_test.cc
+taaco_test(trained_model_test SOURCES core/model/trained_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
-taaco_test(datapoint_expansion_test SOURCES core/datapoint_expansion_test.cc LIBS taaco_core)
+taaco_test(datapoint_expansion_test SOURCES core/domain/datapoint_expansion_test.cc LIBS taaco_core)
+taaco_test(model_blob_test SOURCES core/model/model_blob_test.cc LIBS taaco_core)
+taaco_test(warm_start_test SOURCES core/model/warm_start_test.cc
+  LIBS taaco_core taaco_test_support LABELS kernels)
+taaco_test(sqlite_database_test SOURCES storage/sqlite_database_test.cc
+  LIBS taaco_storage taaco_testing)
+taaco_test(training_queue_test SOURCES services/personalization/training_queue_test.cc
+  LIBS personalization_service LABELS threads)
+taaco_test(model_registry_test SOURCES services/personalization/model_registry_test.cc
+  LIBS personalization_service taaco_test_support taaco_testing LABELS threads)
+taaco_test(feedback_validation_test
+  SOURCES services/feedback_ingest/feedback_validation_test.cc
+  LIBS feedback_ingest_service)
 
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
   LIBS taaco_stack_test_support taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client LABELS threads)
@@ -64,17 +74,17 @@ taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
   LIBS nlohmann_json::nlohmann_json LABELS accuracy)
 add_dependencies(eval_quick_test taaco-eval)
 
-taaco_test(concept_scoring_test SOURCES services/concept_scoring_test.cc
+taaco_test(concept_scoring_test SOURCES services/concept_scoring/concept_scoring_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock LABELS threads)
 
-taaco_test(concept_ids_test SOURCES services/concept_ids_test.cc
+taaco_test(concept_ids_test SOURCES services/personalization/concept_ids_test.cc
   LIBS personalization_service LABELS threads)
 
-taaco_test(score_fetcher_test SOURCES services/score_fetcher_test.cc
+taaco_test(score_fetcher_test SOURCES services/personalization/score_fetcher_test.cc
   LIBS personalization_service taaco_testing taaco_test_support LABELS threads)
 add_dependencies(score_fetcher_test taaco-concept-scoring)
 
-taaco_test(feedback_store_test SOURCES services/feedback_store_test.cc
+taaco_test(feedback_store_test SOURCES services/feedback_ingest/feedback_store_test.cc
   LIBS feedback_ingest_service taaco_storage LABELS threads)
 
 taaco_test(access_matrix_test SOURCES services/access_matrix_test.cc
@@ -119,7 +129,7 @@ taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
 taaco_test(request_validation_test SOURCES api/request_validation_test.cc
   LIBS taaco_api)
 
-taaco_test(llm_hardening_test SOURCES services/llm_hardening_test.cc
+taaco_test(llm_hardening_test SOURCES services/concept_scoring/llm_hardening_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing LABELS threads)
 taaco_test(printable_excerpt_test SOURCES util/printable_excerpt_test.cc
   LIBS taaco_util)
@@ -137,7 +147,7 @@ taaco_test(resource_bounds_test SOURCES services/resource_bounds_test.cc
 add_dependencies(resource_bounds_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
-taaco_test(retrain_scheduler_test SOURCES services/retrain_scheduler_test.cc
+taaco_test(retrain_scheduler_test SOURCES services/feedback_ingest/retrain_scheduler_test.cc
   LIBS feedback_ingest_service LABELS threads)
 
 taaco_test(concurrency_stress_test SOURCES services/concurrency_stress_test.cc

@@ -2,7 +2,7 @@
 #define TAACO_COMMON_API_PROTO_CONVERSION_H_
 
 #include "absl/status/statusor.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 #include "taaco/v1/common.pb.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 

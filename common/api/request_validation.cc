@@ -167,6 +167,14 @@ absl::Status ValidateNumExplanations(int num_explanations,
   return absl::OkStatus();
 }
 
+absl::Status ValidateConfidenceFloor(double floor, absl::string_view field) {
+  // Written so that NaN fails too.
+  if (!(floor >= 0 && floor <= 1)) {
+    return InvalidField(field, absl::StrCat("must be in [0, 1], got ", floor));
+  }
+  return absl::OkStatus();
+}
+
 int64_t PredictionTokens(const v1::Task& task, const Vocabulary& vocabulary) {
   auto concepts = [&](ComponentType type) {
     return static_cast<int64_t>(vocabulary.ConceptsOf(type).size());

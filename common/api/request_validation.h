@@ -7,7 +7,7 @@
 #include "absl/status/status.h"
 #include "absl/strings/string_view.h"
 #include "common/api/limits.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 #include "taaco/v1/common.pb.h"
 
 namespace taaco {
@@ -46,6 +46,9 @@ absl::Status ValidateVocabulary(const Vocabulary& vocabulary,
 // num_explanations: 0 (meaning 1) to limits::kExplanations.
 absl::Status ValidateNumExplanations(int num_explanations,
                                      absl::string_view field);
+
+// confidence_floor: a number in [0, 1] (NaN is refused).
+absl::Status ValidateConfidenceFloor(double floor, absl::string_view field);
 
 // The tokens a prediction of `task` costs under `vocabulary` (see
 // limits::kTokensPerPredict), computed from counts alone.

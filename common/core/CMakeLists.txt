@@ -3,26 +3,32 @@
 add_subdirectory(kernels)
 
 add_library(taaco_core STATIC
-  adam_optimizer.cc
-  concept_score_table.cc
-  datapoint_expansion.cc
-  dataset_loader.cc
-  embedding_similarity.cc
-  encoder_layer.cc
-  hashed_ngram_embedder.cc
-  inference_network.cc
-  layer_norm.cc
-  linear.cc
-  matrix_product.cc
-  model_blob.cc
-  model_config.cc
-  multi_head_attention.cc
-  row_l2_normalize.cc
-  state_variable_index.cc
-  taaco_model.cc
-  taaco_network.cc
-  task_types.cc
-  token_embedding.cc)
+  domain/concept_score_table.cc
+  domain/datapoint_expansion.cc
+  domain/dataset_loader.cc
+  domain/state_variable_index.cc
+  domain/task_types.cc
+  model/float_network_prediction.cc
+  model/model_blob.cc
+  model/model_config.cc
+  model/model_featurizer.cc
+  model/model_snapshot.cc
+  model/model_trainer.cc
+  model/prediction.cc
+  model/sample_batch.cc
+  model/served_model.cc
+  nn/adam_optimizer.cc
+  nn/encoder_layer.cc
+  nn/inference_network.cc
+  nn/layer_norm.cc
+  nn/linear.cc
+  nn/matrix_product.cc
+  nn/multi_head_attention.cc
+  nn/row_l2_normalize.cc
+  nn/taaco_network.cc
+  nn/token_embedding.cc
+  text/embedding_similarity.cc
+  text/hashed_ngram_embedder.cc)
 target_include_directories(taaco_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_core PUBLIC
   taaco_kernels taaco_util Eigen3::Eigen nlohmann_json::nlohmann_json

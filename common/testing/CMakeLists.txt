@@ -1,6 +1,7 @@
 # Test doubles and harnesses shared by tests and benchmarks (never linked
 # into services).
-add_library(taaco_testing STATIC fake_llm_server.cc service_process.cc taaco_stack.cc)
+add_library(taaco_testing STATIC fake_llm_server.cc scratch_directory.cc
+  service_process.cc taaco_stack.cc)
 target_include_directories(taaco_testing PUBLIC ${PROJECT_SOURCE_DIR})
 # The stack runs scripts/dev-certs from the source tree for its credentials.
 target_compile_definitions(taaco_testing PRIVATE

@@ -7,7 +7,6 @@ add_library(taaco_util STATIC
   worker_pool.cc
   file_contents.cc
   fnv_hash.cc
-  huge_page_arena.cc
   monotonic_clock.cc
   printable_excerpt.cc
   token_bucket.cc

@@ -12,21 +12,22 @@
 #include "common/auth/method_names.h"
 #include "common/server/caller_identity.h"
 #include "common/util/file_contents.h"
+#include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
 
 namespace taaco {
 namespace {
 
-grpc::Status Invalid(const std::string& message) {
-  return {grpc::StatusCode::INVALID_ARGUMENT, message};
+absl::Status Invalid(const std::string& message) {
+  return absl::InvalidArgumentError(message);
 }
 
 // Checks a text field (within the limit, non-empty once normalized) and
 // stores its normalized form in `normalized`. Field names are built only on
 // failure: this runs for every query of every Predict.
 template <typename FieldName>
-std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
+std::optional<absl::Status> CheckText(const std::string& text, FieldName field,
                                       size_t limit, std::string& normalized) {
   if (text.size() > limit) {
     return Invalid(absl::StrCat(field(), ": at most ", limit, " bytes, got ",
@@ -39,7 +40,7 @@ std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
 }
 
 template <typename FieldName>
-std::optional<grpc::Status> CheckText(const std::string& text, FieldName field,
+std::optional<absl::Status> CheckText(const std::string& text, FieldName field,
                                       size_t limit) {
   std::string unused;
   return CheckText(text, field, limit, unused);
@@ -133,200 +134,202 @@ void ConceptScoringService::FillEstimate(ComponentType type,
 grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
                                           const v1::ScoreRequest* request,
                                           v1::ScoreResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kScore, "");
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  const absl::Time start = absl::Now();
-  if (request->queries_size() == 0)
-    return Invalid("queries: must not be empty");
-  if (request->queries_size() > limits::kScoreQueries) {
-    return Invalid(absl::StrCat("queries: at most ", limits::kScoreQueries,
-                                " per call, got ", request->queries_size()));
-  }
-  const int n = request->queries_size();
-  std::vector<std::string> components(n), concepts(n);
-  std::vector<ComponentType> types(n);
-  for (int i = 0; i < n; ++i) {
-    const v1::ScoreQuery& query = request->queries(i);
-    absl::StatusOr<ComponentType> type =
-        ComponentTypeFromProto(query.component_type());
-    if (!type.ok()) {
-      return Invalid(absl::StrCat("queries[", i,
-                                  "].component_type: unknown value ",
-                                  static_cast<int>(query.component_type())));
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kScore, ""));
+    const absl::Time start = absl::Now();
+    if (request->queries_size() == 0)
+      return Invalid("queries: must not be empty");
+    if (request->queries_size() > limits::kScoreQueries) {
+      return Invalid(absl::StrCat("queries: at most ", limits::kScoreQueries,
+                                  " per call, got ", request->queries_size()));
     }
-    if (auto error = CheckText(
-            query.component(),
-            [i] { return absl::StrCat("queries[", i, "].component"); },
-            limits::kTextBytes, components[i])) {
-      return *error;
+    const int n = request->queries_size();
+    std::vector<std::string> components(n), concepts(n);
+    std::vector<ComponentType> types(n);
+    for (int i = 0; i < n; ++i) {
+      const v1::ScoreQuery& query = request->queries(i);
+      absl::StatusOr<ComponentType> type =
+          ComponentTypeFromProto(query.component_type());
+      if (!type.ok()) {
+        return Invalid(absl::StrCat("queries[", i,
+                                    "].component_type: unknown value ",
+                                    static_cast<int>(query.component_type())));
+      }
+      if (auto error = CheckText(
+              query.component(),
+              [i] { return absl::StrCat("queries[", i, "].component"); },
+              limits::kTextBytes, components[i])) {
+        return *error;
+      }
+      if (auto error = CheckText(
+              query.concept_text(),
+              [i] { return absl::StrCat("queries[", i, "].concept_text"); },
+              limits::kTextBytes, concepts[i])) {
+        return *error;
+      }
+      types[i] = *type;
     }
-    if (auto error = CheckText(
-            query.concept_text(),
-            [i] { return absl::StrCat("queries[", i, "].concept_text"); },
-            limits::kTextBytes, concepts[i])) {
-      return *error;
-    }
-    types[i] = *type;
-  }
 
-  std::vector<int> misses;
-  for (int i = 0; i < n; ++i) {
-    v1::ScoreResult* result = response->add_results();
-    *result->mutable_query() = request->queries(i);
-    std::optional<ScoreCache::Hit> cached =
-        cache_->Find(types[i], components[i], concepts[i], hit_scorers_);
-    if (cached.has_value()) {
-      result->set_score(ConceptScoreTable::RatingToScore(cached->rating));
-      result->set_source(v1::SCORE_SOURCE_CACHE);
-      result->set_raw_rating(cached->rating);
-      result->set_scorer(hit_scorers_[cached->scorer_index]);
-    } else {
-      misses.push_back(i);
-    }
-  }
-  cache_hits_.fetch_add(n - static_cast<int64_t>(misses.size()),
-                        std::memory_order_relaxed);
-  queries_.fetch_add(n, std::memory_order_relaxed);
-
-  if (!misses.empty() && llm_ != nullptr && !request->cache_only()) {
-    // A caller that already gave up is owed no LLM calls.
-    if (context->IsCancelled()) {
-      return {grpc::StatusCode::CANCELLED, "the caller cancelled"};
-    }
-    const auto wait =
-        new_pair_quota_.TryTake(CallerOf(*context), misses.size());
-    if (wait != TokenBucket::Clock::duration::zero()) {
-      const int64_t retry_ms =
-          std::chrono::duration_cast<std::chrono::milliseconds>(wait).count();
-      context->AddTrailingMetadata("retry-after-ms", std::to_string(retry_ms));
-      response->Clear();
-      return {grpc::StatusCode::RESOURCE_EXHAUSTED,
-              absl::StrCat("queries: ", misses.size(),
-                           " pairs are not in the cache, and this caller may "
-                           "have at most ",
-                           options_.new_pairs_per_minute_per_caller,
-                           " rated a minute; retry in ", retry_ms, " ms")};
-    }
-    std::vector<PairToRate> pairs;
-    pairs.reserve(misses.size());
-    for (int i : misses)
-      pairs.push_back({types[i], components[i], concepts[i]});
-    const std::vector<absl::StatusOr<int>> ratings =
-        llm_->RateAll(pairs, [context] { return context->IsCancelled(); });
-    if (context->IsCancelled()) {
-      return {grpc::StatusCode::CANCELLED, "the caller cancelled"};
-    }
-    for (size_t k = 0; k < misses.size(); ++k) {
-      v1::ScoreResult* result = response->mutable_results(misses[k]);
-      if (ratings[k].ok()) {
-        result->set_score(ConceptScoreTable::RatingToScore(*ratings[k]));
-        result->set_source(v1::SCORE_SOURCE_LLM);
-        result->set_raw_rating(*ratings[k]);
-        result->set_scorer(llm_->scorer());
+    std::vector<int> misses;
+    for (int i = 0; i < n; ++i) {
+      v1::ScoreResult* result = response->add_results();
+      *result->mutable_query() = request->queries(i);
+      std::optional<ScoreCache::Hit> cached =
+          cache_->Find(types[i], components[i], concepts[i], hit_scorers_);
+      if (cached.has_value()) {
+        result->set_score(ConceptScoreTable::RatingToScore(cached->rating));
+        result->set_source(v1::SCORE_SOURCE_CACHE);
+        result->set_raw_rating(cached->rating);
+        result->set_scorer(hit_scorers_[cached->scorer_index]);
       } else {
-        result->set_error(std::string(ratings[k].status().message()));
+        misses.push_back(i);
       }
     }
-  } else {
-    for (int i : misses) {
-      FillEstimate(types[i], components[i], concepts[i],
-                   response->mutable_results(i));
-    }
-  }
-  score_calls_.fetch_add(1, std::memory_order_relaxed);
-  score_micros_.fetch_add(absl::ToInt64Microseconds(absl::Now() - start),
+    cache_hits_.fetch_add(n - static_cast<int64_t>(misses.size()),
                           std::memory_order_relaxed);
-  return grpc::Status::OK;
+    queries_.fetch_add(n, std::memory_order_relaxed);
+
+    if (!misses.empty() && llm_ != nullptr && !request->cache_only()) {
+      // A caller that already gave up is owed no LLM calls.
+      if (context->IsCancelled()) {
+        return absl::CancelledError("the caller cancelled");
+      }
+      const auto wait =
+          new_pair_quota_.TryTake(CallerOf(*context), misses.size());
+      if (wait != TokenBucket::Clock::duration::zero()) {
+        const int64_t retry_ms =
+            std::chrono::duration_cast<std::chrono::milliseconds>(wait).count();
+        context->AddTrailingMetadata("retry-after-ms",
+                                     std::to_string(retry_ms));
+        response->Clear();
+        return absl::ResourceExhaustedError(
+            absl::StrCat("queries: ", misses.size(),
+                         " pairs are not in the cache, and this caller may "
+                         "have at most ",
+                         options_.new_pairs_per_minute_per_caller,
+                         " rated a minute; retry in ", retry_ms, " ms"));
+      }
+      std::vector<PairToRate> pairs;
+      pairs.reserve(misses.size());
+      for (int i : misses)
+        pairs.push_back({types[i], components[i], concepts[i]});
+      const std::vector<absl::StatusOr<int>> ratings =
+          llm_->RateAll(pairs, [context] { return context->IsCancelled(); });
+      if (context->IsCancelled()) {
+        return absl::CancelledError("the caller cancelled");
+      }
+      for (size_t k = 0; k < misses.size(); ++k) {
+        v1::ScoreResult* result = response->mutable_results(misses[k]);
+        if (ratings[k].ok()) {
+          result->set_score(ConceptScoreTable::RatingToScore(*ratings[k]));
+          result->set_source(v1::SCORE_SOURCE_LLM);
+          result->set_raw_rating(*ratings[k]);
+          result->set_scorer(llm_->scorer());
+        } else {
+          result->set_error(std::string(ratings[k].status().message()));
+        }
+      }
+    } else {
+      for (int i : misses) {
+        FillEstimate(types[i], components[i], concepts[i],
+                     response->mutable_results(i));
+      }
+    }
+    score_calls_.fetch_add(1, std::memory_order_relaxed);
+    score_micros_.fetch_add(absl::ToInt64Microseconds(absl::Now() - start),
+                            std::memory_order_relaxed);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status ConceptScoringService::Embed(grpc::ServerContext* context,
                                           const v1::EmbedRequest* request,
                                           v1::EmbedResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kEmbed, "");
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (request->texts_size() == 0) return Invalid("texts: must not be empty");
-  if (request->texts_size() > limits::kScoreQueries) {
-    return Invalid(absl::StrCat("texts: at most ", limits::kScoreQueries,
-                                " per call, got ", request->texts_size()));
-  }
-  for (int i = 0; i < request->texts_size(); ++i) {
-    if (auto error = CheckText(
-            request->texts(i), [i] { return absl::StrCat("texts[", i, "]"); },
-            limits::kTextBytes)) {
-      return *error;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kEmbed, ""));
+    if (request->texts_size() == 0) return Invalid("texts: must not be empty");
+    if (request->texts_size() > limits::kScoreQueries) {
+      return Invalid(absl::StrCat("texts: at most ", limits::kScoreQueries,
+                                  " per call, got ", request->texts_size()));
     }
-  }
-  if (remote_embedder_ == nullptr) {
-    // Cheaper to compute than to look up, so not cached.
-    response->set_embedder(hashed_embedder_.name());
-    response->set_dimension(hashed_embedder_.dimension());
-    for (const std::string& text : request->texts()) {
-      const std::vector<float> vector = hashed_embedder_.EmbedOne(text);
-      response->add_embeddings()->mutable_values()->Add(vector.begin(),
-                                                        vector.end());
+    for (int i = 0; i < request->texts_size(); ++i) {
+      if (auto error = CheckText(
+              request->texts(i), [i] { return absl::StrCat("texts[", i, "]"); },
+              limits::kTextBytes)) {
+        return *error;
+      }
     }
-    return grpc::Status::OK;
-  }
-  const std::string embedder = remote_embedder_->options().model;
-  std::vector<std::string> normalized;
-  std::vector<std::optional<std::vector<float>>> vectors;
-  std::vector<std::string> missing;
-  std::vector<int> missing_index;
-  for (int i = 0; i < request->texts_size(); ++i) {
-    normalized.push_back(NormalizeText(request->texts(i)));
-    vectors.push_back(cache_->FindEmbedding(embedder, normalized.back()));
-    if (!vectors.back().has_value()) {
-      missing.push_back(normalized.back());
-      missing_index.push_back(i);
+    if (remote_embedder_ == nullptr) {
+      // Cheaper to compute than to look up, so not cached.
+      response->set_embedder(hashed_embedder_.name());
+      response->set_dimension(hashed_embedder_.dimension());
+      for (const std::string& text : request->texts()) {
+        const std::vector<float> vector = hashed_embedder_.EmbedOne(text);
+        response->add_embeddings()->mutable_values()->Add(vector.begin(),
+                                                          vector.end());
+      }
+      return absl::OkStatus();
     }
-  }
-  if (!missing.empty()) {
-    absl::StatusOr<std::vector<std::vector<float>>> fetched =
-        remote_embedder_->Embed(missing);
-    if (!fetched.ok()) {
-      return {grpc::StatusCode::UNAVAILABLE,
-              absl::StrCat("embedding endpoint: ", fetched.status().message())};
+    const std::string embedder = remote_embedder_->options().model;
+    std::vector<std::string> normalized;
+    std::vector<std::optional<std::vector<float>>> vectors;
+    std::vector<std::string> missing;
+    std::vector<int> missing_index;
+    for (int i = 0; i < request->texts_size(); ++i) {
+      normalized.push_back(NormalizeText(request->texts(i)));
+      vectors.push_back(cache_->FindEmbedding(embedder, normalized.back()));
+      if (!vectors.back().has_value()) {
+        missing.push_back(normalized.back());
+        missing_index.push_back(i);
+      }
     }
-    // Every vector, cached or new, must have one width: a model is built on
-    // one embedder's vectors.
-    const size_t width = (*fetched)[0].size();
+    if (!missing.empty()) {
+      absl::StatusOr<std::vector<std::vector<float>>> fetched =
+          remote_embedder_->Embed(missing);
+      if (!fetched.ok()) {
+        return absl::Status(
+            absl::StatusCode::kUnavailable,
+            absl::StrCat("embedding endpoint: ", fetched.status().message()));
+      }
+      // Every vector, cached or new, must have one width: a model is built on
+      // one embedder's vectors.
+      const size_t width = (*fetched)[0].size();
+      for (const auto& vector : vectors) {
+        if (vector.has_value() && vector->size() != width) {
+          return absl::Status(
+              absl::StatusCode::kUnavailable,
+              "embedding endpoint: vectors of a different width than "
+              "the cached ones");
+        }
+      }
+      for (size_t k = 0; k < missing.size(); ++k) {
+        std::vector<float>& vector = (*fetched)[k];
+        double norm = 0;
+        for (float v : vector) norm += static_cast<double>(v) * v;
+        norm = std::sqrt(norm);
+        if (!(norm > 0) || !std::isfinite(norm)) {
+          return absl::Status(
+              absl::StatusCode::kUnavailable,
+              "embedding endpoint: a zero or non-finite vector");
+        }
+        for (float& v : vector) v = static_cast<float>(v / norm);
+        if (absl::Status stored =
+                cache_->PutEmbedding(embedder, missing[k], vector);
+            !stored.ok()) {
+          Log(LogLevel::kWarning, "embedding_cache_write_failed",
+              {{"error", std::string(stored.message())}});
+        }
+        vectors[missing_index[k]] = std::move(vector);
+      }
+    }
+    response->set_embedder(embedder);
+    response->set_dimension(static_cast<int>(vectors.front()->size()));
     for (const auto& vector : vectors) {
-      if (vector.has_value() && vector->size() != width) {
-        return {grpc::StatusCode::UNAVAILABLE,
-                "embedding endpoint: vectors of a different width than "
-                "the cached ones"};
-      }
+      response->add_embeddings()->mutable_values()->Add(vector->begin(),
+                                                        vector->end());
     }
-    for (size_t k = 0; k < missing.size(); ++k) {
-      std::vector<float>& vector = (*fetched)[k];
-      double norm = 0;
-      for (float v : vector) norm += static_cast<double>(v) * v;
-      norm = std::sqrt(norm);
-      if (!(norm > 0) || !std::isfinite(norm)) {
-        return {grpc::StatusCode::UNAVAILABLE,
-                "embedding endpoint: a zero or non-finite vector"};
-      }
-      for (float& v : vector) v = static_cast<float>(v / norm);
-      if (absl::Status stored =
-              cache_->PutEmbedding(embedder, missing[k], vector);
-          !stored.ok()) {
-        Log(LogLevel::kWarning, "embedding_cache_write_failed",
-            {{"error", std::string(stored.message())}});
-      }
-      vectors[missing_index[k]] = std::move(vector);
-    }
-  }
-  response->set_embedder(embedder);
-  response->set_dimension(static_cast<int>(vectors.front()->size()));
-  for (const auto& vector : vectors) {
-    response->add_embeddings()->mutable_values()->Add(vector->begin(),
-                                                      vector->end());
-  }
-  return grpc::Status::OK;
+    return absl::OkStatus();
+  }());
 }
 
 absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportRatings(
@@ -339,68 +342,71 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportRatings(
 grpc::Status ConceptScoringService::ImportScores(
     grpc::ServerContext* context, const v1::ImportScoresRequest* request,
     v1::ImportScoresResponse* response) {
-  if (absl::Status s =
-          AuthorizeCall(*context, auth::methods::kImportScores, "");
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  std::string scorer;
-  if (auto error = CheckText(
-          request->scorer(), [] { return std::string("scorer"); },
-          limits::kTextBytes, scorer)) {
-    return *error;
-  }
-  if (!options_.allow_reserved_score_import &&
-      (scorer == NormalizeText(kDatasetScorer) ||
-       (llm_ != nullptr && scorer == NormalizeText(llm_->scorer())))) {
-    return {grpc::StatusCode::PERMISSION_DENIED,
-            absl::StrCat("scorer: \"", request->scorer(),
-                         "\" is written only by this service itself (start "
-                         "it with --allow_reserved_score_import to import "
-                         "under it)")};
-  }
-  if (request->records_size() == 0)
-    return Invalid("records: must not be empty");
-  if (request->records_size() > limits::kImportScoresRecords) {
-    return Invalid(absl::StrCat("records: at most ",
-                                limits::kImportScoresRecords, " per call, got ",
-                                request->records_size()));
-  }
-  std::vector<CachedRating> ratings;
-  ratings.reserve(request->records_size());
-  for (int i = 0; i < request->records_size(); ++i) {
-    const v1::ScoreRecord& record = request->records(i);
-    const std::string field = absl::StrCat("records[", i, "]");
-    absl::StatusOr<ComponentType> type =
-        ComponentTypeFromProto(record.component_type());
-    if (!type.ok()) return Invalid(field + ".component_type: unknown value");
+  return ToGrpcStatus([&]() -> absl::Status {
+    if (absl::Status s =
+            AuthorizeCall(*context, auth::methods::kImportScores, "");
+        !s.ok()) {
+      return s;
+    }
+    std::string scorer;
     if (auto error = CheckText(
-            record.component(), [&] { return field + ".component"; },
-            limits::kTextBytes)) {
+            request->scorer(), [] { return std::string("scorer"); },
+            limits::kTextBytes, scorer)) {
       return *error;
     }
-    if (auto error = CheckText(
-            record.concept_text(), [&] { return field + ".concept_text"; },
-            limits::kTextBytes)) {
-      return *error;
+    if (!options_.allow_reserved_score_import &&
+        (scorer == NormalizeText(kDatasetScorer) ||
+         (llm_ != nullptr && scorer == NormalizeText(llm_->scorer())))) {
+      return absl::Status(
+          absl::StatusCode::kPermissionDenied,
+          absl::StrCat("scorer: \"", request->scorer(),
+                       "\" is written only by this service itself (start "
+                       "it with --allow_reserved_score_import to import "
+                       "under it)"));
     }
-    if (record.rating() < 1 || record.rating() > 10) {
-      return Invalid(
-          absl::StrCat(field, ".rating: must be 1-10, got ", record.rating()));
+    if (request->records_size() == 0)
+      return Invalid("records: must not be empty");
+    if (request->records_size() > limits::kImportScoresRecords) {
+      return Invalid(absl::StrCat("records: at most ",
+                                  limits::kImportScoresRecords,
+                                  " per call, got ", request->records_size()));
     }
-    ratings.push_back(
-        {*type, NormalizeText(record.component()),
-         NormalizeText(record.concept_text()),
-         NormalizeText(request->scorer()) == NormalizeText(kDatasetScorer)
-             ? std::string(kDatasetScorer)
-             : request->scorer(),
-         record.rating()});
-  }
-  absl::StatusOr<ScoreCache::ImportCounts> counts = ImportRatings(ratings);
-  if (!counts.ok()) return ToGrpcStatus(counts.status());
-  response->set_written(counts->written);
-  response->set_unchanged(counts->unchanged);
-  return grpc::Status::OK;
+    std::vector<CachedRating> ratings;
+    ratings.reserve(request->records_size());
+    for (int i = 0; i < request->records_size(); ++i) {
+      const v1::ScoreRecord& record = request->records(i);
+      const std::string field = absl::StrCat("records[", i, "]");
+      absl::StatusOr<ComponentType> type =
+          ComponentTypeFromProto(record.component_type());
+      if (!type.ok()) return Invalid(field + ".component_type: unknown value");
+      if (auto error = CheckText(
+              record.component(), [&] { return field + ".component"; },
+              limits::kTextBytes)) {
+        return *error;
+      }
+      if (auto error = CheckText(
+              record.concept_text(), [&] { return field + ".concept_text"; },
+              limits::kTextBytes)) {
+        return *error;
+      }
+      if (record.rating() < 1 || record.rating() > 10) {
+        return Invalid(absl::StrCat(field, ".rating: must be 1-10, got ",
+                                    record.rating()));
+      }
+      ratings.push_back(
+          {*type, NormalizeText(record.component()),
+           NormalizeText(record.concept_text()),
+           NormalizeText(request->scorer()) == NormalizeText(kDatasetScorer)
+               ? std::string(kDatasetScorer)
+               : request->scorer(),
+           record.rating()});
+    }
+    absl::StatusOr<ScoreCache::ImportCounts> counts = ImportRatings(ratings);
+    if (!counts.ok()) return counts.status();
+    response->set_written(counts->written);
+    response->set_unchanged(counts->unchanged);
+    return absl::OkStatus();
+  }());
 }
 
 absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportDirectory(
@@ -435,31 +441,31 @@ absl::StatusOr<ScoreCache::ImportCounts> ConceptScoringService::ImportDirectory(
 grpc::Status ConceptScoringService::GetStats(
     grpc::ServerContext* context, const v1::GetStatsRequest* /*request*/,
     v1::GetStatsResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetStats, "");
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  const int64_t queries = queries_.load();
-  const int64_t hits = cache_hits_.load();
-  response->set_cache_entries(cache_->size());
-  response->set_embedding_entries(cache_->embedding_count());
-  response->set_queries(queries);
-  response->set_cache_hits(hits);
-  response->set_hit_rate(queries > 0 ? static_cast<double>(hits) / queries : 0);
-  response->set_estimated(estimated_.load());
-  if (llm_ != nullptr) {
-    const OpenAiClientStats stats = llm_->client_stats();
-    response->set_llm_requests(stats.requests);
-    response->set_llm_retries(stats.retries);
-    response->set_llm_failures(stats.failures);
-    response->set_llm_mean_latency_ms(
-        stats.successes > 0 ? stats.total_latency_ms / stats.successes : 0);
-  }
-  const int64_t calls = score_calls_.load();
-  response->set_score_mean_latency_us(
-      calls > 0 ? static_cast<double>(score_micros_.load()) / calls : 0);
-  response->set_active_scorer(active_scorer());
-  return grpc::Status::OK;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetStats, ""));
+    const int64_t queries = queries_.load();
+    const int64_t hits = cache_hits_.load();
+    response->set_cache_entries(cache_->size());
+    response->set_embedding_entries(cache_->embedding_count());
+    response->set_queries(queries);
+    response->set_cache_hits(hits);
+    response->set_hit_rate(queries > 0 ? static_cast<double>(hits) / queries
+                                       : 0);
+    response->set_estimated(estimated_.load());
+    if (llm_ != nullptr) {
+      const OpenAiClientStats stats = llm_->client_stats();
+      response->set_llm_requests(stats.requests);
+      response->set_llm_retries(stats.retries);
+      response->set_llm_failures(stats.failures);
+      response->set_llm_mean_latency_ms(
+          stats.successes > 0 ? stats.total_latency_ms / stats.successes : 0);
+    }
+    const int64_t calls = score_calls_.load();
+    response->set_score_mean_latency_us(
+        calls > 0 ? static_cast<double>(score_micros_.load()) / calls : 0);
+    response->set_active_scorer(active_scorer());
+    return absl::OkStatus();
+  }());
 }
 
 }  // namespace taaco

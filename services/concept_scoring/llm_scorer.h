@@ -12,7 +12,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 #include "common/llm/openai_client.h"
 #include "common/util/worker_pool.h"
 #include "services/concept_scoring/score_cache.h"

@@ -12,7 +12,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/synchronization/mutex.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 #include "common/storage/sqlite_database.h"
 #include "common/util/lru_map.h"
 

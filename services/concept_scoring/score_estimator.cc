@@ -5,8 +5,8 @@
 #include <iterator>
 
 #include "absl/strings/str_split.h"
-#include "common/core/concept_score_table.h"
-#include "common/core/embedding_similarity.h"
+#include "common/core/domain/concept_score_table.h"
+#include "common/core/text/embedding_similarity.h"
 
 namespace taaco {
 namespace {

@@ -7,8 +7,8 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/string_view.h"
-#include "common/core/task_types.h"
-#include "common/core/text_embedder.h"
+#include "common/core/domain/task_types.h"
+#include "common/core/text/text_embedder.h"
 #include "services/concept_scoring/score_cache.h"
 
 namespace taaco {

@@ -11,8 +11,9 @@
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
-#include "common/core/dataset_loader.h"
+#include "common/core/domain/dataset_loader.h"
 #include "common/util/fnv_hash.h"
+#include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
@@ -36,306 +37,263 @@ FeedbackIngestService::FeedbackIngestService(
 grpc::Status FeedbackIngestService::SubmitFeedback(
     grpc::ServerContext* context, const v1::SubmitFeedbackRequest* request,
     v1::SubmitFeedbackResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kSubmitFeedback,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  absl::StatusOr<Vocabulary> vocabulary =
-      store_->GetVocabulary(request->user_id());
-  if (!vocabulary.ok()) return ToGrpcStatus(vocabulary.status());
-  v1::SubmitFeedbackRequest canonical;
-  if (absl::Status s = ValidateFeedback(*request, *vocabulary, &canonical);
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  FeedbackStore::WriteJob job;
-  job.user_id = request->user_id();
-  job.submissions.push_back(std::move(canonical));
-  absl::StatusOr<FeedbackStore::WriteResult> result =
-      WriteAndScheduleRetrain(std::move(job));
-  if (!result.ok()) return ToGrpcStatus(result.status());
-  response->set_feedback_id(result->submissions.front().feedback_id);
-  response->set_duplicate(result->submissions.front().duplicate);
-  return grpc::Status::OK;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kSubmitFeedback,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    absl::StatusOr<Vocabulary> vocabulary =
+        store_->GetVocabulary(request->user_id());
+    if (!vocabulary.ok()) return vocabulary.status();
+    v1::SubmitFeedbackRequest canonical;
+    RETURN_IF_ERROR(ValidateFeedback(*request, *vocabulary, &canonical));
+    FeedbackStore::WriteJob job;
+    job.user_id = request->user_id();
+    job.submissions.push_back(std::move(canonical));
+    absl::StatusOr<FeedbackStore::WriteResult> result =
+        WriteAndScheduleRetrain(std::move(job));
+    if (!result.ok()) return result.status();
+    response->set_feedback_id(result->submissions.front().feedback_id);
+    response->set_duplicate(result->submissions.front().duplicate);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::ListFeedback(
     grpc::ServerContext* context, const v1::ListFeedbackRequest* request,
     v1::ListFeedbackResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kListFeedback,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  int page_size = request->page_size() == 0 ? 100 : request->page_size();
-  if (page_size < 1 || page_size > limits::kFeedbackPageSize) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrCat("page_size: must be 0-", limits::kFeedbackPageSize)};
-  }
-  int64_t after = 0;
-  if (!request->page_token().empty() &&
-      (!absl::SimpleAtoi(request->page_token(), &after) || after < 0)) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            "page_token: not a token from a previous response"};
-  }
-  absl::StatusOr<std::vector<v1::Feedback>> page =
-      store_->List(request->user_id(), after, page_size + 1);
-  if (!page.ok()) return ToGrpcStatus(page.status());
-  bool more = static_cast<int>(page->size()) > page_size;
-  if (more) page->resize(page_size);
-  // A page never outgrows what callers' channels accept: it ends early,
-  // with a token, once its records reach limits::kFeedbackPageBytes.
-  size_t bytes = 0;
-  for (size_t i = 0; i < page->size(); ++i) {
-    bytes += (*page)[i].ByteSizeLong();
-    if (i > 0 && bytes > limits::kFeedbackPageBytes) {
-      page->resize(i);
-      more = true;
-      break;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kListFeedback,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    int page_size = request->page_size() == 0 ? 100 : request->page_size();
+    if (page_size < 1 || page_size > limits::kFeedbackPageSize) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("page_size: must be 0-", limits::kFeedbackPageSize));
     }
-  }
-  for (v1::Feedback& record : *page)
-    *response->add_feedback() = std::move(record);
-  if (more) {
-    response->set_next_page_token(std::to_string(
-        response->feedback(response->feedback_size() - 1).sequence()));
-  }
-  return grpc::Status::OK;
+    int64_t after = 0;
+    if (!request->page_token().empty() &&
+        (!absl::SimpleAtoi(request->page_token(), &after) || after < 0)) {
+      return absl::InvalidArgumentError(
+          "page_token: not a token from a previous response");
+    }
+    absl::StatusOr<std::vector<v1::Feedback>> page =
+        store_->List(request->user_id(), after, page_size + 1);
+    if (!page.ok()) return page.status();
+    bool more = static_cast<int>(page->size()) > page_size;
+    if (more) page->resize(page_size);
+    // A page never outgrows what callers' channels accept: it ends early,
+    // with a token, once its records reach limits::kFeedbackPageBytes.
+    size_t bytes = 0;
+    for (size_t i = 0; i < page->size(); ++i) {
+      bytes += (*page)[i].ByteSizeLong();
+      if (i > 0 && bytes > limits::kFeedbackPageBytes) {
+        page->resize(i);
+        more = true;
+        break;
+      }
+    }
+    for (v1::Feedback& record : *page)
+      *response->add_feedback() = std::move(record);
+    if (more) {
+      response->set_next_page_token(std::to_string(
+          response->feedback(response->feedback_size() - 1).sequence()));
+    }
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::GetFeedback(
     grpc::ServerContext* context, const v1::GetFeedbackRequest* request,
     v1::Feedback* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetFeedback,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id");
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  absl::StatusOr<v1::Feedback> record =
-      store_->Get(request->user_id(), request->feedback_id());
-  if (!record.ok()) return ToGrpcStatus(record.status());
-  *response = std::move(*record);
-  return grpc::Status::OK;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetFeedback,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    RETURN_IF_ERROR(ValidateId(request->feedback_id(), "feedback_id"));
+    absl::StatusOr<v1::Feedback> record =
+        store_->Get(request->user_id(), request->feedback_id());
+    if (!record.ok()) return record.status();
+    *response = std::move(*record);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::DeleteFeedback(
     grpc::ServerContext* context, const v1::DeleteFeedbackRequest* request,
     v1::DeleteFeedbackResponse* /*response*/) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kDeleteFeedback,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->feedback_id(), "feedback_id");
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  absl::StatusOr<int64_t> generation =
-      store_->Delete(request->user_id(), request->feedback_id());
-  if (!generation.ok()) return ToGrpcStatus(generation.status());
-  scheduler_->Notify(request->user_id(), *generation);
-  return grpc::Status::OK;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kDeleteFeedback,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    RETURN_IF_ERROR(ValidateId(request->feedback_id(), "feedback_id"));
+    absl::StatusOr<int64_t> generation =
+        store_->Delete(request->user_id(), request->feedback_id());
+    if (!generation.ok()) return generation.status();
+    scheduler_->Notify(request->user_id(), *generation);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::DeleteUser(
     grpc::ServerContext* context, const v1::DeleteUserRequest* request,
     v1::DeleteUserResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kDeleteUser,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  absl::StatusOr<FeedbackStore::DeletedUser> deleted =
-      store_->DeleteUser(request->user_id());
-  if (!deleted.ok()) return ToGrpcStatus(deleted.status());
-  response->set_feedback_deleted(deleted->feedback_deleted);
-  // Delete the model now if personalization is reachable; otherwise the
-  // queued retrain (of a user with no feedback) removes it later, and the
-  // outbox keeps the user's id until it has.
-  if (personalization_ != nullptr) {
-    grpc::ClientContext context;
-    context.set_deadline(std::chrono::system_clock::now() +
-                         std::chrono::seconds(2));
-    v1::DeleteModelRequest delete_request;
-    delete_request.set_user_id(request->user_id());
-    v1::DeleteModelResponse delete_response;
-    const grpc::Status status = personalization_->DeleteModel(
-        &context, delete_request, &delete_response);
-    response->set_model_deleted(status.ok() &&
-                                delete_response.versions_deleted() > 0);
-    if (status.ok()) {
-      // Nothing is left to retrain, so nothing may keep the user's id.
-      if (absl::Status s = store_->FinishUserDeletion(
-              request->user_id(), deleted->retrain_generation);
-          !s.ok()) {
-        return ToGrpcStatus(s);
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kDeleteUser,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    absl::StatusOr<FeedbackStore::DeletedUser> deleted =
+        store_->DeleteUser(request->user_id());
+    if (!deleted.ok()) return deleted.status();
+    response->set_feedback_deleted(deleted->feedback_deleted);
+    // Delete the model now if personalization is reachable; otherwise the
+    // queued retrain (of a user with no feedback) removes it later, and the
+    // outbox keeps the user's id until it has.
+    if (personalization_ != nullptr) {
+      grpc::ClientContext context;
+      context.set_deadline(std::chrono::system_clock::now() +
+                           std::chrono::seconds(2));
+      v1::DeleteModelRequest delete_request;
+      delete_request.set_user_id(request->user_id());
+      v1::DeleteModelResponse delete_response;
+      const grpc::Status status = personalization_->DeleteModel(
+          &context, delete_request, &delete_response);
+      response->set_model_deleted(status.ok() &&
+                                  delete_response.versions_deleted() > 0);
+      if (status.ok()) {
+        // Nothing is left to retrain, so nothing may keep the user's id.
+        RETURN_IF_ERROR(store_->FinishUserDeletion(
+            request->user_id(), deleted->retrain_generation));
+        return absl::OkStatus();
       }
-      return grpc::Status::OK;
     }
-  }
-  scheduler_->Notify(request->user_id(), deleted->retrain_generation);
-  return grpc::Status::OK;
+    scheduler_->Notify(request->user_id(), deleted->retrain_generation);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::AddConcept(
     grpc::ServerContext* context, const v1::AddConceptRequest* request,
     v1::Vocabulary* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kAddConcept,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (!ComponentTypeFromProto(request->definition().component_type()).ok()) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            "definition.component_type: unknown component type"};
-  }
-  const std::string& text = request->definition().concept_text();
-  if (absl::Status s = ValidateText(text, "definition.concept_text"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  FeedbackStore::WriteJob job;
-  job.user_id = request->user_id();
-  job.add_concepts.push_back(request->definition());
-  job.add_concepts.back().set_concept_text(
-      std::string(absl::StripAsciiWhitespace(text)));
-  absl::StatusOr<FeedbackStore::WriteResult> result =
-      WriteAndScheduleRetrain(std::move(job));
-  if (!result.ok()) return ToGrpcStatus(result.status());
-  *response = VocabularyToProto(result->vocabulary);
-  return grpc::Status::OK;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kAddConcept,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    if (!ComponentTypeFromProto(request->definition().component_type()).ok()) {
+      return absl::InvalidArgumentError(
+          "definition.component_type: unknown component type");
+    }
+    const std::string& text = request->definition().concept_text();
+    RETURN_IF_ERROR(ValidateText(text, "definition.concept_text"));
+    FeedbackStore::WriteJob job;
+    job.user_id = request->user_id();
+    job.add_concepts.push_back(request->definition());
+    job.add_concepts.back().set_concept_text(
+        std::string(absl::StripAsciiWhitespace(text)));
+    absl::StatusOr<FeedbackStore::WriteResult> result =
+        WriteAndScheduleRetrain(std::move(job));
+    if (!result.ok()) return result.status();
+    *response = VocabularyToProto(result->vocabulary);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::GetVocabulary(
     grpc::ServerContext* context, const v1::GetVocabularyRequest* request,
     v1::Vocabulary* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kGetVocabulary,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  absl::StatusOr<Vocabulary> vocabulary =
-      store_->GetVocabulary(request->user_id());
-  if (!vocabulary.ok()) return ToGrpcStatus(vocabulary.status());
-  *response = VocabularyToProto(*vocabulary);
-  return grpc::Status::OK;
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetVocabulary,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    absl::StatusOr<Vocabulary> vocabulary =
+        store_->GetVocabulary(request->user_id());
+    if (!vocabulary.ok()) return vocabulary.status();
+    *response = VocabularyToProto(*vocabulary);
+    return absl::OkStatus();
+  }());
 }
 
 grpc::Status FeedbackIngestService::ImportPersona(
     grpc::ServerContext* context, const v1::ImportPersonaRequest* request,
     v1::ImportPersonaResponse* response) {
-  if (absl::Status s = AuthorizeCall(*context, auth::methods::kImportPersona,
-                                     request->user_id());
-      !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (absl::Status s = ValidateId(request->user_id(), "user_id"); !s.ok()) {
-    return ToGrpcStatus(s);
-  }
-  if (request->max_tasks() < 0 || request->skip_tasks() < 0) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            request->max_tasks() < 0 ? "max_tasks: must be >= 0"
-                                     : "skip_tasks: must be >= 0"};
-  }
-  absl::StatusOr<std::vector<TaskFeedback>> tasks =
-      ParsePreferencesJsonl(request->preferences_jsonl());
-  if (!tasks.ok()) {
-    return {grpc::StatusCode::INVALID_ARGUMENT,
-            absl::StrCat("preferences_jsonl: ", tasks.status().message())};
-  }
-  if (tasks->empty()) {
-    return {grpc::StatusCode::INVALID_ARGUMENT, "preferences_jsonl: no tasks"};
-  }
-  if (tasks->size() > static_cast<size_t>(limits::kImportPersonaTasks)) {
-    return {
-        grpc::StatusCode::INVALID_ARGUMENT,
-        absl::StrCat("preferences_jsonl: at most ", limits::kImportPersonaTasks,
-                     " tasks, got ", tasks->size())};
-  }
-  std::optional<Vocabulary> replacement;
-  if (!request->all_concepts_json().empty()) {
-    absl::StatusOr<Vocabulary> parsed =
-        ParseVocabularyJson(request->all_concepts_json());
-    if (!parsed.ok()) {
-      return {grpc::StatusCode::INVALID_ARGUMENT,
-              absl::StrCat("all_concepts_json: ", parsed.status().message())};
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kImportPersona,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    if (request->max_tasks() < 0 || request->skip_tasks() < 0) {
+      return absl::InvalidArgumentError(request->max_tasks() < 0
+                                            ? "max_tasks: must be >= 0"
+                                            : "skip_tasks: must be >= 0");
     }
-    if (absl::Status s = ValidateVocabulary(*parsed, "all_concepts_json");
-        !s.ok()) {
-      return ToGrpcStatus(s);
+    absl::StatusOr<std::vector<TaskFeedback>> tasks =
+        ParsePreferencesJsonl(request->preferences_jsonl());
+    if (!tasks.ok()) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("preferences_jsonl: ", tasks.status().message()));
     }
-    replacement = *std::move(parsed);
-  }
-  absl::StatusOr<Vocabulary> current =
-      store_->GetVocabulary(request->user_id());
-  if (!current.ok()) return ToGrpcStatus(current.status());
-  const Vocabulary& vocabulary =
-      replacement.has_value() ? *replacement : *current;
+    if (tasks->empty()) {
+      return absl::InvalidArgumentError("preferences_jsonl: no tasks");
+    }
+    if (tasks->size() > static_cast<size_t>(limits::kImportPersonaTasks)) {
+      return absl::InvalidArgumentError(absl::StrCat(
+          "preferences_jsonl: at most ", limits::kImportPersonaTasks,
+          " tasks, got ", tasks->size()));
+    }
+    std::optional<Vocabulary> replacement;
+    if (!request->all_concepts_json().empty()) {
+      absl::StatusOr<Vocabulary> parsed =
+          ParseVocabularyJson(request->all_concepts_json());
+      if (!parsed.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("all_concepts_json: ", parsed.status().message()));
+      }
+      RETURN_IF_ERROR(ValidateVocabulary(*parsed, "all_concepts_json"));
+      replacement = *std::move(parsed);
+    }
+    absl::StatusOr<Vocabulary> current =
+        store_->GetVocabulary(request->user_id());
+    if (!current.ok()) return current.status();
+    const Vocabulary& vocabulary =
+        replacement.has_value() ? *replacement : *current;
 
-  const size_t begin = std::min<size_t>(request->skip_tasks(), tasks->size());
-  const size_t end =
-      request->max_tasks() == 0
-          ? tasks->size()
-          : std::min(tasks->size(), begin + request->max_tasks());
-  // Request ids derived from the file and position: importing again stores
-  // nothing new.
-  const uint64_t file_hash = Fnv1a64(request->preferences_jsonl());
-  FeedbackStore::WriteJob job;
-  job.user_id = request->user_id();
-  job.replace_vocabulary = replacement;
-  for (size_t i = begin; i < end; ++i) {
-    v1::SubmitFeedbackRequest submission;
-    submission.set_user_id(request->user_id());
-    submission.set_client_request_id(
-        absl::StrFormat("import-%016x-%d", file_hash, i));
-    TaskFeedbackToProto((*tasks)[i], submission.mutable_task(),
-                        submission.mutable_preferences());
-    v1::SubmitFeedbackRequest canonical;
-    if (absl::Status s = ValidateFeedback(submission, vocabulary, &canonical);
-        !s.ok()) {
-      return {
-          grpc::StatusCode::INVALID_ARGUMENT,
-          absl::StrCat("preferences_jsonl: task ", i + 1, ": ", s.message())};
+    const size_t begin = std::min<size_t>(request->skip_tasks(), tasks->size());
+    const size_t end =
+        request->max_tasks() == 0
+            ? tasks->size()
+            : std::min(tasks->size(), begin + request->max_tasks());
+    // Request ids derived from the file and position: importing again stores
+    // nothing new.
+    const uint64_t file_hash = Fnv1a64(request->preferences_jsonl());
+    FeedbackStore::WriteJob job;
+    job.user_id = request->user_id();
+    job.replace_vocabulary = replacement;
+    for (size_t i = begin; i < end; ++i) {
+      v1::SubmitFeedbackRequest submission;
+      submission.set_user_id(request->user_id());
+      submission.set_client_request_id(
+          absl::StrFormat("import-%016x-%d", file_hash, i));
+      TaskFeedbackToProto((*tasks)[i], submission.mutable_task(),
+                          submission.mutable_preferences());
+      v1::SubmitFeedbackRequest canonical;
+      if (absl::Status s = ValidateFeedback(submission, vocabulary, &canonical);
+          !s.ok()) {
+        return absl::InvalidArgumentError(
+            absl::StrCat("preferences_jsonl: task ", i + 1, ": ", s.message()));
+      }
+      job.submissions.push_back(std::move(canonical));
     }
-    job.submissions.push_back(std::move(canonical));
-  }
-  absl::StatusOr<FeedbackStore::WriteResult> result =
-      WriteAndScheduleRetrain(std::move(job));
-  if (!result.ok()) return ToGrpcStatus(result.status());
-  for (const FeedbackStore::SubmitResult& stored : result->submissions) {
-    if (!stored.duplicate) response->set_imported(response->imported() + 1);
-    response->add_feedback_ids(stored.feedback_id);
-  }
-  Log(LogLevel::kInfo, "persona_imported",
-      {{"user_id", request->user_id()},
-       {"tasks", std::to_string(result->submissions.size())},
-       {"new", std::to_string(response->imported())}});
-  return grpc::Status::OK;
+    absl::StatusOr<FeedbackStore::WriteResult> result =
+        WriteAndScheduleRetrain(std::move(job));
+    if (!result.ok()) return result.status();
+    for (const FeedbackStore::SubmitResult& stored : result->submissions) {
+      if (!stored.duplicate) response->set_imported(response->imported() + 1);
+      response->add_feedback_ids(stored.feedback_id);
+    }
+    Log(LogLevel::kInfo, "persona_imported",
+        {{"user_id", request->user_id()},
+         {"tasks", std::to_string(result->submissions.size())},
+         {"new", std::to_string(response->imported())}});
+    return absl::OkStatus();
+  }());
 }
 
 }  // namespace taaco

@@ -15,7 +15,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 #include "common/storage/sqlite_database.h"
 #include "common/util/lru_map.h"
 #include "taaco/v1/feedback_ingest.pb.h"

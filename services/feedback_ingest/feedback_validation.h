@@ -3,7 +3,7 @@
 
 #include "absl/status/status.h"
 #include "common/api/request_validation.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 
 namespace taaco {

@@ -4,8 +4,10 @@ add_library(personalization_service STATIC
   model_store.cc
   personalization_service.cc
   remote_embedder.cc
+  remote_training_sources.cc
   score_fetcher.cc
-  training_queue.cc)
+  training_queue.cc
+  user_model_training.cc)
 target_include_directories(personalization_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(personalization_service PUBLIC
   taaco_api taaco_proto taaco_core taaco_util taaco_storage taaco_server)

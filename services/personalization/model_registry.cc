@@ -14,9 +14,17 @@ ModelRegistry::ModelRegistry(
       capacity_(std::max<size_t>(1, capacity)),
       on_corrupt_model_(std::move(on_corrupt_model)) {}
 
+struct ModelRegistry::PendingLoad {
+  absl::Notification done;
+  absl::StatusOr<std::shared_ptr<const ServingModel>> result =
+      absl::UnknownError("loading");
+};
+
 absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
     const std::string& user_id) {
-  uint64_t removals;
+  uint64_t removals = 0;
+  std::shared_ptr<PendingLoad> pending;
+  bool load_here = false;
   {
     absl::MutexLock lock(&mutex_);
     auto it = entries_.find(user_id);
@@ -24,9 +32,32 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
       recency_.splice(recency_.begin(), recency_, it->second.position);
       return it->second.model;
     }
-    removals = removals_;
+    // Concurrent first Predicts of one user share one load.
+    std::shared_ptr<PendingLoad>& loading = loading_[user_id];
+    if (loading == nullptr) {
+      loading = std::make_shared<PendingLoad>();
+      load_here = true;
+      removals = removals_;
+      ++loads_;
+    }
+    pending = loading;
   }
-  // Load outside the lock: deserializing takes a while and other users'
+  if (!load_here) {
+    pending->done.WaitForNotification();
+    return pending->result;
+  }
+  pending->result = LoadFromStore(user_id, removals);
+  {
+    absl::MutexLock lock(&mutex_);
+    loading_.erase(user_id);
+  }
+  pending->done.Notify();
+  return pending->result;
+}
+
+absl::StatusOr<std::shared_ptr<const ServingModel>>
+ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
+  // Outside the lock: deserializing takes a while and other users'
   // predictions must not wait for it. Newest version first; a corrupt one
   // gives way to the one before.
   std::shared_ptr<ServingModel> serving;
@@ -44,9 +75,8 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
                  : absl::NotFoundError(
                        absl::StrCat("user ", user_id, " has no model"));
     }
-    absl::StatusOr<std::unique_ptr<TaacoModel>> model =
-        TaacoModel::Deserialize((*record)->blob, nullptr,
-                                TaacoModel::ModelUse::kPredictOnly);
+    absl::StatusOr<std::unique_ptr<const ServedModel>> model =
+        ServedModel::Load((*record)->blob, nullptr);
     if (!model.ok()) {
       Log(LogLevel::kError, "corrupt_model",
           {{"user_id", user_id},

@@ -10,8 +10,9 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
-#include "common/core/state_variable_index.h"
-#include "common/core/taaco_model.h"
+#include "absl/synchronization/notification.h"
+#include "common/core/domain/state_variable_index.h"
+#include "common/core/model/served_model.h"
 #include "services/personalization/model_store.h"
 #include "services/personalization/score_fetcher.h"
 
@@ -20,13 +21,13 @@ namespace taaco {
 // A deserialized model ready to answer, with its metadata. Immutable:
 // Predict calls share it across threads; a retrain installs a new one.
 struct ServingModel {
-  ServingModel(std::unique_ptr<TaacoModel> model, ModelMeta meta)
+  ServingModel(std::unique_ptr<const ServedModel> model, ModelMeta meta)
       : model(std::move(model)),
         meta(std::move(meta)),
         concept_keys(*this->model),
         state_index(this->model->vocabulary()) {}
 
-  const std::unique_ptr<TaacoModel> model;
+  const std::unique_ptr<const ServedModel> model;
   const ModelMeta meta;
   // Lookups for `model`'s vocabulary, prepared once for every Predict.
   const ScoreFetcher::ConceptKeys concept_keys;
@@ -52,11 +53,23 @@ class ModelRegistry {
                std::shared_ptr<const ServingModel> model);
   void Remove(const std::string& user_id);
 
+  // Loads from the store started so far (each serves every concurrent Get
+  // of its user).
+  uint64_t loads() const {
+    absl::MutexLock lock(&mutex_);
+    return loads_;
+  }
+
  private:
+  struct PendingLoad;
   struct Entry {
     std::shared_ptr<const ServingModel> model;
     std::list<std::string>::iterator position;
   };
+  // The user's newest loadable model from the store, kept unless a Remove
+  // ran since `removals` was read.
+  absl::StatusOr<std::shared_ptr<const ServingModel>> LoadFromStore(
+      const std::string& user_id, uint64_t removals);
   void InsertLocked(const std::string& user_id,
                     std::shared_ptr<const ServingModel> model)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
@@ -70,6 +83,9 @@ class ModelRegistry {
   uint64_t removals_ ABSL_GUARDED_BY(mutex_) = 0;
   std::list<std::string> recency_ ABSL_GUARDED_BY(mutex_);  // most recent first
   absl::flat_hash_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mutex_);
+  absl::flat_hash_map<std::string, std::shared_ptr<PendingLoad>> loading_
+      ABSL_GUARDED_BY(mutex_);
+  uint64_t loads_ ABSL_GUARDED_BY(mutex_) = 0;
 };
 
 }  // namespace taaco

@@ -29,7 +29,7 @@ struct ModelMeta {
 
 struct ModelRecord {
   ModelMeta meta;
-  std::string blob;  // TaacoModel::Serialize
+  std::string blob;  // ModelTrainer::Serialize
 };
 
 // Model blobs per user and version in SQLite. A new version is written in

@@ -6,13 +6,15 @@
 #include <string>
 
 #include "absl/status/statusor.h"
-#include "common/core/model_config.h"
+#include "common/core/model/model_config.h"
 #include "common/server/authorized_service.h"
 #include "common/util/worker_pool.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
+#include "services/personalization/remote_training_sources.h"
 #include "services/personalization/score_fetcher.h"
 #include "services/personalization/training_queue.h"
+#include "services/personalization/user_model_training.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
@@ -67,45 +69,39 @@ class PersonalizationService final
                            const v1::DeleteModelRequest* request,
                            v1::DeleteModelResponse* response) override;
 
-  // Trains now on the calling thread (TrainingQueue runs this); stores and
-  // installs the model only while `still_wanted` (its model not deleted
-  // meanwhile).
-  absl::StatusOr<v1::TrainResponse> TrainUser(
-      const std::string& user_id, const std::function<bool()>& still_wanted);
-
  private:
   absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
       const std::string& user_id);
   struct PendingPredict;
   // Validates the request, finds the model, then PreparePredict.
-  grpc::Status StartPredict(const v1::PredictRequest& request,
+  absl::Status StartPredict(const v1::PredictRequest& request,
                             PendingPredict& predict);
   // Reads the state and the task and looks up the scores that are local.
-  grpc::Status PreparePredict(std::shared_ptr<const ServingModel> serving,
+  absl::Status PreparePredict(std::shared_ptr<const ServingModel> serving,
                               const v1::Task& task, const v1::WorldState& state,
-                              int num_explanations,
+                              int num_explanations, double confidence_floor,
                               const std::string& field_prefix,
                               PendingPredict& predict);
   // The request's state as the model's vector; INVALID_ARGUMENT names the
   // field (after `field_prefix`).
-  static grpc::Status ParseState(const ServingModel& serving,
+  static absl::Status ParseState(const ServingModel& serving,
                                  const v1::WorldState& state_proto,
                                  const std::string& field_prefix,
                                  std::vector<StateValue>& state);
   // Runs the model (every score fetched) and fills the response.
-  static grpc::Status Answer(const PendingPredict& predict,
+  static absl::Status Answer(const PendingPredict& predict,
                              v1::PredictResponse* response);
 
   PersonalizationOptions options_;
   ModelStore* store_;
-  v1::ConceptScoring::StubInterface* scoring_;
-  v1::FeedbackIngest::StubInterface* feedback_;
   ScoreFetcher predict_scores_;
-  ScoreFetcher training_scores_;
   ModelRegistry registry_;
   // Held while a model is stored and installed, and while one is deleted,
   // so that a deletion and a training's end never interleave.
   absl::Mutex install_mutex_;
+  RemoteFeedbackSource feedback_source_;
+  RemoteScoreSource training_score_source_;
+  UserModelTraining user_training_;
   TrainingQueue training_;
   // Last, so that it is destroyed first: its queued Predicts still use the
   // members above.

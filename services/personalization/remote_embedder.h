@@ -7,7 +7,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
-#include "common/core/text_embedder.h"
+#include "common/core/text/text_embedder.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
 namespace taaco {

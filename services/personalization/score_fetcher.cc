@@ -88,7 +88,7 @@ absl::StatusOr<ScoreFetcher::Scores> ScoreFetcher::Fetch(
   return out;
 }
 
-ScoreFetcher::ConceptKeys::ConceptKeys(const TaacoModel& model) {
+ScoreFetcher::ConceptKeys::ConceptKeys(const ServedModel& model) {
   if (!model.config().use_concepts) return;
   vocabulary_ = &model.vocabulary();
   std::string normalized;

@@ -13,9 +13,9 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
 #include "absl/types/span.h"
-#include "common/core/concept_score_table.h"
-#include "common/core/taaco_model.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/concept_score_table.h"
+#include "common/core/domain/task_types.h"
+#include "common/core/model/served_model.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
 namespace taaco {
@@ -47,7 +47,7 @@ class ScoreFetcher {
    public:
     ConceptKeys() = default;
     // Empty for a model that does not use concepts; `model` must outlive it.
-    explicit ConceptKeys(const TaacoModel& model);
+    explicit ConceptKeys(const ServedModel& model);
 
    private:
     friend class ScoreFetcher;

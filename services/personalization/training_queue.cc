@@ -9,7 +9,9 @@ TrainingQueue::TrainingQueue(TrainFn train, Options options)
     : train_(std::move(train)),
       options_(options),
       pool_(std::max(1, options.threads)) {
-  retry_thread_ = std::thread([this] { RetryLoop(); });
+  if (options_.retry_poll_interval > absl::ZeroDuration()) {
+    retry_thread_ = std::thread([this] { RetryLoop(); });
+  }
 }
 
 TrainingQueue::~TrainingQueue() {
@@ -17,7 +19,7 @@ TrainingQueue::~TrainingQueue() {
     absl::MutexLock lock(&mutex_);
     stopping_ = true;
   }
-  retry_thread_.join();
+  if (retry_thread_.joinable()) retry_thread_.join();
 }
 
 void TrainingQueue::EnqueueLocked(const std::string& user_id,
@@ -96,12 +98,18 @@ void TrainingQueue::Run(const std::string& user_id) {
     auto it = users_.find(user_id);
     return it != users_.end() && !it->second.deleted;
   };
-  const absl::StatusOr<v1::TrainResponse> result =
-      train_(user_id, still_wanted);
+  const absl::StatusOr<TrainingOutcome> result = train_(user_id, still_wanted);
+  RecordOutcome(user_id, result);
+  // After the bookkeeping, so that a waiter sees the failure in
+  // LastFailure and the retry scheduled.
   for (const std::shared_ptr<Waiter>& waiter : served) {
     waiter->result_ = result;
     waiter->done_.Notify();
   }
+}
+
+void TrainingQueue::RecordOutcome(
+    const std::string& user_id, const absl::StatusOr<TrainingOutcome>& result) {
   absl::MutexLock lock(&mutex_);
   UserState& state = users_[user_id];
   state.running = false;
@@ -119,7 +127,8 @@ void TrainingQueue::Run(const std::string& user_id) {
   } else if (!result.ok() && !state.deleted) {
     const bool unavailable =
         result.status().code() == absl::StatusCode::kUnavailable;
-    state.retry_at = Clock::now() + absl::ToChronoMilliseconds(state.backoff);
+    state.retry_at =
+        options_.clock->Now() + absl::ToChronoNanoseconds(state.backoff);
     Log(unavailable ? LogLevel::kWarning : LogLevel::kError,
         unavailable ? "training_deferred" : "training_failed",
         {{"user_id", user_id},
@@ -134,18 +143,26 @@ void TrainingQueue::Run(const std::string& user_id) {
   }
 }
 
+void TrainingQueue::StartDueRetries() {
+  absl::MutexLock lock(&mutex_);
+  const MonotonicClock::TimePoint now = options_.clock->Now();
+  for (auto& [user_id, state] : users_) {
+    if (!state.queued && !state.running && state.retry_at.has_value() &&
+        *state.retry_at <= now) {
+      EnqueueLocked(user_id, state);
+    }
+  }
+}
+
 void TrainingQueue::RetryLoop() {
   absl::MutexLock lock(&mutex_);
   while (!stopping_) {
     mutex_.AwaitWithTimeout(absl::Condition(&stopping_),
-                            absl::Milliseconds(100));
-    const Clock::time_point now = Clock::now();
-    for (auto& [user_id, state] : users_) {
-      if (!state.queued && !state.running && state.retry_at.has_value() &&
-          *state.retry_at <= now) {
-        EnqueueLocked(user_id, state);
-      }
-    }
+                            options_.retry_poll_interval);
+    if (stopping_) break;
+    mutex_.Unlock();
+    StartDueRetries();
+    mutex_.Lock();
   }
 }
 

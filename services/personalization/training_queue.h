@@ -16,8 +16,9 @@
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
 #include "common/util/lru_map.h"
+#include "common/util/monotonic_clock.h"
 #include "common/util/worker_pool.h"
-#include "taaco/v1/personalization.pb.h"
+#include "services/personalization/user_model_training.h"
 
 namespace taaco {
 
@@ -33,7 +34,7 @@ class TrainingQueue {
  public:
   // Trains `user_id` now. `still_wanted` turns false if the user's model
   // was deleted since the run started: the run must then store nothing.
-  using TrainFn = std::function<absl::StatusOr<v1::TrainResponse>(
+  using TrainFn = std::function<absl::StatusOr<TrainingOutcome>(
       const std::string& user_id, const std::function<bool()>& still_wanted)>;
 
   struct Options {
@@ -41,6 +42,10 @@ class TrainingQueue {
     absl::Duration initial_retry = absl::Milliseconds(500);
     absl::Duration max_retry = absl::Seconds(30);
     absl::Duration max_failure_retry = absl::Minutes(10);
+    // How often a thread looks for retries that are due; 0: no thread
+    // (tests call StartDueRetries themselves).
+    absl::Duration retry_poll_interval = absl::Milliseconds(100);
+    const MonotonicClock* clock = &MonotonicClock::Real();
   };
 
   TrainingQueue(TrainFn train, Options options);
@@ -50,7 +55,7 @@ class TrainingQueue {
   // the result of the first run that starts after this call.
   class Waiter {
    public:
-    absl::StatusOr<v1::TrainResponse> Wait() {
+    absl::StatusOr<TrainingOutcome> Wait() {
       done_.WaitForNotification();
       return result_;
     }
@@ -58,7 +63,7 @@ class TrainingQueue {
    private:
     friend class TrainingQueue;
     absl::Notification done_;
-    absl::StatusOr<v1::TrainResponse> result_ = absl::UnknownError("pending");
+    absl::StatusOr<TrainingOutcome> result_ = absl::UnknownError("pending");
   };
   std::shared_ptr<Waiter> Schedule(const std::string& user_id);
 
@@ -77,18 +82,22 @@ class TrainingQueue {
   };
   std::optional<Failure> LastFailure(const std::string& user_id) const;
 
+  // Queues every failed run whose retry is due.
+  void StartDueRetries();
+
  private:
-  using Clock = std::chrono::steady_clock;
   struct UserState {
     bool queued = false;
     bool running = false;
     bool rerun = false;
     bool deleted = false;  // since the current run started
-    std::optional<Clock::time_point> retry_at;
+    std::optional<MonotonicClock::TimePoint> retry_at;
     absl::Duration backoff;
     std::vector<std::shared_ptr<Waiter>> waiting;  // for the next run
   };
   void Run(const std::string& user_id);
+  void RecordOutcome(const std::string& user_id,
+                     const absl::StatusOr<TrainingOutcome>& result);
   void RetryLoop();
   void EnqueueLocked(const std::string& user_id, UserState& state)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);

@@ -1,5 +1,6 @@
 #include "common/api/request_validation.h"
 
+#include <cmath>
 #include <string>
 
 #include "absl/strings/match.h"
@@ -130,6 +131,19 @@ TEST(RequestValidationTest, PredictionTokensCountEveryPairAndFact) {
   v1::Task task = GoodTask();
   task.add_objects("fork");
   EXPECT_EQ(PredictionTokens(task, vocabulary), 1 + 2 + 1 + 2 * 3 + 1 + 2);
+}
+
+TEST(RequestValidationTest, ConfidenceFloorsAreProbabilities) {
+  for (double floor : {0.0, 0.5, 1.0}) {
+    EXPECT_TRUE(ValidateConfidenceFloor(floor, "confidence_floor").ok());
+  }
+  for (double floor : {-0.01, 1.01, std::nan(""), HUGE_VAL}) {
+    const absl::Status status =
+        ValidateConfidenceFloor(floor, "confidence_floor");
+    EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << floor;
+    EXPECT_TRUE(absl::StartsWith(status.message(), "confidence_floor:"))
+        << status.message();
+  }
 }
 
 }  // namespace

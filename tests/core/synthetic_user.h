@@ -4,8 +4,8 @@
 #include <string>
 #include <vector>
 
-#include "common/core/concept_score_table.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/concept_score_table.h"
+#include "common/core/domain/task_types.h"
 
 namespace taaco::testing {
 

@@ -9,10 +9,10 @@
 
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
-#include "common/core/dataset_loader.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/model_blob.h"
-#include "common/core/taaco_model.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/core/model/model_blob.h"
+#include "common/core/model/served_model.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
 #include "common/util/fnv_hash.h"
 #include "services/concept_scoring/rating_parser.h"
@@ -62,15 +62,16 @@ void FuzzOne(const uint8_t* data, size_t size) {
   // the checksum instead of failing it.
   std::string blob = "TAACOMDL";
   auto append = [&blob](uint64_t value, int bytes) {
-    for (int i = 0; i < bytes; ++i) blob.push_back(static_cast<char>(value >> (8 * i)));
+    for (int i = 0; i < bytes; ++i)
+      blob.push_back(static_cast<char>(value >> (8 * i)));
   };
   append(kModelBlobVersion, 4);
   append(text.size(), 8);
   append(Fnv1a64(text), 8);
   blob += text;
   static const HashedNgramEmbedder embedder;
-  absl::StatusOr<std::unique_ptr<TaacoModel>> model = TaacoModel::Deserialize(
-      blob, &embedder, TaacoModel::ModelUse::kPredictOnly);
+  absl::StatusOr<std::unique_ptr<const ServedModel>> model =
+      ServedModel::Load(blob, &embedder);
   if (model.ok()) {
     // A blob that loads must also answer (or refuse) a prediction.
     Task task;
@@ -80,7 +81,8 @@ void FuzzOne(const uint8_t* data, size_t size) {
     task.locations = {"kitchen"};
     const std::vector<StateValue> state(
         (*model)->vocabulary().state_variables.size(), StateValue::kTrue);
-    const std::vector<double> scores((*model)->RequiredScores(task).size(), 0.5);
+    const std::vector<double> scores((*model)->RequiredScores(task).size(),
+                                     0.5);
     (void)(*model)->Predict(task, state, scores, 3);
   }
 #elif defined(TAACO_FUZZ_FEEDBACK_VALIDATION)

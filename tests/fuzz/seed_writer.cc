@@ -7,8 +7,8 @@
 #include <string>
 
 #include "absl/strings/str_cat.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/taaco_model.h"
+#include "common/core/model/model_trainer.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "taaco/v1/concept_scoring.pb.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 #include "taaco/v1/personalization.pb.h"
@@ -29,8 +29,9 @@ void Write(const std::string& target, const std::string& name,
 // For the RPC fuzzers: the method's index, then its request.
 void WriteRequest(const std::string& target, int method,
                   const google::protobuf::Message& request) {
-  Write(target, absl::StrCat("method", method),
-        std::string(1, static_cast<char>(method)) + request.SerializeAsString());
+  Write(
+      target, absl::StrCat("method", method),
+      std::string(1, static_cast<char>(method)) + request.SerializeAsString());
 }
 
 constexpr char kPreferences[] =
@@ -80,10 +81,12 @@ int main(int argc, char** argv) {
                              "On a scale of 1 to 10, 9."}) {
     Write("rating", absl::StrCat("answer", std::string(answer).size()), answer);
   }
-  Write("openai_reply", "chat",
-        R"({"choices":[{"index":0,"message":{"role":"assistant","content":"7"}}]})");
-  Write("openai_reply", "embeddings",
-        R"({"data":[{"index":0,"embedding":[0.6,0.8]},{"index":1,"embedding":[1,0]}]})");
+  Write(
+      "openai_reply", "chat",
+      R"({"choices":[{"index":0,"message":{"role":"assistant","content":"7"}}]})");
+  Write(
+      "openai_reply", "embeddings",
+      R"({"data":[{"index":0,"embedding":[0.6,0.8]},{"index":1,"embedding":[1,0]}]})");
 
   // A tiny model: the blob's structure, not its size, is what is fuzzed.
   Vocabulary vocabulary;
@@ -99,10 +102,11 @@ int main(int argc, char** argv) {
   const HashedNgramEmbedder embedder;
   // The model_blob fuzzer makes the header itself: its seeds are payloads.
   const std::string blob =
-      *(*TaacoModel::Create(config, vocabulary, embedder))->Serialize();
+      (*ModelTrainer::Create(config, vocabulary, embedder))->Serialize();
   Write("model_blob", "tiny", blob.substr(28));
 
-  Write("feedback_validation", "two_levels", SeedFeedback().SerializeAsString());
+  Write("feedback_validation", "two_levels",
+        SeedFeedback().SerializeAsString());
 
   v1::ScoreRequest score;
   v1::ScoreQuery* query = score.add_queries();

@@ -12,7 +12,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "gtest/gtest.h"
-#include "tests/services/concept_scoring_test_support.h"
+#include "tests/services/concept_scoring/concept_scoring_test_support.h"
 #include "tests/services/in_process_services.h"
 
 namespace taaco {
@@ -134,7 +134,9 @@ TEST(ConcurrencyStressTest, PredictTrainAndDeletionsOnTheSameUsers) {
                       .GetModelInfo(&context, request, &info)
                       .ok());
       training = info.training_in_progress();
-      if (!training) EXPECT_EQ(info.model_version(), 0) << user;
+      if (!training) {
+        EXPECT_EQ(info.model_version(), 0) << user;
+      }
       if (training) absl::SleepFor(absl::Milliseconds(50));
     }
   }

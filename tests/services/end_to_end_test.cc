@@ -5,6 +5,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <filesystem>
 #include <set>
 #include <thread>
@@ -16,10 +17,10 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
-#include "common/core/datapoint_expansion.h"
-#include "common/core/dataset_loader.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/taaco_model.h"
+#include "common/core/domain/datapoint_expansion.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/core/model/prediction.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "common/testing/fake_llm_server.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/data_dir.h"
@@ -568,6 +569,59 @@ TEST_F(EndToEndTest, PredictWithoutModelOrWithUnknownStateIsRefusedClearly) {
       clients.personalization->Predict(&predict_context, request, &response)
           .error_code(),
       grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+// The conservative rule on the wire: a floor just above the model's
+// confidence in its DO_NOW or DO_LATER answer turns it into REMIND (and
+// says so), one just below leaves it; the probabilities are the model's
+// either way; a floor outside [0, 1] is refused by name.
+TEST_F(EndToEndTest, TheConfidenceFloorTurnsUnsureActionsIntoReminders) {
+  std::unique_ptr<TaacoStack> stack = StartStack(false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  GiveSmallVocabulary(*clients.feedback, "floored");
+  ASSERT_TRUE(WaitForModel(*clients.personalization, "floored", 1).ok());
+  auto predict = [&](double floor, v1::PredictResponse* response) {
+    v1::PredictRequest request;
+    request.set_user_id("floored");
+    *request.mutable_task() =
+        SmallTask("floored", 1, v1::ADAPTATION_DO_NOW).task();
+    request.set_confidence_floor(floor);
+    grpc::ClientContext context;
+    return clients.personalization->Predict(&context, request, response);
+  };
+  v1::PredictResponse plain;
+  ASSERT_TRUE(predict(0, &plain).ok());
+  EXPECT_FALSE(plain.conservative());
+  double confidence = 0;
+  for (const v1::AdaptationProbability& p : plain.probabilities()) {
+    if (p.adaptation() == plain.adaptation()) confidence = p.probability();
+  }
+  ASSERT_TRUE(plain.adaptation() == v1::ADAPTATION_DO_NOW ||
+              plain.adaptation() == v1::ADAPTATION_DO_LATER)
+      << "the small user's model should act on its own task";
+  ASSERT_LT(confidence, 1.0);
+
+  v1::PredictResponse unsure;
+  ASSERT_TRUE(predict(std::nextafter(confidence, 2.0), &unsure).ok());
+  EXPECT_EQ(unsure.adaptation(), v1::ADAPTATION_REMIND);
+  EXPECT_TRUE(unsure.conservative());
+  ASSERT_EQ(unsure.probabilities_size(), plain.probabilities_size());
+  for (int c = 0; c < plain.probabilities_size(); ++c) {
+    EXPECT_EQ(unsure.probabilities(c).probability(),
+              plain.probabilities(c).probability());
+  }
+  v1::PredictResponse confident;
+  ASSERT_TRUE(predict(confidence, &confident).ok());
+  EXPECT_EQ(confident.adaptation(), plain.adaptation());
+  EXPECT_FALSE(confident.conservative());
+
+  for (double bad : {-0.1, 1.5, std::nan("")}) {
+    v1::PredictResponse response;
+    const grpc::Status status = predict(bad, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << bad;
+    EXPECT_THAT(status.error_message(), HasSubstr("confidence_floor"));
+  }
 }
 
 // Runs taaco-grpc-call (schema from reflection only) and returns its stdout.

@@ -20,8 +20,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/limits.h"
-#include "common/core/taaco_model.h"
+#include "common/core/model/model_snapshot.h"
 #include "common/testing/fake_llm_server.h"
+#include "common/testing/scratch_directory.h"
 #include "common/testing/service_process.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/data_dir.h"
@@ -51,18 +52,7 @@ using Service = TaacoStack::Service;
 constexpr double kMiB = 1 << 20;
 
 // A folder for a stack's SQLite files that the test can open itself.
-class TempRoot {
- public:
-  TempRoot() {
-    char pattern[] = "/tmp/taaco-hostile-XXXXXX";
-    path_ = mkdtemp(pattern);
-  }
-  ~TempRoot() { std::filesystem::remove_all(path_); }
-  const std::string& path() const { return path_; }
-
- private:
-  std::string path_;
-};
+using TempRoot = testing::ScratchDirectory;
 
 // Runs one SQL statement on a service's file (while it is stopped).
 void ExecuteSql(const std::string& db, const std::string& sql) {
@@ -547,14 +537,13 @@ TEST(HostileInputTest, AModelThatComputesNaNAnswersInternal) {
     ASSERT_TRUE(store.ok()) << store.status();
     absl::StatusOr<std::optional<ModelRecord>> record = (*store)->Latest("nan");
     ASSERT_TRUE(record.ok() && record->has_value());
-    absl::StatusOr<std::unique_ptr<TaacoModel>> model =
-        TaacoModel::Deserialize((*record)->blob, nullptr);
+    absl::StatusOr<ModelSnapshot> model = DecodeModelSnapshot((*record)->blob);
     ASSERT_TRUE(model.ok()) << model.status();
-    for (nn::Param<float>* param : (*model)->network().Params()) {
+    for (nn::Param<float>* param : model->network.Params()) {
       param->value.setConstant(std::nanf(""));
     }
     ModelRecord damaged = **record;
-    damaged.blob = *(*model)->Serialize();
+    damaged.blob = EncodeModelSnapshot(*model);
     ASSERT_TRUE((*store)->Put("nan", damaged).ok());
   }
   ASSERT_TRUE(stack->Restart(Service::kPersonalization).ok());

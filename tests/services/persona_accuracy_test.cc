@@ -8,10 +8,11 @@
 #include <vector>
 
 #include "common/api/proto_conversion.h"
-#include "common/core/datapoint_expansion.h"
-#include "common/core/dataset_loader.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/taaco_model.h"
+#include "common/core/domain/datapoint_expansion.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/core/model/model_trainer.h"
+#include "common/core/model/served_model.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "common/util/data_dir.h"
 #include "common/util/file_contents.h"
 #include "gtest/gtest.h"
@@ -62,10 +63,14 @@ TEST(PersonaAccuracyTest, ImportedPersonaPredictsHeldOutTasksLikeTheCoreModel) {
   const std::vector<Datapoint> test_points =
       *ExpandForTesting(test, vocabulary, DefaultStateConflicts(), 3);
   const HashedNgramEmbedder embedder;
-  std::unique_ptr<TaacoModel> local =
-      *TaacoModel::Create(ModelConfig::Default(), vocabulary, embedder);
-  const ConceptScoreTable scores = *TaacoDataset(ResolveDataDir("")).LoadScoreTable();
-  ASSERT_TRUE(local->Train(*ExpandForTraining(train, vocabulary), scores).ok());
+  std::unique_ptr<ModelTrainer> trainer =
+      *ModelTrainer::Create(ModelConfig::Default(), vocabulary, embedder);
+  const ConceptScoreTable scores =
+      *TaacoDataset(ResolveDataDir("")).LoadScoreTable();
+  ASSERT_TRUE(
+      trainer->Train(*ExpandForTraining(train, vocabulary), scores).ok());
+  std::unique_ptr<const ServedModel> local =
+      *ServedModel::FromSnapshot(trainer->snapshot(), &embedder);
 
   v1::PredictBatchRequest batch;
   batch.set_user_id("person-a");

@@ -2,7 +2,7 @@
 // server: prompts carry the training history and the test situation (never
 // the answer), and answers are parsed and scored.
 #include "absl/strings/match.h"
-#include "common/core/dataset_loader.h"
+#include "common/core/domain/dataset_loader.h"
 #include "common/testing/fake_llm_server.h"
 #include "common/util/data_dir.h"
 #include "gtest/gtest.h"

@@ -3,6 +3,7 @@ add_library(taaco_eval STATIC
   evaluation_report.cc
   evaluation_runner.cc
   llm_fewshot_baseline.cc
+  population_prior.cc
   rule_based_baseline.cc
   score_calibration.cc)
 target_include_directories(taaco_eval PUBLIC ${PROJECT_SOURCE_DIR})

@@ -4,7 +4,7 @@
 #include <array>
 #include <vector>
 
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 
 namespace taaco::eval {
 

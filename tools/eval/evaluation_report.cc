@@ -1,5 +1,6 @@
 #include "tools/eval/evaluation_report.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -9,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
+#include "common/core/model/prediction.h"
 
 namespace taaco::eval {
 namespace {
@@ -120,17 +122,8 @@ json ConservativeTradeoff(const std::vector<const RunRecord*>& runs) {
     double correct = 0, prohibited = 0, total = 0;
     for (const RunRecord* run : runs) {
       for (size_t i = 0; i < run->outcomes.size(); ++i) {
-        const auto& p = run->probabilities[i];
-        int best = 0;
-        for (int c = 1; c < 4; ++c) {
-          if (p[c] > p[best]) best = c;
-        }
-        Adaptation predicted = static_cast<Adaptation>(best);
-        if ((predicted == Adaptation::kDoNow ||
-             predicted == Adaptation::kDoLater) &&
-            p[best] < threshold) {
-          predicted = Adaptation::kRemind;
-        }
+        const Adaptation predicted =
+            ConservativeAdaptation(run->probabilities[i], threshold);
         const Adaptation truth = run->outcomes[i].truth;
         correct += predicted == truth;
         prohibited += ClassifyError(truth, predicted) ==
@@ -203,6 +196,21 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
       }
       report["summary"][condition][std::to_string(n)] =
           AverageOverPersonas(per_persona);
+      std::vector<double> retrains;
+      for (const RunRecord* run : all) {
+        retrains.insert(retrains.end(), run->retrain_seconds.begin(),
+                        run->retrain_seconds.end());
+      }
+      if (!retrains.empty()) {
+        std::sort(retrains.begin(), retrains.end());
+        double sum = 0;
+        for (double seconds : retrains) sum += seconds;
+        json& summary = report["summary"][condition][std::to_string(n)];
+        summary["retrains"] = retrains.size();
+        summary["mean_retrain_seconds"] = sum / retrains.size();
+        summary["p90_retrain_seconds"] =
+            retrains[static_cast<size_t>(0.9 * (retrains.size() - 1))];
+      }
       if (!all.empty() && !all[0]->probabilities.empty()) {
         report["conservative_tradeoff"][condition][std::to_string(n)] =
             ConservativeTradeoff(all);
@@ -252,6 +260,17 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
                       ? std::to_string(at["datapoints"].get<int>())
                       : "-");
     out += absl::StrCat("| ", absl::StrJoin(row, " | "), " |\n");
+  }
+  for (const std::string& condition : options.conditions) {
+    if (!report.contains("summary") || !report["summary"].contains(condition))
+      continue;
+    for (const auto& [n, at] : report["summary"][condition].items()) {
+      if (!at.contains("mean_retrain_seconds")) continue;
+      out += absl::StrFormat(
+          "\n%s, N=%s: %d warm retrains, mean %.3f s, p90 %.3f s", condition, n,
+          at["retrains"].get<int>(), at["mean_retrain_seconds"].get<double>(),
+          at["p90_retrain_seconds"].get<double>());
+    }
   }
   if (report.contains("conservative_tradeoff")) {
     out += absl::StrCat(

@@ -9,13 +9,16 @@
 #include <thread>
 
 #include "absl/strings/str_cat.h"
-#include "common/core/datapoint_expansion.h"
-#include "common/core/dataset_loader.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/taaco_model.h"
+#include "common/core/domain/datapoint_expansion.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/core/model/model_trainer.h"
+#include "common/core/model/served_model.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
+#include "common/util/status_macros.h"
 #include "common/util/text_normalization.h"
 #include "tools/eval/llm_fewshot_baseline.h"
+#include "tools/eval/population_prior.h"
 #include "tools/eval/rule_based_baseline.h"
 #include "tools/eval/score_calibration.h"
 
@@ -80,9 +83,35 @@ struct Job {
   std::string condition;
 };
 
+// taaco_incremental: the tasks arrive one at a time, each followed by a
+// warm retrain over all of them so far; the retrains' seconds go to
+// `record`.
+absl::Status TrainIncrementally(ModelTrainer& trainer,
+                                const std::vector<TaskFeedback>& training,
+                                const Vocabulary& vocabulary,
+                                const ConceptScoreTable& scores, int epochs,
+                                RunRecord& record) {
+  std::vector<TaskFeedback> arrived;
+  for (const TaskFeedback& task : training) {
+    arrived.push_back(task);
+    ASSIGN_OR_RETURN(const std::vector<Datapoint> points,
+                     ExpandForTraining(arrived, vocabulary));
+    const auto start = std::chrono::steady_clock::now();
+    RETURN_IF_ERROR(trainer
+                        .Train(points, scores, DefaultStateConflicts(),
+                               {.from_current_weights = true, .epochs = epochs})
+                        .status());
+    record.retrain_seconds.push_back(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count());
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
                                  const ConceptScoreTable& gpt4_scores,
-                                 const HashedNgramEmbedder& embedder) {
+                                 const HashedNgramEmbedder& embedder,
+                                 PopulationPriors& priors) {
   const PersonaData& persona = *job.persona;
   RunRecord record;
   record.persona = persona.name;
@@ -181,25 +210,47 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
       scores = &calibrated;
     }
     ensemble = std::max(1, options.plus.ensemble);
-  } else if (job.condition != "taaco") {
+  } else if (job.condition != "taaco" && job.condition != "taaco_prior" &&
+             job.condition != "taaco_incremental") {
     return absl::InvalidArgumentError(
         absl::StrCat("unknown condition ", job.condition));
   }
 
-  std::vector<std::unique_ptr<TaacoModel>> models;
+  std::vector<std::unique_ptr<const ServedModel>> models;
   const auto start = std::chrono::steady_clock::now();
   double train_accuracy = 0;
   for (int e = 0; e < ensemble; ++e) {
     ModelConfig member = config;
     member.seed = config.seed + 7919 * e;
-    absl::StatusOr<std::unique_ptr<TaacoModel>> model =
-        TaacoModel::Create(member, persona.vocabulary, embedder);
-    if (!model.ok()) return model.status();
-    absl::StatusOr<TrainingReport> report =
-        (*model)->Train(*train_points, *scores);
-    if (!report.ok()) return report.status();
-    train_accuracy += report->train_accuracy / ensemble;
-    models.push_back(*std::move(model));
+    std::unique_ptr<ModelTrainer> trainer;
+    if (job.condition == "taaco_prior") {
+      ASSIGN_OR_RETURN(const ModelSnapshot* prior,
+                       priors.Get(persona.name, job.seed));
+      ASSIGN_OR_RETURN(
+          trainer, ModelTrainer::FromPrior(*prior, member, persona.vocabulary,
+                                           embedder));
+    } else {
+      ASSIGN_OR_RETURN(
+          trainer, ModelTrainer::Create(member, persona.vocabulary, embedder));
+    }
+    if (job.condition == "taaco_incremental") {
+      RETURN_IF_ERROR(TrainIncrementally(*trainer, training, persona.vocabulary,
+                                         *scores, options.incremental_epochs,
+                                         record));
+    } else if (!train_points->empty()) {
+      // N = 0 answers with the model as it starts: the prior's weights, or
+      // an untrained network.
+      ASSIGN_OR_RETURN(
+          const TrainingReport report,
+          trainer->Train(
+              *train_points, *scores, DefaultStateConflicts(),
+              {.from_current_weights = job.condition == "taaco_prior"}));
+      train_accuracy += report.train_accuracy / ensemble;
+    }
+    absl::StatusOr<std::unique_ptr<const ServedModel>> served =
+        ServedModel::FromSnapshot(trainer->snapshot(), &embedder);
+    if (!served.ok()) return served.status();
+    models.push_back(*std::move(served));
   }
   record.train_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
@@ -249,8 +300,15 @@ absl::StatusOr<EvalResult> RunEvaluation(
   TaacoDataset dataset(options.data_dir);
   absl::StatusOr<ConceptScoreTable> gpt4_scores = dataset.LoadScoreTable();
   if (!gpt4_scores.ok()) return gpt4_scores.status();
+  // The evaluated personas, then prior contributors not among them.
+  std::vector<std::string> names = options.personas;
+  for (const std::string& name : options.prior_personas) {
+    if (std::find(names.begin(), names.end(), name) == names.end()) {
+      names.push_back(name);
+    }
+  }
   std::vector<std::unique_ptr<PersonaData>> personas;
-  for (const std::string& name : options.personas) {
+  for (const std::string& name : names) {
     auto persona = std::make_unique<PersonaData>();
     persona->name = name;
     absl::StatusOr<Vocabulary> vocabulary = dataset.LoadPersonaVocabulary(name);
@@ -272,6 +330,10 @@ absl::StatusOr<EvalResult> RunEvaluation(
       continue;
     }
     for (const auto& persona : personas) {
+      if (std::find(options.personas.begin(), options.personas.end(),
+                    persona->name) == options.personas.end()) {
+        continue;
+      }
       for (int fold = 0; fold < options.folds; ++fold) {
         for (int train_size : options.train_sizes) {
           // The rule-based baseline has no training seed; the LLM is asked
@@ -293,6 +355,17 @@ absl::StatusOr<EvalResult> RunEvaluation(
   });
 
   const HashedNgramEmbedder embedder;
+  std::vector<PriorContributor> contributors;
+  for (const auto& persona : personas) {
+    if (options.prior_personas.empty() ||
+        std::find(options.prior_personas.begin(), options.prior_personas.end(),
+                  persona->name) != options.prior_personas.end()) {
+      contributors.push_back(
+          {persona->name, &persona->vocabulary, &persona->feedback});
+    }
+  }
+  PopulationPriors priors(std::move(contributors), options.model_config,
+                          *gpt4_scores, embedder);
   std::vector<absl::StatusOr<RunRecord>> records(jobs.size(),
                                                  absl::UnknownError("not run"));
   std::atomic<size_t> next{0};
@@ -300,7 +373,7 @@ absl::StatusOr<EvalResult> RunEvaluation(
   std::mutex progress_mutex;
   auto worker = [&] {
     for (size_t i = next++; i < jobs.size(); i = next++) {
-      records[i] = RunJob(jobs[i], options, *gpt4_scores, embedder);
+      records[i] = RunJob(jobs[i], options, *gpt4_scores, embedder, priors);
       const int finished = ++done;
       if (progress) {
         std::lock_guard<std::mutex> lock(progress_mutex);

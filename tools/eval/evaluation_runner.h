@@ -7,16 +7,22 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "common/core/model_config.h"
+#include "common/core/model/model_config.h"
 #include "tools/eval/evaluation_metrics.h"
 
 namespace taaco::eval {
 
 // The rows of the evaluation table.
 inline const std::vector<std::string>& AllConditions() {
-  static const std::vector<std::string> kAll = {
-      "taaco",      "oracle",      "no_concepts", "no_concept_training",
-      "rule_based", "llm_fewshot", "taaco_plus"};
+  static const std::vector<std::string> kAll = {"taaco",
+                                                "oracle",
+                                                "no_concepts",
+                                                "no_concept_training",
+                                                "rule_based",
+                                                "llm_fewshot",
+                                                "taaco_plus",
+                                                "taaco_prior",
+                                                "taaco_incremental"};
   return kAll;
 }
 
@@ -43,6 +49,12 @@ struct EvalOptions {
                                          "no_concept_training", "rule_based"};
   ModelConfig model_config = ModelConfig::Default();
   PlusOptions plus;
+  // taaco_prior: the personas whose feedback trains the population prior
+  // (the evaluated persona's own is always left out); empty: every loaded
+  // persona.
+  std::vector<std::string> prior_personas;
+  // taaco_incremental: epochs of each warm retrain after a new task.
+  int incremental_epochs = 15;
   int threads = 2;
   // Analysis only: test on the feedback's partial states (unknowns stay
   // unknown) instead of complete robot states, to measure what the
@@ -66,6 +78,8 @@ struct RunRecord {
   int train_datapoints = 0;
   double train_seconds = 0;
   double train_accuracy = -1;
+  // taaco_incremental: each warm retrain's seconds, in arrival order.
+  std::vector<double> retrain_seconds;
   Metrics metrics;
   std::vector<Outcome> outcomes;
   // Per test datapoint (model conditions): class probabilities, for the

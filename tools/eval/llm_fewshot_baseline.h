@@ -6,8 +6,8 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "common/core/taaco_model.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
+#include "common/core/model/prediction.h"
 #include "common/llm/openai_client.h"
 
 namespace taaco::eval {

@@ -1,5 +1,6 @@
 // taaco-eval: the paper's evaluation protocol on the public dataset, with
 // baselines, ablations and our improvements.
+#include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstdlib>
@@ -38,6 +39,12 @@ ABSL_FLAG(bool, quick, false,
 ABSL_FLAG(std::string, json_out, "", "Write every number here as JSON");
 ABSL_FLAG(std::string, plots_dir, "", "Write PNG plots here (gnuplot)");
 ABSL_FLAG(int, threads, 2, "Worker threads");
+ABSL_FLAG(std::string, prior_personas, "",
+          "taaco_prior: comma-separated personas whose feedback trains the "
+          "population prior (the evaluated persona's own never does); empty: "
+          "every loaded persona");
+ABSL_FLAG(int, incremental_epochs, 15,
+          "taaco_incremental: epochs of each warm retrain after a new task");
 ABSL_FLAG(bool, partial_test_states, false,
           "Analysis: test on the feedback's partial states instead of complete "
           "robot states (measures what irrelevant facts cost)");
@@ -95,6 +102,8 @@ int main(int argc, char** argv) {
   options.seeds = absl::GetFlag(FLAGS_seeds);
   options.conditions = ParseList(absl::GetFlag(FLAGS_conditions));
   options.threads = absl::GetFlag(FLAGS_threads);
+  options.prior_personas = ParseList(absl::GetFlag(FLAGS_prior_personas));
+  options.incremental_epochs = absl::GetFlag(FLAGS_incremental_epochs);
   options.partial_test_states = absl::GetFlag(FLAGS_partial_test_states);
   options.llm_base_url = absl::GetFlag(FLAGS_llm_base_url);
   options.llm_model = absl::GetFlag(FLAGS_llm_model);
@@ -144,9 +153,13 @@ int main(int argc, char** argv) {
       absl::GetFlag(FLAGS_plus_calibration_similarity);
   options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
   if (options.folds < 1 || options.folds > 5 || options.seeds < 1 ||
-      options.train_sizes.empty()) {
-    std::fprintf(
-        stderr, "--folds must be 1-5, --seeds >= 1, --train_sizes non-empty\n");
+      options.train_sizes.empty() ||
+      *std::min_element(options.train_sizes.begin(),
+                        options.train_sizes.end()) < 0 ||
+      options.incremental_epochs < 1) {
+    std::fprintf(stderr,
+                 "--folds must be 1-5, --seeds >= 1, --train_sizes non-empty "
+                 "and >= 0, --incremental_epochs >= 1\n");
     return 2;
   }
   std::fprintf(stderr, "taaco-eval: data %s, config %s\n",

@@ -5,7 +5,7 @@
 #include <random>
 #include <vector>
 
-#include "common/core/task_types.h"
+#include "common/core/domain/task_types.h"
 
 namespace taaco::eval {
 

@@ -7,7 +7,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
-#include "common/core/embedding_similarity.h"
+#include "common/core/text/embedding_similarity.h"
 #include "common/util/text_normalization.h"
 
 namespace taaco {

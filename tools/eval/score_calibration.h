@@ -3,9 +3,9 @@
 
 #include <vector>
 
-#include "common/core/concept_score_table.h"
-#include "common/core/hashed_ngram_embedder.h"
-#include "common/core/task_types.h"
+#include "common/core/domain/concept_score_table.h"
+#include "common/core/domain/task_types.h"
+#include "common/core/text/hashed_ngram_embedder.h"
 
 namespace taaco {
 

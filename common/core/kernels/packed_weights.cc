@@ -20,14 +20,16 @@ PackedWeights::PackedWeights(const float* weight, int out, int in, Use use,
   // Transposed, so that a product reads each input's weights as one row.
   std::vector<float> row(stride_, 0.f);
   if (format_ == WeightFormat::kHalf) {
-    halves_ = HugePageArray<uint16_t>(static_cast<size_t>(in) * stride_);
+    halves_ = AlignedArray<uint16_t>(static_cast<size_t>(in) * stride_);
   } else {
-    floats_ = HugePageArray<float>(static_cast<size_t>(in) * stride_);
+    floats_ = AlignedArray<float>(static_cast<size_t>(in) * stride_);
   }
   for (int p = 0; p < in; ++p) {
-    for (int j = 0; j < out; ++j) row[j] = weight[static_cast<size_t>(j) * in + p];
+    for (int j = 0; j < out; ++j)
+      row[j] = weight[static_cast<size_t>(j) * in + p];
     if (format_ == WeightFormat::kHalf) {
-      kernels.float_to_half(row.data(), halves_.data() + static_cast<size_t>(p) * stride_,
+      kernels.float_to_half(row.data(),
+                            halves_.data() + static_cast<size_t>(p) * stride_,
                             stride_);
     } else {
       std::copy(row.begin(), row.end(),

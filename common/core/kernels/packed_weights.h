@@ -3,9 +3,9 @@
 
 #include <cstdint>
 
+#include "common/core/kernels/aligned_array.h"
 #include "common/core/kernels/kernels.h"
 #include "common/core/kernels/tile_weights.h"
-#include "common/util/huge_page_arena.h"
 
 namespace taaco::kernels {
 
@@ -15,7 +15,7 @@ namespace taaco::kernels {
 // columns) as floats or half floats, or half floats in AMX tile order.
 // A served model's weights are read from memory once per prediction (there
 // are too many models to stay in cache), so half floats halve the bytes
-// that the products wait for. The storage comes from the HugePageArena.
+// that the products wait for.
 class PackedWeights {
  public:
   // What the weight multiplies: one row at a time, or all of a sample's
@@ -42,10 +42,10 @@ class PackedWeights {
   WeightFormat format_ = WeightFormat::kFloat;
   int in_ = 0;
   int out_ = 0;
-  int stride_ = 0;  // of the transposed rows, kFloat and kHalf
-  HugePageArray<float> floats_;     // kFloat
-  HugePageArray<uint16_t> halves_;  // kHalf
-  TileWeights tiles_;               // kTiles
+  int stride_ = 0;                 // of the transposed rows, kFloat and kHalf
+  AlignedArray<float> floats_;     // kFloat
+  AlignedArray<uint16_t> halves_;  // kHalf
+  TileWeights tiles_;              // kTiles
 };
 
 }  // namespace taaco::kernels

@@ -4,7 +4,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "common/util/huge_page_arena.h"
+#include "common/core/kernels/aligned_array.h"
 
 namespace taaco::kernels {
 
@@ -56,7 +56,7 @@ class TileWeights {
 
   int in_ = 0;
   int out_ = 0;
-  HugePageArray<uint16_t> data_;
+  AlignedArray<uint16_t> data_;
 };
 
 // The tile product's arithmetic (the same splits, three products per pair)

@@ -1,0 +1,65 @@
+#ifndef TAACO_COMMON_CORE_MODEL_MODEL_CONFIG_H_
+#define TAACO_COMMON_CORE_MODEL_MODEL_CONFIG_H_
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/statusor.h"
+
+namespace taaco {
+
+// Everything that shapes and trains a user's model. The initializers are
+// our tuned default configuration.
+struct ModelConfig {
+  // Network.
+  int part_width = 32;  // each third of a token; model width 3x
+  // Three layers and four heads rather than the paper's two and two: the
+  // final layer's attention is tied to explanations, and one free layer
+  // before it was too little to tell which state facts matter to a task
+  // (taaco-eval, complete states: 0.66 -> 0.71; README).
+  int heads = 4;
+  int layers = 3;
+  int ff_width = 128;
+  double dropout = 0.3;
+  // false: the "no concepts" ablation, one token per component item built
+  // from the item text's language embedding.
+  bool use_concepts = true;
+
+  // Training.
+  int max_epochs = 100;
+  double learning_rate = 1e-3;
+  int batch_size = 16;
+  double explanation_weight = 20.0;
+  // Probability, per datapoint and epoch, that its unknown state variables
+  // are drawn at random (respecting conflicts) instead of left unknown.
+  // Feedback names only the facts that matter; a robot's state is complete,
+  // so the model must learn to ignore facts that feedback left unknown.
+  double state_augmentation = 0.5;
+  // State tokens carry 1 for a true fact and 0 otherwise: a level applies
+  // when one of its conditions is true, so "false" and "unknown" mean the
+  // same to the label, and a robot's complete state then differs from
+  // feedback's partial one only by its irrelevant true facts.
+  bool state_true_only = true;
+  // Stop when the epoch's mean training loss has not improved by 1% for
+  // this many epochs; 0 trains all max_epochs.
+  int early_stop_patience = 0;
+  // Anneal the learning rate to zero along a half cosine over max_epochs.
+  bool cosine_decay = false;
+  uint64_t seed = 1;
+
+  // Our tuned default (fast enough to retrain online).
+  static ModelConfig Default();
+  // The paper's configuration: two layers, two heads, feed-forward 2048,
+  // 1700 epochs at lr 1e-4, signed state values, no state augmentation.
+  static ModelConfig Paper();
+
+  // "key=value" pairs separated by spaces; Parse reads them back.
+  std::string ToString() const;
+  static absl::StatusOr<ModelConfig> Parse(const std::string& text);
+  // This configuration with the "key=value" pairs of `text` applied.
+  absl::StatusOr<ModelConfig> WithOverrides(const std::string& text) const;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_COMMON_CORE_MODEL_MODEL_CONFIG_H_

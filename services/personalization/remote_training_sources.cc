@@ -1,0 +1,80 @@
+#include "services/personalization/remote_training_sources.h"
+
+#include <chrono>
+
+#include "absl/strings/str_cat.h"
+#include "common/api/grpc_status.h"
+#include "common/api/proto_conversion.h"
+#include "common/util/status_macros.h"
+#include "services/personalization/remote_embedder.h"
+
+namespace taaco {
+namespace {
+
+std::chrono::system_clock::time_point DeadlineIn(absl::Duration duration) {
+  return std::chrono::system_clock::now() +
+         absl::ToChronoMilliseconds(duration);
+}
+
+absl::Status FromGrpc(const grpc::Status& status, absl::string_view what) {
+  if (status.ok()) return absl::OkStatus();
+  // Any transport-level failure of a dependency is "try again later".
+  const bool down = status.error_code() == grpc::StatusCode::UNAVAILABLE ||
+                    status.error_code() == grpc::StatusCode::DEADLINE_EXCEEDED;
+  const absl::Status converted = FromGrpcStatus(status);
+  return absl::Status(down ? absl::StatusCode::kUnavailable : converted.code(),
+                      absl::StrCat(what, ": ", converted.message()));
+}
+
+}  // namespace
+
+absl::StatusOr<UserFeedback> RemoteFeedbackSource::Read(
+    const std::string& user_id) {
+  UserFeedback out;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineIn(absl::Seconds(10)));
+    v1::GetVocabularyRequest request;
+    request.set_user_id(user_id);
+    v1::Vocabulary vocabulary;
+    RETURN_IF_ERROR(
+        FromGrpc(stub_->GetVocabulary(&context, request, &vocabulary),
+                 "feedback-ingest GetVocabulary"));
+    out.vocabulary = VocabularyFromProto(vocabulary);
+  }
+  std::string page_token;
+  do {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineIn(absl::Seconds(30)));
+    v1::ListFeedbackRequest request;
+    request.set_user_id(user_id);
+    request.set_page_size(1000);
+    request.set_page_token(page_token);
+    v1::ListFeedbackResponse page;
+    RETURN_IF_ERROR(FromGrpc(stub_->ListFeedback(&context, request, &page),
+                             "feedback-ingest ListFeedback"));
+    for (const v1::Feedback& record : page.feedback()) {
+      ASSIGN_OR_RETURN(
+          TaskFeedback task,
+          TaskFeedbackFromProto(record.task(), record.preferences()));
+      out.tasks.push_back(std::move(task));
+    }
+    page_token = page.next_page_token();
+  } while (!page_token.empty());
+  return out;
+}
+
+absl::StatusOr<ConceptScoreTable> RemoteScoreSource::Scores(
+    const std::vector<ConceptPair>& pairs) {
+  ASSIGN_OR_RETURN(const ScoreFetcher::Scores scores,
+                   fetcher_.Fetch(pairs, /*cache_only=*/false));
+  return scores.Table(pairs);
+}
+
+absl::StatusOr<std::unique_ptr<TextEmbedder>> RemoteScoreSource::Embedder() {
+  ASSIGN_OR_RETURN(std::unique_ptr<RemoteEmbedder> embedder,
+                   RemoteEmbedder::Connect(stub_, absl::Seconds(30)));
+  return std::unique_ptr<TextEmbedder>(std::move(embedder));
+}
+
+}  // namespace taaco
