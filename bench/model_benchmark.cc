@@ -168,6 +168,51 @@ BENCHMARK_CAPTURE(BM_TrainFortyTasks, paper_config, true)
     ->Unit(benchmark::kSecond)
     ->Iterations(1);
 
+// What a retrain costs after one new piece of feedback when it continues
+// from the current model: personaA's first 40 tasks arrive one at a time,
+// each followed by a warm retrain over all of them so far (15 epochs, the
+// evaluation's taaco_incremental default). Reports the median and p90
+// and slowest retrain and, for scale, one training of all 40 from scratch
+// in the run.
+void BM_WarmRetrainReplay(benchmark::State& state) {
+  const PersonaFixture& persona = PersonaA();
+  const HashedNgramEmbedder embedder;
+  constexpr int kEpochs = 15;
+  std::vector<double> retrains;
+  for (auto _ : state) {
+    auto trainer = *ModelTrainer::Create(ModelConfig::Default(),
+                                         persona.vocabulary, embedder);
+    std::vector<TaskFeedback> arrived;
+    for (int t = 0; t < 40; ++t) {
+      arrived.push_back(persona.feedback[t]);
+      const std::vector<Datapoint> points =
+          *ExpandForTraining(arrived, persona.vocabulary);
+      const auto start = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(
+          trainer->Train(points, persona.scores, DefaultStateConflicts(),
+                         {.from_current_weights = true, .epochs = kEpochs}));
+      retrains.push_back(std::chrono::duration<double>(
+                             std::chrono::steady_clock::now() - start)
+                             .count());
+    }
+  }
+  std::sort(retrains.begin(), retrains.end());
+  const auto scratch = *ModelTrainer::Create(ModelConfig::Default(),
+                                             persona.vocabulary, embedder);
+  const auto start = std::chrono::steady_clock::now();
+  benchmark::DoNotOptimize(
+      scratch->Train(persona.train_points, persona.scores));
+  const double scratch_seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count();
+  state.counters["retrains"] = retrains.size();
+  state.counters["median_retrain_s"] = retrains[retrains.size() / 2];
+  state.counters["p90_retrain_s"] = retrains[retrains.size() * 9 / 10];
+  state.counters["max_retrain_s"] = retrains.back();
+  state.counters["scratch_40_tasks_s"] = scratch_seconds;
+}
+BENCHMARK(BM_WarmRetrainReplay)->Unit(benchmark::kSecond)->Iterations(1);
+
 // A default-configuration personaA model after a few epochs: Predict costs
 // the same whatever the weights.
 std::unique_ptr<ModelTrainer> QuicklyTrained(const PersonaFixture& persona,
