@@ -154,8 +154,11 @@ void FakeLlmServer::Serve(int fd) {
       size_t content_length = 0;
       for (const std::string& line : lines) {
         if (absl::StartsWithIgnoreCase(line, "content-length:")) {
-          absl::SimpleAtoi(absl::StripAsciiWhitespace(line.substr(15)),
-                           &content_length);
+          // A malformed length reads as none: the body is then ignored.
+          if (!absl::SimpleAtoi(absl::StripAsciiWhitespace(line.substr(15)),
+                                &content_length)) {
+            content_length = 0;
+          }
         }
       }
       while (buffer.size() < header_end + 4 + content_length) {

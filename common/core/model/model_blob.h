@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/base/attributes.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "common/core/nn/nn_tensor.h"
@@ -32,8 +33,10 @@ class ModelBlobWriter {
 
 class ModelBlobReader {
  public:
-  // Validates magic, version, size and checksum.
-  static absl::StatusOr<ModelBlobReader> Open(absl::string_view blob);
+  // Validates magic, version, size and checksum. The reader reads `blob`
+  // in place: it must outlive the reader.
+  static absl::StatusOr<ModelBlobReader> Open(
+      absl::string_view blob ABSL_ATTRIBUTE_LIFETIME_BOUND);
 
   absl::StatusOr<uint64_t> GetU64();
   absl::StatusOr<std::string> GetString();

@@ -38,7 +38,8 @@ std::string WithHeader(const std::string& payload) {
 }
 
 TEST(ModelBlobTest, FieldsRoundTripExactly) {
-  auto reader = ModelBlobReader::Open(SampleBlob());
+  const std::string blob = SampleBlob();  // the reader reads it in place
+  auto reader = ModelBlobReader::Open(blob);
   ASSERT_TRUE(reader.ok()) << reader.status();
   EXPECT_EQ(*reader->GetU64(), 42u);
   EXPECT_EQ(*reader->GetString(), "config=1");
@@ -85,13 +86,15 @@ TEST(ModelBlobTest, LengthsBeyondThePayloadAreDataLossNotAllocations) {
   // claiming 2^31 x 2^31 floats: each fails before allocating.
   ModelBlobWriter huge_string;
   huge_string.PutU64(uint64_t{1} << 62);
-  auto reader = ModelBlobReader::Open(huge_string.Finish());
+  const std::string string_blob = huge_string.Finish();
+  auto reader = ModelBlobReader::Open(string_blob);
   ASSERT_TRUE(reader.ok());
   EXPECT_EQ(reader->GetString().status().code(), absl::StatusCode::kDataLoss);
 
   ModelBlobWriter huge_list;
   huge_list.PutU64(uint64_t{1} << 40);
-  reader = ModelBlobReader::Open(huge_list.Finish());
+  const std::string list_blob = huge_list.Finish();
+  reader = ModelBlobReader::Open(list_blob);
   ASSERT_TRUE(reader.ok());
   EXPECT_EQ(reader->GetStringList().status().code(),
             absl::StatusCode::kDataLoss);
@@ -100,7 +103,8 @@ TEST(ModelBlobTest, LengthsBeyondThePayloadAreDataLossNotAllocations) {
   huge_matrix.PutString("weights");
   huge_matrix.PutU64(uint64_t{1} << 31);
   huge_matrix.PutU64(uint64_t{1} << 31);
-  reader = ModelBlobReader::Open(huge_matrix.Finish());
+  const std::string matrix_blob = huge_matrix.Finish();
+  reader = ModelBlobReader::Open(matrix_blob);
   ASSERT_TRUE(reader.ok());
   nn::Matrix<float> matrix;
   EXPECT_EQ(reader->GetMatrix("weights", matrix).code(),
@@ -108,7 +112,8 @@ TEST(ModelBlobTest, LengthsBeyondThePayloadAreDataLossNotAllocations) {
 }
 
 TEST(ModelBlobTest, AMatrixUnderAnotherNameIsRefused) {
-  auto reader = ModelBlobReader::Open(SampleBlob());
+  const std::string blob = SampleBlob();
+  auto reader = ModelBlobReader::Open(blob);
   ASSERT_TRUE(reader.ok());
   ASSERT_TRUE(reader->GetU64().ok());
   ASSERT_TRUE(reader->GetString().ok());
@@ -122,7 +127,8 @@ TEST(ModelBlobTest, ATruncatedPayloadBehindAValidHeaderFailsCleanly) {
   const std::string blob = SampleBlob();
   const std::string payload = blob.substr(28);
   for (size_t length = 0; length < payload.size(); length += 5) {
-    auto reader = ModelBlobReader::Open(WithHeader(payload.substr(0, length)));
+    const std::string truncated = WithHeader(payload.substr(0, length));
+    auto reader = ModelBlobReader::Open(truncated);
     ASSERT_TRUE(reader.ok());
     bool failed = false;
     nn::Matrix<float> matrix;

@@ -6,6 +6,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/testing/scratch_directory.h"
@@ -62,7 +63,7 @@ TEST_F(ModelRegistryTest, LoadsOnceThenServesFromMemory) {
 TEST_F(ModelRegistryTest, ConcurrentFirstGetsShareOneLoad) {
   for (int round = 0; round < 5; ++round) {
     ModelRegistry registry(store_.get(), 10);
-    const std::string user = "u" + std::to_string(round);
+    const std::string user = absl::StrCat("u", round);
     Put(user);
     constexpr int kThreads = 8;
     std::vector<const ServingModel*> seen(kThreads);
