@@ -19,10 +19,10 @@ ModelFeaturizer::ModelFeaturizer(const ModelConfig& config,
   }
 }
 
-std::vector<std::string> ModelFeaturizer::ConceptTexts() const {
+std::vector<std::string> ConceptTokenTexts(const Vocabulary& vocabulary) {
   std::vector<std::string> texts;
   for (ComponentType type : kAllComponentTypes) {
-    for (const std::string& text : vocabulary_.ConceptsOf(type)) {
+    for (const std::string& text : vocabulary.ConceptsOf(type)) {
       texts.push_back(text);
     }
   }

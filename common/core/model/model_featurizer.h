@@ -34,9 +34,13 @@ struct ModelSample {
   nn::Matrix<float> own_texts;  // item embeddings (no-concepts only)
 };
 
+// The vocabulary's concept texts, every type's in turn: the rows concept
+// tokens index.
+std::vector<std::string> ConceptTokenTexts(const Vocabulary& vocabulary);
+
 // Task + concept scores + world state -> tokens, for one vocabulary and
 // configuration. Concept tokens index the vocabulary's concept texts in
-// ConceptTexts() order; in the no-concepts ablation they index the
+// ConceptTokenTexts() order; in the no-concepts ablation they index the
 // sample's own item texts.
 class ModelFeaturizer {
  public:
@@ -47,10 +51,6 @@ class ModelFeaturizer {
 
   const ModelConfig& config() const { return config_; }
   const Vocabulary& vocabulary() const { return vocabulary_; }
-
-  // The vocabulary's concept texts, every type's in turn: the rows concept
-  // tokens index.
-  std::vector<std::string> ConceptTexts() const;
 
   // The (type, item, concept) pairs whose scores a task needs, in token
   // order (empty in the no-concepts ablation).

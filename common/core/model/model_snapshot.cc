@@ -18,6 +18,16 @@ nn::NetworkShape ModelNetworkShape(const ModelConfig& config,
   return shape;
 }
 
+absl::Status CheckSameEmbedder(const ModelSnapshot& snapshot,
+                               const TextEmbedder* embedder) {
+  if (embedder == nullptr || embedder->name() == snapshot.embedder_name) {
+    return absl::OkStatus();
+  }
+  return absl::FailedPreconditionError(
+      absl::StrCat("model was trained with embedder ", snapshot.embedder_name,
+                   ", not ", embedder->name()));
+}
+
 std::string EncodeModelSnapshot(const ModelSnapshot& snapshot) {
   ModelBlobWriter writer;
   writer.PutString(snapshot.config.ToString());

@@ -8,6 +8,7 @@
 #include "common/core/model/model_config.h"
 #include "common/core/nn/nn_tensor.h"
 #include "common/core/nn/taaco_network.h"
+#include "common/core/text/text_embedder.h"
 
 namespace taaco {
 
@@ -18,7 +19,7 @@ struct ModelSnapshot {
   Vocabulary vocabulary;
   std::string embedder_name;
   // One language embedding per vocabulary concept, in
-  // ModelFeaturizer::ConceptTexts() order.
+  // ConceptTokenTexts() order.
   nn::Matrix<float> concept_texts;
   nn::TaacoNetwork<float> network;
 };
@@ -26,6 +27,11 @@ struct ModelSnapshot {
 // The network's shape for a configuration, vocabulary and embedding width.
 nn::NetworkShape ModelNetworkShape(const ModelConfig& config,
                                    const Vocabulary& vocabulary, int text_dim);
+
+// FAILED_PRECONDITION unless `embedder` is the one the snapshot's concept
+// texts were embedded with (a null embedder is never checked).
+absl::Status CheckSameEmbedder(const ModelSnapshot& snapshot,
+                               const TextEmbedder* embedder);
 
 // Versioned, checksummed bytes (see model_blob.h); decoding gives back the
 // same floats, so predictions are bit-identical.

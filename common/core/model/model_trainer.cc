@@ -34,8 +34,7 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> ModelTrainer::Create(
   snapshot.config = config;
   snapshot.vocabulary = vocabulary;
   snapshot.embedder_name = embedder.name();
-  const std::vector<std::string> texts =
-      ModelFeaturizer(config, vocabulary, &embedder).ConceptTexts();
+  const std::vector<std::string> texts = ConceptTokenTexts(vocabulary);
   ASSIGN_OR_RETURN(const std::vector<std::vector<float>> vectors,
                    embedder.Embed(texts));
   snapshot.concept_texts.setZero(static_cast<int>(texts.size()),
@@ -58,11 +57,7 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> ModelTrainer::Create(
 absl::StatusOr<std::unique_ptr<ModelTrainer>> ModelTrainer::FromBlob(
     const std::string& blob, const TextEmbedder* embedder) {
   ASSIGN_OR_RETURN(ModelSnapshot snapshot, DecodeModelSnapshot(blob));
-  if (embedder != nullptr && embedder->name() != snapshot.embedder_name) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("model was trained with embedder ", snapshot.embedder_name,
-                     ", not ", embedder->name()));
-  }
+  RETURN_IF_ERROR(CheckSameEmbedder(snapshot, embedder));
   for (nn::Param<float>* param : snapshot.network.Params()) {
     param->grad.setZero(param->value.rows(), param->value.cols());
   }
@@ -99,11 +94,7 @@ absl::StatusOr<std::vector<ModelTrainer::Example>> ModelTrainer::MakeExamples(
 absl::StatusOr<std::unique_ptr<ModelTrainer>> ModelTrainer::FromPrior(
     const ModelSnapshot& prior, const ModelConfig& config,
     const Vocabulary& vocabulary, const TextEmbedder& embedder) {
-  if (embedder.name() != prior.embedder_name) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("the prior was trained with embedder ",
-                     prior.embedder_name, ", not ", embedder.name()));
-  }
+  RETURN_IF_ERROR(CheckSameEmbedder(prior, &embedder));
   if (config.part_width != prior.config.part_width ||
       config.heads != prior.config.heads ||
       config.layers != prior.config.layers ||

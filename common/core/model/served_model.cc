@@ -1,6 +1,5 @@
 #include "common/core/model/served_model.h"
 
-#include "absl/strings/str_cat.h"
 #include "common/core/nn/row_l2_normalize.h"
 #include "common/util/status_macros.h"
 
@@ -16,11 +15,7 @@ absl::StatusOr<std::unique_ptr<const ServedModel>> ServedModel::Load(
 absl::StatusOr<std::unique_ptr<const ServedModel>> ServedModel::FromSnapshot(
     const ModelSnapshot& snapshot, const TextEmbedder* embedder,
     const kernels::Kernels& kernels) {
-  if (embedder != nullptr && embedder->name() != snapshot.embedder_name) {
-    return absl::FailedPreconditionError(
-        absl::StrCat("model was trained with embedder ", snapshot.embedder_name,
-                     ", not ", embedder->name()));
-  }
+  RETURN_IF_ERROR(CheckSameEmbedder(snapshot, embedder));
   return std::unique_ptr<const ServedModel>(
       new ServedModel(snapshot, embedder, kernels));
 }
