@@ -105,6 +105,11 @@ taaco_test(user_deletion_test SOURCES services/user_deletion_test.cc
 add_dependencies(user_deletion_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
+taaco_test(population_prior_test SOURCES services/population_prior_test.cc
+  LIBS taaco_stack_test_support LABELS threads)
+add_dependencies(population_prior_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock LABELS threads)
 add_dependencies(end_to_end_test

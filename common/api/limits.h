@@ -47,6 +47,8 @@ inline constexpr size_t kFeedbackBytes = size_t{256} << 10;
 // (kMessageBytes), so a long history never becomes unreadable.
 inline constexpr int kFeedbackPageSize = 1000;
 inline constexpr size_t kFeedbackPageBytes = size_t{4} << 20;
+// User ids per ListPriorContributors page.
+inline constexpr int kContributorPageSize = 1000;
 // Queries of one Score call, texts of one Embed call.
 inline constexpr int kScoreQueries = 1024;
 // Records of one ImportScores call.

@@ -25,6 +25,7 @@ const std::vector<MethodRule>& AccessRules() {
       {methods::kGetModelInfo, {kRobot, kCaregiver, kOperator}},
       {methods::kTrain, {kService, kOperator}},
       {methods::kDeleteModel, {kService, kOperator}},
+      {methods::kTrainPrior, {kOperator}, false},
       // Feedback: caregivers for their users; personalization (a service)
       // reads what it trains from.
       {methods::kSubmitFeedback, {kCaregiver, kOperator}},
@@ -35,6 +36,11 @@ const std::vector<MethodRule>& AccessRules() {
       {methods::kGetVocabulary, {kCaregiver, kService, kOperator}},
       {methods::kDeleteUser, {kOperator}},
       {methods::kImportPersona, {kOperator}},
+      // Consent to the population prior: caregivers for their users;
+      // personalization reads who consents (and only then their feedback).
+      {methods::kSetPriorConsent, {kCaregiver, kOperator}},
+      {methods::kGetPriorConsent, {kCaregiver, kOperator}},
+      {methods::kListPriorContributors, {kService, kOperator}, false},
       // Concept scores are shared by every household: services ask, only
       // operators write or read the counters.
       {methods::kScore, {kService, kOperator}, false},

@@ -12,6 +12,7 @@ inline constexpr char kTrain[] = "/taaco.v1.Personalization/Train";
 inline constexpr char kGetModelInfo[] =
     "/taaco.v1.Personalization/GetModelInfo";
 inline constexpr char kDeleteModel[] = "/taaco.v1.Personalization/DeleteModel";
+inline constexpr char kTrainPrior[] = "/taaco.v1.Personalization/TrainPrior";
 
 inline constexpr char kSubmitFeedback[] =
     "/taaco.v1.FeedbackIngest/SubmitFeedback";
@@ -25,6 +26,12 @@ inline constexpr char kGetVocabulary[] =
     "/taaco.v1.FeedbackIngest/GetVocabulary";
 inline constexpr char kImportPersona[] =
     "/taaco.v1.FeedbackIngest/ImportPersona";
+inline constexpr char kSetPriorConsent[] =
+    "/taaco.v1.FeedbackIngest/SetPriorConsent";
+inline constexpr char kGetPriorConsent[] =
+    "/taaco.v1.FeedbackIngest/GetPriorConsent";
+inline constexpr char kListPriorContributors[] =
+    "/taaco.v1.FeedbackIngest/ListPriorContributors";
 
 inline constexpr char kScore[] = "/taaco.v1.ConceptScoring/Score";
 inline constexpr char kEmbed[] = "/taaco.v1.ConceptScoring/Embed";

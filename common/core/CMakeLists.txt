@@ -8,6 +8,7 @@ add_library(taaco_core STATIC
   domain/dataset_loader.cc
   domain/state_variable_index.cc
   domain/task_types.cc
+  domain/vocabulary_union.cc
   model/float_network_prediction.cc
   model/model_blob.cc
   model/model_config.cc

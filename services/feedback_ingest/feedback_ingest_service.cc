@@ -266,6 +266,9 @@ grpc::Status FeedbackIngestService::ImportPersona(
     FeedbackStore::WriteJob job;
     job.user_id = request->user_id();
     job.replace_vocabulary = replacement;
+    if (request->has_contribute_to_prior()) {
+      job.prior_consent = request->contribute_to_prior();
+    }
     for (size_t i = begin; i < end; ++i) {
       v1::SubmitFeedbackRequest submission;
       submission.set_user_id(request->user_id());
@@ -292,6 +295,82 @@ grpc::Status FeedbackIngestService::ImportPersona(
         {{"user_id", request->user_id()},
          {"tasks", std::to_string(result->submissions.size())},
          {"new", std::to_string(response->imported())}});
+    return absl::OkStatus();
+  }());
+}
+
+absl::Status FeedbackIngestService::ReadPriorConsent(
+    const std::string& user_id, v1::PriorConsent* response) {
+  ASSIGN_OR_RETURN(const FeedbackStore::PriorConsent consent,
+                   store_->GetPriorConsent(user_id));
+  response->set_user_id(user_id);
+  response->set_contribute(consent.contribute);
+  if (consent.updated_unix_ms > 0) {
+    response->mutable_updated_at()->set_seconds(consent.updated_unix_ms / 1000);
+    response->mutable_updated_at()->set_nanos(
+        static_cast<int>((consent.updated_unix_ms % 1000) * 1000000));
+  }
+  return absl::OkStatus();
+}
+
+grpc::Status FeedbackIngestService::SetPriorConsent(
+    grpc::ServerContext* context, const v1::SetPriorConsentRequest* request,
+    v1::PriorConsent* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kSetPriorConsent,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    // Through the writer like feedback: committed before the answer. The
+    // prior is retrained on its own schedule, the user's model not at all.
+    FeedbackStore::WriteJob job;
+    job.user_id = request->user_id();
+    job.prior_consent = request->contribute();
+    RETURN_IF_ERROR(store_->Write(std::move(job)).status());
+    Log(LogLevel::kInfo, "prior_consent_set",
+        {{"user_id", request->user_id()},
+         {"contribute", request->contribute() ? "true" : "false"}});
+    return ReadPriorConsent(request->user_id(), response);
+  }());
+}
+
+grpc::Status FeedbackIngestService::GetPriorConsent(
+    grpc::ServerContext* context, const v1::GetPriorConsentRequest* request,
+    v1::PriorConsent* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetPriorConsent,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    return ReadPriorConsent(request->user_id(), response);
+  }());
+}
+
+grpc::Status FeedbackIngestService::ListPriorContributors(
+    grpc::ServerContext* context,
+    const v1::ListPriorContributorsRequest* request,
+    v1::ListPriorContributorsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(
+        AuthorizeCall(*context, auth::methods::kListPriorContributors, ""));
+    const int page_size = request->page_size() == 0
+                              ? limits::kContributorPageSize
+                              : request->page_size();
+    if (page_size < 1 || page_size > limits::kContributorPageSize) {
+      return absl::InvalidArgumentError(
+          absl::StrCat("page_size: must be 0-", limits::kContributorPageSize));
+    }
+    // The token is the last user id of the previous page.
+    if (!request->page_token().empty()) {
+      RETURN_IF_ERROR(ValidateId(request->page_token(), "page_token"));
+    }
+    ASSIGN_OR_RETURN(
+        std::vector<std::string> page,
+        store_->ListPriorContributors(request->page_token(), page_size + 1));
+    const bool more = static_cast<int>(page.size()) > page_size;
+    if (more) page.resize(page_size);
+    if (more) response->set_next_page_token(page.back());
+    for (std::string& user_id : page) {
+      response->add_user_ids(std::move(user_id));
+    }
     return absl::OkStatus();
   }());
 }

@@ -45,11 +45,24 @@ class FeedbackIngestService final : public v1::FeedbackIngest::Service,
   grpc::Status ImportPersona(grpc::ServerContext* context,
                              const v1::ImportPersonaRequest* request,
                              v1::ImportPersonaResponse* response) override;
+  grpc::Status SetPriorConsent(grpc::ServerContext* context,
+                               const v1::SetPriorConsentRequest* request,
+                               v1::PriorConsent* response) override;
+  grpc::Status GetPriorConsent(grpc::ServerContext* context,
+                               const v1::GetPriorConsentRequest* request,
+                               v1::PriorConsent* response) override;
+  grpc::Status ListPriorContributors(
+      grpc::ServerContext* context,
+      const v1::ListPriorContributorsRequest* request,
+      v1::ListPriorContributorsResponse* response) override;
 
  private:
   // Commits the job and, if it changed anything, queues the user's retrain.
   absl::StatusOr<FeedbackStore::WriteResult> WriteAndScheduleRetrain(
       FeedbackStore::WriteJob job);
+  // The user's consent as stored, into `response`.
+  absl::Status ReadPriorConsent(const std::string& user_id,
+                                v1::PriorConsent* response);
 
   FeedbackStore* store_;
   RetrainScheduler* scheduler_;

@@ -34,6 +34,10 @@ const std::vector<std::string>& Migrations() {
       "  user_id TEXT PRIMARY KEY, last INTEGER NOT NULL);"
       "INSERT INTO feedback_sequences (user_id, last)"
       "  SELECT user_id, MAX(sequence) FROM feedback GROUP BY user_id;",
+      // 3: consent to contribute to the population prior (absent: no).
+      "CREATE TABLE prior_consent ("
+      "  user_id TEXT PRIMARY KEY, contribute INTEGER NOT NULL,"
+      "  updated_unix_ms INTEGER NOT NULL);",
   };
   return *migrations;
 }
@@ -303,9 +307,65 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     if (!generation.ok()) return fail(generation.status());
     result.retrain_generation = *generation;
   }
+  if (job.prior_consent.has_value()) {
+    if (absl::Status s = StorePriorConsent(job.user_id, *job.prior_consent);
+        !s.ok()) {
+      return fail(s);
+    }
+  }
   result.vocabulary = current;
   queued.result = std::move(result);
   return absl::OkStatus();
+}
+
+absl::Status FeedbackStore::StorePriorConsent(const std::string& user_id,
+                                              bool contribute) {
+  absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
+      "INSERT INTO prior_consent (user_id, contribute, updated_unix_ms)"
+      " VALUES (?1, ?2, ?3) ON CONFLICT (user_id) DO UPDATE SET"
+      " contribute = excluded.contribute,"
+      " updated_unix_ms = excluded.updated_unix_ms");
+  if (!upsert.ok()) return upsert.status();
+  upsert->Bind(1, user_id)
+      .Bind(2, static_cast<int64_t>(contribute ? 1 : 0))
+      .Bind(3, NowMillis());
+  return upsert->Run();
+}
+
+absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(
+    const std::string& user_id) {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+      "SELECT contribute, updated_unix_ms FROM prior_consent"
+      " WHERE user_id = ?1");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  PriorConsent consent;
+  if (*row) {
+    consent.contribute = select->ColumnInt(0) != 0;
+    consent.updated_unix_ms = select->ColumnInt(1);
+  }
+  return consent;
+}
+
+absl::StatusOr<std::vector<std::string>> FeedbackStore::ListPriorContributors(
+    const std::string& after, int limit) {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+      "SELECT user_id FROM prior_consent WHERE contribute = 1"
+      " AND user_id > ?1 ORDER BY user_id LIMIT ?2");
+  if (!select.ok()) return select.status();
+  select->Bind(1, after).Bind(2, static_cast<int64_t>(limit));
+  std::vector<std::string> out;
+  while (true) {
+    absl::StatusOr<bool> row = select->Step();
+    if (!row.ok()) return row.status();
+    if (!*row) break;
+    out.push_back(select->ColumnText(0));
+  }
+  return out;
 }
 
 absl::StatusOr<Vocabulary> FeedbackStore::GetVocabulary(
@@ -414,10 +474,14 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
   // A person who withdrew is forgotten entirely, their numbering too.
   absl::StatusOr<SqliteStatement> remove_sequence =
       database_->Prepare("DELETE FROM feedback_sequences WHERE user_id = ?1");
+  // Their consent goes with them: a user id used again starts without it.
+  absl::StatusOr<SqliteStatement> remove_consent =
+      database_->Prepare("DELETE FROM prior_consent WHERE user_id = ?1");
   absl::Status status = count.status();
   if (status.ok()) status = remove_feedback.status();
   if (status.ok()) status = remove_user.status();
   if (status.ok()) status = remove_sequence.status();
+  if (status.ok()) status = remove_consent.status();
   if (status.ok()) {
     count->Bind(1, user_id);
     absl::StatusOr<bool> row = count->Step();
@@ -428,6 +492,7 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
   if (status.ok()) status = remove_feedback->Bind(1, user_id).Run();
   if (status.ok()) status = remove_user->Bind(1, user_id).Run();
   if (status.ok()) status = remove_sequence->Bind(1, user_id).Run();
+  if (status.ok()) status = remove_consent->Bind(1, user_id).Run();
   if (status.ok()) {
     absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
     status = generation.status();

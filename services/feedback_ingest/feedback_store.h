@@ -22,7 +22,8 @@
 
 namespace taaco {
 
-// Durable feedback, vocabularies and the retrain outbox of feedback-ingest,
+// Durable feedback, vocabularies, consent to the population prior and the
+// retrain outbox of feedback-ingest,
 // in one SQLite file. Writes are group-committed: concurrent submissions
 // are collected by one writer thread into a single transaction
 // (synchronous=FULL), and each caller returns only after that commit, so an
@@ -55,6 +56,8 @@ class FeedbackStore {
     std::vector<v1::ConceptDefinition> add_concepts;
     // Validated, canonical submissions.
     std::vector<v1::SubmitFeedbackRequest> submissions;
+    // Records the user's consent to contribute to the population prior.
+    std::optional<bool> prior_consent;
   };
   struct WriteResult {
     std::vector<SubmitResult> submissions;
@@ -87,6 +90,17 @@ class FeedbackStore {
   absl::Status FinishUserDeletion(const std::string& user_id,
                                   int64_t generation);
 
+  // A user's consent to contribute to the population prior; never set:
+  // false, updated_unix_ms 0.
+  struct PriorConsent {
+    bool contribute = false;
+    int64_t updated_unix_ms = 0;
+  };
+  absl::StatusOr<PriorConsent> GetPriorConsent(const std::string& user_id);
+  // Consenting users with ids after `after`, in id order, at most `limit`.
+  absl::StatusOr<std::vector<std::string>> ListPriorContributors(
+      const std::string& after, int limit);
+
   // The outbox: users whose model must be retrained, with a generation that
   // grows with every change, so a retrain that started before a change does
   // not clear the entry the change made.
@@ -117,6 +131,8 @@ class FeedbackStore {
                                const Vocabulary& vocabulary)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<int64_t> BumpRetrain(const std::string& user_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  absl::Status StorePriorConsent(const std::string& user_id, bool contribute)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
 
   // DATA_LOSS naming the record (its id and sequence, no content).

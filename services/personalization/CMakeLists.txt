@@ -3,6 +3,7 @@ add_library(personalization_service STATIC
   model_registry.cc
   model_store.cc
   personalization_service.cc
+  population_prior.cc
   remote_embedder.cc
   remote_training_sources.cc
   score_fetcher.cc

@@ -38,6 +38,22 @@ ABSL_FLAG(bool, predict_cache_only, false,
 ABSL_FLAG(int, cold_predict_threads, 4,
           "Threads for Predicts that must fetch scores first (they may wait "
           "on an LLM); warm Predicts never wait for them");
+ABSL_FLAG(bool, init_from_prior, true,
+          "A user's model starts from the population prior's weights (when "
+          "there is one) instead of fresh ones");
+ABSL_FLAG(absl::Duration, prior_retrain_interval, absl::Hours(1),
+          "How often the population prior is retrained if its contributors' "
+          "feedback changed; 0 only on TrainPrior");
+ABSL_FLAG(int, prior_max_feedback, 4000,
+          "Pooled feedback records per training of the population prior at "
+          "most (contributors past it are left out of that training)");
+ABSL_FLAG(int, warm_retrain_epochs, 15,
+          "Epochs of a warm retrain (after new feedback, from the user's "
+          "current model); 0 always retrains from the start");
+ABSL_FLAG(int, full_retrain_every, 20,
+          "Warm retrains of a user in a row before a full one");
+ABSL_FLAG(int, warm_training_states, 64,
+          "Users whose training state is kept in memory for a warm retrain");
 
 int main(int argc, char** argv) {
   taaco::TuneAllocatorForTraining();
@@ -97,6 +113,17 @@ int main(int argc, char** argv) {
   options.predict_cache_only = absl::GetFlag(FLAGS_predict_cache_only);
   options.cold_predict_threads =
       std::max(1, absl::GetFlag(FLAGS_cold_predict_threads));
+  options.training.init_from_prior = absl::GetFlag(FLAGS_init_from_prior);
+  options.training.warm_retrain_epochs =
+      std::max(0, absl::GetFlag(FLAGS_warm_retrain_epochs));
+  options.training.full_retrain_every =
+      std::max(0, absl::GetFlag(FLAGS_full_retrain_every));
+  options.training.warm_states = static_cast<size_t>(
+      std::max(1, absl::GetFlag(FLAGS_warm_training_states)));
+  options.prior_max_feedback =
+      std::max(1, absl::GetFlag(FLAGS_prior_max_feedback));
+  options.prior_retrain_interval = std::max(
+      absl::ZeroDuration(), absl::GetFlag(FLAGS_prior_retrain_interval));
   options.on_corrupt_model = [&host](const std::string&) {
     host.SetStorageHealthy(false);
   };

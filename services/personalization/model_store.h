@@ -38,6 +38,9 @@ struct ModelRecord {
 class ModelStore {
  public:
   static constexpr int kKeptVersions = 2;
+  // Whose versions the population prior is stored as: the empty id, which
+  // no user's id can be.
+  static constexpr char kPriorOwner[] = "";
 
   static absl::StatusOr<std::unique_ptr<ModelStore>> Open(
       const std::string& path);

@@ -23,6 +23,21 @@ absl::Status CheckUserId(const std::string& user_id) {
   return ValidateId(user_id, "user_id");
 }
 
+void FillTrainResponse(const TrainingOutcome& outcome,
+                       v1::TrainResponse* response) {
+  response->set_feedback_count(outcome.feedback_count);
+  response->set_contributors(outcome.contributors);
+  if (outcome.model_version.has_value()) {
+    response->set_model_version(*outcome.model_version);
+    response->set_train_loss(outcome.report.final_loss);
+    response->set_train_accuracy(outcome.report.train_accuracy);
+    response->set_datapoints(outcome.report.datapoints);
+    response->set_duration_ms(outcome.duration_ms);
+    response->set_warm_started(outcome.warm_started);
+    response->set_from_prior(outcome.from_prior);
+  }
+}
+
 }  // namespace
 
 PersonalizationService::PersonalizationService(
@@ -35,28 +50,77 @@ PersonalizationService::PersonalizationService(
       registry_(store, options_.max_resident_models, options_.on_corrupt_model),
       feedback_source_(feedback),
       training_score_source_(scoring, options_.training_scoring_deadline),
-      user_training_(options_.model_config, &feedback_source_,
-                     &training_score_source_, store, &registry_,
-                     &install_mutex_),
+      prior_({.config = options_.model_config,
+              .max_feedback = options_.prior_max_feedback},
+             &feedback_source_, &training_score_source_, store,
+             &install_mutex_),
+      user_training_(
+          [&] {
+            UserModelTraining::Options training = options_.training;
+            training.config = options_.model_config;
+            return training;
+          }(),
+          &feedback_source_, &training_score_source_, store, &registry_,
+          &prior_, &install_mutex_),
       training_(
           [this](const std::string& user,
                  const std::function<bool()>& still_wanted) {
             return user_training_.Train(user, still_wanted);
           },
           {.threads = options_.training_threads}),
-      cold_predicts_(options_.cold_predict_threads) {}
+      prior_training_(
+          [this](const std::string&, const std::function<bool()>&) {
+            return prior_.Train();
+          },
+          {.threads = 1}),
+      cold_predicts_(options_.cold_predict_threads) {
+  if (absl::Status loaded = prior_.LoadStored(); !loaded.ok()) {
+    // Users without a model get FAILED_PRECONDITION until the next prior.
+    Log(LogLevel::kError, "prior_not_loaded",
+        {{"error", std::string(loaded.message())}});
+  }
+  if (options_.prior_retrain_interval > absl::ZeroDuration()) {
+    prior_schedule_ = std::thread([this] { PriorScheduleLoop(); });
+  }
+}
 
-absl::StatusOr<std::shared_ptr<const ServingModel>>
+PersonalizationService::~PersonalizationService() {
+  {
+    absl::MutexLock lock(&schedule_mutex_);
+    stopping_ = true;
+  }
+  if (prior_schedule_.joinable()) prior_schedule_.join();
+}
+
+void PersonalizationService::PriorScheduleLoop() {
+  absl::MutexLock lock(&schedule_mutex_);
+  // A training at most once per interval, and only of changed feedback
+  // (PopulationPrior::Train keeps the prior when nothing changed). Not at
+  // start-up: the stored prior answers meanwhile, and feedback-ingest may
+  // not be up yet.
+  while (!schedule_mutex_.AwaitWithTimeout(
+      absl::Condition(
+          +[](bool* stopping) { return *stopping; }, &stopping_),
+      options_.prior_retrain_interval)) {
+    prior_training_.Schedule(std::string(ModelStore::kPriorOwner));
+  }
+}
+
+absl::StatusOr<PersonalizationService::ModelChoice>
 PersonalizationService::ModelFor(const std::string& user_id) {
   absl::StatusOr<std::shared_ptr<const ServingModel>> model =
       registry_.Get(user_id);
-  if (model.ok() || model.status().code() != absl::StatusCode::kNotFound)
-    return model;
+  if (model.ok()) return ModelChoice{*std::move(model), v1::MODEL_SOURCE_USER};
+  if (model.status().code() != absl::StatusCode::kNotFound) {
+    return model.status();
+  }
+  if (std::shared_ptr<const ServingModel> prior = prior_.serving()) {
+    return ModelChoice{std::move(prior), v1::MODEL_SOURCE_PRIOR};
+  }
   return absl::FailedPreconditionError(absl::StrCat(
       "user ", user_id,
-      " has no trained model yet: submit feedback to feedback-ingest; a model "
-      "is "
-      "trained from it automatically",
+      " has no trained model yet and there is no population prior: submit "
+      "feedback to feedback-ingest; a model is trained from it automatically",
       training_.InProgress(user_id) ? " (training is in progress now)" : ""));
 }
 
@@ -89,6 +153,7 @@ absl::Status PersonalizationService::ParseState(
 // thread.
 struct PersonalizationService::PendingPredict {
   std::shared_ptr<const ServingModel> serving;
+  v1::ModelSource source = v1::MODEL_SOURCE_USER;
   Task task;
   std::vector<StateValue> state;
   ScoreFetcher::TaskScores scores;
@@ -97,11 +162,12 @@ struct PersonalizationService::PendingPredict {
 };
 
 absl::Status PersonalizationService::PreparePredict(
-    std::shared_ptr<const ServingModel> serving, const v1::Task& task_proto,
+    const ModelChoice& choice, const v1::Task& task_proto,
     const v1::WorldState& state_proto, int num_explanations,
     double confidence_floor, const std::string& prefix,
     PendingPredict& predict) {
-  predict.serving = std::move(serving);
+  predict.serving = choice.serving;
+  predict.source = choice.source;
   RETURN_IF_ERROR(
       ParseState(*predict.serving, state_proto, prefix, predict.state));
   predict.task = TaskFromProto(task_proto);
@@ -153,6 +219,7 @@ absl::Status PersonalizationService::Answer(const PendingPredict& predict,
     explanation->set_sentence(item.sentence);
   }
   response->set_model_version(serving.meta.version);
+  response->set_model_source(predict.source);
   response->set_used_estimated_scores(predict.scores.scores.any_estimated);
   return absl::OkStatus();
 }
@@ -205,17 +272,15 @@ absl::Status PersonalizationService::StartPredict(
       ValidateNumExplanations(request.num_explanations(), "num_explanations"));
   RETURN_IF_ERROR(
       ValidateConfidenceFloor(request.confidence_floor(), "confidence_floor"));
-  absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
-      ModelFor(request.user_id());
-  if (!serving.ok()) return serving.status();
+  ASSIGN_OR_RETURN(const ModelChoice choice, ModelFor(request.user_id()));
   if (const int64_t tokens =
-          PredictionTokens(request.task(), (*serving)->model->vocabulary());
+          PredictionTokens(request.task(), choice.serving->model->vocabulary());
       tokens > limits::kTokensPerPredict) {
     return Invalid(absl::StrCat(
         "task: ", tokens, " tokens under this user's vocabulary, at most ",
         limits::kTokensPerPredict, " (fewer objects or locations)"));
   }
-  return PreparePredict(*std::move(serving), request.task(), request.state(),
+  return PreparePredict(choice, request.task(), request.state(),
                         request.num_explanations(), request.confidence_floor(),
                         "", predict);
 }
@@ -241,13 +306,11 @@ grpc::Status PersonalizationService::PredictBatch(
       RETURN_IF_ERROR(ValidateTask(request->items(i).task(), prefix));
       RETURN_IF_ERROR(ValidateWorldState(request->items(i).state(), prefix));
     }
-    absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
-        ModelFor(request->user_id());
-    if (!serving.ok()) return serving.status();
+    ASSIGN_OR_RETURN(const ModelChoice choice, ModelFor(request->user_id()));
     int64_t tokens = 0;
     for (int i = 0; i < request->items_size(); ++i) {
       const int64_t item_tokens = PredictionTokens(
-          request->items(i).task(), (*serving)->model->vocabulary());
+          request->items(i).task(), choice.serving->model->vocabulary());
       if (item_tokens > limits::kTokensPerPredict) {
         return Invalid(absl::StrCat(
             "items[", i, "].task: ", item_tokens,
@@ -267,7 +330,7 @@ grpc::Status PersonalizationService::PredictBatch(
     partials.reserve(items.size());
     for (int i = 0; i < request->items_size(); ++i) {
       RETURN_IF_ERROR(PreparePredict(
-          *serving, request->items(i).task(), request->items(i).state(),
+          choice, request->items(i).task(), request->items(i).state(),
           request->num_explanations(), request->confidence_floor(),
           absl::StrCat("items[", i, "]."), items[i]));
       partials.push_back(&items[i].scores);
@@ -305,16 +368,8 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* context,
     std::shared_ptr<TrainingQueue::Waiter> waiter =
         training_.Schedule(request->user_id());
     if (request->wait()) {
-      absl::StatusOr<TrainingOutcome> outcome = waiter->Wait();
-      if (!outcome.ok()) return outcome.status();
-      response->set_feedback_count(outcome->feedback_count);
-      if (outcome->model_version.has_value()) {
-        response->set_model_version(*outcome->model_version);
-        response->set_train_loss(outcome->report.final_loss);
-        response->set_train_accuracy(outcome->report.train_accuracy);
-        response->set_datapoints(outcome->report.datapoints);
-        response->set_duration_ms(outcome->duration_ms);
-      }
+      ASSIGN_OR_RETURN(const TrainingOutcome outcome, waiter->Wait());
+      FillTrainResponse(outcome, response);
       return absl::OkStatus();
     }
     absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
@@ -378,10 +433,32 @@ grpc::Status PersonalizationService::DeleteModel(
     RETURN_IF_ERROR(CheckUserId(request->user_id()));
     absl::MutexLock lock(&install_mutex_);
     training_.NoteDeletion(request->user_id());
+    user_training_.Forget(request->user_id());
     absl::StatusOr<int> deleted = store_->DeleteAll(request->user_id());
     if (!deleted.ok()) return deleted.status();
     registry_.Remove(request->user_id());
     response->set_versions_deleted(*deleted);
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status PersonalizationService::TrainPrior(
+    grpc::ServerContext* context, const v1::TrainPriorRequest* request,
+    v1::TrainResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kTrainPrior, ""));
+    std::shared_ptr<TrainingQueue::Waiter> waiter =
+        prior_training_.Schedule(std::string(ModelStore::kPriorOwner));
+    if (request->wait()) {
+      ASSIGN_OR_RETURN(const TrainingOutcome outcome, waiter->Wait());
+      FillTrainResponse(outcome, response);
+      return absl::OkStatus();
+    }
+    if (std::shared_ptr<const ServingModel> prior = prior_.serving()) {
+      response->set_model_version(prior->meta.version);
+      response->set_feedback_count(prior->meta.feedback_count);
+      response->set_datapoints(prior->meta.datapoints);
+    }
     return absl::OkStatus();
   }());
 }

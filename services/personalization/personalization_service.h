@@ -4,6 +4,7 @@
 #include <functional>
 #include <memory>
 #include <string>
+#include <thread>
 
 #include "absl/status/statusor.h"
 #include "common/core/model/model_config.h"
@@ -11,6 +12,7 @@
 #include "common/util/worker_pool.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
+#include "services/personalization/population_prior.h"
 #include "services/personalization/remote_training_sources.h"
 #include "services/personalization/score_fetcher.h"
 #include "services/personalization/training_queue.h"
@@ -23,6 +25,13 @@ namespace taaco {
 
 struct PersonalizationOptions {
   ModelConfig model_config = ModelConfig::Default();
+  // How user models start and retrain (config is model_config).
+  UserModelTraining::Options training;
+  // The population prior: pooled feedback at most per training, and how
+  // often it is retrained when its contributors' feedback changed (0: only
+  // by TrainPrior).
+  int prior_max_feedback = 4000;
+  absl::Duration prior_retrain_interval = absl::Hours(1);
   size_t max_resident_models = 2000;
   int training_threads = 1;
   // Predict asks concept-scoring for cached scores only (misses estimated),
@@ -68,18 +77,29 @@ class PersonalizationService final
   grpc::Status DeleteModel(grpc::ServerContext* context,
                            const v1::DeleteModelRequest* request,
                            v1::DeleteModelResponse* response) override;
+  grpc::Status TrainPrior(grpc::ServerContext* context,
+                          const v1::TrainPriorRequest* request,
+                          v1::TrainResponse* response) override;
+
+  ~PersonalizationService() override;
 
  private:
-  absl::StatusOr<std::shared_ptr<const ServingModel>> ModelFor(
-      const std::string& user_id);
+  // The model that answers a user: their own, else the population prior.
+  struct ModelChoice {
+    std::shared_ptr<const ServingModel> serving;
+    v1::ModelSource source = v1::MODEL_SOURCE_USER;
+  };
+  absl::StatusOr<ModelChoice> ModelFor(const std::string& user_id);
+  // Schedules the prior's training every prior_retrain_interval.
+  void PriorScheduleLoop();
   struct PendingPredict;
   // Validates the request, finds the model, then PreparePredict.
   absl::Status StartPredict(const v1::PredictRequest& request,
                             PendingPredict& predict);
   // Reads the state and the task and looks up the scores that are local.
-  absl::Status PreparePredict(std::shared_ptr<const ServingModel> serving,
-                              const v1::Task& task, const v1::WorldState& state,
-                              int num_explanations, double confidence_floor,
+  absl::Status PreparePredict(const ModelChoice& choice, const v1::Task& task,
+                              const v1::WorldState& state, int num_explanations,
+                              double confidence_floor,
                               const std::string& field_prefix,
                               PendingPredict& predict);
   // The request's state as the model's vector; INVALID_ARGUMENT names the
@@ -101,8 +121,14 @@ class PersonalizationService final
   absl::Mutex install_mutex_;
   RemoteFeedbackSource feedback_source_;
   RemoteScoreSource training_score_source_;
+  PopulationPrior prior_;
   UserModelTraining user_training_;
   TrainingQueue training_;
+  // The prior's own queue: a long pooled training never holds up users'.
+  TrainingQueue prior_training_;
+  absl::Mutex schedule_mutex_;
+  bool stopping_ ABSL_GUARDED_BY(schedule_mutex_) = false;
+  std::thread prior_schedule_;
   // Last, so that it is destroyed first: its queued Predicts still use the
   // members above.
   WorkerPool cold_predicts_;

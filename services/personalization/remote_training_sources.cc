@@ -58,7 +58,27 @@ absl::StatusOr<UserFeedback> RemoteFeedbackSource::Read(
           TaskFeedback task,
           TaskFeedbackFromProto(record.task(), record.preferences()));
       out.tasks.push_back(std::move(task));
+      out.feedback_ids.push_back(record.feedback_id());
     }
+    page_token = page.next_page_token();
+  } while (!page_token.empty());
+  return out;
+}
+
+absl::StatusOr<std::vector<std::string>>
+RemoteFeedbackSource::PriorContributors() {
+  std::vector<std::string> out;
+  std::string page_token;
+  do {
+    grpc::ClientContext context;
+    context.set_deadline(DeadlineIn(absl::Seconds(30)));
+    v1::ListPriorContributorsRequest request;
+    request.set_page_token(page_token);
+    v1::ListPriorContributorsResponse page;
+    RETURN_IF_ERROR(
+        FromGrpc(stub_->ListPriorContributors(&context, request, &page),
+                 "feedback-ingest ListPriorContributors"));
+    out.insert(out.end(), page.user_ids().begin(), page.user_ids().end());
     page_token = page.next_page_token();
   } while (!page_token.empty());
   return out;

@@ -20,6 +20,7 @@ class RemoteFeedbackSource final : public FeedbackSource {
   explicit RemoteFeedbackSource(v1::FeedbackIngest::StubInterface* stub)
       : stub_(stub) {}
   absl::StatusOr<UserFeedback> Read(const std::string& user_id) override;
+  absl::StatusOr<std::vector<std::string>> PriorContributors() override;
 
  private:
   v1::FeedbackIngest::StubInterface* stub_;

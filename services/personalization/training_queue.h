@@ -18,7 +18,7 @@
 #include "common/util/lru_map.h"
 #include "common/util/monotonic_clock.h"
 #include "common/util/worker_pool.h"
-#include "services/personalization/user_model_training.h"
+#include "services/personalization/training_outcome.h"
 
 namespace taaco {
 

@@ -15,7 +15,8 @@ namespace taaco {
 // A user's feedback and vocabulary, as a training reads them.
 struct UserFeedback {
   Vocabulary vocabulary;
-  std::vector<TaskFeedback> tasks;  // in the order they were given
+  std::vector<TaskFeedback> tasks;        // in the order they were given
+  std::vector<std::string> feedback_ids;  // one per task
 };
 
 // Where a training reads a user's feedback (feedback-ingest in the service).
@@ -24,6 +25,9 @@ class FeedbackSource {
   virtual ~FeedbackSource() = default;
   // UNAVAILABLE when the source cannot be reached (the training is retried).
   virtual absl::StatusOr<UserFeedback> Read(const std::string& user_id) = 0;
+  // The users who consent to their feedback training the population prior,
+  // in user id order.
+  virtual absl::StatusOr<std::vector<std::string>> PriorContributors() = 0;
 };
 
 // Where a training reads concept scores and text embeddings

@@ -1,9 +1,9 @@
 #include "services/personalization/user_model_training.h"
 
+#include <algorithm>
 #include <utility>
 #include <vector>
 
-#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/core/domain/datapoint_expansion.h"
@@ -13,68 +13,146 @@
 
 namespace taaco {
 
-UserModelTraining::UserModelTraining(ModelConfig config,
-                                     FeedbackSource* feedback,
+UserModelTraining::UserModelTraining(Options options, FeedbackSource* feedback,
                                      ScoreSource* scores, ModelStore* store,
                                      ModelRegistry* registry,
+                                     const PopulationPrior* prior,
                                      absl::Mutex* install_mutex)
-    : config_(std::move(config)),
+    : options_(std::move(options)),
       feedback_(feedback),
       scores_(scores),
       store_(store),
       registry_(registry),
-      install_mutex_(install_mutex) {}
+      prior_(prior),
+      install_mutex_(install_mutex),
+      warm_(std::max<size_t>(1, options_.warm_states)) {}
+
+void UserModelTraining::Forget(const std::string& user_id) {
+  absl::MutexLock lock(&warm_mutex_);
+  warm_.Erase(user_id);
+}
 
 absl::StatusOr<TrainingOutcome> UserModelTraining::RemoveModels(
     const std::string& user_id) {
   // No feedback (withdrawn or deleted): no model may remain.
   absl::MutexLock lock(install_mutex_);
+  Forget(user_id);
   RETURN_IF_ERROR(store_->DeleteAll(user_id).status());
   registry_->Remove(user_id);
   Log(LogLevel::kInfo, "model_removed", {{"user_id", user_id}});
   return TrainingOutcome{};
 }
 
+std::shared_ptr<UserModelTraining::WarmState> UserModelTraining::TakeWarmState(
+    const std::string& user_id, const UserFeedback& feedback) {
+  std::shared_ptr<WarmState> state;
+  {
+    absl::MutexLock lock(&warm_mutex_);
+    if (std::shared_ptr<WarmState>* found = warm_.Find(user_id)) {
+      state = std::move(*found);
+    }
+    warm_.Erase(user_id);
+  }
+  if (state == nullptr) return nullptr;
+  // Only additions: every feedback it trained on is still there, in order.
+  const bool only_added =
+      state->feedback_ids.size() <= feedback.feedback_ids.size() &&
+      std::equal(state->feedback_ids.begin(), state->feedback_ids.end(),
+                 feedback.feedback_ids.begin());
+  if (!only_added || state->vocabulary != feedback.vocabulary) return nullptr;
+  // And the model it produced is still the one serving (not deleted, not
+  // replaced by a training elsewhere).
+  absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
+      registry_->Get(user_id);
+  if (!serving.ok() || (*serving)->meta.version != state->version) {
+    return nullptr;
+  }
+  return state;
+}
+
+absl::StatusOr<std::unique_ptr<ModelTrainer>> UserModelTraining::FreshTrainer(
+    const Vocabulary& vocabulary, const TextEmbedder& embedder,
+    bool& from_prior) {
+  from_prior = false;
+  if (options_.init_from_prior && prior_ != nullptr) {
+    if (std::shared_ptr<const ModelSnapshot> prior = prior_->snapshot()) {
+      absl::StatusOr<std::unique_ptr<ModelTrainer>> trainer =
+          ModelTrainer::FromPrior(*prior, options_.config, vocabulary,
+                                  embedder);
+      if (trainer.ok()) {
+        from_prior = true;
+        return trainer;
+      }
+      // A prior of another shape or embedder (the configuration changed
+      // since it was trained): start from fresh weights.
+      Log(LogLevel::kWarning, "prior_not_usable",
+          {{"error", std::string(trainer.status().message())}});
+    }
+  }
+  return ModelTrainer::Create(options_.config, vocabulary, embedder);
+}
+
 absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     const std::string& user_id, const std::function<bool()>& still_wanted) {
   const absl::Time start = absl::Now();
-  ASSIGN_OR_RETURN(const UserFeedback feedback, feedback_->Read(user_id));
+  ASSIGN_OR_RETURN(UserFeedback feedback, feedback_->Read(user_id));
   if (feedback.tasks.empty()) return RemoveModels(user_id);
   ASSIGN_OR_RETURN(const std::vector<Datapoint> datapoints,
                    ExpandForTraining(feedback.tasks, feedback.vocabulary));
 
-  ASSIGN_OR_RETURN(const std::unique_ptr<TextEmbedder> embedder,
-                   scores_->Embedder());
-  ASSIGN_OR_RETURN(
-      std::unique_ptr<ModelTrainer> trainer,
-      ModelTrainer::Create(config_, feedback.vocabulary, *embedder));
-  std::vector<ConceptPair> pairs;
-  absl::flat_hash_set<std::string> seen;
-  for (const TaskFeedback& task : feedback.tasks) {
-    for (ConceptPair& pair : trainer->featurizer().RequiredScores(task.task)) {
-      if (seen.insert(ConceptScoreTable::Key(pair.type, pair.item,
-                                             pair.concept_text))
-              .second) {
-        pairs.push_back(std::move(pair));
-      }
-    }
+  TrainingOutcome outcome;
+  std::shared_ptr<WarmState> state = TakeWarmState(user_id, feedback);
+  if (state != nullptr && state->feedback_ids == feedback.feedback_ids) {
+    // Trained from exactly this feedback already (a repeated request): the
+    // serving model stands.
+    ASSIGN_OR_RETURN(const std::shared_ptr<const ServingModel> serving,
+                     registry_->Get(user_id));
+    outcome.feedback_count = serving->meta.feedback_count;
+    outcome.model_version = serving->meta.version;
+    outcome.report.final_loss = serving->meta.train_loss;
+    outcome.report.train_accuracy = serving->meta.train_accuracy;
+    outcome.report.datapoints = serving->meta.datapoints;
+    absl::MutexLock warm(&warm_mutex_);
+    warm_.Put(user_id, std::move(state));
+    return outcome;
   }
-  ASSIGN_OR_RETURN(const ConceptScoreTable scores, scores_->Scores(pairs));
-  ASSIGN_OR_RETURN(const TrainingReport report,
-                   trainer->Train(datapoints, scores));
+  if (state != nullptr && (options_.warm_retrain_epochs <= 0 ||
+                           state->warm_runs >= options_.full_retrain_every)) {
+    state = nullptr;  // time for a full retrain
+  }
+  TrainingSchedule schedule;
+  if (state != nullptr) {
+    outcome.warm_started = true;
+    ++state->warm_runs;
+    schedule = {.from_current_weights = true,
+                .epochs = options_.warm_retrain_epochs};
+  } else {
+    state = std::make_shared<WarmState>();
+    ASSIGN_OR_RETURN(state->embedder, scores_->Embedder());
+    ASSIGN_OR_RETURN(state->trainer,
+                     FreshTrainer(feedback.vocabulary, *state->embedder,
+                                  outcome.from_prior));
+    // From the prior: its weights are the start, trained the full schedule.
+    schedule.from_current_weights = outcome.from_prior;
+  }
+  ModelTrainer& trainer = *state->trainer;
+  ASSIGN_OR_RETURN(
+      const ConceptScoreTable scores,
+      scores_->Scores(trainer.featurizer().RequiredScores(feedback.tasks)));
+  ASSIGN_OR_RETURN(
+      const TrainingReport report,
+      trainer.Train(datapoints, scores, DefaultStateConflicts(), schedule));
 
   ModelRecord record;
-  record.blob = trainer->Serialize();
+  record.blob = trainer.Serialize();
   ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> served,
-                   ServedModel::FromSnapshot(trainer->snapshot(), nullptr));
-  trainer.reset();  // the float weights and gradients are not needed now
+                   ServedModel::FromSnapshot(trainer.snapshot(), nullptr));
   record.meta.feedback_count = static_cast<int>(feedback.tasks.size());
   record.meta.datapoints = report.datapoints;
   record.meta.train_loss = report.final_loss;
   record.meta.train_accuracy = report.train_accuracy;
   record.meta.trained_unix_ms = absl::ToUnixMillis(absl::Now());
-  record.meta.config = config_.ToString();
-  TrainingOutcome outcome;
+  record.meta.config = options_.config.ToString();
   {
     absl::MutexLock lock(install_mutex_);
     if (!still_wanted()) {
@@ -85,6 +163,12 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     ASSIGN_OR_RETURN(record.meta.version, store_->Put(user_id, record));
     registry_->Install(user_id, std::make_shared<ServingModel>(
                                     std::move(served), record.meta));
+    if (!outcome.warm_started) state->warm_runs = 0;
+    state->version = record.meta.version;
+    state->feedback_ids = std::move(feedback.feedback_ids);
+    state->vocabulary = std::move(feedback.vocabulary);
+    absl::MutexLock warm(&warm_mutex_);
+    warm_.Put(user_id, std::move(state));
   }
   outcome.feedback_count = record.meta.feedback_count;
   outcome.model_version = record.meta.version;
@@ -96,6 +180,9 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
        {"feedback", std::to_string(outcome.feedback_count)},
        {"datapoints", std::to_string(report.datapoints)},
        {"train_accuracy", std::to_string(report.train_accuracy)},
+       {"start", outcome.warm_started ? "warm"
+                 : outcome.from_prior ? "prior"
+                                      : "fresh"},
        {"ms", std::to_string(static_cast<int64_t>(outcome.duration_ms))}});
   return outcome;
 }

@@ -164,6 +164,13 @@ std::vector<Rpc> AllRpcs() {
          r.set_user_id(user);
          return Invoke(c, &P::DeleteModel, r);
        }});
+  rpcs.push_back({"TrainPrior",
+                  Service::kPersonalization,
+                  {op},
+                  false,
+                  [](std::shared_ptr<grpc::Channel> c, const std::string&) {
+                    return Invoke(c, &P::TrainPrior, v1::TrainPriorRequest());
+                  }});
   // Feedback-ingest.
   rpcs.push_back(
       {"SubmitFeedback",
@@ -249,6 +256,35 @@ std::vector<Rpc> AllRpcs() {
          r.set_all_concepts_json(testing::kSmallVocabulary);
          return Invoke(c, &F::ImportPersona, r);
        }});
+  rpcs.push_back(
+      {"SetPriorConsent",
+       Service::kFeedback,
+       {caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::SetPriorConsentRequest r;
+         r.set_user_id(user);
+         r.set_contribute(false);
+         return Invoke(c, &F::SetPriorConsent, r);
+       }});
+  rpcs.push_back(
+      {"GetPriorConsent",
+       Service::kFeedback,
+       {caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::GetPriorConsentRequest r;
+         r.set_user_id(user);
+         return Invoke(c, &F::GetPriorConsent, r);
+       }});
+  rpcs.push_back({"ListPriorContributors",
+                  Service::kFeedback,
+                  {service, op},
+                  false,
+                  [](std::shared_ptr<grpc::Channel> c, const std::string&) {
+                    return Invoke(c, &F::ListPriorContributors,
+                                  v1::ListPriorContributorsRequest());
+                  }});
   // Concept-scoring: shared by every household, no user in the request.
   rpcs.push_back({"Score",
                   Service::kScoring,
@@ -458,7 +494,7 @@ TEST_F(AccessMatrixTest, EveryRpcByEveryCallerForEitherUserIsTheMatrixs) {
       }
     }
   }
-  EXPECT_EQ(cells, 17 * 8 * 2);
+  EXPECT_EQ(cells, 21 * 8 * 2);
 }
 
 // Allowed calls do what they say: the caregiver's feedback is stored and

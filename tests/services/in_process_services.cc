@@ -112,8 +112,10 @@ InProcessServices::InProcessServices() {
   for (int i = 0; i < 2; ++i) {
     grpc::ClientContext context;
     v1::SubmitFeedbackResponse response;
-    Check(feedback_stub_->SubmitFeedback(&context, Feedback(i), &response).ok(),
-          "seed feedback");
+    const grpc::Status status =
+        feedback_stub_->SubmitFeedback(&context, Feedback(i), &response);
+    Check(status.ok(),
+          absl::StrCat("seed feedback: ", status.error_message()).c_str());
   }
   grpc::ClientContext context;
   v1::TrainRequest train;

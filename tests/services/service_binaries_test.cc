@@ -138,12 +138,13 @@ INSTANTIATE_TEST_SUITE_P(
         BinaryCase{"taaco-personalization",
                    "taaco.v1.Personalization",
                    {"Predict", "PredictBatch", "Train", "GetModelInfo",
-                    "DeleteModel"}},
+                    "DeleteModel", "TrainPrior"}},
         BinaryCase{
             "taaco-feedback-ingest",
             "taaco.v1.FeedbackIngest",
             {"SubmitFeedback", "ListFeedback", "GetFeedback", "DeleteFeedback",
-             "DeleteUser", "AddConcept", "GetVocabulary", "ImportPersona"}}),
+             "DeleteUser", "AddConcept", "GetVocabulary", "ImportPersona",
+             "SetPriorConsent", "GetPriorConsent", "ListPriorContributors"}}),
     [](const auto& info) {
       std::string name = info.param.binary.substr(6);
       for (char& ch : name) {

@@ -68,8 +68,10 @@ std::unique_ptr<TaacoStack> StartTestStack(
   options.data_dir = ResolveDataDir("");
   if (import_scores)
     options.import_scores = options.data_dir + "/concept_scores";
-  options.feedback_flags = std::move(feedback_flags);
-  options.feedback_flags.push_back("--retrain_quiet_ms=200");
+  // First, so that the caller's flags override it.
+  options.feedback_flags = {"--retrain_quiet_ms=200"};
+  options.feedback_flags.insert(options.feedback_flags.end(),
+                                feedback_flags.begin(), feedback_flags.end());
   options.personalization_flags = std::move(personalization_flags);
   options.scoring_flags = std::move(scoring_flags);
   options.root = std::move(root);

@@ -18,10 +18,6 @@
 
 namespace taaco::eval {
 
-// Every concept and state variable of the given vocabularies, each once, in
-// the order first met.
-Vocabulary UnionVocabulary(const std::vector<const Vocabulary*>& vocabularies);
-
 // One person's feedback and vocabulary, as the prior pools them.
 struct PriorContributor {
   std::string name;

@@ -92,6 +92,8 @@ struct Vocabulary {
   // Index of a concept of `type`, or -1.
   int ConceptIndex(ComponentType type, absl::string_view concept_text) const;
   int TotalConcepts() const;
+
+  friend bool operator==(const Vocabulary&, const Vocabulary&) = default;
 };
 
 // A world-state value as the model sees it.

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 
+#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/status_macros.h"
 #include "common/util/text_normalization.h"
@@ -37,6 +38,22 @@ std::vector<ConceptPair> ModelFeaturizer::RequiredScores(
     for (const std::string& item : task.Items(type)) {
       for (const std::string& concept_text : vocabulary_.ConceptsOf(type)) {
         out.push_back({type, item, concept_text});
+      }
+    }
+  }
+  return out;
+}
+
+std::vector<ConceptPair> ModelFeaturizer::RequiredScores(
+    const std::vector<TaskFeedback>& feedback) const {
+  std::vector<ConceptPair> out;
+  absl::flat_hash_set<std::string> seen;
+  for (const TaskFeedback& task : feedback) {
+    for (ConceptPair& pair : RequiredScores(task.task)) {
+      if (seen.insert(ConceptScoreTable::Key(pair.type, pair.item,
+                                             pair.concept_text))
+              .second) {
+        out.push_back(std::move(pair));
       }
     }
   }

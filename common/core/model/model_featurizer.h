@@ -55,6 +55,9 @@ class ModelFeaturizer {
   // The (type, item, concept) pairs whose scores a task needs, in token
   // order (empty in the no-concepts ablation).
   std::vector<ConceptPair> RequiredScores(const Task& task) const;
+  // What the tasks of `feedback` need together, each pair once.
+  std::vector<ConceptPair> RequiredScores(
+      const std::vector<TaskFeedback>& feedback) const;
 
   // One value per vocabulary state variable. Missing scores are NOT_FOUND.
   absl::StatusOr<ModelSample> Featurize(const Task& task,

@@ -1,0 +1,29 @@
+#ifndef TAACO_SERVICES_PERSONALIZATION_TRAINING_OUTCOME_H_
+#define TAACO_SERVICES_PERSONALIZATION_TRAINING_OUTCOME_H_
+
+#include <cstdint>
+#include <optional>
+
+#include "common/core/model/model_trainer.h"
+
+namespace taaco {
+
+// What one training of a user's model (or of the population prior) did.
+struct TrainingOutcome {
+  int feedback_count = 0;
+  // The stored version; none when there was no feedback left to train
+  // from, so that the models were removed instead.
+  std::optional<int64_t> model_version;
+  TrainingReport report;
+  double duration_ms = 0;
+  // Continued from the user's current model instead of starting over.
+  bool warm_started = false;
+  // Started from the population prior's weights.
+  bool from_prior = false;
+  // The population prior: how many users' feedback it pooled.
+  int contributors = 0;
+};
+
+}  // namespace taaco
+
+#endif  // TAACO_SERVICES_PERSONALIZATION_TRAINING_OUTCOME_H_
