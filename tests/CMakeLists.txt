@@ -106,7 +106,7 @@ add_dependencies(user_deletion_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(population_prior_test SOURCES services/population_prior_test.cc
-  LIBS taaco_stack_test_support LABELS threads)
+  LIBS taaco_stack_test_support personalization_service LABELS threads)
 add_dependencies(population_prior_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 

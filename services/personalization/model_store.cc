@@ -1,6 +1,7 @@
 #include "services/personalization/model_store.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/util/status_macros.h"
 
 namespace taaco {
 namespace {
@@ -31,6 +32,20 @@ absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
 absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
                                         const ModelRecord& record) {
   absl::MutexLock lock(&mutex_);
+  return PutKeeping(user_id, record, kKeptVersions);
+}
+
+absl::StatusOr<int64_t> ModelStore::Replace(const std::string& user_id,
+                                            const ModelRecord& record) {
+  absl::MutexLock lock(&mutex_);
+  ASSIGN_OR_RETURN(const int64_t version, PutKeeping(user_id, record, 1));
+  RETURN_IF_ERROR(database_->ScrubWriteAheadLog());
+  return version;
+}
+
+absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
+                                               const ModelRecord& record,
+                                               int kept_versions) {
   if (absl::Status s = database_->Begin(); !s.ok()) return s;
   auto fail = [&](absl::Status status) {
     database_->Rollback();
@@ -61,7 +76,7 @@ absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
   absl::StatusOr<SqliteStatement> prune = database_->Prepare(
       "DELETE FROM models WHERE user_id = ?1 AND version <= ?2");
   if (!prune.ok()) return fail(prune.status());
-  prune->Bind(1, user_id).Bind(2, version - kKeptVersions);
+  prune->Bind(1, user_id).Bind(2, version - kept_versions);
   if (absl::Status s = prune->Run(); !s.ok()) return fail(s);
   if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
   return version;

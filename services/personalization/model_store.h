@@ -48,6 +48,10 @@ class ModelStore {
   // Stores `record` as the user's next version; returns that version.
   absl::StatusOr<int64_t> Put(const std::string& user_id,
                               const ModelRecord& record);
+  // Stores `record` as the next version and deletes every older one,
+  // leaving no trace of them in the file or its log.
+  absl::StatusOr<int64_t> Replace(const std::string& user_id,
+                                  const ModelRecord& record);
   // The newest version below `below` (any, by default), or nullopt.
   absl::StatusOr<std::optional<ModelRecord>> Latest(
       const std::string& user_id,
@@ -57,6 +61,10 @@ class ModelStore {
   absl::StatusOr<int> DeleteAll(const std::string& user_id);
 
  private:
+  absl::StatusOr<int64_t> PutKeeping(const std::string& user_id,
+                                     const ModelRecord& record,
+                                     int kept_versions)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   explicit ModelStore(std::unique_ptr<SqliteDatabase> database)
       : database_(std::move(database)) {}
   absl::Mutex mutex_;

@@ -167,8 +167,10 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   record.meta.config = options_.config.ToString();
   {
     absl::MutexLock install(install_mutex_);
+    // Only the newest prior is kept: an older one may hold feedback of
+    // users who have since revoked their consent or been deleted.
     ASSIGN_OR_RETURN(record.meta.version,
-                     store_->Put(ModelStore::kPriorOwner, record));
+                     store_->Replace(ModelStore::kPriorOwner, record));
     absl::MutexLock lock(&mutex_);
     serving_ = std::make_shared<ServingModel>(std::move(served), record.meta);
     snapshot_ = std::move(snapshot);

@@ -9,7 +9,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_replace.h"
+#include "common/testing/scratch_directory.h"
 #include "gtest/gtest.h"
+#include "services/personalization/model_store.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
 #include "tests/services/stack_test_support.h"
@@ -20,14 +22,16 @@ namespace {
 using ::taaco::testing::Clients;
 using ::taaco::testing::In;
 using ::taaco::testing::TaacoStack;
+using Service = TaacoStack::Service;
 
 // Feedback-ingest never sends a retrain by itself here (the test calls
 // Train and TrainPrior), and the prior trains only when asked.
-std::unique_ptr<TaacoStack> StartStack() {
+std::unique_ptr<TaacoStack> StartStack(const std::string& root = "") {
   return testing::StartTestStack(
       /*import_scores=*/false,
       {"--retrain_quiet_ms=3600000", "--retrain_max_delay_ms=3600000"},
-      {"--prior_retrain_interval=0", "--config_overrides=max_epochs=40"});
+      {"--prior_retrain_interval=0", "--config_overrides=max_epochs=40"}, {},
+      root);
 }
 
 // The small vocabulary plus one state variable of this user's own.
@@ -156,7 +160,8 @@ std::vector<std::string> Contributors(Clients& clients, int page_size) {
 
 TEST(PopulationPriorTest,
      OnlyConsentingUsersTrainThePriorAndRevokingTakesThemOut) {
-  std::unique_ptr<TaacoStack> stack = StartStack();
+  testing::ScratchDirectory root;
+  std::unique_ptr<TaacoStack> stack = StartStack(root.path());
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   // A user who consents (through the import) and one who never did, each
@@ -209,6 +214,17 @@ TEST(PopulationPriorTest,
   EXPECT_EQ(PredictWith(clients, "prior-stranger", "a dog is inside", &answer)
                 .error_code(),
             grpc::StatusCode::INVALID_ARGUMENT);
+  {
+    // The prior that learnt from the revoked user is not kept as a
+    // fallback version either.
+    absl::StatusOr<std::unique_ptr<ModelStore>> models = ModelStore::Open(
+        TaacoStack::DatabasePath(root.path(), Service::kPersonalization));
+    ASSERT_TRUE(models.ok()) << models.status();
+    absl::StatusOr<std::optional<ModelRecord>> older =
+        (*models)->Latest(ModelStore::kPriorOwner, second.model_version());
+    ASSERT_TRUE(older.ok()) << older.status();
+    EXPECT_FALSE(older->has_value());
+  }
 
   // Nobody consents any more: no prior, and a user without a model is told
   // so as before.

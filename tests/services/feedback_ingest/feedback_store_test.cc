@@ -1,9 +1,10 @@
 // FeedbackStore on a real SQLite file: the per-user sequence, which is also
-// ListFeedback's page token.
+// ListFeedback's page token, and consent to the population prior.
 #include "services/feedback_ingest/feedback_store.h"
 
 #include <filesystem>
 #include <string>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "common/storage/sqlite_database.h"
@@ -156,6 +157,68 @@ TEST_F(FeedbackStoreTest, UpgradedFilesContinueEachUsersNumbering) {
       store->List("ada", /*after=*/0, /*limit=*/10);
   ASSERT_TRUE(all.ok()) << all.status();
   EXPECT_EQ(all->size(), 4u);
+}
+
+FeedbackStore::WriteJob ConsentJob(const std::string& user, bool contribute) {
+  FeedbackStore::WriteJob job;
+  job.user_id = user;
+  job.prior_consent = contribute;
+  return job;
+}
+
+TEST_F(FeedbackStoreTest, ConsentIsDurableListedInIdOrderAndGoesWithTheUser) {
+  {
+    std::unique_ptr<FeedbackStore> store = Open();
+    ASSERT_NE(store, nullptr);
+    for (const char* user : {"c", "a", "b"}) {
+      ASSERT_TRUE(store->Write(ConsentJob(user, true)).ok());
+    }
+    ASSERT_TRUE(store->Write(ConsentJob("b", false)).ok());
+    Submit(*store, "a", "r1");
+  }
+  std::unique_ptr<FeedbackStore> store = Open();  // reopened: committed
+  ASSERT_NE(store, nullptr);
+  absl::StatusOr<std::vector<std::string>> all =
+      store->ListPriorContributors("", 10);
+  ASSERT_TRUE(all.ok()) << all.status();
+  EXPECT_EQ(*all, (std::vector<std::string>{"a", "c"}));
+  absl::StatusOr<std::vector<std::string>> after_a =
+      store->ListPriorContributors("a", 10);
+  ASSERT_TRUE(after_a.ok());
+  EXPECT_EQ(*after_a, std::vector<std::string>{"c"});
+  absl::StatusOr<FeedbackStore::PriorConsent> revoked =
+      store->GetPriorConsent("b");
+  ASSERT_TRUE(revoked.ok());
+  EXPECT_FALSE(revoked->contribute);
+  EXPECT_GT(revoked->updated_unix_ms, 0);
+
+  ASSERT_TRUE(store->DeleteUser("a").ok());
+  absl::StatusOr<FeedbackStore::PriorConsent> gone =
+      store->GetPriorConsent("a");
+  ASSERT_TRUE(gone.ok());
+  EXPECT_FALSE(gone->contribute);
+  EXPECT_EQ(gone->updated_unix_ms, 0);
+  EXPECT_EQ(*store->ListPriorContributors("", 10),
+            std::vector<std::string>{"c"});
+}
+
+// Consent given with feedback (ImportPersona) commits with it or not at all.
+TEST_F(FeedbackStoreTest, ConsentInAFailedJobIsNotStored) {
+  std::unique_ptr<FeedbackStore> store = Open();
+  ASSERT_NE(store, nullptr);
+  FeedbackStore::WriteJob job = ConsentJob("u", true);
+  job.submissions.push_back(Submission("u", "r1"));
+  for (int i = 0; i < 300; ++i) {  // past the vocabulary's concept limit
+    v1::ConceptDefinition definition;
+    definition.set_component_type(v1::COMPONENT_TYPE_OBJECT);
+    definition.set_concept_text(absl::StrCat("is kind ", i));
+    job.add_concepts.push_back(definition);
+  }
+  EXPECT_EQ(store->Write(std::move(job)).status().code(),
+            absl::StatusCode::kInvalidArgument);
+  EXPECT_FALSE(store->GetPriorConsent("u")->contribute);
+  EXPECT_TRUE(store->ListPriorContributors("", 10)->empty());
+  EXPECT_TRUE(store->List("u", 0, 10)->empty());
 }
 
 }  // namespace
