@@ -32,6 +32,14 @@ x-dataset: &dataset
   target: /data
   read_only: true
 
+# Prometheus metrics (plain HTTP, no personal data) on the compose network
+# only, never published on the host; a scraper on that network finds them by
+# these labels.
+x-metrics-labels: &metrics-labels
+  prometheus.io/scrape: "true"
+  prometheus.io/port: "9464"
+  prometheus.io/path: /metrics
+
 x-service-tokens: &service-tokens
   type: volume
   source: service-tokens
@@ -72,6 +80,7 @@ services:
       - --llm_base_url=${TAACO_LLM_BASE_URL:-}
       - --llm_model=${TAACO_LLM_MODEL:-gpt-4o-mini}
       - --embed_base_url=${TAACO_EMBED_BASE_URL:-}
+      - --metrics_listen=0.0.0.0:9464
       # Only the other services and operators call it: every caller shows a
       # certificate of the CA, and a token.
       - --tls_cert=/run/secrets/server_cert
@@ -94,6 +103,9 @@ services:
       - *dataset
     ports:
       - "127.0.0.1:50051:50051"
+    expose:
+      - "9464"
+    labels: *metrics-labels
     healthcheck:
       test: ["CMD", "taaco-health-probe", "--tls_ca=/run/secrets/ca",
              "--tls_client_cert=/run/secrets/concept_scoring_cert",
@@ -114,6 +126,7 @@ services:
     command:
       - --scoring_addr=concept-scoring:50051
       - --feedback_addr=feedback-ingest:50053
+      - --metrics_listen=0.0.0.0:9464
       # Robots call with a token only; feedback-ingest's service token is
       # accepted only with its client certificate.
       - --tls_cert=/run/secrets/server_cert
@@ -138,6 +151,9 @@ services:
       - *service-tokens
     ports:
       - "127.0.0.1:50052:50052"
+    expose:
+      - "9464"
+    labels: *metrics-labels
     depends_on:
       service-tokens:
         condition: service_completed_successfully
@@ -160,6 +176,7 @@ services:
     command:
       - --personalization_addr=personalization:50052
       - --data_dir=/data
+      - --metrics_listen=0.0.0.0:9464
       # Caregiver apps call with a token only; personalization's service
       # token is accepted only with its client certificate.
       - --tls_cert=/run/secrets/server_cert
@@ -185,6 +202,9 @@ services:
       - *service-tokens
     ports:
       - "127.0.0.1:50053:50053"
+    expose:
+      - "9464"
+    labels: *metrics-labels
     depends_on:
       service-tokens:
         condition: service_completed_successfully

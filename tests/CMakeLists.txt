@@ -110,6 +110,12 @@ taaco_test(population_prior_test SOURCES services/population_prior_test.cc
 add_dependencies(population_prior_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
+taaco_test(metrics_test SOURCES services/metrics_test.cc
+  LIBS taaco_stack_test_support CURL::libcurl nlohmann_json::nlohmann_json
+  LABELS threads)
+add_dependencies(metrics_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
   LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock LABELS threads)
 add_dependencies(end_to_end_test

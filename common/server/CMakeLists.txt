@@ -10,6 +10,6 @@ add_library(taaco_server STATIC
   token_auth_processor.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_server PUBLIC
-  taaco_auth taaco_client taaco_kernels taaco_util gRPC::grpc++ gRPC::grpc++_reflection
+  taaco_auth taaco_client taaco_kernels taaco_metrics taaco_util gRPC::grpc++ gRPC::grpc++_reflection
   Threads::Threads OpenSSL::Crypto
   absl::flags absl::status absl::statusor absl::strings)

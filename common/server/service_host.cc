@@ -8,6 +8,7 @@
 #include "absl/synchronization/mutex.h"
 #include "common/api/limits.h"
 #include "common/core/kernels/kernels.h"
+#include "common/metrics/rpc_metrics_interceptor.h"
 #include "common/server/authorized_service.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
@@ -27,7 +28,8 @@ void ServiceHost::AddService(grpc::Service* service, std::string full_name) {
 
 absl::Status ServiceHost::Start(const std::string& listen,
                                 const std::string& port_file,
-                                const ServerSecurityOptions& security) {
+                                const ServerSecurityOptions& security,
+                                const std::string& metrics_listen) {
 #ifdef NDEBUG
   // Deadlock detection of absl::Mutex is on in Debian's build and costs a
   // graph update per lock; release builds do not pay for it (Debug builds,
@@ -45,6 +47,16 @@ absl::Status ServiceHost::Start(const std::string& listen,
   absl::StatusOr<std::unique_ptr<ServerSecurity>> port_security =
       ServerSecurity::Create(security, listen);
   if (!port_security.ok()) return port_security.status();
+  if (!metrics_listen.empty()) {
+    absl::StatusOr<std::unique_ptr<metrics::MetricsEndpoint>> endpoint =
+        metrics::MetricsEndpoint::Start(metrics_listen);
+    if (!endpoint.ok()) return endpoint.status();
+    metrics_ = *std::move(endpoint);
+    Log(LogLevel::kInfo, "metrics_listening",
+        {{"service", name_},
+         {"address", metrics_listen},
+         {"port", absl::StrCat(metrics_->port())}});
+  }
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -53,6 +65,17 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // the limits keep every legal request below this.
   builder.SetMaxReceiveMessageSize(static_cast<int>(limits::kMessageBytes));
   builder.SetMaxSendMessageSize(static_cast<int>(limits::kMessageBytes));
+  std::vector<std::string> service_names;
+  for (auto& [unused_service, full_name] : services_) {
+    service_names.push_back(full_name);
+  }
+  std::vector<
+      std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
+      interceptors;
+  interceptors.push_back(
+      std::make_unique<metrics::RpcMetricsInterceptorFactory>(name_,
+                                                              service_names));
+  builder.experimental().SetInterceptorCreators(std::move(interceptors));
   for (auto& [service, unused_name] : services_) {
     if (auto* authorized = dynamic_cast<AuthorizedService*>(service)) {
       authorized->set_call_authorizer((*port_security)->call_authorizer());

@@ -10,6 +10,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
+#include "common/metrics/metrics_endpoint.h"
 #include "common/server/server_security.h"
 #include "grpcpp/grpcpp.h"
 
@@ -35,11 +36,20 @@ class ServiceHost {
   // refuses an unsafe combination). If `port_file` is non-empty, the bound
   // port is written there once serving, so that tests can start binaries
   // on free ports without races.
+  // With `metrics_listen` (HOST:PORT), the process's Prometheus metrics
+  // are served there too, until the host is destroyed.
   absl::Status Start(const std::string& listen, const std::string& port_file,
-                     const ServerSecurityOptions& security = {});
+                     const ServerSecurityOptions& security = {},
+                     const std::string& metrics_listen = "");
 
   // The port actually bound; valid after Start.
   int port() const { return port_; }
+
+  // The metrics port bound, 0 if none. Every call of the registered
+  // services is counted whether or not metrics are served.
+  int metrics_port() const {
+    return metrics_ == nullptr ? 0 : metrics_->port();
+  }
 
   // Sets every registered service (and the overall "" entry) SERVING or
   // NOT_SERVING, e.g. while a dependency such as the cache is unusable.
@@ -71,6 +81,7 @@ class ServiceHost {
   bool shutting_down_ ABSL_GUARDED_BY(server_mutex_) = false;
   int port_ = 0;
   std::atomic<bool> storage_healthy_{true};
+  std::unique_ptr<metrics::MetricsEndpoint> metrics_;
 };
 
 }  // namespace taaco

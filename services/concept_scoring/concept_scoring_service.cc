@@ -69,6 +69,46 @@ ConceptScoringService::ConceptScoringService(ConceptScoringOptions options,
     remote_embedder_ = std::make_unique<OpenAiClient>(options_.embed);
   }
   RebuildEstimator();
+  RegisterMetrics();
+}
+
+void ConceptScoringService::RegisterMetrics() {
+  using prometheus::MetricType;
+  auto& scrape = *metrics::ScrapeTimeMetrics::Get();
+  scrape_metrics_.push_back(scrape.Add(
+      "taaco_score_cache_hits_total", "Score queries answered from the cache",
+      MetricType::Counter, {},
+      [this] { return static_cast<double>(cache_hits_.load()); }));
+  scrape_metrics_.push_back(scrape.Add(
+      "taaco_score_cache_misses_total",
+      "Score queries the cache did not hold (rated by the LLM or estimated)",
+      MetricType::Counter, {}, [this] {
+        return static_cast<double>(queries_.load() - cache_hits_.load());
+      }));
+  scrape_metrics_.push_back(scrape.Add(
+      "taaco_score_estimated_total", "Score queries answered by the estimator",
+      MetricType::Counter, {},
+      [this] { return static_cast<double>(estimated_.load()); }));
+  scrape_metrics_.push_back(
+      scrape.Add("taaco_score_cache_entries",
+                 "Ratings in the cache, over all scorers", MetricType::Gauge,
+                 {}, [this] { return static_cast<double>(cache_->size()); }));
+  if (llm_ == nullptr) return;
+  // Calls that got a rating, calls that gave up after every retry, and the
+  // HTTP requests that were retries.
+  const std::pair<const char*, int64_t OpenAiClientStats::*> outcomes[] = {
+      {"success", &OpenAiClientStats::successes},
+      {"failure", &OpenAiClientStats::failures},
+      {"retry", &OpenAiClientStats::retries}};
+  for (const auto& [outcome, field] : outcomes) {
+    scrape_metrics_.push_back(scrape.Add(
+        "taaco_llm_requests_total",
+        "LLM rating calls by outcome (success, failure after all retries) "
+        "and the retried HTTP requests (retry)",
+        MetricType::Counter, {{"outcome", outcome}}, [this, field = field] {
+          return static_cast<double>(llm_->client_stats().*field);
+        }));
+  }
 }
 
 std::string ConceptScoringService::active_scorer() const {

@@ -12,6 +12,7 @@
 #include "common/core/domain/dataset_loader.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
+#include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
 #include "common/util/token_bucket.h"
 #include "services/concept_scoring/llm_scorer.h"
@@ -93,6 +94,8 @@ class ConceptScoringService final : public v1::ConceptScoring::Service,
   void FillEstimate(ComponentType type, const std::string& component,
                     const std::string& concept_text, v1::ScoreResult* result);
 
+  void RegisterMetrics();
+
   ConceptScoringOptions options_;
   std::unique_ptr<ScoreCache> cache_;
   HashedNgramEmbedder hashed_embedder_;
@@ -111,6 +114,8 @@ class ConceptScoringService final : public v1::ConceptScoring::Service,
   std::atomic<int64_t> estimated_{0};
   std::atomic<int64_t> score_calls_{0};
   std::atomic<int64_t> score_micros_{0};
+  // Last: removed from scrapes before what they read is destroyed.
+  std::vector<metrics::ScrapeTimeMetrics::Handle> scrape_metrics_;
 };
 
 }  // namespace taaco

@@ -9,6 +9,7 @@
 #include "absl/strings/str_split.h"
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
+#include "common/metrics/metrics_endpoint.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/structured_log.h"
@@ -137,9 +138,9 @@ int main(int argc, char** argv) {
 
   taaco::ServiceHost host("concept-scoring");
   host.AddService(&service, "taaco.v1.ConceptScoring");
-  if (absl::Status status =
-          host.Start(absl::GetFlag(FLAGS_listen),
-                     absl::GetFlag(FLAGS_port_file), *security);
+  if (absl::Status status = host.Start(
+          absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
+          *security, taaco::metrics::MetricsListenFromFlags());
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

@@ -12,6 +12,7 @@
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
 #include "common/core/domain/dataset_loader.h"
+#include "common/metrics/metrics_registry.h"
 #include "common/util/fnv_hash.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -23,8 +24,19 @@ FeedbackIngestService::WriteAndScheduleRetrain(FeedbackStore::WriteJob job) {
   const std::string user_id = job.user_id;
   absl::StatusOr<FeedbackStore::WriteResult> result =
       store_->Write(std::move(job));
-  if (result.ok() && result->retrain_generation > 0) {
+  if (!result.ok()) return result;
+  if (result->retrain_generation > 0) {
     scheduler_->Notify(user_id, result->retrain_generation);
+  }
+  static prometheus::Counter& acknowledged = metrics::Counter(
+      "taaco_feedback_acknowledged_total",
+      "Feedback records committed and acknowledged (repeats of a "
+      "client_request_id not counted)");
+  static prometheus::Counter& repeated = metrics::Counter(
+      "taaco_feedback_duplicates_total",
+      "Submissions acknowledged as repeats of a client_request_id");
+  for (const FeedbackStore::SubmitResult& stored : result->submissions) {
+    (stored.duplicate ? repeated : acknowledged).Increment();
   }
   return result;
 }
@@ -32,7 +44,16 @@ FeedbackIngestService::WriteAndScheduleRetrain(FeedbackStore::WriteJob job) {
 FeedbackIngestService::FeedbackIngestService(
     FeedbackStore* store, RetrainScheduler* scheduler,
     v1::Personalization::StubInterface* personalization)
-    : store_(store), scheduler_(scheduler), personalization_(personalization) {}
+    : store_(store),
+      scheduler_(scheduler),
+      personalization_(personalization),
+      outbox_metric_(metrics::ScrapeTimeMetrics::Get()->Add(
+          "taaco_outbox_pending",
+          "Users whose retrain is queued in the outbox and not yet done",
+          prometheus::MetricType::Gauge, {}, [store] {
+            absl::StatusOr<int64_t> count = store->CountPendingRetrains();
+            return count.ok() ? static_cast<double>(*count) : -1.0;
+          })) {}
 
 grpc::Status FeedbackIngestService::SubmitFeedback(
     grpc::ServerContext* context, const v1::SubmitFeedbackRequest* request,

@@ -3,6 +3,7 @@
 
 #include <memory>
 
+#include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
 #include "services/feedback_ingest/feedback_store.h"
 #include "services/feedback_ingest/retrain_scheduler.h"
@@ -67,6 +68,7 @@ class FeedbackIngestService final : public v1::FeedbackIngest::Service,
   FeedbackStore* store_;
   RetrainScheduler* scheduler_;
   v1::Personalization::StubInterface* personalization_;
+  metrics::ScrapeTimeMetrics::Handle outbox_metric_;
 };
 
 }  // namespace taaco

@@ -513,6 +513,16 @@ absl::Status FeedbackStore::FinishUserDeletion(const std::string& user_id,
   return database_->ScrubWriteAheadLog();
 }
 
+absl::StatusOr<int64_t> FeedbackStore::CountPendingRetrains() {
+  absl::MutexLock lock(&database_mutex_);
+  absl::StatusOr<SqliteStatement> count =
+      database_->Prepare("SELECT count(*) FROM retrain_outbox");
+  if (!count.ok()) return count.status();
+  absl::StatusOr<bool> row = count->Step();
+  if (!row.ok()) return row.status();
+  return count->ColumnInt(0);
+}
+
 absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>
 FeedbackStore::PendingRetrains() {
   absl::MutexLock lock(&database_mutex_);

@@ -109,6 +109,8 @@ class FeedbackStore {
     int64_t generation = 0;
   };
   absl::StatusOr<std::vector<PendingRetrain>> PendingRetrains();
+  // How many users the outbox holds.
+  absl::StatusOr<int64_t> CountPendingRetrains();
   absl::Status CompleteRetrain(const std::string& user_id, int64_t generation);
 
  private:

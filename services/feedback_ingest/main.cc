@@ -7,6 +7,7 @@
 #include "common/api/grpc_status.h"
 #include "common/client/service_client_flags.h"
 #include "common/core/domain/dataset_loader.h"
+#include "common/metrics/metrics_endpoint.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/data_dir.h"
@@ -101,9 +102,9 @@ int main(int argc, char** argv) {
   taaco::ServiceHost host("feedback-ingest");
   (*store)->set_on_corrupt_record([&host] { host.SetStorageHealthy(false); });
   host.AddService(&service, "taaco.v1.FeedbackIngest");
-  if (absl::Status status =
-          host.Start(absl::GetFlag(FLAGS_listen),
-                     absl::GetFlag(FLAGS_port_file), *security);
+  if (absl::Status status = host.Start(
+          absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
+          *security, taaco::metrics::MetricsListenFromFlags());
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

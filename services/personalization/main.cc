@@ -5,6 +5,7 @@
 #include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "common/client/service_client_flags.h"
+#include "common/metrics/metrics_endpoint.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/util/allocator_tuning.h"
@@ -130,9 +131,9 @@ int main(int argc, char** argv) {
   taaco::PersonalizationService service(options, store->get(), scoring.get(),
                                         feedback.get());
   host.AddService(&service, "taaco.v1.Personalization");
-  if (absl::Status status =
-          host.Start(absl::GetFlag(FLAGS_listen),
-                     absl::GetFlag(FLAGS_port_file), *security);
+  if (absl::Status status = host.Start(
+          absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
+          *security, taaco::metrics::MetricsListenFromFlags());
       !status.ok()) {
     taaco::Log(taaco::LogLevel::kError, "start_failed",
                {{"error", std::string(status.message())}});

@@ -53,6 +53,12 @@ class ModelRegistry {
                std::shared_ptr<const ServingModel> model);
   void Remove(const std::string& user_id);
 
+  // Models in memory now.
+  size_t resident() const {
+    absl::MutexLock lock(&mutex_);
+    return entries_.size();
+  }
+
   // Loads from the store started so far (each serves every concurrent Get
   // of its user).
   uint64_t loads() const {

@@ -9,6 +9,7 @@
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
+#include "common/metrics/metrics_registry.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 
@@ -21,6 +22,40 @@ absl::Status Invalid(const std::string& message) {
 
 absl::Status CheckUserId(const std::string& user_id) {
   return ValidateId(user_id, "user_id");
+}
+
+// Times a training and counts it by what it did.
+absl::StatusOr<TrainingOutcome> Measured(
+    const char* model,
+    const std::function<absl::StatusOr<TrainingOutcome>()>& train) {
+  const absl::Time start = absl::Now();
+  absl::StatusOr<TrainingOutcome> outcome = train();
+  const char* result = !outcome.ok()                         ? "failed"
+                       : !outcome->model_version.has_value() ? "removed"
+                       : outcome->unchanged                  ? "unchanged"
+                       : outcome->warm_started               ? "warm"
+                                                             : "full";
+  metrics::Counter("taaco_trainings_total",
+                   "Trainings by model (user, prior) and result (full, warm, "
+                   "unchanged, removed, failed)",
+                   {{"model", model}, {"result", result}})
+      .Increment();
+  if (outcome.ok() && !outcome->unchanged) {
+    metrics::Histogram("taaco_training_seconds",
+                       "Wall time of trainings that trained, by model",
+                       metrics::TrainingBuckets(), {{"model", model}})
+        .Observe(absl::ToDoubleSeconds(absl::Now() - start));
+  }
+  return outcome;
+}
+
+prometheus::Histogram& PredictLatency() {
+  static prometheus::Histogram& histogram = metrics::Histogram(
+      "taaco_predict_latency_seconds",
+      "Predict calls answered, from arrival to answer (scores fetched, "
+      "model run)",
+      metrics::LatencyBuckets());
+  return histogram;
 }
 
 void FillTrainResponse(const TrainingOutcome& outcome,
@@ -65,12 +100,14 @@ PersonalizationService::PersonalizationService(
       training_(
           [this](const std::string& user,
                  const std::function<bool()>& still_wanted) {
-            return user_training_.Train(user, still_wanted);
+            return Measured("user", [&] {
+              return user_training_.Train(user, still_wanted);
+            });
           },
           {.threads = options_.training_threads}),
       prior_training_(
           [this](const std::string&, const std::function<bool()>&) {
-            return prior_.Train();
+            return Measured("prior", [this] { return prior_.Train(); });
           },
           {.threads = 1}),
       cold_predicts_(options_.cold_predict_threads) {
@@ -82,6 +119,18 @@ PersonalizationService::PersonalizationService(
   if (options_.prior_retrain_interval > absl::ZeroDuration()) {
     prior_schedule_ = std::thread([this] { PriorScheduleLoop(); });
   }
+  scrape_metrics_.push_back(metrics::ScrapeTimeMetrics::Get()->Add(
+      "taaco_resident_models", "Users' models in memory",
+      prometheus::MetricType::Gauge, {},
+      [this] { return static_cast<double>(registry_.resident()); }));
+  scrape_metrics_.push_back(metrics::ScrapeTimeMetrics::Get()->Add(
+      "taaco_prior_version",
+      "Version of the population prior serving (0: none)",
+      prometheus::MetricType::Gauge, {}, [this] {
+        std::shared_ptr<const ServingModel> prior = prior_.serving();
+        return prior == nullptr ? 0.0
+                                : static_cast<double>(prior->meta.version);
+      }));
 }
 
 PersonalizationService::~PersonalizationService() {
@@ -228,6 +277,7 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
     grpc::CallbackServerContext* context, const v1::PredictRequest* request,
     v1::PredictResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
+  const absl::Time start = absl::Now();
   if (absl::Status s =
           AuthorizeCall(*context, auth::methods::kPredict, request->user_id());
       !s.ok()) {
@@ -240,12 +290,16 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
     return reactor;
   }
   if (pending.scores.complete()) {
-    reactor->Finish(ToGrpcStatus(Answer(pending, response)));
+    const absl::Status answered = Answer(pending, response);
+    if (answered.ok()) {
+      PredictLatency().Observe(absl::ToDoubleSeconds(absl::Now() - start));
+    }
+    reactor->Finish(ToGrpcStatus(answered));
     return reactor;
   }
   // Fetching may mean an LLM call that takes seconds: not on gRPC's few
   // callback threads, which every warm Predict needs.
-  cold_predicts_.Schedule([this, context, reactor, response,
+  cold_predicts_.Schedule([this, context, reactor, response, start,
                            cold = std::make_shared<PendingPredict>(
                                std::move(pending))] {
     // A robot that gave up while this waited in the queue (its deadline
@@ -258,6 +312,9 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
     absl::Status status =
         predict_scores_.FetchRest(cold->scores, options_.predict_cache_only);
     if (status.ok()) status = Answer(*cold, response);
+    if (status.ok()) {
+      PredictLatency().Observe(absl::ToDoubleSeconds(absl::Now() - start));
+    }
     reactor->Finish(ToGrpcStatus(status));
   });
   return reactor;

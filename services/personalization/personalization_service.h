@@ -5,9 +5,11 @@
 #include <memory>
 #include <string>
 #include <thread>
+#include <vector>
 
 #include "absl/status/statusor.h"
 #include "common/core/model/model_config.h"
+#include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
 #include "common/util/worker_pool.h"
 #include "services/personalization/model_registry.h"
@@ -132,6 +134,7 @@ class PersonalizationService final
   // Last, so that it is destroyed first: its queued Predicts still use the
   // members above.
   WorkerPool cold_predicts_;
+  std::vector<metrics::ScrapeTimeMetrics::Handle> scrape_metrics_;
 };
 
 }  // namespace taaco

@@ -136,6 +136,7 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
     unchanged.report.train_accuracy = current->meta.train_accuracy;
     unchanged.report.datapoints = current->meta.datapoints;
     unchanged.contributors = trained_contributors_;
+    unchanged.unchanged = true;
     return unchanged;
   }
   // The pooled vocabulary contains every member's, so every condition and

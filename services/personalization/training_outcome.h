@@ -16,6 +16,8 @@ struct TrainingOutcome {
   std::optional<int64_t> model_version;
   TrainingReport report;
   double duration_ms = 0;
+  // Nothing changed since the last training: the serving model stands.
+  bool unchanged = false;
   // Continued from the user's current model instead of starting over.
   bool warm_started = false;
   // Started from the population prior's weights.

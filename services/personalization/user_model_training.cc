@@ -112,6 +112,7 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     outcome.report.final_loss = serving->meta.train_loss;
     outcome.report.train_accuracy = serving->meta.train_accuracy;
     outcome.report.datapoints = serving->meta.datapoints;
+    outcome.unchanged = true;
     absl::MutexLock warm(&warm_mutex_);
     warm_.Put(user_id, std::move(state));
     return outcome;
