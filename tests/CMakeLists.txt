@@ -85,7 +85,7 @@ taaco_test(score_fetcher_test SOURCES services/personalization/score_fetcher_tes
 add_dependencies(score_fetcher_test taaco-concept-scoring)
 
 taaco_test(feedback_store_test SOURCES services/feedback_ingest/feedback_store_test.cc
-  LIBS feedback_ingest_service taaco_storage LABELS threads)
+  LIBS feedback_ingest_service taaco_storage taaco_testing LABELS threads)
 
 taaco_test(access_matrix_test SOURCES services/access_matrix_test.cc
   LIBS taaco_stack_test_support taaco_auth grpc_standard_proto
@@ -109,6 +109,10 @@ taaco_test(population_prior_test SOURCES services/population_prior_test.cc
   LIBS taaco_stack_test_support personalization_service LABELS threads)
 add_dependencies(population_prior_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(feedback_replicas_test SOURCES services/feedback_replicas_test.cc
+  LIBS taaco_stack_test_support LABELS threads)
+add_dependencies(feedback_replicas_test taaco-feedback-ingest)
 
 taaco_test(metrics_test SOURCES services/metrics_test.cc
   LIBS taaco_stack_test_support CURL::libcurl nlohmann_json::nlohmann_json

@@ -1,4 +1,11 @@
-add_library(taaco_storage STATIC sqlite_database.cc sqlite_error.cc sqlite_statement.cc)
+add_library(taaco_storage STATIC
+  postgres_database.cc
+  sql_database.cc
+  sqlite_database.cc
+  sqlite_error.cc
+  sqlite_sql_database.cc
+  sqlite_statement.cc)
 target_include_directories(taaco_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_storage PUBLIC
-  taaco_util SQLite::SQLite3 absl::status absl::statusor absl::strings)
+  taaco_util SQLite::SQLite3 PostgreSQL::PostgreSQL
+  absl::status absl::statusor absl::strings)

@@ -14,30 +14,56 @@
 namespace taaco {
 namespace {
 
-const std::vector<std::string>& Migrations() {
-  static const auto* migrations = new std::vector<std::string>{
-      // 1: users, feedback, retrain outbox.
-      "CREATE TABLE users ("
-      "  user_id TEXT PRIMARY KEY, vocabulary BLOB NOT NULL);"
-      "CREATE TABLE feedback ("
-      "  feedback_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
-      "  client_request_id TEXT NOT NULL, sequence INTEGER NOT NULL,"
-      "  record BLOB NOT NULL, received_unix_ms INTEGER NOT NULL,"
-      "  UNIQUE (user_id, client_request_id));"
-      "CREATE INDEX feedback_by_user ON feedback (user_id, sequence);"
-      "CREATE TABLE retrain_outbox ("
-      "  user_id TEXT PRIMARY KEY, generation INTEGER NOT NULL,"
-      "  requested_unix_ms INTEGER NOT NULL);",
-      // 2: the last sequence given per user, so that deleting the newest
-      // record does not hand its number (a page token) to the next one.
-      "CREATE TABLE feedback_sequences ("
-      "  user_id TEXT PRIMARY KEY, last INTEGER NOT NULL);"
-      "INSERT INTO feedback_sequences (user_id, last)"
-      "  SELECT user_id, MAX(sequence) FROM feedback GROUP BY user_id;",
-      // 3: consent to contribute to the population prior (absent: no).
-      "CREATE TABLE prior_consent ("
-      "  user_id TEXT PRIMARY KEY, contribute INTEGER NOT NULL,"
-      "  updated_unix_ms INTEGER NOT NULL);",
+const SqlMigrations& Migrations() {
+  static const auto* migrations = new SqlMigrations{
+      .name = "feedback_ingest",
+      .sqlite =
+          {
+              // 1: users, feedback, retrain outbox.
+              "CREATE TABLE users ("
+              "  user_id TEXT PRIMARY KEY, vocabulary BLOB NOT NULL);"
+              "CREATE TABLE feedback ("
+              "  feedback_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
+              "  client_request_id TEXT NOT NULL, sequence INTEGER NOT NULL,"
+              "  record BLOB NOT NULL, received_unix_ms INTEGER NOT NULL,"
+              "  UNIQUE (user_id, client_request_id));"
+              "CREATE INDEX feedback_by_user ON feedback (user_id, sequence);"
+              "CREATE TABLE retrain_outbox ("
+              "  user_id TEXT PRIMARY KEY, generation INTEGER NOT NULL,"
+              "  requested_unix_ms INTEGER NOT NULL);",
+              // 2: the last sequence given per user, so that deleting the
+              // newest record does not hand its number (a page token) to
+              // the next one.
+              "CREATE TABLE feedback_sequences ("
+              "  user_id TEXT PRIMARY KEY, last INTEGER NOT NULL);"
+              "INSERT INTO feedback_sequences (user_id, last)"
+              "  SELECT user_id, MAX(sequence) FROM feedback GROUP BY user_id;",
+              // 3: consent to contribute to the population prior (absent:
+              // no).
+              "CREATE TABLE prior_consent ("
+              "  user_id TEXT PRIMARY KEY, contribute INTEGER NOT NULL,"
+              "  updated_unix_ms INTEGER NOT NULL);",
+          },
+      .postgres =
+          {
+              // 1: the schema SQLite reaches at its version 3.
+              "CREATE TABLE users ("
+              "  user_id TEXT PRIMARY KEY, vocabulary BYTEA NOT NULL);"
+              "CREATE TABLE feedback ("
+              "  feedback_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
+              "  client_request_id TEXT NOT NULL, sequence BIGINT NOT NULL,"
+              "  record BYTEA NOT NULL, received_unix_ms BIGINT NOT NULL,"
+              "  UNIQUE (user_id, client_request_id));"
+              "CREATE INDEX feedback_by_user ON feedback (user_id, sequence);"
+              "CREATE TABLE retrain_outbox ("
+              "  user_id TEXT PRIMARY KEY, generation BIGINT NOT NULL,"
+              "  requested_unix_ms BIGINT NOT NULL);"
+              "CREATE TABLE feedback_sequences ("
+              "  user_id TEXT PRIMARY KEY, last BIGINT NOT NULL);"
+              "CREATE TABLE prior_consent ("
+              "  user_id TEXT PRIMARY KEY, contribute BIGINT NOT NULL,"
+              "  updated_unix_ms BIGINT NOT NULL);",
+          },
   };
   return *migrations;
 }
@@ -54,9 +80,9 @@ int64_t NowMillis() { return absl::ToUnixMillis(absl::Now()); }
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<FeedbackStore>> FeedbackStore::Open(
-    const std::string& path, Vocabulary factory_vocabulary) {
-  absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
-      SqliteDatabase::Open(path, Migrations());
+    const std::string& spec, Vocabulary factory_vocabulary) {
+  absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
+      OpenSqlDatabase(spec, Migrations());
   if (!database.ok()) return database.status();
   std::unique_ptr<FeedbackStore> store(
       new FeedbackStore(std::move(*database), std::move(factory_vocabulary)));
@@ -135,9 +161,10 @@ void FeedbackStore::WriterLoop() {
           break;
         }
         if (job_status.ok()) {
-          (void)database_->Execute("RELEASE job");
+          (void)database_->Execute("RELEASE SAVEPOINT job");
         } else {
-          (void)database_->Execute("ROLLBACK TO job; RELEASE job");
+          (void)database_->Execute(
+              "ROLLBACK TO SAVEPOINT job; RELEASE SAVEPOINT job");
           queued->result = job_status;
         }
       }
@@ -159,7 +186,7 @@ void FeedbackStore::WriterLoop() {
 absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
     const std::string& user_id) {
   if (const Vocabulary* cached = vocabularies_.Find(user_id)) return *cached;
-  absl::StatusOr<SqliteStatement> select =
+  absl::StatusOr<SqlStatement> select =
       database_->Prepare("SELECT vocabulary FROM users WHERE user_id = ?1");
   if (!select.ok()) return select.status();
   select->Bind(1, user_id);
@@ -171,27 +198,29 @@ absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
     return absl::DataLossError(
         absl::StrCat("vocabulary of ", user_id, " is corrupt"));
   }
-  return vocabularies_.Put(user_id, VocabularyFromProto(proto));
+  Vocabulary vocabulary = VocabularyFromProto(proto);
+  if (!shared_database_) vocabularies_.Put(user_id, vocabulary);
+  return vocabulary;
 }
 
 absl::Status FeedbackStore::StoreVocabulary(const std::string& user_id,
                                             const Vocabulary& vocabulary) {
-  absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
+  absl::StatusOr<SqlStatement> upsert = database_->Prepare(
       "INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
       " ON CONFLICT (user_id) DO UPDATE SET vocabulary = excluded.vocabulary");
   if (!upsert.ok()) return upsert.status();
   upsert->Bind(1, user_id)
       .BindBlob(2, VocabularyToProto(vocabulary).SerializeAsString());
   if (absl::Status s = upsert->Run(); !s.ok()) return s;
-  vocabularies_.Put(user_id, vocabulary);
+  if (!shared_database_) vocabularies_.Put(user_id, vocabulary);
   return absl::OkStatus();
 }
 
 absl::StatusOr<int64_t> FeedbackStore::BumpRetrain(const std::string& user_id) {
-  absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
+  absl::StatusOr<SqlStatement> upsert = database_->Prepare(
       "INSERT INTO retrain_outbox (user_id, generation, requested_unix_ms)"
       " VALUES (?1, 1, ?2) ON CONFLICT (user_id) DO UPDATE SET"
-      " generation = generation + 1, requested_unix_ms = "
+      " generation = retrain_outbox.generation + 1, requested_unix_ms = "
       "excluded.requested_unix_ms"
       " RETURNING generation");
   if (!upsert.ok()) return upsert.status();
@@ -204,9 +233,21 @@ absl::StatusOr<int64_t> FeedbackStore::BumpRetrain(const std::string& user_id) {
   return generation;
 }
 
+absl::Status FeedbackStore::LockUser(const std::string& user_id) {
+  // SQLite's write transaction already excludes every other writer.
+  if (database_->dialect() != SqlDialect::kPostgres) return absl::OkStatus();
+  // Replicas changing one user's rows take turns (the vocabulary is read,
+  // changed and written back); other users are not held up.
+  absl::StatusOr<SqlStatement> lock = database_->Prepare(
+      "SELECT pg_advisory_xact_lock(hashtextextended(?1, 0))");
+  if (!lock.ok()) return lock.status();
+  return lock->Bind(1, user_id).Run();
+}
+
 absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
   WriteJob& job = queued.job;
   WriteResult result;
+  if (absl::Status s = LockUser(job.user_id); !s.ok()) return s;
   absl::StatusOr<Vocabulary> vocabulary = LoadVocabulary(job.user_id);
   if (!vocabulary.ok()) return vocabulary.status();
   auto fail = [&](absl::Status status) {
@@ -224,19 +265,20 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
   bool changed =
       job.replace_vocabulary.has_value() || !job.add_concepts.empty();
 
-  absl::StatusOr<SqliteStatement> find = database_->Prepare(
+  absl::StatusOr<SqlStatement> find = database_->Prepare(
       "SELECT feedback_id, sequence FROM feedback"
       " WHERE user_id = ?1 AND client_request_id = ?2");
-  absl::StatusOr<SqliteStatement> insert = database_->Prepare(
+  // A repeat of a client_request_id that another replica committed since
+  // the lookup inserts nothing (the unique constraint decides).
+  absl::StatusOr<SqlStatement> insert = database_->Prepare(
       "INSERT INTO feedback (feedback_id, user_id, client_request_id, sequence,"
-      " record, received_unix_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6)");
-  absl::StatusOr<SqliteStatement> next = database_->Prepare(
-      "SELECT COALESCE((SELECT last FROM feedback_sequences"
-      " WHERE user_id = ?1), 0) + 1");
-  absl::StatusOr<SqliteStatement> advance = database_->Prepare(
-      "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, ?2)"
-      " ON CONFLICT (user_id) DO UPDATE SET last = excluded.last");
-  if (!find.ok() || !insert.ok() || !next.ok() || !advance.ok()) {
+      " record, received_unix_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
+      " ON CONFLICT (user_id, client_request_id) DO NOTHING RETURNING 1");
+  absl::StatusOr<SqlStatement> next = database_->Prepare(
+      "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, 1)"
+      " ON CONFLICT (user_id) DO UPDATE SET last = feedback_sequences.last + 1"
+      " RETURNING last");
+  if (!find.ok() || !insert.ok() || !next.ok()) {
     return fail(absl::InternalError("cannot prepare feedback statements"));
   }
   absl::flat_hash_map<std::string, SubmitResult> in_this_job;
@@ -262,6 +304,7 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
     absl::StatusOr<bool> has_next = next->Step();
     if (!has_next.ok()) return fail(has_next.status());
     const int64_t sequence = next->ColumnInt(0);
+    (void)next->Run();
     current = WithNewConcepts(current, submission);
     changed = true;
 
@@ -284,10 +327,21 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
         .Bind(4, sequence)
         .BindBlob(5, record.SerializeAsString())
         .Bind(6, now);
-    if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
-    advance->Reset();
-    advance->Bind(1, job.user_id).Bind(2, sequence);
-    if (absl::Status s = advance->Run(); !s.ok()) return fail(s);
+    absl::StatusOr<bool> inserted = insert->Step();
+    if (!inserted.ok()) return fail(inserted.status());
+    (void)insert->Run();
+    if (!*inserted) {
+      find->Reset();
+      find->Bind(1, job.user_id).Bind(2, submission.client_request_id());
+      absl::StatusOr<bool> existing = find->Step();
+      if (!existing.ok()) return fail(existing.status());
+      if (!*existing) {
+        return fail(absl::AbortedError("feedback: a concurrent write won"));
+      }
+      result.submissions.push_back(
+          {find->ColumnText(0), find->ColumnInt(1), true});
+      continue;
+    }
     SubmitResult stored{record.feedback_id(), sequence, false};
     in_this_job[submission.client_request_id()] = stored;
     result.submissions.push_back(stored);
@@ -320,7 +374,7 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
 
 absl::Status FeedbackStore::StorePriorConsent(const std::string& user_id,
                                               bool contribute) {
-  absl::StatusOr<SqliteStatement> upsert = database_->Prepare(
+  absl::StatusOr<SqlStatement> upsert = database_->Prepare(
       "INSERT INTO prior_consent (user_id, contribute, updated_unix_ms)"
       " VALUES (?1, ?2, ?3) ON CONFLICT (user_id) DO UPDATE SET"
       " contribute = excluded.contribute,"
@@ -335,7 +389,7 @@ absl::Status FeedbackStore::StorePriorConsent(const std::string& user_id,
 absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(
     const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT contribute, updated_unix_ms FROM prior_consent"
       " WHERE user_id = ?1");
   if (!select.ok()) return select.status();
@@ -353,7 +407,7 @@ absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(
 absl::StatusOr<std::vector<std::string>> FeedbackStore::ListPriorContributors(
     const std::string& after, int limit) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT user_id FROM prior_consent WHERE contribute = 1"
       " AND user_id > ?1 ORDER BY user_id LIMIT ?2");
   if (!select.ok()) return select.status();
@@ -377,7 +431,7 @@ absl::StatusOr<Vocabulary> FeedbackStore::GetVocabulary(
 absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
     const std::string& user_id, int64_t after, int limit) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT record, feedback_id, sequence FROM feedback WHERE user_id = ?1"
       " AND sequence > ?2 ORDER BY sequence LIMIT ?3");
   if (!select.ok()) return select.status();
@@ -399,7 +453,7 @@ absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
 absl::StatusOr<v1::Feedback> FeedbackStore::Get(
     const std::string& user_id, const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT record, sequence FROM feedback WHERE user_id = ?1 AND"
       " feedback_id = ?2");
   if (!select.ok()) return select.status();
@@ -421,7 +475,11 @@ absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
                                               const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
   if (absl::Status s = database_->Begin(); !s.ok()) return s;
-  absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+  if (absl::Status s = LockUser(user_id); !s.ok()) {
+    database_->Rollback();
+    return s;
+  }
+  absl::StatusOr<SqlStatement> remove = database_->Prepare(
       "DELETE FROM feedback WHERE user_id = ?1 AND feedback_id = ?2 RETURNING "
       "1");
   if (!remove.ok()) {
@@ -457,25 +515,29 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
   vocabularies_.Erase(user_id);
   // After the statements above are finalized: a checkpoint cannot run
   // past a statement still open on the connection.
-  if (absl::Status s = database_->ScrubWriteAheadLog(); !s.ok()) return s;
+  if (absl::Status s = database_->ScrubDeletedRows(); !s.ok()) return s;
   return deleted;
 }
 
 absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
     const std::string& user_id) {
   if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  if (absl::Status s = LockUser(user_id); !s.ok()) {
+    database_->Rollback();
+    return s;
+  }
   DeletedUser deleted;
-  absl::StatusOr<SqliteStatement> count =
+  absl::StatusOr<SqlStatement> count =
       database_->Prepare("SELECT count(*) FROM feedback WHERE user_id = ?1");
-  absl::StatusOr<SqliteStatement> remove_feedback =
+  absl::StatusOr<SqlStatement> remove_feedback =
       database_->Prepare("DELETE FROM feedback WHERE user_id = ?1");
-  absl::StatusOr<SqliteStatement> remove_user =
+  absl::StatusOr<SqlStatement> remove_user =
       database_->Prepare("DELETE FROM users WHERE user_id = ?1");
   // A person who withdrew is forgotten entirely, their numbering too.
-  absl::StatusOr<SqliteStatement> remove_sequence =
+  absl::StatusOr<SqlStatement> remove_sequence =
       database_->Prepare("DELETE FROM feedback_sequences WHERE user_id = ?1");
   // Their consent goes with them: a user id used again starts without it.
-  absl::StatusOr<SqliteStatement> remove_consent =
+  absl::StatusOr<SqlStatement> remove_consent =
       database_->Prepare("DELETE FROM prior_consent WHERE user_id = ?1");
   absl::Status status = count.status();
   if (status.ok()) status = remove_feedback.status();
@@ -510,12 +572,12 @@ absl::Status FeedbackStore::FinishUserDeletion(const std::string& user_id,
                                                int64_t generation) {
   if (absl::Status s = CompleteRetrain(user_id, generation); !s.ok()) return s;
   absl::MutexLock lock(&database_mutex_);
-  return database_->ScrubWriteAheadLog();
+  return database_->ScrubDeletedRows();
 }
 
 absl::StatusOr<int64_t> FeedbackStore::CountPendingRetrains() {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> count =
+  absl::StatusOr<SqlStatement> count =
       database_->Prepare("SELECT count(*) FROM retrain_outbox");
   if (!count.ok()) return count.status();
   absl::StatusOr<bool> row = count->Step();
@@ -526,7 +588,7 @@ absl::StatusOr<int64_t> FeedbackStore::CountPendingRetrains() {
 absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>
 FeedbackStore::PendingRetrains() {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT user_id, generation FROM retrain_outbox ORDER BY "
       "requested_unix_ms");
   if (!select.ok()) return select.status();
@@ -543,10 +605,47 @@ FeedbackStore::PendingRetrains() {
 absl::Status FeedbackStore::CompleteRetrain(const std::string& user_id,
                                             int64_t generation) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+  absl::StatusOr<SqlStatement> remove = database_->Prepare(
       "DELETE FROM retrain_outbox WHERE user_id = ?1 AND generation <= ?2");
   if (!remove.ok()) return remove.status();
   return remove->Bind(1, user_id).Bind(2, generation).Run();
+}
+
+// Claims live in advisory locks of the two-key space (this class id), which
+// never meets the one-key locks LockUser takes.
+constexpr int64_t kRetrainClaimClass = 7305;
+
+absl::StatusOr<FeedbackStore::RetrainClaim> FeedbackStore::ClaimRetrain(
+    const std::string& user_id) {
+  absl::MutexLock lock(&database_mutex_);
+  RetrainClaim claim;
+  if (database_->dialect() == SqlDialect::kPostgres) {
+    absl::StatusOr<SqlStatement> take = database_->Prepare(
+        "SELECT pg_try_advisory_lock(CAST(?1 AS INTEGER), hashtext(?2))");
+    if (!take.ok()) return take.status();
+    take->Bind(1, kRetrainClaimClass).Bind(2, user_id);
+    absl::StatusOr<bool> row = take->Step();
+    if (!row.ok()) return row.status();
+    if (!*row || take->ColumnText(0) != "t") return claim;
+  }
+  claim.claimed = true;
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
+      "SELECT generation FROM retrain_outbox WHERE user_id = ?1");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  if (*row) claim.generation = select->ColumnInt(0);
+  return claim;
+}
+
+absl::Status FeedbackStore::ReleaseRetrain(const std::string& user_id) {
+  absl::MutexLock lock(&database_mutex_);
+  if (database_->dialect() != SqlDialect::kPostgres) return absl::OkStatus();
+  absl::StatusOr<SqlStatement> release = database_->Prepare(
+      "SELECT pg_advisory_unlock(CAST(?1 AS INTEGER), hashtext(?2))");
+  if (!release.ok()) return release.status();
+  return release->Bind(1, kRetrainClaimClass).Bind(2, user_id).Run();
 }
 
 }  // namespace taaco

@@ -16,23 +16,26 @@
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
 #include "common/core/domain/task_types.h"
-#include "common/storage/sqlite_database.h"
+#include "common/storage/sql_database.h"
 #include "common/util/lru_map.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 
 namespace taaco {
 
 // Durable feedback, vocabularies, consent to the population prior and the
-// retrain outbox of feedback-ingest,
-// in one SQLite file. Writes are group-committed: concurrent submissions
-// are collected by one writer thread into a single transaction
-// (synchronous=FULL), and each caller returns only after that commit, so an
-// acknowledged submission is on disk and a thousand submissions a second
-// cost a few fsyncs, not a thousand. Thread-safe.
+// retrain outbox of feedback-ingest, in an SQLite file (one process) or a
+// PostgreSQL database (any number of replicas). Writes are group-committed:
+// concurrent submissions are collected by one writer thread into a single
+// transaction, and each caller returns only after that commit, so an
+// acknowledged submission is durable and a thousand submissions a second
+// cost a few fsyncs, not a thousand. Replicas sharing PostgreSQL take turns
+// per user (an advisory lock) and recognise a repeated client_request_id
+// by the unique constraint. Thread-safe.
 class FeedbackStore {
  public:
+  // `spec`: an SQLite file, or a postgresql:// URL (OpenSqlDatabase).
   static absl::StatusOr<std::unique_ptr<FeedbackStore>> Open(
-      const std::string& path, Vocabulary factory_vocabulary);
+      const std::string& spec, Vocabulary factory_vocabulary);
   ~FeedbackStore();
 
   // Called (once per record) when a stored record cannot be read, e.g. for
@@ -113,6 +116,20 @@ class FeedbackStore {
   absl::StatusOr<int64_t> CountPendingRetrains();
   absl::Status CompleteRetrain(const std::string& user_id, int64_t generation);
 
+  // Claims the user's pending retrain for this process until ReleaseRetrain
+  // or the process's end, so that replicas sharing PostgreSQL send each
+  // retrain once: there the claim is a session-level advisory lock, which a
+  // replica that dies gives up with its connection. (With SQLite there is
+  // one process and a claim always succeeds.) `claimed` false: another
+  // replica holds it. `generation`: what the outbox holds; none if nothing
+  // is pending any more.
+  struct RetrainClaim {
+    bool claimed = false;
+    std::optional<int64_t> generation;
+  };
+  absl::StatusOr<RetrainClaim> ClaimRetrain(const std::string& user_id);
+  absl::Status ReleaseRetrain(const std::string& user_id);
+
  private:
   absl::StatusOr<DeletedUser> DeleteUserRows(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
@@ -121,8 +138,9 @@ class FeedbackStore {
     absl::StatusOr<WriteResult> result = absl::UnknownError("pending");
     absl::Notification done;
   };
-  FeedbackStore(std::unique_ptr<SqliteDatabase> database, Vocabulary factory)
+  FeedbackStore(std::unique_ptr<SqlDatabase> database, Vocabulary factory)
       : database_(std::move(database)),
+        shared_database_(database_->dialect() == SqlDialect::kPostgres),
         factory_vocabulary_(std::move(factory)) {}
   void WriterLoop();
   absl::Status ApplyJob(QueuedJob& queued)
@@ -136,12 +154,18 @@ class FeedbackStore {
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::Status StorePriorConsent(const std::string& user_id, bool contribute)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  // Inside a transaction: other replicas wait for this user's rows until
+  // it ends.
+  absl::Status LockUser(const std::string& user_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
 
   // DATA_LOSS naming the record (its id and sequence, no content).
   absl::Status CorruptRecord(absl::string_view feedback_id, int64_t sequence);
 
   absl::Mutex database_mutex_;
-  std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(database_mutex_);
+  std::unique_ptr<SqlDatabase> database_ ABSL_GUARDED_BY(database_mutex_);
+  // PostgreSQL, which other replicas write too: nothing read is cached.
+  const bool shared_database_;
   const Vocabulary factory_vocabulary_;
   std::function<void()> on_corrupt_record_;
   // Recently used users' vocabularies as committed, so that validation

@@ -33,27 +33,36 @@ RetrainScheduler::~RetrainScheduler() {
 }
 
 absl::Status RetrainScheduler::Start() {
+  if (absl::Status s = ScanOutbox(); !s.ok()) return s;
+  if (options_.poll_interval > absl::ZeroDuration()) {
+    thread_ = std::thread([this] { Loop(); });
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RetrainScheduler::ScanOutbox() {
   absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>> outbox =
       store_->PendingRetrains();
   if (!outbox.ok()) return outbox.status();
+  int added = 0;
   {
     absl::MutexLock lock(&mutex_);
     const TimePoint now = options_.clock->Now();
     for (const FeedbackStore::PendingRetrain& entry : *outbox) {
-      Pending& pending = pending_[entry.user_id];
-      pending.generation = entry.generation;
+      auto [it, inserted] = pending_.try_emplace(entry.user_id);
+      Pending& pending = it->second;
+      pending.generation = std::max(pending.generation, entry.generation);
+      if (!inserted) continue;
+      ++added;
       pending.first_change = now - ToClock(options_.max_delay);
       pending.last_change = now;
       pending.not_before = now;
       pending.backoff = options_.initial_retry;
     }
   }
-  if (!outbox->empty()) {
+  if (added > 0) {
     Log(LogLevel::kInfo, "retrain_outbox_loaded",
-        {{"users", std::to_string(outbox->size())}});
-  }
-  if (options_.poll_interval > absl::ZeroDuration()) {
-    thread_ = std::thread([this] { Loop(); });
+        {{"users", std::to_string(added)}});
   }
   return absl::OkStatus();
 }
@@ -108,21 +117,39 @@ void RetrainScheduler::DispatchDue() {
 }
 
 void RetrainScheduler::Send(const std::string& user, int64_t generation) {
-  const absl::Status status = trigger_(user);
+  absl::StatusOr<FeedbackStore::RetrainClaim> claim =
+      store_->ClaimRetrain(user);
+  absl::Status status = claim.status();
+  if (claim.ok() && claim->claimed && claim->generation.has_value()) {
+    generation = std::max(generation, *claim->generation);
+    status = trigger_(user);
+  }
+  if (claim.ok() && claim->claimed) {
+    if (status.ok() && claim->generation.has_value()) {
+      // The model now covers everything up to `generation`: clear the
+      // outbox that far, and no further (a change made meanwhile stays).
+      if (absl::Status cleared = store_->CompleteRetrain(user, generation);
+          !cleared.ok()) {
+        Log(LogLevel::kWarning, "retrain_outbox_clear_failed",
+            {{"user_id", user}, {"error", std::string(cleared.message())}});
+      }
+    }
+    (void)store_->ReleaseRetrain(user);
+  }
   absl::MutexLock lock(&mutex_);
   --in_flight_;
   auto it = pending_.find(user);
   if (it == pending_.end()) return;
   Pending& entry = it->second;
   entry.in_flight = false;
+  if (claim.ok() && !claim->claimed) {
+    // Another replica is sending it; look again after a while, in case
+    // that replica dies before it is done.
+    entry.not_before = options_.clock->Now() + ToClock(options_.max_retry);
+    return;
+  }
   if (status.ok()) {
-    // The model now covers everything up to `generation`: clear the outbox
-    // that far, and no further (a change made meanwhile stays pending).
-    if (absl::Status cleared = store_->CompleteRetrain(user, generation);
-        !cleared.ok()) {
-      Log(LogLevel::kWarning, "retrain_outbox_clear_failed",
-          {{"user_id", user}, {"error", std::string(cleared.message())}});
-    }
+    // Sent (or nothing was pending any more: sent by another replica).
     if (entry.generation <= generation) {
       pending_.erase(it);
     } else {
@@ -141,12 +168,22 @@ void RetrainScheduler::Send(const std::string& user, int64_t generation) {
 }
 
 void RetrainScheduler::Loop() {
+  TimePoint last_scan = options_.clock->Now();
   while (true) {
     {
       absl::MutexLock lock(&mutex_);
       mutex_.AwaitWithTimeout(absl::Condition(&stopping_),
                               options_.poll_interval);
       if (stopping_) return;
+    }
+    if (options_.outbox_scan_interval > absl::ZeroDuration() &&
+        options_.clock->Now() - last_scan >=
+            ToClock(options_.outbox_scan_interval)) {
+      last_scan = options_.clock->Now();
+      if (absl::Status s = ScanOutbox(); !s.ok()) {
+        Log(LogLevel::kWarning, "retrain_outbox_scan_failed",
+            {{"error", std::string(s.message())}});
+      }
     }
     DispatchDue();
   }

@@ -30,6 +30,9 @@ struct RetrainSchedulerOptions {
   // How often the sender thread looks for due retrains; 0: no thread
   // (tests call DispatchDue themselves).
   absl::Duration poll_interval = absl::Milliseconds(50);
+  // How often the whole outbox is read again, for retrains other replicas
+  // queued (and any a dead replica left); 0: only at Start.
+  absl::Duration outbox_scan_interval = absl::Seconds(5);
   const MonotonicClock* clock = &MonotonicClock::Real();
 };
 
@@ -39,7 +42,9 @@ struct RetrainSchedulerOptions {
 // user's entry is cleared (up to the generation the request covered) only
 // once personalization answers that the model was built. A retrain that
 // fails, or whose answer is lost (personalization killed, restarted), is
-// sent again with backoff, also across restarts of this service.
+// sent again with backoff, also across restarts of this service. Replicas
+// sharing one PostgreSQL outbox each scan it, and each send is claimed in
+// the store first (FeedbackStore::ClaimRetrain), so one replica sends it.
 class RetrainScheduler {
  public:
   // Has `user_id`'s model rebuilt from all their feedback and returns once
@@ -52,6 +57,9 @@ class RetrainScheduler {
 
   // Loads the outbox left by a previous run and starts the sender thread.
   absl::Status Start();
+  // Reads the outbox and adds the users it holds that are not pending
+  // here, due at once.
+  absl::Status ScanOutbox();
   // Records that `user_id` changed (the outbox already holds `generation`).
   void Notify(const std::string& user_id, int64_t generation);
   // Sends every retrain that is due and not in flight (to the pool).

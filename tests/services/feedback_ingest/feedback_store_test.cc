@@ -2,13 +2,22 @@
 // ListFeedback's page token, and consent to the population prior.
 #include "services/feedback_ingest/feedback_store.h"
 
+#include <atomic>
 #include <filesystem>
+#include <map>
+#include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/synchronization/mutex.h"
+#include "absl/time/clock.h"
 #include "common/storage/sqlite_database.h"
+#include "common/storage/sqlite_statement.h"
+#include "common/testing/postgres_server.h"
 #include "gtest/gtest.h"
+#include "services/feedback_ingest/retrain_scheduler.h"
 
 namespace taaco {
 namespace {
@@ -34,6 +43,7 @@ v1::SubmitFeedbackRequest Submission(const std::string& user,
   return request;
 }
 
+// A store in a fresh SQLite file.
 class FeedbackStoreTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -44,12 +54,13 @@ class FeedbackStoreTest : public ::testing::Test {
             ::testing::UnitTest::GetInstance()->current_test_info()->name());
     std::filesystem::remove_all(directory_);
     path_ = (directory_ / "feedback.db").string();
+    spec_ = path_;
   }
   void TearDown() override { std::filesystem::remove_all(directory_); }
 
   std::unique_ptr<FeedbackStore> Open() {
     absl::StatusOr<std::unique_ptr<FeedbackStore>> store =
-        FeedbackStore::Open(path_, SmallVocabulary());
+        FeedbackStore::Open(spec_, SmallVocabulary());
     EXPECT_TRUE(store.ok()) << store.status();
     return store.ok() ? std::move(*store) : nullptr;
   }
@@ -69,9 +80,52 @@ class FeedbackStoreTest : public ::testing::Test {
 
   std::filesystem::path directory_;
   std::string path_;
+  std::string spec_;  // what Open opens
 };
 
-TEST_F(FeedbackStoreTest, DeletingTheNewestRecordDoesNotReuseItsSequence) {
+// The same store on each engine: an SQLite file, and a fresh database of a
+// throwaway PostgreSQL server (one server for the suite).
+class FeedbackStoreEngineTest
+    : public FeedbackStoreTest,
+      public ::testing::WithParamInterface<SqlDialect> {
+ protected:
+  static void SetUpTestSuite() {
+    absl::StatusOr<std::unique_ptr<testing::PostgresServer>> server =
+        testing::PostgresServer::Start();
+    ASSERT_TRUE(server.ok()) << server.status();
+    postgres_ = server->release();
+  }
+  static void TearDownTestSuite() {
+    delete postgres_;
+    postgres_ = nullptr;
+  }
+  void SetUp() override {
+    FeedbackStoreTest::SetUp();
+    if (GetParam() == SqlDialect::kPostgres) {
+      ASSERT_NE(postgres_, nullptr);
+      absl::StatusOr<std::string> url =
+          postgres_->CreateDatabase(absl::StrCat("db", next_database_++));
+      ASSERT_TRUE(url.ok()) << url.status();
+      spec_ = *url;
+    }
+  }
+  static testing::PostgresServer* postgres_;
+  static int next_database_;
+};
+testing::PostgresServer* FeedbackStoreEngineTest::postgres_ = nullptr;
+int FeedbackStoreEngineTest::next_database_ = 0;
+
+INSTANTIATE_TEST_SUITE_P(Engines, FeedbackStoreEngineTest,
+                         ::testing::Values(SqlDialect::kSqlite,
+                                           SqlDialect::kPostgres),
+                         [](const auto& info) {
+                           return info.param == SqlDialect::kSqlite
+                                      ? "sqlite"
+                                      : "postgres";
+                         });
+
+TEST_P(FeedbackStoreEngineTest,
+       DeletingTheNewestRecordDoesNotReuseItsSequence) {
   std::unique_ptr<FeedbackStore> store = Open();
   ASSERT_NE(store, nullptr);
   EXPECT_EQ(Submit(*store, "ada", "a").sequence, 1);
@@ -98,7 +152,7 @@ TEST_F(FeedbackStoreTest, DeletingTheNewestRecordDoesNotReuseItsSequence) {
   EXPECT_EQ(Submit(*store, "ada", "e").sequence, 5);
 }
 
-TEST_F(FeedbackStoreTest, AUserWhoWithdrewStartsAgainFromOne) {
+TEST_P(FeedbackStoreEngineTest, AUserWhoWithdrewStartsAgainFromOne) {
   std::unique_ptr<FeedbackStore> store = Open();
   ASSERT_NE(store, nullptr);
   Submit(*store, "ada", "a");
@@ -109,6 +163,7 @@ TEST_F(FeedbackStoreTest, AUserWhoWithdrewStartsAgainFromOne) {
   EXPECT_EQ(Submit(*store, "ada", "c").sequence, 1);
 }
 
+// (SQLite only: PostgreSQL databases start at the current schema.)
 // A file written before the sequence table existed (schema version 1)
 // continues its users' numbering after the upgrade.
 TEST_F(FeedbackStoreTest, UpgradedFilesContinueEachUsersNumbering) {
@@ -166,7 +221,8 @@ FeedbackStore::WriteJob ConsentJob(const std::string& user, bool contribute) {
   return job;
 }
 
-TEST_F(FeedbackStoreTest, ConsentIsDurableListedInIdOrderAndGoesWithTheUser) {
+TEST_P(FeedbackStoreEngineTest,
+       ConsentIsDurableListedInIdOrderAndGoesWithTheUser) {
   {
     std::unique_ptr<FeedbackStore> store = Open();
     ASSERT_NE(store, nullptr);
@@ -203,7 +259,7 @@ TEST_F(FeedbackStoreTest, ConsentIsDurableListedInIdOrderAndGoesWithTheUser) {
 }
 
 // Consent given with feedback (ImportPersona) commits with it or not at all.
-TEST_F(FeedbackStoreTest, ConsentInAFailedJobIsNotStored) {
+TEST_P(FeedbackStoreEngineTest, ConsentInAFailedJobIsNotStored) {
   std::unique_ptr<FeedbackStore> store = Open();
   ASSERT_NE(store, nullptr);
   FeedbackStore::WriteJob job = ConsentJob("u", true);
@@ -219,6 +275,141 @@ TEST_F(FeedbackStoreTest, ConsentInAFailedJobIsNotStored) {
   EXPECT_FALSE(store->GetPriorConsent("u")->contribute);
   EXPECT_TRUE(store->ListPriorContributors("", 10)->empty());
   EXPECT_TRUE(store->List("u", 0, 10)->empty());
+}
+
+// Two stores on one PostgreSQL database are two replicas: the same
+// submissions sent through both at once (a client retrying through another
+// replica) are each stored once, and the user's numbering has no repeats.
+TEST_F(FeedbackStoreTest, ReplicasOnOnePostgresStoreEachSubmissionOnce) {
+  absl::StatusOr<std::unique_ptr<testing::PostgresServer>> server =
+      testing::PostgresServer::Start();
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::string> url = (*server)->CreateDatabase("replicas");
+  ASSERT_TRUE(url.ok()) << url.status();
+  spec_ = *url;
+  std::unique_ptr<FeedbackStore> first = Open();
+  std::unique_ptr<FeedbackStore> second = Open();
+  ASSERT_NE(first, nullptr);
+  ASSERT_NE(second, nullptr);
+  constexpr int kRequests = 40;
+  std::atomic<int> duplicates{0};
+  std::vector<std::thread> senders;
+  for (FeedbackStore* store : {first.get(), second.get()}) {
+    for (int t = 0; t < 2; ++t) {
+      senders.emplace_back([store, &duplicates] {
+        for (int i = 0; i < kRequests; ++i) {
+          FeedbackStore::WriteJob job;
+          job.user_id = "ada";
+          job.submissions.push_back(
+              Submission("ada", absl::StrCat("request-", i)));
+          absl::StatusOr<FeedbackStore::WriteResult> result =
+              store->Write(std::move(job));
+          ASSERT_TRUE(result.ok()) << result.status();
+          if (result->submissions.at(0).duplicate) ++duplicates;
+        }
+      });
+    }
+  }
+  for (std::thread& sender : senders) sender.join();
+  EXPECT_EQ(duplicates.load(), 3 * kRequests);
+  absl::StatusOr<std::vector<v1::Feedback>> all = first->List("ada", 0, 1000);
+  ASSERT_TRUE(all.ok()) << all.status();
+  ASSERT_EQ(all->size(), static_cast<size_t>(kRequests));
+  std::set<std::string> request_ids;
+  std::set<int64_t> sequences;
+  for (const v1::Feedback& record : *all) {
+    request_ids.insert(record.client_request_id());
+    sequences.insert(record.sequence());
+  }
+  EXPECT_EQ(request_ids.size(), static_cast<size_t>(kRequests));
+  EXPECT_EQ(sequences.size(), static_cast<size_t>(kRequests));
+  // What one replica wrote, the other reads (nothing cached).
+  ASSERT_TRUE(first->Write(ConsentJob("ada", true)).ok());
+  EXPECT_TRUE(second->GetPriorConsent("ada")->contribute);
+}
+
+// Two replicas' schedulers on one PostgreSQL outbox, each told of the
+// changes its own replica wrote and each scanning the whole outbox: every
+// user's retrain is sent once, and a claim dies with its replica.
+TEST_F(FeedbackStoreTest, ReplicasSendEachRetrainOnceAndADeadOnesClaimsLapse) {
+  absl::StatusOr<std::unique_ptr<testing::PostgresServer>> server =
+      testing::PostgresServer::Start();
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::string> url = (*server)->CreateDatabase("outbox");
+  ASSERT_TRUE(url.ok()) << url.status();
+  spec_ = *url;
+  std::unique_ptr<FeedbackStore> store_a = Open();
+  std::unique_ptr<FeedbackStore> store_b = Open();
+  ASSERT_NE(store_a, nullptr);
+  ASSERT_NE(store_b, nullptr);
+
+  absl::Mutex mutex;
+  std::map<std::string, int> sends;
+  auto trigger = [&](const std::string& user) {
+    absl::SleepFor(absl::Milliseconds(20));  // holds the claim a while
+    absl::MutexLock lock(&mutex);
+    ++sends[user];
+    return absl::OkStatus();
+  };
+  RetrainSchedulerOptions options;
+  options.quiet_period = absl::ZeroDuration();
+  options.poll_interval = absl::ZeroDuration();  // dispatched below
+  options.concurrency = 4;
+  RetrainScheduler scheduler_a(store_a.get(), trigger, options);
+  RetrainScheduler scheduler_b(store_b.get(), trigger, options);
+  ASSERT_TRUE(scheduler_a.Start().ok());
+  ASSERT_TRUE(scheduler_b.Start().ok());
+  constexpr int kUsers = 12;
+  for (int u = 0; u < kUsers; ++u) {
+    const std::string user = absl::StrCat("user-", u);
+    for (auto [store, scheduler] : {std::pair{store_a.get(), &scheduler_a},
+                                    std::pair{store_b.get(), &scheduler_b}}) {
+      FeedbackStore::WriteJob job;
+      job.user_id = user;
+      job.submissions.push_back(
+          Submission(user, absl::StrCat("r", u, "-", store == store_a.get())));
+      absl::StatusOr<FeedbackStore::WriteResult> written =
+          store->Write(std::move(job));
+      ASSERT_TRUE(written.ok()) << written.status();
+      scheduler->Notify(user, written->retrain_generation);
+    }
+  }
+  ASSERT_TRUE(scheduler_b.ScanOutbox().ok());  // B also sees A's users
+  scheduler_a.DispatchDue();
+  scheduler_b.DispatchDue();
+  scheduler_a.AwaitNoneInFlight();
+  scheduler_b.AwaitNoneInFlight();
+  EXPECT_EQ(store_a->CountPendingRetrains().value_or(-1), 0);
+  {
+    absl::MutexLock lock(&mutex);
+    EXPECT_EQ(sends.size(), static_cast<size_t>(kUsers));
+    for (const auto& [user, count] : sends) EXPECT_EQ(count, 1) << user;
+  }
+
+  // A replica that claimed a retrain and died: its claim goes with it.
+  {
+    FeedbackStore::WriteJob job;
+    job.user_id = "orphan";
+    job.submissions.push_back(Submission("orphan", "o1"));
+    ASSERT_TRUE(store_a->Write(std::move(job)).ok());
+  }
+  std::unique_ptr<FeedbackStore> store_c = Open();
+  ASSERT_NE(store_c, nullptr);
+  absl::StatusOr<FeedbackStore::RetrainClaim> held =
+      store_c->ClaimRetrain("orphan");
+  ASSERT_TRUE(held.ok() && held->claimed);
+  EXPECT_EQ(held->generation, 1);
+  absl::StatusOr<FeedbackStore::RetrainClaim> refused =
+      store_b->ClaimRetrain("orphan");
+  ASSERT_TRUE(refused.ok());
+  EXPECT_FALSE(refused->claimed);
+  store_c.reset();  // its connection, and with it the claim, is gone
+  absl::StatusOr<FeedbackStore::RetrainClaim> taken =
+      store_b->ClaimRetrain("orphan");
+  ASSERT_TRUE(taken.ok());
+  EXPECT_TRUE(taken->claimed);
+  EXPECT_EQ(taken->generation, 1);
+  ASSERT_TRUE(store_b->ReleaseRetrain("orphan").ok());
 }
 
 }  // namespace

@@ -1,0 +1,303 @@
+#include "common/storage/postgres_database.h"
+
+#include <libpq-fe.h>
+
+#include <cctype>
+#include <cstdlib>
+#include <optional>
+#include <utility>
+
+#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "common/util/structured_log.h"
+
+namespace taaco {
+namespace {
+
+// SQLSTATE classes: 08 connection, 53 resources, 57 operator intervention,
+// 40 transaction rollback (serialization, deadlock): worth retrying.
+absl::Status PostgresError(PGconn* connection, const PGresult* result,
+                           absl::string_view sql) {
+  const char* state = result != nullptr
+                          ? PQresultErrorField(result, PG_DIAG_SQLSTATE)
+                          : nullptr;
+  const std::string code = state != nullptr ? state : "";
+  const std::string detail = result != nullptr ? PQresultErrorMessage(result)
+                                               : PQerrorMessage(connection);
+  Log(LogLevel::kWarning, "postgres_error",
+      {{"sqlstate", code},
+       {"error", detail.substr(0, 300)},
+       {"sql", std::string(sql.substr(0, 200))}});
+  const std::string message = absl::StrCat(
+      "storage: PostgreSQL error ", code.empty() ? "(connection)" : code);
+  if (code.empty() || PQstatus(connection) == CONNECTION_BAD) {
+    return absl::UnavailableError(message);
+  }
+  const std::string klass = code.substr(0, 2);
+  if (klass == "08" || klass == "53" || klass == "57" || klass == "40") {
+    return absl::UnavailableError(message);
+  }
+  if (klass == "XX") return absl::DataLossError(message);
+  return absl::InternalError(message);
+}
+
+// ?N -> $N (the SQL the stores write has no '?' inside literals); returns
+// the highest N.
+std::string TranslatePlaceholders(absl::string_view sql, int& parameters) {
+  std::string out;
+  out.reserve(sql.size());
+  parameters = 0;
+  for (size_t i = 0; i < sql.size(); ++i) {
+    if (sql[i] == '?' && i + 1 < sql.size() &&
+        std::isdigit(static_cast<unsigned char>(sql[i + 1]))) {
+      size_t end = i + 1;
+      while (end < sql.size() &&
+             std::isdigit(static_cast<unsigned char>(sql[end]))) {
+        ++end;
+      }
+      int n = 0;
+      (void)absl::SimpleAtoi(sql.substr(i + 1, end - i - 1), &n);
+      parameters = std::max(parameters, n);
+      out += '$';
+      absl::StrAppend(&out, sql.substr(i + 1, end - i - 1));
+      i = end - 1;
+    } else {
+      out += sql[i];
+    }
+  }
+  return out;
+}
+
+class PostgresStatementImpl final : public SqlStatementImpl {
+ public:
+  PostgresStatementImpl(PGconn* connection, std::string sql, int parameters)
+      : connection_(connection),
+        sql_(std::move(sql)),
+        values_(parameters),
+        binary_(parameters, 0) {}
+  ~PostgresStatementImpl() override { Clear(); }
+
+  void Bind(int index, int64_t value) override {
+    Set(index, std::to_string(value), false);
+  }
+  void Bind(int index, double value) override {
+    Set(index, absl::StrCat(value), false);
+  }
+  void Bind(int index, absl::string_view text) override {
+    Set(index, std::string(text), false);
+  }
+  void BindBlob(int index, absl::string_view bytes) override {
+    Set(index, std::string(bytes), true);
+  }
+
+  absl::StatusOr<bool> Step() override {
+    if (result_ == nullptr) {
+      if (absl::Status s = Execute(); !s.ok()) return s;
+      row_ = 0;
+    } else {
+      ++row_;
+    }
+    return row_ < PQntuples(result_);
+  }
+  absl::Status Run() override {
+    if (result_ == nullptr) return Execute();
+    row_ = PQntuples(result_);
+    return absl::OkStatus();
+  }
+  void Reset() override { Clear(); }
+
+  int64_t ColumnInt(int column) const override {
+    int64_t value = 0;
+    (void)absl::SimpleAtoi(Cell(column), &value);
+    return value;
+  }
+  double ColumnDouble(int column) const override {
+    double value = 0;
+    (void)absl::SimpleAtod(Cell(column), &value);
+    return value;
+  }
+  std::string ColumnText(int column) const override {
+    return std::string(Cell(column));
+  }
+  std::string ColumnBlob(int column) const override {
+    size_t length = 0;
+    unsigned char* bytes = PQunescapeBytea(
+        reinterpret_cast<const unsigned char*>(Cell(column).data()), &length);
+    if (bytes == nullptr) return "";
+    std::string out(reinterpret_cast<char*>(bytes), length);
+    PQfreemem(bytes);
+    return out;
+  }
+
+ private:
+  void Set(int index, std::string value, bool binary) {
+    if (index < 1 || index > static_cast<int>(values_.size())) return;
+    values_[index - 1] = std::move(value);
+    binary_[index - 1] = binary ? 1 : 0;
+  }
+  absl::string_view Cell(int column) const {
+    if (result_ == nullptr || row_ < 0 || row_ >= PQntuples(result_) ||
+        column >= PQnfields(result_) || PQgetisnull(result_, row_, column)) {
+      return "";
+    }
+    return absl::string_view(PQgetvalue(result_, row_, column),
+                             PQgetlength(result_, row_, column));
+  }
+  absl::Status Execute() {
+    std::vector<const char*> values(values_.size());
+    std::vector<int> lengths(values_.size());
+    for (size_t i = 0; i < values_.size(); ++i) {
+      values[i] = values_[i].has_value() ? values_[i]->data() : nullptr;
+      lengths[i] =
+          values_[i].has_value() ? static_cast<int>(values_[i]->size()) : 0;
+    }
+    result_ =
+        PQexecParams(connection_, sql_.c_str(), static_cast<int>(values.size()),
+                     nullptr, values.data(), lengths.data(), binary_.data(),
+                     /*resultFormat=*/0);
+    const ExecStatusType status = PQresultStatus(result_);
+    if (status == PGRES_TUPLES_OK || status == PGRES_COMMAND_OK) {
+      return absl::OkStatus();
+    }
+    absl::Status error = PostgresError(connection_, result_, sql_);
+    Clear();
+    return error;
+  }
+  void Clear() {
+    if (result_ != nullptr) PQclear(result_);
+    result_ = nullptr;
+    row_ = -1;
+  }
+
+  PGconn* connection_;
+  std::string sql_;
+  std::vector<std::optional<std::string>> values_;
+  std::vector<int> binary_;
+  PGresult* result_ = nullptr;
+  int row_ = -1;
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<PostgresDatabase>> PostgresDatabase::Open(
+    const std::string& url, const std::string& name,
+    const std::vector<std::string>& migrations) {
+  PGconn* connection = PQconnectdb(url.c_str());
+  if (PQstatus(connection) != CONNECTION_OK) {
+    // The URL may hold a password: it is not repeated.
+    const std::string error = PQerrorMessage(connection);
+    PQfinish(connection);
+    Log(LogLevel::kError, "postgres_connect_failed", {{"error", error}});
+    return absl::UnavailableError(
+        "storage: cannot connect to the PostgreSQL server");
+  }
+  // Notices ("already exists, skipping") are not errors: not printed.
+  PQsetNoticeProcessor(
+      connection, [](void*, const char*) {}, nullptr);
+  std::unique_ptr<PostgresDatabase> database(new PostgresDatabase(connection));
+  if (absl::Status s = database->Migrate(name, migrations); !s.ok()) return s;
+  return database;
+}
+
+PostgresDatabase::~PostgresDatabase() { PQfinish(connection_); }
+
+absl::Status PostgresDatabase::EnsureConnected() {
+  if (PQstatus(connection_) == CONNECTION_OK) return absl::OkStatus();
+  PQreset(connection_);
+  if (PQstatus(connection_) == CONNECTION_OK) {
+    Log(LogLevel::kWarning, "postgres_reconnected", {});
+    return absl::OkStatus();
+  }
+  return absl::UnavailableError(
+      "storage: the PostgreSQL server is unreachable");
+}
+
+absl::StatusOr<SqlStatement> PostgresDatabase::Prepare(absl::string_view sql) {
+  int parameters = 0;
+  std::string translated = TranslatePlaceholders(sql, parameters);
+  return SqlStatement(std::make_unique<PostgresStatementImpl>(
+      connection_, std::move(translated), parameters));
+}
+
+absl::Status PostgresDatabase::Execute(absl::string_view sql) {
+  const std::string text(sql);
+  PGresult* result = PQexec(connection_, text.c_str());
+  const ExecStatusType status = PQresultStatus(result);
+  absl::Status out = absl::OkStatus();
+  if (status != PGRES_COMMAND_OK && status != PGRES_TUPLES_OK) {
+    out = PostgresError(connection_, result, sql);
+  }
+  PQclear(result);
+  return out;
+}
+
+absl::Status PostgresDatabase::Begin() {
+  if (absl::Status s = EnsureConnected(); !s.ok()) return s;
+  return Execute("BEGIN");
+}
+
+void PostgresDatabase::Rollback() {
+  if (PQtransactionStatus(connection_) != PQTRANS_IDLE) {
+    (void)Execute("ROLLBACK");
+  }
+}
+
+bool PostgresDatabase::InTransaction() const {
+  const PGTransactionStatusType status = PQtransactionStatus(connection_);
+  return status == PQTRANS_INTRANS || status == PQTRANS_INERROR ||
+         status == PQTRANS_ACTIVE;
+}
+
+absl::Status PostgresDatabase::CheckHealth() {
+  if (absl::Status s = EnsureConnected(); !s.ok()) return s;
+  return Execute("SELECT 1");
+}
+
+absl::Status PostgresDatabase::Migrate(
+    const std::string& name, const std::vector<std::string>& migrations) {
+  if (absl::Status s = Begin(); !s.ok()) return s;
+  auto fail = [&](absl::Status status) {
+    Rollback();
+    return status;
+  };
+  // One migrating replica at a time; the others then find nothing to do.
+  if (absl::Status s = Execute("SELECT pg_advisory_xact_lock(7305116)");
+      !s.ok()) {
+    return fail(s);
+  }
+  if (absl::Status s =
+          Execute("CREATE TABLE IF NOT EXISTS taaco_schema_versions ("
+                  "  name TEXT PRIMARY KEY, version BIGINT NOT NULL)");
+      !s.ok()) {
+    return fail(s);
+  }
+  absl::StatusOr<SqlStatement> select =
+      Prepare("SELECT version FROM taaco_schema_versions WHERE name = ?1");
+  if (!select.ok()) return fail(select.status());
+  select->Bind(1, name);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return fail(row.status());
+  const int64_t version = *row ? select->ColumnInt(0) : 0;
+  if (version > static_cast<int64_t>(migrations.size())) {
+    return fail(absl::FailedPreconditionError(absl::StrCat(
+        "storage: the database's ", name, " schema is version ", version,
+        ", newer than this binary knows (", migrations.size(), ")")));
+  }
+  for (size_t i = version; i < migrations.size(); ++i) {
+    if (absl::Status s = Execute(migrations[i]); !s.ok()) return fail(s);
+  }
+  absl::StatusOr<SqlStatement> record = Prepare(
+      "INSERT INTO taaco_schema_versions (name, version) VALUES (?1, ?2)"
+      " ON CONFLICT (name) DO UPDATE SET version = excluded.version");
+  if (!record.ok()) return fail(record.status());
+  record->Bind(1, name).Bind(2, static_cast<int64_t>(migrations.size()));
+  if (absl::Status s = record->Run(); !s.ok()) return fail(s);
+  return Commit();
+}
+
+bool IsPostgresSpec(absl::string_view spec) {
+  return spec.substr(0, 13) == "postgresql://" ||
+         spec.substr(0, 11) == "postgres://";
+}
+
+}  // namespace taaco

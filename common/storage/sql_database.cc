@@ -1,0 +1,22 @@
+#include "common/storage/sql_database.h"
+
+#include "common/storage/postgres_database.h"
+#include "common/storage/sqlite_sql_database.h"
+
+namespace taaco {
+
+absl::StatusOr<std::unique_ptr<SqlDatabase>> OpenSqlDatabase(
+    const std::string& spec, const SqlMigrations& migrations) {
+  if (IsPostgresSpec(spec)) {
+    absl::StatusOr<std::unique_ptr<PostgresDatabase>> database =
+        PostgresDatabase::Open(spec, migrations.name, migrations.postgres);
+    if (!database.ok()) return database.status();
+    return std::unique_ptr<SqlDatabase>(*std::move(database));
+  }
+  absl::StatusOr<std::unique_ptr<SqliteSqlDatabase>> database =
+      SqliteSqlDatabase::Open(spec, migrations.sqlite);
+  if (!database.ok()) return database.status();
+  return std::unique_ptr<SqlDatabase>(*std::move(database));
+}
+
+}  // namespace taaco

@@ -1,0 +1,118 @@
+#ifndef TAACO_COMMON_STORAGE_SQL_DATABASE_H_
+#define TAACO_COMMON_STORAGE_SQL_DATABASE_H_
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "absl/strings/string_view.h"
+
+namespace taaco {
+
+// The SQL engines a service's state can live in: an embedded SQLite file
+// (one process), or a PostgreSQL server (any number of replicas).
+enum class SqlDialect { kSqlite, kPostgres };
+
+// What one engine's statement does; SqlStatement wraps it.
+class SqlStatementImpl {
+ public:
+  virtual ~SqlStatementImpl() = default;
+  virtual void Bind(int index, int64_t value) = 0;
+  virtual void Bind(int index, double value) = 0;
+  virtual void Bind(int index, absl::string_view text) = 0;
+  virtual void BindBlob(int index, absl::string_view bytes) = 0;
+  virtual absl::StatusOr<bool> Step() = 0;
+  virtual absl::Status Run() = 0;
+  virtual void Reset() = 0;
+  virtual int64_t ColumnInt(int column) const = 0;
+  virtual double ColumnDouble(int column) const = 0;
+  virtual std::string ColumnText(int column) const = 0;
+  virtual std::string ColumnBlob(int column) const = 0;
+};
+
+// A prepared statement of either engine. Parameters are written ?1, ?2, ...
+// in the SQL and bound 1-based; columns are 0-based.
+class SqlStatement {
+ public:
+  explicit SqlStatement(std::unique_ptr<SqlStatementImpl> impl)
+      : impl_(std::move(impl)) {}
+
+  SqlStatement& Bind(int index, int64_t value) {
+    impl_->Bind(index, value);
+    return *this;
+  }
+  SqlStatement& Bind(int index, double value) {
+    impl_->Bind(index, value);
+    return *this;
+  }
+  SqlStatement& Bind(int index, absl::string_view text) {
+    impl_->Bind(index, text);
+    return *this;
+  }
+  SqlStatement& BindBlob(int index, absl::string_view bytes) {
+    impl_->BindBlob(index, bytes);
+    return *this;
+  }
+  // Advances: true with a row, false when done.
+  absl::StatusOr<bool> Step() { return impl_->Step(); }
+  // Runs to completion, ignoring rows (after Step: finishes it).
+  absl::Status Run() { return impl_->Run(); }
+  // Makes the statement reusable with new bindings.
+  void Reset() { impl_->Reset(); }
+  int64_t ColumnInt(int column) const { return impl_->ColumnInt(column); }
+  double ColumnDouble(int column) const { return impl_->ColumnDouble(column); }
+  std::string ColumnText(int column) const { return impl_->ColumnText(column); }
+  std::string ColumnBlob(int column) const { return impl_->ColumnBlob(column); }
+
+ private:
+  std::unique_ptr<SqlStatementImpl> impl_;
+};
+
+// One connection to a service's database with a versioned schema. Not
+// thread-safe: owners serialize access.
+class SqlDatabase {
+ public:
+  virtual ~SqlDatabase() = default;
+
+  virtual SqlDialect dialect() const = 0;
+  virtual absl::StatusOr<SqlStatement> Prepare(absl::string_view sql) = 0;
+  // Runs one or more statements without parameters or results.
+  virtual absl::Status Execute(absl::string_view sql) = 0;
+  // A write transaction (SQLite takes the write lock at once).
+  virtual absl::Status Begin() = 0;
+  virtual absl::Status Commit() = 0;
+  virtual void Rollback() = 0;
+  // False once the engine ended a transaction by itself (SQLite after a
+  // full disk or an I/O error).
+  virtual bool InTransaction() const = 0;
+  // Makes deleted rows unrecoverable from the engine's own files where the
+  // engine allows it (SQLite: its write-ahead log); see the operations
+  // guide for PostgreSQL.
+  virtual absl::Status ScrubDeletedRows() = 0;
+  // Fails when the database became unusable.
+  virtual absl::Status CheckHealth() = 0;
+};
+
+// Migrations per engine: element i brings a schema at version i to i + 1.
+// `name` keys the schema's version in PostgreSQL, where several services
+// may share one database.
+struct SqlMigrations {
+  std::string name;
+  std::vector<std::string> sqlite;
+  std::vector<std::string> postgres;
+};
+
+// `spec` is a SQLite file path, or a PostgreSQL connection URL
+// ("postgresql://..." or "postgres://..."). Applies the pending migrations.
+absl::StatusOr<std::unique_ptr<SqlDatabase>> OpenSqlDatabase(
+    const std::string& spec, const SqlMigrations& migrations);
+
+// True if `spec` names a PostgreSQL server.
+bool IsPostgresSpec(absl::string_view spec);
+
+}  // namespace taaco
+
+#endif  // TAACO_COMMON_STORAGE_SQL_DATABASE_H_

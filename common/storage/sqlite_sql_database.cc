@@ -1,0 +1,62 @@
+#include "common/storage/sqlite_sql_database.h"
+
+#include <utility>
+
+#include "common/storage/sqlite_statement.h"
+
+namespace taaco {
+namespace {
+
+class SqliteStatementImpl final : public SqlStatementImpl {
+ public:
+  explicit SqliteStatementImpl(SqliteStatement statement)
+      : statement_(std::move(statement)) {}
+  void Bind(int index, int64_t value) override {
+    statement_.Bind(index, value);
+  }
+  void Bind(int index, double value) override { statement_.Bind(index, value); }
+  void Bind(int index, absl::string_view text) override {
+    statement_.Bind(index, text);
+  }
+  void BindBlob(int index, absl::string_view bytes) override {
+    statement_.BindBlob(index, bytes);
+  }
+  absl::StatusOr<bool> Step() override { return statement_.Step(); }
+  absl::Status Run() override { return statement_.Run(); }
+  void Reset() override { statement_.Reset(); }
+  int64_t ColumnInt(int column) const override {
+    return statement_.ColumnInt(column);
+  }
+  double ColumnDouble(int column) const override {
+    return statement_.ColumnDouble(column);
+  }
+  std::string ColumnText(int column) const override {
+    return statement_.ColumnText(column);
+  }
+  std::string ColumnBlob(int column) const override {
+    return statement_.ColumnBlob(column);
+  }
+
+ private:
+  SqliteStatement statement_;
+};
+
+}  // namespace
+
+absl::StatusOr<std::unique_ptr<SqliteSqlDatabase>> SqliteSqlDatabase::Open(
+    const std::string& path, const std::vector<std::string>& migrations) {
+  absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
+      SqliteDatabase::Open(path, migrations);
+  if (!database.ok()) return database.status();
+  return std::unique_ptr<SqliteSqlDatabase>(
+      new SqliteSqlDatabase(*std::move(database)));
+}
+
+absl::StatusOr<SqlStatement> SqliteSqlDatabase::Prepare(absl::string_view sql) {
+  absl::StatusOr<SqliteStatement> statement = database_->Prepare(sql);
+  if (!statement.ok()) return statement.status();
+  return SqlStatement(
+      std::make_unique<SqliteStatementImpl>(*std::move(statement)));
+}
+
+}  // namespace taaco
