@@ -18,3 +18,9 @@ add_executable(allocator_benchmark allocator_benchmark.cc)
 target_include_directories(allocator_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_libraries(allocator_benchmark PRIVATE
   taaco_core taaco_util absl::flags absl::flags_parse)
+
+add_executable(feedback_engine_benchmark feedback_engine_benchmark.cc)
+target_include_directories(feedback_engine_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(feedback_engine_benchmark PRIVATE
+  taaco_testing taaco_proto absl::flags absl::flags_parse)
+add_dependencies(feedback_engine_benchmark taaco-feedback-ingest)

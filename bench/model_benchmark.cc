@@ -390,6 +390,7 @@ void BM_PredictServedModels(benchmark::State& state) {
   const double hot_us = MicrosPerPredict(*models[0], persona, 2000);
   state.counters["users"] = kUsers;
   state.counters["resident_KB_per_model"] = resident_per_model / 1024;
+  state.counters["stored_blob_KB"] = blob.size() / 1024.0;
   state.counters["one_hot_model_us"] = hot_us;
   state.counters["cold_over_hot"] = cold_us / hot_us;
 }
