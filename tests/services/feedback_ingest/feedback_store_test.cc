@@ -404,9 +404,14 @@ TEST_F(FeedbackStoreTest, ReplicasSendEachRetrainOnceAndADeadOnesClaimsLapse) {
   ASSERT_TRUE(refused.ok());
   EXPECT_FALSE(refused->claimed);
   store_c.reset();  // its connection, and with it the claim, is gone
-  absl::StatusOr<FeedbackStore::RetrainClaim> taken =
-      store_b->ClaimRetrain("orphan");
-  ASSERT_TRUE(taken.ok());
+  // The server ends the dead connection's session on its own time.
+  absl::StatusOr<FeedbackStore::RetrainClaim> taken;
+  const absl::Time deadline = absl::Now() + absl::Seconds(10);
+  do {
+    taken = store_b->ClaimRetrain("orphan");
+    ASSERT_TRUE(taken.ok()) << taken.status();
+    if (!taken->claimed) absl::SleepFor(absl::Milliseconds(20));
+  } while (!taken->claimed && absl::Now() < deadline);
   EXPECT_TRUE(taken->claimed);
   EXPECT_EQ(taken->generation, 1);
   ASSERT_TRUE(store_b->ReleaseRetrain("orphan").ok());

@@ -1,0 +1,116 @@
+# concept-scoring keeps its score cache in an SQLite file: one replica, on
+# a volume of its own. Only personalization calls it (mutual TLS).
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: concept-scoring
+spec:
+  serviceName: concept-scoring
+  replicas: 1
+  selector:
+    matchLabels:
+      app: concept-scoring
+  template:
+    metadata:
+      labels:
+        app: concept-scoring
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      containers:
+        - name: concept-scoring
+          image: taaco/concept-scoring:latest
+          args:
+            - --metrics_listen=0.0.0.0:9464
+            - --tls_cert=/etc/taaco/tls/server.pem
+            - --tls_key=/etc/taaco/tls/server.key
+            - --tls_client_ca=/etc/taaco/tls/ca.pem
+            - --tls_client_auth=require
+            - --auth_public_key=/etc/taaco/auth/public.pem
+          env:
+            - name: OPENAI_API_KEY
+              valueFrom:
+                secretKeyRef:
+                  name: taaco-llm
+                  key: api-key
+                  optional: true
+          ports:
+            - name: grpc
+              containerPort: 50051
+            - name: metrics
+              containerPort: 9464
+          # The gRPC health protocol over TLS with a client certificate, which
+          # kubelet's own grpc probe cannot present.
+          readinessProbe:
+            exec:
+              command: ["taaco-health-probe", "--tls_ca=/etc/taaco/tls/ca.pem",
+                        "--tls_client_cert=/etc/taaco/clients/concept-scoring.pem",
+                        "--tls_client_key=/etc/taaco/clients/concept-scoring.key",
+                        "127.0.0.1:50051", "taaco.v1.ConceptScoring"]
+            periodSeconds: 10
+            timeoutSeconds: 5
+          livenessProbe:
+            exec:
+              command: ["taaco-health-probe", "--tls_ca=/etc/taaco/tls/ca.pem",
+                        "--tls_client_cert=/etc/taaco/clients/concept-scoring.pem",
+                        "--tls_client_key=/etc/taaco/clients/concept-scoring.key",
+                        "127.0.0.1:50051"]
+            initialDelaySeconds: 30
+            periodSeconds: 10
+            timeoutSeconds: 5
+            failureThreshold: 6
+          resources:
+            requests: {cpu: 250m, memory: 256Mi}
+            limits: {cpu: "1", memory: 1Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - {name: state, mountPath: /var/lib/taaco}
+            - {name: tmp, mountPath: /tmp}
+            - {name: tls, mountPath: /etc/taaco/tls, readOnly: true}
+            - {name: clients, mountPath: /etc/taaco/clients, readOnly: true}
+            - {name: auth, mountPath: /etc/taaco/auth, readOnly: true}
+      volumes:
+        - name: tmp
+          emptyDir: {}
+        - name: tls
+          secret: {secretName: taaco-tls, defaultMode: 0440}
+        - name: clients
+          secret:
+            secretName: taaco-client-certs
+            defaultMode: 0440
+            items:
+              - {key: concept-scoring.pem, path: concept-scoring.pem}
+              - {key: concept-scoring.key, path: concept-scoring.key}
+        - name: auth
+          secret: {secretName: taaco-auth, defaultMode: 0440}
+  volumeClaimTemplates:
+    - metadata:
+        name: state
+      spec:
+        accessModes: ["ReadWriteOnce"]
+        resources:
+          requests:
+            storage: 2Gi
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: concept-scoring
+spec:
+  selector:
+    app: concept-scoring
+  ports:
+    - {name: grpc, port: 50051, targetPort: grpc}

@@ -1,0 +1,121 @@
+# personalization keeps model versions in an SQLite file: one replica, on a
+# volume of its own (its models can be rebuilt from feedback-ingest). Robots
+# call it with a token; feedback-ingest with its certificate and token.
+apiVersion: apps/v1
+kind: StatefulSet
+metadata:
+  name: personalization
+spec:
+  serviceName: personalization
+  replicas: 1
+  selector:
+    matchLabels:
+      app: personalization
+  template:
+    metadata:
+      labels:
+        app: personalization
+      annotations:
+        prometheus.io/scrape: "true"
+        prometheus.io/port: "9464"
+        prometheus.io/path: /metrics
+    spec:
+      securityContext:
+        runAsNonRoot: true
+        runAsUser: 10001
+        runAsGroup: 10001
+        fsGroup: 10001
+        seccompProfile:
+          type: RuntimeDefault
+      containers:
+        - name: personalization
+          image: taaco/personalization:latest
+          args:
+            - --scoring_addr=concept-scoring:50051
+            # Headless: every feedback-ingest replica, round robin.
+            - --feedback_addr=dns:///feedback-ingest:50053
+            - --metrics_listen=0.0.0.0:9464
+            - --training_threads=2
+            - --tls_cert=/etc/taaco/tls/server.pem
+            - --tls_key=/etc/taaco/tls/server.key
+            - --tls_client_ca=/etc/taaco/tls/ca.pem
+            - --tls_client_auth=optional
+            - --auth_public_key=/etc/taaco/auth/public.pem
+            - --tls_ca=/etc/taaco/tls/ca.pem
+            - --tls_client_cert=/etc/taaco/clients/personalization.pem
+            - --tls_client_key=/etc/taaco/clients/personalization.key
+            - --auth_token_file=/etc/taaco/tokens/personalization.token
+          ports:
+            - name: grpc
+              containerPort: 50052
+            - name: metrics
+              containerPort: 9464
+          readinessProbe:
+            exec:
+              command: ["taaco-health-probe", "--tls_ca=/etc/taaco/tls/ca.pem",
+                        "127.0.0.1:50052", "taaco.v1.Personalization"]
+            periodSeconds: 10
+            timeoutSeconds: 5
+          livenessProbe:
+            exec:
+              command: ["taaco-health-probe", "--tls_ca=/etc/taaco/tls/ca.pem",
+                        "127.0.0.1:50052"]
+            initialDelaySeconds: 30
+            periodSeconds: 10
+            timeoutSeconds: 5
+            failureThreshold: 6
+          # Two training threads of up to ~4 s each, and the resident models
+          # (416 KB each, --max_resident_models 2000).
+          resources:
+            requests: {cpu: "1", memory: 1Gi}
+            limits: {cpu: "2", memory: 3Gi}
+          securityContext:
+            allowPrivilegeEscalation: false
+            readOnlyRootFilesystem: true
+            capabilities:
+              drop: ["ALL"]
+          volumeMounts:
+            - {name: state, mountPath: /var/lib/taaco}
+            - {name: tmp, mountPath: /tmp}
+            - {name: tls, mountPath: /etc/taaco/tls, readOnly: true}
+            - {name: clients, mountPath: /etc/taaco/clients, readOnly: true}
+            - {name: auth, mountPath: /etc/taaco/auth, readOnly: true}
+            - {name: tokens, mountPath: /etc/taaco/tokens, readOnly: true}
+      volumes:
+        - name: tmp
+          emptyDir: {}
+        - name: tls
+          secret: {secretName: taaco-tls, defaultMode: 0440}
+        - name: clients
+          secret:
+            secretName: taaco-client-certs
+            defaultMode: 0440
+            items:
+              - {key: personalization.pem, path: personalization.pem}
+              - {key: personalization.key, path: personalization.key}
+        - name: auth
+          secret: {secretName: taaco-auth, defaultMode: 0440}
+        - name: tokens
+          secret:
+            secretName: taaco-service-tokens
+            defaultMode: 0440
+            items:
+              - {key: personalization.token, path: personalization.token}
+  volumeClaimTemplates:
+    - metadata:
+        name: state
+      spec:
+        accessModes: ["ReadWriteOnce"]
+        resources:
+          requests:
+            storage: 20Gi
+---
+apiVersion: v1
+kind: Service
+metadata:
+  name: personalization
+spec:
+  selector:
+    app: personalization
+  ports:
+    - {name: grpc, port: 50052, targetPort: grpc}

@@ -1,0 +1,47 @@
+# A development namespace with the credentials scripts/dev-certs and
+# taaco-admin make, and the dataset's factory vocabulary:
+#   bash scripts/dev-certs deploy/k8s/overlays/dev/secrets
+#   for s in personalization feedback-ingest; do
+#     build/bin/taaco-admin token --key=deploy/k8s/overlays/dev/secrets/auth/private.pem \
+#       --role=service --sub=$s --ttl=720h > deploy/k8s/overlays/dev/secrets/$s.token
+#   done
+#   cp ../shared/taaco-data/concepts.json deploy/k8s/overlays/dev/secrets/
+#   printf 'postgresql://taaco@postgres:5432/taaco' > deploy/k8s/overlays/dev/secrets/db-url
+#   printf '%s' "$PGPASSWORD" > deploy/k8s/overlays/dev/secrets/db-password
+#   kubectl apply -k deploy/k8s/overlays/dev
+# (secrets/ is ignored by git.) The signing key stays out of the cluster.
+apiVersion: kustomize.config.k8s.io/v1beta1
+kind: Kustomization
+namespace: taaco-dev
+resources:
+  - namespace.yaml
+  - ../../base
+secretGenerator:
+  - name: taaco-tls
+    files:
+      - secrets/ca.pem
+      - secrets/server.pem
+      - secrets/server.key
+  - name: taaco-client-certs
+    files:
+      - secrets/concept-scoring.pem
+      - secrets/concept-scoring.key
+      - secrets/personalization.pem
+      - secrets/personalization.key
+      - secrets/feedback-ingest.pem
+      - secrets/feedback-ingest.key
+  - name: taaco-auth
+    files:
+      - public.pem=secrets/auth/public.pem
+  - name: taaco-service-tokens
+    files:
+      - secrets/personalization.token
+      - secrets/feedback-ingest.token
+  - name: taaco-feedback-db
+    files:
+      - url=secrets/db-url
+      - password=secrets/db-password
+configMapGenerator:
+  - name: taaco-factory-vocabulary
+    files:
+      - secrets/concepts.json
