@@ -111,8 +111,13 @@ add_dependencies(population_prior_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(feedback_replicas_test SOURCES services/feedback_replicas_test.cc
-  LIBS taaco_stack_test_support LABELS threads)
+  LIBS taaco_stack_test_support)
 add_dependencies(feedback_replicas_test taaco-feedback-ingest)
+
+taaco_test(replicas_end_to_end_test SOURCES services/replicas_end_to_end_test.cc
+  LIBS taaco_stack_test_support)
+add_dependencies(replicas_end_to_end_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(metrics_test SOURCES services/metrics_test.cc
   LIBS taaco_stack_test_support CURL::libcurl nlohmann_json::nlohmann_json

@@ -64,10 +64,13 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> MakeServiceChannel(
   grpc::ChannelArguments arguments;
   arguments.SetMaxReceiveMessageSize(static_cast<int>(limits::kMessageBytes));
   arguments.SetMaxSendMessageSize(static_cast<int>(limits::kMessageBytes));
-  // "dns:///NAME:PORT" names replicas (a Kubernetes headless Service):
-  // calls are spread over every address it resolves to. A plain address
-  // keeps pick_first, which reconnects at once to a restarted server.
-  if (absl::StartsWith(address, "dns:///")) {
+  // "dns:///NAME:PORT" (a Kubernetes headless Service) or
+  // "ipv4:HOST:PORT,HOST:PORT" names replicas: calls are spread over every
+  // address that answers. A plain address keeps pick_first, which
+  // reconnects at once to a restarted server.
+  if (absl::StartsWith(address, "dns:///") ||
+      absl::StartsWith(address, "ipv4:") ||
+      absl::StartsWith(address, "ipv6:")) {
     arguments.SetLoadBalancingPolicyName("round_robin");
   }
   return grpc::CreateCustomChannel(address, *credentials, arguments);

@@ -8,6 +8,7 @@
 #include "common/metrics/metrics_endpoint.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
+#include "common/storage/sql_database.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/grpcpp.h"
@@ -16,7 +17,9 @@
 ABSL_FLAG(std::string, listen, "127.0.0.1:50052",
           "HOST:PORT to serve on; port 0 picks a free port");
 ABSL_FLAG(std::string, db, "var/personalization.db",
-          "SQLite file of this service");
+          "SQLite file of this service, or a postgresql:// URL that any "
+          "number of replicas share (its password from PGPASSFILE or "
+          "PGPASSWORD, never in the URL)");
 ABSL_FLAG(std::string, port_file, "",
           "If set, the bound port is written here once serving");
 ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051",
@@ -73,7 +76,9 @@ int main(int argc, char** argv) {
       taaco::ModelStore::Open(absl::GetFlag(FLAGS_db));
   if (!store.ok()) {
     taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", absl::GetFlag(FLAGS_db)},
+               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
+                           ? "postgresql"
+                           : absl::GetFlag(FLAGS_db)},
                 {"error", std::string(store.status().message())}});
     return 1;
   }

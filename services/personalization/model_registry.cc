@@ -3,15 +3,18 @@
 #include <limits>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "common/util/structured_log.h"
 
 namespace taaco {
 
 ModelRegistry::ModelRegistry(
     ModelStore* store, size_t capacity,
-    std::function<void(const std::string& user_id)> on_corrupt_model)
+    std::function<void(const std::string& user_id)> on_corrupt_model,
+    absl::Duration verify_interval)
     : store_(store),
       capacity_(std::max<size_t>(1, capacity)),
+      verify_interval_(verify_interval),
       on_corrupt_model_(std::move(on_corrupt_model)) {}
 
 struct ModelRegistry::PendingLoad {
@@ -25,6 +28,37 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
   uint64_t removals = 0;
   std::shared_ptr<PendingLoad> pending;
   bool load_here = false;
+  std::shared_ptr<const ServingModel> unverified;
+  {
+    absl::MutexLock lock(&mutex_);
+    auto it = entries_.find(user_id);
+    if (it != entries_.end()) {
+      recency_.splice(recency_.begin(), recency_, it->second.position);
+      if (!store_->shared() || it->second.model->meta.older_than_stored ||
+          absl::Now() - it->second.verified_at < verify_interval_) {
+        return it->second.model;
+      }
+      unverified = it->second.model;
+    }
+  }
+  if (unverified != nullptr) {
+    // Another replica may have trained or deleted this user's model.
+    absl::StatusOr<int64_t> newest = store_->LatestVersion(user_id);
+    if (!newest.ok()) return unverified;  // the store is down: keep serving
+    absl::MutexLock lock(&mutex_);
+    auto it = entries_.find(user_id);
+    if (*newest == unverified->meta.version) {
+      if (it != entries_.end() && it->second.model == unverified) {
+        it->second.verified_at = absl::Now();
+      }
+      return unverified;
+    }
+    if (it != entries_.end() && it->second.model == unverified) {
+      ++removals_;  // a load in progress must not put the old one back
+      recency_.erase(it->second.position);
+      entries_.erase(it);
+    }
+  }
   {
     absl::MutexLock lock(&mutex_);
     auto it = entries_.find(user_id);
@@ -120,11 +154,12 @@ void ModelRegistry::InsertLocked(const std::string& user_id,
   auto it = entries_.find(user_id);
   if (it != entries_.end()) {
     it->second.model = std::move(model);
+    it->second.verified_at = absl::Now();
     recency_.splice(recency_.begin(), recency_, it->second.position);
     return;
   }
   recency_.push_front(user_id);
-  entries_[user_id] = Entry{std::move(model), recency_.begin()};
+  entries_[user_id] = Entry{std::move(model), recency_.begin(), absl::Now()};
   while (entries_.size() > capacity_) {
     entries_.erase(recency_.back());
     recency_.pop_back();

@@ -11,6 +11,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/synchronization/notification.h"
+#include "absl/time/time.h"
 #include "common/core/domain/state_variable_index.h"
 #include "common/core/model/served_model.h"
 #include "services/personalization/model_store.h"
@@ -39,12 +40,16 @@ struct ServingModel {
 // atomically; callers holding the old one finish with it. A stored version
 // that cannot be loaded (a corrupt blob) is skipped for the one before it,
 // logged, and reported to `on_corrupt_model` (health). A Remove that
-// overtakes a load in progress wins: the loaded model is not kept.
+// overtakes a load in progress wins: the loaded model is not kept. When the
+// store is shared with other replicas, a resident model is checked against
+// the store's newest version at most every `verify_interval` (one indexed
+// query), so a version trained or deleted elsewhere is served within it.
 class ModelRegistry {
  public:
   ModelRegistry(ModelStore* store, size_t capacity,
                 std::function<void(const std::string& user_id)>
-                    on_corrupt_model = nullptr);
+                    on_corrupt_model = nullptr,
+                absl::Duration verify_interval = absl::Milliseconds(500));
 
   // The user's newest model; NOT_FOUND if they have none.
   absl::StatusOr<std::shared_ptr<const ServingModel>> Get(
@@ -71,6 +76,7 @@ class ModelRegistry {
   struct Entry {
     std::shared_ptr<const ServingModel> model;
     std::list<std::string>::iterator position;
+    absl::Time verified_at;  // last found to be the store's newest
   };
   // The user's newest loadable model from the store, kept unless a Remove
   // ran since `removals` was read.
@@ -82,6 +88,7 @@ class ModelRegistry {
 
   ModelStore* store_;
   size_t capacity_;
+  const absl::Duration verify_interval_;
   std::function<void(const std::string&)> on_corrupt_model_;
   mutable absl::Mutex mutex_;
   // Counts Remove calls, so that a load that started before one does not

@@ -6,25 +6,44 @@
 namespace taaco {
 namespace {
 
-const std::vector<std::string>& Migrations() {
-  static const auto* migrations = new std::vector<std::string>{
-      // 1: model versions.
-      "CREATE TABLE models ("
-      "  user_id TEXT NOT NULL, version INTEGER NOT NULL, blob BLOB NOT NULL,"
-      "  feedback_count INTEGER NOT NULL, datapoints INTEGER NOT NULL,"
-      "  train_loss REAL NOT NULL, train_accuracy REAL NOT NULL,"
-      "  trained_unix_ms INTEGER NOT NULL, config TEXT NOT NULL,"
-      "  PRIMARY KEY (user_id, version));",
+const SqlMigrations& Migrations() {
+  static const auto* migrations = new SqlMigrations{
+      .name = "personalization",
+      .sqlite =
+          {
+              // 1: model versions.
+              "CREATE TABLE models ("
+              "  user_id TEXT NOT NULL, version INTEGER NOT NULL,"
+              "  blob BLOB NOT NULL,"
+              "  feedback_count INTEGER NOT NULL, datapoints INTEGER NOT NULL,"
+              "  train_loss REAL NOT NULL, train_accuracy REAL NOT NULL,"
+              "  trained_unix_ms INTEGER NOT NULL, config TEXT NOT NULL,"
+              "  PRIMARY KEY (user_id, version));",
+          },
+      .postgres =
+          {
+              "CREATE TABLE models ("
+              "  user_id TEXT NOT NULL, version BIGINT NOT NULL,"
+              "  blob BYTEA NOT NULL,"
+              "  feedback_count BIGINT NOT NULL, datapoints BIGINT NOT NULL,"
+              "  train_loss DOUBLE PRECISION NOT NULL,"
+              "  train_accuracy DOUBLE PRECISION NOT NULL,"
+              "  trained_unix_ms BIGINT NOT NULL, config TEXT NOT NULL,"
+              "  PRIMARY KEY (user_id, version));",
+          },
   };
   return *migrations;
 }
 
+// Training leases are advisory locks of this class id (two-key space).
+constexpr int64_t kTrainingLeaseClass = 7306;
+
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
-    const std::string& path) {
-  absl::StatusOr<std::unique_ptr<SqliteDatabase>> database =
-      SqliteDatabase::Open(path, Migrations());
+    const std::string& spec) {
+  absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
+      OpenSqlDatabase(spec, Migrations());
   if (!database.ok()) return database.status();
   return std::unique_ptr<ModelStore>(new ModelStore(std::move(*database)));
 }
@@ -39,7 +58,7 @@ absl::StatusOr<int64_t> ModelStore::Replace(const std::string& user_id,
                                             const ModelRecord& record) {
   absl::MutexLock lock(&mutex_);
   ASSIGN_OR_RETURN(const int64_t version, PutKeeping(user_id, record, 1));
-  RETURN_IF_ERROR(database_->ScrubWriteAheadLog());
+  RETURN_IF_ERROR(database_->ScrubDeletedRows());
   return version;
 }
 
@@ -51,14 +70,21 @@ absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
     database_->Rollback();
     return status;
   };
-  absl::StatusOr<SqliteStatement> next = database_->Prepare(
+  if (database_->dialect() == SqlDialect::kPostgres) {
+    // Replicas storing versions of one user take turns for the number.
+    absl::StatusOr<SqlStatement> lock = database_->Prepare(
+        "SELECT pg_advisory_xact_lock(hashtextextended(?1, 1))");
+    if (!lock.ok()) return fail(lock.status());
+    if (absl::Status s = lock->Bind(1, user_id).Run(); !s.ok()) return fail(s);
+  }
+  absl::StatusOr<SqlStatement> next = database_->Prepare(
       "SELECT COALESCE(MAX(version), 0) + 1 FROM models WHERE user_id = ?1");
   if (!next.ok()) return fail(next.status());
   next->Bind(1, user_id);
   if (absl::StatusOr<bool> row = next->Step(); !row.ok())
     return fail(row.status());
   const int64_t version = next->ColumnInt(0);
-  absl::StatusOr<SqliteStatement> insert = database_->Prepare(
+  absl::StatusOr<SqlStatement> insert = database_->Prepare(
       "INSERT INTO models (user_id, version, blob, feedback_count, datapoints,"
       " train_loss, train_accuracy, trained_unix_ms, config)"
       " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9)");
@@ -73,7 +99,7 @@ absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
       .Bind(8, record.meta.trained_unix_ms)
       .Bind(9, record.meta.config);
   if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
-  absl::StatusOr<SqliteStatement> prune = database_->Prepare(
+  absl::StatusOr<SqlStatement> prune = database_->Prepare(
       "DELETE FROM models WHERE user_id = ?1 AND version <= ?2");
   if (!prune.ok()) return fail(prune.status());
   prune->Bind(1, user_id).Bind(2, version - kept_versions);
@@ -85,7 +111,7 @@ absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
 absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(
     const std::string& user_id, int64_t below) {
   absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqliteStatement> select = database_->Prepare(
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT version, blob, feedback_count, datapoints, train_loss, "
       "train_accuracy,"
       " trained_unix_ms, config FROM models WHERE user_id = ?1"
@@ -111,7 +137,7 @@ absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
   int deleted = 0;
   {
-    absl::StatusOr<SqliteStatement> remove = database_->Prepare(
+    absl::StatusOr<SqlStatement> remove = database_->Prepare(
         "DELETE FROM models WHERE user_id = ?1 RETURNING version");
     if (!remove.ok()) return remove.status();
     remove->Bind(1, user_id);
@@ -123,9 +149,42 @@ absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
     }
   }
   if (deleted > 0) {
-    if (absl::Status s = database_->ScrubWriteAheadLog(); !s.ok()) return s;
+    if (absl::Status s = database_->ScrubDeletedRows(); !s.ok()) return s;
   }
   return deleted;
+}
+
+absl::StatusOr<int64_t> ModelStore::LatestVersion(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
+      "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ?1");
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id);
+  absl::StatusOr<bool> row = select->Step();
+  if (!row.ok()) return row.status();
+  return select->ColumnInt(0);
+}
+
+absl::StatusOr<bool> ModelStore::TryTrainingLease(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  if (database_->dialect() != SqlDialect::kPostgres) return true;
+  absl::StatusOr<SqlStatement> take = database_->Prepare(
+      "SELECT pg_try_advisory_lock(CAST(?1 AS INTEGER), hashtext(?2))");
+  if (!take.ok()) return take.status();
+  take->Bind(1, kTrainingLeaseClass).Bind(2, user_id);
+  absl::StatusOr<bool> row = take->Step();
+  if (!row.ok()) return row.status();
+  return *row && take->ColumnText(0) == "t";
+}
+
+void ModelStore::ReleaseTrainingLease(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  if (database_->dialect() != SqlDialect::kPostgres) return;
+  absl::StatusOr<SqlStatement> release = database_->Prepare(
+      "SELECT pg_advisory_unlock(CAST(?1 AS INTEGER), hashtext(?2))");
+  if (release.ok()) {
+    (void)release->Bind(1, kTrainingLeaseClass).Bind(2, user_id).Run();
+  }
 }
 
 }  // namespace taaco

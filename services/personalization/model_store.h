@@ -10,7 +10,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
-#include "common/storage/sqlite_database.h"
+#include "common/storage/sql_database.h"
 
 namespace taaco {
 
@@ -32,9 +32,10 @@ struct ModelRecord {
   std::string blob;  // ModelTrainer::Serialize
 };
 
-// Model blobs per user and version in SQLite. A new version is written in
-// one transaction (so readers see the old or the new one, never half), and
-// only the newest kKeptVersions are kept. Thread-safe.
+// Model blobs per user and version, in an SQLite file or in PostgreSQL
+// shared by replicas. A new version is written in one transaction (so
+// readers see the old or the new one, never half), and only the newest
+// kKeptVersions are kept. Thread-safe.
 class ModelStore {
  public:
   static constexpr int kKeptVersions = 2;
@@ -42,8 +43,13 @@ class ModelStore {
   // no user's id can be.
   static constexpr char kPriorOwner[] = "";
 
+  // `spec`: an SQLite file, or a postgresql:// URL (OpenSqlDatabase).
   static absl::StatusOr<std::unique_ptr<ModelStore>> Open(
-      const std::string& path);
+      const std::string& spec);
+
+  // True where other processes write the same models (PostgreSQL): what
+  // this one holds in memory must be checked against the store.
+  bool shared() const { return shared_; }
 
   // Stores `record` as the user's next version; returns that version.
   absl::StatusOr<int64_t> Put(const std::string& user_id,
@@ -59,16 +65,26 @@ class ModelStore {
   // Deletes every version, leaving no trace of them in the file or its
   // log; returns how many there were.
   absl::StatusOr<int> DeleteAll(const std::string& user_id);
+  // The newest stored version, 0 if none.
+  absl::StatusOr<int64_t> LatestVersion(const std::string& user_id);
+
+  // So that two replicas never train one user at once: false while another
+  // process holds the user's lease (a session advisory lock in PostgreSQL,
+  // given up with a dead replica's connection; always true with SQLite).
+  absl::StatusOr<bool> TryTrainingLease(const std::string& user_id);
+  void ReleaseTrainingLease(const std::string& user_id);
 
  private:
   absl::StatusOr<int64_t> PutKeeping(const std::string& user_id,
                                      const ModelRecord& record,
                                      int kept_versions)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
-  explicit ModelStore(std::unique_ptr<SqliteDatabase> database)
-      : database_(std::move(database)) {}
+  explicit ModelStore(std::unique_ptr<SqlDatabase> database)
+      : shared_(database->dialect() == SqlDialect::kPostgres),
+        database_(std::move(database)) {}
+  const bool shared_;
   absl::Mutex mutex_;
-  std::unique_ptr<SqliteDatabase> database_ ABSL_GUARDED_BY(mutex_);
+  std::unique_ptr<SqlDatabase> database_ ABSL_GUARDED_BY(mutex_);
 };
 
 }  // namespace taaco

@@ -3,6 +3,7 @@
 #include <utility>
 #include <vector>
 
+#include "absl/cleanup/cleanup.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/request_validation.h"
@@ -53,10 +54,25 @@ PopulationPrior::PopulationPrior(Options options, FeedbackSource* feedback,
       store_(store),
       install_mutex_(install_mutex) {}
 
-absl::Status PopulationPrior::LoadStored() {
+absl::Status PopulationPrior::LoadStored() { return RefreshFromStore(); }
+
+absl::Status PopulationPrior::RefreshFromStore() const {
   ASSIGN_OR_RETURN(std::optional<ModelRecord> record,
                    store_->Latest(ModelStore::kPriorOwner));
-  if (!record.has_value()) return absl::OkStatus();
+  if (!record.has_value()) {
+    absl::MutexLock lock(&mutex_);
+    serving_ = nullptr;
+    snapshot_ = nullptr;
+    checked_at_ = absl::Now();
+    return absl::OkStatus();
+  }
+  {
+    absl::MutexLock lock(&mutex_);
+    checked_at_ = absl::Now();
+    if (serving_ != nullptr && serving_->meta.version == record->meta.version) {
+      return absl::OkStatus();
+    }
+  }
   ASSIGN_OR_RETURN(ModelSnapshot snapshot, DecodeModelSnapshot(record->blob));
   ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> served,
                    ServedModel::FromSnapshot(snapshot, nullptr));
@@ -66,12 +82,39 @@ absl::Status PopulationPrior::LoadStored() {
   return absl::OkStatus();
 }
 
+void PopulationPrior::RefreshIfShared() const {
+  if (!store_->shared()) return;
+  {
+    absl::MutexLock lock(&mutex_);
+    if (absl::Now() - checked_at_ < absl::Seconds(1)) return;
+    checked_at_ = absl::Now();  // one caller checks, the others go on
+  }
+  // Another replica may have trained or removed the prior.
+  absl::StatusOr<int64_t> newest =
+      store_->LatestVersion(ModelStore::kPriorOwner);
+  if (!newest.ok()) return;  // the store is down: keep serving
+  std::shared_ptr<const ServingModel> current;
+  {
+    absl::MutexLock lock(&mutex_);
+    current = serving_;
+  }
+  const int64_t have = current == nullptr ? 0 : current->meta.version;
+  if (*newest != have) {
+    if (absl::Status s = RefreshFromStore(); !s.ok()) {
+      Log(LogLevel::kWarning, "prior_refresh_failed",
+          {{"error", std::string(s.message())}});
+    }
+  }
+}
+
 std::shared_ptr<const ServingModel> PopulationPrior::serving() const {
+  RefreshIfShared();
   absl::MutexLock lock(&mutex_);
   return serving_;
 }
 
 std::shared_ptr<const ModelSnapshot> PopulationPrior::snapshot() const {
+  RefreshIfShared();
   absl::MutexLock lock(&mutex_);
   return snapshot_;
 }
@@ -121,6 +164,17 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Remove() {
 absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   absl::MutexLock train(&train_mutex_);
   const absl::Time start = absl::Now();
+  ASSIGN_OR_RETURN(const bool leased,
+                   store_->TryTrainingLease(ModelStore::kPriorOwner));
+  if (!leased) {
+    return absl::UnavailableError(
+        "the population prior is being trained by another replica");
+  }
+  absl::Cleanup release = [&] {
+    store_->ReleaseTrainingLease(ModelStore::kPriorOwner);
+  };
+  // Another replica may have trained one since this one last looked.
+  RETURN_IF_ERROR(RefreshFromStore());
   ASSIGN_OR_RETURN(Pool pool, ReadPool());
   if (pool.contributors == 0) {
     trained_fingerprint_ = pool.fingerprint;

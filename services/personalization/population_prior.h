@@ -56,6 +56,12 @@ class PopulationPrior {
  private:
   struct Pool;
   absl::StatusOr<Pool> ReadPool();
+  // Loads the store's newest prior if it is not the one held (none: holds
+  // none).
+  absl::Status RefreshFromStore() const;
+  // With a store other replicas write: RefreshFromStore when the store's
+  // newest version changed, checked at most once a second.
+  void RefreshIfShared() const;
   absl::StatusOr<TrainingOutcome> Remove();
 
   const Options options_;
@@ -67,8 +73,11 @@ class PopulationPrior {
   // call and the schedule may both ask).
   absl::Mutex train_mutex_;
   mutable absl::Mutex mutex_;
-  std::shared_ptr<const ServingModel> serving_ ABSL_GUARDED_BY(mutex_);
-  std::shared_ptr<const ModelSnapshot> snapshot_ ABSL_GUARDED_BY(mutex_);
+  // Mutable: readers refresh them from the store (RefreshIfShared).
+  mutable std::shared_ptr<const ServingModel> serving_ ABSL_GUARDED_BY(mutex_);
+  mutable std::shared_ptr<const ModelSnapshot> snapshot_
+      ABSL_GUARDED_BY(mutex_);
+  mutable absl::Time checked_at_ ABSL_GUARDED_BY(mutex_) = absl::InfinitePast();
   // What the current prior was trained from (users, feedback ids,
   // vocabularies, configuration), and by how many users.
   std::optional<uint64_t> trained_fingerprint_ ABSL_GUARDED_BY(train_mutex_);

@@ -4,6 +4,7 @@
 #include <utility>
 #include <vector>
 
+#include "absl/cleanup/cleanup.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/core/domain/datapoint_expansion.h"
@@ -95,6 +96,13 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> UserModelTraining::FreshTrainer(
 absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     const std::string& user_id, const std::function<bool()>& still_wanted) {
   const absl::Time start = absl::Now();
+  // One training of a user at a time across replicas; the queue retries.
+  ASSIGN_OR_RETURN(const bool leased, store_->TryTrainingLease(user_id));
+  if (!leased) {
+    return absl::UnavailableError(
+        absl::StrCat("user ", user_id, " is being trained by another replica"));
+  }
+  absl::Cleanup release = [&] { store_->ReleaseTrainingLease(user_id); };
   ASSIGN_OR_RETURN(UserFeedback feedback, feedback_->Read(user_id));
   if (feedback.tasks.empty()) return RemoveModels(user_id);
   ASSIGN_OR_RETURN(const std::vector<Datapoint> datapoints,

@@ -1,14 +1,19 @@
 // ModelRegistry over a real ModelStore (SQLite file): residency, eviction,
 // corrupt versions, removal during a load, and one load per user however
-// many Predicts ask at once.
+// many Predicts ask at once; and replicas sharing a PostgreSQL store: a
+// version trained or deleted by one is what the others serve within a
+// second, and one user is trained by one replica at a time.
 #include "services/personalization/model_registry.h"
 
+#include <iostream>
 #include <thread>
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/text/hashed_ngram_embedder.h"
+#include "common/testing/postgres_server.h"
 #include "common/testing/scratch_directory.h"
 #include "gtest/gtest.h"
 #include "tests/core/synthetic_user.h"
@@ -130,6 +135,71 @@ TEST_F(ModelRegistryTest, InstallReplacesAndRemoveForgets) {
   ASSERT_TRUE(store_->DeleteAll("u1").ok());
   registry.Remove("u1");
   EXPECT_EQ(registry.Get("u1").status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST_F(ModelRegistryTest, ReplicasOnPostgresServeWhatAnyOfThemStored) {
+  absl::StatusOr<std::unique_ptr<testing::PostgresServer>> server =
+      testing::PostgresServer::Start();
+  ASSERT_TRUE(server.ok()) << server.status();
+  absl::StatusOr<std::string> url = (*server)->CreateDatabase("models");
+  ASSERT_TRUE(url.ok()) << url.status();
+  auto store_a = ModelStore::Open(*url);
+  auto store_b = ModelStore::Open(*url);
+  ASSERT_TRUE(store_a.ok() && store_b.ok());
+  EXPECT_TRUE((*store_a)->shared());
+  ModelRegistry replica_a(store_a->get(), 10);
+  ModelRegistry replica_b(store_b->get(), 10);
+  ModelRecord record;
+  record.blob = blob_;
+  ASSERT_TRUE((*store_a)->Put("u1", record).ok());
+  auto first = replica_b.Get("u1");
+  ASSERT_TRUE(first.ok()) << first.status();
+  EXPECT_EQ((*first)->meta.version, 1);
+
+  // A retrain on replica A: B serves version 2 within a second.
+  ASSERT_TRUE((*store_a)->Put("u1", record).ok());
+  const absl::Time stored = absl::Now();
+  int64_t served = 0;
+  while (absl::Now() - stored < absl::Seconds(5)) {
+    auto model = replica_b.Get("u1");
+    ASSERT_TRUE(model.ok()) << model.status();
+    served = (*model)->meta.version;
+    if (served == 2) break;
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  const absl::Duration propagation = absl::Now() - stored;
+  EXPECT_EQ(served, 2);
+  EXPECT_LT(propagation, absl::Seconds(1)) << propagation;
+  std::cout << "new version reached the other replica after "
+            << absl::ToDoubleMilliseconds(propagation) << " ms\n";
+
+  // Deleted on A: B stops answering within a second.
+  ASSERT_TRUE((*store_a)->DeleteAll("u1").ok());
+  const absl::Time deleted = absl::Now();
+  absl::StatusCode code = absl::StatusCode::kOk;
+  while (absl::Now() - deleted < absl::Seconds(5)) {
+    code = replica_b.Get("u1").status().code();
+    if (code == absl::StatusCode::kNotFound) break;
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  EXPECT_EQ(code, absl::StatusCode::kNotFound);
+  EXPECT_LT(absl::Now() - deleted, absl::Seconds(1));
+
+  // One trainer per user across replicas; a dead one's lease goes with it.
+  ASSERT_TRUE(*(*store_a)->TryTrainingLease("u2"));
+  EXPECT_FALSE(*(*store_b)->TryTrainingLease("u2"));
+  EXPECT_TRUE(*(*store_b)->TryTrainingLease("u3"));
+  (*store_a)->ReleaseTrainingLease("u2");
+  EXPECT_TRUE(*(*store_b)->TryTrainingLease("u2"));
+  (*store_b)->ReleaseTrainingLease("u2");
+  ASSERT_TRUE(*(*store_a)->TryTrainingLease("u4"));
+  store_a->reset();
+  bool taken = false;
+  for (const absl::Time until = absl::Now() + absl::Seconds(10);
+       !taken && absl::Now() < until; absl::SleepFor(absl::Milliseconds(20))) {
+    taken = *(*store_b)->TryTrainingLease("u4");
+  }
+  EXPECT_TRUE(taken);
 }
 
 }  // namespace
