@@ -8,4 +8,4 @@ add_library(taaco_storage STATIC
 target_include_directories(taaco_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_storage PUBLIC
   taaco_util SQLite::SQLite3 PostgreSQL::PostgreSQL
-  absl::status absl::statusor absl::strings)
+  absl::status absl::statusor absl::strings absl::str_format)

@@ -9,6 +9,7 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "common/util/structured_log.h"
 
 namespace taaco {
@@ -81,7 +82,8 @@ class PostgresStatementImpl final : public SqlStatementImpl {
     Set(index, std::to_string(value), false);
   }
   void Bind(int index, double value) override {
-    Set(index, absl::StrCat(value), false);
+    // Every digit: StrCat would keep six.
+    Set(index, absl::StrFormat("%.17g", value), false);
   }
   void Bind(int index, absl::string_view text) override {
     Set(index, std::string(text), false);

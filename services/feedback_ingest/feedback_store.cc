@@ -329,7 +329,7 @@ absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
         .Bind(6, now);
     absl::StatusOr<bool> inserted = insert->Step();
     if (!inserted.ok()) return fail(inserted.status());
-    (void)insert->Run();
+    if (*inserted) (void)insert->Run();  // finishes the statement
     if (!*inserted) {
       find->Reset();
       find->Bind(1, job.user_id).Bind(2, submission.client_request_id());

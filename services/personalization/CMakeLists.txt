@@ -7,6 +7,7 @@ add_library(personalization_service STATIC
   remote_embedder.cc
   remote_training_sources.cc
   score_fetcher.cc
+  training_outcome.cc
   training_queue.cc
   user_model_training.cc)
 target_include_directories(personalization_service PUBLIC ${PROJECT_SOURCE_DIR})

@@ -183,14 +183,8 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   }
   if (std::shared_ptr<const ServingModel> current = serving();
       current != nullptr && trained_fingerprint_ == pool.fingerprint) {
-    TrainingOutcome unchanged;
-    unchanged.feedback_count = current->meta.feedback_count;
-    unchanged.model_version = current->meta.version;
-    unchanged.report.final_loss = current->meta.train_loss;
-    unchanged.report.train_accuracy = current->meta.train_accuracy;
-    unchanged.report.datapoints = current->meta.datapoints;
+    TrainingOutcome unchanged = UnchangedOutcome(current->meta);
     unchanged.contributors = trained_contributors_;
-    unchanged.unchanged = true;
     return unchanged;
   }
   // The pooled vocabulary contains every member's, so every condition and
@@ -214,12 +208,8 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   trainer.reset();
   ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> served,
                    ServedModel::FromSnapshot(*snapshot, nullptr));
-  record.meta.feedback_count = static_cast<int>(pool.tasks.size());
-  record.meta.datapoints = report.datapoints;
-  record.meta.train_loss = report.final_loss;
-  record.meta.train_accuracy = report.train_accuracy;
-  record.meta.trained_unix_ms = absl::ToUnixMillis(absl::Now());
-  record.meta.config = options_.config.ToString();
+  record.meta = TrainedModelMeta(report, static_cast<int>(pool.tasks.size()),
+                                 options_.config);
   {
     absl::MutexLock install(install_mutex_);
     // Only the newest prior is kept: an older one may hold feedback of

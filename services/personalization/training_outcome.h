@@ -4,7 +4,9 @@
 #include <cstdint>
 #include <optional>
 
+#include "common/core/model/model_config.h"
 #include "common/core/model/model_trainer.h"
+#include "services/personalization/model_store.h"
 
 namespace taaco {
 
@@ -25,6 +27,14 @@ struct TrainingOutcome {
   // The population prior: how many users' feedback it pooled.
   int contributors = 0;
 };
+
+// What a store keeps about a model a training just made (its version is
+// set when stored).
+ModelMeta TrainedModelMeta(const TrainingReport& report, int feedback_count,
+                           const ModelConfig& config);
+
+// The outcome of a training that found nothing new: the serving model's.
+TrainingOutcome UnchangedOutcome(const ModelMeta& serving);
 
 }  // namespace taaco
 

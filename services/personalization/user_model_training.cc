@@ -115,15 +115,9 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     // serving model stands.
     ASSIGN_OR_RETURN(const std::shared_ptr<const ServingModel> serving,
                      registry_->Get(user_id));
-    outcome.feedback_count = serving->meta.feedback_count;
-    outcome.model_version = serving->meta.version;
-    outcome.report.final_loss = serving->meta.train_loss;
-    outcome.report.train_accuracy = serving->meta.train_accuracy;
-    outcome.report.datapoints = serving->meta.datapoints;
-    outcome.unchanged = true;
     absl::MutexLock warm(&warm_mutex_);
     warm_.Put(user_id, std::move(state));
-    return outcome;
+    return UnchangedOutcome(serving->meta);
   }
   if (state != nullptr && (options_.warm_retrain_epochs <= 0 ||
                            state->warm_runs >= options_.full_retrain_every)) {
@@ -156,12 +150,8 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   record.blob = trainer.Serialize();
   ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> served,
                    ServedModel::FromSnapshot(trainer.snapshot(), nullptr));
-  record.meta.feedback_count = static_cast<int>(feedback.tasks.size());
-  record.meta.datapoints = report.datapoints;
-  record.meta.train_loss = report.final_loss;
-  record.meta.train_accuracy = report.train_accuracy;
-  record.meta.trained_unix_ms = absl::ToUnixMillis(absl::Now());
-  record.meta.config = options_.config.ToString();
+  record.meta = TrainedModelMeta(
+      report, static_cast<int>(feedback.tasks.size()), options_.config);
   {
     absl::MutexLock lock(install_mutex_);
     if (!still_wanted()) {

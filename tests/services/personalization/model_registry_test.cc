@@ -151,10 +151,12 @@ TEST_F(ModelRegistryTest, ReplicasOnPostgresServeWhatAnyOfThemStored) {
   ModelRegistry replica_b(store_b->get(), 10);
   ModelRecord record;
   record.blob = blob_;
+  record.meta.train_loss = 0.12345678901234567;  // every digit kept
   ASSERT_TRUE((*store_a)->Put("u1", record).ok());
   auto first = replica_b.Get("u1");
   ASSERT_TRUE(first.ok()) << first.status();
   EXPECT_EQ((*first)->meta.version, 1);
+  EXPECT_EQ((*first)->meta.train_loss, record.meta.train_loss);
 
   // A retrain on replica A: B serves version 2 within a second.
   ASSERT_TRUE((*store_a)->Put("u1", record).ok());
