@@ -118,7 +118,7 @@ class FeedbackStore {
 
   // Claims the user's pending retrain for this process until ReleaseRetrain
   // or the process's end, so that replicas sharing PostgreSQL send each
-  // retrain once: there the claim is a session-level advisory lock, which a
+  // retrain once: there the claim is a connection-level advisory lock, which a
   // replica that dies gives up with its connection. (With SQLite there is
   // one process and a claim always succeeds.) `claimed` false: another
   // replica holds it. `generation`: what the outbox holds; none if nothing

@@ -69,8 +69,9 @@ class ModelStore {
   absl::StatusOr<int64_t> LatestVersion(const std::string& user_id);
 
   // So that two replicas never train one user at once: false while another
-  // process holds the user's lease (a session advisory lock in PostgreSQL,
-  // given up with a dead replica's connection; always true with SQLite).
+  // process holds the user's lease (a connection-level advisory lock in
+  // PostgreSQL, given up with a dead replica's connection; always true with
+  // SQLite).
   absl::StatusOr<bool> TryTrainingLease(const std::string& user_id);
   void ReleaseTrainingLease(const std::string& user_id);
 

@@ -404,7 +404,7 @@ TEST_F(FeedbackStoreTest, ReplicasSendEachRetrainOnceAndADeadOnesClaimsLapse) {
   ASSERT_TRUE(refused.ok());
   EXPECT_FALSE(refused->claimed);
   store_c.reset();  // its connection, and with it the claim, is gone
-  // The server ends the dead connection's session on its own time.
+  // The server drops the dead connection's locks on its own time.
   absl::StatusOr<FeedbackStore::RetrainClaim> taken;
   const absl::Time deadline = absl::Now() + absl::Seconds(10);
   do {
