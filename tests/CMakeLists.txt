@@ -5,9 +5,19 @@ include(GoogleTest)
 # every kernel level the CPU supports (TAACO_KERNELS). Label "threads":
 # tests that run several threads (in the test or in the service binaries
 # they start), which .ci/run runs under ThreadSanitizer.
+#
+# Target taaco_threads_tests builds only what the ThreadSanitizer run needs:
+# the tests labelled "threads" and the binaries they start.
+add_custom_target(taaco_threads_tests)
+add_dependencies(taaco_threads_tests taaco-admin taaco-concept-scoring
+  taaco-feedback-ingest taaco-grpc-call taaco-health-probe
+  taaco-personalization)
 function(taaco_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
+  if("threads" IN_LIST ARG_LABELS)
+    add_dependencies(taaco_threads_tests ${name})
+  endif()
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   # A test that skips (e.g. for a CPU feature this machine lacks) is

@@ -71,8 +71,10 @@ std::string TranslatePlaceholders(absl::string_view sql, int& parameters) {
 
 class PostgresStatementImpl final : public SqlStatementImpl {
  public:
-  PostgresStatementImpl(PGconn* connection, std::string sql, int parameters)
-      : connection_(connection),
+  PostgresStatementImpl(PostgresDatabase* database, PGconn* connection,
+                        std::string sql, int parameters)
+      : database_(database),
+        connection_(connection),
         sql_(std::move(sql)),
         values_(parameters),
         binary_(parameters, 0) {}
@@ -106,7 +108,56 @@ class PostgresStatementImpl final : public SqlStatementImpl {
     row_ = PQntuples(result_);
     return absl::OkStatus();
   }
+  absl::Status Start() override {
+    if (result_ != nullptr) return absl::OkStatus();
+    if (absl::Status s = Execute(); !s.ok()) return s;
+    row_ = -1;
+    return absl::OkStatus();
+  }
   void Reset() override { Clear(); }
+
+  // Pipeline mode: queues the statement on the connection, which must have
+  // prepared it (Prepare, outside the pipeline) if it has a name.
+  bool Send() {
+    Clear();
+    ParameterPointers parameters = Parameters();
+    const int count = static_cast<int>(parameters.values.size());
+    if (!name_.empty()) {
+      return PQsendQueryPrepared(connection_, name_.c_str(), count,
+                                 parameters.values.data(),
+                                 parameters.lengths.data(), binary_.data(),
+                                 /*resultFormat=*/0) == 1;
+    }
+    return PQsendQueryParams(connection_, sql_.c_str(), count, nullptr,
+                             parameters.values.data(),
+                             parameters.lengths.data(), binary_.data(),
+                             /*resultFormat=*/0) == 1;
+  }
+  // The server parses and plans a statement once per connection, not at
+  // every execution.
+  absl::Status Prepare() {
+    absl::StatusOr<std::string> name =
+        database_->PreparedName(sql_, static_cast<int>(values_.size()));
+    if (!name.ok()) return name.status();
+    name_ = *std::move(name);
+    return absl::OkStatus();
+  }
+  // Pipeline mode: takes the statement's result (owned from now on).
+  absl::Status Accept(PGresult* result) {
+    Clear();
+    const ExecStatusType status = PQresultStatus(result);
+    if (status == PGRES_TUPLES_OK || status == PGRES_COMMAND_OK) {
+      result_ = result;
+      return absl::OkStatus();
+    }
+    absl::Status error = status == PGRES_PIPELINE_ABORTED
+                             ? absl::AbortedError(
+                                   "storage: not run, an earlier statement of "
+                                   "its pipeline failed")
+                             : Failure(result);
+    PQclear(result);
+    return error;
+  }
 
   int64_t ColumnInt(int column) const override {
     int64_t value = 0;
@@ -145,25 +196,50 @@ class PostgresStatementImpl final : public SqlStatementImpl {
     return absl::string_view(PQgetvalue(result_, row_, column),
                              PQgetlength(result_, row_, column));
   }
-  absl::Status Execute() {
-    std::vector<const char*> values(values_.size());
-    std::vector<int> lengths(values_.size());
+  struct ParameterPointers {
+    std::vector<const char*> values;
+    std::vector<int> lengths;
+  };
+  ParameterPointers Parameters() const {
+    ParameterPointers out;
+    out.values.resize(values_.size());
+    out.lengths.resize(values_.size());
     for (size_t i = 0; i < values_.size(); ++i) {
-      values[i] = values_[i].has_value() ? values_[i]->data() : nullptr;
-      lengths[i] =
+      out.values[i] = values_[i].has_value() ? values_[i]->data() : nullptr;
+      out.lengths[i] =
           values_[i].has_value() ? static_cast<int>(values_[i]->size()) : 0;
     }
-    result_ =
-        PQexecParams(connection_, sql_.c_str(), static_cast<int>(values.size()),
-                     nullptr, values.data(), lengths.data(), binary_.data(),
-                     /*resultFormat=*/0);
+    return out;
+  }
+  absl::Status Execute() {
+    if (absl::Status s = Prepare(); !s.ok()) return s;
+    ParameterPointers parameters = Parameters();
+    const int count = static_cast<int>(parameters.values.size());
+    result_ = name_.empty()
+                  ? PQexecParams(connection_, sql_.c_str(), count, nullptr,
+                                 parameters.values.data(),
+                                 parameters.lengths.data(), binary_.data(),
+                                 /*resultFormat=*/0)
+                  : PQexecPrepared(connection_, name_.c_str(), count,
+                                   parameters.values.data(),
+                                   parameters.lengths.data(), binary_.data(),
+                                   /*resultFormat=*/0);
     const ExecStatusType status = PQresultStatus(result_);
     if (status == PGRES_TUPLES_OK || status == PGRES_COMMAND_OK) {
       return absl::OkStatus();
     }
-    absl::Status error = PostgresError(connection_, result_, sql_);
+    absl::Status error = Failure(result_);
     Clear();
     return error;
+  }
+  absl::Status Failure(const PGresult* result) {
+    const char* state = PQresultErrorField(result, PG_DIAG_SQLSTATE);
+    // 26000: the server no longer knows the name (a pooler between us that
+    // changed the server connection, DISCARD): prepared again next time.
+    if (state != nullptr && absl::string_view(state) == "26000") {
+      database_->ForgetPrepared();
+    }
+    return PostgresError(connection_, result, sql_);
   }
   void Clear() {
     if (result_ != nullptr) PQclear(result_);
@@ -171,8 +247,10 @@ class PostgresStatementImpl final : public SqlStatementImpl {
     row_ = -1;
   }
 
+  PostgresDatabase* database_;
   PGconn* connection_;
   std::string sql_;
+  std::string name_;  // empty: run unnamed
   std::vector<std::optional<std::string>> values_;
   std::vector<int> binary_;
   PGresult* result_ = nullptr;
@@ -206,6 +284,7 @@ PostgresDatabase::~PostgresDatabase() { PQfinish(connection_); }
 absl::Status PostgresDatabase::EnsureConnected() {
   if (PQstatus(connection_) == CONNECTION_OK) return absl::OkStatus();
   PQreset(connection_);
+  prepared_.clear();  // a new session knows none
   if (PQstatus(connection_) == CONNECTION_OK) {
     Log(LogLevel::kWarning, "postgres_reconnected", {});
     return absl::OkStatus();
@@ -218,8 +297,28 @@ absl::StatusOr<SqlStatement> PostgresDatabase::Prepare(absl::string_view sql) {
   int parameters = 0;
   std::string translated = TranslatePlaceholders(sql, parameters);
   return SqlStatement(std::make_unique<PostgresStatementImpl>(
-      connection_, std::move(translated), parameters));
+      this, connection_, std::move(translated), parameters));
 }
+
+absl::StatusOr<std::string> PostgresDatabase::PreparedName(
+    const std::string& sql, int parameters) {
+  if (auto it = prepared_.find(sql); it != prepared_.end()) return it->second;
+  // The stores' SQL is a fixed set; past this, statements run unnamed.
+  if (prepared_.size() >= kMaxPreparedStatements) return std::string();
+  // Never reused: a forgotten name may still exist on the server.
+  std::string name = absl::StrCat("taaco_", ++prepared_serial_);
+  PGresult* result =
+      PQprepare(connection_, name.c_str(), sql.c_str(), parameters, nullptr);
+  const bool ok = PQresultStatus(result) == PGRES_COMMAND_OK;
+  absl::Status error =
+      ok ? absl::OkStatus() : PostgresError(connection_, result, sql);
+  PQclear(result);
+  if (!error.ok()) return error;
+  prepared_.emplace(sql, name);
+  return name;
+}
+
+void PostgresDatabase::ForgetPrepared() { prepared_.clear(); }
 
 absl::Status PostgresDatabase::Execute(absl::string_view sql) {
   const std::string text(sql);
@@ -233,13 +332,63 @@ absl::Status PostgresDatabase::Execute(absl::string_view sql) {
   return out;
 }
 
+absl::Status PostgresDatabase::RunPipelined(
+    absl::Span<SqlStatement* const> statements) {
+  if (statements.size() < 2) return SqlDatabase::RunPipelined(statements);
+  auto lost = [&](absl::string_view what) {
+    Log(LogLevel::kWarning, "postgres_pipeline_failed",
+        {{"at", std::string(what)},
+         {"error", std::string(PQerrorMessage(connection_)).substr(0, 300)}});
+    // Whatever the connection was in the middle of is abandoned with it;
+    // the transaction it held is rolled back by the server.
+    PQreset(connection_);
+    prepared_.clear();
+    return absl::UnavailableError(
+        absl::StrCat("storage: the PostgreSQL connection failed (", what, ")"));
+  };
+  for (SqlStatement* statement : statements) {
+    if (absl::Status s =
+            static_cast<PostgresStatementImpl&>(statement->impl()).Prepare();
+        !s.ok()) {
+      return s;
+    }
+  }
+  if (PQenterPipelineMode(connection_) != 1) return lost("pipeline mode");
+  for (SqlStatement* statement : statements) {
+    if (!static_cast<PostgresStatementImpl&>(statement->impl()).Send()) {
+      return lost("sending");
+    }
+  }
+  // Blocking sends read the server's answers meanwhile, so a long pipeline
+  // cannot deadlock on full socket buffers.
+  if (PQpipelineSync(connection_) != 1) return lost("sync");
+  absl::Status first_failure = absl::OkStatus();
+  for (SqlStatement* statement : statements) {
+    PGresult* result = PQgetResult(connection_);
+    if (result == nullptr) return lost("results");
+    // Each statement's results end with a null.
+    while (PGresult* extra = PQgetResult(connection_)) PQclear(extra);
+    absl::Status status =
+        static_cast<PostgresStatementImpl&>(statement->impl()).Accept(result);
+    if (first_failure.ok()) first_failure = status;
+  }
+  PGresult* sync = PQgetResult(connection_);
+  const bool synced =
+      sync != nullptr && PQresultStatus(sync) == PGRES_PIPELINE_SYNC;
+  PQclear(sync);
+  if (!synced || PQexitPipelineMode(connection_) != 1) return lost("sync");
+  return first_failure;
+}
+
 absl::Status PostgresDatabase::Begin() {
   if (absl::Status s = EnsureConnected(); !s.ok()) return s;
   return Execute("BEGIN");
 }
 
 void PostgresDatabase::Rollback() {
-  if (PQtransactionStatus(connection_) != PQTRANS_IDLE) {
+  // A lost session's transaction is gone with it.
+  if (PQstatus(connection_) == CONNECTION_OK &&
+      PQtransactionStatus(connection_) != PQTRANS_IDLE) {
     (void)Execute("ROLLBACK");
   }
 }

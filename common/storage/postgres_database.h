@@ -5,6 +5,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/container/flat_hash_map.h"
 #include "common/storage/sql_database.h"
 
 struct pg_conn;
@@ -12,10 +13,11 @@ struct pg_conn;
 namespace taaco {
 
 // SqlDatabase on a PostgreSQL server (or anything speaking its protocol),
-// through libpq. Statements run when first stepped, with ?N placeholders
-// sent as $N parameters (never spliced into the SQL). A lost connection
-// is UNAVAILABLE for the call that met it and is re-established by the
-// next transaction.
+// through libpq. Statements run when first stepped, or together in one
+// round trip (RunPipelined, libpq's pipeline mode), with ?N placeholders
+// sent as $N parameters (never spliced into the SQL); each SQL text is
+// prepared once per connection. A lost connection is UNAVAILABLE for the
+// call that met it and is re-established by the next transaction.
 class PostgresDatabase final : public SqlDatabase {
  public:
   // Connects to `url` and applies the pending `migrations` of `name` in
@@ -29,6 +31,8 @@ class PostgresDatabase final : public SqlDatabase {
   SqlDialect dialect() const override { return SqlDialect::kPostgres; }
   absl::StatusOr<SqlStatement> Prepare(absl::string_view sql) override;
   absl::Status Execute(absl::string_view sql) override;
+  absl::Status RunPipelined(
+      absl::Span<SqlStatement* const> statements) override;
   absl::Status Begin() override;
   absl::Status Commit() override { return Execute("COMMIT"); }
   void Rollback() override;
@@ -38,7 +42,17 @@ class PostgresDatabase final : public SqlDatabase {
   absl::Status ScrubDeletedRows() override { return absl::OkStatus(); }
   absl::Status CheckHealth() override;
 
+  // For the statements this database makes: the name `sql` is prepared
+  // under on this connection, preparing it on first use; empty: run it
+  // unnamed.
+  absl::StatusOr<std::string> PreparedName(const std::string& sql,
+                                           int parameters);
+  // After the server forgot the names (a new session behind a pooler).
+  void ForgetPrepared();
+
  private:
+  static constexpr size_t kMaxPreparedStatements = 256;
+
   explicit PostgresDatabase(pg_conn* connection) : connection_(connection) {}
   absl::Status Migrate(const std::string& name,
                        const std::vector<std::string>& migrations);
@@ -46,6 +60,9 @@ class PostgresDatabase final : public SqlDatabase {
   absl::Status EnsureConnected();
 
   pg_conn* connection_;
+  // SQL text -> name of its prepared statement on this connection.
+  absl::flat_hash_map<std::string, std::string> prepared_;
+  int64_t prepared_serial_ = 0;
 };
 
 }  // namespace taaco

@@ -5,6 +5,14 @@
 
 namespace taaco {
 
+absl::Status SqlDatabase::RunPipelined(
+    absl::Span<SqlStatement* const> statements) {
+  for (SqlStatement* statement : statements) {
+    if (absl::Status s = statement->impl().Start(); !s.ok()) return s;
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<std::unique_ptr<SqlDatabase>> OpenSqlDatabase(
     const std::string& spec, const SqlMigrations& migrations) {
   if (IsPostgresSpec(spec)) {

@@ -9,6 +9,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
+#include "absl/types/span.h"
 
 namespace taaco {
 
@@ -26,6 +27,8 @@ class SqlStatementImpl {
   virtual void BindBlob(int index, absl::string_view bytes) = 0;
   virtual absl::StatusOr<bool> Step() = 0;
   virtual absl::Status Run() = 0;
+  // Executes now; the next Step returns the first row (RunPipelined).
+  virtual absl::Status Start() = 0;
   virtual void Reset() = 0;
   virtual int64_t ColumnInt(int column) const = 0;
   virtual double ColumnDouble(int column) const = 0;
@@ -67,6 +70,9 @@ class SqlStatement {
   std::string ColumnText(int column) const { return impl_->ColumnText(column); }
   std::string ColumnBlob(int column) const { return impl_->ColumnBlob(column); }
 
+  // For the engine that made the statement.
+  SqlStatementImpl& impl() { return *impl_; }
+
  private:
   std::unique_ptr<SqlStatementImpl> impl_;
 };
@@ -81,6 +87,11 @@ class SqlDatabase {
   virtual absl::StatusOr<SqlStatement> Prepare(absl::string_view sql) = 0;
   // Runs one or more statements without parameters or results.
   virtual absl::Status Execute(absl::string_view sql) = 0;
+  // Runs `statements` (made by this database) in order, sent together
+  // where the engine is across a network: PostgreSQL gets them in one
+  // round trip (pipeline mode), not one each. Their rows are then read with
+  // Step. Returns the first failure; the statements after it did not run.
+  virtual absl::Status RunPipelined(absl::Span<SqlStatement* const> statements);
   // A write transaction (SQLite takes the write lock at once).
   virtual absl::Status Begin() = 0;
   virtual absl::Status Commit() = 0;

@@ -1,5 +1,6 @@
 #include "common/storage/sqlite_sql_database.h"
 
+#include <optional>
 #include <utility>
 
 #include "common/storage/sqlite_statement.h"
@@ -21,9 +22,34 @@ class SqliteStatementImpl final : public SqlStatementImpl {
   void BindBlob(int index, absl::string_view bytes) override {
     statement_.BindBlob(index, bytes);
   }
-  absl::StatusOr<bool> Step() override { return statement_.Step(); }
-  absl::Status Run() override { return statement_.Run(); }
-  void Reset() override { statement_.Reset(); }
+  absl::StatusOr<bool> Step() override {
+    if (started_.has_value()) {
+      const bool row = *started_;
+      started_.reset();
+      return row;
+    }
+    return statement_.Step();
+  }
+  absl::Status Run() override {
+    if (started_.has_value()) {
+      const bool row = *started_;
+      started_.reset();
+      if (!row) return absl::OkStatus();
+    }
+    return statement_.Run();
+  }
+  // The first step does every change of the statement (a RETURNING
+  // statement's too); a query's later rows are read when stepped.
+  absl::Status Start() override {
+    absl::StatusOr<bool> row = statement_.Step();
+    if (!row.ok()) return row.status();
+    started_ = *row;
+    return absl::OkStatus();
+  }
+  void Reset() override {
+    started_.reset();
+    statement_.Reset();
+  }
   int64_t ColumnInt(int column) const override {
     return statement_.ColumnInt(column);
   }
@@ -39,6 +65,8 @@ class SqliteStatementImpl final : public SqlStatementImpl {
 
  private:
   SqliteStatement statement_;
+  // Set by Start: what its step found, returned by the next Step.
+  std::optional<bool> started_;
 };
 
 }  // namespace

@@ -62,14 +62,12 @@ grpc::Status FeedbackIngestService::SubmitFeedback(
     RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kSubmitFeedback,
                                   request->user_id()));
     RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
-    absl::StatusOr<Vocabulary> vocabulary =
-        store_->GetVocabulary(request->user_id());
-    if (!vocabulary.ok()) return vocabulary.status();
-    v1::SubmitFeedbackRequest canonical;
-    RETURN_IF_ERROR(ValidateFeedback(*request, *vocabulary, &canonical));
+    RETURN_IF_ERROR(
+        ValidateId(request->client_request_id(), "client_request_id"));
+    // The writer checks the rest against the vocabulary it commits with.
     FeedbackStore::WriteJob job;
     job.user_id = request->user_id();
-    job.submissions.push_back(std::move(canonical));
+    job.submissions.push_back(*request);
     absl::StatusOr<FeedbackStore::WriteResult> result =
         WriteAndScheduleRetrain(std::move(job));
     if (!result.ok()) return result.status();

@@ -1,7 +1,11 @@
 #include "services/feedback_ingest/feedback_store.h"
 
 #include <chrono>
+#include <deque>
+#include <map>
 #include <random>
+#include <set>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -77,6 +81,49 @@ std::string NewFeedbackId() {
 
 int64_t NowMillis() { return absl::ToUnixMillis(absl::Now()); }
 
+// PostgreSQL: holds user ?1's rows for this replica until the transaction
+// ends.
+constexpr char kUserLockSql[] =
+    "SELECT pg_advisory_xact_lock(hashtextextended(?1, 0))";
+
+constexpr char kVocabularySql[] =
+    "SELECT vocabulary FROM users WHERE user_id = ?1";
+
+absl::StatusOr<Vocabulary> ParseStoredVocabulary(const std::string& user_id,
+                                                 const std::string& blob) {
+  v1::Vocabulary proto;
+  if (!proto.ParseFromString(blob)) {
+    return absl::DataLossError(
+        absl::StrCat("vocabulary of ", user_id, " is corrupt"));
+  }
+  return VocabularyFromProto(proto);
+}
+
+// Queues a retrain of ?1 at time ?2; returns the generation it now has.
+constexpr char kRetrainBumpSql[] =
+    "INSERT INTO retrain_outbox (user_id, generation, requested_unix_ms)"
+    " VALUES (?1, 1, ?2) ON CONFLICT (user_id) DO UPDATE SET"
+    " generation = retrain_outbox.generation + 1,"
+    " requested_unix_ms = excluded.requested_unix_ms"
+    " RETURNING generation";
+
+v1::Feedback NewRecord(const std::string& user_id,
+                       const v1::SubmitFeedbackRequest& submission,
+                       int64_t sequence, int64_t now_ms) {
+  v1::Feedback record;
+  record.set_feedback_id(NewFeedbackId());
+  record.set_user_id(user_id);
+  record.set_client_request_id(submission.client_request_id());
+  *record.mutable_task() = submission.task();
+  *record.mutable_preferences() = submission.preferences();
+  *record.mutable_new_concepts() = submission.new_concepts();
+  record.mutable_received_at()->set_seconds(now_ms / 1000);
+  record.mutable_received_at()->set_nanos(
+      static_cast<int>((now_ms % 1000) * 1000000));
+  record.set_sequence(sequence);
+  return record;
+}
+
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<FeedbackStore>> FeedbackStore::Open(
@@ -135,39 +182,19 @@ void FeedbackStore::WriterLoop() {
           this));
       if (queue_.empty()) return;
       // Everything that queued up while the last commit's fsync ran.
-      while (!queue_.empty() && batch.size() < 512) {
+      while (!queue_.empty() && batch.size() < kMaxBatchJobs) {
         batch.push_back(queue_.front());
         queue_.pop_front();
       }
     }
     absl::MutexLock lock(&database_mutex_);
     absl::Status status = database_->Begin();
-    if (status.ok()) {
-      for (QueuedJob* queued : batch) {
-        // A savepoint per job: one bad job fails alone, the rest commit.
-        if (absl::Status s = database_->Execute("SAVEPOINT job"); !s.ok()) {
-          status = s;
-          break;
-        }
-        absl::Status job_status = ApplyJob(*queued);
-        if (!database_->InTransaction()) {
-          // SQLite rolled the whole transaction back by itself (a full
-          // disk, an I/O error): every job of the batch is lost, and
-          // nothing more may run outside it.
-          status = job_status.ok() ? absl::UnavailableError(
-                                         "storage: the transaction was "
-                                         "rolled back")
-                                   : job_status;
-          break;
-        }
-        if (job_status.ok()) {
-          (void)database_->Execute("RELEASE SAVEPOINT job");
-        } else {
-          (void)database_->Execute(
-              "ROLLBACK TO SAVEPOINT job; RELEASE SAVEPOINT job");
-          queued->result = job_status;
-        }
-      }
+    if (status.ok()) status = ApplyBatch(batch);
+    if (status.ok() && !database_->InTransaction()) {
+      // SQLite rolled the transaction back by itself (a full disk, an I/O
+      // error).
+      status =
+          absl::UnavailableError("storage: the transaction was rolled back");
     }
     if (status.ok()) status = database_->Commit();
     if (!status.ok()) {
@@ -183,46 +210,342 @@ void FeedbackStore::WriterLoop() {
   }
 }
 
+// Statements run together (SqlDatabase::RunPipelined), kept at stable
+// addresses until their rows are read.
+class FeedbackStore::StatementList {
+ public:
+  explicit StatementList(SqlDatabase& database) : database_(database) {}
+
+  absl::StatusOr<SqlStatement*> Add(absl::string_view sql) {
+    absl::StatusOr<SqlStatement> statement = database_.Prepare(sql);
+    if (!statement.ok()) return statement.status();
+    owned_.push_back(*std::move(statement));
+    order_.push_back(&owned_.back());
+    return order_.back();
+  }
+  absl::Status Run() {
+    if (order_.empty()) return absl::OkStatus();
+    return database_.RunPipelined(order_);
+  }
+
+ private:
+  SqlDatabase& database_;
+  std::deque<SqlStatement> owned_;
+  std::vector<SqlStatement*> order_;
+};
+
+// A job that passed validation, with the statements that store it.
+struct FeedbackStore::AcceptedJob {
+  QueuedJob* queued = nullptr;
+  WriteResult result;
+  std::vector<SqlStatement*> inserts;
+  SqlStatement* retrain_bump = nullptr;
+};
+
+// What a batch knows of one user: read once, under the user's lock, at the
+// batch's start, and carried from each job to the next.
+struct FeedbackStore::BatchUser {
+  // The client_request_ids the batch's jobs name.
+  std::set<std::string> named_requests;
+
+  absl::Status readable = absl::OkStatus();  // DATA_LOSS: corrupt vocabulary
+  Vocabulary vocabulary;
+  // False while the user has the factory vocabulary (no row of their own).
+  bool has_own_vocabulary = true;
+  bool vocabulary_changed = false;
+  int64_t stored_last_sequence = 0;
+  int64_t last_sequence = 0;
+  // Of the named client_request_ids, those stored before the batch or by
+  // one of its jobs.
+  absl::flat_hash_map<std::string, SubmitResult> requests;
+};
+
+absl::Status FeedbackStore::ReadBatchUsers(
+    std::map<std::string, BatchUser>& users) {
+  struct Reads {
+    SqlStatement* vocabulary = nullptr;  // none: cached
+    SqlStatement* sequence = nullptr;
+    std::vector<std::pair<std::string, SqlStatement*>> requests;
+  };
+  StatementList statements(*database_);
+  std::vector<Reads> reads;
+  // In user id order, so replicas take the users' locks in one order and
+  // never wait on each other in a cycle.
+  for (auto& [user_id, user] : users) {
+    Reads& read = reads.emplace_back();
+    if (database_->dialect() == SqlDialect::kPostgres) {
+      // Replicas changing one user's rows take turns (the vocabulary and
+      // the numbering are read, changed and written back); other users
+      // are not held up.
+      absl::StatusOr<SqlStatement*> lock = statements.Add(kUserLockSql);
+      if (!lock.ok()) return lock.status();
+      (*lock)->Bind(1, user_id);
+    }
+    if (const Vocabulary* cached =
+            shared_database_ ? nullptr : vocabularies_.Find(user_id)) {
+      user.vocabulary = *cached;
+    } else {
+      absl::StatusOr<SqlStatement*> select = statements.Add(kVocabularySql);
+      if (!select.ok()) return select.status();
+      read.vocabulary = &(*select)->Bind(1, user_id);
+    }
+    absl::StatusOr<SqlStatement*> sequence = statements.Add(
+        "SELECT last FROM feedback_sequences WHERE user_id = ?1");
+    if (!sequence.ok()) return sequence.status();
+    read.sequence = &(*sequence)->Bind(1, user_id);
+    for (const std::string& request_id : user.named_requests) {
+      // A malformed id fails its job's validation, not the batch's query.
+      if (!ValidateId(request_id, "client_request_id").ok()) continue;
+      absl::StatusOr<SqlStatement*> find = statements.Add(
+          "SELECT feedback_id, sequence FROM feedback"
+          " WHERE user_id = ?1 AND client_request_id = ?2");
+      if (!find.ok()) return find.status();
+      (*find)->Bind(1, user_id).Bind(2, request_id);
+      read.requests.emplace_back(request_id, *find);
+    }
+  }
+  if (absl::Status s = statements.Run(); !s.ok()) return s;
+  auto read = reads.begin();
+  for (auto& [user_id, user] : users) {
+    if (read->vocabulary != nullptr) {
+      absl::StatusOr<bool> row = read->vocabulary->Step();
+      if (!row.ok()) return row.status();
+      if (!*row) {
+        user.vocabulary = factory_vocabulary_;
+        user.has_own_vocabulary = false;
+      } else if (absl::StatusOr<Vocabulary> stored = ParseStoredVocabulary(
+                     user_id, read->vocabulary->ColumnBlob(0));
+                 !stored.ok()) {
+        user.readable = stored.status();
+      } else {
+        user.vocabulary = *std::move(stored);
+        if (!shared_database_) vocabularies_.Put(user_id, user.vocabulary);
+      }
+    }
+    absl::StatusOr<bool> row = read->sequence->Step();
+    if (!row.ok()) return row.status();
+    user.stored_last_sequence = *row ? read->sequence->ColumnInt(0) : 0;
+    user.last_sequence = user.stored_last_sequence;
+    for (const auto& [request_id, find] : read->requests) {
+      absl::StatusOr<bool> found = find->Step();
+      if (!found.ok()) return found.status();
+      if (*found) {
+        user.requests[request_id] = {find->ColumnText(0), find->ColumnInt(1),
+                                     true};
+      }
+    }
+    ++read;
+  }
+  return absl::OkStatus();
+}
+
+absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
+                                    StatementList& writes,
+                                    std::vector<AcceptedJob>& accepted) {
+  const WriteJob& job = queued.job;
+  if (!user.readable.ok()) {
+    queued.result = user.readable;
+    return absl::OkStatus();
+  }
+  Vocabulary current = job.replace_vocabulary.value_or(user.vocabulary);
+  v1::SubmitFeedbackRequest concepts_only;
+  for (const v1::ConceptDefinition& definition : job.add_concepts) {
+    *concepts_only.add_new_concepts() = definition;
+  }
+  current = WithNewConcepts(current, concepts_only);
+  bool changed =
+      job.replace_vocabulary.has_value() || !job.add_concepts.empty();
+  int64_t sequence = user.last_sequence;
+  const int64_t now = NowMillis();
+  AcceptedJob planned;
+  planned.queued = &queued;
+  std::vector<v1::Feedback> records;
+  absl::flat_hash_map<std::string, SubmitResult> stored_by_job;
+  absl::Status invalid = absl::OkStatus();
+  for (const v1::SubmitFeedbackRequest& raw : job.submissions) {
+    // Against the vocabulary it is stored with: nothing another replica
+    // or an earlier job changed since can slip between check and write.
+    v1::SubmitFeedbackRequest submission;
+    invalid = ValidateFeedback(raw, current, &submission);
+    if (!invalid.ok()) break;
+    const std::string& request_id = submission.client_request_id();
+    const SubmitResult* known = nullptr;
+    if (auto it = stored_by_job.find(request_id); it != stored_by_job.end()) {
+      known = &it->second;
+    } else if (auto it = user.requests.find(request_id);
+               it != user.requests.end()) {
+      known = &it->second;
+    }
+    if (known != nullptr) {
+      SubmitResult duplicate = *known;
+      duplicate.duplicate = true;
+      planned.result.submissions.push_back(duplicate);
+      continue;
+    }
+    if (submission.new_concepts_size() > 0) {
+      current = WithNewConcepts(current, submission);
+    }
+    changed = true;
+    records.push_back(NewRecord(job.user_id, submission, ++sequence, now));
+    SubmitResult stored{records.back().feedback_id(), sequence, false};
+    stored_by_job[request_id] = stored;
+    planned.result.submissions.push_back(stored);
+  }
+  if (!invalid.ok()) {
+    queued.result = invalid;
+    return absl::OkStatus();
+  }
+  if (changed) {
+    // Checked here, against what is committed and what the batch's
+    // earlier jobs added, so that concurrent additions cannot together
+    // pass the limits each passed alone.
+    if (absl::Status s = ValidateVocabulary(current, "vocabulary"); !s.ok()) {
+      queued.result = InvalidField(
+          job.add_concepts.empty() ? "new_concepts" : "definition",
+          absl::StrCat("the user's vocabulary would exceed its limits (",
+                       s.message(), ")"));
+      return absl::OkStatus();
+    }
+  }
+  // Accepted: its writes join the batch's, and later jobs see its effect.
+  // Concepts are only ever appended, so a changed vocabulary has more; a
+  // user's first change stores the vocabulary as their own.
+  const bool vocabulary_changed =
+      job.replace_vocabulary.has_value() ||
+      current.TotalConcepts() != user.vocabulary.TotalConcepts() ||
+      (changed && !user.has_own_vocabulary);
+  user.vocabulary = current;
+  user.vocabulary_changed = user.vocabulary_changed || vocabulary_changed;
+  user.has_own_vocabulary = user.has_own_vocabulary || vocabulary_changed;
+  user.last_sequence = sequence;
+  for (auto& [request_id, stored] : stored_by_job) {
+    user.requests[request_id] = stored;
+  }
+  for (const v1::Feedback& record : records) {
+    // A repeat of a client_request_id that got past the user's lock
+    // inserts nothing (the unique constraint decides) and fails the
+    // batch, whose retry then finds it.
+    absl::StatusOr<SqlStatement*> insert = writes.Add(
+        "INSERT INTO feedback (feedback_id, user_id, client_request_id,"
+        " sequence, record, received_unix_ms)"
+        " VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
+        " ON CONFLICT (user_id, client_request_id) DO NOTHING RETURNING 1");
+    if (!insert.ok()) return insert.status();
+    (*insert)
+        ->Bind(1, record.feedback_id())
+        .Bind(2, job.user_id)
+        .Bind(3, record.client_request_id())
+        .Bind(4, record.sequence())
+        .BindBlob(5, record.SerializeAsString())
+        .Bind(6, now);
+    planned.inserts.push_back(*insert);
+  }
+  if (changed) {
+    // One generation per job, as each job is a change of its own.
+    absl::StatusOr<SqlStatement*> bump = writes.Add(kRetrainBumpSql);
+    if (!bump.ok()) return bump.status();
+    (*bump)->Bind(1, job.user_id).Bind(2, now);
+    planned.retrain_bump = *bump;
+  }
+  if (job.prior_consent.has_value()) {
+    absl::StatusOr<SqlStatement*> consent = writes.Add(
+        "INSERT INTO prior_consent (user_id, contribute, updated_unix_ms)"
+        " VALUES (?1, ?2, ?3) ON CONFLICT (user_id) DO UPDATE SET"
+        " contribute = excluded.contribute,"
+        " updated_unix_ms = excluded.updated_unix_ms");
+    if (!consent.ok()) return consent.status();
+    (*consent)
+        ->Bind(1, job.user_id)
+        .Bind(2, static_cast<int64_t>(*job.prior_consent ? 1 : 0))
+        .Bind(3, now);
+  }
+  planned.result.vocabulary = current;
+  accepted.push_back(std::move(planned));
+  return absl::OkStatus();
+}
+
+absl::Status FeedbackStore::ApplyBatch(const std::vector<QueuedJob*>& batch) {
+  // Two exchanges with the database for the whole batch: everything it
+  // must read, then everything it writes.
+  std::map<std::string, BatchUser> users;
+  for (QueuedJob* queued : batch) {
+    BatchUser& user = users[queued->job.user_id];
+    for (const v1::SubmitFeedbackRequest& submission :
+         queued->job.submissions) {
+      user.named_requests.insert(submission.client_request_id());
+    }
+  }
+  if (absl::Status s = ReadBatchUsers(users); !s.ok()) return s;
+
+  StatementList writes(*database_);
+  std::vector<AcceptedJob> accepted;
+  for (QueuedJob* queued : batch) {
+    if (absl::Status s =
+            PlanJob(*queued, users[queued->job.user_id], writes, accepted);
+        !s.ok()) {
+      return s;
+    }
+  }
+  for (auto& [user_id, user] : users) {
+    if (user.vocabulary_changed) {
+      absl::StatusOr<SqlStatement*> upsert = writes.Add(
+          "INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
+          " ON CONFLICT (user_id) DO UPDATE SET"
+          " vocabulary = excluded.vocabulary");
+      if (!upsert.ok()) return upsert.status();
+      (*upsert)
+          ->Bind(1, user_id)
+          .BindBlob(2, VocabularyToProto(user.vocabulary).SerializeAsString());
+      // Dropped again if the batch fails (WriterLoop).
+      if (!shared_database_) vocabularies_.Put(user_id, user.vocabulary);
+    }
+    if (user.last_sequence != user.stored_last_sequence) {
+      absl::StatusOr<SqlStatement*> upsert = writes.Add(
+          "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, ?2)"
+          " ON CONFLICT (user_id) DO UPDATE SET last = excluded.last");
+      if (!upsert.ok()) return upsert.status();
+      (*upsert)->Bind(1, user_id).Bind(2, user.last_sequence);
+    }
+  }
+  if (absl::Status s = writes.Run(); !s.ok()) return s;
+  for (AcceptedJob& planned : accepted) {
+    for (SqlStatement* insert : planned.inserts) {
+      absl::StatusOr<bool> inserted = insert->Step();
+      if (!inserted.ok()) return inserted.status();
+      if (!*inserted) {
+        return absl::AbortedError("feedback: a concurrent write won");
+      }
+    }
+    if (planned.retrain_bump != nullptr) {
+      absl::StatusOr<bool> row = planned.retrain_bump->Step();
+      if (!row.ok()) return row.status();
+      if (!*row) return absl::InternalError("outbox upsert returned nothing");
+      planned.result.retrain_generation = planned.retrain_bump->ColumnInt(0);
+    }
+    planned.queued->result = std::move(planned.result);
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
     const std::string& user_id) {
   if (const Vocabulary* cached = vocabularies_.Find(user_id)) return *cached;
-  absl::StatusOr<SqlStatement> select =
-      database_->Prepare("SELECT vocabulary FROM users WHERE user_id = ?1");
+  absl::StatusOr<SqlStatement> select = database_->Prepare(kVocabularySql);
   if (!select.ok()) return select.status();
   select->Bind(1, user_id);
   absl::StatusOr<bool> row = select->Step();
   if (!row.ok()) return row.status();
   if (!*row) return factory_vocabulary_;
-  v1::Vocabulary proto;
-  if (!proto.ParseFromString(select->ColumnBlob(0))) {
-    return absl::DataLossError(
-        absl::StrCat("vocabulary of ", user_id, " is corrupt"));
+  absl::StatusOr<Vocabulary> vocabulary =
+      ParseStoredVocabulary(user_id, select->ColumnBlob(0));
+  if (vocabulary.ok() && !shared_database_) {
+    vocabularies_.Put(user_id, *vocabulary);
   }
-  Vocabulary vocabulary = VocabularyFromProto(proto);
-  if (!shared_database_) vocabularies_.Put(user_id, vocabulary);
   return vocabulary;
 }
 
-absl::Status FeedbackStore::StoreVocabulary(const std::string& user_id,
-                                            const Vocabulary& vocabulary) {
-  absl::StatusOr<SqlStatement> upsert = database_->Prepare(
-      "INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
-      " ON CONFLICT (user_id) DO UPDATE SET vocabulary = excluded.vocabulary");
-  if (!upsert.ok()) return upsert.status();
-  upsert->Bind(1, user_id)
-      .BindBlob(2, VocabularyToProto(vocabulary).SerializeAsString());
-  if (absl::Status s = upsert->Run(); !s.ok()) return s;
-  if (!shared_database_) vocabularies_.Put(user_id, vocabulary);
-  return absl::OkStatus();
-}
-
 absl::StatusOr<int64_t> FeedbackStore::BumpRetrain(const std::string& user_id) {
-  absl::StatusOr<SqlStatement> upsert = database_->Prepare(
-      "INSERT INTO retrain_outbox (user_id, generation, requested_unix_ms)"
-      " VALUES (?1, 1, ?2) ON CONFLICT (user_id) DO UPDATE SET"
-      " generation = retrain_outbox.generation + 1, requested_unix_ms = "
-      "excluded.requested_unix_ms"
-      " RETURNING generation");
+  absl::StatusOr<SqlStatement> upsert = database_->Prepare(kRetrainBumpSql);
   if (!upsert.ok()) return upsert.status();
   upsert->Bind(1, user_id).Bind(2, NowMillis());
   absl::StatusOr<bool> row = upsert->Step();
@@ -238,152 +561,9 @@ absl::Status FeedbackStore::LockUser(const std::string& user_id) {
   if (database_->dialect() != SqlDialect::kPostgres) return absl::OkStatus();
   // Replicas changing one user's rows take turns (the vocabulary is read,
   // changed and written back); other users are not held up.
-  absl::StatusOr<SqlStatement> lock = database_->Prepare(
-      "SELECT pg_advisory_xact_lock(hashtextextended(?1, 0))");
+  absl::StatusOr<SqlStatement> lock = database_->Prepare(kUserLockSql);
   if (!lock.ok()) return lock.status();
   return lock->Bind(1, user_id).Run();
-}
-
-absl::Status FeedbackStore::ApplyJob(QueuedJob& queued) {
-  WriteJob& job = queued.job;
-  WriteResult result;
-  if (absl::Status s = LockUser(job.user_id); !s.ok()) return s;
-  absl::StatusOr<Vocabulary> vocabulary = LoadVocabulary(job.user_id);
-  if (!vocabulary.ok()) return vocabulary.status();
-  auto fail = [&](absl::Status status) {
-    // The savepoint rolls back the rows; the cache must not keep what it
-    // wrote.
-    vocabularies_.Erase(job.user_id);
-    return status;
-  };
-  Vocabulary current = job.replace_vocabulary.value_or(*vocabulary);
-  v1::SubmitFeedbackRequest concepts_only;
-  for (const v1::ConceptDefinition& definition : job.add_concepts) {
-    *concepts_only.add_new_concepts() = definition;
-  }
-  current = WithNewConcepts(current, concepts_only);
-  bool changed =
-      job.replace_vocabulary.has_value() || !job.add_concepts.empty();
-
-  absl::StatusOr<SqlStatement> find = database_->Prepare(
-      "SELECT feedback_id, sequence FROM feedback"
-      " WHERE user_id = ?1 AND client_request_id = ?2");
-  // A repeat of a client_request_id that another replica committed since
-  // the lookup inserts nothing (the unique constraint decides).
-  absl::StatusOr<SqlStatement> insert = database_->Prepare(
-      "INSERT INTO feedback (feedback_id, user_id, client_request_id, sequence,"
-      " record, received_unix_ms) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
-      " ON CONFLICT (user_id, client_request_id) DO NOTHING RETURNING 1");
-  absl::StatusOr<SqlStatement> next = database_->Prepare(
-      "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, 1)"
-      " ON CONFLICT (user_id) DO UPDATE SET last = feedback_sequences.last + 1"
-      " RETURNING last");
-  if (!find.ok() || !insert.ok() || !next.ok()) {
-    return fail(absl::InternalError("cannot prepare feedback statements"));
-  }
-  absl::flat_hash_map<std::string, SubmitResult> in_this_job;
-  for (const v1::SubmitFeedbackRequest& submission : job.submissions) {
-    if (auto it = in_this_job.find(submission.client_request_id());
-        it != in_this_job.end()) {
-      SubmitResult duplicate = it->second;
-      duplicate.duplicate = true;
-      result.submissions.push_back(duplicate);
-      continue;
-    }
-    find->Reset();
-    find->Bind(1, job.user_id).Bind(2, submission.client_request_id());
-    absl::StatusOr<bool> row = find->Step();
-    if (!row.ok()) return fail(row.status());
-    if (*row) {
-      result.submissions.push_back(
-          {find->ColumnText(0), find->ColumnInt(1), true});
-      continue;
-    }
-    next->Reset();
-    next->Bind(1, job.user_id);
-    absl::StatusOr<bool> has_next = next->Step();
-    if (!has_next.ok()) return fail(has_next.status());
-    const int64_t sequence = next->ColumnInt(0);
-    (void)next->Run();
-    current = WithNewConcepts(current, submission);
-    changed = true;
-
-    v1::Feedback record;
-    record.set_feedback_id(NewFeedbackId());
-    record.set_user_id(job.user_id);
-    record.set_client_request_id(submission.client_request_id());
-    *record.mutable_task() = submission.task();
-    *record.mutable_preferences() = submission.preferences();
-    *record.mutable_new_concepts() = submission.new_concepts();
-    const int64_t now = NowMillis();
-    record.mutable_received_at()->set_seconds(now / 1000);
-    record.mutable_received_at()->set_nanos(
-        static_cast<int>((now % 1000) * 1000000));
-    record.set_sequence(sequence);
-    insert->Reset();
-    insert->Bind(1, record.feedback_id())
-        .Bind(2, job.user_id)
-        .Bind(3, submission.client_request_id())
-        .Bind(4, sequence)
-        .BindBlob(5, record.SerializeAsString())
-        .Bind(6, now);
-    absl::StatusOr<bool> inserted = insert->Step();
-    if (!inserted.ok()) return fail(inserted.status());
-    if (*inserted) (void)insert->Run();  // finishes the statement
-    if (!*inserted) {
-      find->Reset();
-      find->Bind(1, job.user_id).Bind(2, submission.client_request_id());
-      absl::StatusOr<bool> existing = find->Step();
-      if (!existing.ok()) return fail(existing.status());
-      if (!*existing) {
-        return fail(absl::AbortedError("feedback: a concurrent write won"));
-      }
-      result.submissions.push_back(
-          {find->ColumnText(0), find->ColumnInt(1), true});
-      continue;
-    }
-    SubmitResult stored{record.feedback_id(), sequence, false};
-    in_this_job[submission.client_request_id()] = stored;
-    result.submissions.push_back(stored);
-  }
-  if (changed) {
-    // Checked here, against what is committed, so that concurrent
-    // additions cannot together pass the limits each passed alone.
-    if (absl::Status s = ValidateVocabulary(current, "vocabulary"); !s.ok()) {
-      return fail(InvalidField(
-          job.add_concepts.empty() ? "new_concepts" : "definition",
-          absl::StrCat("the user's vocabulary would exceed its limits (",
-                       s.message(), ")")));
-    }
-    if (absl::Status s = StoreVocabulary(job.user_id, current); !s.ok())
-      return fail(s);
-    absl::StatusOr<int64_t> generation = BumpRetrain(job.user_id);
-    if (!generation.ok()) return fail(generation.status());
-    result.retrain_generation = *generation;
-  }
-  if (job.prior_consent.has_value()) {
-    if (absl::Status s = StorePriorConsent(job.user_id, *job.prior_consent);
-        !s.ok()) {
-      return fail(s);
-    }
-  }
-  result.vocabulary = current;
-  queued.result = std::move(result);
-  return absl::OkStatus();
-}
-
-absl::Status FeedbackStore::StorePriorConsent(const std::string& user_id,
-                                              bool contribute) {
-  absl::StatusOr<SqlStatement> upsert = database_->Prepare(
-      "INSERT INTO prior_consent (user_id, contribute, updated_unix_ms)"
-      " VALUES (?1, ?2, ?3) ON CONFLICT (user_id) DO UPDATE SET"
-      " contribute = excluded.contribute,"
-      " updated_unix_ms = excluded.updated_unix_ms");
-  if (!upsert.ok()) return upsert.status();
-  upsert->Bind(1, user_id)
-      .Bind(2, static_cast<int64_t>(contribute ? 1 : 0))
-      .Bind(3, NowMillis());
-  return upsert->Run();
 }
 
 absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(

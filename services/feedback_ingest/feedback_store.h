@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <deque>
 #include <functional>
+#include <map>
 #include <memory>
 #include <optional>
 #include <string>
@@ -28,9 +29,11 @@ namespace taaco {
 // concurrent submissions are collected by one writer thread into a single
 // transaction, and each caller returns only after that commit, so an
 // acknowledged submission is durable and a thousand submissions a second
-// cost a few fsyncs, not a thousand. Replicas sharing PostgreSQL take turns
-// per user (an advisory lock) and recognise a repeated client_request_id
-// by the unique constraint. Thread-safe.
+// cost a few fsyncs, not a thousand. A batch is two exchanges with the
+// database before its commit, whatever its size: everything it reads, then
+// everything it writes (PostgreSQL's pipeline mode). Replicas sharing
+// PostgreSQL take turns per user (an advisory lock) and recognise a
+// repeated client_request_id by the unique constraint. Thread-safe.
 class FeedbackStore {
  public:
   // `spec`: an SQLite file, or a postgresql:// URL (OpenSqlDatabase).
@@ -57,7 +60,9 @@ class FeedbackStore {
     std::optional<Vocabulary> replace_vocabulary;
     // Adds concepts (AddConcept), then each submission's new_concepts.
     std::vector<v1::ConceptDefinition> add_concepts;
-    // Validated, canonical submissions.
+    // Submissions. The writer validates each (ValidateFeedback) against
+    // the vocabulary it is stored with, under the user's lock, and stores
+    // its canonical form; one invalid submission fails the job.
     std::vector<v1::SubmitFeedbackRequest> submissions;
     // Records the user's consent to contribute to the population prior.
     std::optional<bool> prior_consent;
@@ -142,17 +147,32 @@ class FeedbackStore {
       : database_(std::move(database)),
         shared_database_(database_->dialect() == SqlDialect::kPostgres),
         factory_vocabulary_(std::move(factory)) {}
+  // At most this many jobs share a transaction.
+  static constexpr size_t kMaxBatchJobs = 512;
   void WriterLoop();
-  absl::Status ApplyJob(QueuedJob& queued)
+  // Inside the writer's transaction: sets each job's result (its own
+  // failure, or what it stored); an error fails the whole batch.
+  absl::Status ApplyBatch(const std::vector<QueuedJob*>& batch)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  // What a batch knows of one user, a job it accepted, and the statements
+  // it sends together (feedback_store.cc).
+  struct BatchUser;
+  struct AcceptedJob;
+  class StatementList;
+  // Checks one job against what the batch knows of its user. Accepted: its
+  // writes join `writes` and its effect is carried in `user`; otherwise its
+  // own failure is its result. An error fails the batch.
+  absl::Status PlanJob(QueuedJob& queued, BatchUser& user,
+                       StatementList& writes,
+                       std::vector<AcceptedJob>& accepted)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  // Takes the users' locks and reads their vocabularies, numbering and the
+  // client_request_ids their jobs name, in one exchange.
+  absl::Status ReadBatchUsers(std::map<std::string, BatchUser>& users)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<Vocabulary> LoadVocabulary(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
-  absl::Status StoreVocabulary(const std::string& user_id,
-                               const Vocabulary& vocabulary)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<int64_t> BumpRetrain(const std::string& user_id)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
-  absl::Status StorePriorConsent(const std::string& user_id, bool contribute)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   // Inside a transaction: other replicas wait for this user's rows until
   // it ends.

@@ -1,12 +1,14 @@
 // SqlDatabase on each engine (an SQLite file, a database of a throwaway
 // PostgreSQL server), through OpenSqlDatabase as the services open it:
 // every column type read back exactly, transactions, migrations (applied
-// once, atomic, never downgraded) and errors that name no schema.
+// once, atomic, never downgraded), errors that name no schema, and
+// statements run together (RunPipelined).
 #include "common/storage/sql_database.h"
 
 #include <cstdint>
 #include <limits>
 #include <string>
+#include <vector>
 
 #include "absl/strings/match.h"
 #include "common/testing/scratch_directory.h"
@@ -171,6 +173,145 @@ TEST_P(SqlDatabaseTest, AFailingMigrationLeavesTheSchemaAsItWas) {
   EXPECT_TRUE(!extra.ok() || !extra->Step().ok());
   db.reset();
   EXPECT_NE(Open(2), nullptr);
+}
+
+TEST_P(SqlDatabaseTest, PipelinedStatementsRunInOrderAndStopAtTheFirstFailure) {
+  std::unique_ptr<SqlDatabase> db = Open();
+  ASSERT_NE(db, nullptr);
+  ASSERT_TRUE(db->Begin().ok());
+  absl::StatusOr<SqlStatement> insert = db->Prepare(
+      "INSERT INTO items (id, name, payload) VALUES (?1, ?2, ?3) RETURNING id");
+  absl::StatusOr<SqlStatement> count =
+      db->Prepare("SELECT count(*) FROM items");
+  absl::StatusOr<SqlStatement> duplicate =
+      db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
+  absl::StatusOr<SqlStatement> after =
+      db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
+  ASSERT_TRUE(insert.ok() && count.ok() && duplicate.ok() && after.ok());
+  insert->Bind(1, int64_t{7})
+      .Bind(2, "first")
+      .BindBlob(3, std::string(3, '\0'));
+  duplicate->Bind(1, int64_t{8}).Bind(2, "first");
+  after->Bind(1, int64_t{9}).Bind(2, "never");
+  // Each sees what the ones before it wrote.
+  std::vector<SqlStatement*> ok_part = {&*insert, &*count};
+  ASSERT_TRUE(db->RunPipelined(ok_part).ok());
+  ASSERT_TRUE(insert->Step().value_or(false));
+  EXPECT_EQ(insert->ColumnInt(0), 7);
+  EXPECT_FALSE(insert->Step().value_or(true));
+  ASSERT_TRUE(count->Step().value_or(false));
+  EXPECT_EQ(count->ColumnInt(0), 1);
+
+  count->Reset();
+  std::vector<SqlStatement*> failing = {&*count, &*duplicate, &*after};
+  const absl::Status status = db->RunPipelined(failing);
+  EXPECT_FALSE(status.ok());
+  EXPECT_FALSE(absl::StrContains(status.message(), "items")) << status;
+  ASSERT_TRUE(count->Step().value_or(false));  // ran before the failure
+  EXPECT_EQ(count->ColumnInt(0), 1);
+  db->Rollback();
+  // The connection is usable again, and nothing of the transaction stayed.
+  EXPECT_EQ(CountItems(*db), 0);
+  EXPECT_TRUE(db->CheckHealth().ok());
+}
+
+TEST_P(SqlDatabaseTest, ALongPipelineOfLargeValuesCompletes) {
+  // More than the socket buffers hold in both directions: the sender must
+  // read answers while it writes.
+  constexpr int kRows = 400;
+  const std::string payload(64 * 1024, 'p');
+  std::unique_ptr<SqlDatabase> db = Open();
+  ASSERT_NE(db, nullptr);
+  ASSERT_TRUE(db->Begin().ok());
+  std::vector<SqlStatement> statements;
+  statements.reserve(2 * kRows);
+  for (int i = 0; i < kRows; ++i) {
+    absl::StatusOr<SqlStatement> insert = db->Prepare(
+        "INSERT INTO items (id, name, payload) VALUES (?1, ?2, ?3)"
+        " RETURNING payload");
+    ASSERT_TRUE(insert.ok()) << insert.status();
+    insert->Bind(1, int64_t{i})
+        .Bind(2, absl::StrCat("item ", i))
+        .BindBlob(3, payload);
+    statements.push_back(*std::move(insert));
+  }
+  std::vector<SqlStatement*> pipeline;
+  for (SqlStatement& statement : statements) pipeline.push_back(&statement);
+  ASSERT_TRUE(db->RunPipelined(pipeline).ok());
+  for (SqlStatement& statement : statements) {
+    ASSERT_TRUE(statement.Step().value_or(false));
+    ASSERT_EQ(statement.ColumnBlob(0), payload);
+    ASSERT_TRUE(statement.Run().ok());  // finished: SQLite may commit
+  }
+  ASSERT_TRUE(db->Commit().ok());
+  EXPECT_EQ(CountItems(*db), kRows);
+}
+
+// Only PostgreSQL keeps statements prepared on the server.
+class PostgresSqlDatabaseTest : public SqlDatabaseTest {};
+TAACO_INSTANTIATE_ON_POSTGRES(PostgresSqlDatabaseTest);
+
+TEST_P(PostgresSqlDatabaseTest, AStatementTheServerForgotIsPreparedAgain) {
+  std::unique_ptr<SqlDatabase> db = Open();
+  ASSERT_NE(db, nullptr);
+  EXPECT_EQ(CountItems(*db), 0);  // prepared on first use
+  EXPECT_EQ(CountItems(*db), 0);
+  // As a connection pooler that hands over another server session would.
+  ASSERT_TRUE(db->Execute("DEALLOCATE ALL").ok());
+  absl::StatusOr<SqlStatement> count =
+      db->Prepare("SELECT count(*) FROM items");
+  ASSERT_TRUE(count.ok());
+  EXPECT_FALSE(count->Step().ok());  // the one call that met it
+  EXPECT_EQ(CountItems(*db), 0);
+}
+
+TEST_P(PostgresSqlDatabaseTest,
+       APipelineOnALostConnectionFailsAndTheNextWorks) {
+  std::unique_ptr<SqlDatabase> db = Open();
+  std::unique_ptr<SqlDatabase> admin = Open();
+  ASSERT_NE(db, nullptr);
+  ASSERT_NE(admin, nullptr);
+  ASSERT_TRUE(db->Begin().ok());
+  // Prepared on this connection, so that the pipeline itself meets the loss.
+  absl::StatusOr<SqlStatement> first =
+      db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
+  ASSERT_TRUE(first.ok());
+  ASSERT_TRUE(first->Bind(1, int64_t{100}).Bind(2, "before").Run().ok());
+  // The server ends the session in the middle of the transaction, as a
+  // failover or an administrator would.
+  ASSERT_TRUE(admin
+                  ->Execute("SELECT pg_terminate_backend(pid) FROM "
+                            "pg_stat_activity WHERE datname = "
+                            "current_database() AND pid <> pg_backend_pid()")
+                  .ok());
+  std::vector<SqlStatement> statements;
+  for (int i = 0; i < 3; ++i) {
+    absl::StatusOr<SqlStatement> insert =
+        db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
+    ASSERT_TRUE(insert.ok());
+    insert->Bind(1, int64_t{i}).Bind(2, absl::StrCat("lost ", i));
+    statements.push_back(*std::move(insert));
+  }
+  std::vector<SqlStatement*> pipeline;
+  for (SqlStatement& statement : statements) pipeline.push_back(&statement);
+  const absl::Status lost = db->RunPipelined(pipeline);
+  EXPECT_EQ(lost.code(), absl::StatusCode::kUnavailable) << lost;
+  db->Rollback();
+  // The next transaction reconnects; nothing of the lost one was stored.
+  ASSERT_TRUE(db->Begin().ok());
+  statements.clear();
+  for (int i = 0; i < 2; ++i) {
+    absl::StatusOr<SqlStatement> insert =
+        db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
+    ASSERT_TRUE(insert.ok());
+    insert->Bind(1, int64_t{10 + i}).Bind(2, absl::StrCat("kept ", i));
+    statements.push_back(*std::move(insert));
+  }
+  pipeline.clear();
+  for (SqlStatement& statement : statements) pipeline.push_back(&statement);
+  ASSERT_TRUE(db->RunPipelined(pipeline).ok());
+  ASSERT_TRUE(db->Commit().ok());
+  EXPECT_EQ(CountItems(*db), 2);
 }
 
 }  // namespace

@@ -11,8 +11,10 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/synchronization/notification.h"
 #include "absl/time/clock.h"
 #include "common/storage/sqlite_database.h"
 #include "common/storage/sqlite_statement.h"
@@ -252,6 +254,165 @@ TEST_P(FeedbackStoreEngineTest, ConsentInAFailedJobIsNotStored) {
   EXPECT_FALSE(store->GetPriorConsent("u")->contribute);
   EXPECT_TRUE(store->ListPriorContributors("", 10)->empty());
   EXPECT_TRUE(store->List("u", 0, 10)->empty());
+}
+
+v1::ConceptRef HeavyKnife() {
+  v1::ConceptRef explanation;
+  explanation.set_component_type(v1::COMPONENT_TYPE_OBJECT);
+  explanation.set_component("knife");
+  explanation.set_concept_text("is heavy");
+  return explanation;
+}
+
+// The writer checks a submission against the vocabulary it commits with,
+// including concepts an earlier submission of the same job adds.
+TEST_P(FeedbackStoreEngineTest,
+       SubmissionsAreCheckedAgainstTheStoredVocabulary) {
+  std::unique_ptr<FeedbackStore> store = Open();
+  ASSERT_NE(store, nullptr);
+  v1::SubmitFeedbackRequest uses_heavy = Submission("ada", "uses");
+  *uses_heavy.mutable_preferences(0)->add_explanations() = HeavyKnife();
+  FeedbackStore::WriteJob alone;
+  alone.user_id = "ada";
+  alone.submissions.push_back(uses_heavy);
+  const absl::Status unknown = store->Write(std::move(alone)).status();
+  EXPECT_EQ(unknown.code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_TRUE(absl::StartsWith(unknown.message(),
+                               "preferences[0].explanations[0].concept_text"))
+      << unknown;
+  EXPECT_TRUE(store->List("ada", 0, 10)->empty());
+
+  FeedbackStore::WriteJob together;
+  together.user_id = "ada";
+  v1::SubmitFeedbackRequest adds_heavy = Submission("ada", "adds");
+  v1::ConceptDefinition* heavy = adds_heavy.add_new_concepts();
+  heavy->set_component_type(v1::COMPONENT_TYPE_OBJECT);
+  heavy->set_concept_text("  is heavy ");
+  together.submissions.push_back(adds_heavy);
+  together.submissions.push_back(uses_heavy);
+  absl::StatusOr<FeedbackStore::WriteResult> stored =
+      store->Write(std::move(together));
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  ASSERT_EQ(stored->submissions.size(), 2u);
+  EXPECT_FALSE(stored->submissions[1].duplicate);
+  absl::StatusOr<std::vector<v1::Feedback>> records = store->List("ada", 0, 10);
+  ASSERT_TRUE(records.ok()) << records.status();
+  ASSERT_EQ(records->size(), 2u);
+  // Stored in canonical form: the definition trimmed.
+  EXPECT_EQ((*records)[0].new_concepts(0).concept_text(), "is heavy");
+  EXPECT_EQ((*records)[1].preferences(0).explanations(0).concept_text(),
+            "is heavy");
+  EXPECT_EQ(store->GetVocabulary("ada")->ConceptIndex(ComponentType::kObject,
+                                                      "is heavy"),
+            1);
+}
+
+// Jobs that arrive together share the writer's transactions; each still
+// gets its own outcome: repeats of one client_request_id stored once, an
+// invalid job failing alone, every change its own retrain generation, and
+// each user's numbering without gaps.
+TEST_P(FeedbackStoreEngineTest, ConcurrentJobsEachGetTheirOwnOutcome) {
+  std::unique_ptr<FeedbackStore> store = Open();
+  ASSERT_NE(store, nullptr);
+  constexpr int kUsers = 4;
+  constexpr int kJobsPerUser = 10;
+  // Per user, job k: 0-5 new submissions r0..r5, 6-7 repeats of r0 and
+  // r1, 8 an unknown condition, 9 a new concept.
+  struct Outcome {
+    absl::Status status;
+    FeedbackStore::WriteResult result;
+  };
+  std::vector<Outcome> outcomes(kUsers * kJobsPerUser);
+  absl::Notification start;
+  std::vector<std::thread> threads;
+  for (int t = 0; t < kUsers * kJobsPerUser; ++t) {
+    threads.emplace_back([&, t] {
+      const std::string user = absl::StrCat("user", t % kUsers);
+      const int k = t / kUsers;
+      FeedbackStore::WriteJob job;
+      job.user_id = user;
+      if (k < 6) {
+        job.submissions.push_back(Submission(user, absl::StrCat("r", k)));
+      } else if (k < 8) {
+        job.submissions.push_back(Submission(user, absl::StrCat("r", k - 6)));
+      } else if (k == 8) {
+        job.submissions.push_back(Submission(user, "bad"));
+        job.submissions.back().mutable_preferences(0)->add_conditions(
+            "user is flying");
+      } else {
+        v1::ConceptDefinition definition;
+        definition.set_component_type(v1::COMPONENT_TYPE_OBJECT);
+        definition.set_concept_text("is heavy");
+        job.add_concepts.push_back(definition);
+      }
+      start.WaitForNotification();
+      absl::StatusOr<FeedbackStore::WriteResult> result =
+          store->Write(std::move(job));
+      outcomes[t].status = result.status();
+      if (result.ok()) outcomes[t].result = *std::move(result);
+    });
+  }
+  start.Notify();
+  for (std::thread& thread : threads) thread.join();
+
+  for (int u = 0; u < kUsers; ++u) {
+    const std::string user = absl::StrCat("user", u);
+    auto outcome = [&](int k) -> const Outcome& {
+      return outcomes[k * kUsers + u];
+    };
+    std::set<int64_t> generations;
+    for (int k = 0; k < kJobsPerUser; ++k) {
+      if (k == 8) {
+        EXPECT_EQ(outcome(k).status.code(), absl::StatusCode::kInvalidArgument);
+        EXPECT_TRUE(absl::StartsWith(outcome(k).status.message(),
+                                     "preferences[0].conditions[0]"))
+            << outcome(k).status;
+        continue;
+      }
+      ASSERT_TRUE(outcome(k).status.ok())
+          << user << " job " << k << ": " << outcome(k).status;
+      const int64_t generation = outcome(k).result.retrain_generation;
+      if (k == 6 || k == 7) {
+        // The original and its repeat: one record, one of them new.
+        const FeedbackStore::SubmitResult& repeat =
+            outcome(k).result.submissions.at(0);
+        const FeedbackStore::SubmitResult& original =
+            outcome(k - 6).result.submissions.at(0);
+        EXPECT_EQ(repeat.feedback_id, original.feedback_id);
+        EXPECT_EQ(repeat.sequence, original.sequence);
+        EXPECT_NE(repeat.duplicate, original.duplicate);
+      }
+      if (k < 8 && outcome(k).result.submissions.at(0).duplicate) {
+        EXPECT_EQ(generation, 0);  // nothing changed
+        continue;
+      }
+      EXPECT_GT(generation, 0) << user << " job " << k;
+      EXPECT_TRUE(generations.insert(generation).second)
+          << user << ": generation " << generation << " given twice";
+    }
+    // Seven changes (six records, one concept), seven generations.
+    EXPECT_EQ(generations.size(), 7u) << user;
+    absl::StatusOr<std::vector<v1::Feedback>> records =
+        store->List(user, 0, 100);
+    ASSERT_TRUE(records.ok()) << records.status();
+    std::set<std::string> request_ids;
+    for (size_t i = 0; i < records->size(); ++i) {
+      EXPECT_EQ((*records)[i].sequence(), static_cast<int64_t>(i + 1));
+      request_ids.insert((*records)[i].client_request_id());
+    }
+    EXPECT_EQ(request_ids,
+              (std::set<std::string>{"r0", "r1", "r2", "r3", "r4", "r5"}));
+    EXPECT_EQ(store->GetVocabulary(user)->ConceptIndex(ComponentType::kObject,
+                                                       "is heavy"),
+              1);
+  }
+  absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>> pending =
+      store->PendingRetrains();
+  ASSERT_TRUE(pending.ok());
+  ASSERT_EQ(pending->size(), static_cast<size_t>(kUsers));
+  for (const FeedbackStore::PendingRetrain& retrain : *pending) {
+    EXPECT_EQ(retrain.generation, 7) << retrain.user_id;
+  }
 }
 
 // Two stores on one PostgreSQL database are two replicas: the same
