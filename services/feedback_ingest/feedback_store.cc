@@ -128,6 +128,12 @@ v1::Feedback NewRecord(const std::string& user_id,
 
 absl::StatusOr<std::unique_ptr<FeedbackStore>> FeedbackStore::Open(
     const std::string& spec, Vocabulary factory_vocabulary) {
+  // Submissions are checked against vocabularies assumed within limits.
+  if (absl::Status s = ValidateVocabulary(factory_vocabulary, "vocabulary");
+      !s.ok()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        "the factory vocabulary exceeds the limits: ", s.message()));
+  }
   absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
       OpenSqlDatabase(spec, Migrations());
   if (!database.ok()) return database.status();
@@ -395,7 +401,12 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
     queued.result = invalid;
     return absl::OkStatus();
   }
-  if (changed) {
+  // Concepts are only ever appended (or the whole vocabulary replaced), so
+  // one with added concepts has more.
+  const bool vocabulary_edited =
+      job.replace_vocabulary.has_value() ||
+      current.TotalConcepts() != user.vocabulary.TotalConcepts();
+  if (vocabulary_edited) {
     // Checked here, against what is committed and what the batch's
     // earlier jobs added, so that concurrent additions cannot together
     // pass the limits each passed alone.
@@ -408,12 +419,9 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
     }
   }
   // Accepted: its writes join the batch's, and later jobs see its effect.
-  // Concepts are only ever appended, so a changed vocabulary has more; a
-  // user's first change stores the vocabulary as their own.
+  // A user's first change stores the vocabulary as their own.
   const bool vocabulary_changed =
-      job.replace_vocabulary.has_value() ||
-      current.TotalConcepts() != user.vocabulary.TotalConcepts() ||
-      (changed && !user.has_own_vocabulary);
+      vocabulary_edited || (changed && !user.has_own_vocabulary);
   user.vocabulary = current;
   user.vocabulary_changed = user.vocabulary_changed || vocabulary_changed;
   user.has_own_vocabulary = user.has_own_vocabulary || vocabulary_changed;

@@ -1,6 +1,7 @@
 #include "services/feedback_ingest/feedback_validation.h"
 
 #include <algorithm>
+#include <optional>
 #include <vector>
 
 #include "absl/strings/ascii.h"
@@ -79,13 +80,21 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
       return s;
     }
   }
-  const Vocabulary extended = WithNewConcepts(vocabulary, request);
-  if (absl::Status s = ValidateVocabulary(extended, "new_concepts"); !s.ok()) {
-    return Invalid("new_concepts",
-                   absl::StrCat("the user's vocabulary would exceed its "
-                                "limits (",
-                                s.message(), ")"));
+  // `vocabulary` is within its limits (every stored one was checked when
+  // written, the factory one at start), so only new concepts need a check.
+  std::optional<Vocabulary> with_new_concepts;
+  if (request.new_concepts_size() > 0) {
+    with_new_concepts = WithNewConcepts(vocabulary, request);
+    if (absl::Status s = ValidateVocabulary(*with_new_concepts, "new_concepts");
+        !s.ok()) {
+      return Invalid("new_concepts",
+                     absl::StrCat("the user's vocabulary would exceed its "
+                                  "limits (",
+                                  s.message(), ")"));
+    }
   }
+  const Vocabulary& extended =
+      with_new_concepts.has_value() ? *with_new_concepts : vocabulary;
 
   const v1::Task& task = request.task();
   if (absl::Status s = ValidateTask(task, ""); !s.ok()) return s;

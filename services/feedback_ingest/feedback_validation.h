@@ -8,7 +8,8 @@
 
 namespace taaco {
 
-// Checks a submission against the user's current vocabulary and the limits
+// Checks a submission against the user's current vocabulary (itself within
+// ValidateVocabulary's limits) and the limits
 // (common/api/limits.h): a known adaptation at every level; a valid task
 // (common/api/request_validation.h); distinct conditions that are the
 // user's state variables; explanations whose component is one of the
