@@ -284,7 +284,7 @@ PostgresDatabase::~PostgresDatabase() { PQfinish(connection_); }
 absl::Status PostgresDatabase::EnsureConnected() {
   if (PQstatus(connection_) == CONNECTION_OK) return absl::OkStatus();
   PQreset(connection_);
-  prepared_.clear();  // a new session knows none
+  prepared_.clear();  // a new connection knows none
   if (PQstatus(connection_) == CONNECTION_OK) {
     Log(LogLevel::kWarning, "postgres_reconnected", {});
     return absl::OkStatus();
@@ -386,7 +386,7 @@ absl::Status PostgresDatabase::Begin() {
 }
 
 void PostgresDatabase::Rollback() {
-  // A lost session's transaction is gone with it.
+  // A lost connection's transaction is gone with it.
   if (PQstatus(connection_) == CONNECTION_OK &&
       PQtransactionStatus(connection_) != PQTRANS_IDLE) {
     (void)Execute("ROLLBACK");

@@ -47,7 +47,7 @@ class PostgresDatabase final : public SqlDatabase {
   // unnamed.
   absl::StatusOr<std::string> PreparedName(const std::string& sql,
                                            int parameters);
-  // After the server forgot the names (a new session behind a pooler).
+  // After the server forgot the names (a pooler switched connections).
   void ForgetPrepared();
 
  private:

@@ -256,7 +256,7 @@ TEST_P(PostgresSqlDatabaseTest, AStatementTheServerForgotIsPreparedAgain) {
   ASSERT_NE(db, nullptr);
   EXPECT_EQ(CountItems(*db), 0);  // prepared on first use
   EXPECT_EQ(CountItems(*db), 0);
-  // As a connection pooler that hands over another server session would.
+  // As a connection pooler switching server connections would.
   ASSERT_TRUE(db->Execute("DEALLOCATE ALL").ok());
   absl::StatusOr<SqlStatement> count =
       db->Prepare("SELECT count(*) FROM items");
@@ -277,7 +277,7 @@ TEST_P(PostgresSqlDatabaseTest,
       db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
   ASSERT_TRUE(first.ok());
   ASSERT_TRUE(first->Bind(1, int64_t{100}).Bind(2, "before").Run().ok());
-  // The server ends the session in the middle of the transaction, as a
+  // The server drops the connection in the middle of the transaction, as a
   // failover or an administrator would.
   ASSERT_TRUE(admin
                   ->Execute("SELECT pg_terminate_backend(pid) FROM "
