@@ -56,6 +56,28 @@ class SqlDatabaseTest : public ::testing::TestWithParam<SqlDialect> {
     return count->ColumnInt(0);
   }
 
+  // `count` inserts of items from `first_id` on, named `prefix` and the id.
+  static std::vector<SqlStatement> Inserts(SqlDatabase& db, int64_t first_id,
+                                           int count,
+                                           absl::string_view prefix) {
+    std::vector<SqlStatement> statements;
+    for (int64_t id = first_id; id < first_id + count; ++id) {
+      absl::StatusOr<SqlStatement> insert =
+          db.Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
+      EXPECT_TRUE(insert.ok()) << insert.status();
+      if (!insert.ok()) break;
+      insert->Bind(1, id).Bind(2, absl::StrCat(prefix, id));
+      statements.push_back(*std::move(insert));
+    }
+    return statements;
+  }
+  static std::vector<SqlStatement*> Pointers(
+      std::vector<SqlStatement>& statements) {
+    std::vector<SqlStatement*> pointers;
+    for (SqlStatement& statement : statements) pointers.push_back(&statement);
+    return pointers;
+  }
+
   testing::ScratchDirectory directory_;
   std::string spec_;
 };
@@ -224,7 +246,7 @@ TEST_P(SqlDatabaseTest, ALongPipelineOfLargeValuesCompletes) {
   ASSERT_NE(db, nullptr);
   ASSERT_TRUE(db->Begin().ok());
   std::vector<SqlStatement> statements;
-  statements.reserve(2 * kRows);
+  statements.reserve(kRows);
   for (int i = 0; i < kRows; ++i) {
     absl::StatusOr<SqlStatement> insert = db->Prepare(
         "INSERT INTO items (id, name, payload) VALUES (?1, ?2, ?3)"
@@ -235,9 +257,7 @@ TEST_P(SqlDatabaseTest, ALongPipelineOfLargeValuesCompletes) {
         .BindBlob(3, payload);
     statements.push_back(*std::move(insert));
   }
-  std::vector<SqlStatement*> pipeline;
-  for (SqlStatement& statement : statements) pipeline.push_back(&statement);
-  ASSERT_TRUE(db->RunPipelined(pipeline).ok());
+  ASSERT_TRUE(db->RunPipelined(Pointers(statements)).ok());
   for (SqlStatement& statement : statements) {
     ASSERT_TRUE(statement.Step().value_or(false));
     ASSERT_EQ(statement.ColumnBlob(0), payload);
@@ -284,32 +304,14 @@ TEST_P(PostgresSqlDatabaseTest,
                             "pg_stat_activity WHERE datname = "
                             "current_database() AND pid <> pg_backend_pid()")
                   .ok());
-  std::vector<SqlStatement> statements;
-  for (int i = 0; i < 3; ++i) {
-    absl::StatusOr<SqlStatement> insert =
-        db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
-    ASSERT_TRUE(insert.ok());
-    insert->Bind(1, int64_t{i}).Bind(2, absl::StrCat("lost ", i));
-    statements.push_back(*std::move(insert));
-  }
-  std::vector<SqlStatement*> pipeline;
-  for (SqlStatement& statement : statements) pipeline.push_back(&statement);
-  const absl::Status lost = db->RunPipelined(pipeline);
+  std::vector<SqlStatement> lost_inserts = Inserts(*db, 0, 3, "lost ");
+  const absl::Status lost = db->RunPipelined(Pointers(lost_inserts));
   EXPECT_EQ(lost.code(), absl::StatusCode::kUnavailable) << lost;
   db->Rollback();
   // The next transaction reconnects; nothing of the lost one was stored.
   ASSERT_TRUE(db->Begin().ok());
-  statements.clear();
-  for (int i = 0; i < 2; ++i) {
-    absl::StatusOr<SqlStatement> insert =
-        db->Prepare("INSERT INTO items (id, name) VALUES (?1, ?2)");
-    ASSERT_TRUE(insert.ok());
-    insert->Bind(1, int64_t{10 + i}).Bind(2, absl::StrCat("kept ", i));
-    statements.push_back(*std::move(insert));
-  }
-  pipeline.clear();
-  for (SqlStatement& statement : statements) pipeline.push_back(&statement);
-  ASSERT_TRUE(db->RunPipelined(pipeline).ok());
+  std::vector<SqlStatement> kept_inserts = Inserts(*db, 10, 2, "kept ");
+  ASSERT_TRUE(db->RunPipelined(Pointers(kept_inserts)).ok());
   ASSERT_TRUE(db->Commit().ok());
   EXPECT_EQ(CountItems(*db), 2);
 }
