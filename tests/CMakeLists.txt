@@ -40,6 +40,8 @@ taaco_test(tile_weights_test SOURCES core/kernels/tile_weights_test.cc
   LIBS taaco_kernels LABELS kernels)
 taaco_test(state_variable_index_test SOURCES core/domain/state_variable_index_test.cc
   LIBS taaco_core)
+taaco_test(score_estimator_test SOURCES core/domain/score_estimator_test.cc
+  LIBS taaco_core GTest::gmock)
 add_library(taaco_test_support STATIC core/synthetic_user.cc)
 target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)

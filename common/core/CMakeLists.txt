@@ -6,6 +6,7 @@ add_library(taaco_core STATIC
   domain/concept_score_table.cc
   domain/datapoint_expansion.cc
   domain/dataset_loader.cc
+  domain/score_estimator.cc
   domain/state_variable_index.cc
   domain/task_types.cc
   domain/vocabulary_union.cc
@@ -28,9 +29,11 @@ add_library(taaco_core STATIC
   nn/row_l2_normalize.cc
   nn/taaco_network.cc
   nn/token_embedding.cc
+  text/content_words.cc
   text/embedding_similarity.cc
   text/hashed_ngram_embedder.cc)
 target_include_directories(taaco_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_core PUBLIC
   taaco_kernels taaco_util Eigen3::Eigen nlohmann_json::nlohmann_json
-  absl::status absl::statusor absl::strings absl::flat_hash_map)
+  absl::status absl::statusor absl::strings absl::flat_hash_map
+  Snowball::stemmer)

@@ -3,7 +3,9 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
+#include <utility>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/grpc_status.h"
@@ -120,7 +122,7 @@ void ConceptScoringService::Shutdown() {
 }
 
 void ConceptScoringService::RebuildEstimator() {
-  auto estimator = std::make_shared<ScoreEstimator>(hashed_embedder_);
+  auto estimator = std::make_shared<ScoreEstimator>();
   const int64_t writes = cache_->writes();
   absl::StatusOr<std::vector<CachedRating>> ratings =
       cache_->Snapshot(hit_scorers_, options_.estimator_max_ratings);
@@ -133,7 +135,13 @@ void ConceptScoringService::RebuildEstimator() {
     estimator_built_at_writes_ = writes;
     return;
   }
-  estimator->Build(*ratings);
+  std::vector<RatedComponentScore> scores;
+  scores.reserve(ratings->size());
+  for (const CachedRating& rating : *ratings) {
+    scores.push_back({rating.type, rating.component, rating.concept_text,
+                      ConceptScoreTable::RatingToScore(rating.rating)});
+  }
+  estimator->Build(scores);
   absl::MutexLock lock(&estimator_mutex_);
   estimator_ = std::move(estimator);
   estimator_built_at_writes_ = writes;
@@ -152,23 +160,36 @@ ConceptScoringService::CurrentEstimator() {
   return estimator_;
 }
 
-void ConceptScoringService::FillEstimate(ComponentType type,
-                                         const std::string& component,
-                                         const std::string& concept_text,
-                                         v1::ScoreResult* result) {
-  const ScoreEstimate estimate =
-      CurrentEstimator()->Estimate(type, component, concept_text);
-  result->set_score(estimate.score);
-  result->set_source(v1::SCORE_SOURCE_ESTIMATED);
-  result->set_raw_rating(0);
-  result->set_scorer("estimator");
-  for (const EstimateNeighbour& neighbour : estimate.neighbours) {
-    v1::Neighbour* out = result->add_neighbours();
-    out->set_component(neighbour.component);
-    out->set_similarity(neighbour.similarity);
-    out->set_score(neighbour.score);
+void ConceptScoringService::FillEstimates(
+    const std::vector<int>& misses, const std::vector<ComponentType>& types,
+    const std::vector<std::string>& components,
+    const std::vector<std::string>& concepts, v1::ScoreResponse* response) {
+  if (misses.empty()) return;
+  const std::shared_ptr<const ScoreEstimator> estimator = CurrentEstimator();
+  // A task asks about every concept of each of its few components.
+  absl::flat_hash_map<std::pair<ComponentType, std::string>,
+                      ScoreEstimator::Query>
+      queries;
+  for (int i : misses) {
+    auto [it, inserted] = queries.try_emplace({types[i], components[i]});
+    if (inserted) it->second = estimator->Prepare(types[i], components[i]);
+    const ScoreEstimate estimate = estimator->Estimate(it->second, concepts[i]);
+    v1::ScoreResult* result = response->mutable_results(i);
+    result->set_score(estimate.score);
+    result->set_source(v1::SCORE_SOURCE_ESTIMATED);
+    result->set_raw_rating(0);
+    result->set_scorer("estimator");
+    result->set_uncertainty(estimate.uncertainty);
+    result->set_spread(estimate.spread);
+    for (const EstimateNeighbour& neighbour : estimate.neighbours) {
+      v1::Neighbour* out = result->add_neighbours();
+      out->set_component(neighbour.component);
+      out->set_similarity(neighbour.similarity);
+      out->set_score(neighbour.score);
+    }
   }
-  estimated_.fetch_add(1, std::memory_order_relaxed);
+  estimated_.fetch_add(static_cast<int64_t>(misses.size()),
+                       std::memory_order_relaxed);
 }
 
 grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
@@ -270,10 +291,7 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
         }
       }
     } else {
-      for (int i : misses) {
-        FillEstimate(types[i], components[i], concepts[i],
-                     response->mutable_results(i));
-      }
+      FillEstimates(misses, types, components, concepts, response);
     }
     score_calls_.fetch_add(1, std::memory_order_relaxed);
     score_micros_.fetch_add(absl::ToInt64Microseconds(absl::Now() - start),

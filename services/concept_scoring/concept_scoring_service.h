@@ -17,7 +17,7 @@
 #include "common/util/token_bucket.h"
 #include "services/concept_scoring/llm_scorer.h"
 #include "services/concept_scoring/score_cache.h"
-#include "services/concept_scoring/score_estimator.h"
+#include "common/core/domain/score_estimator.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
 namespace taaco {
@@ -90,15 +90,19 @@ class ConceptScoringService final : public v1::ConceptScoring::Service,
       const std::vector<CachedRating>& ratings);
   std::shared_ptr<const ScoreEstimator> CurrentEstimator();
   void RebuildEstimator();
-  // Fills `result` with an estimate (offline, or cache_only requests).
-  void FillEstimate(ComponentType type, const std::string& component,
-                    const std::string& concept_text, v1::ScoreResult* result);
+  // Fills the results at `misses` with estimates (offline, or cache_only
+  // requests); each distinct component is compared with the index once.
+  void FillEstimates(const std::vector<int>& misses,
+                     const std::vector<ComponentType>& types,
+                     const std::vector<std::string>& components,
+                     const std::vector<std::string>& concepts,
+                     v1::ScoreResponse* response);
 
   void RegisterMetrics();
 
   ConceptScoringOptions options_;
   std::unique_ptr<ScoreCache> cache_;
-  HashedNgramEmbedder hashed_embedder_;
+  HashedNgramEmbedder hashed_embedder_;  // Embed's offline answer
   std::unique_ptr<LlmScorer> llm_;
   std::unique_ptr<OpenAiClient> remote_embedder_;
   std::vector<std::string> hit_scorers_;

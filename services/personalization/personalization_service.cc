@@ -232,7 +232,7 @@ absl::Status PersonalizationService::Answer(const PendingPredict& predict,
   const ServingModel& serving = *predict.serving;
   absl::StatusOr<Prediction> prediction = serving.model->Predict(
       predict.task, predict.state, predict.scores.scores.in_order,
-      predict.num_explanations);
+      predict.num_explanations, predict.scores.scores.uncertainty);
   if (!prediction.ok()) return prediction.status();
   // A robot must never act on a NaN read as DO_NOW.
   bool finite = true;
@@ -270,6 +270,7 @@ absl::Status PersonalizationService::Answer(const PendingPredict& predict,
   response->set_model_version(serving.meta.version);
   response->set_model_source(predict.source);
   response->set_used_estimated_scores(predict.scores.scores.any_estimated);
+  response->set_estimated_share(prediction->estimated_share);
   return absl::OkStatus();
 }
 

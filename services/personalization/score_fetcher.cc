@@ -1,6 +1,8 @@
 #include "services/personalization/score_fetcher.h"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <optional>
 
 #include "absl/strings/str_cat.h"
@@ -181,7 +183,9 @@ absl::Status ScoreFetcher::FetchRest(absl::Span<TaskScores* const> partials,
   for (size_t i = 0; i < distinct.size(); ++i) {
     for (const Destination& to : destinations[i]) {
       to.partial->scores.in_order[to.slot] = fetched.in_order[i];
-      if (estimated[i]) to.partial->scores.any_estimated = true;
+      if (estimated[i]) {
+        to.partial->scores.MarkEstimated(to.slot, fetched.uncertainty[i]);
+      }
     }
   }
   for (TaskScores* partial : partials) {
@@ -257,7 +261,10 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     }
     out.in_order[slots[i]] = result.score();
     if (result.source() == v1::SCORE_SOURCE_ESTIMATED) {
-      out.any_estimated = true;
+      // NaN reads as knowing nothing.
+      out.MarkEstimated(slots[i], std::isnan(result.uncertainty())
+                                      ? 1.0
+                                      : result.uncertainty());
       if (estimated != nullptr) (*estimated)[slots[i]] = true;
     } else {
       RatedPair& pair = rated.emplace_back();
@@ -273,6 +280,15 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
                        estimated);
   }
   return absl::OkStatus();
+}
+
+void ScoreFetcher::Scores::MarkEstimated(size_t slot,
+                                         double estimate_uncertainty) {
+  any_estimated = true;
+  uncertainty.resize(in_order.size(), 0.0);
+  if (slot < uncertainty.size()) {
+    uncertainty[slot] = std::clamp(estimate_uncertainty, 0.0, 1.0);
+  }
 }
 
 void ScoreFetcher::RememberLocally(std::vector<RatedPair> rated) {

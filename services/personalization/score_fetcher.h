@@ -32,6 +32,11 @@ class ScoreFetcher {
   struct Scores {
     std::vector<double> in_order;  // parallel to the pairs asked for
     bool any_estimated = false;
+    // Parallel to in_order once any score is estimated (empty before): each
+    // estimate's uncertainty in [0, 1], 0 for rated scores.
+    std::vector<double> uncertainty;
+    // Records that the score at `slot` is an estimate this uncertain.
+    void MarkEstimated(size_t slot, double estimate_uncertainty);
     // The same as a table, for training.
     ConceptScoreTable Table(const std::vector<ConceptPair>& pairs) const;
   };

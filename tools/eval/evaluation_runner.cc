@@ -8,9 +8,12 @@
 #include <mutex>
 #include <thread>
 
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "common/core/domain/datapoint_expansion.h"
 #include "common/core/domain/dataset_loader.h"
+#include "common/core/domain/score_estimator.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/model/served_model.h"
 #include "common/core/text/hashed_ngram_embedder.h"
@@ -75,6 +78,66 @@ ConceptScoreTable NamedPairsToOne(const ConceptScoreTable& base,
   return table;
 }
 
+// unseen_components: what a robot with no LLM sees for wording nobody
+// rated. Every component of a test task that no task of the fold's training
+// pool names loses its ratings; concept-scoring's estimator, built from the
+// ratings left, answers for it as it answers a miss. `uncertainty` gets each
+// estimated pair's uncertainty by ConceptScoreTable::Key.
+ConceptScoreTable EstimateUnseenComponents(
+    const ConceptScoreTable& rated_table,
+    const std::vector<RatedComponentScore>& ratings,
+    const std::vector<TaskFeedback>& train_pool,
+    const std::vector<TaskFeedback>& test_tasks, const Vocabulary& vocabulary,
+    absl::flat_hash_map<std::string, double>& uncertainty) {
+  auto component_key = [](ComponentType type, absl::string_view item) {
+    return absl::StrCat(static_cast<int>(type), ":", NormalizeText(item));
+  };
+  absl::flat_hash_set<std::string> seen, unseen;
+  for (const TaskFeedback& task : train_pool) {
+    for (ComponentType type : kAllComponentTypes) {
+      for (const std::string& item : task.task.Items(type)) {
+        seen.insert(component_key(type, item));
+      }
+    }
+  }
+  for (const TaskFeedback& task : test_tasks) {
+    for (ComponentType type : kAllComponentTypes) {
+      for (const std::string& item : task.task.Items(type)) {
+        const std::string key = component_key(type, item);
+        if (!seen.contains(key)) unseen.insert(key);
+      }
+    }
+  }
+  std::vector<RatedComponentScore> kept;
+  kept.reserve(ratings.size());
+  for (const RatedComponentScore& rating : ratings) {
+    if (!unseen.contains(component_key(rating.type, rating.component))) {
+      kept.push_back(rating);
+    }
+  }
+  ScoreEstimator estimator;
+  estimator.Build(kept);
+  ConceptScoreTable table = rated_table;
+  for (const TaskFeedback& task : test_tasks) {
+    for (ComponentType type : kAllComponentTypes) {
+      for (const std::string& item : task.task.Items(type)) {
+        if (!unseen.contains(component_key(type, item))) continue;
+        const std::string normalized = NormalizeText(item);
+        const ScoreEstimator::Query query =
+            estimator.Prepare(type, normalized);
+        for (const std::string& concept_text : vocabulary.ConceptsOf(type)) {
+          const ScoreEstimate estimate =
+              estimator.Estimate(query, NormalizeText(concept_text));
+          table.Set(type, item, concept_text, estimate.score);
+          uncertainty[ConceptScoreTable::Key(type, item, concept_text)] =
+              estimate.uncertainty;
+        }
+      }
+    }
+  }
+  return table;
+}
+
 struct Job {
   const PersonaData* persona;
   int fold;
@@ -108,10 +171,11 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
   return absl::OkStatus();
 }
 
-absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
-                                 const ConceptScoreTable& gpt4_scores,
-                                 const HashedNgramEmbedder& embedder,
-                                 PopulationPriors& priors) {
+absl::StatusOr<RunRecord> RunJob(
+    const Job& job, const EvalOptions& options,
+    const ConceptScoreTable& gpt4_scores,
+    const std::vector<RatedComponentScore>& gpt4_ratings,
+    const HashedNgramEmbedder& embedder, PopulationPriors& priors) {
   const PersonaData& persona = *job.persona;
   RunRecord record;
   record.persona = persona.name;
@@ -211,7 +275,8 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
     }
     ensemble = std::max(1, options.plus.ensemble);
   } else if (job.condition != "taaco" && job.condition != "taaco_prior" &&
-             job.condition != "taaco_incremental") {
+             job.condition != "taaco_incremental" &&
+             job.condition != "unseen_components") {
     return absl::InvalidArgumentError(
         absl::StrCat("unknown condition ", job.condition));
   }
@@ -257,13 +322,47 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
           .count();
   record.train_accuracy = train_accuracy;
 
+  // Trained on rated scores like taaco; tested with the unseen components'
+  // scores estimated.
+  ConceptScoreTable estimated_table;
+  absl::flat_hash_map<std::string, double> uncertainty;
+  if (job.condition == "unseen_components") {
+    estimated_table = EstimateUnseenComponents(
+        gpt4_scores, gpt4_ratings, train_pool, test_tasks, persona.vocabulary,
+        uncertainty);
+    scores = &estimated_table;
+  }
+  int64_t test_pairs = 0, estimated_pairs = 0;
+  double estimated_share = 0;
   for (const Datapoint& point : *test_points) {
     std::array<double, 4> probabilities{};
     std::optional<ExplanationItem> top;
     double top_probability = -1;
     for (const auto& model : models) {
-      absl::StatusOr<Prediction> prediction =
-          model->Predict(point.task, point.state, *scores, 1);
+      absl::StatusOr<Prediction> prediction;
+      if (uncertainty.empty()) {
+        prediction = model->Predict(point.task, point.state, *scores, 1);
+      } else {
+        // As personalization answers: scores by position, with each
+        // estimate's uncertainty.
+        std::vector<double> pair_scores, pair_uncertainty;
+        for (const ConceptPair& pair : model->RequiredScores(point.task)) {
+          const std::string key =
+              ConceptScoreTable::Key(pair.type, pair.item, pair.concept_text);
+          pair_scores.push_back(
+              scores->Find(pair.type, pair.item, pair.concept_text)
+                  .value_or(0.5));
+          auto it = uncertainty.find(key);
+          pair_uncertainty.push_back(it == uncertainty.end() ? 0 : it->second);
+          ++test_pairs;
+          estimated_pairs += it == uncertainty.end() ? 0 : 1;
+        }
+        prediction = model->Predict(point.task, point.state, pair_scores, 1,
+                                    pair_uncertainty);
+        if (prediction.ok()) {
+          estimated_share += prediction->estimated_share / models.size();
+        }
+      }
       if (!prediction.ok()) return prediction.status();
       for (int c = 0; c < 4; ++c) {
         probabilities[c] += prediction->probabilities[c] / models.size();
@@ -287,6 +386,11 @@ absl::StatusOr<RunRecord> RunJob(const Job& job, const EvalOptions& options,
     record.outcomes.push_back(outcome);
     record.probabilities.push_back(probabilities);
   }
+  if (!uncertainty.empty() && !test_points->empty()) {
+    record.estimated_pairs =
+        test_pairs > 0 ? static_cast<double>(estimated_pairs) / test_pairs : 0;
+    record.estimated_share = estimated_share / test_points->size();
+  }
   record.metrics = ComputeMetrics(record.outcomes);
   return record;
 }
@@ -300,6 +404,11 @@ absl::StatusOr<EvalResult> RunEvaluation(
   TaacoDataset dataset(options.data_dir);
   absl::StatusOr<ConceptScoreTable> gpt4_scores = dataset.LoadScoreTable();
   if (!gpt4_scores.ok()) return gpt4_scores.status();
+  std::vector<RatedComponentScore> gpt4_ratings;
+  if (std::find(options.conditions.begin(), options.conditions.end(),
+                "unseen_components") != options.conditions.end()) {
+    ASSIGN_OR_RETURN(gpt4_ratings, dataset.LoadRatedScores());
+  }
   // The evaluated personas, then prior contributors not among them.
   std::vector<std::string> names = options.personas;
   for (const std::string& name : options.prior_personas) {
@@ -373,7 +482,8 @@ absl::StatusOr<EvalResult> RunEvaluation(
   std::mutex progress_mutex;
   auto worker = [&] {
     for (size_t i = next++; i < jobs.size(); i = next++) {
-      records[i] = RunJob(jobs[i], options, *gpt4_scores, embedder, priors);
+      records[i] = RunJob(jobs[i], options, *gpt4_scores, gpt4_ratings,
+                          embedder, priors);
       const int finished = ++done;
       if (progress) {
         std::lock_guard<std::mutex> lock(progress_mutex);

@@ -22,7 +22,8 @@ inline const std::vector<std::string>& AllConditions() {
                                                 "llm_fewshot",
                                                 "taaco_plus",
                                                 "taaco_prior",
-                                                "taaco_incremental"};
+                                                "taaco_incremental",
+                                                "unseen_components"};
   return kAll;
 }
 
@@ -85,6 +86,10 @@ struct RunRecord {
   // Per test datapoint (model conditions): class probabilities, for the
   // conservative decision-rule trade-off.
   std::vector<std::array<double, 4>> probabilities;
+  // unseen_components: the share of the test points' concept scores that
+  // were estimated, and the mean of their answers' estimated_share.
+  double estimated_pairs = -1;
+  double estimated_share = -1;
 };
 
 struct EvalResult {

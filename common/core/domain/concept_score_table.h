@@ -10,6 +10,14 @@
 
 namespace taaco {
 
+// One rated (component, concept) pair, as a list of ratings holds it.
+struct RatedComponentScore {
+  ComponentType type = ComponentType::kAction;
+  std::string component;     // normalized
+  std::string concept_text;  // normalized
+  double score = 0;          // in [0, 1]
+};
+
 // Concept scores in [0, 1] keyed by (type, normalized item, normalized
 // concept): what the commonsense step answered for each pair.
 class ConceptScoreTable {

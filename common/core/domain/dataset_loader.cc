@@ -6,7 +6,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "absl/container/flat_hash_map.h"
 #include "common/util/file_contents.h"
+#include "common/util/text_normalization.h"
 #include "nlohmann/json.hpp"
 
 namespace taaco {
@@ -247,6 +249,25 @@ absl::StatusOr<ConceptScoreTable> TaacoDataset::LoadScoreTable() const {
               ConceptScoreTable::RatingToScore(record.rating));
   }
   return table;
+}
+
+absl::StatusOr<std::vector<RatedComponentScore>>
+TaacoDataset::LoadRatedScores() const {
+  absl::StatusOr<std::vector<RatingRecord>> records = LoadRatings();
+  if (!records.ok()) return records.status();
+  std::vector<RatedComponentScore> scores;
+  absl::flat_hash_map<std::string, size_t> index;
+  for (const RatingRecord& record : *records) {
+    const auto [it, inserted] = index.try_emplace(
+        ConceptScoreTable::Key(record.type, record.item, record.concept_text),
+        scores.size());
+    if (inserted) {
+      scores.push_back({record.type, NormalizeText(record.item),
+                        NormalizeText(record.concept_text), 0});
+    }
+    scores[it->second].score = ConceptScoreTable::RatingToScore(record.rating);
+  }
+  return scores;
 }
 
 }  // namespace taaco

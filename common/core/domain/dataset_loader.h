@@ -50,6 +50,9 @@ class TaacoDataset {
   absl::StatusOr<std::vector<RatingRecord>> LoadRatings() const;
   // The ratings as [0, 1] scores (later lines win).
   absl::StatusOr<ConceptScoreTable> LoadScoreTable() const;
+  // The same as a list: texts normalized, each pair once with its last
+  // rating, in the order pairs first appear.
+  absl::StatusOr<std::vector<RatedComponentScore>> LoadRatedScores() const;
 
  private:
   std::string data_dir_;

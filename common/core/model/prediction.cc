@@ -46,6 +46,32 @@ Adaptation ConservativeAdaptation(
   return adaptation;
 }
 
+double EstimatedShare(const ModelSample& sample,
+                      absl::Span<const float> out_attention,
+                      absl::Span<const double> pair_uncertainty) {
+  double total = 0, estimated = 0;
+  size_t pair = 0;
+  const size_t n = std::min(sample.tokens.size(), out_attention.size());
+  for (size_t t = 1; t < n; ++t) {
+    const double attention = std::max(0.0, double{out_attention[t]});
+    total += attention;
+    if (sample.tokens[t].kind != nn::TokenKind::kConcept) continue;
+    if (pair < pair_uncertainty.size()) {
+      estimated += attention * std::clamp(pair_uncertainty[pair], 0.0, 1.0);
+    }
+    ++pair;
+  }
+  return total > 0 ? std::clamp(estimated / total, 0.0, 1.0) : 0.0;
+}
+
+void DiscountEstimatedScores(double share, Prediction& prediction) {
+  share = std::clamp(share, 0.0, 1.0);
+  for (double& p : prediction.probabilities) {
+    p = (1 - share) * p + share / kNumAdaptations;
+  }
+  prediction.estimated_share = share;
+}
+
 Prediction MakePrediction(const ModelSample& sample, const Task& task,
                           const std::vector<StateValue>& state,
                           const Vocabulary& vocabulary,

@@ -26,6 +26,9 @@ struct Prediction {
   Adaptation adaptation = Adaptation::kDoNow;
   std::array<double, kNumAdaptations> probabilities{};
   std::vector<ExplanationItem> explanations;  // best first
+  // How much of the answer rests on estimated concept scores, in [0, 1]
+  // (EstimatedShare); `probabilities` are already discounted by it.
+  double estimated_share = 0;
 };
 
 // "electric drill is an object that can easily hurt someone without
@@ -37,6 +40,21 @@ std::string ExplanationSentence(const ConceptPair& pair);
 // asks instead of acting). A floor of 0 never changes the answer.
 Adaptation ConservativeAdaptation(
     const std::array<double, kNumAdaptations>& probabilities, double floor);
+
+// How much of a prediction rests on estimated concept scores: the share of
+// the final layer's attention from <OUT> (over the task's tokens, <OUT>
+// itself left out) that falls on concept tokens, each weighted by its
+// score's uncertainty in [0, 1] (`pair_uncertainty`, parallel to the
+// sample's concept tokens; 0 for rated scores). In [0, 1].
+double EstimatedShare(const ModelSample& sample,
+                      absl::Span<const float> out_attention,
+                      absl::Span<const double> pair_uncertainty);
+
+// An answer that rests on guesses must not be surer than they are: mixes the
+// probabilities with the uniform distribution, p = (1 - share) p +
+// share / 4, and records the share. The most probable adaptation stays the
+// same; how sure it is falls, so that a confidence floor can catch it.
+void DiscountEstimatedScores(double share, Prediction& prediction);
 
 // The adaptation (softmax of `logits`) and the `num_explanations` tokens
 // with the most final-layer attention from <OUT>, among the concept tokens

@@ -1,5 +1,6 @@
 #include "common/core/model/served_model.h"
 
+#include "absl/strings/str_cat.h"
 #include "common/core/nn/row_l2_normalize.h"
 #include "common/util/status_macros.h"
 
@@ -45,21 +46,31 @@ absl::StatusOr<Prediction> ServedModel::Predict(
     const ConceptScoreTable& scores, int num_explanations) const {
   ASSIGN_OR_RETURN(const ModelSample sample,
                    featurizer_.Featurize(task, state, scores));
-  return PredictSample(sample, task, state, num_explanations);
+  return PredictSample(sample, task, state, num_explanations, {});
 }
 
 absl::StatusOr<Prediction> ServedModel::Predict(
     const Task& task, const std::vector<StateValue>& state,
-    const std::vector<double>& pair_scores, int num_explanations) const {
+    const std::vector<double>& pair_scores, int num_explanations,
+    absl::Span<const double> pair_uncertainty) const {
+  if (!pair_uncertainty.empty() &&
+      pair_uncertainty.size() != pair_scores.size()) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(pair_uncertainty.size(), " pair uncertainties for ",
+                     pair_scores.size(), " pair scores"));
+  }
   ASSIGN_OR_RETURN(const ModelSample sample,
                    featurizer_.Featurize(task, state, pair_scores));
-  return PredictSample(sample, task, state, num_explanations);
+  return PredictSample(sample, task, state, num_explanations,
+                       pair_uncertainty);
 }
 
 Prediction ServedModel::PredictSample(const ModelSample& sample,
                                       const Task& task,
                                       const std::vector<StateValue>& state,
-                                      int num_explanations) const {
+                                      int num_explanations,
+                                      absl::Span<const double> pair_uncertainty)
+    const {
   nn::InferenceNetwork::Output output;
   if (featurizer_.config().use_concepts) {
     inference_->Forward(sample.tokens, output);
@@ -72,8 +83,15 @@ Prediction ServedModel::PredictSample(const ModelSample& sample,
     nn::RowL2NormalizeForward<float>(projected, normalized, norms);
     inference_->Forward(sample.tokens, normalized, output);
   }
-  return MakePrediction(sample, task, state, featurizer_.vocabulary(),
-                        output.logits, output.out_attention, num_explanations);
+  Prediction prediction =
+      MakePrediction(sample, task, state, featurizer_.vocabulary(),
+                     output.logits, output.out_attention, num_explanations);
+  if (!pair_uncertainty.empty()) {
+    DiscountEstimatedScores(
+        EstimatedShare(sample, output.out_attention, pair_uncertainty),
+        prediction);
+  }
+  return prediction;
 }
 
 }  // namespace taaco

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "absl/types/span.h"
 #include "common/core/domain/concept_score_table.h"
 #include "common/core/domain/task_types.h"
 #include "common/core/kernels/kernels.h"
@@ -55,17 +56,22 @@ class ServedModel {
   // The same with the scores given by position, parallel to
   // RequiredScores(task): what a service that fetched exactly those pairs
   // holds, with no table to build and no texts to normalize again.
-  absl::StatusOr<Prediction> Predict(const Task& task,
-                                     const std::vector<StateValue>& state,
-                                     const std::vector<double>& pair_scores,
-                                     int num_explanations = 3) const;
+  // `pair_uncertainty`, if not empty, is parallel too: each estimated
+  // score's uncertainty in [0, 1] (0 for rated ones); the probabilities are
+  // then discounted by how much the answer rests on them
+  // (DiscountEstimatedScores).
+  absl::StatusOr<Prediction> Predict(
+      const Task& task, const std::vector<StateValue>& state,
+      const std::vector<double>& pair_scores, int num_explanations = 3,
+      absl::Span<const double> pair_uncertainty = {}) const;
 
  private:
   ServedModel(const ModelSnapshot& snapshot, const TextEmbedder* embedder,
               const kernels::Kernels& kernels);
   Prediction PredictSample(const ModelSample& sample, const Task& task,
                            const std::vector<StateValue>& state,
-                           int num_explanations) const;
+                           int num_explanations,
+                           absl::Span<const double> pair_uncertainty) const;
 
   ModelFeaturizer featurizer_;
   std::string embedder_name_;

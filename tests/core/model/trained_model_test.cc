@@ -419,6 +419,72 @@ TEST_F(TrainedModelTest, MissingScoreAndWrongStateWidthAreErrors) {
   EXPECT_EQ(wrong.status().code(), absl::StatusCode::kInvalidArgument);
 }
 
+TEST_F(TrainedModelTest, AnAnswerOnEstimatedScoresIsNoSurerThanThey) {
+  auto model = Served(*Trained(OverfitConfig()));
+  for (const Datapoint& point : points_) {
+    if (point.trigger_state >= 0) continue;  // decided by a fact, not a score
+    const std::vector<ConceptPair> pairs = model->RequiredScores(point.task);
+    std::vector<double> scores;
+    for (const ConceptPair& pair : pairs) {
+      scores.push_back(
+          *user_.scores.Find(pair.type, pair.item, pair.concept_text));
+    }
+    auto rated = model->Predict(point.task, point.state, scores, 1);
+    auto rated_again = model->Predict(point.task, point.state, scores, 1,
+                                      std::vector<double>(pairs.size(), 0.0));
+    auto guessed = model->Predict(point.task, point.state, scores, 1,
+                                  std::vector<double>(pairs.size(), 1.0));
+    ASSERT_TRUE(rated.ok() && rated_again.ok() && guessed.ok());
+    EXPECT_EQ(rated->estimated_share, 0);
+    EXPECT_EQ(rated_again->probabilities, rated->probabilities);
+    // Everything it attends to among the task's tokens, but the state
+    // facts, is a guess.
+    EXPECT_GT(guessed->estimated_share, 0.3) << point.task.action;
+    EXPECT_LE(guessed->estimated_share, 1.0);
+    EXPECT_EQ(guessed->adaptation, rated->adaptation);
+    const int best = static_cast<int>(rated->adaptation);
+    EXPECT_LT(guessed->probabilities[best], rated->probabilities[best]);
+    double sum = 0;
+    for (int c = 0; c < kNumAdaptations; ++c) {
+      sum += guessed->probabilities[c];
+      EXPECT_NEAR(guessed->probabilities[c],
+                  (1 - guessed->estimated_share) * rated->probabilities[c] +
+                      guessed->estimated_share / kNumAdaptations,
+                  1e-12);
+    }
+    EXPECT_NEAR(sum, 1.0, 1e-9);
+  }
+  auto wrong_width = model->Predict(points_[0].task, points_[0].state,
+                                    std::vector<double>(
+                                        model->RequiredScores(points_[0].task)
+                                            .size(),
+                                        0.5),
+                                    1, std::vector<double>(1, 1.0));
+  EXPECT_EQ(wrong_width.status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(EstimatedShareTest, WeighsEachConceptTokensAttentionByItsUncertainty) {
+  ModelSample sample;
+  sample.tokens = {{nn::TokenKind::kOut, 0, 0, 0, 0},
+                   {nn::TokenKind::kConcept, 0, 0, 0, 0.5f},
+                   {nn::TokenKind::kConcept, 0, 1, 0, 0.5f},
+                   {nn::TokenKind::kState, nn::kStateTypeSlot, 0, 0, 1.f}};
+  // <OUT>'s attention to itself is left out: the task's tokens hold 0.5.
+  const std::vector<float> attention = {0.5f, 0.25f, 0.125f, 0.125f};
+  EXPECT_DOUBLE_EQ(EstimatedShare(sample, attention, {1.0, 0.0}), 0.5);
+  EXPECT_DOUBLE_EQ(EstimatedShare(sample, attention, {0.5, 1.0}), 0.5);
+  EXPECT_DOUBLE_EQ(EstimatedShare(sample, attention, {}), 0.0);
+  Prediction prediction;
+  prediction.probabilities = {1.0, 0.0, 0.0, 0.0};
+  DiscountEstimatedScores(0.5, prediction);
+  EXPECT_EQ(prediction.estimated_share, 0.5);
+  EXPECT_DOUBLE_EQ(prediction.probabilities[0], 0.625);
+  EXPECT_DOUBLE_EQ(prediction.probabilities[3], 0.125);
+  // A floor of 0.7 now turns the sure-looking DO_NOW into REMIND.
+  EXPECT_EQ(ConservativeAdaptation(prediction.probabilities, 0.7),
+            Adaptation::kRemind);
+}
+
 TEST(ExplanationSentenceTest, ReadsNaturally) {
   EXPECT_EQ(
       ExplanationSentence({ComponentType::kObject, "electric drill",

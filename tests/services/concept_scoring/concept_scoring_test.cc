@@ -444,26 +444,6 @@ TEST(ConceptScoringTest, OfflineMissesAreEstimatedFromSimilarComponents) {
   EXPECT_EQ(running.Stats().estimated(), 2);
 }
 
-TEST(ConceptScoringTest, EstimatorBeatsTheConceptMeanLeavingOneComponentOut) {
-  HashedNgramEmbedder embedder;
-  ScoreEstimator estimator(embedder);
-  absl::StatusOr<std::unique_ptr<ScoreCache>> cache =
-      ScoreCache::Open(TempDbPath("loco"));
-  ASSERT_TRUE(cache.ok());
-  ConceptScoringService service(ConceptScoringOptions(), std::move(*cache));
-  ASSERT_TRUE(
-      service.ImportDirectory(ResolveDataDir("") + "/concept_scores").ok());
-  estimator.Build(*service.cache().Snapshot({"gpt-4 (dataset)"}, 1 << 20));
-  const ScoreEstimator::Evaluation evaluation =
-      estimator.EvaluateLeaveOneComponentOut();
-  EXPECT_GT(evaluation.pairs, 11000);
-  EXPECT_LT(evaluation.estimator_mae, evaluation.concept_mean_mae);
-  std::cout << "estimator LOCO MAE " << evaluation.estimator_mae
-            << " vs concept mean " << evaluation.concept_mean_mae << " over "
-            << evaluation.pairs << " pairs; from neighbours "
-            << evaluation.neighbour_fraction << "\n";
-}
-
 TEST(ConceptScoringTest, RemoteEmbeddingsAreCachedByTextAndEmbedder) {
   FakeLlmServer embeddings(
       [](const std::string& path, const nlohmann::json& body) {
