@@ -7,15 +7,19 @@
 #include <thread>
 
 #include "Eigen/Dense"
+#include "absl/strings/str_cat.h"
+#include "absl/types/span.h"
 #include "benchmark/benchmark.h"
 #include "common/core/domain/datapoint_expansion.h"
 #include "common/core/domain/dataset_loader.h"
+#include "common/core/domain/score_estimator.h"
 #include "common/core/model/float_network_prediction.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/model/served_model.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/data_dir.h"
+#include "common/util/text_normalization.h"
 
 namespace taaco {
 namespace {
@@ -317,6 +321,80 @@ void BM_PredictOneTask(benchmark::State& state) {
       reference_us / (seconds * 1e6 / state.iterations());
 }
 BENCHMARK(BM_PredictOneTask)->Unit(benchmark::kMicrosecond);
+
+// A Predict whose concept scores were all estimated, as for a task in
+// words nobody rated: the same positional Predict with every pair's
+// uncertainty (so that the answer is discounted by how much rests on
+// them) against without, alternating in this run; and what concept-scoring
+// spends estimating one unseen action's scores (every concept of the type)
+// from the dataset's ratings.
+void BM_PredictOnEstimatedScores(benchmark::State& state) {
+  const PersonaFixture& persona = PersonaA();
+  const HashedNgramEmbedder embedder;
+  const std::unique_ptr<const ServedModel> model =
+      Served(*QuicklyTrained(persona, embedder));
+  struct Inputs {
+    std::vector<double> scores, uncertainty;
+  };
+  std::vector<Inputs> inputs;
+  for (const Datapoint& point : persona.test_points) {
+    Inputs& in = inputs.emplace_back();
+    for (const ConceptPair& pair : model->RequiredScores(point.task)) {
+      in.scores.push_back(
+          *persona.scores.Find(pair.type, pair.item, pair.concept_text));
+      in.uncertainty.push_back(1.0);
+    }
+  }
+  const int kRounds = 200;
+  double plain = 0, discounted = 0;
+  for (auto _ : state) {
+    for (int round = 0; round < 2 * kRounds; ++round) {
+      const size_t i = round / 2 % inputs.size();
+      const Datapoint& point = persona.test_points[i];
+      const bool with = round % 2 == 1;
+      const auto start = std::chrono::steady_clock::now();
+      benchmark::DoNotOptimize(model->Predict(
+          point.task, point.state, inputs[i].scores, 3,
+          with ? absl::Span<const double>(inputs[i].uncertainty)
+               : absl::Span<const double>()));
+      (with ? discounted : plain) +=
+          std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                        start)
+              .count();
+    }
+  }
+  const double calls = static_cast<double>(state.iterations()) * kRounds;
+  state.counters["plain_us"] = plain / calls * 1e6;
+  state.counters["discounted_us"] = discounted / calls * 1e6;
+  state.counters["discounted_vs_plain"] = discounted / plain;
+
+  TaacoDataset dataset(ResolveDataDir(""));
+  absl::StatusOr<std::vector<RatedComponentScore>> ratings =
+      dataset.LoadRatedScores();
+  if (!ratings.ok()) {
+    state.SkipWithError(ratings.status().ToString().c_str());
+    return;
+  }
+  ScoreEstimator estimator;
+  estimator.Build(*ratings);
+  const std::vector<std::string>& concepts =
+      persona.vocabulary.ConceptsOf(ComponentType::kAction);
+  const int kEstimates = 50;
+  const auto start = std::chrono::steady_clock::now();
+  for (int e = 0; e < kEstimates; ++e) {
+    const ScoreEstimator::Query query = estimator.Prepare(
+        ComponentType::kAction, absl::StrCat("vacuuming bedroom ", e));
+    for (const std::string& concept_text : concepts) {
+      benchmark::DoNotOptimize(
+          estimator.Estimate(query, NormalizeText(concept_text)));
+    }
+  }
+  state.counters["estimate_unseen_action_us"] =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+          .count() /
+      kEstimates * 1e6;
+}
+BENCHMARK(BM_PredictOnEstimatedScores)->Unit(benchmark::kMillisecond);
 
 // One hot model's Predict right after this thread slept for range(0)
 // microseconds (its core idle, unless something else ran there), against

@@ -199,3 +199,8 @@ taaco_test(token_verifier_test SOURCES auth/token_verifier_test.cc LIBS taaco_au
 taaco_test(access_policy_test SOURCES auth/access_policy_test.cc
   LIBS taaco_auth taaco_proto)
 taaco_test(watched_file_test SOURCES util/watched_file_test.cc LIBS taaco_util)
+
+taaco_test(unseen_wording_test SOURCES services/unseen_wording_test.cc
+  LIBS taaco_stack_test_support taaco_util)
+add_dependencies(unseen_wording_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

@@ -78,6 +78,16 @@ json AggregateRuns(const std::vector<const RunRecord*>& runs) {
   out["datapoints"] = datapoints;
   out["runs"] = runs.size();
   out["mean_train_seconds"] = runs.empty() ? 0.0 : train_seconds / runs.size();
+  std::vector<double> estimated_pairs, estimated_share;
+  for (const RunRecord* run : runs) {
+    if (run->estimated_pairs < 0) continue;
+    estimated_pairs.push_back(run->estimated_pairs);
+    estimated_share.push_back(run->estimated_share);
+  }
+  if (!estimated_pairs.empty()) {
+    out["estimated_pairs"] = MeanStd(estimated_pairs).mean;
+    out["estimated_share"] = MeanStd(estimated_share).mean;
+  }
   return out;
 }
 
@@ -111,6 +121,12 @@ json AverageOverPersonas(const std::vector<json>& per_persona) {
   out["datapoints"] = datapoints;
   out["mean_train_seconds"] =
       mean_of([](const json& p) { return p["mean_train_seconds"]; });
+  if (!per_persona.empty() && per_persona[0].contains("estimated_pairs")) {
+    out["estimated_pairs"] =
+        mean_of([](const json& p) { return p["estimated_pairs"]; });
+    out["estimated_share"] =
+        mean_of([](const json& p) { return p["estimated_share"]; });
+  }
   return out;
 }
 
@@ -181,6 +197,10 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
         {"datapoints", run.metrics.datapoints}};
     for (int k = 0; k < 4; ++k)
       entry["errors"][kErrorKeys[k]] = ErrorValue(run.metrics, k);
+    if (run.estimated_pairs >= 0) {
+      entry["estimated_pairs"] = run.estimated_pairs;
+      entry["estimated_share"] = run.estimated_share;
+    }
     report["runs"].push_back(entry);
   }
   for (const auto& [condition, by_n] : grouped) {
@@ -260,6 +280,38 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
                       ? std::to_string(at["datapoints"].get<int>())
                       : "-");
     out += absl::StrCat("| ", absl::StrJoin(row, " | "), " |\n");
+  }
+  if (options.personas.size() > 1 && report.contains("per_persona")) {
+    out += absl::StrCat("\nPer persona at N=", largest,
+                        ": accuracy / explanation accuracy / prohibited-task "
+                        "rate\n\n| persona |");
+    std::vector<std::string> shown;
+    for (const std::string& condition : options.conditions) {
+      if (report.contains("summary") && report["summary"].contains(condition)) {
+        shown.push_back(condition);
+        out += absl::StrCat(" ", condition, " |");
+      }
+    }
+    out += "\n|---|";
+    for (size_t i = 0; i < shown.size(); ++i) out += "---|";
+    out += "\n";
+    for (const std::string& persona : options.personas) {
+      if (!report["per_persona"].contains(persona)) continue;
+      out += absl::StrCat("| ", persona, " |");
+      for (const std::string& condition : shown) {
+        const json& by_n = report["per_persona"][persona][condition];
+        if (!by_n.contains(largest)) {
+          out += " - |";
+          continue;
+        }
+        const json& at = by_n[largest];
+        out += absl::StrCat(
+            " ", Format(at["accuracy"]), " / ",
+            Format(at["explanation_accuracy"]), " / ",
+            Format(at["errors"]["performed_prohibited_task"]), " |");
+      }
+      out += "\n";
+    }
   }
   for (const std::string& condition : options.conditions) {
     if (!report.contains("summary") || !report["summary"].contains(condition))

@@ -11,6 +11,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "absl/types/span.h"
 #include "common/core/domain/datapoint_expansion.h"
 #include "common/core/domain/dataset_loader.h"
 #include "common/core/domain/score_estimator.h"
@@ -88,6 +89,7 @@ ConceptScoreTable EstimateUnseenComponents(
     const std::vector<RatedComponentScore>& ratings,
     const std::vector<TaskFeedback>& train_pool,
     const std::vector<TaskFeedback>& test_tasks, const Vocabulary& vocabulary,
+    const ScoreEstimatorOptions& estimator_options,
     absl::flat_hash_map<std::string, double>& uncertainty) {
   auto component_key = [](ComponentType type, absl::string_view item) {
     return absl::StrCat(static_cast<int>(type), ":", NormalizeText(item));
@@ -115,7 +117,7 @@ ConceptScoreTable EstimateUnseenComponents(
       kept.push_back(rating);
     }
   }
-  ScoreEstimator estimator;
+  ScoreEstimator estimator(estimator_options);
   estimator.Build(kept);
   ConceptScoreTable table = rated_table;
   for (const TaskFeedback& task : test_tasks) {
@@ -329,6 +331,8 @@ absl::StatusOr<RunRecord> RunJob(
   if (job.condition == "unseen_components") {
     estimated_table = EstimateUnseenComponents(
         gpt4_scores, gpt4_ratings, train_pool, test_tasks, persona.vocabulary,
+        options.unseen_neighbour_mean ? NeighbourMeanOptions()
+                                      : ScoreEstimatorOptions(),
         uncertainty);
     scores = &estimated_table;
   }
@@ -357,8 +361,10 @@ absl::StatusOr<RunRecord> RunJob(
           ++test_pairs;
           estimated_pairs += it == uncertainty.end() ? 0 : 1;
         }
-        prediction = model->Predict(point.task, point.state, pair_scores, 1,
-                                    pair_uncertainty);
+        prediction = model->Predict(
+            point.task, point.state, pair_scores, 1,
+            options.unseen_discount ? absl::Span<const double>(pair_uncertainty)
+                                    : absl::Span<const double>());
         if (prediction.ok()) {
           estimated_share += prediction->estimated_share / models.size();
         }

@@ -61,6 +61,11 @@ struct EvalOptions {
   // unknown) instead of complete robot states, to measure what the
   // irrelevant facts cost.
   bool partial_test_states = false;
+  // unseen_components: how the unseen components' scores are estimated
+  // (the shipped regression, or the neighbour mean it replaced), and
+  // whether the answers are discounted for resting on estimates.
+  bool unseen_neighbour_mean = false;
+  bool unseen_discount = true;
   // llm_fewshot's endpoint (OpenAI-compatible); empty: it is skipped.
   std::string llm_base_url;
   std::string llm_model = "gpt-4o-mini";

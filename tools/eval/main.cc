@@ -30,7 +30,8 @@ ABSL_FLAG(int, seeds, 3, "Training seeds per fold");
 ABSL_FLAG(std::string, conditions,
           "taaco,oracle,no_concepts,no_concept_training,rule_based,llm_fewshot,"
           "taaco_plus",
-          "Comma-separated conditions");
+          "Comma-separated conditions (also taaco_prior, taaco_incremental, "
+          "unseen_components)");
 ABSL_FLAG(bool, paper_config, false,
           "Train with the paper's configuration instead of our default");
 ABSL_FLAG(bool, quick, false,
@@ -64,6 +65,14 @@ ABSL_FLAG(
 ABSL_FLAG(double, plus_calibration_similarity, 0.5,
           "taaco_plus: similarity threshold of calibration's propagation");
 ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
+ABSL_FLAG(std::string, unseen_estimator, "regression",
+          "unseen_components: how unseen components' scores are estimated: "
+          "regression (concept-scoring's) or neighbour_mean (the method it "
+          "replaced)");
+ABSL_FLAG(bool, unseen_discount, true,
+          "unseen_components: discount answers by how much they rest on "
+          "estimated scores, as Predict does (false: the model's own "
+          "probabilities)");
 ABSL_FLAG(std::string, llm_model, "gpt-4o-mini", "Chat model for llm_fewshot");
 ABSL_FLAG(std::string, llm_api_key_env, "OPENAI_API_KEY",
           "Environment variable holding the LLM API key (may be unset)");
@@ -152,6 +161,14 @@ int main(int argc, char** argv) {
   options.plus.calibration_similarity =
       absl::GetFlag(FLAGS_plus_calibration_similarity);
   options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
+  const std::string unseen_estimator = absl::GetFlag(FLAGS_unseen_estimator);
+  if (unseen_estimator != "regression" && unseen_estimator != "neighbour_mean") {
+    std::fprintf(stderr,
+                 "--unseen_estimator must be regression or neighbour_mean\n");
+    return 2;
+  }
+  options.unseen_neighbour_mean = unseen_estimator == "neighbour_mean";
+  options.unseen_discount = absl::GetFlag(FLAGS_unseen_discount);
   if (options.folds < 1 || options.folds > 5 || options.seeds < 1 ||
       options.train_sizes.empty() ||
       *std::min_element(options.train_sizes.begin(),

@@ -4,7 +4,6 @@
 #include <cmath>
 #include <iterator>
 #include <numeric>
-#include <optional>
 
 #include "Eigen/Cholesky"
 #include "Eigen/Core"
@@ -101,26 +100,15 @@ double Spearman(const std::vector<double>& x, const std::vector<double>& y) {
   return Pearson(AverageRanks(x), AverageRanks(y));
 }
 
-// The median of `sorted` without one occurrence of `excluded`.
-double MedianWithout(const std::vector<double>& sorted,
-                     std::optional<double> excluded) {
-  std::vector<double>::const_iterator skip = sorted.end();
-  if (excluded.has_value()) {
-    skip = std::lower_bound(sorted.begin(), sorted.end(), *excluded);
-  }
-  const size_t n = sorted.size() - (skip != sorted.end() ? 1 : 0);
-  if (n == 0) return 0.5;
-  auto at = [&](size_t k) {
-    const size_t i = skip != sorted.end() &&
-                             k >= static_cast<size_t>(skip - sorted.begin())
-                         ? k + 1
-                         : k;
-    return sorted[i];
-  };
-  return n % 2 == 1 ? at(n / 2) : 0.5 * (at(n / 2 - 1) + at(n / 2));
-}
-
 }  // namespace
+
+ScoreEstimatorOptions NeighbourMeanOptions() {
+  ScoreEstimatorOptions options;
+  options.method = EstimatorMethod::kNeighbourMean;
+  options.max_neighbours = 5;
+  options.min_similarity = 0.35;
+  return options;
+}
 
 ScoreEstimator::ScoreEstimator(ScoreEstimatorOptions options)
     : options_(options) {}
@@ -196,12 +184,6 @@ void ScoreEstimator::Build(const std::vector<RatedComponentScore>& ratings) {
             .second) {
       concept_ratings.sum += rating.score;
       concept_ratings.sum_squares += rating.score * rating.score;
-      concept_ratings.sorted.push_back(rating.score);
-    }
-  }
-  for (TypeIndex& index : index_) {
-    for (auto& [concept_text, ratings] : index.concepts) {
-      std::sort(ratings.sorted.begin(), ratings.sorted.end());
     }
   }
 }
@@ -252,10 +234,8 @@ ScoreEstimate ScoreEstimator::Regress(const TypeIndex& index,
   ScoreEstimate estimate;
   double count = static_cast<double>(ratings.by_component.size());
   double sum = ratings.sum, sum_squares = ratings.sum_squares;
-  std::optional<double> excluded_score;
   if (auto excluded = ratings.by_component.find(query.excluded_);
       excluded != ratings.by_component.end()) {
-    excluded_score = excluded->second;
     count -= 1;
     sum -= excluded->second;
     sum_squares -= excluded->second * excluded->second;
@@ -264,14 +244,14 @@ ScoreEstimate ScoreEstimator::Regress(const TypeIndex& index,
     estimate.spread = kUniformSpread;
     return estimate;
   }
-  const double average = sum / count;
+  // The mean, not the median, though ratings are skewed (most components
+  // get 1 for most concepts): a model reads an estimate biased low as
+  // evidence that a risk is absent.
+  const double mean = sum / count;
   // A concept rated alike everywhere still leaves some doubt for a new
   // component.
   const double concept_sd =
-      std::sqrt(std::max(sum_squares / count - average * average, 0.0025));
-  const double mean = options_.median_prior
-                          ? MedianWithout(ratings.sorted, excluded_score)
-                          : average;
+      std::sqrt(std::max(sum_squares / count - mean * mean, 0.0025));
   estimate.score = mean;
   estimate.spread = concept_sd * std::sqrt(1 + options_.noise);
 
@@ -351,7 +331,7 @@ ScoreEstimate ScoreEstimator::Regress(const TypeIndex& index,
 ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut()
     const {
   Evaluation evaluation;
-  double estimator_error = 0, mean_error = 0, uncertainty = 0;
+  double estimator_error = 0, mean_error = 0, uncertainty = 0, signed_error = 0;
   int64_t from_neighbours = 0, within_spread = 0;
   std::vector<double> estimates, truths;
   // Per concept (type and text), for the within-concept correlation.
@@ -375,6 +355,7 @@ ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut()
         const ScoreEstimate estimate = Regress(index, ratings, query);
         const double error = std::abs(estimate.score - truth);
         estimator_error += error;
+        signed_error += estimate.score - truth;
         mean_error += std::abs(loo_mean - truth);
         uncertainty += estimate.uncertainty;
         within_spread += error <= estimate.spread ? 1 : 0;
@@ -393,6 +374,7 @@ ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut()
   const double pairs = static_cast<double>(evaluation.pairs);
   evaluation.estimator_mae = estimator_error / pairs;
   evaluation.concept_mean_mae = mean_error / pairs;
+  evaluation.mean_signed_error = signed_error / pairs;
   evaluation.neighbour_fraction = from_neighbours / pairs;
   evaluation.within_one_spread = within_spread / pairs;
   evaluation.mean_uncertainty = uncertainty / pairs;

@@ -47,7 +47,8 @@ enum class EstimatorMethod {
 };
 
 // The defaults were chosen by leave-one-component-out error on the
-// dataset's ratings (docs/evaluation.md, "Estimated scores").
+// dataset's ratings among configurations whose estimates are unbiased
+// (docs/evaluation.md, "Estimated scores").
 struct ScoreEstimatorOptions {
   EstimatorMethod method = EstimatorMethod::kLocalGaussianProcess;
   int max_neighbours = 8;
@@ -62,19 +63,19 @@ struct ScoreEstimatorOptions {
   // content words, character 3-5-grams of the stemmed text.
   double word_weight = 1.0;
   double char_ngram_weight = 0.7;
-  // Regress around the concept's median instead of its mean: ratings are
-  // skewed (most components get 1 for most concepts), and the median is
-  // the typical rating.
-  bool median_prior = true;
   // kNeighbourMean: weights are similarity^sharpness.
   double mean_sharpness = 3.0;
 };
+
+// kNeighbourMean as concept-scoring ran it before the regression: five
+// neighbours of similarity 0.35 or more, the concept's mean otherwise.
+ScoreEstimatorOptions NeighbourMeanOptions();
 
 // The offline commonsense step: a (component, concept) pair nobody rated is
 // estimated from the same concept's ratings of similar components of the
 // same type ("vacuuming the bedroom" from "vacuum cleaning the living room
 // carpets"). The method is Gaussian-process regression (kriging) around the
-// concept's median over the `max_neighbours` most similar rated components,
+// concept's mean over the `max_neighbours` most similar rated components,
 // with a kernel on stemmed-word and character n-gram features; it also
 // says how uncertain each estimate is, which a model's confidence must
 // reflect. Immutable after Build; thread-safe to query.
@@ -111,6 +112,9 @@ class ScoreEstimator {
     int64_t pairs = 0;
     double estimator_mae = 0;     // score units
     double concept_mean_mae = 0;  // the concept's mean as the estimate
+    // Mean of estimate - rating: a model fed estimates biased one way reads
+    // them as evidence (a risk underestimated looks like no risk).
+    double mean_signed_error = 0;
     // Spearman rank correlation of estimates with ratings, over all pairs,
     // and the mean over concepts of the correlation across components (how
     // well the estimator orders components for one concept).
@@ -138,7 +142,6 @@ class ScoreEstimator {
     absl::flat_hash_map<int, double> by_component;
     double sum = 0;
     double sum_squares = 0;
-    std::vector<double> sorted;  // the scores, ascending
   };
   struct TypeIndex {
     std::vector<std::string> components;

@@ -133,11 +133,7 @@ TEST(ScoreEstimatorTest, LeavingEachDatasetComponentOutBeatsTheNeighbourMean) {
   ASSERT_TRUE(ratings.ok()) << ratings.status();
   ScoreEstimator regression;
   regression.Build(*ratings);
-  // The method it replaced, as it was configured.
-  ScoreEstimator neighbour_mean({.method = EstimatorMethod::kNeighbourMean,
-                                 .max_neighbours = 5,
-                                 .min_similarity = 0.35,
-                                 .median_prior = false});
+  ScoreEstimator neighbour_mean(NeighbourMeanOptions());
   neighbour_mean.Build(*ratings);
   const ScoreEstimator::Evaluation after =
       regression.EvaluateLeaveOneComponentOut();
@@ -149,13 +145,16 @@ TEST(ScoreEstimatorTest, LeavingEachDatasetComponentOutBeatsTheNeighbourMean) {
             << before.spearman_within_concept << ")\n"
             << "  regression:     MAE " << after.estimator_mae << ", Spearman "
             << after.spearman << " (within concept "
-            << after.spearman_within_concept << "), errors within one spread "
+            << after.spearman_within_concept << "), mean signed error "
+            << after.mean_signed_error << ", errors within one spread "
             << after.within_one_spread << ", mean uncertainty "
             << after.mean_uncertainty << "\n"
             << "  concept mean:   MAE " << after.concept_mean_mae << "\n";
   EXPECT_GT(after.pairs, 11000);
   EXPECT_EQ(after.pairs, before.pairs);
-  EXPECT_LT(after.estimator_mae, 0.95 * before.estimator_mae);
+  EXPECT_LT(after.estimator_mae, 0.97 * before.estimator_mae);
+  // Unbiased: a model must not read a systematic shift as evidence.
+  EXPECT_LT(std::abs(after.mean_signed_error), 0.005);
   EXPECT_LT(after.estimator_mae, after.concept_mean_mae);
   EXPECT_GT(after.spearman, before.spearman);
   EXPECT_GT(after.spearman_within_concept,

@@ -6,6 +6,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "common/core/domain/datapoint_expansion.h"
+#include "common/core/domain/score_estimator.h"
 #include "common/core/model/float_network_prediction.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/model/sample_batch.h"
@@ -461,6 +462,53 @@ TEST_F(TrainedModelTest, AnAnswerOnEstimatedScoresIsNoSurerThanThey) {
                                         0.5),
                                     1, std::vector<double>(1, 1.0));
   EXPECT_EQ(wrong_width.status().code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST_F(TrainedModelTest, AParaphraseOfARatedTaskGetsItsAnswer) {
+  auto model = Served(*Trained(OverfitConfig()));
+  // What concept-scoring would hold: the user's rated pairs.
+  std::vector<RatedComponentScore> ratings;
+  for (const TaskFeedback& task : user_.feedback) {
+    for (const ConceptPair& pair : model->RequiredScores(task.task)) {
+      ratings.push_back(
+          {pair.type, pair.item, pair.concept_text,
+           *user_.scores.Find(pair.type, pair.item, pair.concept_text)});
+    }
+  }
+  ScoreEstimator estimator;
+  estimator.Build(ratings);
+  const std::vector<StateValue> awake(user_.vocabulary.state_variables.size(),
+                                      StateValue::kFalse);
+  int compared = 0;
+  for (const TaskFeedback& rated : user_.feedback) {
+    const std::string& object = rated.task.objects[0];
+    const std::string objects =
+        absl::StrCat(object, absl::EndsWith(object, "s") ? "es" : "s");
+    Task paraphrase = rated.task;
+    paraphrase.action = absl::StrCat("carrying the ", objects, " away");
+    paraphrase.objects = {objects};
+    std::vector<double> scores, uncertainty;
+    for (const ConceptPair& pair : model->RequiredScores(paraphrase)) {
+      if (auto score = user_.scores.Find(pair.type, pair.item, pair.concept_text)) {
+        scores.push_back(*score);
+        uncertainty.push_back(0);
+        continue;
+      }
+      const ScoreEstimate estimate =
+          estimator.Estimate(pair.type, pair.item, pair.concept_text);
+      scores.push_back(estimate.score);
+      uncertainty.push_back(estimate.uncertainty);
+    }
+    auto original = model->Predict(rated.task, awake, user_.scores, 1);
+    auto reworded =
+        model->Predict(paraphrase, awake, scores, 1, uncertainty);
+    ASSERT_TRUE(original.ok() && reworded.ok());
+    EXPECT_EQ(reworded->adaptation, original->adaptation)
+        << paraphrase.objects[0];
+    EXPECT_GT(reworded->estimated_share, 0) << paraphrase.objects[0];
+    ++compared;
+  }
+  EXPECT_EQ(compared, 10);
 }
 
 TEST(EstimatedShareTest, WeighsEachConceptTokensAttentionByItsUncertainty) {
