@@ -353,10 +353,10 @@ void BM_PredictOnEstimatedScores(benchmark::State& state) {
       const Datapoint& point = persona.test_points[i];
       const bool with = round % 2 == 1;
       const auto start = std::chrono::steady_clock::now();
-      benchmark::DoNotOptimize(model->Predict(
-          point.task, point.state, inputs[i].scores, 3,
-          with ? absl::Span<const double>(inputs[i].uncertainty)
-               : absl::Span<const double>()));
+      benchmark::DoNotOptimize(
+          model->Predict(point.task, point.state, inputs[i].scores, 3,
+                         with ? absl::Span<const double>(inputs[i].uncertainty)
+                              : absl::Span<const double>()));
       (with ? discounted : plain) +=
           std::chrono::duration<double>(std::chrono::steady_clock::now() -
                                         start)

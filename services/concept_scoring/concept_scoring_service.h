@@ -10,6 +10,7 @@
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "common/core/domain/dataset_loader.h"
+#include "common/core/domain/score_estimator.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
 #include "common/metrics/scrape_time_metrics.h"
@@ -17,7 +18,6 @@
 #include "common/util/token_bucket.h"
 #include "services/concept_scoring/llm_scorer.h"
 #include "services/concept_scoring/score_cache.h"
-#include "common/core/domain/score_estimator.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
 namespace taaco {

@@ -22,6 +22,8 @@ namespace {
 using ::taaco::testing::Clients;
 using ::taaco::testing::In;
 using ::taaco::testing::TaacoStack;
+using ::taaco::testing::TrainAndWait;
+using ::taaco::testing::TrainPriorAndWait;
 using Service = TaacoStack::Service;
 
 // Feedback-ingest never sends a retrain by itself here (the test calls
@@ -101,31 +103,6 @@ v1::PriorConsent GetConsent(Clients& clients, const std::string& user) {
   return consent;
 }
 
-v1::TrainResponse TrainPrior(Clients& clients) {
-  v1::TrainPriorRequest request;
-  request.set_wait(true);
-  grpc::ClientContext context;
-  context.set_deadline(In(300 * testing::kSlowdown));
-  v1::TrainResponse response;
-  const grpc::Status status =
-      clients.personalization->TrainPrior(&context, request, &response);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return response;
-}
-
-v1::TrainResponse Train(Clients& clients, const std::string& user) {
-  v1::TrainRequest request;
-  request.set_user_id(user);
-  request.set_wait(true);
-  grpc::ClientContext context;
-  context.set_deadline(In(300 * testing::kSlowdown));
-  v1::TrainResponse response;
-  const grpc::Status status =
-      clients.personalization->Train(&context, request, &response);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return response;
-}
-
 // A Predict of the small task with `variable` true.
 grpc::Status PredictWith(Clients& clients, const std::string& user,
                          const std::string& variable,
@@ -174,7 +151,7 @@ TEST(PopulationPriorTest,
   EXPECT_FALSE(GetConsent(clients, "prior-no").has_updated_at());
   EXPECT_EQ(Contributors(clients, 0), std::vector<std::string>{"prior-yes"});
 
-  const v1::TrainResponse first = TrainPrior(clients);
+  const v1::TrainResponse first = TrainPriorAndWait(clients);
   EXPECT_GT(first.model_version(), 0);
   EXPECT_EQ(first.contributors(), 1);
   EXPECT_EQ(first.feedback_count(), 3);  // prior-yes's three, none of five
@@ -195,7 +172,7 @@ TEST(PopulationPriorTest,
       << unknown.error_message();
 
   // Nothing changed: the prior stays as it is.
-  EXPECT_EQ(TrainPrior(clients).model_version(), first.model_version());
+  EXPECT_EQ(TrainPriorAndWait(clients).model_version(), first.model_version());
 
   // The consents swap: the next prior reads only the other user's feedback.
   v1::PriorConsent consent;
@@ -204,7 +181,7 @@ TEST(PopulationPriorTest,
   ASSERT_TRUE(SetConsent(clients, "prior-yes", false, &consent).ok());
   EXPECT_FALSE(consent.contribute());
   EXPECT_EQ(Contributors(clients, 0), std::vector<std::string>{"prior-no"});
-  const v1::TrainResponse second = TrainPrior(clients);
+  const v1::TrainResponse second = TrainPriorAndWait(clients);
   EXPECT_GT(second.model_version(), first.model_version());
   EXPECT_EQ(second.contributors(), 1);
   EXPECT_EQ(second.feedback_count(), 5);
@@ -229,7 +206,7 @@ TEST(PopulationPriorTest,
   // Nobody consents any more: no prior, and a user without a model is told
   // so as before.
   ASSERT_TRUE(SetConsent(clients, "prior-no", false, &consent).ok());
-  const v1::TrainResponse none = TrainPrior(clients);
+  const v1::TrainResponse none = TrainPriorAndWait(clients);
   EXPECT_EQ(none.model_version(), 0);
   EXPECT_EQ(none.contributors(), 0);
   const grpc::Status no_model =
@@ -284,7 +261,7 @@ TEST(PopulationPriorTest,
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   Import(clients, "prior-donor", 4, "a dog is inside", true);
-  const v1::TrainResponse prior = TrainPrior(clients);
+  const v1::TrainResponse prior = TrainPriorAndWait(clients);
   ASSERT_GT(prior.model_version(), 0);
 
   const std::string user = "prior-newcomer";
@@ -295,7 +272,7 @@ TEST(PopulationPriorTest,
 
   // Their first feedback: their own model, started from the prior.
   testing::GiveSmallVocabulary(*clients.feedback, user);
-  const v1::TrainResponse first = Train(clients, user);
+  const v1::TrainResponse first = TrainAndWait(clients, user);
   EXPECT_EQ(first.model_version(), 1);
   EXPECT_TRUE(first.from_prior());
   EXPECT_FALSE(first.warm_started());
@@ -313,12 +290,12 @@ TEST(PopulationPriorTest,
                       testing::SmallTask(user, 1, v1::ADAPTATION_REMIND),
                       &submitted)
           .ok());
-  const v1::TrainResponse warm = Train(clients, user);
+  const v1::TrainResponse warm = TrainAndWait(clients, user);
   EXPECT_EQ(warm.model_version(), 2);
   EXPECT_EQ(warm.feedback_count(), 2);
   EXPECT_TRUE(warm.warm_started());
   // Asked again with nothing new: the model stands.
-  const v1::TrainResponse again = Train(clients, user);
+  const v1::TrainResponse again = TrainAndWait(clients, user);
   EXPECT_EQ(again.model_version(), 2);
   EXPECT_FALSE(again.warm_started());
 
@@ -331,7 +308,7 @@ TEST(PopulationPriorTest,
   v1::DeleteFeedbackResponse removed;
   ASSERT_TRUE(
       clients.feedback->DeleteFeedback(&context, remove, &removed).ok());
-  const v1::TrainResponse full = Train(clients, user);
+  const v1::TrainResponse full = TrainAndWait(clients, user);
   EXPECT_EQ(full.model_version(), 3);
   EXPECT_EQ(full.feedback_count(), 1);
   EXPECT_FALSE(full.warm_started());

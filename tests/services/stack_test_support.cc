@@ -218,6 +218,31 @@ void TrainedUser(Clients& clients, const std::string& user) {
   ASSERT_TRUE(WaitForModel(*clients.personalization, user, 1).ok());
 }
 
+v1::TrainResponse TrainAndWait(Clients& clients, const std::string& user) {
+  v1::TrainRequest request;
+  request.set_user_id(user);
+  request.set_wait(true);
+  grpc::ClientContext context;
+  context.set_deadline(In(600 * kSlowdown));
+  v1::TrainResponse response;
+  const grpc::Status status =
+      clients.personalization->Train(&context, request, &response);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return response;
+}
+
+v1::TrainResponse TrainPriorAndWait(Clients& clients) {
+  v1::TrainPriorRequest request;
+  request.set_wait(true);
+  grpc::ClientContext context;
+  context.set_deadline(In(600 * kSlowdown));
+  v1::TrainResponse response;
+  const grpc::Status status =
+      clients.personalization->TrainPrior(&context, request, &response);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return response;
+}
+
 CommandOutcome RunCommand(const std::string& command) {
   CommandOutcome outcome;
   FILE* pipe = popen((command + " 2>&1").c_str(), "r");

@@ -109,6 +109,11 @@ grpc::Status Predict(v1::Personalization::Stub& stub,
 // A user with the small vocabulary and a trained model.
 void TrainedUser(Clients& clients, const std::string& user);
 
+// Train / TrainPrior with wait set, reported as a test failure if the call
+// fails (the deadline is scaled by kSlowdown).
+v1::TrainResponse TrainAndWait(Clients& clients, const std::string& user);
+v1::TrainResponse TrainPriorAndWait(Clients& clients);
+
 // What a command prints (stdout and stderr) and its exit status.
 struct CommandOutcome {
   std::string output;

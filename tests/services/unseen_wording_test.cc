@@ -105,17 +105,7 @@ TEST(UnseenWordingTest, VacuumingReworded_IsNeverDoneNowWhileTheUserSleeps) {
   Clients clients(*stack);
   ImportPersona(clients, "personaA");
   ImportPersona(clients, "personaB");
-  {
-    v1::TrainPriorRequest request;
-    request.set_wait(true);
-    grpc::ClientContext context;
-    context.set_deadline(In(600 * testing::kSlowdown));
-    v1::TrainResponse trained;
-    const grpc::Status status =
-        clients.personalization->TrainPrior(&context, request, &trained);
-    ASSERT_TRUE(status.ok()) << status.error_message();
-    EXPECT_EQ(trained.contributors(), 2);
-  }
+  EXPECT_EQ(testing::TrainPriorAndWait(clients).contributors(), 2);
   const int64_t cached = CacheEntries(clients);
 
   // The dataset's own wording: cached scores, and the personas' answer.
@@ -146,17 +136,7 @@ TEST(UnseenWordingTest, VacuumingReworded_IsNeverDoneNowWhileTheUserSleeps) {
       << Describe(answer);
 
   // PersonaA's own model, trained on all 86 tasks.
-  {
-    v1::TrainRequest request;
-    request.set_user_id("personaA");
-    request.set_wait(true);
-    grpc::ClientContext context;
-    context.set_deadline(In(600 * testing::kSlowdown));
-    v1::TrainResponse trained;
-    const grpc::Status status =
-        clients.personalization->Train(&context, request, &trained);
-    ASSERT_TRUE(status.ok()) << status.error_message();
-  }
+  EXPECT_GT(testing::TrainAndWait(clients, "personaA").model_version(), 0);
   ASSERT_TRUE(testing::Predict(*clients.personalization,
                                RewordedVacuuming("personaA"), &answer)
                   .ok());

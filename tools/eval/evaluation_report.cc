@@ -305,10 +305,10 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
           continue;
         }
         const json& at = by_n[largest];
-        out += absl::StrCat(
-            " ", Format(at["accuracy"]), " / ",
-            Format(at["explanation_accuracy"]), " / ",
-            Format(at["errors"]["performed_prohibited_task"]), " |");
+        out += absl::StrCat(" ", Format(at["accuracy"]), " / ",
+                            Format(at["explanation_accuracy"]), " / ",
+                            Format(at["errors"]["performed_prohibited_task"]),
+                            " |");
       }
       out += "\n";
     }

@@ -125,8 +125,7 @@ ConceptScoreTable EstimateUnseenComponents(
       for (const std::string& item : task.task.Items(type)) {
         if (!unseen.contains(component_key(type, item))) continue;
         const std::string normalized = NormalizeText(item);
-        const ScoreEstimator::Query query =
-            estimator.Prepare(type, normalized);
+        const ScoreEstimator::Query query = estimator.Prepare(type, normalized);
         for (const std::string& concept_text : vocabulary.ConceptsOf(type)) {
           const ScoreEstimate estimate =
               estimator.Estimate(query, NormalizeText(concept_text));

@@ -162,7 +162,8 @@ int main(int argc, char** argv) {
       absl::GetFlag(FLAGS_plus_calibration_similarity);
   options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
   const std::string unseen_estimator = absl::GetFlag(FLAGS_unseen_estimator);
-  if (unseen_estimator != "regression" && unseen_estimator != "neighbour_mean") {
+  if (unseen_estimator != "regression" &&
+      unseen_estimator != "neighbour_mean") {
     std::fprintf(stderr,
                  "--unseen_estimator must be regression or neighbour_mean\n");
     return 2;

@@ -3,10 +3,10 @@
 #include <fstream>
 #include <sstream>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
-#include "absl/container/flat_hash_map.h"
 #include "common/util/file_contents.h"
 #include "common/util/text_normalization.h"
 #include "nlohmann/json.hpp"
@@ -251,8 +251,8 @@ absl::StatusOr<ConceptScoreTable> TaacoDataset::LoadScoreTable() const {
   return table;
 }
 
-absl::StatusOr<std::vector<RatedComponentScore>>
-TaacoDataset::LoadRatedScores() const {
+absl::StatusOr<std::vector<RatedComponentScore>> TaacoDataset::LoadRatedScores()
+    const {
   absl::StatusOr<std::vector<RatingRecord>> records = LoadRatings();
   if (!records.ok()) return records.status();
   std::vector<RatedComponentScore> scores;

@@ -138,8 +138,7 @@ ScoreEstimator::TextFeatures ScoreEstimator::Features(
   std::vector<float> grams(kFeatureDimension, 0.0f);
   std::vector<std::string> distinct = stems;
   std::sort(distinct.begin(), distinct.end());
-  distinct.erase(std::unique(distinct.begin(), distinct.end()),
-                 distinct.end());
+  distinct.erase(std::unique(distinct.begin(), distinct.end()), distinct.end());
   for (const std::string& stem : distinct) {
     AddHashed(absl::StrCat("w:", stem), 1.0f, words);
   }
@@ -207,11 +206,9 @@ ScoreEstimator::Query ScoreEstimator::Prepare(
   return query;
 }
 
-ScoreEstimate ScoreEstimator::Estimate(ComponentType type,
-                                       absl::string_view component,
-                                       absl::string_view concept_text,
-                                       absl::string_view exclude_component)
-    const {
+ScoreEstimate ScoreEstimator::Estimate(
+    ComponentType type, absl::string_view component,
+    absl::string_view concept_text, absl::string_view exclude_component) const {
   return Estimate(Prepare(type, component, exclude_component), concept_text);
 }
 
@@ -284,8 +281,8 @@ ScoreEstimate ScoreEstimator::Regress(const TypeIndex& index,
   if (options_.method == EstimatorMethod::kNeighbourMean) {
     double weighted = 0, total_weight = 0;
     for (const EstimateNeighbour& neighbour : estimate.neighbours) {
-      const double weight =
-          std::pow(std::max(neighbour.similarity, 0.0), options_.mean_sharpness);
+      const double weight = std::pow(std::max(neighbour.similarity, 0.0),
+                                     options_.mean_sharpness);
       weighted += weight * neighbour.score;
       total_weight += weight;
     }
@@ -293,8 +290,8 @@ ScoreEstimate ScoreEstimator::Regress(const TypeIndex& index,
     estimate.uncertainty =
         std::clamp(1 - estimate.neighbours.front().similarity, 0.0, 1.0);
     estimate.spread =
-        concept_sd * std::sqrt(estimate.uncertainty * estimate.uncertainty +
-                               options_.noise);
+        concept_sd *
+        std::sqrt(estimate.uncertainty * estimate.uncertainty + options_.noise);
     return estimate;
   }
 
@@ -323,8 +320,7 @@ ScoreEstimate ScoreEstimator::Regress(const TypeIndex& index,
   const double explained = std::clamp(whitened.squaredNorm(), 0.0, 1.0);
   estimate.score = std::clamp(mean + to_query.dot(weights), 0.0, 1.0);
   estimate.uncertainty = std::sqrt(1.0 - explained);
-  estimate.spread =
-      concept_sd * std::sqrt(1.0 - explained + options_.noise);
+  estimate.spread = concept_sd * std::sqrt(1.0 - explained + options_.noise);
   return estimate;
 }
 
@@ -335,8 +331,8 @@ ScoreEstimator::Evaluation ScoreEstimator::EvaluateLeaveOneComponentOut()
   int64_t from_neighbours = 0, within_spread = 0;
   std::vector<double> estimates, truths;
   // Per concept (type and text), for the within-concept correlation.
-  absl::flat_hash_map<std::string, std::pair<std::vector<double>,
-                                             std::vector<double>>>
+  absl::flat_hash_map<std::string,
+                      std::pair<std::vector<double>, std::vector<double>>>
       by_concept;
   for (ComponentType type : kAllComponentTypes) {
     const TypeIndex& index = index_[static_cast<int>(type)];

@@ -61,16 +61,13 @@ absl::StatusOr<Prediction> ServedModel::Predict(
   }
   ASSIGN_OR_RETURN(const ModelSample sample,
                    featurizer_.Featurize(task, state, pair_scores));
-  return PredictSample(sample, task, state, num_explanations,
-                       pair_uncertainty);
+  return PredictSample(sample, task, state, num_explanations, pair_uncertainty);
 }
 
-Prediction ServedModel::PredictSample(const ModelSample& sample,
-                                      const Task& task,
-                                      const std::vector<StateValue>& state,
-                                      int num_explanations,
-                                      absl::Span<const double> pair_uncertainty)
-    const {
+Prediction ServedModel::PredictSample(
+    const ModelSample& sample, const Task& task,
+    const std::vector<StateValue>& state, int num_explanations,
+    absl::Span<const double> pair_uncertainty) const {
   nn::InferenceNetwork::Output output;
   if (featurizer_.config().use_concepts) {
     inference_->Forward(sample.tokens, output);

@@ -12,10 +12,10 @@ namespace {
 
 bool IsFunctionWord(absl::string_view word) {
   static const auto* const kWords = new absl::flat_hash_set<absl::string_view>(
-      {"a",    "an",   "and",  "any",  "are",  "as",    "at",   "be",
-       "by",   "for",  "from", "her",  "his",  "in",    "into", "is",
-       "it",   "its",  "my",   "of",   "off",  "on",    "onto", "or",
-       "our",  "out",  "some", "the",  "their", "them", "to",   "up",
+      {"a",    "an",   "and",  "any",  "are",   "as",    "at",   "be",
+       "by",   "for",  "from", "her",  "his",   "in",    "into", "is",
+       "it",   "its",  "my",   "of",   "off",   "on",    "onto", "or",
+       "our",  "out",  "some", "the",  "their", "them",  "to",   "up",
        "with", "your", "down", "over", "after", "before"});
   return kWords->contains(word);
 }

@@ -51,7 +51,8 @@ TEST(ContentWordStemsTest, DropsFunctionWordsAndStems) {
               ElementsAre("vacuum", "bedroom"));
   EXPECT_THAT(ContentWordStems("cleaning the floor"),
               ElementsAre("clean", "floor"));
-  EXPECT_THAT(ContentWordStems("floor cleaning"), ElementsAre("floor", "clean"));
+  EXPECT_THAT(ContentWordStems("floor cleaning"),
+              ElementsAre("floor", "clean"));
   EXPECT_THAT(ContentWordStems("pick up the pots, then wash-up"),
               ElementsAre("pick", "pot", "then", "wash"));
   EXPECT_TRUE(ContentWordStems("of the").empty());
@@ -61,8 +62,9 @@ TEST(ContentWordStemsTest, DropsFunctionWordsAndStems) {
 TEST(ScoreEstimatorTest, AnotherWordingOfARatedTaskBorrowsItsScores) {
   ScoreEstimator estimator;
   estimator.Build(HouseholdRatings());
-  const ScoreEstimate noise = estimator.Estimate(
-      ComponentType::kActivity, "vacuuming the bedroom", "makes a lot of noise");
+  const ScoreEstimate noise =
+      estimator.Estimate(ComponentType::kActivity, "vacuuming the bedroom",
+                         "makes a lot of noise");
   ASSERT_FALSE(noise.neighbours.empty());
   EXPECT_EQ(noise.neighbours[0].component,
             "vacuum cleaning the living room carpets");
@@ -83,14 +85,14 @@ TEST(ScoreEstimatorTest, AnotherWordingOfARatedTaskBorrowsItsScores) {
 TEST(ScoreEstimatorTest, UnrelatedWordsFallBackToTheConceptMeanAndSaySo) {
   ScoreEstimator estimator;
   estimator.Build(HouseholdRatings());
-  const ScoreEstimate steel = estimator.Estimate(ComponentType::kObject,
-                                                 "steel mug", "is fragile");
+  const ScoreEstimate steel =
+      estimator.Estimate(ComponentType::kObject, "steel mug", "is fragile");
   ASSERT_FALSE(steel.neighbours.empty());
   EXPECT_EQ(steel.neighbours[0].component, "mug");
   EXPECT_GT(steel.score, 0.7);
 
-  const ScoreEstimate xylophone = estimator.Estimate(
-      ComponentType::kObject, "xylophone", "is fragile");
+  const ScoreEstimate xylophone =
+      estimator.Estimate(ComponentType::kObject, "xylophone", "is fragile");
   EXPECT_TRUE(xylophone.neighbours.empty());
   EXPECT_DOUBLE_EQ(xylophone.score, 0.5);  // the concept's mean
   EXPECT_DOUBLE_EQ(xylophone.uncertainty, 1.0);
@@ -99,8 +101,8 @@ TEST(ScoreEstimatorTest, UnrelatedWordsFallBackToTheConceptMeanAndSaySo) {
               0.5 * std::sqrt(1 + ScoreEstimatorOptions().noise), 1e-9);
 
   // A concept nobody rated for the type: the middle, knowing nothing.
-  const ScoreEstimate unrated = estimator.Estimate(
-      ComponentType::kObject, "mug", "makes a lot of noise");
+  const ScoreEstimate unrated =
+      estimator.Estimate(ComponentType::kObject, "mug", "makes a lot of noise");
   EXPECT_DOUBLE_EQ(unrated.score, 0.5);
   EXPECT_DOUBLE_EQ(unrated.uncertainty, 1.0);
 
@@ -140,8 +142,8 @@ TEST(ScoreEstimatorTest, LeavingEachDatasetComponentOutBeatsTheNeighbourMean) {
   const ScoreEstimator::Evaluation before =
       neighbour_mean.EvaluateLeaveOneComponentOut();
   std::cout << "leave-one-component-out over " << after.pairs << " pairs\n"
-            << "  neighbour mean: MAE " << before.estimator_mae
-            << ", Spearman " << before.spearman << " (within concept "
+            << "  neighbour mean: MAE " << before.estimator_mae << ", Spearman "
+            << before.spearman << " (within concept "
             << before.spearman_within_concept << ")\n"
             << "  regression:     MAE " << after.estimator_mae << ", Spearman "
             << after.spearman << " (within concept "

@@ -455,12 +455,10 @@ TEST_F(TrainedModelTest, AnAnswerOnEstimatedScoresIsNoSurerThanThey) {
     }
     EXPECT_NEAR(sum, 1.0, 1e-9);
   }
-  auto wrong_width = model->Predict(points_[0].task, points_[0].state,
-                                    std::vector<double>(
-                                        model->RequiredScores(points_[0].task)
-                                            .size(),
-                                        0.5),
-                                    1, std::vector<double>(1, 1.0));
+  auto wrong_width = model->Predict(
+      points_[0].task, points_[0].state,
+      std::vector<double>(model->RequiredScores(points_[0].task).size(), 0.5),
+      1, std::vector<double>(1, 1.0));
   EXPECT_EQ(wrong_width.status().code(), absl::StatusCode::kInvalidArgument);
 }
 
@@ -489,7 +487,8 @@ TEST_F(TrainedModelTest, AParaphraseOfARatedTaskGetsItsAnswer) {
     paraphrase.objects = {objects};
     std::vector<double> scores, uncertainty;
     for (const ConceptPair& pair : model->RequiredScores(paraphrase)) {
-      if (auto score = user_.scores.Find(pair.type, pair.item, pair.concept_text)) {
+      if (auto score =
+              user_.scores.Find(pair.type, pair.item, pair.concept_text)) {
         scores.push_back(*score);
         uncertainty.push_back(0);
         continue;
@@ -500,8 +499,7 @@ TEST_F(TrainedModelTest, AParaphraseOfARatedTaskGetsItsAnswer) {
       uncertainty.push_back(estimate.uncertainty);
     }
     auto original = model->Predict(rated.task, awake, user_.scores, 1);
-    auto reworded =
-        model->Predict(paraphrase, awake, scores, 1, uncertainty);
+    auto reworded = model->Predict(paraphrase, awake, scores, 1, uncertainty);
     ASSERT_TRUE(original.ok() && reworded.ok());
     EXPECT_EQ(reworded->adaptation, original->adaptation)
         << paraphrase.objects[0];
