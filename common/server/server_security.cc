@@ -170,9 +170,10 @@ absl::StatusOr<std::unique_ptr<ServerSecurity>> ServerSecurity::Create(
     const std::shared_ptr<auth::TokenVerifier> shared_verifier =
         std::move(*verifier);
     security->credentials_->SetAuthMetadataProcessor(
-        std::make_shared<TokenAuthProcessor>(
-            shared_verifier,
-            client_certificates && !options.require_client_certificate));
+        // Also where certificates are required: the one presented must be
+        // the token's service's.
+        std::make_shared<TokenAuthProcessor>(shared_verifier,
+                                             client_certificates));
     security->call_authorizer_ =
         std::make_shared<CallAuthorizer>(shared_verifier);
     parts.push_back("tokens");

@@ -20,8 +20,10 @@ namespace taaco {
 class TokenAuthProcessor : public grpc::AuthMetadataProcessor {
  public:
   // With `services_need_certificate`, a service token is accepted only on
-  // a connection whose client certificate was verified, so that a leaked
-  // service token alone does not open the inter-service methods.
+  // a connection whose verified client certificate was issued to the
+  // token's subject (its common name or a subject alternative name), so
+  // that a leaked service token, alone or with another party's
+  // certificate, does not open the inter-service methods.
   TokenAuthProcessor(std::shared_ptr<auth::TokenVerifier> verifier,
                      bool services_need_certificate)
       : verifier_(std::move(verifier)),

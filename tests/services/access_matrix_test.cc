@@ -420,6 +420,13 @@ class AccessMatrixTest : public ::testing::Test {
       options.tls_client_cert = stack_->client_cert_file(certificate);
       options.tls_client_key = stack_->client_key_file(certificate);
     }
+    if (caller == Caller::kService) {
+      // A service's token names the service its certificate was issued to.
+      absl::StatusOr<std::string> token =
+          stack_->IssueToken("service", certificate, {});
+      EXPECT_TRUE(token.ok()) << token.status();
+      options.token = token.ok() ? *token : "";
+    }
     absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
         MakeServiceChannel(stack_->address(service), options);
     EXPECT_TRUE(channel.ok()) << channel.status();
@@ -633,6 +640,68 @@ TEST_F(AccessMatrixTest, AServiceTokenNeedsTheServicesCertificate) {
   const grpc::Status status = stub.ListFeedback(&context, request, &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::PERMISSION_DENIED)
       << status.error_message();
+}
+
+// A service token works only with the certificate issued to the service it
+// names: every service token against every client certificate of the
+// deployment, on a port that asks for certificates optionally
+// (feedback-ingest) and on one that requires them (concept-scoring).
+TEST_F(AccessMatrixTest, AServiceTokenWorksOnlyWithItsOwnServicesCertificate) {
+  const std::vector<std::string> certificates = {
+      "concept-scoring", "personalization", "feedback-ingest", "operator"};
+  for (const std::string& subject :
+       {"concept-scoring", "personalization", "feedback-ingest"}) {
+    absl::StatusOr<std::string> token =
+        stack_->IssueToken("service", subject, {});
+    ASSERT_TRUE(token.ok()) << token.status();
+    for (const std::string& certificate : certificates) {
+      ChannelSecurityOptions options;
+      options.tls_ca = stack_->ca_file();
+      options.token = *token;
+      options.tls_client_cert = stack_->client_cert_file(certificate);
+      options.tls_client_key = stack_->client_key_file(certificate);
+      const bool own = certificate == subject;
+      {
+        absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+            MakeServiceChannel(stack_->address(Service::kFeedback), options);
+        ASSERT_TRUE(channel.ok());
+        v1::FeedbackIngest::Stub stub(*channel);
+        grpc::ClientContext context;
+        context.set_deadline(In(10));
+        v1::ListFeedbackRequest request;
+        request.set_user_id(kU1);
+        v1::ListFeedbackResponse response;
+        const grpc::Status status =
+            stub.ListFeedback(&context, request, &response);
+        EXPECT_EQ(
+            status.error_code(),
+            own ? grpc::StatusCode::OK : grpc::StatusCode::PERMISSION_DENIED)
+            << subject << " token, " << certificate
+            << " certificate: " << status.error_message();
+        if (!own) {
+          EXPECT_TRUE(absl::StrContains(status.error_message(), certificate))
+              << status.error_message();
+        }
+      }
+      {
+        absl::StatusOr<std::shared_ptr<grpc::Channel>> channel =
+            MakeServiceChannel(stack_->address(Service::kScoring), options);
+        ASSERT_TRUE(channel.ok());
+        v1::ConceptScoring::Stub stub(*channel);
+        grpc::ClientContext context;
+        context.set_deadline(In(10));
+        v1::EmbedRequest request;
+        request.add_texts("is sharp");
+        v1::EmbedResponse response;
+        const grpc::Status status = stub.Embed(&context, request, &response);
+        EXPECT_EQ(
+            status.error_code(),
+            own ? grpc::StatusCode::OK : grpc::StatusCode::PERMISSION_DENIED)
+            << subject << " token, " << certificate
+            << " certificate: " << status.error_message();
+      }
+    }
+  }
 }
 
 // Revoking a token (appending its id to --auth_revoked) shuts it out
