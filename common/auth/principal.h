@@ -33,6 +33,7 @@ struct Principal {
   std::string token_id;  // `jti`
   int64_t expires_unix = 0;
   int64_t not_before_unix = 0;  // `nbf`, 0 if absent
+  int64_t issued_at_unix = 0;   // `iat`
 
   // Whether the principal acts for `user_id`: services and operators for
   // everyone, robots and caregivers for their users.

@@ -7,9 +7,15 @@
 #include <cstdlib>
 #include <memory>
 #include <optional>
+#include <set>
+#include <string>
+#include <vector>
 
+#include "absl/strings/escaping.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
+#include "common/util/status_macros.h"
 #include "nlohmann/json.hpp"
 
 namespace taaco::auth {
@@ -17,6 +23,64 @@ namespace {
 
 absl::Status Unauthenticated(absl::string_view why) {
   return absl::UnauthenticatedError(absl::StrCat("bearer token: ", why));
+}
+
+// Whether a JSON document names a key twice in one object. libjwt hands
+// over the claims as its own parser kept them, the last of repeated keys
+// winning, so a token saying "role" twice must be caught in its own text.
+class RepeatedKeyFinder : public nlohmann::json_sax<nlohmann::json> {
+ public:
+  bool repeated() const { return repeated_; }
+
+  bool null() override { return true; }
+  bool boolean(bool) override { return true; }
+  bool number_integer(number_integer_t) override { return true; }
+  bool number_unsigned(number_unsigned_t) override { return true; }
+  bool number_float(number_float_t, const string_t&) override { return true; }
+  bool string(string_t&) override { return true; }
+  bool binary(binary_t&) override { return true; }
+  bool start_object(std::size_t) override {
+    keys_.emplace_back();
+    return true;
+  }
+  bool key(string_t& name) override {
+    if (keys_.empty() || keys_.back().insert(name).second) return true;
+    repeated_ = true;
+    return false;  // stops the parse
+  }
+  bool end_object() override {
+    if (!keys_.empty()) keys_.pop_back();
+    return true;
+  }
+  bool start_array(std::size_t) override { return true; }
+  bool end_array() override { return true; }
+  bool parse_error(std::size_t, const std::string&,
+                   const nlohmann::detail::exception&) override {
+    return false;
+  }
+
+ private:
+  std::vector<std::set<std::string>> keys_;
+  bool repeated_ = false;
+};
+
+// OK unless the token's header or claims repeat a key.
+absl::Status RejectRepeatedKeys(absl::string_view token) {
+  const std::vector<absl::string_view> parts = absl::StrSplit(token, '.');
+  if (parts.size() != 3) return Unauthenticated("malformed");
+  for (int part = 0; part < 2; ++part) {
+    std::string json;
+    if (!absl::WebSafeBase64Unescape(parts[part], &json)) {
+      return Unauthenticated("malformed");
+    }
+    RepeatedKeyFinder finder;
+    nlohmann::json::sax_parse(json, &finder);
+    if (finder.repeated()) {
+      return Unauthenticated(part == 0 ? "its header repeats a key"
+                                       : "its claims repeat a key");
+    }
+  }
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -54,6 +118,7 @@ absl::StatusOr<Principal> TokenVerifier::Decode(
   if (jwt_get_alg(jwt.get()) != JWT_ALG_ES256) {
     return Unauthenticated("signed with an algorithm other than ES256");
   }
+  RETURN_IF_ERROR(RejectRepeatedKeys(token));
   char* grants = jwt_get_grants_json(jwt.get(), nullptr);
   if (grants == nullptr) return Unauthenticated("no claims");
   const nlohmann::json claims =
@@ -83,6 +148,15 @@ absl::StatusOr<Principal> TokenVerifier::Decode(
     return Unauthenticated("no expiry");
   }
   principal.expires_unix = exp->get<int64_t>();
+  const auto iat = claims.find("iat");
+  if (iat == claims.end() || !iat->is_number_integer()) {
+    return Unauthenticated("no issue time (iat)");
+  }
+  principal.issued_at_unix = iat->get<int64_t>();
+  if (principal.expires_unix - principal.issued_at_unix >
+      absl::ToInt64Seconds(kMaxLifetime)) {
+    return Unauthenticated("lives longer than the maximum of 366 days");
+  }
   if (const auto nbf = claims.find("nbf"); nbf != claims.end()) {
     if (!nbf->is_number_integer()) return Unauthenticated("malformed nbf");
     principal.not_before_unix = nbf->get<int64_t>();
@@ -125,6 +199,16 @@ absl::StatusOr<Principal> TokenVerifier::Verify(absl::string_view token) {
     return Unauthenticated("expired");
   }
   if (principal->not_before_unix > now) return Unauthenticated("not yet valid");
+  // A token from the future, or one that would outlive the maximum from
+  // now on, was not issued as taaco-admin issues them.
+  const int64_t skew = absl::ToInt64Seconds(kClockSkew);
+  if (principal->issued_at_unix > now + skew) {
+    return Unauthenticated("issued in the future");
+  }
+  if (principal->expires_unix - now >
+      absl::ToInt64Seconds(kMaxLifetime) + skew) {
+    return Unauthenticated("expires later than the maximum of 366 days allows");
+  }
   if (revocations_.IsRevoked(principal->token_id)) {
     return Unauthenticated("revoked");
   }

@@ -8,6 +8,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
 #include "common/auth/principal.h"
 #include "common/auth/revocation_list.h"
 #include "common/util/lru_map.h"
@@ -27,6 +28,10 @@ class TokenVerifier {
   // Longer than any token taaco-admin issues; longer ones are refused
   // unparsed.
   static constexpr size_t kMaxTokenBytes = 4096;
+  // The longest a token may live (exp - iat), as taaco-admin issues them.
+  static constexpr absl::Duration kMaxLifetime = absl::Hours(24 * 366);
+  // How far an issuer's clock may run ahead of ours.
+  static constexpr absl::Duration kClockSkew = absl::Seconds(60);
 
   // INVALID_ARGUMENT if `public_key_pem` is not a PEM P-256 public key.
   static absl::StatusOr<std::unique_ptr<TokenVerifier>> Create(

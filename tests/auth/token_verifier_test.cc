@@ -1,9 +1,14 @@
 // Tokens that must pass and every way one must not: other keys, other
 // algorithms (HS256 keyed with the public key, "none"), tampered claims,
-// expiry, nbf, revocation, missing claims.
+// expiry, nbf, lifetimes beyond the maximum, issue times in the future,
+// repeated keys, revocation, missing claims.
 #include "common/auth/token_verifier.h"
 
 #include <jwt.h>
+#include <openssl/bn.h>
+#include <openssl/ecdsa.h>
+#include <openssl/evp.h>
+#include <openssl/pem.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -68,8 +73,52 @@ class TokenVerifierTest : public ::testing::Test {
 
   static std::string Claims(const std::string& extra = "") {
     const int64_t now = absl::ToUnixSeconds(absl::Now());
-    return "{\"sub\":\"x\",\"role\":\"operator\",\"jti\":\"j1\",\"exp\":" +
-           std::to_string(now + 3600) + extra + "}";
+    return "{\"sub\":\"x\",\"role\":\"operator\",\"jti\":\"j1\",\"iat\":" +
+           std::to_string(now) + ",\"exp\":" + std::to_string(now + 3600) +
+           extra + "}";
+  }
+
+  // A token signed ES256 by this test's key over exactly these header and
+  // claims texts (libjwt would re-serialize them, dropping repeated keys).
+  std::string SignVerbatim(const std::string& header,
+                           const std::string& claims) const {
+    const std::string input = absl::WebSafeBase64Escape(header) + "." +
+                              absl::WebSafeBase64Escape(claims);
+    BIO* bio = BIO_new_mem_buf(keys_.private_pem.data(),
+                               static_cast<int>(keys_.private_pem.size()));
+    EVP_PKEY* key = PEM_read_bio_PrivateKey(bio, nullptr, nullptr, nullptr);
+    BIO_free(bio);
+    EXPECT_NE(key, nullptr);
+    EVP_MD_CTX* context = EVP_MD_CTX_new();
+    size_t size = 0;
+    EXPECT_EQ(EVP_DigestSignInit(context, nullptr, EVP_sha256(), nullptr, key),
+              1);
+    EXPECT_EQ(
+        EVP_DigestSign(context, nullptr, &size,
+                       reinterpret_cast<const unsigned char*>(input.data()),
+                       input.size()),
+        1);
+    std::string der(size, '\0');
+    EXPECT_EQ(
+        EVP_DigestSign(
+            context, reinterpret_cast<unsigned char*>(der.data()), &size,
+            reinterpret_cast<const unsigned char*>(input.data()), input.size()),
+        1);
+    EVP_MD_CTX_free(context);
+    EVP_PKEY_free(key);
+    // JWS wants r and s, 32 bytes each, not DER.
+    const unsigned char* cursor =
+        reinterpret_cast<const unsigned char*>(der.data());
+    ECDSA_SIG* signature =
+        d2i_ECDSA_SIG(nullptr, &cursor, static_cast<long>(size));
+    EXPECT_NE(signature, nullptr);
+    std::string raw(64, '\0');
+    BN_bn2binpad(ECDSA_SIG_get0_r(signature),
+                 reinterpret_cast<unsigned char*>(raw.data()), 32);
+    BN_bn2binpad(ECDSA_SIG_get0_s(signature),
+                 reinterpret_cast<unsigned char*>(raw.data()) + 32, 32);
+    ECDSA_SIG_free(signature);
+    return input + "." + absl::WebSafeBase64Escape(raw);
   }
 
   KeyPair keys_;
@@ -148,15 +197,22 @@ TEST_F(TokenVerifierTest, RefusesExpiredAndNotYetValidTokens) {
 TEST_F(TokenVerifierTest, RefusesTokensMissingClaims) {
   const int64_t exp = absl::ToUnixSeconds(absl::Now()) + 600;
   const std::string e = std::to_string(exp);
+  // Every case has an issue time but the one that tests its absence.
+  const std::string i = "{\"iat\":" + std::to_string(exp - 600) + ",";
   for (const std::string& claims : std::vector<std::string>{
-           "{\"role\":\"operator\",\"jti\":\"a\",\"exp\":" + e + "}",
-           "{\"sub\":\"x\",\"jti\":\"a\",\"exp\":" + e + "}",
-           "{\"sub\":\"x\",\"role\":\"admin\",\"jti\":\"a\",\"exp\":" + e + "}",
-           "{\"sub\":\"x\",\"role\":\"operator\",\"exp\":" + e + "}",
-           "{\"sub\":\"x\",\"role\":\"operator\",\"jti\":\"a\"}",
-           "{\"sub\":\"x\",\"role\":\"robot\",\"jti\":\"a\",\"exp\":" + e + "}",
-           "{\"sub\":\"x\",\"role\":\"robot\",\"users\":[1],\"jti\":\"a\","
-           "\"exp\":" +
+           i + "\"role\":\"operator\",\"jti\":\"a\",\"exp\":" + e + "}",
+           i + "\"sub\":\"x\",\"jti\":\"a\",\"exp\":" + e + "}",
+           i + "\"sub\":\"x\",\"role\":\"admin\",\"jti\":\"a\",\"exp\":" + e +
+               "}",
+           i + "\"sub\":\"x\",\"role\":\"operator\",\"exp\":" + e + "}",
+           i + "\"sub\":\"x\",\"role\":\"operator\",\"jti\":\"a\"}",
+           "{\"sub\":\"x\",\"role\":\"operator\",\"jti\":\"a\",\"exp\":" +
+               e + "}",
+           i + "\"sub\":\"x\",\"role\":\"robot\",\"jti\":\"a\",\"exp\":" + e +
+               "}",
+           i +
+               "\"sub\":\"x\",\"role\":\"robot\",\"users\":[1],\"jti\":\"a\","
+               "\"exp\":" +
                e + "}",
        }) {
     EXPECT_EQ(verifier_->Verify(Forge(claims, JWT_ALG_ES256, keys_.private_pem))
@@ -171,6 +227,76 @@ TEST_F(TokenVerifierTest, RefusesTokensMissingClaims) {
             absl::StatusCode::kUnauthenticated);
   EXPECT_EQ(verifier_->Verify(std::string(8192, 'a')).status().code(),
             absl::StatusCode::kUnauthenticated);
+}
+
+TEST_F(TokenVerifierTest, RefusesRepeatedKeys) {
+  const std::string header = "{\"alg\":\"ES256\",\"typ\":\"JWT\"}";
+  const std::string robot = Claims();
+  // The same claims, signed verbatim, pass: the signer is sound.
+  EXPECT_TRUE(verifier_->Verify(SignVerbatim(header, robot)).ok());
+  // A robot's claims with a second role: libjwt would read the last one.
+  const std::string two_roles =
+      robot.substr(0, robot.size() - 1) + ",\"role\":\"robot\"}";
+  absl::StatusOr<Principal> repeated =
+      verifier_->Verify(SignVerbatim(header, two_roles));
+  EXPECT_EQ(repeated.status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_NE(repeated.status().message().find("repeat"), std::string::npos)
+      << repeated.status();
+  EXPECT_EQ(
+      verifier_
+          ->Verify(SignVerbatim("{\"alg\":\"ES256\",\"alg\":\"ES256\"}", robot))
+          .status()
+          .code(),
+      absl::StatusCode::kUnauthenticated);
+  // Repeats inside a nested object count too; the same key in two
+  // objects does not.
+  EXPECT_EQ(
+      verifier_
+          ->Verify(SignVerbatim(header, robot.substr(0, robot.size() - 1) +
+                                            ",\"x\":{\"a\":1,\"a\":2}}"))
+          .status()
+          .code(),
+      absl::StatusCode::kUnauthenticated);
+  EXPECT_TRUE(
+      verifier_
+          ->Verify(SignVerbatim(
+              header, robot.substr(0, robot.size() - 1) +
+                          ",\"x\":{\"sub\":1},\"y\":[{\"a\":1},{\"a\":2}]}"))
+          .ok());
+}
+
+TEST_F(TokenVerifierTest, RefusesLifetimesBeyondTheMaximumAndTheFuture) {
+  const int64_t now = absl::ToUnixSeconds(absl::Now());
+  auto claims = [](int64_t iat, int64_t exp) {
+    return "{\"sub\":\"x\",\"role\":\"operator\",\"jti\":\"j\",\"iat\":" +
+           std::to_string(iat) + ",\"exp\":" + std::to_string(exp) + "}";
+  };
+  auto verify = [&](int64_t iat, int64_t exp) {
+    return verifier_->Verify(
+        Forge(claims(iat, exp), JWT_ALG_ES256, keys_.private_pem));
+  };
+  const int64_t day = 24 * 3600;
+  EXPECT_TRUE(verify(now, now + 366 * day).ok());
+  EXPECT_TRUE(verify(now + 30, now + 3600).ok());  // within the clock skew
+  const absl::StatusOr<Principal> long_lived = verify(now, now + 367 * day);
+  EXPECT_EQ(long_lived.status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_NE(long_lived.status().message().find("366 days"), std::string::npos)
+      << long_lived.status();
+  // Backdating the issue time does not buy a longer life.
+  EXPECT_EQ(verify(now - 300 * day, now + 100 * day).status().code(),
+            absl::StatusCode::kUnauthenticated);
+  const absl::StatusOr<Principal> future = verify(now + 600, now + 3600);
+  EXPECT_EQ(future.status().code(), absl::StatusCode::kUnauthenticated);
+  EXPECT_NE(future.status().message().find("future"), std::string::npos)
+      << future.status();
+  // An issue time far in the future with a matching expiry: refused for
+  // expiring beyond the maximum from now, and for its issue time.
+  EXPECT_EQ(verify(now + 200 * day, now + 500 * day).status().code(),
+            absl::StatusCode::kUnauthenticated);
+  // taaco-admin's own tokens at the maximum lifetime pass.
+  EXPECT_TRUE(
+      verifier_->Verify(Issue(Role::kOperator, {}, TokenVerifier::kMaxLifetime))
+          .ok());
 }
 
 TEST_F(TokenVerifierTest, RevocationTakesEffectWhenTheFileChanges) {

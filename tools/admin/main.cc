@@ -21,6 +21,7 @@
 #include "common/auth/principal.h"
 #include "common/auth/token_inspection.h"
 #include "common/auth/token_issuer.h"
+#include "common/auth/token_verifier.h"
 #include "common/util/file_contents.h"
 
 ABSL_FLAG(std::string, out, "", "keygen: folder for private.pem, public.pem");
@@ -121,7 +122,7 @@ int Token() {
     }
   }
   const absl::Duration ttl = absl::GetFlag(FLAGS_ttl);
-  if (ttl <= absl::ZeroDuration() || ttl > absl::Hours(24 * 366)) {
+  if (ttl <= absl::ZeroDuration() || ttl > auth::TokenVerifier::kMaxLifetime) {
     return Fail("--ttl: between 1s and 366 days");
   }
   absl::StatusOr<std::string> key = ReadFileToString(absl::GetFlag(FLAGS_key));
