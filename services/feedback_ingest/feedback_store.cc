@@ -13,6 +13,8 @@
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/util/structured_log.h"
+#include "google/protobuf/io/coded_stream.h"
+#include "google/protobuf/io/zero_copy_stream_impl_lite.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
@@ -122,6 +124,26 @@ v1::Feedback NewRecord(const std::string& user_id,
       static_cast<int>((now_ms % 1000) * 1000000));
   record.set_sequence(sequence);
   return record;
+}
+
+// What a client_request_id stands for: the feedback's own fields, as
+// validated (normalized), in one comparable string.
+std::string SubmissionContent(
+    const v1::Task& task,
+    const google::protobuf::RepeatedPtrField<v1::Preference>& preferences,
+    const google::protobuf::RepeatedPtrField<v1::ConceptDefinition>&
+        new_concepts) {
+  v1::Feedback content;
+  *content.mutable_task() = task;
+  *content.mutable_preferences() = preferences;
+  *content.mutable_new_concepts() = new_concepts;
+  std::string out;
+  google::protobuf::io::StringOutputStream stream(&out);
+  google::protobuf::io::CodedOutputStream coded(&stream);
+  coded.SetSerializationDeterministic(true);
+  content.SerializeToCodedStream(&coded);
+  coded.Trim();
+  return out;
 }
 
 }  // namespace
@@ -303,7 +325,7 @@ absl::Status FeedbackStore::ReadBatchUsers(
       // A malformed id fails its job's validation, not the batch's query.
       if (!ValidateId(request_id, "client_request_id").ok()) continue;
       absl::StatusOr<SqlStatement*> find = statements.Add(
-          "SELECT feedback_id, sequence FROM feedback"
+          "SELECT feedback_id, sequence, record FROM feedback"
           " WHERE user_id = ?1 AND client_request_id = ?2");
       if (!find.ok()) return find.status();
       (*find)->Bind(1, user_id).Bind(2, request_id);
@@ -336,8 +358,14 @@ absl::Status FeedbackStore::ReadBatchUsers(
       absl::StatusOr<bool> found = find->Step();
       if (!found.ok()) return found.status();
       if (*found) {
-        user.requests[request_id] = {find->ColumnText(0), find->ColumnInt(1),
-                                     true};
+        v1::Feedback stored;
+        if (!stored.ParseFromString(find->ColumnBlob(2))) {
+          return absl::DataLossError("a stored feedback record does not parse");
+        }
+        user.requests[request_id] = {
+            find->ColumnText(0), find->ColumnInt(1), true,
+            SubmissionContent(stored.task(), stored.preferences(),
+                              stored.new_concepts())};
       }
     }
     ++read;
@@ -382,7 +410,17 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
                it != user.requests.end()) {
       known = &it->second;
     }
+    const std::string content = SubmissionContent(
+        submission.task(), submission.preferences(), submission.new_concepts());
     if (known != nullptr) {
+      if (known->content != content) {
+        // Acknowledging it as a repeat would drop its content unseen.
+        invalid = absl::AlreadyExistsError(absl::StrCat(
+            "client_request_id: \"", request_id,
+            "\" was already used for other feedback (", known->feedback_id,
+            "); reuse an id only to retry the same submission"));
+        break;
+      }
       SubmitResult duplicate = *known;
       duplicate.duplicate = true;
       planned.result.submissions.push_back(duplicate);
@@ -393,7 +431,7 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
     }
     changed = true;
     records.push_back(NewRecord(job.user_id, submission, ++sequence, now));
-    SubmitResult stored{records.back().feedback_id(), sequence, false};
+    SubmitResult stored{records.back().feedback_id(), sequence, false, content};
     stored_by_job[request_id] = stored;
     planned.result.submissions.push_back(stored);
   }

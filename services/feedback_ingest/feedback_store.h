@@ -51,6 +51,9 @@ class FeedbackStore {
     std::string feedback_id;
     int64_t sequence = 0;
     bool duplicate = false;
+    // What was stored under the client_request_id (SubmissionContent), so
+    // that a repeat with another body is told apart from a retry.
+    std::string content;
   };
 
   // One unit of work for the writer, applied in one transaction.

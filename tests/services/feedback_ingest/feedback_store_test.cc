@@ -131,6 +131,50 @@ TEST_P(FeedbackStoreEngineTest,
   EXPECT_EQ(Submit(*store, "ada", "e").sequence, 5);
 }
 
+// A retry (the same id, the same feedback) is acknowledged as a repeat; the
+// same id with other feedback is refused with the id named, and nothing of
+// it is stored, whether the first was stored before or in the same job.
+TEST_P(FeedbackStoreEngineTest, AReusedRequestIdWithOtherFeedbackIsRefused) {
+  std::unique_ptr<FeedbackStore> store = Open();
+  ASSERT_NE(store, nullptr);
+  const FeedbackStore::SubmitResult original = Submit(*store, "ada", "r1");
+  ASSERT_FALSE(original.duplicate);
+  FeedbackStore::WriteJob again;
+  again.user_id = "ada";
+  again.submissions.push_back(Submission("ada", "r1"));
+  absl::StatusOr<FeedbackStore::WriteResult> repeated =
+      store->Write(std::move(again));
+  ASSERT_TRUE(repeated.ok()) << repeated.status();
+  EXPECT_TRUE(repeated->submissions.at(0).duplicate);
+  EXPECT_EQ(repeated->submissions.at(0).feedback_id, original.feedback_id);
+
+  v1::SubmitFeedbackRequest changed = Submission("ada", "r1");
+  changed.mutable_preferences(0)->set_adaptation(v1::ADAPTATION_NO_ACTION);
+  FeedbackStore::WriteJob other;
+  other.user_id = "ada";
+  other.submissions.push_back(changed);
+  const absl::Status refused = store->Write(std::move(other)).status();
+  EXPECT_EQ(refused.code(), absl::StatusCode::kAlreadyExists);
+  EXPECT_TRUE(absl::StartsWith(refused.message(), "client_request_id: \"r1\""))
+      << refused;
+
+  // Within one job: the second use of an id with another body fails the
+  // job, the first is not stored either.
+  FeedbackStore::WriteJob both;
+  both.user_id = "ada";
+  both.submissions.push_back(Submission("ada", "r2"));
+  v1::SubmitFeedbackRequest r2_changed = Submission("ada", "r2");
+  r2_changed.mutable_task()->add_objects("fork");
+  both.submissions.push_back(r2_changed);
+  EXPECT_EQ(store->Write(std::move(both)).status().code(),
+            absl::StatusCode::kAlreadyExists);
+
+  absl::StatusOr<std::vector<v1::Feedback>> records = store->List("ada", 0, 10);
+  ASSERT_TRUE(records.ok()) << records.status();
+  ASSERT_EQ(records->size(), 1u);
+  EXPECT_EQ((*records)[0].preferences(0).adaptation(), v1::ADAPTATION_DO_NOW);
+}
+
 TEST_P(FeedbackStoreEngineTest, AUserWhoWithdrewStartsAgainFromOne) {
   std::unique_ptr<FeedbackStore> store = Open();
   ASSERT_NE(store, nullptr);
