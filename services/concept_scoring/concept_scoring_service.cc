@@ -14,6 +14,7 @@
 #include "common/auth/method_names.h"
 #include "common/server/caller_identity.h"
 #include "common/util/file_contents.h"
+#include "common/util/printable_excerpt.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "common/util/text_normalization.h"
@@ -46,6 +47,16 @@ std::optional<absl::Status> CheckText(const std::string& text, FieldName field,
                                       size_t limit) {
   std::string unused;
   return CheckText(text, field, limit, unused);
+}
+
+constexpr size_t kCallerErrorBytes = 96;
+
+// What a caller learns of a failed rating: the status and the start of
+// its message, printable, never the upstream reply at length (it may echo
+// the prompt, or anything the endpoint chose to say).
+std::string CallerFacingError(const absl::Status& status) {
+  return absl::StrCat(absl::StatusCodeToString(status.code()), ": ",
+                      PrintableExcerpt(status.message(), kCallerErrorBytes));
 }
 
 }  // namespace
@@ -287,7 +298,7 @@ grpc::Status ConceptScoringService::Score(grpc::ServerContext* context,
           result->set_raw_rating(*ratings[k]);
           result->set_scorer(llm_->scorer());
         } else {
-          result->set_error(std::string(ratings[k].status().message()));
+          result->set_error(CallerFacingError(ratings[k].status()));
         }
       }
     } else {

@@ -29,6 +29,7 @@ namespace {
 using ::taaco::testing::FakeLlmServer;
 using ::taaco::testing::FakeReply;
 using ::testing::HasSubstr;
+using ::testing::Not;
 
 TEST(RatingParserTest, ReadsTheRatingsModelsActuallyWrite) {
   EXPECT_EQ(ParseRating("7"), 7);
@@ -203,8 +204,29 @@ TEST(ConceptScoringTest, RetriesServerErrorsThenGivesUp) {
           .ok());
   EXPECT_THAT(response.results(0).error(), HasSubstr("503"));
   EXPECT_EQ(llm.requests(), 6);  // 3 more attempts, then it gave up
+
   EXPECT_EQ(running.Stats().llm_failures(), 1);
   EXPECT_EQ(running.Stats().cache_entries(), 1);  // only the knife
+
+  // An endpoint that talks at length (echoing a prompt, say) is not
+  // repeated to the caller: the status and a short printable excerpt.
+  llm.set_responder([](const std::string&, const nlohmann::json&) {
+    return FakeReply::Status(
+        400, std::string("bad request \x01 ") + std::string(4000, 'x') +
+                 " the prompt was: rate the kitchen knife of household 12");
+  });
+  ASSERT_TRUE(
+      running
+          .Score(OneQuery(v1::COMPONENT_TYPE_OBJECT, "spoon", "is sharp"),
+                 &response)
+          .ok());
+  const std::string& error = response.results(0).error();
+  EXPECT_TRUE(absl::StartsWith(error, "INVALID_ARGUMENT: ")) << error;
+  EXPECT_THAT(error, HasSubstr("400"));
+  EXPECT_LE(error.size(), 140u) << error;
+  EXPECT_THAT(error, Not(HasSubstr("household")));
+  EXPECT_THAT(error, Not(HasSubstr("\x01")));
+  EXPECT_EQ(running.Stats().llm_failures(), 2);
 }
 
 TEST(ConceptScoringTest, HangingLlmTimesOutAsAnError) {
