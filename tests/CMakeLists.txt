@@ -204,3 +204,6 @@ taaco_test(unseen_wording_test SOURCES services/unseen_wording_test.cc
   LIBS taaco_stack_test_support taaco_util)
 add_dependencies(unseen_wording_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(metrics_endpoint_test SOURCES metrics/metrics_endpoint_test.cc
+  LIBS taaco_metrics LABELS threads)

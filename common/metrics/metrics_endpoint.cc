@@ -1,6 +1,8 @@
 #include "common/metrics/metrics_endpoint.h"
 
 #include <exception>
+#include <string>
+#include <vector>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
@@ -18,8 +20,15 @@ absl::StatusOr<std::unique_ptr<MetricsEndpoint>> MetricsEndpoint::Start(
     const std::string& listen) {
   std::unique_ptr<prometheus::Exposer> exposer;
   try {
-    // One server thread: scrapes come every few seconds from one scraper.
-    exposer = std::make_unique<prometheus::Exposer>(listen, 1);
+    // A civetweb worker is held by a connection until its request arrives
+    // or the request timeout passes: enough workers that idle connections
+    // (a port scan, a stuck client) leave one free for the scraper, and a
+    // short timeout that hands them back. Keep-alive stays off.
+    exposer = std::make_unique<prometheus::Exposer>(std::vector<std::string>{
+        "listening_ports", listen, "num_threads",
+        std::to_string(kMetricsWorkers), "request_timeout_ms",
+        std::to_string(absl::ToInt64Milliseconds(kMetricsRequestTimeout)),
+        "enable_keep_alive", "no"});
   } catch (const std::exception& error) {
     return absl::UnavailableError(
         absl::StrCat("metrics: cannot listen on ", listen, ": ", error.what()));

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "absl/status/statusor.h"
+#include "absl/time/time.h"
 
 namespace prometheus {
 class Exposer;
@@ -18,6 +19,11 @@ namespace taaco::metrics {
 // only the monitoring network reaches.
 class MetricsEndpoint {
  public:
+  // Connections served at once, and how long one may take to send its
+  // request before it is closed.
+  static constexpr int kMetricsWorkers = 32;
+  static constexpr absl::Duration kMetricsRequestTimeout = absl::Seconds(2);
+
   // `listen` is HOST:PORT (port 0 picks a free one). UNAVAILABLE if it
   // cannot be bound.
   static absl::StatusOr<std::unique_ptr<MetricsEndpoint>> Start(
