@@ -53,7 +53,7 @@ target_link_libraries(taaco_in_process_services PUBLIC
 add_library(taaco_stack_test_support STATIC services/stack_test_support.cc)
 target_include_directories(taaco_stack_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_stack_test_support PUBLIC
-  taaco_testing taaco_proto taaco_client taaco_util GTest::gtest)
+  taaco_testing taaco_proto taaco_client taaco_util GTest::gtest CURL::libcurl)
 
 taaco_test(trained_model_test SOURCES core/model/trained_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
@@ -207,3 +207,8 @@ add_dependencies(unseen_wording_test
 
 taaco_test(metrics_endpoint_test SOURCES metrics/metrics_endpoint_test.cc
   LIBS taaco_metrics LABELS threads)
+
+taaco_test(storage_health_test SOURCES services/storage_health_test.cc
+  LIBS taaco_stack_test_support taaco_testing grpc_standard_proto)
+add_dependencies(storage_health_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

@@ -1,6 +1,7 @@
 #include "common/server/service_host.h"
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <fstream>
 
@@ -18,7 +19,14 @@
 
 namespace taaco {
 
-ServiceHost::ServiceHost(std::string name) : name_(std::move(name)) {}
+ServiceHost::ServiceHost(std::string name) : name_(std::move(name)) {
+  writable_metric_ = metrics::ScrapeTimeMetrics::Get()->Add(
+      "taaco_storage_writable",
+      "1 while writes to the service's storage get through, 0 from a failed "
+      "write (full disk, lost database server) until one succeeds",
+      prometheus::MetricType::Gauge, {{"service", name_}},
+      [this] { return storage_writable_.load() ? 1.0 : 0.0; });
+}
 
 ServiceHost::~ServiceHost() { Shutdown(0); }
 
@@ -57,6 +65,9 @@ absl::Status ServiceHost::Start(const std::string& listen,
          {"address", metrics_listen},
          {"port", absl::StrCat(metrics_->port())}});
   }
+  // A file size limit (RLIMIT_FSIZE) must fail the write, as a full disk
+  // does, not kill the process.
+  std::signal(SIGXFSZ, SIG_IGN);
   grpc::EnableDefaultHealthCheckService(true);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -122,8 +133,9 @@ void ServiceHost::SetServing(bool serving) {
   health->SetServingStatus(serving);
   for (auto& [unused_service, full_name] : services_) {
     health->SetServingStatus(full_name, serving);
-    health->SetServingStatus(full_name + ".storage",
-                             serving && storage_healthy_.load());
+    health->SetServingStatus(
+        full_name + ".storage",
+        serving && storage_healthy_.load() && storage_writable_.load());
   }
 }
 
@@ -132,12 +144,25 @@ void ServiceHost::SetStorageHealthy(bool healthy) {
     Log(healthy ? LogLevel::kInfo : LogLevel::kError, "storage_health",
         {{"service", name_}, {"healthy", healthy ? "true" : "false"}});
   }
+  UpdateStorageEntry();
+}
+
+void ServiceHost::SetStorageWritable(bool writable) {
+  if (storage_writable_.exchange(writable) != writable) {
+    Log(writable ? LogLevel::kInfo : LogLevel::kError, "storage_writable",
+        {{"service", name_}, {"writable", writable ? "true" : "false"}});
+  }
+  UpdateStorageEntry();
+}
+
+void ServiceHost::UpdateStorageEntry() {
   absl::MutexLock lock(&server_mutex_);
   if (server_ == nullptr || shutting_down_) return;
   grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService();
   if (health == nullptr) return;
+  const bool serving = storage_healthy_.load() && storage_writable_.load();
   for (auto& [unused_service, full_name] : services_) {
-    health->SetServingStatus(full_name + ".storage", healthy);
+    health->SetServingStatus(full_name + ".storage", serving);
   }
 }
 

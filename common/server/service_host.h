@@ -11,6 +11,7 @@
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
 #include "common/metrics/metrics_endpoint.h"
+#include "common/metrics/scrape_time_metrics.h"
 #include "common/server/server_security.h"
 #include "grpcpp/grpcpp.h"
 
@@ -62,6 +63,12 @@ class ServiceHost {
   // or model blob was found, while the service itself keeps answering
   // everything else. Thread-safe; may be called before Start.
   void SetStorageHealthy(bool healthy);
+  // Reports whether writes to the service's storage get through: the same
+  // health entry is NOT_SERVING from a failed write (a full disk, a lost
+  // database server) until one succeeds again, and the metric
+  // taaco_storage_writable says so. Thread-safe; may be called before
+  // Start.
+  void SetStorageWritable(bool writable);
 
   // Blocks until SIGINT/SIGTERM, runs `on_signal` (e.g. to stop waiting on
   // a dependency, so that in-flight calls can finish), then shuts down
@@ -81,6 +88,10 @@ class ServiceHost {
   bool shutting_down_ ABSL_GUARDED_BY(server_mutex_) = false;
   int port_ = 0;
   std::atomic<bool> storage_healthy_{true};
+  std::atomic<bool> storage_writable_{true};
+  // The storage entry's state from both of the above.
+  void UpdateStorageEntry();
+  metrics::ScrapeTimeMetrics::Handle writable_metric_;
   std::unique_ptr<metrics::MetricsEndpoint> metrics_;
 };
 

@@ -13,6 +13,12 @@ absl::Status SqlDatabase::RunPipelined(
   return absl::OkStatus();
 }
 
+void SqlDatabase::ReportWrite(const absl::Status& outcome) {
+  if (outcome.ok() == writable_) return;
+  writable_ = outcome.ok();
+  if (write_listener_) write_listener_(writable_);
+}
+
 absl::StatusOr<std::unique_ptr<SqlDatabase>> OpenSqlDatabase(
     const std::string& spec, const SqlMigrations& migrations) {
   if (IsPostgresSpec(spec)) {

@@ -2,6 +2,7 @@
 #define TAACO_COMMON_STORAGE_SQL_DATABASE_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -105,6 +106,21 @@ class SqlDatabase {
   virtual absl::Status ScrubDeletedRows() = 0;
   // Fails when the database became unusable.
   virtual absl::Status CheckHealth() = 0;
+
+  // Whether writes get through: the owner reports how each of its writes
+  // to the engine ended (OK, or the engine's error: a full disk, an I/O
+  // error, a lost server; never a caller's mistake), and `listener` hears
+  // each change, e.g. to take the service's storage health entry down
+  // until a write succeeds again. Called with the owner's serialization.
+  void ReportWrite(const absl::Status& outcome);
+  void set_write_listener(std::function<void(bool writable)> listener) {
+    write_listener_ = std::move(listener);
+  }
+  bool writable() const { return writable_; }
+
+ private:
+  bool writable_ = true;
+  std::function<void(bool)> write_listener_;
 };
 
 // Migrations per engine: element i brings a schema at version i to i + 1.

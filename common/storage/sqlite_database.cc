@@ -12,8 +12,41 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/storage/sqlite_error.h"
+#include "common/util/structured_log.h"
 
 namespace taaco {
+
+absl::StatusOr<sqlite3*> SqliteDatabase::OpenConnection(
+    const std::string& path) {
+  sqlite3* db = nullptr;
+  const int rc = sqlite3_open_v2(
+      path.c_str(), &db,
+      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
+      nullptr);
+  if (rc != SQLITE_OK) {
+    const std::string message =
+        db != nullptr ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
+    sqlite3_close(db);
+    return absl::UnavailableError(
+        absl::StrCat("cannot open ", path, ": ", message));
+  }
+  sqlite3_busy_timeout(db, 5000);
+  // WAL: readers never block the writer; FULL: an acknowledged commit
+  // survives power loss, which feedback acknowledgement relies on;
+  // secure_delete: a deleted person's rows are overwritten, not left in
+  // free pages.
+  constexpr char kPragmas[] =
+      "PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; "
+      "PRAGMA foreign_keys=ON; PRAGMA secure_delete=ON;";
+  if (const int pragma_rc =
+          sqlite3_exec(db, kPragmas, nullptr, nullptr, nullptr);
+      pragma_rc != SQLITE_OK) {
+    const absl::Status status = SqliteError(db, pragma_rc, kPragmas);
+    sqlite3_close(db);
+    return status;
+  }
+  return db;
+}
 
 absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
     const std::string& path, const std::vector<std::string>& migrations) {
@@ -44,33 +77,12 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
         absl::StrCat("cannot restrict ", path,
                      " to mode 0600: ", std::strerror(chmod_errno)));
   }
-  sqlite3* db = nullptr;
-  const int rc = sqlite3_open_v2(
-      path.c_str(), &db,
-      SQLITE_OPEN_READWRITE | SQLITE_OPEN_CREATE | SQLITE_OPEN_FULLMUTEX,
-      nullptr);
-  if (rc != SQLITE_OK) {
-    const std::string message =
-        db != nullptr ? sqlite3_errmsg(db) : sqlite3_errstr(rc);
-    sqlite3_close(db);
-    return absl::UnavailableError(
-        absl::StrCat("cannot open ", path, ": ", message));
-  }
-  std::unique_ptr<SqliteDatabase> database(new SqliteDatabase(path, db));
+  absl::StatusOr<sqlite3*> db = OpenConnection(path);
+  if (!db.ok()) return db.status();
+  std::unique_ptr<SqliteDatabase> database(new SqliteDatabase(path, *db));
   struct stat file_status;
   if (::stat(path.c_str(), &file_status) == 0)
     database->inode_ = file_status.st_ino;
-  sqlite3_busy_timeout(db, 5000);
-  // WAL: readers never block the writer; FULL: an acknowledged commit
-  // survives power loss, which feedback acknowledgement relies on;
-  // secure_delete: a deleted person's rows are overwritten, not left in
-  // free pages.
-  if (absl::Status status =
-          database->Execute("PRAGMA journal_mode=WAL; PRAGMA synchronous=FULL; "
-                            "PRAGMA foreign_keys=ON; PRAGMA secure_delete=ON;");
-      !status.ok()) {
-    return status;
-  }
   if (absl::Status status = database->Migrate(migrations); !status.ok()) {
     return status;
   }
@@ -90,7 +102,10 @@ absl::StatusOr<SqliteStatement> SqliteDatabase::Prepare(absl::string_view sql) {
 absl::Status SqliteDatabase::Execute(absl::string_view sql) {
   const std::string owned(sql);
   const int rc = sqlite3_exec(db_, owned.c_str(), nullptr, nullptr, nullptr);
-  if (rc != SQLITE_OK) return SqliteError(db_, rc, sql);
+  if (rc != SQLITE_OK) {
+    NoteFailure(rc);
+    return SqliteError(db_, rc, sql);
+  }
   return absl::OkStatus();
 }
 
@@ -104,7 +119,30 @@ absl::Status SqliteDatabase::ScrubWriteAheadLog() {
 }
 
 void SqliteDatabase::Rollback() {
+  // The rollback follows the call that failed: its error is the latest.
+  NoteFailure(sqlite3_errcode(db_));
   sqlite3_exec(db_, "ROLLBACK", nullptr, nullptr, nullptr);
+}
+
+void SqliteDatabase::NoteFailure(int rc) {
+  // After an I/O error or a full disk a connection keeps failing every
+  // write, even once the disk has room again; a new one does not.
+  const int primary = rc & 0xff;
+  if (primary == SQLITE_IOERR || primary == SQLITE_FULL) needs_reopen_ = true;
+}
+
+absl::Status SqliteDatabase::Begin() {
+  if (needs_reopen_) {
+    absl::StatusOr<sqlite3*> db = OpenConnection(path_);
+    if (!db.ok()) return db.status();
+    // Statements still open on the old connection keep it until they are
+    // finalized.
+    sqlite3_close_v2(db_);
+    db_ = *db;
+    needs_reopen_ = false;
+    Log(LogLevel::kInfo, "sqlite_reopened", {});
+  }
+  return Execute("BEGIN IMMEDIATE");
 }
 
 bool SqliteDatabase::InTransaction() const {

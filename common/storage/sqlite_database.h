@@ -36,7 +36,9 @@ class SqliteDatabase {
   // Runs one or more statements without results.
   absl::Status Execute(absl::string_view sql);
 
-  absl::Status Begin() { return Execute("BEGIN IMMEDIATE"); }
+  // Opens a new connection first if the last write failed for an I/O
+  // error or a full disk (a connection stays broken after those).
+  absl::Status Begin();
   absl::Status Commit() { return Execute("COMMIT"); }
   void Rollback();
   // False once SQLite has rolled a transaction back by itself, as it may
@@ -59,10 +61,15 @@ class SqliteDatabase {
   SqliteDatabase(std::string path, sqlite3* db)
       : path_(std::move(path)), db_(db) {}
   absl::Status Migrate(const std::vector<std::string>& migrations);
+  // A connection with the pragmas every one of the service's needs.
+  static absl::StatusOr<sqlite3*> OpenConnection(const std::string& path);
+  // Marks the connection for reopening after an I/O error or a full disk.
+  void NoteFailure(int rc);
 
   std::string path_;
   sqlite3* db_ = nullptr;
   uint64_t inode_ = 0;  // of `path_` when opened
+  bool needs_reopen_ = false;
 };
 
 }  // namespace taaco

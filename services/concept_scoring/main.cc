@@ -142,6 +142,8 @@ int main(int argc, char** argv) {
                                                    : options.embed.model}});
 
   taaco::ServiceHost host("concept-scoring");
+  service.cache().set_on_writable(
+      [&host](bool writable) { host.SetStorageWritable(writable); });
   host.AddService(&service, "taaco.v1.ConceptScoring");
   if (absl::Status status = host.Start(
           absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),

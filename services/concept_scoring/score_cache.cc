@@ -229,10 +229,15 @@ absl::StatusOr<int> ScoreCache::Put(const CachedRating& rating) {
         .Bind(5, static_cast<int64_t>(rating.rating))
         .Bind(6, static_cast<int64_t>(std::time(nullptr)));
     absl::StatusOr<bool> row = insert->Step();
-    if (!row.ok()) return row.status();
+    if (!row.ok()) {
+      writer_->ReportWrite(row.status());
+      return row.status();
+    }
     if (!*row) return absl::InternalError("storage: upsert returned no row");
     stored.rating = static_cast<int>(insert->ColumnInt(0));
-    if (absl::Status status = insert->Run(); !status.ok()) return status;
+    absl::Status finished = insert->Run();
+    writer_->ReportWrite(finished);
+    if (!finished.ok()) return finished;
   }
   writes_.fetch_add(1, std::memory_order_relaxed);
   absl::MutexLock lock(&memory_mutex_);
@@ -268,13 +273,17 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
   if (changed.empty()) return counts;
   {
     absl::MutexLock lock(&writer_mutex_);
-    if (absl::Status status = writer_->Begin(); !status.ok()) return status;
+    if (absl::Status begun = writer_->Begin(); !begun.ok()) {
+      writer_->ReportWrite(begun);
+      return begun;
+    }
     absl::Status status = WriteRows(changed);
     if (status.ok()) {
       status = writer_->Execute(
           "UPDATE score_revision SET revision = revision + 1 WHERE id = 1");
     }
     if (status.ok()) status = writer_->Commit();
+    writer_->ReportWrite(status);
     if (!status.ok()) {
       writer_->Rollback();
       return status;
@@ -379,7 +388,9 @@ absl::Status ScoreCache::PutEmbedding(absl::string_view embedder,
         .BindBlob(
             4, absl::string_view(reinterpret_cast<const char*>(vector.data()),
                                  vector.size() * sizeof(float)));
-    if (absl::Status status = insert->Run(); !status.ok()) return status;
+    absl::Status status = insert->Run();
+    writer_->ReportWrite(status);
+    if (!status.ok()) return status;
   }
   absl::MutexLock lock(&memory_mutex_);
   embeddings_.Put(EmbeddingKey(embedder, text), vector);
@@ -392,6 +403,11 @@ int64_t ScoreCache::embedding_count() {
       reader_->Prepare("SELECT count(*) FROM embeddings");
   if (!count.ok() || !count->Step().value_or(false)) return -1;
   return count->ColumnInt(0);
+}
+
+void ScoreCache::set_on_writable(std::function<void(bool)> on_writable) {
+  absl::MutexLock lock(&writer_mutex_);
+  writer_->set_write_listener(std::move(on_writable));
 }
 
 absl::Status ScoreCache::CheckHealth() {

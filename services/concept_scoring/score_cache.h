@@ -3,6 +3,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -71,6 +72,9 @@ class ScoreCache {
   // Stores one rating durably unless the pair already has one (another
   // replica, a concurrent import); returns the rating the store now holds.
   absl::StatusOr<int> Put(const CachedRating& rating);
+  // Called with false when a write fails in the engine (a full disk, a
+  // lost server) and with true when one succeeds again.
+  void set_on_writable(std::function<void(bool)> on_writable);
 
   struct ImportCounts {
     int64_t written = 0;

@@ -225,6 +225,8 @@ void FeedbackStore::WriterLoop() {
           absl::UnavailableError("storage: the transaction was rolled back");
     }
     if (status.ok()) status = database_->Commit();
+    // A batch fails only for the engine's reasons (jobs fail alone).
+    database_->ReportWrite(status);
     if (!status.ok()) {
       database_->Rollback();
       for (QueuedJob* queued : batch) {
@@ -697,10 +699,18 @@ absl::StatusOr<v1::Feedback> FeedbackStore::Get(
   return record;
 }
 
+void FeedbackStore::set_on_writable(std::function<void(bool)> on_writable) {
+  absl::MutexLock lock(&database_mutex_);
+  database_->set_write_listener(std::move(on_writable));
+}
+
 absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
                                               const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
-  if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  if (absl::Status s = database_->Begin(); !s.ok()) {
+    database_->ReportWrite(s);
+    return s;
+  }
   if (absl::Status s = LockUser(user_id); !s.ok()) {
     database_->Rollback();
     return s;
@@ -726,9 +736,11 @@ absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
     database_->Rollback();
     return generation.status();
   }
-  if (absl::Status s = database_->Commit(); !s.ok()) {
+  absl::Status committed = database_->Commit();
+  database_->ReportWrite(committed);
+  if (!committed.ok()) {
     database_->Rollback();
-    return s;
+    return committed;
   }
   return *generation;
 }
@@ -747,7 +759,10 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
 
 absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
     const std::string& user_id) {
-  if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  if (absl::Status s = database_->Begin(); !s.ok()) {
+    database_->ReportWrite(s);
+    return s;
+  }
   if (absl::Status s = LockUser(user_id); !s.ok()) {
     database_->Rollback();
     return s;
@@ -787,6 +802,7 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
     if (status.ok()) deleted.retrain_generation = *generation;
   }
   if (status.ok()) status = database_->Commit();
+  database_->ReportWrite(status);  // every failure above is the engine's
   if (!status.ok()) {
     database_->Rollback();
     return status;

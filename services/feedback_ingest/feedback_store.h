@@ -46,6 +46,10 @@ class FeedbackStore {
   void set_on_corrupt_record(std::function<void()> on_corrupt) {
     on_corrupt_record_ = std::move(on_corrupt);
   }
+  // Called with false when a write fails in the engine (a full disk, a lost
+  // server) and with true when one succeeds again; set before the store is
+  // used.
+  void set_on_writable(std::function<void(bool)> on_writable);
 
   struct SubmitResult {
     std::string feedback_id;

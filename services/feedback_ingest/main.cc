@@ -106,6 +106,8 @@ int main(int argc, char** argv) {
                                        personalization.get());
   taaco::ServiceHost host("feedback-ingest");
   (*store)->set_on_corrupt_record([&host] { host.SetStorageHealthy(false); });
+  (*store)->set_on_writable(
+      [&host](bool writable) { host.SetStorageWritable(writable); });
   host.AddService(&service, "taaco.v1.FeedbackIngest");
   if (absl::Status status = host.Start(
           absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),

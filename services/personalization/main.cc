@@ -98,6 +98,8 @@ int main(int argc, char** argv) {
   auto scoring = taaco::v1::ConceptScoring::NewStub(*scoring_channel);
   auto feedback = taaco::v1::FeedbackIngest::NewStub(*feedback_channel);
   taaco::ServiceHost host("personalization");
+  (*store)->set_on_writable(
+      [&host](bool writable) { host.SetStorageWritable(writable); });
 
   taaco::PersonalizationOptions options;
   options.model_config = absl::GetFlag(FLAGS_paper_config)

@@ -61,6 +61,11 @@ absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
   return PutKeeping(user_id, record, kKeptVersions);
 }
 
+void ModelStore::set_on_writable(std::function<void(bool)> on_writable) {
+  absl::MutexLock lock(&mutex_);
+  database_->set_write_listener(std::move(on_writable));
+}
+
 absl::StatusOr<int64_t> ModelStore::Replace(const std::string& user_id,
                                             const ModelRecord& record) {
   absl::MutexLock lock(&mutex_);
@@ -72,9 +77,14 @@ absl::StatusOr<int64_t> ModelStore::Replace(const std::string& user_id,
 absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
                                                const ModelRecord& record,
                                                int kept_versions) {
-  if (absl::Status s = database_->Begin(); !s.ok()) return s;
+  if (absl::Status s = database_->Begin(); !s.ok()) {
+    database_->ReportWrite(s);
+    return s;
+  }
+  // Every failure here is the engine's.
   auto fail = [&](absl::Status status) {
     database_->Rollback();
+    database_->ReportWrite(status);
     return status;
   };
   if (database_->dialect() == SqlDialect::kPostgres) {
@@ -113,6 +123,7 @@ absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
   prune->Bind(1, user_id).Bind(2, version - kept_versions);
   if (absl::Status s = prune->Run(); !s.ok()) return fail(s);
   if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
+  database_->ReportWrite(absl::OkStatus());
   return version;
 }
 

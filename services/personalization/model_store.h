@@ -2,6 +2,7 @@
 #define TAACO_SERVICES_PERSONALIZATION_MODEL_STORE_H_
 
 #include <cstdint>
+#include <functional>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -52,6 +53,10 @@ class ModelStore {
   // True where other processes write the same models (PostgreSQL): what
   // this one holds in memory must be checked against the store.
   bool shared() const { return shared_; }
+
+  // Called with false when storing a model fails in the engine (a full
+  // disk, a lost server) and with true when one is stored again.
+  void set_on_writable(std::function<void(bool)> on_writable);
 
   // Stores `record` as the user's next version; returns that version.
   absl::StatusOr<int64_t> Put(const std::string& user_id,

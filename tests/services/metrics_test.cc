@@ -1,8 +1,6 @@
 // Prometheus metrics of the three real binaries, scraped over HTTP the way
 // Prometheus does: per-RPC counts by status code, and the domain metrics
 // the README lists, after a known sequence of calls.
-#include <curl/curl.h>
-
 #include <atomic>
 #include <map>
 #include <sstream>
@@ -24,50 +22,8 @@ namespace {
 using ::taaco::testing::Clients;
 using ::taaco::testing::TaacoStack;
 
-size_t Append(char* data, size_t size, size_t count, void* out) {
-  static_cast<std::string*>(out)->append(data, size * count);
-  return size * count;
-}
-
-// Every sample of a scrape: "name{labels}" (labels as the text format
-// writes them, sorted by name) to value.
-std::map<std::string, double> Scrape(int port) {
-  std::string body;
-  CURL* curl = curl_easy_init();
-  const std::string url = absl::StrCat("http://127.0.0.1:", port, "/metrics");
-  curl_easy_setopt(curl, CURLOPT_URL, url.c_str());
-  curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION, Append);
-  curl_easy_setopt(curl, CURLOPT_WRITEDATA, &body);
-  curl_easy_setopt(curl, CURLOPT_TIMEOUT, 10L);
-  const CURLcode code = curl_easy_perform(curl);
-  long status = 0;
-  curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &status);
-  curl_easy_cleanup(curl);
-  EXPECT_EQ(code, CURLE_OK) << url;
-  EXPECT_EQ(status, 200) << url;
-  std::map<std::string, double> samples;
-  std::istringstream lines(body);
-  std::string line;
-  while (std::getline(lines, line)) {
-    if (line.empty() || line[0] == '#') continue;
-    const size_t space = line.rfind(' ');
-    double value = 0;
-    if (space == std::string::npos ||
-        !absl::SimpleAtod(line.substr(space + 1), &value)) {
-      ADD_FAILURE() << "not a sample: " << line;
-      continue;
-    }
-    samples[line.substr(0, space)] = value;
-  }
-  return samples;
-}
-
-double Value(const std::map<std::string, double>& samples,
-             const std::string& key) {
-  auto it = samples.find(key);
-  EXPECT_NE(it, samples.end()) << "no sample " << key;
-  return it == samples.end() ? -1 : it->second;
-}
+using ::taaco::testing::Scrape;
+using ::taaco::testing::Value;
 
 TEST(MetricsTest, EachServiceCountsItsCallsAndWhatTheyDid) {
   // The LLM fails the first rating request (a retry), then rates 6.

@@ -1,11 +1,13 @@
 #include "tests/services/stack_test_support.h"
 
+#include <curl/curl.h>
 #include <sys/wait.h>
 
 #include <cstdio>
 #include <fstream>
 #include <sstream>
 
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
@@ -241,6 +243,55 @@ v1::TrainResponse TrainPriorAndWait(Clients& clients) {
       clients.personalization->TrainPrior(&context, request, &response);
   EXPECT_TRUE(status.ok()) << status.error_message();
   return response;
+}
+
+namespace {
+
+size_t Append(char* data, size_t size, size_t count, void* out) {
+  static_cast<std::string*>(out)->append(data, size * count);
+  return size * count;
+}
+
+}  // namespace
+
+// Every sample of a scrape: "name{labels}" (labels as the text format
+// writes them, sorted by name) to value.
+std::map<std::string, double> Scrape(int port) {
+  std::string body;
+  CURL* curl = curl_easy_init();
+  const std::string url = absl::StrCat("http://127.0.0.1:", port, "/metrics");
+  curl_easy_setopt(curl, CURLOPT_URL, url.c_str());
+  curl_easy_setopt(curl, CURLOPT_WRITEFUNCTION, Append);
+  curl_easy_setopt(curl, CURLOPT_WRITEDATA, &body);
+  curl_easy_setopt(curl, CURLOPT_TIMEOUT, 10L);
+  const CURLcode code = curl_easy_perform(curl);
+  long status = 0;
+  curl_easy_getinfo(curl, CURLINFO_RESPONSE_CODE, &status);
+  curl_easy_cleanup(curl);
+  EXPECT_EQ(code, CURLE_OK) << url;
+  EXPECT_EQ(status, 200) << url;
+  std::map<std::string, double> samples;
+  std::istringstream lines(body);
+  std::string line;
+  while (std::getline(lines, line)) {
+    if (line.empty() || line[0] == '#') continue;
+    const size_t space = line.rfind(' ');
+    double value = 0;
+    if (space == std::string::npos ||
+        !absl::SimpleAtod(line.substr(space + 1), &value)) {
+      ADD_FAILURE() << "not a sample: " << line;
+      continue;
+    }
+    samples[line.substr(0, space)] = value;
+  }
+  return samples;
+}
+
+double Value(const std::map<std::string, double>& samples,
+             const std::string& key) {
+  auto it = samples.find(key);
+  EXPECT_NE(it, samples.end()) << "no sample " << key;
+  return it == samples.end() ? -1 : it->second;
 }
 
 CommandOutcome RunCommand(const std::string& command) {

@@ -3,6 +3,7 @@
 
 // Helpers for tests that drive the three service binaries (TaacoStack).
 #include <chrono>
+#include <map>
 #include <memory>
 #include <string>
 #include <vector>
@@ -108,6 +109,14 @@ grpc::Status Predict(v1::Personalization::Stub& stub,
 
 // A user with the small vocabulary and a trained model.
 void TrainedUser(Clients& clients, const std::string& user);
+
+// Every sample of a scrape of http://127.0.0.1:port/metrics, the way
+// Prometheus reads it: "name{labels}" (labels as the text format writes
+// them, sorted by name) to value.
+std::map<std::string, double> Scrape(int port);
+// The sample's value; a test failure and -1 if there is none.
+double Value(const std::map<std::string, double>& samples,
+             const std::string& key);
 
 // Train / TrainPrior with wait set, reported as a test failure if the call
 // fails (the deadline is scaled by kSlowdown).

@@ -3,8 +3,11 @@
 // and health.
 #include "common/storage/sqlite_database.h"
 
+#include <sys/resource.h>
 #include <sys/stat.h>
 
+#include <algorithm>
+#include <csignal>
 #include <filesystem>
 #include <fstream>
 #include <string>
@@ -91,6 +94,44 @@ TEST(SqliteDatabaseTest, RollbackUndoesAndCommitKeeps) {
   ASSERT_TRUE((*db)->Execute("INSERT INTO items (name) VALUES ('kept')").ok());
   ASSERT_TRUE((*db)->Commit().ok());
   EXPECT_EQ(CountItems(**db), 1);
+}
+
+// A full disk breaks a connection for good (its writes keep failing after
+// the disk has room again); the next transaction starts on a new one.
+TEST(SqliteDatabaseTest, WritesWorkAgainOnceAFullDiskHasRoom) {
+  testing::ScratchDirectory directory;
+  const std::string path = directory.File("a.db");
+  auto db = SqliteDatabase::Open(path, kMigrations);
+  ASSERT_TRUE(db.ok());
+  ASSERT_TRUE((*db)->Begin().ok());
+  ASSERT_TRUE((*db)->Execute("INSERT INTO items (name) VALUES ('a')").ok());
+  ASSERT_TRUE((*db)->Commit().ok());
+  uintmax_t largest = 0;
+  for (const char* suffix : {"", "-wal", "-shm"}) {
+    largest = std::max(largest, std::filesystem::file_size(path + suffix));
+  }
+  // As good as a full disk: no file may grow. Only the soft limit, so that
+  // it can be raised again.
+  std::signal(SIGXFSZ, SIG_IGN);
+  rlimit unlimited{};
+  ASSERT_EQ(getrlimit(RLIMIT_FSIZE, &unlimited), 0);
+  rlimit full = unlimited;
+  full.rlim_cur = static_cast<rlim_t>(largest);
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &full), 0);
+  ASSERT_TRUE((*db)->Begin().ok());
+  const absl::Status big = (*db)->Execute(
+      "INSERT INTO items (name, payload) VALUES ('b', randomblob(200000))");
+  absl::Status committed = big.ok() ? (*db)->Commit() : big;
+  EXPECT_EQ(committed.code(), absl::StatusCode::kUnavailable) << committed;
+  (*db)->Rollback();
+  ASSERT_EQ(setrlimit(RLIMIT_FSIZE, &unlimited), 0);
+  std::signal(SIGXFSZ, SIG_DFL);
+
+  ASSERT_TRUE((*db)->Begin().ok());
+  ASSERT_TRUE((*db)->Execute("INSERT INTO items (name) VALUES ('c')").ok());
+  committed = (*db)->Commit();
+  EXPECT_TRUE(committed.ok()) << committed;
+  EXPECT_EQ(CountItems(**db), 2);
 }
 
 TEST(SqliteDatabaseTest, MigrationsRunOnceAndNeverDowngrade) {
