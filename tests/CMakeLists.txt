@@ -212,3 +212,8 @@ taaco_test(storage_health_test SOURCES services/storage_health_test.cc
   LIBS taaco_stack_test_support taaco_testing grpc_standard_proto)
 add_dependencies(storage_health_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(user_pseudonym_test SOURCES util/user_pseudonym_test.cc
+  LIBS taaco_util)
+taaco_test(structured_log_test SOURCES util/structured_log_test.cc
+  LIBS taaco_util nlohmann_json::nlohmann_json)

@@ -11,7 +11,9 @@
 #include "common/core/kernels/kernels.h"
 #include "common/metrics/rpc_metrics_interceptor.h"
 #include "common/server/authorized_service.h"
+#include "common/server/logged_user_ids_flags.h"
 #include "common/server/termination_signal.h"
+#include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/health_check_service_interface.h"
@@ -44,6 +46,8 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // the TSan one among them, keep it).
   absl::SetMutexDeadlockDetectionMode(absl::OnDeadlockCycle::kIgnore);
 #endif
+  // Before anything logs a user.
+  RETURN_IF_ERROR(ConfigureLoggedUserIdsFromFlags());
   // The model's kernels are chosen now, so that a TAACO_KERNELS this CPU
   // cannot run stops the service here rather than at the first Predict.
   if (absl::StatusOr<kernels::KernelLevel> level = kernels::InitKernels();

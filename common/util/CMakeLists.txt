@@ -10,8 +10,9 @@ add_library(taaco_util STATIC
   monotonic_clock.cc
   printable_excerpt.cc
   token_bucket.cc
+  user_pseudonym.cc
   watched_file.cc)
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC
   absl::status absl::statusor absl::strings absl::time absl::synchronization
-  absl::flat_hash_map)
+  absl::flat_hash_map OpenSSL::Crypto)

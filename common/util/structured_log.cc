@@ -2,16 +2,37 @@
 
 #include <cstdio>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
+#include "common/util/token_bucket.h"
 
 namespace taaco {
 namespace {
 
 absl::Mutex log_mutex;
+
+// Warnings and errors of one event: a burst, then one line a second; the
+// next line written says how many were left out. A dependency that is down
+// makes every queued user fail alike, and the log must stay readable (and
+// the disk unfilled).
+constexpr double kRepeatsPerSecond = 1;
+constexpr double kRepeatBurst = 20;
+
+KeyedTokenBuckets& RepeatBudget() {
+  static auto* budget =
+      new KeyedTokenBuckets(kRepeatsPerSecond, kRepeatBurst, 1024);
+  return *budget;
+}
+
+absl::flat_hash_map<std::string, int64_t>& Suppressed()
+    ABSL_EXCLUSIVE_LOCKS_REQUIRED(log_mutex) {
+  static auto* suppressed = new absl::flat_hash_map<std::string, int64_t>;
+  return *suppressed;
+}
 
 absl::string_view LevelName(LogLevel level) {
   switch (level) {
@@ -60,6 +81,13 @@ std::string JsonEscape(absl::string_view text) {
 
 void Log(LogLevel level, absl::string_view event,
          std::initializer_list<LogField> fields) {
+  const bool limited = level != LogLevel::kInfo;
+  if (limited && RepeatBudget().TryTake(event, 1) !=
+                     TokenBucket::Clock::duration::zero()) {
+    absl::MutexLock lock(&log_mutex);
+    ++Suppressed()[event];
+    return;
+  }
   std::string line =
       absl::StrFormat(R"({"ts":"%s","level":"%s","event":"%s")",
                       absl::FormatTime("%Y-%m-%dT%H:%M:%E3SZ", absl::Now(),
@@ -69,8 +97,14 @@ void Log(LogLevel level, absl::string_view event,
     absl::StrAppend(&line, ",\"", JsonEscape(key), "\":\"", JsonEscape(value),
                     "\"");
   }
-  line += "}\n";
   absl::MutexLock lock(&log_mutex);
+  if (limited) {
+    if (auto it = Suppressed().find(event); it != Suppressed().end()) {
+      absl::StrAppend(&line, ",\"suppressed\":\"", it->second, "\"");
+      Suppressed().erase(it);
+    }
+  }
+  line += "}\n";
   std::fputs(line.c_str(), stderr);
   std::fflush(stderr);
 }

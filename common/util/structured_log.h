@@ -17,6 +17,9 @@ using LogField = std::pair<absl::string_view, std::string>;
 // Writes one JSON object per line to stderr, e.g.
 // {"ts":"2026-12-13T20:00:00Z","level":"info","event":"listening",...}.
 // Operators grep and parse these, so every line is a complete JSON object.
+// Warnings and errors are limited per event (a burst of 20, then one a
+// second); the next line of the event says how many were left out
+// ("suppressed"). Info lines are never dropped.
 void Log(LogLevel level, absl::string_view event,
          std::initializer_list<LogField> fields = {});
 

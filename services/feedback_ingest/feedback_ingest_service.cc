@@ -16,6 +16,7 @@
 #include "common/util/fnv_hash.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
+#include "common/util/user_pseudonym.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
@@ -311,7 +312,7 @@ grpc::Status FeedbackIngestService::ImportPersona(
       response->add_feedback_ids(stored.feedback_id);
     }
     Log(LogLevel::kInfo, "persona_imported",
-        {{"user_id", request->user_id()},
+        {{"user", LoggedUserId(request->user_id())},
          {"tasks", std::to_string(result->submissions.size())},
          {"new", std::to_string(response->imported())}});
     return absl::OkStatus();
@@ -346,7 +347,7 @@ grpc::Status FeedbackIngestService::SetPriorConsent(
     job.prior_consent = request->contribute();
     RETURN_IF_ERROR(store_->Write(std::move(job)).status());
     Log(LogLevel::kInfo, "prior_consent_set",
-        {{"user_id", request->user_id()},
+        {{"user", LoggedUserId(request->user_id())},
          {"contribute", request->contribute() ? "true" : "false"}});
     return ReadPriorConsent(request->user_id(), response);
   }());

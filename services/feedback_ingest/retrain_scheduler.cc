@@ -4,6 +4,7 @@
 #include <vector>
 
 #include "common/util/structured_log.h"
+#include "common/util/user_pseudonym.h"
 
 namespace taaco {
 namespace {
@@ -131,7 +132,8 @@ void RetrainScheduler::Send(const std::string& user, int64_t generation) {
       if (absl::Status cleared = store_->CompleteRetrain(user, generation);
           !cleared.ok()) {
         Log(LogLevel::kWarning, "retrain_outbox_clear_failed",
-            {{"user_id", user}, {"error", std::string(cleared.message())}});
+            {{"user", LoggedUserId(user)},
+             {"error", std::string(cleared.message())}});
       }
     }
     (void)store_->ReleaseRetrain(user);
@@ -160,7 +162,7 @@ void RetrainScheduler::Send(const std::string& user, int64_t generation) {
   }
   entry.not_before = options_.clock->Now() + ToClock(entry.backoff);
   Log(LogLevel::kWarning, "retrain_failed",
-      {{"user_id", user},
+      {{"user", LoggedUserId(user)},
        {"error", std::string(status.message())},
        {"retry_in_ms",
         std::to_string(absl::ToInt64Milliseconds(entry.backoff))}});

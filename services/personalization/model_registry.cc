@@ -5,6 +5,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/util/structured_log.h"
+#include "common/util/user_pseudonym.h"
 
 namespace taaco {
 
@@ -113,7 +114,7 @@ ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
         ServedModel::Load((*record)->blob, nullptr);
     if (!model.ok()) {
       Log(LogLevel::kError, "corrupt_model",
-          {{"user_id", user_id},
+          {{"user", LoggedUserId(user_id)},
            {"version", std::to_string((*record)->meta.version)},
            {"error", std::string(model.status().message())}});
       if (on_corrupt_model_) on_corrupt_model_(user_id);

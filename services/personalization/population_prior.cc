@@ -13,6 +13,7 @@
 #include "common/core/model/served_model.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
+#include "common/util/user_pseudonym.h"
 #include "services/personalization/training_fingerprint.h"
 
 namespace taaco {
@@ -110,13 +111,13 @@ absl::StatusOr<PopulationPrior::Pool> PopulationPrior::ReadPool() {
     if (pool.tasks.size() + user.tasks.size() >
         static_cast<size_t>(options_.max_feedback)) {
       Log(LogLevel::kWarning, "prior_contributor_left_out",
-          {{"user_id", user_id}, {"reason", "max_feedback"}});
+          {{"user", LoggedUserId(user_id)}, {"reason", "max_feedback"}});
       continue;
     }
     Vocabulary merged = UnionVocabulary({&pool.vocabulary, &user.vocabulary});
     if (!ValidateVocabulary(merged, "vocabulary").ok()) {
       Log(LogLevel::kWarning, "prior_contributor_left_out",
-          {{"user_id", user_id}, {"reason", "vocabulary limits"}});
+          {{"user", LoggedUserId(user_id)}, {"reason", "vocabulary limits"}});
       continue;
     }
     pool.vocabulary = std::move(merged);

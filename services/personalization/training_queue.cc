@@ -2,6 +2,7 @@
 
 #include "absl/time/clock.h"
 #include "common/util/structured_log.h"
+#include "common/util/user_pseudonym.h"
 
 namespace taaco {
 
@@ -131,7 +132,7 @@ void TrainingQueue::RecordOutcome(
         options_.clock->Now() + absl::ToChronoNanoseconds(state.backoff);
     Log(unavailable ? LogLevel::kWarning : LogLevel::kError,
         unavailable ? "training_deferred" : "training_failed",
-        {{"user_id", user_id},
+        {{"user", LoggedUserId(user_id)},
          {"error", std::string(result.status().message())},
          {"retry_in_ms",
           std::to_string(absl::ToInt64Milliseconds(state.backoff))}});

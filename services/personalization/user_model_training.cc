@@ -11,6 +11,7 @@
 #include "common/core/model/served_model.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
+#include "common/util/user_pseudonym.h"
 #include "services/personalization/training_fingerprint.h"
 
 namespace taaco {
@@ -41,7 +42,7 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::RemoveModels(
   Forget(user_id);
   RETURN_IF_ERROR(store_->DeleteAll(user_id).status());
   registry_->Remove(user_id);
-  Log(LogLevel::kInfo, "model_removed", {{"user_id", user_id}});
+  Log(LogLevel::kInfo, "model_removed", {{"user", LoggedUserId(user_id)}});
   return TrainingOutcome{};
 }
 
@@ -178,7 +179,8 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   {
     absl::MutexLock lock(install_mutex_);
     if (!still_wanted()) {
-      Log(LogLevel::kInfo, "training_discarded", {{"user_id", user_id}});
+      Log(LogLevel::kInfo, "training_discarded",
+          {{"user", LoggedUserId(user_id)}});
       return absl::AbortedError(absl::StrCat(
           "the model of user ", user_id, " was deleted during its training"));
     }
@@ -197,7 +199,7 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   outcome.report = report;
   outcome.duration_ms = absl::ToDoubleMilliseconds(absl::Now() - start);
   Log(LogLevel::kInfo, "model_trained",
-      {{"user_id", user_id},
+      {{"user", LoggedUserId(user_id)},
        {"version", std::to_string(record.meta.version)},
        {"feedback", std::to_string(outcome.feedback_count)},
        {"datapoints", std::to_string(report.datapoints)},

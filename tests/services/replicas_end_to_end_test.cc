@@ -17,6 +17,7 @@
 #include <atomic>
 #include <fstream>
 #include <iostream>
+#include <iterator>
 #include <map>
 #include <memory>
 #include <set>
@@ -24,6 +25,7 @@
 #include <thread>
 #include <vector>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/synchronization/mutex.h"
@@ -31,6 +33,7 @@
 #include "common/testing/postgres_server.h"
 #include "common/testing/scratch_directory.h"
 #include "common/testing/service_process.h"
+#include "common/util/user_pseudonym.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
@@ -250,8 +253,8 @@ std::pair<grpc::Status, int> WithRetries(int attempts, Call call) {
   return {status, retries};
 }
 
-// The "model_trained" lines of personalization logs: per user, the
-// feedback count of each version trained.
+// The "model_trained" lines of personalization logs: per user (as the logs
+// name them: LoggedUserId), the feedback count of each version trained.
 std::map<std::string, std::vector<std::pair<int64_t, int>>> TrainingsLogged(
     const std::vector<std::string>& log_files) {
   std::map<std::string, std::vector<std::pair<int64_t, int>>> trainings;
@@ -263,7 +266,7 @@ std::map<std::string, std::vector<std::pair<int64_t, int>>> TrainingsLogged(
       if (entry.is_discarded() || entry.value("event", "") != "model_trained") {
         continue;
       }
-      trainings[entry.value("user_id", "")].emplace_back(
+      trainings[entry.value("user", "")].emplace_back(
           std::stoll(entry.value("version", "0")),
           std::stoi(entry.value("feedback", "0")));
     }
@@ -285,11 +288,20 @@ TEST(ReplicasEndToEndTest,
   const std::vector<std::string> feedback_addresses = ReserveAddresses(2);
   const std::vector<std::string> scoring_flags = {
       absl::StrCat("--db=", *scores_db)};
+  // One pseudonym key for the replicas (and this test), so that their logs
+  // name a user alike.
+  const testing::ScratchDirectory keys;
+  const std::string pseudonym_key = "replica-log-pseudonym-key-0123456789";
+  const std::string key_file = keys.File("pseudonym.key");
+  std::ofstream(key_file) << pseudonym_key;
+  ASSERT_TRUE(ConfigureLoggedUserIds(/*plain=*/false, pseudonym_key).ok());
   const std::vector<std::string> personalization_flags = {
       absl::StrCat("--db=", *models_db),
       "--scoring_addr=ipv4:" + absl::StrJoin(scoring_addresses, ","),
       "--feedback_addr=ipv4:" + absl::StrJoin(feedback_addresses, ","),
-      "--config_overrides=max_epochs=30", "--prior_retrain_interval=0"};
+      "--config_overrides=max_epochs=30",
+      "--prior_retrain_interval=0",
+      "--log_pseudonym_key_file=" + key_file};
   const std::vector<std::string> feedback_flags = {
       absl::StrCat("--db=", *feedback_db),
       "--personalization_addr=ipv4:" +
@@ -498,20 +510,31 @@ TEST(ReplicasEndToEndTest,
   const auto trainings = TrainingsLogged(personalization_logs);
   int total = 0;
   for (const std::string& user : users) {
-    ASSERT_TRUE(trainings.contains(user)) << user;
+    const std::string logged = LoggedUserId(user);
+    EXPECT_NE(logged, user);
+    ASSERT_TRUE(trainings.contains(logged)) << user;
     std::set<int64_t> versions;
     std::set<int> feedback_counts;
-    for (const auto& [version, feedback_count] : trainings.at(user)) {
+    for (const auto& [version, feedback_count] : trainings.at(logged)) {
       EXPECT_TRUE(versions.insert(version).second)
           << user << ": version " << version << " trained twice";
       EXPECT_TRUE(feedback_counts.insert(feedback_count).second)
           << user << ": " << feedback_count
           << " records trained into two versions";
     }
-    total += static_cast<int>(trainings.at(user).size());
+    total += static_cast<int>(trainings.at(logged).size());
   }
   std::cout << total << " trainings of " << users.size()
             << " users, none repeated\n";
+  // The logs name users only by pseudonym.
+  for (const std::string& file : personalization_logs) {
+    std::ifstream in(file);
+    const std::string text((std::istreambuf_iterator<char>(in)),
+                           std::istreambuf_iterator<char>());
+    for (const std::string& user : users) {
+      EXPECT_FALSE(absl::StrContains(text, user)) << file << " names " << user;
+    }
+  }
 }
 
 }  // namespace
