@@ -217,3 +217,8 @@ taaco_test(user_pseudonym_test SOURCES util/user_pseudonym_test.cc
   LIBS taaco_util)
 taaco_test(structured_log_test SOURCES util/structured_log_test.cc
   LIBS taaco_util nlohmann_json::nlohmann_json)
+
+taaco_test(idle_connections_test SOURCES services/idle_connections_test.cc
+  LIBS taaco_stack_test_support OpenSSL::SSL)
+add_dependencies(idle_connections_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

@@ -1,12 +1,15 @@
 #include "common/server/service_host.h"
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
 
+#include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
 #include "common/api/limits.h"
 #include "common/core/kernels/kernels.h"
 #include "common/metrics/rpc_metrics_interceptor.h"
@@ -18,6 +21,13 @@
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
 #include "grpcpp/health_check_service_interface.h"
 #include "grpcpp/impl/service_type.h"
+
+ABSL_FLAG(absl::Duration, handshake_timeout, absl::Seconds(10),
+          "A connection that has not completed its TLS handshake by then is "
+          "closed");
+ABSL_FLAG(absl::Duration, max_connection_idle, absl::Seconds(60),
+          "A connection with no call in flight for this long is closed "
+          "(clients reconnect when they next call)");
 
 namespace taaco {
 
@@ -80,6 +90,17 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // the limits keep every legal request below this.
   builder.SetMaxReceiveMessageSize(static_cast<int>(limits::kMessageBytes));
   builder.SetMaxSendMessageSize(static_cast<int>(limits::kMessageBytes));
+  // Idle connections cost a file descriptor and tens of kilobytes each:
+  // neither a client that never finishes its handshake nor one that
+  // connected and went quiet keeps them for long.
+  builder.AddChannelArgument(
+      GRPC_ARG_SERVER_HANDSHAKE_TIMEOUT_MS,
+      static_cast<int>(absl::ToInt64Milliseconds(std::max(
+          absl::Milliseconds(1), absl::GetFlag(FLAGS_handshake_timeout)))));
+  builder.AddChannelArgument(
+      GRPC_ARG_MAX_CONNECTION_IDLE_MS,
+      static_cast<int>(absl::ToInt64Milliseconds(std::max(
+          absl::Milliseconds(1), absl::GetFlag(FLAGS_max_connection_idle)))));
   std::vector<std::string> service_names;
   for (auto& [unused_service, full_name] : services_) {
     service_names.push_back(full_name);
@@ -106,6 +127,9 @@ absl::Status ServiceHost::Start(const std::string& listen,
     absl::MutexLock lock(&server_mutex_);
     server_ = std::move(server);
   }
+  // Refused oversized requests and parsed imports leave freed memory
+  // behind; 32 MB of it is handed back within seconds.
+  trimmer_ = std::make_unique<FreeMemoryTrimmer>(absl::Seconds(2), 32 << 20);
   SetServing(true);
   if (!port_file.empty()) {
     // Write then rename, so a reader never sees a partial number.

@@ -13,6 +13,7 @@
 #include "common/metrics/metrics_endpoint.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/server_security.h"
+#include "common/util/free_memory_trimmer.h"
 #include "grpcpp/grpcpp.h"
 
 namespace taaco {
@@ -93,6 +94,7 @@ class ServiceHost {
   void UpdateStorageEntry();
   metrics::ScrapeTimeMetrics::Handle writable_metric_;
   std::unique_ptr<metrics::MetricsEndpoint> metrics_;
+  std::unique_ptr<FreeMemoryTrimmer> trimmer_;
 };
 
 }  // namespace taaco

@@ -6,6 +6,7 @@ add_library(taaco_util STATIC
   allocator_tuning.cc
   worker_pool.cc
   file_contents.cc
+  free_memory_trimmer.cc
   fnv_hash.cc
   monotonic_clock.cc
   printable_excerpt.cc

@@ -140,5 +140,67 @@ TEST(ResourceBoundsTest, RandomUserIdsCannotGrowTheServices) {
   EXPECT_LT(personalization_after - personalization_before, 24 * kMiB);
 }
 
+// Resident memory within `limit` of `before` within a few seconds (the
+// service hands freed memory back periodically).
+int64_t SettledResidentBytes(pid_t pid, int64_t before, double limit) {
+  int64_t now = ResidentBytes(pid);
+  const auto until = std::chrono::steady_clock::now() + std::chrono::seconds(8);
+  while (now - before >= limit && std::chrono::steady_clock::now() < until) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(200));
+    now = ResidentBytes(pid);
+  }
+  return now;
+}
+
+// An authenticated caller's 100 MB Predict (refused for its size) and a
+// feedback import nested a million lists deep (refused for its depth):
+// neither leaves its size behind in the service.
+TEST(ResourceBoundsTest, RefusedHugeRequestsLeaveNoMemoryBehind) {
+  std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  TrainedUser(clients, "memory-user");
+  const pid_t personalization = stack->pid(Service::kPersonalization);
+  const pid_t feedback = stack->pid(Service::kFeedback);
+  v1::PredictResponse response;
+  ASSERT_TRUE(
+      Predict(*clients.personalization, SmallPredict("memory-user"), &response)
+          .ok());
+  const int64_t personalization_before = ResidentBytes(personalization);
+  v1::PredictRequest huge = SmallPredict("memory-user");
+  huge.mutable_task()->set_action(std::string(100 << 20, 'a'));
+  const grpc::Status refused =
+      Predict(*clients.personalization, huge, &response);
+  EXPECT_EQ(refused.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+      << refused.error_message();
+  const int64_t personalization_after =
+      SettledResidentBytes(personalization, personalization_before, 20 * kMiB);
+
+  const int64_t feedback_before = ResidentBytes(feedback);
+  v1::ImportPersonaRequest deep = testing::SmallVocabularyImport("memory-user");
+  deep.set_preferences_jsonl(std::string(1000000, '[') +
+                             std::string(1000000, ']') + "\n");
+  grpc::ClientContext context;
+  context.set_deadline(testing::In(60));
+  v1::ImportPersonaResponse imported;
+  const grpc::Status too_deep =
+      clients.feedback->ImportPersona(&context, deep, &imported);
+  EXPECT_EQ(too_deep.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_TRUE(absl::StrContains(too_deep.error_message(), "preferences_jsonl"))
+      << too_deep.error_message();
+  EXPECT_TRUE(absl::StrContains(too_deep.error_message(), "nested deeper"))
+      << too_deep.error_message();
+  const int64_t feedback_after =
+      SettledResidentBytes(feedback, feedback_before, 20 * kMiB);
+  std::cout << "100 MB Predict: personalization "
+            << personalization_before / kMiB << " -> "
+            << personalization_after / kMiB
+            << " MiB; million-deep import: feedback-ingest "
+            << feedback_before / kMiB << " -> " << feedback_after / kMiB
+            << " MiB\n";
+  EXPECT_LT(personalization_after - personalization_before, 20 * kMiB);
+  EXPECT_LT(feedback_after - feedback_before, 20 * kMiB);
+}
+
 }  // namespace
 }  // namespace taaco

@@ -16,9 +16,25 @@ namespace {
 
 using nlohmann::json;
 
+// Far deeper than the dataset's files nest (5 levels).
+constexpr int kMaxJsonDepth = 32;
+
 absl::StatusOr<json> ParseJson(absl::string_view text, absl::string_view what) {
-  json parsed = json::parse(text.begin(), text.end(), nullptr,
-                            /*allow_exceptions=*/false);
+  // Nothing deeper than the limit is built: a hostile document of a
+  // million nested lists costs a pass over its text, not a million values.
+  bool too_deep = false;
+  json parsed = json::parse(
+      text.begin(), text.end(),
+      [&too_deep](int depth, json::parse_event_t, json&) {
+        if (depth <= kMaxJsonDepth) return true;
+        too_deep = true;
+        return false;
+      },
+      /*allow_exceptions=*/false);
+  if (too_deep) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(what, ": nested deeper than ", kMaxJsonDepth, " levels"));
+  }
   if (parsed.is_discarded()) {
     return absl::InvalidArgumentError(absl::StrCat(what, ": invalid JSON"));
   }
