@@ -222,3 +222,8 @@ taaco_test(idle_connections_test SOURCES services/idle_connections_test.cc
   LIBS taaco_stack_test_support OpenSSL::SSL)
 add_dependencies(idle_connections_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+taaco_test(malformed_request_test SOURCES services/malformed_request_test.cc
+  LIBS taaco_stack_test_support)
+add_dependencies(malformed_request_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)

@@ -5,6 +5,7 @@ add_library(taaco_server STATIC
   call_authorizer.cc
   caller_identity.cc
   logged_user_ids_flags.cc
+  malformed_request_interceptor.cc
   server_security.cc
   service_host.cc
   termination_signal.cc

@@ -15,6 +15,7 @@
 #include "common/metrics/rpc_metrics_interceptor.h"
 #include "common/server/authorized_service.h"
 #include "common/server/logged_user_ids_flags.h"
+#include "common/server/malformed_request_interceptor.h"
 #include "common/server/termination_signal.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -108,6 +109,9 @@ absl::Status ServiceHost::Start(const std::string& listen,
   std::vector<
       std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>>
       interceptors;
+  // First, so that the metrics count the status the caller gets.
+  interceptors.push_back(
+      std::make_unique<MalformedRequestInterceptorFactory>());
   interceptors.push_back(
       std::make_unique<metrics::RpcMetricsInterceptorFactory>(name_,
                                                               service_names));
