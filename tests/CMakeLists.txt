@@ -153,6 +153,9 @@ add_test(NAME deploy_config_check
 set_tests_properties(deploy_config_check PROPERTIES
   ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
 
+add_test(NAME monitoring_config_check
+  COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_monitoring.py)
+
 add_test(NAME k8s_config_check
   COMMAND python3 ${PROJECT_SOURCE_DIR}/tests/deploy/check_k8s.py)
 set_tests_properties(k8s_config_check PROPERTIES
