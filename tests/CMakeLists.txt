@@ -230,3 +230,10 @@ taaco_test(malformed_request_test SOURCES services/malformed_request_test.cc
   LIBS taaco_stack_test_support)
 add_dependencies(malformed_request_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+# Minutes of steady traffic: `scripts/test --soak` runs it, the plain test
+# run leaves it out.
+taaco_test(soak_test SOURCES services/soak_test.cc
+  LIBS taaco_stack_test_support LABELS soak)
+add_dependencies(soak_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
