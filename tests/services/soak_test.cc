@@ -236,12 +236,12 @@ TEST(SoakTest, SteadyTrafficWithARestartGrowsNothingAndLosesNothing) {
         " feedback-ingest restarted at ",
         static_cast<int>(restarted_at_seconds),
         " s';"
-        " set ylabel 'resident MiB'; plot '",
+        " set yrange [0:*]; set ylabel 'resident MiB'; plot '",
         csv,
         "' using 1:2 with lines title 'concept-scoring', '' using 1:3 with "
         "lines title 'personalization', '' using 1:4 with lines title "
         "'feedback-ingest';"
-        " set ylabel 'open fds'; plot '",
+        " set ylabel 'open descriptors'; plot '",
         csv,
         "' using 1:5 with lines title 'concept-scoring', '' using 1:6 with "
         "lines title 'personalization', '' using 1:7 with lines title "
