@@ -14,6 +14,7 @@ absl::Status SqlDatabase::RunPipelined(
 }
 
 void SqlDatabase::ReportWrite(const absl::Status& outcome) {
+  if (!outcome.ok()) AfterFailedWrite();
   if (outcome.ok() == writable_) return;
   writable_ = outcome.ok();
   if (write_listener_) write_listener_(writable_);

@@ -118,6 +118,11 @@ class SqlDatabase {
   }
   bool writable() const { return writable_; }
 
+ protected:
+  // What an engine does after a failed write beyond reporting it (SQLite:
+  // a connection that hit a full disk stays broken, so it is reopened).
+  virtual void AfterFailedWrite() {}
+
  private:
   bool writable_ = true;
   std::function<void(bool)> write_listener_;

@@ -92,6 +92,9 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
 SqliteDatabase::~SqliteDatabase() { sqlite3_close_v2(db_); }
 
 absl::StatusOr<SqliteStatement> SqliteDatabase::Prepare(absl::string_view sql) {
+  if (absl::Status reopened = ReopenIfBroken(); !reopened.ok()) {
+    return reopened;
+  }
   sqlite3_stmt* statement = nullptr;
   const int rc = sqlite3_prepare_v2(
       db_, sql.data(), static_cast<int>(sql.size()), &statement, nullptr);
@@ -131,16 +134,23 @@ void SqliteDatabase::NoteFailure(int rc) {
   if (primary == SQLITE_IOERR || primary == SQLITE_FULL) needs_reopen_ = true;
 }
 
+absl::Status SqliteDatabase::ReopenIfBroken() {
+  // Only between transactions: one that is open belongs to its owner.
+  if (!needs_reopen_ || InTransaction()) return absl::OkStatus();
+  absl::StatusOr<sqlite3*> db = OpenConnection(path_);
+  if (!db.ok()) return db.status();
+  // Statements still open on the old connection keep it until they are
+  // finalized.
+  sqlite3_close_v2(db_);
+  db_ = *db;
+  needs_reopen_ = false;
+  Log(LogLevel::kInfo, "sqlite_reopened", {});
+  return absl::OkStatus();
+}
+
 absl::Status SqliteDatabase::Begin() {
-  if (needs_reopen_) {
-    absl::StatusOr<sqlite3*> db = OpenConnection(path_);
-    if (!db.ok()) return db.status();
-    // Statements still open on the old connection keep it until they are
-    // finalized.
-    sqlite3_close_v2(db_);
-    db_ = *db;
-    needs_reopen_ = false;
-    Log(LogLevel::kInfo, "sqlite_reopened", {});
+  if (absl::Status reopened = ReopenIfBroken(); !reopened.ok()) {
+    return reopened;
   }
   return Execute("BEGIN IMMEDIATE");
 }

@@ -37,8 +37,12 @@ class SqliteDatabase {
   absl::Status Execute(absl::string_view sql);
 
   // Opens a new connection first if the last write failed for an I/O
-  // error or a full disk (a connection stays broken after those).
+  // error or a full disk (a connection stays broken after those); Prepare
+  // does the same outside a transaction.
   absl::Status Begin();
+  // For owners that saw a statement fail for the engine's reasons (an
+  // autocommit write): reopen before the next statement.
+  void ReopenBeforeNextUse() { needs_reopen_ = true; }
   absl::Status Commit() { return Execute("COMMIT"); }
   void Rollback();
   // False once SQLite has rolled a transaction back by itself, as it may
@@ -65,6 +69,9 @@ class SqliteDatabase {
   static absl::StatusOr<sqlite3*> OpenConnection(const std::string& path);
   // Marks the connection for reopening after an I/O error or a full disk.
   void NoteFailure(int rc);
+  // Opens a new connection in place of one marked broken, unless a
+  // transaction is open.
+  absl::Status ReopenIfBroken();
 
   std::string path_;
   sqlite3* db_ = nullptr;

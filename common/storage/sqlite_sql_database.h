@@ -30,6 +30,9 @@ class SqliteSqlDatabase final : public SqlDatabase {
   }
   absl::Status CheckHealth() override { return database_->CheckHealth(); }
 
+ protected:
+  void AfterFailedWrite() override { database_->ReopenBeforeNextUse(); }
+
  private:
   explicit SqliteSqlDatabase(std::unique_ptr<SqliteDatabase> database)
       : database_(std::move(database)) {}
