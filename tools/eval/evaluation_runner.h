@@ -62,7 +62,7 @@ struct EvalOptions {
   // irrelevant facts cost.
   bool partial_test_states = false;
   // unseen_components: how the unseen components' scores are estimated
-  // (the shipped regression, or the neighbour mean it replaced), and
+  // (the shipped regression, or the simpler neighbour mean), and
   // whether the answers are discounted for resting on estimates.
   bool unseen_neighbour_mean = false;
   bool unseen_discount = true;

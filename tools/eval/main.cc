@@ -67,8 +67,8 @@ ABSL_FLAG(double, plus_calibration_similarity, 0.5,
 ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
 ABSL_FLAG(std::string, unseen_estimator, "regression",
           "unseen_components: how unseen components' scores are estimated: "
-          "regression (concept-scoring's) or neighbour_mean (the method it "
-          "replaced)");
+          "regression (concept-scoring's) or neighbour_mean (the simpler "
+          "method)");
 ABSL_FLAG(bool, unseen_discount, true,
           "unseen_components: discount answers by how much they rest on "
           "estimated scores, as Predict does (false: the model's own "

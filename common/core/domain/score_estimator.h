@@ -67,8 +67,8 @@ struct ScoreEstimatorOptions {
   double mean_sharpness = 3.0;
 };
 
-// kNeighbourMean as concept-scoring ran it before the regression: five
-// neighbours of similarity 0.35 or more, the concept's mean otherwise.
+// kNeighbourMean with its own configuration: five neighbours of similarity
+// 0.35 or more, the concept's mean otherwise.
 ScoreEstimatorOptions NeighbourMeanOptions();
 
 // The offline commonsense step: a (component, concept) pair nobody rated is

@@ -1,7 +1,7 @@
 // The offline estimator of concept scores: on small ratings built here
 // (rewordings find their rated twin, unrelated words fall back to the
 // concept's mean and say so) and leaving each of the dataset's components
-// out in turn (the regression against the neighbour mean it replaced).
+// out in turn (the regression against the simpler neighbour mean).
 #include "common/core/domain/score_estimator.h"
 
 #include <cmath>
