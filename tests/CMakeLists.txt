@@ -203,8 +203,10 @@ taaco_test(access_policy_test SOURCES auth/access_policy_test.cc
   LIBS taaco_auth taaco_proto)
 taaco_test(watched_file_test SOURCES util/watched_file_test.cc LIBS taaco_util)
 
+# Trains the population prior on two whole personas: label accuracy, like
+# the other full-size trainings (the sanitizer runs leave them out).
 taaco_test(unseen_wording_test SOURCES services/unseen_wording_test.cc
-  LIBS taaco_stack_test_support taaco_util)
+  LIBS taaco_stack_test_support taaco_util LABELS accuracy)
 add_dependencies(unseen_wording_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
@@ -222,7 +224,7 @@ taaco_test(structured_log_test SOURCES util/structured_log_test.cc
   LIBS taaco_util nlohmann_json::nlohmann_json)
 
 taaco_test(idle_connections_test SOURCES services/idle_connections_test.cc
-  LIBS taaco_stack_test_support OpenSSL::SSL)
+  LIBS taaco_stack_test_support OpenSSL::SSL LABELS resources)
 add_dependencies(idle_connections_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
