@@ -1,6 +1,7 @@
 add_library(feedback_ingest_service STATIC
   feedback_ingest_service.cc
   feedback_store.cc
+  feedback_store_writer.cc
   feedback_validation.cc
   personalization_trainer.cc
   retrain_scheduler.cc)
