@@ -53,7 +53,8 @@ target_link_libraries(taaco_in_process_services PUBLIC
 add_library(taaco_stack_test_support STATIC services/stack_test_support.cc)
 target_include_directories(taaco_stack_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_stack_test_support PUBLIC
-  taaco_testing taaco_proto taaco_client taaco_util GTest::gtest CURL::libcurl)
+  taaco_testing taaco_proto taaco_client taaco_util grpc_standard_proto
+  GTest::gtest CURL::libcurl)
 
 taaco_test(trained_model_test SOURCES core/model/trained_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
@@ -161,11 +162,11 @@ add_test(NAME k8s_config_check
 set_tests_properties(k8s_config_check PROPERTIES
   ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
 
-# The README's flag tables are the binaries' own flags.
-add_test(NAME readme_flag_tables
+# The flag tables of docs/reference.md are the binaries' own flags.
+add_test(NAME flag_tables_check
   COMMAND python3 ${PROJECT_SOURCE_DIR}/scripts/flag-tables --check
-    ${PROJECT_SOURCE_DIR}/README.md)
-set_tests_properties(readme_flag_tables PROPERTIES
+    ${PROJECT_SOURCE_DIR}/docs/reference.md)
+set_tests_properties(flag_tables_check PROPERTIES
   ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin")
 
 taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc

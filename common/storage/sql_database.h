@@ -116,7 +116,6 @@ class SqlDatabase {
   void set_write_listener(std::function<void(bool writable)> listener) {
     write_listener_ = std::move(listener);
   }
-  bool writable() const { return writable_; }
 
  protected:
   // What an engine does after a failed write beyond reporting it (SQLite:

@@ -3,13 +3,13 @@
 #include <malloc.h>
 
 namespace taaco {
+namespace {
 
-bool FreeMemoryTrimmer::TrimIfAbove(size_t free_bytes) {
-  const struct mallinfo2 info = mallinfo2();
-  if (info.fordblks <= free_bytes) return false;
-  malloc_trim(0);
-  return true;
+void TrimIfAbove(size_t free_bytes) {
+  if (mallinfo2().fordblks > free_bytes) malloc_trim(0);
 }
+
+}  // namespace
 
 FreeMemoryTrimmer::FreeMemoryTrimmer(absl::Duration period, size_t free_bytes)
     : thread_([this, period, free_bytes] {

@@ -22,9 +22,6 @@ class FreeMemoryTrimmer {
   FreeMemoryTrimmer(const FreeMemoryTrimmer&) = delete;
   FreeMemoryTrimmer& operator=(const FreeMemoryTrimmer&) = delete;
 
-  // Trims now if more than `free_bytes` are held; true if it trimmed.
-  static bool TrimIfAbove(size_t free_bytes);
-
  private:
   absl::Notification stop_;
   std::thread thread_;

@@ -2,7 +2,7 @@
 """Validates the monitoring files without a Prometheus server: the alerting
 rules and the scrape configuration with promtool (Debian's prometheus
 package), and that the rules and the Grafana dashboard use only metrics the
-services export (the README's metric table), that every alert has a
+services export (the metric table of docs/reference.md), that every alert has a
 severity and a summary, and that docs/operations.md explains every alert.
 """
 import json
@@ -30,7 +30,7 @@ def metric_names(expression):
 
 
 def exported_metrics():
-    with open(os.path.join(ROOT, "README.md")) as readme:
+    with open(os.path.join(ROOT, "docs", "reference.md")) as readme:
         text = readme.read()
     exported = set()
     for line in text.splitlines():
@@ -50,7 +50,7 @@ def main():
               "promtool %s: %s%s" % (" ".join(args), run.stdout, run.stderr))
 
     exported = exported_metrics()
-    check(len(exported) > 10, "README metric table not found")
+    check(len(exported) > 10, "metric table of docs/reference.md not found")
     with open(os.path.join(PROMETHEUS, "alerts.yml")) as rules_file:
         rules = yaml.safe_load(rules_file)
     with open(os.path.join(ROOT, "docs", "operations.md")) as operations:

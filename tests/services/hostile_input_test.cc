@@ -37,6 +37,7 @@ namespace {
 
 using ::taaco::testing::Clients;
 using ::taaco::testing::GiveSmallVocabulary;
+using ::taaco::testing::Health;
 using ::taaco::testing::In;
 using ::taaco::testing::Predict;
 using ::taaco::testing::SmallPredict;
@@ -82,22 +83,6 @@ int64_t CountRows(const std::string& db, const std::string& sql) {
   sqlite3_finalize(statement);
   sqlite3_close(handle);
   return count;
-}
-
-// Health is public: asked over TLS without a token.
-grpc::health::v1::HealthCheckResponse::ServingStatus Health(
-    const TaacoStack& stack, TaacoStack::Service of,
-    const std::string& service) {
-  auto stub = grpc::health::v1::Health::NewStub(
-      StackChannel(stack, of, /*token=*/"", /*with_certificate=*/false));
-  grpc::ClientContext context;
-  context.set_deadline(In(5));
-  grpc::health::v1::HealthCheckRequest request;
-  request.set_service(service);
-  grpc::health::v1::HealthCheckResponse response;
-  const grpc::Status status = stub->Check(&context, request, &response);
-  return status.ok() ? response.status()
-                     : grpc::health::v1::HealthCheckResponse::SERVICE_UNKNOWN;
 }
 
 TEST(HostileInputTest, FeedbackAndVocabulariesStayWithinTheirLimits) {

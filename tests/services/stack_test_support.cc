@@ -245,6 +245,21 @@ v1::TrainResponse TrainPriorAndWait(Clients& clients) {
   return response;
 }
 
+grpc::health::v1::HealthCheckResponse::ServingStatus Health(
+    const TaacoStack& stack, TaacoStack::Service of,
+    const std::string& service) {
+  auto stub = grpc::health::v1::Health::NewStub(
+      StackChannel(stack, of, /*token=*/"", /*with_certificate=*/false));
+  grpc::ClientContext context;
+  context.set_deadline(In(5));
+  grpc::health::v1::HealthCheckRequest request;
+  request.set_service(service);
+  grpc::health::v1::HealthCheckResponse response;
+  const grpc::Status status = stub->Check(&context, request, &response);
+  return status.ok() ? response.status()
+                     : grpc::health::v1::HealthCheckResponse::SERVICE_UNKNOWN;
+}
+
 namespace {
 
 size_t Append(char* data, size_t size, size_t count, void* out) {

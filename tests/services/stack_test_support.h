@@ -10,6 +10,7 @@
 
 #include "absl/status/statusor.h"
 #include "common/testing/taaco_stack.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/channel.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
@@ -109,6 +110,14 @@ grpc::Status Predict(v1::Personalization::Stub& stub,
 
 // A user with the small vocabulary and a trained model.
 void TrainedUser(Clients& clients, const std::string& user);
+
+// The health service's answer for `service` (a full name, its ".storage"
+// entry, or "" for the whole server) of the stack's service `of`: asked
+// over TLS without a token, as it is public; SERVICE_UNKNOWN if the call
+// fails.
+grpc::health::v1::HealthCheckResponse::ServingStatus Health(
+    const TaacoStack& stack, TaacoStack::Service of,
+    const std::string& service);
 
 // Every sample of a scrape of http://127.0.0.1:port/metrics, the way
 // Prometheus reads it: "name{labels}" (labels as the text format writes

@@ -17,7 +17,6 @@
 #include "common/testing/scratch_directory.h"
 #include "common/testing/service_process.h"
 #include "common/util/data_dir.h"
-#include "grpc/health/v1/health.grpc.pb.h"
 #include "gtest/gtest.h"
 #include "tests/services/stack_test_support.h"
 
@@ -25,25 +24,9 @@ namespace taaco {
 namespace {
 
 using ::taaco::testing::Clients;
-using ::taaco::testing::In;
 using ::taaco::testing::TaacoStack;
 using Service = TaacoStack::Service;
 using grpc::health::v1::HealthCheckResponse;
-
-HealthCheckResponse::ServingStatus Health(const TaacoStack& stack,
-                                          const std::string& name) {
-  std::unique_ptr<grpc::health::v1::Health::Stub> health =
-      grpc::health::v1::Health::NewStub(
-          testing::StackChannel(stack, Service::kFeedback, "", false));
-  grpc::ClientContext context;
-  context.set_deadline(In(10));
-  grpc::health::v1::HealthCheckRequest request;
-  request.set_service(name);
-  HealthCheckResponse response;
-  const grpc::Status status = health->Check(&context, request, &response);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return response.status();
-}
 
 // Sets the process's soft file size limit; the hard one stays, so that it
 // can be raised again without privileges.
@@ -70,7 +53,8 @@ TEST(StorageHealthTest, FailedWritesTakeTheStorageEntryDownUntilOneSucceeds) {
   Clients clients(stack);
   testing::GiveSmallVocabulary(*clients.feedback, "disk-user");
   const std::string storage = "taaco.v1.FeedbackIngest.storage";
-  EXPECT_EQ(Health(stack, storage), HealthCheckResponse::SERVING);
+  EXPECT_EQ(testing::Health(stack, Service::kFeedback, storage),
+            HealthCheckResponse::SERVING);
   EXPECT_EQ(
       testing::Value(testing::Scrape(metrics_port),
                      "taaco_storage_writable{service=\"feedback-ingest\"}"),
@@ -95,10 +79,13 @@ TEST(StorageHealthTest, FailedWritesTakeTheStorageEntryDownUntilOneSucceeds) {
       testing::SmallTask("disk-user", 1, v1::ADAPTATION_DO_NOW), &response);
   EXPECT_EQ(refused.error_code(), grpc::StatusCode::UNAVAILABLE)
       << refused.error_message();
-  EXPECT_EQ(Health(stack, storage), HealthCheckResponse::NOT_SERVING);
-  EXPECT_EQ(Health(stack, "taaco.v1.FeedbackIngest"),
-            HealthCheckResponse::SERVING);  // reads still work
-  EXPECT_EQ(Health(stack, ""), HealthCheckResponse::SERVING);
+  EXPECT_EQ(testing::Health(stack, Service::kFeedback, storage),
+            HealthCheckResponse::NOT_SERVING);
+  EXPECT_EQ(
+      testing::Health(stack, Service::kFeedback, "taaco.v1.FeedbackIngest"),
+      HealthCheckResponse::SERVING);  // reads still work
+  EXPECT_EQ(testing::Health(stack, Service::kFeedback, ""),
+            HealthCheckResponse::SERVING);
   EXPECT_EQ(
       testing::Value(testing::Scrape(metrics_port),
                      "taaco_storage_writable{service=\"feedback-ingest\"}"),
@@ -117,7 +104,8 @@ TEST(StorageHealthTest, FailedWritesTakeTheStorageEntryDownUntilOneSucceeds) {
       testing::SmallTask("disk-user", 1, v1::ADAPTATION_DO_NOW), &response);
   EXPECT_TRUE(stored.ok()) << stored.error_message();
   EXPECT_FALSE(response.duplicate());
-  EXPECT_EQ(Health(stack, storage), HealthCheckResponse::SERVING);
+  EXPECT_EQ(testing::Health(stack, Service::kFeedback, storage),
+            HealthCheckResponse::SERVING);
   EXPECT_EQ(
       testing::Value(testing::Scrape(metrics_port),
                      "taaco_storage_writable{service=\"feedback-ingest\"}"),
