@@ -66,6 +66,13 @@ taaco_test(sqlite_database_test SOURCES storage/sqlite_database_test.cc
   LIBS taaco_storage taaco_testing)
 taaco_test(sql_database_test SOURCES storage/sql_database_test.cc
   LIBS taaco_storage taaco_testing)
+taaco_test(audit_log_test SOURCES audit/audit_log_test.cc
+  LIBS taaco_audit taaco_testing)
+taaco_test(bounded_batch_writer_test SOURCES util/bounded_batch_writer_test.cc
+  LIBS taaco_util LABELS threads)
+taaco_test(decision_journal_test
+  SOURCES services/personalization/decision_journal_test.cc
+  LIBS personalization_service taaco_testing LABELS threads)
 taaco_test(training_queue_test SOURCES services/personalization/training_queue_test.cc
   LIBS personalization_service LABELS threads)
 taaco_test(model_registry_test SOURCES services/personalization/model_registry_test.cc

@@ -49,6 +49,11 @@ inline constexpr int kFeedbackPageSize = 1000;
 inline constexpr size_t kFeedbackPageBytes = size_t{4} << 20;
 // User ids per ListPriorContributors page.
 inline constexpr int kContributorPageSize = 1000;
+// ListDecisions, ListAuditEvents: entries per page.
+inline constexpr int kDecisionPageSize = 1000;
+inline constexpr int kAuditPageSize = 1000;
+// ListCorrections: decision ids per request.
+inline constexpr int kCorrectionQueries = 1000;
 // Queries of one Score call, texts of one Embed call.
 inline constexpr int kScoreQueries = 1024;
 // Records of one ImportScores call.

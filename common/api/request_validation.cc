@@ -1,11 +1,13 @@
 #include "common/api/request_validation.h"
 
+#include <limits>
 #include <vector>
 
 #include "absl/functional/function_ref.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "common/util/text_normalization.h"
+#include "google/protobuf/util/time_util.h"
 
 namespace taaco {
 namespace {
@@ -184,6 +186,48 @@ int64_t PredictionTokens(const v1::Task& task, const Vocabulary& vocabulary) {
          task.objects_size() * concepts(ComponentType::kObject) +
          task.locations_size() * concepts(ComponentType::kLocation) +
          static_cast<int64_t>(vocabulary.state_variables.size());
+}
+
+}  // namespace taaco
+
+namespace taaco {
+
+absl::StatusOr<int> ValidatePageSize(int page_size, int default_size,
+                                     int max_size, absl::string_view field) {
+  if (page_size == 0) return default_size;
+  if (page_size < 1 || page_size > max_size) {
+    return InvalidField(field, absl::StrCat("must be 0-", max_size));
+  }
+  return page_size;
+}
+
+absl::StatusOr<TimeRangeMillis> ValidateTimeRange(
+    const google::protobuf::Timestamp* start,
+    const google::protobuf::Timestamp* end) {
+  using google::protobuf::util::TimeUtil;
+  auto valid = [](const google::protobuf::Timestamp& t) {
+    return t.seconds() >= TimeUtil::kTimestampMinSeconds &&
+           t.seconds() <= TimeUtil::kTimestampMaxSeconds &&
+           t.nanos() >= 0 && t.nanos() <= 999999999;
+  };
+  TimeRangeMillis range{std::numeric_limits<int64_t>::min(),
+                        std::numeric_limits<int64_t>::max()};
+  if (start != nullptr) {
+    if (!valid(*start)) {
+      return InvalidField("start_time", "not a valid timestamp");
+    }
+    range.start_unix_ms = TimeUtil::TimestampToMilliseconds(*start);
+  }
+  if (end != nullptr) {
+    if (!valid(*end)) {
+      return InvalidField("end_time", "not a valid timestamp");
+    }
+    range.end_unix_ms = TimeUtil::TimestampToMilliseconds(*end);
+  }
+  if (range.end_unix_ms <= range.start_unix_ms) {
+    return InvalidField("end_time", "must be after start_time");
+  }
+  return range;
 }
 
 }  // namespace taaco

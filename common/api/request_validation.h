@@ -8,6 +8,8 @@
 #include "absl/strings/string_view.h"
 #include "common/api/limits.h"
 #include "common/core/domain/task_types.h"
+#include "absl/status/statusor.h"
+#include "google/protobuf/timestamp.pb.h"
 #include "taaco/v1/common.pb.h"
 
 namespace taaco {
@@ -49,6 +51,21 @@ absl::Status ValidateNumExplanations(int num_explanations,
 
 // confidence_floor: a number in [0, 1] (NaN is refused).
 absl::Status ValidateConfidenceFloor(double floor, absl::string_view field);
+
+// A page size: 0 means `default_size`, else 1 to `max_size`.
+absl::StatusOr<int> ValidatePageSize(int page_size, int default_size,
+                                     int max_size, absl::string_view field);
+
+// [start, end) in Unix milliseconds from optional timestamps (unset: open);
+// INVALID_ARGUMENT naming start_time or end_time for a timestamp out of
+// protobuf's range or an end not after the start.
+struct TimeRangeMillis {
+  int64_t start_unix_ms;
+  int64_t end_unix_ms;
+};
+absl::StatusOr<TimeRangeMillis> ValidateTimeRange(
+    const google::protobuf::Timestamp* start,
+    const google::protobuf::Timestamp* end);
 
 // The tokens a prediction of `task` costs under `vocabulary` (see
 // limits::kTokensPerPredict), computed from counts alone.

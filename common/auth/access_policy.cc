@@ -13,6 +13,7 @@ constexpr Role kRobot = Role::kRobot;
 constexpr Role kCaregiver = Role::kCaregiver;
 constexpr Role kService = Role::kService;
 constexpr Role kOperator = Role::kOperator;
+constexpr bool kChanges = true;
 
 }  // namespace
 
@@ -23,30 +24,44 @@ const std::vector<MethodRule>& AccessRules() {
       {methods::kPredict, {kRobot, kCaregiver, kOperator}},
       {methods::kPredictBatch, {kRobot, kCaregiver, kOperator}},
       {methods::kGetModelInfo, {kRobot, kCaregiver, kOperator}},
-      {methods::kTrain, {kService, kOperator}},
-      {methods::kDeleteModel, {kService, kOperator}},
-      {methods::kTrainPrior, {kOperator}, false},
+      {methods::kTrain, {kService, kOperator}, true, kChanges},
+      {methods::kDeleteModel, {kService, kOperator}, true, kChanges},
+      {methods::kTrainPrior, {kOperator}, false, kChanges},
+      // The decision journal: what the robot was told, read by the user's
+      // robots and caregivers; feedback-ingest reads a decision to file its
+      // correction, and deletes a deleted user's.
+      {methods::kListDecisions, {kRobot, kCaregiver, kOperator}},
+      {methods::kGetDecision, {kRobot, kCaregiver, kService, kOperator}},
+      {methods::kDeleteDecisions, {kService, kOperator}, true, kChanges},
       // Feedback: caregivers for their users; personalization (a service)
       // reads what it trains from.
-      {methods::kSubmitFeedback, {kCaregiver, kOperator}},
+      {methods::kSubmitFeedback, {kCaregiver, kOperator}, true, kChanges},
       {methods::kListFeedback, {kCaregiver, kService, kOperator}},
       {methods::kGetFeedback, {kCaregiver, kOperator}},
-      {methods::kDeleteFeedback, {kCaregiver, kOperator}},
-      {methods::kAddConcept, {kCaregiver, kOperator}},
+      {methods::kDeleteFeedback, {kCaregiver, kOperator}, true, kChanges},
+      {methods::kAddConcept, {kCaregiver, kOperator}, true, kChanges},
       {methods::kGetVocabulary, {kCaregiver, kService, kOperator}},
-      {methods::kDeleteUser, {kOperator}},
-      {methods::kImportPersona, {kOperator}},
+      {methods::kDeleteUser, {kOperator}, true, kChanges},
+      {methods::kImportPersona, {kOperator}, true, kChanges},
       // Consent to the population prior: caregivers for their users;
       // personalization reads who consents (and only then their feedback).
-      {methods::kSetPriorConsent, {kCaregiver, kOperator}},
+      {methods::kSetPriorConsent, {kCaregiver, kOperator}, true, kChanges},
       {methods::kGetPriorConsent, {kCaregiver, kOperator}},
       {methods::kListPriorContributors, {kService, kOperator}, false},
+      // Corrections of decisions: caregivers for their users;
+      // personalization reads which decisions were corrected.
+      {methods::kCorrectDecision, {kCaregiver, kOperator}, true, kChanges},
+      {methods::kListCorrections, {kService, kOperator}},
       // Concept scores are shared by every household: services ask, only
       // operators write or read the counters.
       {methods::kScore, {kService, kOperator}, false},
       {methods::kEmbed, {kService, kOperator}, false},
-      {methods::kImportScores, {kOperator}, false},
+      {methods::kImportScores, {kOperator}, false, kChanges},
       {methods::kGetStats, {kOperator}, false},
+      // Each service's audit log: operators only.
+      {methods::kListPersonalizationAuditEvents, {kOperator}, false},
+      {methods::kListFeedbackAuditEvents, {kOperator}, false},
+      {methods::kListScoringAuditEvents, {kOperator}, false},
   };
   return *rules;
 }
@@ -56,6 +71,12 @@ const MethodRule* FindRule(absl::string_view method) {
     if (method == rule.method) return &rule;
   }
   return nullptr;
+}
+
+bool IsAudited(absl::string_view method, const Role* role) {
+  const MethodRule* rule = FindRule(method);
+  if (rule == nullptr) return false;  // health, reflection
+  return rule->changes_data || (role != nullptr && *role == Role::kOperator);
 }
 
 bool IsPublicMethod(absl::string_view method) {

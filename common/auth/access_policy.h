@@ -18,7 +18,16 @@ struct MethodRule {
   // Robots and caregivers only for the users their token names (the
   // request's user_id); services and operators for anyone.
   bool per_user = true;
+  // Changes or deletes data, consent or a vocabulary, imports or trains:
+  // recorded in the serving service's audit log whoever calls (operators'
+  // calls of any method are recorded too).
+  bool changes_data = false;
 };
+
+// Whether a call of `method` by a caller of `role` (none: a port without
+// tokens) belongs in the audit log: methods that change data, and anything
+// an operator does to a person's data.
+bool IsAudited(absl::string_view method, const Role* role);
 
 // The rules, for tests and the README's table.
 const std::vector<MethodRule>& AccessRules();

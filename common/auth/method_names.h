@@ -13,6 +13,13 @@ inline constexpr char kGetModelInfo[] =
     "/taaco.v1.Personalization/GetModelInfo";
 inline constexpr char kDeleteModel[] = "/taaco.v1.Personalization/DeleteModel";
 inline constexpr char kTrainPrior[] = "/taaco.v1.Personalization/TrainPrior";
+inline constexpr char kListDecisions[] =
+    "/taaco.v1.Personalization/ListDecisions";
+inline constexpr char kGetDecision[] = "/taaco.v1.Personalization/GetDecision";
+inline constexpr char kDeleteDecisions[] =
+    "/taaco.v1.Personalization/DeleteDecisions";
+inline constexpr char kListPersonalizationAuditEvents[] =
+    "/taaco.v1.Personalization/ListAuditEvents";
 
 inline constexpr char kSubmitFeedback[] =
     "/taaco.v1.FeedbackIngest/SubmitFeedback";
@@ -32,11 +39,19 @@ inline constexpr char kGetPriorConsent[] =
     "/taaco.v1.FeedbackIngest/GetPriorConsent";
 inline constexpr char kListPriorContributors[] =
     "/taaco.v1.FeedbackIngest/ListPriorContributors";
+inline constexpr char kCorrectDecision[] =
+    "/taaco.v1.FeedbackIngest/CorrectDecision";
+inline constexpr char kListCorrections[] =
+    "/taaco.v1.FeedbackIngest/ListCorrections";
+inline constexpr char kListFeedbackAuditEvents[] =
+    "/taaco.v1.FeedbackIngest/ListAuditEvents";
 
 inline constexpr char kScore[] = "/taaco.v1.ConceptScoring/Score";
 inline constexpr char kEmbed[] = "/taaco.v1.ConceptScoring/Embed";
 inline constexpr char kImportScores[] = "/taaco.v1.ConceptScoring/ImportScores";
 inline constexpr char kGetStats[] = "/taaco.v1.ConceptScoring/GetStats";
+inline constexpr char kListScoringAuditEvents[] =
+    "/taaco.v1.ConceptScoring/ListAuditEvents";
 
 }  // namespace taaco::auth::methods
 

@@ -2,6 +2,9 @@
 # check and the role matrix. Depends on gRPC, so the core model library
 # must never link it.
 add_library(taaco_server STATIC
+  audit_interceptor.cc
+  audit_listing.cc
+  audit_log_flags.cc
   call_authorizer.cc
   caller_identity.cc
   logged_user_ids_flags.cc
@@ -12,6 +15,6 @@ add_library(taaco_server STATIC
   token_auth_processor.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_server PUBLIC
-  taaco_auth taaco_client taaco_kernels taaco_metrics taaco_util gRPC::grpc++ gRPC::grpc++_reflection
+  taaco_api taaco_audit taaco_auth taaco_client taaco_kernels taaco_metrics taaco_util gRPC::grpc++ gRPC::grpc++_reflection
   Threads::Threads OpenSSL::Crypto
   absl::flags absl::status absl::statusor absl::strings)

@@ -25,11 +25,14 @@ class AuthorizedService {
 
  protected:
   // The first thing every handler does; see CallAuthorizer::Authorize.
+  // With `caller`, who is calling is returned there (left as it is on a
+  // port without tokens).
   absl::Status AuthorizeCall(const grpc::ServerContextBase& context,
                              absl::string_view method,
-                             absl::string_view user_id) const {
+                             absl::string_view user_id,
+                             auth::Principal* caller = nullptr) const {
     if (authorizer_ == nullptr) return absl::OkStatus();
-    return authorizer_->Authorize(context, method, user_id);
+    return authorizer_->Authorize(context, method, user_id, caller);
   }
 
  private:

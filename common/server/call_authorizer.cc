@@ -3,6 +3,7 @@
 #include "absl/strings/ascii.h"
 #include "absl/strings/match.h"
 #include "common/auth/access_policy.h"
+#include "common/util/status_macros.h"
 
 namespace taaco {
 
@@ -19,9 +20,8 @@ absl::StatusOr<absl::string_view> BearerToken(absl::string_view header) {
   return absl::StripAsciiWhitespace(header.substr(kScheme.size()));
 }
 
-absl::Status CallAuthorizer::Authorize(const grpc::ServerContextBase& context,
-                                       absl::string_view method,
-                                       absl::string_view user_id) const {
+absl::StatusOr<auth::Principal> CallAuthorizer::Identify(
+    const grpc::ServerContextBase& context) const {
   const auto& metadata = context.client_metadata();
   const auto header = metadata.find("authorization");
   absl::StatusOr<absl::string_view> token = BearerToken(
@@ -29,9 +29,18 @@ absl::Status CallAuthorizer::Authorize(const grpc::ServerContextBase& context,
           ? absl::string_view()
           : absl::string_view(header->second.data(), header->second.size()));
   if (!token.ok()) return token.status();
-  absl::StatusOr<auth::Principal> principal = verifier_->Verify(*token);
+  return verifier_->Verify(*token);
+}
+
+absl::Status CallAuthorizer::Authorize(const grpc::ServerContextBase& context,
+                                       absl::string_view method,
+                                       absl::string_view user_id,
+                                       auth::Principal* caller) const {
+  absl::StatusOr<auth::Principal> principal = Identify(context);
   if (!principal.ok()) return principal.status();
-  return auth::Authorize(*principal, method, user_id);
+  RETURN_IF_ERROR(auth::Authorize(*principal, method, user_id));
+  if (caller != nullptr) *caller = *std::move(principal);
+  return absl::OkStatus();
 }
 
 }  // namespace taaco

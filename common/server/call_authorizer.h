@@ -25,9 +25,15 @@ class CallAuthorizer {
   // OK if the call's token is valid and its role may call `method` (its
   // full name) for `user_id` (empty if it names no user); UNAUTHENTICATED
   // or PERMISSION_DENIED saying why not.
+  // With `caller`, the verified principal is returned there too.
   absl::Status Authorize(const grpc::ServerContextBase& context,
-                         absl::string_view method,
-                         absl::string_view user_id) const;
+                         absl::string_view method, absl::string_view user_id,
+                         auth::Principal* caller = nullptr) const;
+
+  // The principal of the call's token; UNAUTHENTICATED if it has none
+  // valid.
+  absl::StatusOr<auth::Principal> Identify(
+      const grpc::ServerContextBase& context) const;
 
  private:
   const std::shared_ptr<auth::TokenVerifier> verifier_;

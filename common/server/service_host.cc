@@ -13,6 +13,7 @@
 #include "common/api/limits.h"
 #include "common/core/kernels/kernels.h"
 #include "common/metrics/rpc_metrics_interceptor.h"
+#include "common/server/audit_interceptor.h"
 #include "common/server/authorized_service.h"
 #include "common/server/logged_user_ids_flags.h"
 #include "common/server/malformed_request_interceptor.h"
@@ -115,6 +116,10 @@ absl::Status ServiceHost::Start(const std::string& listen,
   interceptors.push_back(
       std::make_unique<metrics::RpcMetricsInterceptorFactory>(name_,
                                                               service_names));
+  if (audit_log_ != nullptr) {
+    interceptors.push_back(std::make_unique<AuditInterceptorFactory>(
+        audit_log_, (*port_security)->call_authorizer()));
+  }
   builder.experimental().SetInterceptorCreators(std::move(interceptors));
   for (auto& [service, unused_name] : services_) {
     if (auto* authorized = dynamic_cast<AuthorizedService*>(service)) {

@@ -10,6 +10,7 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
+#include "common/audit/audit_log.h"
 #include "common/metrics/metrics_endpoint.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/server_security.h"
@@ -32,6 +33,10 @@ class ServiceHost {
   // Registers a service before Start; it must outlive the host. Its full name
   // (e.g. "taaco.v1.ConceptScoring") is reported by the health service.
   void AddService(grpc::Service* service, std::string full_name);
+
+  // Before Start: audited calls (auth::IsAudited) are recorded in `log`,
+  // which must outlive the host.
+  void set_audit_log(AuditLog* log) { audit_log_ = log; }
 
   // Binds `listen` (HOST:PORT; port 0 picks a free one) and starts serving
   // with `security` (TLS, client certificates, tokens; ServerSecurity
@@ -83,6 +88,7 @@ class ServiceHost {
  private:
   std::string name_;
   std::vector<std::pair<grpc::Service*, std::string>> services_;
+  AuditLog* audit_log_ = nullptr;
   absl::Mutex server_mutex_;
   // Written only by Start and Shutdown; the health setters read it.
   std::unique_ptr<grpc::Server> server_ ABSL_GUARDED_BY(server_mutex_);

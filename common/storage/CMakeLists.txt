@@ -4,7 +4,8 @@ add_library(taaco_storage STATIC
   sqlite_database.cc
   sqlite_error.cc
   sqlite_sql_database.cc
-  sqlite_statement.cc)
+  sqlite_statement.cc
+  time_ordered_page.cc)
 target_include_directories(taaco_storage PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_storage PUBLIC
   taaco_util SQLite::SQLite3 PostgreSQL::PostgreSQL

@@ -4,12 +4,14 @@ add_library(taaco_util STATIC
   text_normalization.cc
   data_dir.cc
   allocator_tuning.cc
+  periodic_task.cc
   worker_pool.cc
   file_contents.cc
   free_memory_trimmer.cc
   fnv_hash.cc
   monotonic_clock.cc
   printable_excerpt.cc
+  random_id.cc
   token_bucket.cc
   user_pseudonym.cc
   watched_file.cc)

@@ -63,6 +63,10 @@ std::string LoggedUserId(absl::string_view user_id) {
     if (config.plain) return std::string(user_id);
     key = config.key;
   }
+  return KeyedPseudonym(key, user_id);
+}
+
+std::string KeyedPseudonym(absl::string_view key, absl::string_view user_id) {
   if (key.empty()) return "u_?";
   unsigned char digest[EVP_MAX_MD_SIZE];
   unsigned int length = 0;

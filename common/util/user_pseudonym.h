@@ -19,6 +19,9 @@ inline constexpr size_t kMinPseudonymKeyBytes = 16;
 // one drawn at random per process. Thread-safe.
 std::string LoggedUserId(absl::string_view user_id);
 
+// "u_" and 16 hex digits of HMAC-SHA256(key, user_id); "u_?" without a key.
+std::string KeyedPseudonym(absl::string_view key, absl::string_view user_id);
+
 // `plain` logs the ids themselves (debugging only); `key` empty draws one
 // at random. INVALID_ARGUMENT for a key shorter than kMinPseudonymKeyBytes.
 absl::Status ConfigureLoggedUserIds(bool plain, std::string key);

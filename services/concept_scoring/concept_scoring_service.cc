@@ -12,6 +12,7 @@
 #include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
 #include "common/auth/method_names.h"
+#include "common/server/audit_listing.h"
 #include "common/server/caller_identity.h"
 #include "common/util/file_contents.h"
 #include "common/util/printable_excerpt.h"
@@ -534,6 +535,16 @@ grpc::Status ConceptScoringService::GetStats(
         calls > 0 ? static_cast<double>(score_micros_.load()) / calls : 0);
     response->set_active_scorer(active_scorer());
     return absl::OkStatus();
+  }());
+}
+
+grpc::Status ConceptScoringService::ListAuditEvents(
+    grpc::ServerContext* context, const v1::ListAuditEventsRequest* request,
+    v1::ListAuditEventsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(
+        AuthorizeCall(*context, auth::methods::kListScoringAuditEvents, ""));
+    return taaco::ListAuditEvents(audit_log_, *request, response);
   }());
 }
 

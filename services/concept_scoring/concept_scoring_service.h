@@ -14,6 +14,7 @@
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
 #include "common/metrics/scrape_time_metrics.h"
+#include "common/audit/audit_log.h"
 #include "common/server/authorized_service.h"
 #include "common/util/token_bucket.h"
 #include "services/concept_scoring/llm_scorer.h"
@@ -71,6 +72,12 @@ class ConceptScoringService final : public v1::ConceptScoring::Service,
   grpc::Status GetStats(grpc::ServerContext* context,
                         const v1::GetStatsRequest* request,
                         v1::GetStatsResponse* response) override;
+  grpc::Status ListAuditEvents(grpc::ServerContext* context,
+                               const v1::ListAuditEventsRequest* request,
+                               v1::ListAuditEventsResponse* response) override;
+
+  // This service's audit log, for ListAuditEvents; set before serving.
+  void set_audit_log(AuditLog* log) { audit_log_ = log; }
 
   // Imports the dataset's concept_scores/{type}.jsonl files from `dir` under
   // kDatasetScorer (idempotent).
@@ -86,6 +93,7 @@ class ConceptScoringService final : public v1::ConceptScoring::Service,
   void Shutdown();
 
  private:
+  AuditLog* audit_log_ = nullptr;
   absl::StatusOr<ScoreCache::ImportCounts> ImportRatings(
       const std::vector<CachedRating>& ratings);
   std::shared_ptr<const ScoreEstimator> CurrentEstimator();

@@ -10,6 +10,7 @@
 #include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
 #include "common/metrics/metrics_endpoint.h"
+#include "common/server/audit_log_flags.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/storage/sql_database.h"
@@ -117,7 +118,20 @@ int main(int argc, char** argv) {
                 {"error", std::string(cache.status().message())}});
     return 1;
   }
+  absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
+      taaco::OpenAuditLogFromFlags(absl::GetFlag(FLAGS_db),
+                                   taaco::ScoreCache::Schema(),
+                                   "concept-scoring");
+  if (!audit_log.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "cache_open_failed",
+               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
+                           ? std::string("postgresql")
+                           : absl::GetFlag(FLAGS_db)},
+                {"error", std::string(audit_log.status().message())}});
+    return 1;
+  }
   taaco::ConceptScoringService service(options, std::move(*cache));
+  service.set_audit_log(audit_log->get());
   if (const std::string dir = absl::GetFlag(FLAGS_import_scores);
       !dir.empty()) {
     absl::StatusOr<taaco::ScoreCache::ImportCounts> counts =
@@ -145,6 +159,7 @@ int main(int argc, char** argv) {
   service.cache().set_on_writable(
       [&host](bool writable) { host.SetStorageWritable(writable); });
   host.AddService(&service, "taaco.v1.ConceptScoring");
+  host.set_audit_log(audit_log->get());
   if (absl::Status status = host.Start(
           absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
           *security, taaco::metrics::MetricsListenFromFlags());

@@ -5,12 +5,12 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
+#include "common/audit/audit_log.h"
 #include "common/util/structured_log.h"
 
 namespace taaco {
-namespace {
 
-const SqlMigrations& Migrations() {
+const SqlMigrations& ScoreCache::Schema() {
   static const auto* migrations = new SqlMigrations{
       .name = "concept_scoring",
       .sqlite =
@@ -33,6 +33,8 @@ const SqlMigrations& Migrations() {
               "  id INTEGER PRIMARY KEY CHECK (id = 1),"
               "  revision INTEGER NOT NULL);"
               "INSERT INTO score_revision (id, revision) VALUES (1, 0);",
+              // 3: the audit log (AuditLog).
+              AuditLog::kSqliteSchema,
           },
       .postgres =
           {
@@ -51,10 +53,14 @@ const SqlMigrations& Migrations() {
               "  id INTEGER PRIMARY KEY CHECK (id = 1),"
               "  revision BIGINT NOT NULL);"
               "INSERT INTO score_revision (id, revision) VALUES (1, 0);",
+              // 2: as SQLite's 3.
+              AuditLog::kPostgresSchema,
           },
   };
   return *migrations;
 }
+
+namespace {
 
 std::string EmbeddingKey(absl::string_view embedder, absl::string_view text) {
   return absl::StrCat(embedder, "\x1f", text);
@@ -65,10 +71,10 @@ std::string EmbeddingKey(absl::string_view embedder, absl::string_view text) {
 absl::StatusOr<std::unique_ptr<ScoreCache>> ScoreCache::Open(
     const std::string& spec, ScoreCacheOptions options) {
   absl::StatusOr<std::unique_ptr<SqlDatabase>> writer =
-      OpenSqlDatabase(spec, Migrations());
+      OpenSqlDatabase(spec, Schema());
   if (!writer.ok()) return writer.status();
   absl::StatusOr<std::unique_ptr<SqlDatabase>> reader =
-      OpenSqlDatabase(spec, Migrations());
+      OpenSqlDatabase(spec, Schema());
   if (!reader.ok()) return reader.status();
   auto cache = std::unique_ptr<ScoreCache>(
       new ScoreCache(*std::move(writer), *std::move(reader), options));

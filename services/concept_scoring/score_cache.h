@@ -56,6 +56,9 @@ class ScoreCache {
   // `spec`: an SQLite file, or a postgresql:// URL (OpenSqlDatabase).
   static absl::StatusOr<std::unique_ptr<ScoreCache>> Open(
       const std::string& spec, ScoreCacheOptions options = {});
+  // concept-scoring's schema: scores, embeddings, the audit log (which
+  // opens a connection of its own with it).
+  static const SqlMigrations& Schema();
 
   // A hit: the rating and the index into the `scorers` argument of the
   // scorer that produced it.

@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "absl/strings/ascii.h"
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -13,6 +14,7 @@
 #include "common/auth/method_names.h"
 #include "common/core/domain/dataset_loader.h"
 #include "common/metrics/metrics_registry.h"
+#include "common/server/audit_listing.h"
 #include "common/util/fnv_hash.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -179,6 +181,25 @@ grpc::Status FeedbackIngestService::DeleteUser(
           &context, delete_request, &delete_response);
       response->set_model_deleted(status.ok() &&
                                   delete_response.versions_deleted() > 0);
+      // The robot's recorded decisions go too. Without personalization
+      // they cannot: the caller is told, and a repeat of DeleteUser (which
+      // finds no feedback left) finishes the deletion.
+      grpc::ClientContext decisions_context;
+      decisions_context.set_deadline(std::chrono::system_clock::now() +
+                                     std::chrono::seconds(10));
+      v1::DeleteDecisionsRequest decisions_request;
+      decisions_request.set_user_id(request->user_id());
+      v1::DeleteDecisionsResponse decisions_response;
+      const grpc::Status decisions = personalization_->DeleteDecisions(
+          &decisions_context, decisions_request, &decisions_response);
+      if (!decisions.ok()) {
+        scheduler_->Notify(request->user_id(), deleted->retrain_generation);
+        return absl::UnavailableError(absl::StrCat(
+            "the user's feedback is deleted, but personalization did not "
+            "delete their recorded decisions (",
+            decisions.error_message(), "): call DeleteUser again"));
+      }
+      response->set_decisions_deleted(decisions_response.decisions_deleted());
       if (status.ok()) {
         // Nothing is left to retrain, so nothing may keep the user's id.
         RETURN_IF_ERROR(store_->FinishUserDeletion(
@@ -392,6 +413,163 @@ grpc::Status FeedbackIngestService::ListPriorContributors(
       response->add_user_ids(std::move(user_id));
     }
     return absl::OkStatus();
+  }());
+}
+
+namespace {
+
+// A correction is validated as the one-level feedback it becomes; its
+// errors name the correction's own fields.
+absl::Status AsCorrectionError(const absl::Status& status) {
+  constexpr absl::string_view kLevel = "preferences[0].";
+  if (status.code() != absl::StatusCode::kInvalidArgument ||
+      !absl::StartsWith(status.message(), kLevel)) {
+    return status;
+  }
+  return absl::InvalidArgumentError(status.message().substr(kLevel.size()));
+}
+
+}  // namespace
+
+grpc::Status FeedbackIngestService::CorrectDecision(
+    grpc::ServerContext* context, const v1::CorrectDecisionRequest* request,
+    v1::SubmitFeedbackResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kCorrectDecision,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    RETURN_IF_ERROR(ValidateId(request->decision_id(), "decision_id"));
+    RETURN_IF_ERROR(
+        ValidateId(request->client_request_id(), "client_request_id"));
+    if (!AdaptationFromProto(request->adaptation()).ok()) {
+      return InvalidField("adaptation", "must be one of the four adaptations");
+    }
+    if (request->conditions_size() > limits::kConditionsPerLevel) {
+      return InvalidField("conditions", absl::StrCat("at most ",
+                                                     limits::kConditionsPerLevel));
+    }
+    if (request->explanations_size() > limits::kExplanationsPerLevel) {
+      return InvalidField(
+          "explanations",
+          absl::StrCat("at most ", limits::kExplanationsPerLevel));
+    }
+    if (request->new_concepts_size() > limits::kNewConceptsPerRequest) {
+      return InvalidField(
+          "new_concepts",
+          absl::StrCat("at most ", limits::kNewConceptsPerRequest));
+    }
+    for (int i = 0; i < request->conditions_size(); ++i) {
+      RETURN_IF_ERROR(
+          ValidateText(request->conditions(i), absl::StrCat("conditions[", i, "]")));
+    }
+    if (personalization_ == nullptr) {
+      return absl::FailedPreconditionError(
+          "this feedback-ingest reaches no personalization service to read "
+          "the decision from");
+    }
+    // The decision, read with this service's identity: the caller was
+    // checked for the user above, and the decision must be that user's.
+    grpc::ClientContext get_context;
+    get_context.set_deadline(std::chrono::system_clock::now() +
+                             std::chrono::seconds(10));
+    v1::GetDecisionRequest get;
+    get.set_user_id(request->user_id());
+    get.set_decision_id(request->decision_id());
+    v1::Decision decision;
+    if (const grpc::Status got =
+            personalization_->GetDecision(&get_context, get, &decision);
+        !got.ok()) {
+      if (got.error_code() == grpc::StatusCode::NOT_FOUND) {
+        return absl::NotFoundError(
+            "decision_id: no such decision of this user (decisions are kept "
+            "for personalization's --decision_retention)");
+      }
+      return absl::UnavailableError(absl::StrCat(
+          "personalization did not return the decision: ",
+          got.error_message()));
+    }
+    // A fact given as the reason must have held when the robot decided.
+    for (int i = 0; i < request->conditions_size(); ++i) {
+      const std::string condition(
+          absl::StripAsciiWhitespace(request->conditions(i)));
+      bool held = false;
+      for (const v1::StateVariable& variable : decision.state().variables()) {
+        held = held || (variable.name() == condition && variable.value());
+      }
+      if (!held) {
+        return InvalidField(
+            absl::StrCat("conditions[", i, "]"),
+            absl::StrCat("\"", condition,
+                         "\" was not true in the decision's world state"));
+      }
+    }
+    v1::SubmitFeedbackRequest submission;
+    submission.set_user_id(request->user_id());
+    submission.set_client_request_id(request->client_request_id());
+    *submission.mutable_task() = decision.task();
+    v1::Preference* level = submission.add_preferences();
+    level->set_adaptation(request->adaptation());
+    *level->mutable_conditions() = request->conditions();
+    *level->mutable_explanations() = request->explanations();
+    *submission.mutable_new_concepts() = request->new_concepts();
+    // Checked here for errors that name the correction's fields; the
+    // writer checks again against the vocabulary it commits with.
+    ASSIGN_OR_RETURN(const Vocabulary vocabulary,
+                     store_->GetVocabulary(request->user_id()));
+    v1::SubmitFeedbackRequest canonical;
+    RETURN_IF_ERROR(AsCorrectionError(
+        ValidateFeedback(submission, vocabulary, &canonical)));
+    FeedbackStore::WriteJob job;
+    job.user_id = request->user_id();
+    job.decision_id = request->decision_id();
+    job.submissions.push_back(std::move(submission));
+    absl::StatusOr<FeedbackStore::WriteResult> result =
+        WriteAndScheduleRetrain(std::move(job));
+    if (!result.ok()) return AsCorrectionError(result.status());
+    response->set_feedback_id(result->submissions.front().feedback_id);
+    response->set_duplicate(result->submissions.front().duplicate);
+    Log(LogLevel::kInfo, "decision_corrected",
+        {{"user", LoggedUserId(request->user_id())},
+         {"duplicate", response->duplicate() ? "true" : "false"}});
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status FeedbackIngestService::ListCorrections(
+    grpc::ServerContext* context, const v1::ListCorrectionsRequest* request,
+    v1::ListCorrectionsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kListCorrections,
+                                  request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    if (request->decision_ids_size() == 0 ||
+        request->decision_ids_size() > limits::kCorrectionQueries) {
+      return InvalidField(
+          "decision_ids",
+          absl::StrCat("1-", limits::kCorrectionQueries, " ids"));
+    }
+    std::vector<std::string> ids;
+    for (int i = 0; i < request->decision_ids_size(); ++i) {
+      RETURN_IF_ERROR(ValidateId(request->decision_ids(i),
+                                 absl::StrCat("decision_ids[", i, "]")));
+      ids.push_back(request->decision_ids(i));
+    }
+    ASSIGN_OR_RETURN(std::vector<v1::Correction> corrections,
+                     store_->ListCorrections(request->user_id(), ids));
+    for (v1::Correction& correction : corrections) {
+      *response->add_corrections() = std::move(correction);
+    }
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status FeedbackIngestService::ListAuditEvents(
+    grpc::ServerContext* context, const v1::ListAuditEventsRequest* request,
+    v1::ListAuditEventsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(
+        AuthorizeCall(*context, auth::methods::kListFeedbackAuditEvents, ""));
+    return taaco::ListAuditEvents(audit_log_, *request, response);
   }());
 }
 

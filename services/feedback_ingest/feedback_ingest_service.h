@@ -3,6 +3,7 @@
 
 #include <memory>
 
+#include "common/audit/audit_log.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
 #include "services/feedback_ingest/feedback_store.h"
@@ -56,6 +57,18 @@ class FeedbackIngestService final : public v1::FeedbackIngest::Service,
       grpc::ServerContext* context,
       const v1::ListPriorContributorsRequest* request,
       v1::ListPriorContributorsResponse* response) override;
+  grpc::Status CorrectDecision(grpc::ServerContext* context,
+                               const v1::CorrectDecisionRequest* request,
+                               v1::SubmitFeedbackResponse* response) override;
+  grpc::Status ListCorrections(grpc::ServerContext* context,
+                               const v1::ListCorrectionsRequest* request,
+                               v1::ListCorrectionsResponse* response) override;
+  grpc::Status ListAuditEvents(grpc::ServerContext* context,
+                               const v1::ListAuditEventsRequest* request,
+                               v1::ListAuditEventsResponse* response) override;
+
+  // This service's audit log, for ListAuditEvents; set before serving.
+  void set_audit_log(AuditLog* log) { audit_log_ = log; }
 
  private:
   // Commits the job and, if it changed anything, queues the user's retrain.
@@ -68,6 +81,7 @@ class FeedbackIngestService final : public v1::FeedbackIngest::Service,
   FeedbackStore* store_;
   RetrainScheduler* scheduler_;
   v1::Personalization::StubInterface* personalization_;
+  AuditLog* audit_log_ = nullptr;
   metrics::ScrapeTimeMetrics::Handle outbox_metric_;
 };
 

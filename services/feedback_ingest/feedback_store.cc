@@ -8,15 +8,17 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
+#include "common/audit/audit_log.h"
 #include "common/api/request_validation.h"
+#include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
+#include "google/protobuf/util/time_util.h"
 #include "services/feedback_ingest/feedback_store_sql.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
-namespace {
 
-const SqlMigrations& Migrations() {
+const SqlMigrations& FeedbackStore::Schema() {
   static const auto* migrations = new SqlMigrations{
       .name = "feedback_ingest",
       .sqlite =
@@ -45,6 +47,13 @@ const SqlMigrations& Migrations() {
               "CREATE TABLE prior_consent ("
               "  user_id TEXT PRIMARY KEY, contribute INTEGER NOT NULL,"
               "  updated_unix_ms INTEGER NOT NULL);",
+              // 4: the decision a record corrects (CorrectDecision).
+              "ALTER TABLE feedback"
+              "  ADD COLUMN decision_id TEXT NOT NULL DEFAULT '';"
+              "CREATE INDEX feedback_by_decision"
+              "  ON feedback (user_id, decision_id);",
+              // 5: the audit log (AuditLog).
+              AuditLog::kSqliteSchema,
           },
       .postgres =
           {
@@ -65,12 +74,16 @@ const SqlMigrations& Migrations() {
               "CREATE TABLE prior_consent ("
               "  user_id TEXT PRIMARY KEY, contribute BIGINT NOT NULL,"
               "  updated_unix_ms BIGINT NOT NULL);",
+              // 2, 3: as SQLite's 4 and 5.
+              "ALTER TABLE feedback"
+              "  ADD COLUMN decision_id TEXT NOT NULL DEFAULT '';"
+              "CREATE INDEX feedback_by_decision"
+              "  ON feedback (user_id, decision_id);",
+              AuditLog::kPostgresSchema,
           },
   };
   return *migrations;
 }
-
-}  // namespace
 
 namespace feedback_store_internal {
 
@@ -103,7 +116,7 @@ absl::StatusOr<std::unique_ptr<FeedbackStore>> FeedbackStore::Open(
         "the factory vocabulary exceeds the limits: ", s.message()));
   }
   absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
-      OpenSqlDatabase(spec, Migrations());
+      OpenSqlDatabase(spec, Schema());
   if (!database.ok()) return database.status();
   std::unique_ptr<FeedbackStore> store(
       new FeedbackStore(std::move(*database), std::move(factory_vocabulary)));
@@ -266,6 +279,31 @@ absl::StatusOr<v1::Feedback> FeedbackStore::Get(
     return CorruptRecord(feedback_id, select->ColumnInt(1));
   }
   return record;
+}
+
+absl::StatusOr<std::vector<v1::Correction>> FeedbackStore::ListCorrections(
+    const std::string& user_id, const std::vector<std::string>& decision_ids) {
+  absl::MutexLock lock(&database_mutex_);
+  std::vector<v1::Correction> corrections;
+  for (const std::string& decision_id : decision_ids) {
+    ASSIGN_OR_RETURN(
+        SqlStatement select,
+        database_->Prepare(
+            "SELECT feedback_id, received_unix_ms FROM feedback"
+            " WHERE user_id = ?1 AND decision_id = ?2 ORDER BY sequence"));
+    select.Bind(1, user_id).Bind(2, decision_id);
+    while (true) {
+      ASSIGN_OR_RETURN(const bool row, select.Step());
+      if (!row) break;
+      v1::Correction& correction = corrections.emplace_back();
+      correction.set_decision_id(decision_id);
+      correction.set_feedback_id(select.ColumnText(0));
+      *correction.mutable_received_at() =
+          google::protobuf::util::TimeUtil::MillisecondsToTimestamp(
+              select.ColumnInt(1));
+    }
+  }
+  return corrections;
 }
 
 void FeedbackStore::set_on_writable(std::function<void(bool)> on_writable) {

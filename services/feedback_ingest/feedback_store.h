@@ -39,6 +39,9 @@ class FeedbackStore {
   // `spec`: an SQLite file, or a postgresql:// URL (OpenSqlDatabase).
   static absl::StatusOr<std::unique_ptr<FeedbackStore>> Open(
       const std::string& spec, Vocabulary factory_vocabulary);
+  // feedback-ingest's schema: feedback and the rest, the audit log (which
+  // opens a connection of its own with it).
+  static const SqlMigrations& Schema();
   ~FeedbackStore();
 
   // Called (once per record) when a stored record cannot be read, e.g. for
@@ -73,6 +76,9 @@ class FeedbackStore {
     std::vector<v1::SubmitFeedbackRequest> submissions;
     // Records the user's consent to contribute to the population prior.
     std::optional<bool> prior_consent;
+    // The decision the submissions correct (CorrectDecision): stored with
+    // each record, and part of what its client_request_id stands for.
+    std::string decision_id;
   };
   struct WriteResult {
     std::vector<SubmitResult> submissions;
@@ -81,6 +87,11 @@ class FeedbackStore {
   };
   // Blocks until the job is committed (or failed; then nothing of it is).
   absl::StatusOr<WriteResult> Write(WriteJob job);
+
+  // The records correcting each of `decision_ids`, oldest first per
+  // decision.
+  absl::StatusOr<std::vector<v1::Correction>> ListCorrections(
+      const std::string& user_id, const std::vector<std::string>& decision_ids);
 
   // The user's vocabulary: their own, or the factory default.
   absl::StatusOr<Vocabulary> GetVocabulary(const std::string& user_id);

@@ -57,8 +57,10 @@ std::string SubmissionContent(
     const v1::Task& task,
     const google::protobuf::RepeatedPtrField<v1::Preference>& preferences,
     const google::protobuf::RepeatedPtrField<v1::ConceptDefinition>&
-        new_concepts) {
+        new_concepts,
+    const std::string& decision_id) {
   v1::Feedback content;
+  content.set_decision_id(decision_id);
   *content.mutable_task() = task;
   *content.mutable_preferences() = preferences;
   *content.mutable_new_concepts() = new_concepts;
@@ -242,7 +244,7 @@ absl::Status FeedbackStore::ReadBatchUsers(
         user.requests[request_id] = {
             find->ColumnText(0), find->ColumnInt(1), true,
             SubmissionContent(stored.task(), stored.preferences(),
-                              stored.new_concepts())};
+                              stored.new_concepts(), stored.decision_id())};
       }
     }
     ++read;
@@ -287,8 +289,9 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
                it != user.requests.end()) {
       known = &it->second;
     }
-    const std::string content = SubmissionContent(
-        submission.task(), submission.preferences(), submission.new_concepts());
+    const std::string content =
+        SubmissionContent(submission.task(), submission.preferences(),
+                          submission.new_concepts(), job.decision_id);
     if (known != nullptr) {
       if (known->content != content) {
         // Acknowledging it as a repeat would drop its content unseen.
@@ -308,6 +311,7 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
     }
     changed = true;
     records.push_back(NewRecord(job.user_id, submission, ++sequence, now));
+    records.back().set_decision_id(job.decision_id);
     SubmitResult stored{records.back().feedback_id(), sequence, false, content};
     stored_by_job[request_id] = stored;
     planned.result.submissions.push_back(stored);
@@ -350,8 +354,8 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
     // batch, whose retry then finds it.
     absl::StatusOr<SqlStatement*> insert = writes.Add(
         "INSERT INTO feedback (feedback_id, user_id, client_request_id,"
-        " sequence, record, received_unix_ms)"
-        " VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
+        " sequence, record, received_unix_ms, decision_id)"
+        " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)"
         " ON CONFLICT (user_id, client_request_id) DO NOTHING RETURNING 1");
     if (!insert.ok()) return insert.status();
     (*insert)
@@ -360,7 +364,8 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
         .Bind(3, record.client_request_id())
         .Bind(4, record.sequence())
         .BindBlob(5, record.SerializeAsString())
-        .Bind(6, now);
+        .Bind(6, now)
+        .Bind(7, job.decision_id);
     planned.inserts.push_back(*insert);
   }
   if (changed) {

@@ -8,6 +8,7 @@
 #include "common/client/service_client_flags.h"
 #include "common/core/domain/dataset_loader.h"
 #include "common/metrics/metrics_endpoint.h"
+#include "common/server/audit_log_flags.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/storage/sql_database.h"
@@ -73,6 +74,18 @@ int main(int argc, char** argv) {
                 {"error", std::string(store.status().message())}});
     return 1;
   }
+  absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
+      taaco::OpenAuditLogFromFlags(absl::GetFlag(FLAGS_db),
+                                   taaco::FeedbackStore::Schema(),
+                                   "feedback-ingest");
+  if (!audit_log.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
+               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
+                           ? "postgresql"
+                           : absl::GetFlag(FLAGS_db)},
+                {"error", std::string(audit_log.status().message())}});
+    return 1;
+  }
   absl::StatusOr<std::shared_ptr<grpc::Channel>> personalization_channel =
       taaco::MakeServiceChannel(absl::GetFlag(FLAGS_personalization_addr),
                                 taaco::ServiceClientSecurityFromFlags());
@@ -109,6 +122,8 @@ int main(int argc, char** argv) {
   (*store)->set_on_writable(
       [&host](bool writable) { host.SetStorageWritable(writable); });
   host.AddService(&service, "taaco.v1.FeedbackIngest");
+  service.set_audit_log(audit_log->get());
+  host.set_audit_log(audit_log->get());
   if (absl::Status status = host.Start(
           absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
           *security, taaco::metrics::MetricsListenFromFlags());

@@ -6,6 +6,7 @@
 #include "absl/flags/parse.h"
 #include "common/client/service_client_flags.h"
 #include "common/metrics/metrics_endpoint.h"
+#include "common/server/audit_log_flags.h"
 #include "common/server/service_host.h"
 #include "common/server/termination_signal.h"
 #include "common/storage/sql_database.h"
@@ -59,6 +60,18 @@ ABSL_FLAG(int, full_retrain_every, 20,
 ABSL_FLAG(int, warm_training_states, 64,
           "Users whose training state is kept in memory for a warm retrain");
 
+ABSL_FLAG(bool, decision_journal, true,
+          "Record every answered Predict (ListDecisions, GetDecision, and "
+          "corrections of them); false: answers carry no decision_id");
+ABSL_FLAG(absl::Duration, decision_retention, absl::Hours(24 * 30),
+          "How long a recorded decision is kept");
+ABSL_FLAG(int, decisions_per_user, 10000,
+          "Recorded decisions kept per user at most (the oldest go first)");
+ABSL_FLAG(int, decision_queue, 8192,
+          "Decisions waiting to be written at most; past it a Predict's "
+          "decision is dropped (taaco_decisions_dropped_total), never the "
+          "Predict");
+
 int main(int argc, char** argv) {
   taaco::TuneAllocatorForTraining();
   taaco::BlockTerminationSignals();
@@ -80,6 +93,32 @@ int main(int argc, char** argv) {
                            ? "postgresql"
                            : absl::GetFlag(FLAGS_db)},
                 {"error", std::string(store.status().message())}});
+    return 1;
+  }
+  const std::string db = absl::GetFlag(FLAGS_db);
+  std::unique_ptr<taaco::DecisionJournal> journal;
+  absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
+      taaco::OpenAuditLogFromFlags(db, taaco::ModelStore::Schema(),
+                                   "personalization");
+  if (audit_log.ok() && absl::GetFlag(FLAGS_decision_journal)) {
+    absl::StatusOr<std::unique_ptr<taaco::SqlDatabase>> journal_db =
+        taaco::OpenSqlDatabase(db, taaco::ModelStore::Schema());
+    if (!journal_db.ok()) audit_log = journal_db.status();
+    if (journal_db.ok()) {
+      taaco::DecisionJournal::Options journal_options;
+      journal_options.retention = absl::GetFlag(FLAGS_decision_retention);
+      journal_options.per_user_cap =
+          std::max(1, absl::GetFlag(FLAGS_decisions_per_user));
+      journal_options.queue_capacity =
+          static_cast<size_t>(std::max(1, absl::GetFlag(FLAGS_decision_queue)));
+      journal = std::make_unique<taaco::DecisionJournal>(*std::move(journal_db),
+                                                         journal_options);
+    }
+  }
+  if (!audit_log.ok()) {
+    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
+               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
+                {"error", std::string(audit_log.status().message())}});
     return 1;
   }
   const taaco::ChannelSecurityOptions outgoing =
@@ -135,9 +174,12 @@ int main(int argc, char** argv) {
   options.on_corrupt_model = [&host](const std::string&) {
     host.SetStorageHealthy(false);
   };
+  options.journal = journal.get();
+  options.audit_log = audit_log->get();
   taaco::PersonalizationService service(options, store->get(), scoring.get(),
                                         feedback.get());
   host.AddService(&service, "taaco.v1.Personalization");
+  host.set_audit_log(audit_log->get());
   if (absl::Status status = host.Start(
           absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
           *security, taaco::metrics::MetricsListenFromFlags());

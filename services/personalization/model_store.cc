@@ -1,12 +1,12 @@
 #include "services/personalization/model_store.h"
 
 #include "absl/strings/str_cat.h"
+#include "common/audit/audit_log.h"
 #include "common/util/status_macros.h"
 
 namespace taaco {
-namespace {
 
-const SqlMigrations& Migrations() {
+const SqlMigrations& ModelStore::Schema() {
   static const auto* migrations = new SqlMigrations{
       .name = "personalization",
       .sqlite =
@@ -23,6 +23,15 @@ const SqlMigrations& Migrations() {
               // recognises a repeated retrain.
               "ALTER TABLE models"
               "  ADD COLUMN trained_from TEXT NOT NULL DEFAULT '';",
+              // 3: the decision journal (DecisionJournal).
+              "CREATE TABLE decisions ("
+              "  decision_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
+              "  decided_unix_ms INTEGER NOT NULL, record BLOB NOT NULL);"
+              "CREATE INDEX decisions_by_user"
+              "  ON decisions (user_id, decided_unix_ms, decision_id);"
+              "CREATE INDEX decisions_by_time ON decisions (decided_unix_ms);",
+              // 4: the audit log (AuditLog).
+              AuditLog::kSqliteSchema,
           },
       .postgres =
           {
@@ -37,10 +46,20 @@ const SqlMigrations& Migrations() {
               // 2: as SQLite's 2.
               "ALTER TABLE models"
               "  ADD COLUMN trained_from TEXT NOT NULL DEFAULT '';",
+              // 3, 4: as SQLite's.
+              "CREATE TABLE decisions ("
+              "  decision_id TEXT PRIMARY KEY, user_id TEXT NOT NULL,"
+              "  decided_unix_ms BIGINT NOT NULL, record BYTEA NOT NULL);"
+              "CREATE INDEX decisions_by_user"
+              "  ON decisions (user_id, decided_unix_ms, decision_id);"
+              "CREATE INDEX decisions_by_time ON decisions (decided_unix_ms);",
+              AuditLog::kPostgresSchema,
           },
   };
   return *migrations;
 }
+
+namespace {
 
 // Training leases are advisory locks of this class id (two-key space).
 constexpr int64_t kTrainingLeaseClass = 7306;
@@ -50,7 +69,7 @@ constexpr int64_t kTrainingLeaseClass = 7306;
 absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
     const std::string& spec) {
   absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
-      OpenSqlDatabase(spec, Migrations());
+      OpenSqlDatabase(spec, Schema());
   if (!database.ok()) return database.status();
   return std::unique_ptr<ModelStore>(new ModelStore(std::move(*database)));
 }

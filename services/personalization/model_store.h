@@ -49,6 +49,9 @@ class ModelStore {
   // `spec`: an SQLite file, or a postgresql:// URL (OpenSqlDatabase).
   static absl::StatusOr<std::unique_ptr<ModelStore>> Open(
       const std::string& spec);
+  // Personalization's schema: models, the decision journal, the audit log
+  // (which open connections of their own with it).
+  static const SqlMigrations& Schema();
 
   // True where other processes write the same models (PostgreSQL): what
   // this one holds in memory must be checked against the store.

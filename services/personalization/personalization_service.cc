@@ -3,13 +3,18 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_join.h"
+#include "absl/time/clock.h"
+#include "google/protobuf/util/time_util.h"
 #include "common/api/grpc_status.h"
 #include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
 #include "common/metrics/metrics_registry.h"
+#include "common/server/audit_listing.h"
+#include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 
@@ -81,6 +86,7 @@ PersonalizationService::PersonalizationService(
     v1::FeedbackIngest::StubInterface* feedback)
     : options_(std::move(options)),
       store_(store),
+      feedback_(feedback),
       predict_scores_(scoring, options_.scoring_deadline),
       registry_(store, options_.max_resident_models, options_.on_corrupt_model),
       feedback_source_(feedback),
@@ -279,8 +285,9 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
     v1::PredictResponse* response) {
   grpc::ServerUnaryReactor* reactor = context->DefaultReactor();
   const absl::Time start = absl::Now();
-  if (absl::Status s =
-          AuthorizeCall(*context, auth::methods::kPredict, request->user_id());
+  auth::Principal caller;
+  if (absl::Status s = AuthorizeCall(*context, auth::methods::kPredict,
+                                     request->user_id(), &caller);
       !s.ok()) {
     reactor->Finish(ToGrpcStatus(s));
     return reactor;
@@ -293,6 +300,8 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
   if (pending.scores.complete()) {
     const absl::Status answered = Answer(pending, response);
     if (answered.ok()) {
+      RecordDecision(request->user_id(), caller.subject, request->task(),
+                     request->state(), response);
       PredictLatency().Observe(absl::ToDoubleSeconds(absl::Now() - start));
     }
     reactor->Finish(ToGrpcStatus(answered));
@@ -300,7 +309,8 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
   }
   // Fetching may mean an LLM call that takes seconds: not on gRPC's few
   // callback threads, which every warm Predict needs.
-  cold_predicts_.Schedule([this, context, reactor, response, start,
+  cold_predicts_.Schedule([this, context, request, reactor, response, start,
+                           subject = std::move(caller.subject),
                            cold = std::make_shared<PendingPredict>(
                                std::move(pending))] {
     // A robot that gave up while this waited in the queue (its deadline
@@ -314,6 +324,8 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
         predict_scores_.FetchRest(cold->scores, options_.predict_cache_only);
     if (status.ok()) status = Answer(*cold, response);
     if (status.ok()) {
+      RecordDecision(request->user_id(), subject, request->task(),
+                     request->state(), response);
       PredictLatency().Observe(absl::ToDoubleSeconds(absl::Now() - start));
     }
     reactor->Finish(ToGrpcStatus(status));
@@ -347,8 +359,9 @@ grpc::Status PersonalizationService::PredictBatch(
     grpc::ServerContext* context, const v1::PredictBatchRequest* request,
     v1::PredictBatchResponse* response) {
   return ToGrpcStatus([&]() -> absl::Status {
+    auth::Principal caller;
     RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kPredictBatch,
-                                  request->user_id()));
+                                  request->user_id(), &caller));
     RETURN_IF_ERROR(CheckUserId(request->user_id()));
     if (request->items_size() == 0) return Invalid("items: must not be empty");
     if (request->items_size() > limits::kBatchItems) {
@@ -408,6 +421,12 @@ grpc::Status PersonalizationService::PredictBatch(
         response->Clear();
         return s;
       }
+    }
+    // Only once every item answered: a failed batch records nothing.
+    for (int i = 0; i < request->items_size(); ++i) {
+      RecordDecision(request->user_id(), caller.subject,
+                     request->items(i).task(), request->items(i).state(),
+                     response->mutable_responses(i));
     }
     return absl::OkStatus();
   }());
@@ -518,6 +537,139 @@ grpc::Status PersonalizationService::TrainPrior(
       response->set_datapoints(prior->meta.datapoints);
     }
     return absl::OkStatus();
+  }());
+}
+
+void PersonalizationService::RecordDecision(const std::string& user_id,
+                                            const std::string& caller_subject,
+                                            const v1::Task& task,
+                                            const v1::WorldState& state,
+                                            v1::PredictResponse* response) {
+  if (options_.journal == nullptr) return;
+  v1::Decision decision;
+  decision.set_decision_id(RandomId("dec_"));
+  decision.set_user_id(user_id);
+  *decision.mutable_decided_at() =
+      google::protobuf::util::TimeUtil::MillisecondsToTimestamp(
+          absl::ToUnixMillis(absl::Now()));
+  decision.set_caller_subject(caller_subject);
+  *decision.mutable_task() = task;
+  *decision.mutable_state() = state;
+  *decision.mutable_answer() = *response;
+  decision.mutable_answer()->set_decision_id(decision.decision_id());
+  std::string id = decision.decision_id();
+  if (options_.journal->Record(decision)) {
+    response->set_decision_id(std::move(id));
+  }
+}
+
+absl::Status PersonalizationService::CheckJournal() const {
+  if (options_.journal != nullptr) return absl::OkStatus();
+  return absl::FailedPreconditionError(
+      "this service records no decisions (--decision_journal=false)");
+}
+
+absl::Status PersonalizationService::AddCorrections(
+    const std::string& user_id, std::vector<v1::Decision*> decisions) {
+  if (decisions.empty()) return absl::OkStatus();
+  v1::ListCorrectionsRequest request;
+  request.set_user_id(user_id);
+  absl::flat_hash_map<std::string, v1::Decision*> by_id;
+  for (v1::Decision* decision : decisions) {
+    request.add_decision_ids(decision->decision_id());
+    by_id[decision->decision_id()] = decision;
+  }
+  grpc::ClientContext context;
+  context.set_deadline(absl::ToChronoTime(absl::Now() +
+                                          options_.corrections_deadline));
+  v1::ListCorrectionsResponse response;
+  const grpc::Status status =
+      feedback_->ListCorrections(&context, request, &response);
+  if (!status.ok()) {
+    // Whether a decision was corrected is part of the answer: without
+    // feedback-ingest it is unknown, and the caller is told to retry.
+    return absl::UnavailableError(absl::StrCat(
+        "feedback-ingest did not say which decisions were corrected: ",
+        status.error_message()));
+  }
+  for (const v1::Correction& correction : response.corrections()) {
+    auto found = by_id.find(correction.decision_id());
+    if (found == by_id.end()) continue;
+    found->second->add_correction_feedback_ids(correction.feedback_id());
+  }
+  return absl::OkStatus();
+}
+
+grpc::Status PersonalizationService::ListDecisions(
+    grpc::ServerContext* context, const v1::ListDecisionsRequest* request,
+    v1::ListDecisionsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kListDecisions,
+                                  request->user_id()));
+    RETURN_IF_ERROR(CheckUserId(request->user_id()));
+    ASSIGN_OR_RETURN(const int page_size,
+                     ValidatePageSize(request->page_size(), 100,
+                                      limits::kDecisionPageSize, "page_size"));
+    ASSIGN_OR_RETURN(
+        const TimeRangeMillis range,
+        ValidateTimeRange(
+            request->has_start_time() ? &request->start_time() : nullptr,
+            request->has_end_time() ? &request->end_time() : nullptr));
+    RETURN_IF_ERROR(CheckJournal());
+    ASSIGN_OR_RETURN(DecisionJournal::Page page,
+                     options_.journal->List(
+                         request->user_id(),
+                         {range.start_unix_ms, range.end_unix_ms}, page_size,
+                         request->page_token()));
+    std::vector<v1::Decision*> listed;
+    for (v1::Decision& decision : page.decisions) {
+      *response->add_decisions() = std::move(decision);
+      listed.push_back(
+          response->mutable_decisions(response->decisions_size() - 1));
+    }
+    RETURN_IF_ERROR(AddCorrections(request->user_id(), listed));
+    response->set_next_page_token(page.next_page_token);
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status PersonalizationService::GetDecision(
+    grpc::ServerContext* context, const v1::GetDecisionRequest* request,
+    v1::Decision* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetDecision,
+                                  request->user_id()));
+    RETURN_IF_ERROR(CheckUserId(request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->decision_id(), "decision_id"));
+    RETURN_IF_ERROR(CheckJournal());
+    ASSIGN_OR_RETURN(*response, options_.journal->Get(request->user_id(),
+                                                      request->decision_id()));
+    return AddCorrections(request->user_id(), {response});
+  }());
+}
+
+grpc::Status PersonalizationService::DeleteDecisions(
+    grpc::ServerContext* context, const v1::DeleteDecisionsRequest* request,
+    v1::DeleteDecisionsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kDeleteDecisions,
+                                  request->user_id()));
+    RETURN_IF_ERROR(CheckUserId(request->user_id()));
+    if (options_.journal == nullptr) return absl::OkStatus();  // none kept
+    ASSIGN_OR_RETURN(const int deleted,
+                     options_.journal->DeleteUser(request->user_id()));
+    response->set_decisions_deleted(deleted);
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status PersonalizationService::ListAuditEvents(
+    grpc::ServerContext* context, const v1::ListAuditEventsRequest* request,
+    v1::ListAuditEventsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(
+        *context, auth::methods::kListPersonalizationAuditEvents, ""));
+    return taaco::ListAuditEvents(options_.audit_log, *request, response);
   }());
 }
 

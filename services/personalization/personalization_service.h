@@ -9,9 +9,11 @@
 
 #include "absl/status/statusor.h"
 #include "common/core/model/model_config.h"
+#include "common/audit/audit_log.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
 #include "common/util/worker_pool.h"
+#include "services/personalization/decision_journal.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
 #include "services/personalization/population_prior.h"
@@ -46,6 +48,14 @@ struct PersonalizationOptions {
   absl::Duration training_scoring_deadline = absl::Seconds(120);
   // Called when a stored model cannot be loaded (health reports it).
   std::function<void(const std::string& user_id)> on_corrupt_model;
+  // Where answered Predicts are recorded; null: nowhere (no decision ids,
+  // and the decision RPCs answer FAILED_PRECONDITION).
+  DecisionJournal* journal = nullptr;
+  // This service's audit log, for ListAuditEvents; may be null.
+  AuditLog* audit_log = nullptr;
+  // How long ListDecisions and GetDecision wait for feedback-ingest to say
+  // which decisions were corrected.
+  absl::Duration corrections_deadline = absl::Seconds(5);
 };
 
 // Hosts every user's model. Feedback is read from feedback-ingest (the
@@ -82,6 +92,18 @@ class PersonalizationService final
   grpc::Status TrainPrior(grpc::ServerContext* context,
                           const v1::TrainPriorRequest* request,
                           v1::TrainResponse* response) override;
+  grpc::Status ListDecisions(grpc::ServerContext* context,
+                             const v1::ListDecisionsRequest* request,
+                             v1::ListDecisionsResponse* response) override;
+  grpc::Status GetDecision(grpc::ServerContext* context,
+                           const v1::GetDecisionRequest* request,
+                           v1::Decision* response) override;
+  grpc::Status DeleteDecisions(grpc::ServerContext* context,
+                               const v1::DeleteDecisionsRequest* request,
+                               v1::DeleteDecisionsResponse* response) override;
+  grpc::Status ListAuditEvents(grpc::ServerContext* context,
+                               const v1::ListAuditEventsRequest* request,
+                               v1::ListAuditEventsResponse* response) override;
 
   ~PersonalizationService() override;
 
@@ -113,9 +135,20 @@ class PersonalizationService final
   // Runs the model (every score fetched) and fills the response.
   static absl::Status Answer(const PendingPredict& predict,
                              v1::PredictResponse* response);
+  // Records an answered Predict in the journal and, if it was queued,
+  // gives the response its decision_id.
+  void RecordDecision(const std::string& user_id,
+                      const std::string& caller_subject, const v1::Task& task,
+                      const v1::WorldState& state,
+                      v1::PredictResponse* response);
+  // Fills each decision's correction_feedback_ids from feedback-ingest.
+  absl::Status AddCorrections(const std::string& user_id,
+                              std::vector<v1::Decision*> decisions);
+  absl::Status CheckJournal() const;
 
   PersonalizationOptions options_;
   ModelStore* store_;
+  v1::FeedbackIngest::StubInterface* feedback_;
   ScoreFetcher predict_scores_;
   ModelRegistry registry_;
   // Held while a model is stored and installed, and while one is deleted,
