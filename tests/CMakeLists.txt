@@ -125,6 +125,11 @@ taaco_test(persona_accuracy_test SOURCES services/persona_accuracy_test.cc
 add_dependencies(persona_accuracy_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
+taaco_test(decision_correction_test
+  SOURCES services/decision_correction_test.cc
+  LIBS taaco_stack_test_support LABELS threads)
+add_dependencies(decision_correction_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 taaco_test(user_deletion_test SOURCES services/user_deletion_test.cc
   LIBS taaco_stack_test_support LABELS threads)
 add_dependencies(user_deletion_test

@@ -59,6 +59,7 @@ absl::StatusOr<UserFeedback> RemoteFeedbackSource::Read(
           TaskFeedbackFromProto(record.task(), record.preferences()));
       out.tasks.push_back(std::move(task));
       out.feedback_ids.push_back(record.feedback_id());
+      out.corrects_decision.push_back(!record.decision_id().empty());
     }
     page_token = page.next_page_token();
   } while (!page_token.empty());

@@ -17,6 +17,8 @@ struct UserFeedback {
   Vocabulary vocabulary;
   std::vector<TaskFeedback> tasks;        // in the order they were given
   std::vector<std::string> feedback_ids;  // one per task
+  // Per task: whether it corrects a recorded decision (CorrectDecision).
+  std::vector<bool> corrects_decision;
 };
 
 // Where a training reads a user's feedback (feedback-ingest in the service).

@@ -63,6 +63,13 @@ std::shared_ptr<UserModelTraining::WarmState> UserModelTraining::TakeWarmState(
       std::equal(state->feedback_ids.begin(), state->feedback_ids.end(),
                  feedback.feedback_ids.begin());
   if (!only_added || state->vocabulary != feedback.vocabulary) return nullptr;
+  // A correction (the person saying the robot got it wrong) is trained in
+  // full: a warm retrain's few epochs do not always unlearn what the model
+  // was sure of, and the next answer in that moment must be the wanted one.
+  for (size_t i = state->feedback_ids.size();
+       i < feedback.corrects_decision.size(); ++i) {
+    if (feedback.corrects_decision[i]) return nullptr;
+  }
   // And the model it produced is still the one serving (not deleted, not
   // replaced by a training elsewhere).
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
