@@ -70,10 +70,19 @@ class AuditInterceptor : public grpc::experimental::Interceptor {
  public:
   AuditInterceptor(grpc::experimental::ServerRpcInfo* info, AuditLog* log,
                    const CallAuthorizer* authorizer)
-      : info_(info), log_(log), authorizer_(authorizer) {}
+      : info_(info),
+        log_(log),
+        authorizer_(authorizer),
+        // Only the three services' own methods: the health service, for
+        // one, receives raw bytes, not a Message.
+        ours_(auth::FindRule(info->method()) != nullptr) {}
 
   void Intercept(
       grpc::experimental::InterceptorBatchMethods* methods) override {
+    if (!ours_) {
+      methods->Proceed();
+      return;
+    }
     if (methods->QueryInterceptionHookPoint(
             InterceptionHookPoints::POST_RECV_MESSAGE)) {
       // Every method of the three services takes a protobuf message, which
@@ -114,6 +123,7 @@ class AuditInterceptor : public grpc::experimental::Interceptor {
   grpc::experimental::ServerRpcInfo* const info_;
   AuditLog* const log_;
   const CallAuthorizer* const authorizer_;
+  const bool ours_;
   std::string user_id_;
 };
 

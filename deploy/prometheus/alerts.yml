@@ -97,3 +97,32 @@ groups:
             --llm_new_pairs_per_minute per caller. A burst of new tasks
             explains it; a steady rate means the quota is too low for the
             deployment, or a caller misbehaves.
+
+      - alert: TaacoDecisionsDropped
+        expr: >-
+          sum(rate(taaco_decisions_dropped_total[10m])) > 0
+        for: 10m
+        labels:
+          severity: ticket
+        annotations:
+          summary: "Robots' decisions are not being recorded"
+          description: >-
+            Personalization answers Predicts but cannot journal them: its
+            decision queue is full (the database is slow or stuck) or the
+            engine refuses the writes. Those answers carry no decision_id,
+            so caregivers cannot see or correct them. Check the storage
+            alert and the database's latency; raise --decision_queue only
+            for short bursts.
+
+      - alert: TaacoAuditEventsLost
+        expr: >-
+          sum by (service) (rate(taaco_audit_events_total{result=~"dropped|failed"}[10m])) > 0
+        for: 5m
+        labels:
+          severity: page
+        annotations:
+          summary: "{{ $labels.service }} is losing audit log entries"
+          description: >-
+            Calls that change people's data are served without an audit
+            record (its queue is full, or the engine refuses the writes).
+            Restore the storage; who did what meanwhile is only in the logs.

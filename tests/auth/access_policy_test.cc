@@ -40,6 +40,14 @@ const std::map<std::string, std::set<Role>>& Expected() {
       {"Embed", {Role::kService, Role::kOperator}},
       {"ImportScores", {Role::kOperator}},
       {"GetStats", {Role::kOperator}},
+      {"ListDecisions", {Role::kRobot, Role::kCaregiver, Role::kOperator}},
+      {"GetDecision",
+       {Role::kRobot, Role::kCaregiver, Role::kService, Role::kOperator}},
+      {"DeleteDecisions", {Role::kService, Role::kOperator}},
+      {"CorrectDecision", {Role::kCaregiver, Role::kOperator}},
+      {"ListCorrections", {Role::kService, Role::kOperator}},
+      // Each of the three services has its own.
+      {"ListAuditEvents", {Role::kOperator}},
   };
   return *expected;
 }
@@ -72,8 +80,37 @@ TEST(AccessPolicyTest, EveryRpcOfEveryServiceHasTheReadmesRule) {
       }
     }
   }
-  EXPECT_EQ(methods, static_cast<int>(Expected().size()));
-  EXPECT_EQ(AccessRules().size(), Expected().size());
+  // ListAuditEvents is one name for three methods.
+  EXPECT_EQ(methods, static_cast<int>(Expected().size()) + 2);
+  EXPECT_EQ(static_cast<int>(AccessRules().size()), methods);
+}
+
+// What the audit log records: every call that changes data, whoever makes
+// it; everything an operator does; no reads by others.
+TEST(AccessPolicyTest, ChangesAndOperatorsAreAuditedReadsAreNot) {
+  const std::set<std::string> changes = {
+      "Train",          "DeleteModel",     "TrainPrior",    "DeleteDecisions",
+      "SubmitFeedback", "DeleteFeedback",  "DeleteUser",    "AddConcept",
+      "ImportPersona",  "SetPriorConsent", "CorrectDecision", "ImportScores"};
+  for (const google::protobuf::ServiceDescriptor* service :
+       {v1::PredictRequest::descriptor()->file()->service(0),
+        v1::SubmitFeedbackRequest::descriptor()->file()->service(0),
+        v1::ScoreRequest::descriptor()->file()->service(0)}) {
+    for (int i = 0; i < service->method_count(); ++i) {
+      const std::string name = service->method(i)->name();
+      const std::string full =
+          absl::StrCat("/", service->full_name(), "/", name);
+      for (Role role : {Role::kRobot, Role::kCaregiver, Role::kService}) {
+        EXPECT_EQ(IsAudited(full, &role), changes.contains(name))
+            << full << " " << RoleName(role);
+      }
+      const Role op = Role::kOperator;
+      EXPECT_TRUE(IsAudited(full, &op)) << full;
+      EXPECT_EQ(IsAudited(full, nullptr), changes.contains(name)) << full;
+    }
+  }
+  const Role op = Role::kOperator;
+  EXPECT_FALSE(IsAudited("/grpc.health.v1.Health/Check", &op));
 }
 
 TEST(AccessPolicyTest, RobotsAndCaregiversOnlyForTheirUsers) {

@@ -323,6 +323,86 @@ std::vector<Rpc> AllRpcs() {
                   [](std::shared_ptr<grpc::Channel> c, const std::string&) {
                     return Invoke(c, &S::GetStats, v1::GetStatsRequest());
                   }});
+  // The decision journal, corrections and the audit logs.
+  rpcs.push_back(
+      {"ListDecisions",
+       Service::kPersonalization,
+       {robot, caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::ListDecisionsRequest r;
+         r.set_user_id(user);
+         return Invoke(c, &P::ListDecisions, r);
+       }});
+  rpcs.push_back(
+      {"GetDecision",
+       Service::kPersonalization,
+       {robot, caregiver, service, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::GetDecisionRequest r;
+         r.set_user_id(user);
+         r.set_decision_id("dec_0");
+         return Invoke(c, &P::GetDecision, r);
+       }});
+  rpcs.push_back(
+      {"DeleteDecisions",
+       Service::kPersonalization,
+       {service, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::DeleteDecisionsRequest r;
+         r.set_user_id(user);
+         return Invoke(c, &P::DeleteDecisions, r);
+       }});
+  rpcs.push_back(
+      {"CorrectDecision",
+       Service::kFeedback,
+       {caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::CorrectDecisionRequest r;
+         r.set_user_id(user);
+         r.set_decision_id("dec_0");
+         r.set_adaptation(v1::ADAPTATION_DO_LATER);
+         r.set_client_request_id("matrix-correction");
+         return Invoke(c, &F::CorrectDecision, r);
+       }});
+  rpcs.push_back(
+      {"ListCorrections",
+       Service::kFeedback,
+       {service, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::ListCorrectionsRequest r;
+         r.set_user_id(user);
+         r.add_decision_ids("dec_0");
+         return Invoke(c, &F::ListCorrections, r);
+       }});
+  rpcs.push_back({"ListAuditEvents (personalization)",
+                  Service::kPersonalization,
+                  {op},
+                  false,
+                  [](std::shared_ptr<grpc::Channel> c, const std::string&) {
+                    return Invoke(c, &P::ListAuditEvents,
+                                  v1::ListAuditEventsRequest());
+                  }});
+  rpcs.push_back({"ListAuditEvents (feedback-ingest)",
+                  Service::kFeedback,
+                  {op},
+                  false,
+                  [](std::shared_ptr<grpc::Channel> c, const std::string&) {
+                    return Invoke(c, &F::ListAuditEvents,
+                                  v1::ListAuditEventsRequest());
+                  }});
+  rpcs.push_back({"ListAuditEvents (concept-scoring)",
+                  Service::kScoring,
+                  {op},
+                  false,
+                  [](std::shared_ptr<grpc::Channel> c, const std::string&) {
+                    return Invoke(c, &S::ListAuditEvents,
+                                  v1::ListAuditEventsRequest());
+                  }});
   return rpcs;
 }
 
@@ -501,7 +581,7 @@ TEST_F(AccessMatrixTest, EveryRpcByEveryCallerForEitherUserIsTheMatrixs) {
       }
     }
   }
-  EXPECT_EQ(cells, 21 * 8 * 2);
+  EXPECT_EQ(cells, 29 * 8 * 2);
 }
 
 // Allowed calls do what they say: the caregiver's feedback is stored and

@@ -1,5 +1,6 @@
 // A person who withdraws is forgotten: after DeleteUser nothing of theirs
-// is left in any service's SQLite files (read byte by byte, the write-ahead
+// (feedback, vocabulary, model, the robot's recorded decisions) is left in
+// any service's SQLite files (read byte by byte, the write-ahead
 // logs too), nor in memory (Predict and GetModelInfo know no model), and
 // the files were never readable by anyone but the service's own account.
 #include <sys/stat.h>
@@ -11,6 +12,7 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "gtest/gtest.h"
 #include "tests/services/stack_test_support.h"
 
@@ -78,6 +80,21 @@ TEST(UserDeletionTest, NothingOfTheUserRemainsOnDiskOrInMemory) {
       testing::WaitForModel(*clients.personalization, kUser, kFeedback + 1);
   ASSERT_TRUE(model.ok()) << model.status();
 
+  // The robot asked about one of their tasks: a decision is journaled.
+  {
+    grpc::ClientContext predict_context;
+    v1::PredictRequest predict;
+    predict.set_user_id(kUser);
+    *predict.mutable_task() =
+        testing::SmallTask(kUser, 0, v1::ADAPTATION_DO_NOW).task();
+    predict.mutable_task()->set_action(absl::StrCat(kAction, " 0"));
+    v1::PredictResponse answer;
+    ASSERT_TRUE(
+        clients.personalization->Predict(&predict_context, predict, &answer)
+            .ok());
+    ASSERT_FALSE(answer.decision_id().empty());
+  }
+
   // Before: the user is in the files, which only their owner may read.
   const std::string feedback_bytes = [&] {
     std::string all;
@@ -87,6 +104,18 @@ TEST(UserDeletionTest, NothingOfTheUserRemainsOnDiskOrInMemory) {
   }();
   ASSERT_NE(feedback_bytes.find(kUser), std::string::npos);
   ASSERT_NE(feedback_bytes.find(kAction), std::string::npos);
+  // The journal is written within milliseconds of the answer.
+  std::string personalization_bytes;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    personalization_bytes.clear();
+    for (const std::string& file :
+         DatabaseFiles(root, Service::kPersonalization)) {
+      personalization_bytes += ReadAll(file);
+    }
+    if (personalization_bytes.find(kAction) != std::string::npos) break;
+    absl::SleepFor(absl::Milliseconds(50));
+  }
+  ASSERT_NE(personalization_bytes.find(kAction), std::string::npos);
   for (Service service :
        {Service::kScoring, Service::kPersonalization, Service::kFeedback}) {
     for (const std::string& file : DatabaseFiles(root, service)) {
@@ -105,6 +134,7 @@ TEST(UserDeletionTest, NothingOfTheUserRemainsOnDiskOrInMemory) {
   ASSERT_TRUE(status.ok()) << status.error_message();
   EXPECT_EQ(deleted.feedback_deleted(), kFeedback + 1);
   EXPECT_TRUE(deleted.model_deleted());
+  EXPECT_EQ(deleted.decisions_deleted(), 1);
 
   // In memory: no model, no feedback, no vocabulary.
   {
