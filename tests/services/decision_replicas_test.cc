@@ -1,0 +1,182 @@
+// The decision journal across replicas sharing PostgreSQL: a decision
+// recorded by one personalization replica is listed by another, corrected
+// through feedback-ingest talking to that other one, and the correction is
+// learnt and shown on the first; DeleteUser removes the decisions for all.
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/match.h"
+#include "absl/time/clock.h"
+#include "common/testing/postgres_server.h"
+#include "common/testing/service_process.h"
+#include "common/util/data_dir.h"
+#include "grpcpp/grpcpp.h"
+#include "gtest/gtest.h"
+#include "tests/services/stack_test_support.h"
+
+namespace taaco {
+namespace {
+
+using ::taaco::testing::In;
+using ::taaco::testing::ServiceProcess;
+
+constexpr char kUser[] = "replicated-grandma";
+constexpr char kAsleep[] = "user is asleep";
+
+std::unique_ptr<ServiceProcess> Start(const std::string& binary,
+                                      std::vector<std::string> flags,
+                                      const std::string& listen = "127.0.0.1:0") {
+  absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
+      ServiceProcess::Start(binary, std::move(flags), listen, "", "");
+  EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
+  return process.ok() ? std::move(*process) : nullptr;
+}
+
+std::unique_ptr<v1::Personalization::Stub> PersonalizationStub(
+    const ServiceProcess& process) {
+  return v1::Personalization::NewStub(grpc::CreateChannel(
+      process.address(), grpc::InsecureChannelCredentials()));
+}
+
+v1::PredictRequest WhileAsleep() {
+  v1::PredictRequest request = testing::SmallPredict(kUser);
+  request.set_num_explanations(3);
+  v1::StateVariable* asleep = request.mutable_state()->add_variables();
+  asleep->set_name(kAsleep);
+  asleep->set_value(true);
+  return request;
+}
+
+TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
+  absl::StatusOr<std::string> feedback_db =
+      testing::NewDatabaseOnSharedServer();
+  absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
+  ASSERT_TRUE(feedback_db.ok() && models_db.ok());
+  std::unique_ptr<ServiceProcess> scoring = Start("taaco-concept-scoring", {});
+  ASSERT_NE(scoring, nullptr);
+  const std::string feedback_address =
+      absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
+  const std::vector<std::string> personalization_flags = {
+      absl::StrCat("--db=", *models_db), "--scoring_addr=" + scoring->address(),
+      "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
+  std::unique_ptr<ServiceProcess> first =
+      Start("taaco-personalization", personalization_flags);
+  std::unique_ptr<ServiceProcess> second =
+      Start("taaco-personalization", personalization_flags);
+  ASSERT_NE(first, nullptr);
+  ASSERT_NE(second, nullptr);
+  // feedback-ingest reaches only the second replica.
+  std::unique_ptr<ServiceProcess> feedback = Start(
+      "taaco-feedback-ingest",
+      {absl::StrCat("--db=", *feedback_db),
+       "--personalization_addr=" + second->address(), "--retrain_quiet_ms=100",
+       "--data_dir=" + ResolveDataDir("")},
+      feedback_address);
+  ASSERT_NE(feedback, nullptr);
+  auto feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
+      feedback->address(), grpc::InsecureChannelCredentials()));
+  auto on_first = PersonalizationStub(*first);
+  auto on_second = PersonalizationStub(*second);
+
+  testing::GiveSmallVocabulary(*feedback_stub, kUser);
+  constexpr int kTasks = 6;
+  for (int i = 0; i < kTasks; ++i) {
+    v1::SubmitFeedbackResponse response;
+    ASSERT_TRUE(testing::Submit(*feedback_stub,
+                                testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
+                                &response)
+                    .ok());
+  }
+  ASSERT_TRUE(testing::WaitForModel(*on_first, kUser, kTasks + 1).ok());
+
+  v1::PredictResponse before;
+  ASSERT_TRUE(testing::Predict(*on_first, WhileAsleep(), &before).ok());
+  ASSERT_FALSE(before.decision_id().empty());
+  ASSERT_EQ(before.adaptation(), v1::ADAPTATION_DO_NOW);
+
+  // The other replica lists it (once the first has written it).
+  bool listed = false;
+  for (int attempt = 0; attempt < 100 && !listed; ++attempt) {
+    grpc::ClientContext context;
+    context.set_deadline(In(10));
+    v1::ListDecisionsRequest request;
+    request.set_user_id(kUser);
+    v1::ListDecisionsResponse response;
+    ASSERT_TRUE(on_second->ListDecisions(&context, request, &response).ok());
+    for (const v1::Decision& decision : response.decisions()) {
+      listed = listed || decision.decision_id() == before.decision_id();
+    }
+    if (!listed) absl::SleepFor(absl::Milliseconds(50));
+  }
+  ASSERT_TRUE(listed);
+
+  // Corrected through feedback-ingest, which reads it from the second.
+  v1::CorrectDecisionRequest correction;
+  correction.set_user_id(kUser);
+  correction.set_decision_id(before.decision_id());
+  correction.set_adaptation(v1::ADAPTATION_DO_LATER);
+  correction.add_conditions(kAsleep);
+  correction.set_client_request_id("replicas-correction");
+  v1::SubmitFeedbackResponse filed;
+  {
+    grpc::ClientContext context;
+    context.set_deadline(In(20));
+    const grpc::Status status =
+        feedback_stub->CorrectDecision(&context, correction, &filed);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+  // Learnt, and served by the first replica.
+  ASSERT_TRUE(testing::WaitForModel(*on_first, kUser, kTasks + 2).ok());
+  v1::PredictResponse after;
+  ASSERT_TRUE(testing::Predict(*on_first, WhileAsleep(), &after).ok());
+  EXPECT_EQ(after.adaptation(), v1::ADAPTATION_DO_LATER);
+  {
+    grpc::ClientContext context;
+    v1::GetDecisionRequest request;
+    request.set_user_id(kUser);
+    request.set_decision_id(before.decision_id());
+    v1::Decision decision;
+    ASSERT_TRUE(on_first->GetDecision(&context, request, &decision).ok());
+    ASSERT_EQ(decision.correction_feedback_ids_size(), 1);
+    EXPECT_EQ(decision.correction_feedback_ids(0), filed.feedback_id());
+  }
+
+  // DeleteUser (through the second replica) empties the journal for both.
+  absl::SleepFor(absl::Milliseconds(200));  // the second Predict's write
+  {
+    grpc::ClientContext context;
+    v1::DeleteUserRequest request;
+    request.set_user_id(kUser);
+    v1::DeleteUserResponse deleted;
+    const grpc::Status status =
+        feedback_stub->DeleteUser(&context, request, &deleted);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+    EXPECT_EQ(deleted.decisions_deleted(), 2);
+  }
+  grpc::ClientContext context;
+  v1::ListDecisionsRequest request;
+  request.set_user_id(kUser);
+  v1::ListDecisionsResponse left;
+  ASSERT_TRUE(on_first->ListDecisions(&context, request, &left).ok());
+  EXPECT_EQ(left.decisions_size(), 0);
+
+  // The replicas share one audit log in PostgreSQL: the deletion of the
+  // decisions is in it, whichever replica is asked.
+  grpc::ClientContext audit_context;
+  v1::ListAuditEventsRequest audit_request;
+  audit_request.set_user_id(kUser);
+  v1::ListAuditEventsResponse events;
+  ASSERT_TRUE(
+      on_first->ListAuditEvents(&audit_context, audit_request, &events).ok());
+  bool deletion = false;
+  for (const v1::AuditEvent& event : events.events()) {
+    deletion = deletion || (absl::EndsWith(event.method(), "/DeleteDecisions") &&
+                            event.outcome() == "OK");
+  }
+  EXPECT_TRUE(deletion);
+}
+
+}  // namespace
+}  // namespace taaco
