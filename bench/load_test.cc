@@ -9,7 +9,11 @@
 //  2. the same levels once per --security mode (TLS with a robot's token
 //     per call, as deployed, and plaintext without tokens, personalization
 //     restarted in between), and the cost of security at concurrency 8;
-//  3. SubmitFeedback at concurrency 64: acknowledged submissions per second,
+//  3. Predict at concurrency 8 with personalization's decision journal on
+//     and off (--journal_rounds alternations, restarting personalization):
+//     the throughput ratio, the decisions written per second, and the bytes
+//     each stored decision takes;
+//  4. SubmitFeedback at concurrency 64: acknowledged submissions per second,
 //     then how many retrainings the burst caused per user (debouncing).
 // The users' models are one personaA model (trained here by the core
 // library) stored for every user, so set-up takes seconds, not hours.
@@ -44,6 +48,7 @@
 #include "common/util/data_dir.h"
 #include "common/util/file_contents.h"
 #include "grpcpp/grpcpp.h"
+#include "common/storage/sql_database.h"
 #include "services/personalization/model_store.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
@@ -88,6 +93,10 @@ ABSL_FLAG(std::vector<std::string>, security,
           "Security of personalization's port for the Predict levels, one "
           "run of the levels each: tls_tokens (TLS, a robot token per user "
           "on every call) or plaintext (no TLS, no tokens)");
+
+ABSL_FLAG(int, journal_rounds, 3,
+          "Rounds of the decision journal comparison (each measures "
+          "concurrency 8 with the journal on, then off); 0 skips it");
 
 namespace taaco {
 namespace {
@@ -628,6 +637,106 @@ int Run() {
       std::printf("| %s | %.0f | %.3f | %.2f |\n", mode.mode.c_str(),
                   mode.throughput, mode.p99_ms,
                   mode.throughput / comparison.back().throughput);
+    }
+  }
+  // The decision journal's cost, as deployed (TLS and tokens): rounds of
+  // on then off, so that a noisy neighbour hits both alike.
+  if (const int rounds = absl::GetFlag(FLAGS_journal_rounds); rounds > 0) {
+    (*stack)->set_secure(Service::kPersonalization, true);
+    send_tokens = true;
+    std::vector<double> on, off;
+    double decisions_per_second = 0;
+    int64_t decisions_before = 0;
+    const std::string db =
+        TaacoStack::DatabasePath(root, Service::kPersonalization);
+    auto count_decisions = [&db]() -> int64_t {
+      absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
+          OpenSqlDatabase(db, ModelStore::Schema());
+      if (!database.ok()) return -1;
+      absl::StatusOr<SqlStatement> count =
+          (*database)->Prepare("SELECT count(*) FROM decisions");
+      if (!count.ok() || !count->Step().value_or(false)) return -1;
+      return count->ColumnInt(0);
+    };
+    std::printf(
+        "\nDecision journal's cost (concurrency 8, closed loop, TLS and "
+        "tokens, %d rounds)\n| round | journal | throughput /s | p99 ms | "
+        "decisions written /s |\n|---|---|---|---|---|\n",
+        rounds);
+    for (int round = 1; round <= rounds; ++round) {
+      for (const bool journal : {true, false}) {
+        (*stack)->set_extra_flags(
+            Service::kPersonalization,
+            {journal ? "--decision_journal=true" : "--decision_journal=false"});
+        if (absl::Status s = (*stack)->Restart(Service::kPersonalization);
+            !s.ok()) {
+          std::fprintf(stderr, "%s\n", s.ToString().c_str());
+          return 1;
+        }
+        if (absl::Status s = connect_predict_callers(); !s.ok()) {
+          std::fprintf(stderr, "%s\n", s.ToString().c_str());
+          return 1;
+        }
+        LevelResult warm = RunLevel<v1::PredictResponse>(
+            kWarmUpConcurrency, 600, std::max<int>(users, requests.size()) * 2,
+            0, issue_predict);
+        if (warm.failures > 0) return 1;
+        if (journal) {
+          absl::SleepFor(absl::Seconds(2));  // the warm-up's written
+          decisions_before = count_decisions();
+        }
+        LevelResult result = RunLevel<v1::PredictResponse>(
+            8, absl::GetFlag(FLAGS_seconds_per_level),
+            absl::GetFlag(FLAGS_max_requests_per_level), 0, issue_predict);
+        const double throughput = result.latencies_ms.size() / result.seconds;
+        std::string written = "";
+        if (journal) {
+          // What the journal holds a moment later is what it kept up with.
+          absl::SleepFor(absl::Seconds(2));
+          const int64_t stored = count_decisions() - decisions_before;
+          decisions_per_second = stored / result.seconds;
+          written = absl::StrFormat("%.0f (%lld of %zu answers)",
+                                    decisions_per_second,
+                                    static_cast<long long>(stored),
+                                    result.latencies_ms.size());
+        }
+        (journal ? on : off).push_back(throughput);
+        std::printf("| %d | %s | %.0f | %.3f | %s |\n", round,
+                    journal ? "on" : "off", throughput,
+                    Percentile(result.latencies_ms, 0.99), written.c_str());
+        std::fflush(stdout);
+        if (result.failures > 0) return 1;
+      }
+    }
+    std::sort(on.begin(), on.end());
+    std::sort(off.begin(), off.end());
+    const double on_median = on[on.size() / 2], off_median = off[off.size() / 2];
+    std::printf("journal on / off, median throughput: %.0f / %.0f = %.3f\n",
+                on_median, off_median, on_median / off_median);
+    // Bytes per stored decision: the journal's pages (table and indexes)
+    // over its rows.
+    absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
+        OpenSqlDatabase(db, ModelStore::Schema());
+    if (database.ok()) {
+      absl::StatusOr<SqlStatement> size = (*database)->Prepare(
+          "SELECT (SELECT sum(pgsize) FROM dbstat WHERE name IN"
+          " ('decisions', 'decisions_by_user', 'decisions_by_time',"
+          " 'sqlite_autoindex_decisions_1')),"
+          " (SELECT count(*) FROM decisions),"
+          " (SELECT avg(length(record)) FROM decisions)");
+      if (size.ok() && size->Step().value_or(false) && size->ColumnInt(1) > 0) {
+        std::printf(
+            "stored decisions: %lld, %.0f bytes each on disk (table and "
+            "indexes), %.0f of them the serialized decision\n",
+            static_cast<long long>(size->ColumnInt(1)),
+            size->ColumnDouble(0) / size->ColumnInt(1), size->ColumnDouble(2));
+      }
+    }
+    (*stack)->set_extra_flags(Service::kPersonalization, {});
+    if (absl::Status s = (*stack)->Restart(Service::kPersonalization);
+        !s.ok()) {
+      std::fprintf(stderr, "%s\n", s.ToString().c_str());
+      return 1;
     }
   }
   // The feedback phase as deployed: every port secure again (the other

@@ -41,6 +41,9 @@ class PostgresDatabase final : public SqlDatabase {
   // VACUUM, and its write-ahead log and backups are the operator's.
   absl::Status ScrubDeletedRows() override { return absl::OkStatus(); }
   absl::Status CheckHealth() override;
+  absl::Status RelaxCommitDurability() override {
+    return Execute("SET synchronous_commit = off");
+  }
 
   // For the statements this database makes: the name `sql` is prepared
   // under on this connection, preparing it on first use; empty: run it

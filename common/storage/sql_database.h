@@ -106,6 +106,11 @@ class SqlDatabase {
   virtual absl::Status ScrubDeletedRows() = 0;
   // Fails when the database became unusable.
   virtual absl::Status CheckHealth() = 0;
+  // For data that may lose its last moments to a power failure (never
+  // acknowledged feedback): this connection's commits stop waiting for the
+  // disk (SQLite: synchronous=NORMAL, until the connection is reopened;
+  // PostgreSQL: synchronous_commit off). Transactions stay atomic.
+  virtual absl::Status RelaxCommitDurability() = 0;
 
   // Whether writes get through: the owner reports how each of its writes
   // to the engine ended (OK, or the engine's error: a full disk, an I/O

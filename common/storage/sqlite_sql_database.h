@@ -29,6 +29,9 @@ class SqliteSqlDatabase final : public SqlDatabase {
     return database_->ScrubWriteAheadLog();
   }
   absl::Status CheckHealth() override { return database_->CheckHealth(); }
+  absl::Status RelaxCommitDurability() override {
+    return database_->Execute("PRAGMA synchronous=NORMAL");
+  }
 
  protected:
   void AfterFailedWrite() override { database_->ReopenBeforeNextUse(); }

@@ -224,6 +224,8 @@ absl::Status TaacoStack::Launch(Service service) {
                    options_.feedback_flags.end());
       break;
   }
+  flags.insert(flags.end(), extra_flags_[index].begin(),
+               extra_flags_[index].end());
   absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
       ServiceProcess::Start(kBinaries[index], flags, address(service),
                             work_dir);

@@ -53,6 +53,11 @@ class TaacoStack {
   // Takes effect at the service's next Restart (e.g. to measure one
   // service with and without TLS in one run).
   void set_secure(Service service, bool secure);
+  // Flags added after the service's own at its next Restart (e.g. to
+  // measure a feature on and off in one run); empty removes them.
+  void set_extra_flags(Service service, std::vector<std::string> flags) {
+    extra_flags_[static_cast<int>(service)] = std::move(flags);
+  }
 
   // The credentials of secure services (valid whether or not a service
   // currently runs secure). They are made once per process by
@@ -86,6 +91,7 @@ class TaacoStack {
   Options options_;
   std::string root_;
   bool secure_[3] = {true, true, true};
+  std::vector<std::string> extra_flags_[3];
   bool owns_root_ = true;
   int ports_[3] = {0, 0, 0};
   std::unique_ptr<ServiceProcess> processes_[3];

@@ -18,4 +18,4 @@ add_library(taaco_util STATIC
 target_include_directories(taaco_util PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_util PUBLIC
   absl::status absl::statusor absl::strings absl::time absl::synchronization
-  absl::flat_hash_map OpenSSL::Crypto)
+  absl::flat_hash_map absl::random_random OpenSSL::Crypto)

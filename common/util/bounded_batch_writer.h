@@ -1,10 +1,14 @@
 #ifndef TAACO_COMMON_UTIL_BOUNDED_BATCH_WRITER_H_
 #define TAACO_COMMON_UTIL_BOUNDED_BATCH_WRITER_H_
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
-#include <deque>
+#include <iterator>
 #include <functional>
 #include <thread>
 #include <utility>
@@ -12,6 +16,7 @@
 
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
+#include "absl/time/time.h"
 
 namespace taaco {
 
@@ -26,6 +31,14 @@ class BoundedBatchWriter {
   struct Options {
     size_t capacity = 8192;  // items queued at most
     size_t max_batch = 512;  // items per call of `write` at most
+    // How long the writer waits for a batch to fill once it has an item
+    // (fewer, larger transactions); 0 writes at once.
+    absl::Duration linger = absl::ZeroDuration();
+    // Added to the writer thread's nice value: a positive one makes it
+    // yield the CPU to the threads that produce the items (answering
+    // calls), writing with what they leave; if that is too little, the
+    // queue fills and items are refused rather than calls slowed.
+    int nice = 0;
   };
   // `write` runs on the writer thread with each batch, oldest first; it
   // reports failures itself (the items are gone either way).
@@ -54,14 +67,17 @@ class BoundedBatchWriter {
     return true;
   }
 
-  // Blocks until every item pushed before the call has been written.
+  // Blocks until every item pushed before the call has been written (the
+  // writer stops lingering for it).
   void Flush() {
     absl::MutexLock lock(&mutex_);
     const uint64_t target = pushed_;
+    ++flushes_waiting_;
     auto written = [this, target]() ABSL_SHARED_LOCKS_REQUIRED(mutex_) {
       return written_ >= target;
     };
     mutex_.Await(absl::Condition(&written));
+    --flushes_waiting_;
   }
 
   size_t queued() const {
@@ -71,6 +87,13 @@ class BoundedBatchWriter {
 
  private:
   void Loop() {
+    if (options_.nice != 0) {
+      // Linux: a thread's own nice value, by its thread id.
+      setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)),
+                  getpriority(PRIO_PROCESS,
+                              static_cast<id_t>(syscall(SYS_gettid))) +
+                      options_.nice);
+    }
     std::vector<T> batch;
     while (true) {
       {
@@ -80,12 +103,23 @@ class BoundedBatchWriter {
         };
         mutex_.Await(absl::Condition(&ready));
         if (queue_.empty()) return;  // stopping, and nothing left
-        const size_t n = std::min(queue_.size(), options_.max_batch);
+        if (options_.linger > absl::ZeroDuration()) {
+          auto full = [this]() ABSL_SHARED_LOCKS_REQUIRED(mutex_) {
+            return stopping_ || flushes_waiting_ > 0 ||
+                   queue_.size() >= options_.max_batch;
+          };
+          mutex_.AwaitWithTimeout(absl::Condition(&full), options_.linger);
+        }
+        // Producers wait for this lock: a whole queue changes hands in a
+        // swap, not item by item.
         batch.clear();
-        batch.reserve(n);
-        for (size_t i = 0; i < n; ++i) {
-          batch.push_back(std::move(queue_.front()));
-          queue_.pop_front();
+        if (queue_.size() <= options_.max_batch) {
+          batch.swap(queue_);
+        } else {
+          batch.assign(std::make_move_iterator(queue_.begin()),
+                       std::make_move_iterator(queue_.begin() +
+                                               options_.max_batch));
+          queue_.erase(queue_.begin(), queue_.begin() + options_.max_batch);
         }
       }
       write_(batch);
@@ -97,9 +131,10 @@ class BoundedBatchWriter {
   const Options options_;
   const std::function<void(std::vector<T>&)> write_;
   mutable absl::Mutex mutex_;
-  std::deque<T> queue_ ABSL_GUARDED_BY(mutex_);
+  std::vector<T> queue_ ABSL_GUARDED_BY(mutex_);
   uint64_t pushed_ ABSL_GUARDED_BY(mutex_) = 0;
   uint64_t written_ ABSL_GUARDED_BY(mutex_) = 0;
+  int flushes_waiting_ ABSL_GUARDED_BY(mutex_) = 0;
   bool stopping_ ABSL_GUARDED_BY(mutex_) = false;
   std::thread writer_;
 };

@@ -1,6 +1,7 @@
 #ifndef TAACO_COMMON_UTIL_RANDOM_ID_H_
 #define TAACO_COMMON_UTIL_RANDOM_ID_H_
 
+#include <cstdint>
 #include <string>
 
 #include "absl/strings/string_view.h"
@@ -11,6 +12,11 @@ namespace taaco {
 // "dec_3f9c...": unique across replicas without coordination, and not
 // guessable from other ids.
 std::string RandomId(absl::string_view prefix);
+
+// `prefix`, the time in 12 hex digits of Unix milliseconds and 64 random
+// bits in hex (not for secrets): ids that sort by time, so that an index of them grows at
+// its end (cheap inserts) while staying unique across replicas.
+std::string TimeOrderedId(absl::string_view prefix, int64_t unix_ms);
 
 }  // namespace taaco
 

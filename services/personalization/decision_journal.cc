@@ -4,14 +4,17 @@
 #include "common/metrics/metrics_registry.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
+#include "google/protobuf/io/coded_stream.h"
+#include "google/protobuf/io/zero_copy_stream_impl_lite.h"
 #include "google/protobuf/util/time_util.h"
+#include "google/protobuf/wire_format_lite.h"
 
 namespace taaco {
 namespace {
 
 using google::protobuf::util::TimeUtil;
 
-prometheus::Counter& Dropped(const char* reason) {
+prometheus::Counter& DroppedCounter(const char* reason) {
   return metrics::Counter(
       "taaco_decisions_dropped_total",
       "Decisions not recorded, by reason: queue_full (Predict answered "
@@ -19,11 +22,41 @@ prometheus::Counter& Dropped(const char* reason) {
       {{"reason", reason}});
 }
 
+// Looked up once: a full queue refuses Predict after Predict.
+prometheus::Counter& Dropped(const char* reason) {
+  static prometheus::Counter& queue_full = DroppedCounter("queue_full");
+  static prometheus::Counter& write_failed = DroppedCounter("write_failed");
+  return std::string_view(reason) == "queue_full" ? queue_full : write_failed;
+}
+
 prometheus::Counter& Recorded() {
   static prometheus::Counter& counter = metrics::Counter(
       "taaco_decisions_recorded_total",
       "Decisions written to the decision journal");
   return counter;
+}
+
+// Rows per INSERT statement (4 parameters each).
+constexpr size_t kRowsPerInsert = 64;
+
+// A submessage field of v1::Decision, as the wire format writes it.
+void WriteMessageField(int field, const google::protobuf::MessageLite& message,
+                       google::protobuf::io::CodedOutputStream& out) {
+  out.WriteTag(google::protobuf::internal::WireFormatLite::MakeTag(
+      field, google::protobuf::internal::WireFormatLite::
+                 WIRETYPE_LENGTH_DELIMITED));
+  out.WriteVarint32(static_cast<uint32_t>(message.ByteSizeLong()));
+  message.SerializeWithCachedSizes(&out);
+}
+
+// A stored record with its columns put back; false if it does not parse.
+bool ParseStoredRecord(const std::string& blob, const std::string& decision_id,
+                       const std::string& user_id, v1::Decision& decision) {
+  if (!decision.ParseFromString(blob)) return false;
+  decision.set_decision_id(decision_id);
+  decision.set_user_id(user_id);
+  decision.mutable_answer()->set_decision_id(decision_id);
+  return true;
 }
 
 // A batch the engine refused is tried again this many times, a moment
@@ -36,8 +69,21 @@ DecisionJournal::DecisionJournal(std::unique_ptr<SqlDatabase> database,
                                  Options options)
     : options_(options),
       database_(std::move(database)),
-      writer_({.capacity = options_.queue_capacity, .max_batch = 512},
-              [this](std::vector<v1::Decision>& batch) { WriteBatch(batch); }) {
+      writer_({.capacity = options_.queue_capacity,
+               .max_batch = options_.max_batch,
+               .linger = options_.linger,
+               .nice = options_.writer_nice},
+              [this](std::vector<Entry>& batch) { WriteBatch(batch); }) {
+  {
+    // A decision is a record of an answer already given, not acknowledged
+    // data: the last moments' may go with a power failure, and commits
+    // need not wait for the disk at Predict rates.
+    absl::MutexLock lock(&mutex_);
+    if (absl::Status s = database_->RelaxCommitDurability(); !s.ok()) {
+      Log(LogLevel::kWarning, "decision_journal_durability",
+          {{"error", std::string(s.message())}});
+    }
+  }
   expiry_ = std::make_unique<PeriodicTask>(options_.expiry_interval, [this] {
     if (absl::StatusOr<int> expired = ExpireOnce(); !expired.ok()) {
       Log(LogLevel::kWarning, "decision_expiry_failed",
@@ -48,38 +94,85 @@ DecisionJournal::DecisionJournal(std::unique_ptr<SqlDatabase> database,
 
 DecisionJournal::~DecisionJournal() = default;
 
-bool DecisionJournal::Record(v1::Decision& decision) {
-  if (writer_.TryPush(decision)) return true;
+std::string DecisionJournal::SerializeRecord(
+    int64_t decided_unix_ms, const std::string& caller_subject,
+    const v1::Task& task, const v1::WorldState& state,
+    const v1::PredictResponse& answer) {
+  // Field numbers of v1::Decision, in order; decision_id (1) and user_id
+  // (2) are columns, and the answer carries no decision_id yet.
+  const google::protobuf::Timestamp decided_at =
+      TimeUtil::MillisecondsToTimestamp(decided_unix_ms);
+  std::string record;
+  {
+    google::protobuf::io::StringOutputStream stream(&record);
+    google::protobuf::io::CodedOutputStream out(&stream);
+    WriteMessageField(v1::Decision::kDecidedAtFieldNumber, decided_at, out);
+    if (!caller_subject.empty()) {
+      out.WriteTag(google::protobuf::internal::WireFormatLite::MakeTag(
+          v1::Decision::kCallerSubjectFieldNumber,
+          google::protobuf::internal::WireFormatLite::
+              WIRETYPE_LENGTH_DELIMITED));
+      out.WriteVarint32(static_cast<uint32_t>(caller_subject.size()));
+      out.WriteString(caller_subject);
+    }
+    WriteMessageField(v1::Decision::kTaskFieldNumber, task, out);
+    WriteMessageField(v1::Decision::kStateFieldNumber, state, out);
+    WriteMessageField(v1::Decision::kAnswerFieldNumber, answer, out);
+  }
+  return record;
+}
+
+bool DecisionJournal::Record(Entry& entry) {
+  if (writer_.TryPush(entry)) return true;
   Dropped("queue_full").Increment();
   return false;
 }
 
+bool DecisionJournal::Record(const v1::Decision& decision) {
+  v1::Decision stored = decision;
+  stored.clear_decision_id();
+  stored.clear_user_id();
+  stored.mutable_answer()->clear_decision_id();
+  Entry entry{decision.decision_id(), decision.user_id(),
+              TimeUtil::TimestampToMilliseconds(decision.decided_at()),
+              stored.SerializeAsString()};
+  return Record(entry);
+}
+
 void DecisionJournal::Flush() { writer_.Flush(); }
 
-void DecisionJournal::WriteBatch(std::vector<v1::Decision>& batch) {
+void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
   absl::MutexLock lock(&mutex_);
   absl::Status status;
   for (int attempt = 0; attempt < kWriteAttempts; ++attempt) {
     if (attempt > 0) absl::SleepFor(absl::Milliseconds(100 << attempt));
     status = [&]() -> absl::Status {
       RETURN_IF_ERROR(database_->Begin());
+      // Many rows per statement: one parse (and, in PostgreSQL, one round
+      // trip for them all) instead of one per row.
       std::vector<SqlStatement> inserts;
-      inserts.reserve(batch.size());
-      for (const v1::Decision& decision : batch) {
-        ASSIGN_OR_RETURN(
-            SqlStatement insert,
-            database_->Prepare(
-                "INSERT INTO decisions (decision_id, user_id,"
-                " decided_unix_ms, record) VALUES (?1, ?2, ?3, ?4)"));
-        insert.Bind(1, decision.decision_id())
-            .Bind(2, decision.user_id())
-            .Bind(3, TimeUtil::TimestampToMilliseconds(decision.decided_at()))
-            .BindBlob(4, decision.SerializeAsString());
+      for (size_t first = 0; first < batch.size(); first += kRowsPerInsert) {
+        const size_t rows = std::min(kRowsPerInsert, batch.size() - first);
+        std::string sql =
+            "INSERT INTO decisions (decision_id, user_id, decided_unix_ms,"
+            " record) VALUES ";
+        for (size_t r = 0; r < rows; ++r) {
+          absl::StrAppend(&sql, r == 0 ? "" : ", ", "(?", 4 * r + 1, ", ?",
+                          4 * r + 2, ", ?", 4 * r + 3, ", ?", 4 * r + 4, ")");
+        }
+        ASSIGN_OR_RETURN(SqlStatement insert, database_->Prepare(sql));
+        for (size_t r = 0; r < rows; ++r) {
+          const Entry& entry = batch[first + r];
+          const int column = static_cast<int>(4 * r);
+          insert.Bind(column + 1, entry.decision_id)
+              .Bind(column + 2, entry.user_id)
+              .Bind(column + 3, entry.decided_unix_ms)
+              .BindBlob(column + 4, entry.record);
+        }
         inserts.push_back(std::move(insert));
       }
       std::vector<SqlStatement*> pointers;
       for (SqlStatement& insert : inserts) pointers.push_back(&insert);
-      // PostgreSQL gets the whole batch in one round trip.
       RETURN_IF_ERROR(database_->RunPipelined(pointers));
       for (SqlStatement* insert : pointers) RETURN_IF_ERROR(insert->Run());
       return database_->Commit();
@@ -96,12 +189,12 @@ void DecisionJournal::WriteBatch(std::vector<v1::Decision>& batch) {
     return;
   }
   Recorded().Increment(static_cast<double>(batch.size()));
-  for (const v1::Decision& decision : batch) {
+  for (const Entry& entry : batch) {
     if (written_users_.size() >= kTrackedUsers) {
       tracking_overflowed_ = true;
       break;
     }
-    written_users_.insert(decision.user_id());
+    written_users_.insert(entry.user_id);
   }
 }
 
@@ -137,7 +230,8 @@ absl::StatusOr<DecisionJournal::Page> DecisionJournal::List(
       break;
     }
     v1::Decision decision;
-    if (!decision.ParseFromString(select.ColumnBlob(2))) {
+    if (!ParseStoredRecord(select.ColumnBlob(2), select.ColumnText(0), user_id,
+                           decision)) {
       return absl::DataLossError(absl::StrCat(
           "decision ", select.ColumnText(0), " is corrupt and cannot be read"));
     }
@@ -161,7 +255,8 @@ absl::StatusOr<v1::Decision> DecisionJournal::Get(
         "the journal's retention)");
   }
   v1::Decision decision;
-  if (!decision.ParseFromString(select.ColumnBlob(0))) {
+  if (!ParseStoredRecord(select.ColumnBlob(0), decision_id, user_id,
+                         decision)) {
     return absl::DataLossError(
         absl::StrCat("decision ", decision_id, " is corrupt and cannot be read"));
   }

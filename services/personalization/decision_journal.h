@@ -26,7 +26,9 @@ namespace taaco {
 // and written in batches by a thread of their own; one that finds the
 // queue full is dropped and counted (taaco_decisions_dropped_total), and
 // its Predict answers without a decision_id. A recorded decision is
-// readable within a batch's write, typically milliseconds. Kept for the
+// readable within the writer's linger and a batch's write (some 300 ms);
+// its commit does not wait for the disk (a power failure may take the
+// last moments' decisions, never feedback). Kept for the
 // retention and at most per_user_cap per user (oldest dropped first),
 // enforced in the background a bounded number of rows per pass.
 // Thread-safe.
@@ -35,9 +37,20 @@ class DecisionJournal {
   struct Options {
     absl::Duration retention = absl::Hours(24 * 30);
     int per_user_cap = 10000;
-    size_t queue_capacity = 8192;
+    size_t queue_capacity = 16384;
     absl::Duration expiry_interval = absl::Minutes(1);
     int expiry_batch = 5000;  // rows deleted per pass at most
+    // How long the writer waits to fill a batch of up to max_batch: the
+    // delay before a decision is readable, traded for larger transactions.
+    // Each touches a page of the per-user index per user in it, so that
+    // few large batches write far fewer pages per decision than many small
+    // ones.
+    absl::Duration linger = absl::Seconds(1);
+    size_t max_batch = 8192;
+    // The writer thread's nice value over the service's: Predicts come
+    // first when the CPU is short (then the queue fills and decisions are
+    // dropped and counted, never Predicts slowed).
+    int writer_nice = 10;
   };
 
   // `database`: a connection of the journal's own to personalization's
@@ -45,9 +58,28 @@ class DecisionJournal {
   DecisionJournal(std::unique_ptr<SqlDatabase> database, Options options);
   ~DecisionJournal();
 
-  // Queues `decision` (its decision_id, user_id and decided_at set); false
-  // (counted as dropped) if the queue is full.
-  bool Record(v1::Decision& decision);
+  // One decision as queued: its columns and the stored record (the
+  // v1::Decision without what the columns hold), serialized where the
+  // answer was given, so that the queue holds one buffer per decision and
+  // the writer thread frees no protos the Predict threads allocated.
+  struct Entry {
+    std::string decision_id;
+    std::string user_id;
+    int64_t decided_unix_ms = 0;
+    std::string record;
+  };
+  // The stored record of an answer, written field by field without
+  // copying the messages into a v1::Decision.
+  static std::string SerializeRecord(int64_t decided_unix_ms,
+                                     const std::string& caller_subject,
+                                     const v1::Task& task,
+                                     const v1::WorldState& state,
+                                     const v1::PredictResponse& answer);
+
+  // Queues `entry`; false (counted as dropped) if the queue is full.
+  bool Record(Entry& entry);
+  // Queues `decision` (its decision_id, user_id and decided_at set).
+  bool Record(const v1::Decision& decision);
   // Waits until every decision queued so far is written.
   void Flush();
 
@@ -73,7 +105,7 @@ class DecisionJournal {
   size_t queued() const { return writer_.queued(); }
 
  private:
-  void WriteBatch(std::vector<v1::Decision>& batch);
+  void WriteBatch(std::vector<Entry>& batch);
   absl::StatusOr<int> DeleteOverCap(const std::string& user_id, int budget)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
 
@@ -86,7 +118,7 @@ class DecisionJournal {
   absl::flat_hash_set<std::string> written_users_ ABSL_GUARDED_BY(mutex_);
   bool tracking_overflowed_ ABSL_GUARDED_BY(mutex_) = false;
   // After the database: stopped (and drained) before it closes.
-  BoundedBatchWriter<v1::Decision> writer_;
+  BoundedBatchWriter<Entry> writer_;
   std::unique_ptr<PeriodicTask> expiry_;
 };
 

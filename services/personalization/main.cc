@@ -67,7 +67,7 @@ ABSL_FLAG(absl::Duration, decision_retention, absl::Hours(24 * 30),
           "How long a recorded decision is kept");
 ABSL_FLAG(int, decisions_per_user, 10000,
           "Recorded decisions kept per user at most (the oldest go first)");
-ABSL_FLAG(int, decision_queue, 8192,
+ABSL_FLAG(int, decision_queue, 16384,
           "Decisions waiting to be written at most; past it a Predict's "
           "decision is dropped (taaco_decisions_dropped_total), never the "
           "Predict");

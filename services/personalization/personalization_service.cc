@@ -546,19 +546,13 @@ void PersonalizationService::RecordDecision(const std::string& user_id,
                                             const v1::WorldState& state,
                                             v1::PredictResponse* response) {
   if (options_.journal == nullptr) return;
-  v1::Decision decision;
-  decision.set_decision_id(RandomId("dec_"));
-  decision.set_user_id(user_id);
-  *decision.mutable_decided_at() =
-      google::protobuf::util::TimeUtil::MillisecondsToTimestamp(
-          absl::ToUnixMillis(absl::Now()));
-  decision.set_caller_subject(caller_subject);
-  *decision.mutable_task() = task;
-  *decision.mutable_state() = state;
-  *decision.mutable_answer() = *response;
-  decision.mutable_answer()->set_decision_id(decision.decision_id());
-  std::string id = decision.decision_id();
-  if (options_.journal->Record(decision)) {
+  const int64_t now_ms = absl::ToUnixMillis(absl::Now());
+  DecisionJournal::Entry entry{
+      TimeOrderedId("dec_", now_ms), user_id, now_ms,
+      DecisionJournal::SerializeRecord(now_ms, caller_subject, task, state,
+                                       *response)};
+  std::string id = entry.decision_id;
+  if (options_.journal->Record(entry)) {
     response->set_decision_id(std::move(id));
   }
 }

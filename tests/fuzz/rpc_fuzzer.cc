@@ -40,20 +40,22 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 #if defined(TAACO_FUZZ_CONCEPT_SCORING)
   using Stub = v1::ConceptScoring::Stub;
   Stub& stub = services.scoring();
-  switch (data[0] % 4) {
+  switch (data[0] % 5) {
     case 0:
       return Call(data, size, stub, &Stub::Score), 0;
     case 1:
       return Call(data, size, stub, &Stub::Embed), 0;
     case 2:
       return Call(data, size, stub, &Stub::ImportScores), 0;
-    default:
+    case 3:
       return Call(data, size, stub, &Stub::GetStats), 0;
+    default:
+      return Call(data, size, stub, &Stub::ListAuditEvents), 0;
   }
 #elif defined(TAACO_FUZZ_FEEDBACK_INGEST)
   using Stub = v1::FeedbackIngest::Stub;
   Stub& stub = services.feedback();
-  switch (data[0] % 8) {
+  switch (data[0] % 11) {
     case 0:
       return Call(data, size, stub, &Stub::SubmitFeedback), 0;
     case 1:
@@ -68,13 +70,19 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       return Call(data, size, stub, &Stub::AddConcept), 0;
     case 6:
       return Call(data, size, stub, &Stub::GetVocabulary), 0;
-    default:
+    case 7:
       return Call(data, size, stub, &Stub::ImportPersona), 0;
+    case 8:
+      return Call(data, size, stub, &Stub::CorrectDecision), 0;
+    case 9:
+      return Call(data, size, stub, &Stub::ListCorrections), 0;
+    default:
+      return Call(data, size, stub, &Stub::ListAuditEvents), 0;
   }
 #elif defined(TAACO_FUZZ_PERSONALIZATION)
   using Stub = v1::Personalization::Stub;
   Stub& stub = services.personalization();
-  switch (data[0] % 5) {
+  switch (data[0] % 9) {
     case 0:
       return Call(data, size, stub, &Stub::Predict), 0;
     case 1:
@@ -83,8 +91,16 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       return Call(data, size, stub, &Stub::Train), 0;
     case 3:
       return Call(data, size, stub, &Stub::GetModelInfo), 0;
-    default:
+    case 4:
       return Call(data, size, stub, &Stub::DeleteModel), 0;
+    case 5:
+      return Call(data, size, stub, &Stub::ListDecisions), 0;
+    case 6:
+      return Call(data, size, stub, &Stub::GetDecision), 0;
+    case 7:
+      return Call(data, size, stub, &Stub::DeleteDecisions), 0;
+    default:
+      return Call(data, size, stub, &Stub::ListAuditEvents), 0;
   }
 #else
 #error "TAACO_FUZZ_<service> must be defined"

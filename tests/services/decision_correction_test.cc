@@ -52,6 +52,23 @@ v1::ListDecisionsResponse ListDecisions(v1::Personalization::Stub& stub,
   return response;
 }
 
+// The user's decisions once `decision_id` is among them (the journal
+// writes within about a second of the answer).
+v1::ListDecisionsResponse ListOnceRecorded(v1::Personalization::Stub& stub,
+                                           const std::string& user,
+                                           const std::string& decision_id) {
+  v1::ListDecisionsResponse listed;
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    listed = ListDecisions(stub, user);
+    for (const v1::Decision& decision : listed.decisions()) {
+      if (decision.decision_id() == decision_id) return listed;
+    }
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  ADD_FAILURE() << "decision " << decision_id << " never listed";
+  return listed;
+}
+
 grpc::Status Correct(v1::FeedbackIngest::Stub& stub,
                      const v1::CorrectDecisionRequest& request,
                      v1::SubmitFeedbackResponse* response) {
@@ -109,14 +126,10 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
 
   // The caregiver finds it, with what the robot was told.
   v1::Decision decision;
-  for (int attempt = 0; attempt < 100 && decision.decision_id().empty();
-       ++attempt) {
-    const v1::ListDecisionsResponse page =
-        ListDecisions(*caregiver.personalization, kUser);
-    for (const v1::Decision& listed : page.decisions()) {
-      if (listed.decision_id() == before.decision_id()) decision = listed;
-    }
-    if (decision.decision_id().empty()) absl::SleepFor(absl::Milliseconds(50));
+  const v1::ListDecisionsResponse page = ListOnceRecorded(
+      *caregiver.personalization, kUser, before.decision_id());
+  for (const v1::Decision& listed : page.decisions()) {
+    if (listed.decision_id() == before.decision_id()) decision = listed;
   }
   ASSERT_EQ(decision.decision_id(), before.decision_id());
   EXPECT_EQ(decision.user_id(), kUser);
@@ -231,7 +244,7 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
   // Newest first: the second Predict, then the corrected one.
   {
     const v1::ListDecisionsResponse listed =
-        ListDecisions(personalization, kUser);
+        ListOnceRecorded(personalization, kUser, after.decision_id());
     ASSERT_GE(listed.decisions_size(), 2);
     int newer = -1, older = -1;
     for (int i = 0; i < listed.decisions_size(); ++i) {
@@ -253,7 +266,7 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
     ASSERT_TRUE(testing::Predict(*operators.personalization,
                                  KnifeWhileAsleep(kOther), &theirs)
                     .ok());
-    absl::SleepFor(absl::Milliseconds(200));
+    ListOnceRecorded(*operators.personalization, kOther, theirs.decision_id());
     grpc::ClientContext context;
     v1::GetDecisionRequest get;
     get.set_user_id(kUser);

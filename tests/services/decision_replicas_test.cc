@@ -97,20 +97,23 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
   ASSERT_EQ(before.adaptation(), v1::ADAPTATION_DO_NOW);
 
   // The other replica lists it (once the first has written it).
-  bool listed = false;
-  for (int attempt = 0; attempt < 100 && !listed; ++attempt) {
-    grpc::ClientContext context;
-    context.set_deadline(In(10));
-    v1::ListDecisionsRequest request;
-    request.set_user_id(kUser);
-    v1::ListDecisionsResponse response;
-    ASSERT_TRUE(on_second->ListDecisions(&context, request, &response).ok());
-    for (const v1::Decision& decision : response.decisions()) {
-      listed = listed || decision.decision_id() == before.decision_id();
+  auto listed_on = [](v1::Personalization::Stub& stub,
+                      const std::string& decision_id) {
+    for (int attempt = 0; attempt < 100; ++attempt) {
+      grpc::ClientContext context;
+      context.set_deadline(In(10));
+      v1::ListDecisionsRequest request;
+      request.set_user_id(kUser);
+      v1::ListDecisionsResponse response;
+      if (!stub.ListDecisions(&context, request, &response).ok()) return false;
+      for (const v1::Decision& decision : response.decisions()) {
+        if (decision.decision_id() == decision_id) return true;
+      }
+      absl::SleepFor(absl::Milliseconds(100));
     }
-    if (!listed) absl::SleepFor(absl::Milliseconds(50));
-  }
-  ASSERT_TRUE(listed);
+    return false;
+  };
+  ASSERT_TRUE(listed_on(*on_second, before.decision_id()));
 
   // Corrected through feedback-ingest, which reads it from the second.
   v1::CorrectDecisionRequest correction;
@@ -143,8 +146,10 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
     EXPECT_EQ(decision.correction_feedback_ids(0), filed.feedback_id());
   }
 
-  // DeleteUser (through the second replica) empties the journal for both.
-  absl::SleepFor(absl::Milliseconds(200));  // the second Predict's write
+  // DeleteUser (through the second replica) empties the journal for both
+  // (once the first replica has written its second decision: a decision
+  // still queued on another replica is written after the deletion).
+  ASSERT_TRUE(listed_on(*on_second, after.decision_id()));
   {
     grpc::ClientContext context;
     v1::DeleteUserRequest request;

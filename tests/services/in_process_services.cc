@@ -84,7 +84,13 @@ InProcessServices::InProcessServices() {
       ModelStore::Open(directory_ + "/personalization.db");
   Check(model_store.ok(), "model store");
   model_store_ = *std::move(model_store);
+  absl::StatusOr<std::unique_ptr<SqlDatabase>> journal_db = OpenSqlDatabase(
+      directory_ + "/personalization.db", ModelStore::Schema());
+  Check(journal_db.ok(), "decision journal");
+  journal_ = std::make_unique<DecisionJournal>(*std::move(journal_db),
+                                               DecisionJournal::Options());
   PersonalizationOptions options;
+  options.journal = journal_.get();
   // A few epochs: these callers train often, and only code paths matter.
   options.model_config.max_epochs = 3;
   options.model_config.layers = 2;

@@ -46,6 +46,7 @@ class InProcessServices {
   std::unique_ptr<ServiceHost> feedback_host_;
   std::unique_ptr<v1::FeedbackIngest::Stub> feedback_stub_;
   std::unique_ptr<ModelStore> model_store_;
+  std::unique_ptr<DecisionJournal> journal_;
   std::unique_ptr<PersonalizationService> personalization_;
   std::unique_ptr<grpc::Server> personalization_server_;
   std::unique_ptr<v1::Personalization::Stub> personalization_stub_;

@@ -134,17 +134,20 @@ INSTANTIATE_TEST_SUITE_P(
     ::testing::Values(
         BinaryCase{"taaco-concept-scoring",
                    "taaco.v1.ConceptScoring",
-                   {"Score", "Embed", "ImportScores", "GetStats"}},
+                   {"Score", "Embed", "ImportScores", "GetStats",
+                    "ListAuditEvents"}},
         BinaryCase{"taaco-personalization",
                    "taaco.v1.Personalization",
                    {"Predict", "PredictBatch", "Train", "GetModelInfo",
-                    "DeleteModel", "TrainPrior"}},
+                    "DeleteModel", "TrainPrior", "ListDecisions", "GetDecision",
+                    "DeleteDecisions", "ListAuditEvents"}},
         BinaryCase{
             "taaco-feedback-ingest",
             "taaco.v1.FeedbackIngest",
             {"SubmitFeedback", "ListFeedback", "GetFeedback", "DeleteFeedback",
              "DeleteUser", "AddConcept", "GetVocabulary", "ImportPersona",
-             "SetPriorConsent", "GetPriorConsent", "ListPriorContributors"}}),
+             "SetPriorConsent", "GetPriorConsent", "ListPriorContributors",
+             "CorrectDecision", "ListCorrections", "ListAuditEvents"}}),
     [](const auto& info) {
       std::string name = info.param.binary.substr(6);
       for (char& ch : name) {
