@@ -125,6 +125,31 @@ TEST_P(DecisionJournalTest, ListsNewestFirstInPagesAndWithinAWindow) {
             absl::StatusCode::kInvalidArgument);
 }
 
+// What Predict queues (the answer serialized field by field, without
+// copying it into a Decision) reads back as the Decision it stands for.
+TEST_P(DecisionJournalTest, ARecordSerializedWhereAnsweredReadsBackWhole) {
+  std::unique_ptr<DecisionJournal> journal = Open();
+  ASSERT_NE(journal, nullptr);
+  const v1::Decision expected =
+      MakeDecision("u1", "dec_0190000000001234567890abcdef", 1'800'000'000'123,
+                   "wiping the counter");
+  v1::PredictResponse answer = expected.answer();
+  answer.clear_decision_id();
+  DecisionJournal::Entry entry{
+      expected.decision_id(), expected.user_id(), 1'800'000'000'123,
+      DecisionJournal::SerializeRecord(1'800'000'000'123,
+                                       expected.caller_subject(),
+                                       expected.task(), expected.state(),
+                                       answer)};
+  ASSERT_TRUE(journal->Record(entry));
+  journal->Flush();
+  absl::StatusOr<v1::Decision> got =
+      journal->Get("u1", expected.decision_id());
+  ASSERT_TRUE(got.ok()) << got.status();
+  EXPECT_EQ(got->SerializeAsString(), expected.SerializeAsString())
+      << got->ShortDebugString();
+}
+
 TEST_P(DecisionJournalTest, AnotherUsersDecisionIsNotFoundLikeAMissingOne) {
   std::unique_ptr<DecisionJournal> journal = Open();
   ASSERT_NE(journal, nullptr);
