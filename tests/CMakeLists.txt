@@ -144,6 +144,10 @@ taaco_test(feedback_replicas_test SOURCES services/feedback_replicas_test.cc
   LIBS taaco_stack_test_support)
 add_dependencies(feedback_replicas_test taaco-feedback-ingest)
 
+taaco_test(persona_correction_test SOURCES services/persona_correction_test.cc
+  LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
+add_dependencies(persona_correction_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 taaco_test(decision_replicas_test SOURCES services/decision_replicas_test.cc
   LIBS taaco_stack_test_support)
 add_dependencies(decision_replicas_test
