@@ -8,8 +8,8 @@
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
-#include <iterator>
 #include <functional>
+#include <iterator>
 #include <thread>
 #include <utility>
 #include <vector>
@@ -24,7 +24,8 @@ namespace taaco {
 // produce them (Predict, every audited call) never wait for storage: a
 // push takes a lock and returns. The queue is bounded: a full one refuses
 // the item, which the caller counts as dropped, so that a flood of
-// producers cannot grow memory past `capacity` items. Thread-safe.
+// producers cannot grow memory past `capacity` items (and the batch being
+// written). Thread-safe.
 template <typename T>
 class BoundedBatchWriter {
  public:
