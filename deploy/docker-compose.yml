@@ -88,6 +88,7 @@ services:
       - --tls_client_ca=/run/secrets/ca
       - --tls_client_auth=require
       - --auth_public_key=/run/secrets/auth_public_key
+      - --log_pseudonym_key_file=/run/secrets/log_pseudonym_key
     environment:
       OPENAI_API_KEY: ${OPENAI_API_KEY:-}
     secrets:
@@ -95,6 +96,7 @@ services:
       - server_cert
       - server_key
       - auth_public_key
+      - log_pseudonym_key
       # For its own health probe, which must pass the mutual TLS check.
       - concept_scoring_cert
       - concept_scoring_key
@@ -134,6 +136,7 @@ services:
       - --tls_client_ca=/run/secrets/ca
       - --tls_client_auth=optional
       - --auth_public_key=/run/secrets/auth_public_key
+      - --log_pseudonym_key_file=/run/secrets/log_pseudonym_key
       # Its own calls to concept-scoring and feedback-ingest.
       - --tls_ca=/run/secrets/ca
       - --tls_client_cert=/run/secrets/personalization_cert
@@ -144,6 +147,7 @@ services:
       - server_cert
       - server_key
       - auth_public_key
+      - log_pseudonym_key
       - personalization_cert
       - personalization_key
     volumes:
@@ -184,6 +188,7 @@ services:
       - --tls_client_ca=/run/secrets/ca
       - --tls_client_auth=optional
       - --auth_public_key=/run/secrets/auth_public_key
+      - --log_pseudonym_key_file=/run/secrets/log_pseudonym_key
       # Its own calls to personalization (retraining, DeleteModel).
       - --tls_ca=/run/secrets/ca
       - --tls_client_cert=/run/secrets/feedback_ingest_cert
@@ -194,6 +199,7 @@ services:
       - server_cert
       - server_key
       - auth_public_key
+      - log_pseudonym_key
       - feedback_ingest_cert
       - feedback_ingest_key
     volumes:
@@ -229,6 +235,8 @@ secrets:
     file: ${TAACO_SECRETS_DIR:-./secrets}/auth/public.pem
   auth_private_key:
     file: ${TAACO_SECRETS_DIR:-./secrets}/auth/private.pem
+  log_pseudonym_key:
+    file: ${TAACO_SECRETS_DIR:-./secrets}/auth/log-pseudonym.key
   concept_scoring_cert:
     file: ${TAACO_SECRETS_DIR:-./secrets}/concept-scoring.pem
   concept_scoring_key:

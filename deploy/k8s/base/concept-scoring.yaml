@@ -41,6 +41,7 @@ spec:
             - --tls_client_ca=/etc/taaco/tls/ca.pem
             - --tls_client_auth=require
             - --auth_public_key=/etc/taaco/auth/public.pem
+            - --log_pseudonym_key_file=/etc/taaco/auth/log-pseudonym.key
           env:
             # postgresql://USER@HOST:PORT/DATABASE, without the password.
             - name: TAACO_DB_URL

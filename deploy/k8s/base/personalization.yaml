@@ -48,6 +48,7 @@ spec:
             - --tls_client_ca=/etc/taaco/tls/ca.pem
             - --tls_client_auth=optional
             - --auth_public_key=/etc/taaco/auth/public.pem
+            - --log_pseudonym_key_file=/etc/taaco/auth/log-pseudonym.key
             - --tls_ca=/etc/taaco/tls/ca.pem
             - --tls_client_cert=/etc/taaco/clients/personalization.pem
             - --tls_client_key=/etc/taaco/clients/personalization.key

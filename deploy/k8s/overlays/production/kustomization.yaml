@@ -52,6 +52,7 @@ secretGenerator:
   - name: taaco-auth
     files:
       - public.pem=secrets/auth/public.pem
+      - log-pseudonym.key=secrets/auth/log-pseudonym.key
   - name: taaco-service-tokens
     files:
       - secrets/personalization.token
