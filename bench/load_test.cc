@@ -43,12 +43,12 @@
 #include "common/core/domain/dataset_loader.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/text/hashed_ngram_embedder.h"
+#include "common/storage/sql_database.h"
 #include "common/testing/taaco_stack.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/data_dir.h"
 #include "common/util/file_contents.h"
 #include "grpcpp/grpcpp.h"
-#include "common/storage/sql_database.h"
 #include "services/personalization/model_store.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
@@ -695,10 +695,9 @@ int Run() {
           absl::SleepFor(absl::Seconds(2));
           const int64_t stored = count_decisions() - decisions_before;
           decisions_per_second = stored / result.seconds;
-          written = absl::StrFormat("%.0f (%lld of %zu answers)",
-                                    decisions_per_second,
-                                    static_cast<long long>(stored),
-                                    result.latencies_ms.size());
+          written = absl::StrFormat(
+              "%.0f (%lld of %zu answers)", decisions_per_second,
+              static_cast<long long>(stored), result.latencies_ms.size());
         }
         (journal ? on : off).push_back(throughput);
         std::printf("| %d | %s | %.0f | %.3f | %s |\n", round,
@@ -710,7 +709,8 @@ int Run() {
     }
     std::sort(on.begin(), on.end());
     std::sort(off.begin(), off.end());
-    const double on_median = on[on.size() / 2], off_median = off[off.size() / 2];
+    const double on_median = on[on.size() / 2],
+                 off_median = off[off.size() / 2];
     std::printf("journal on / off, median throughput: %.0f / %.0f = %.3f\n",
                 on_median, off_median, on_median / off_median);
     // Bytes per stored decision: the journal's pages (table and indexes)

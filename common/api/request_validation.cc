@@ -207,8 +207,8 @@ absl::StatusOr<TimeRangeMillis> ValidateTimeRange(
   using google::protobuf::util::TimeUtil;
   auto valid = [](const google::protobuf::Timestamp& t) {
     return t.seconds() >= TimeUtil::kTimestampMinSeconds &&
-           t.seconds() <= TimeUtil::kTimestampMaxSeconds &&
-           t.nanos() >= 0 && t.nanos() <= 999999999;
+           t.seconds() <= TimeUtil::kTimestampMaxSeconds && t.nanos() >= 0 &&
+           t.nanos() <= 999999999;
   };
   TimeRangeMillis range{std::numeric_limits<int64_t>::min(),
                         std::numeric_limits<int64_t>::max()};

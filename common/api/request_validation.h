@@ -5,10 +5,10 @@
 #include <string>
 
 #include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "common/api/limits.h"
 #include "common/core/domain/task_types.h"
-#include "absl/status/statusor.h"
 #include "google/protobuf/timestamp.pb.h"
 #include "taaco/v1/common.pb.h"
 

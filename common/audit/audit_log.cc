@@ -56,13 +56,14 @@ absl::StatusOr<std::unique_ptr<AuditLog>> AuditLog::Open(
     std::unique_ptr<SqlDatabase> database, Options options) {
   // One key per database, made by whichever service or replica comes
   // first, so that a user's pseudonym is the same in every entry.
-  ASSIGN_OR_RETURN(SqlStatement insert,
-                   database->Prepare("INSERT INTO audit_keys (id, pseudonym_key)"
-                                     " VALUES (1, ?1) ON CONFLICT (id) DO NOTHING"));
+  ASSIGN_OR_RETURN(
+      SqlStatement insert,
+      database->Prepare("INSERT INTO audit_keys (id, pseudonym_key)"
+                        " VALUES (1, ?1) ON CONFLICT (id) DO NOTHING"));
   RETURN_IF_ERROR(insert.Bind(1, RandomId("")).Run());
-  ASSIGN_OR_RETURN(SqlStatement select,
-                   database->Prepare(
-                       "SELECT pseudonym_key FROM audit_keys WHERE id = 1"));
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database->Prepare("SELECT pseudonym_key FROM audit_keys WHERE id = 1"));
   ASSIGN_OR_RETURN(const bool row, select.Step());
   if (!row) return absl::InternalError("audit log: no pseudonym key stored");
   std::string key = select.ColumnText(0);
@@ -97,8 +98,10 @@ std::string AuditLog::UserRef(absl::string_view user_id) const {
 
 void AuditLog::Record(AuditEntry entry) {
   entry.event_id = RandomId("aud_");
-  if (entry.time_unix_ms == 0) entry.time_unix_ms = absl::ToUnixMillis(absl::Now());
-  if (!writer_.TryPush(entry)) AuditCounter(options_.service, "dropped").Increment();
+  if (entry.time_unix_ms == 0)
+    entry.time_unix_ms = absl::ToUnixMillis(absl::Now());
+  if (!writer_.TryPush(entry))
+    AuditCounter(options_.service, "dropped").Increment();
 }
 
 void AuditLog::Flush() { writer_.Flush(); }
@@ -108,11 +111,10 @@ void AuditLog::WriteBatch(std::vector<AuditEntry>& batch) {
   absl::Status status = [&]() -> absl::Status {
     RETURN_IF_ERROR(database_->Begin());
     for (const AuditEntry& entry : batch) {
-      ASSIGN_OR_RETURN(
-          SqlStatement insert,
-          database_->Prepare(absl::StrCat(
-              "INSERT INTO audit_events (service, ", kColumns,
-              ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)")));
+      ASSIGN_OR_RETURN(SqlStatement insert,
+                       database_->Prepare(absl::StrCat(
+                           "INSERT INTO audit_events (service, ", kColumns,
+                           ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8)")));
       insert.Bind(1, options_.service)
           .Bind(2, entry.event_id)
           .Bind(3, entry.time_unix_ms)
@@ -146,15 +148,14 @@ absl::StatusOr<AuditLog::Page> AuditLog::List(const TimeWindow& window,
     ASSIGN_OR_RETURN(after, ParsePageToken(page_token));
   }
   absl::MutexLock lock(&mutex_);
-  ASSIGN_OR_RETURN(
-      SqlStatement select,
-      database_->Prepare(absl::StrCat(
-          "SELECT ", kColumns,
-          " FROM audit_events WHERE service = ?1"
-          " AND time_unix_ms >= ?2 AND time_unix_ms < ?3"
-          " AND (?4 = '' OR user_id = ?4)"
-          " AND (time_unix_ms, event_id) < (?5, ?6)"
-          " ORDER BY time_unix_ms DESC, event_id DESC LIMIT ?7")));
+  ASSIGN_OR_RETURN(SqlStatement select,
+                   database_->Prepare(absl::StrCat(
+                       "SELECT ", kColumns,
+                       " FROM audit_events WHERE service = ?1"
+                       " AND time_unix_ms >= ?2 AND time_unix_ms < ?3"
+                       " AND (?4 = '' OR user_id = ?4)"
+                       " AND (time_unix_ms, event_id) < (?5, ?6)"
+                       " ORDER BY time_unix_ms DESC, event_id DESC LIMIT ?7")));
   select.Bind(1, options_.service)
       .Bind(2, window.start_unix_ms)
       .Bind(3, window.end_unix_ms)
@@ -185,16 +186,14 @@ absl::StatusOr<AuditLog::Page> AuditLog::List(const TimeWindow& window,
 }
 
 absl::StatusOr<int> AuditLog::ExpireOnce() {
-  const int64_t cutoff =
-      absl::ToUnixMillis(absl::Now() - options_.retention);
+  const int64_t cutoff = absl::ToUnixMillis(absl::Now() - options_.retention);
   absl::MutexLock lock(&mutex_);
-  ASSIGN_OR_RETURN(
-      SqlStatement expire,
-      database_->Prepare(
-          "DELETE FROM audit_events WHERE event_id IN ("
-          " SELECT event_id FROM audit_events WHERE service = ?1"
-          " AND time_unix_ms < ?2 ORDER BY time_unix_ms LIMIT ?3)"
-          " RETURNING event_id"));
+  ASSIGN_OR_RETURN(SqlStatement expire,
+                   database_->Prepare(
+                       "DELETE FROM audit_events WHERE event_id IN ("
+                       " SELECT event_id FROM audit_events WHERE service = ?1"
+                       " AND time_unix_ms < ?2 ORDER BY time_unix_ms LIMIT ?3)"
+                       " RETURNING event_id"));
   expire.Bind(1, options_.service)
       .Bind(2, cutoff)
       .Bind(3, static_cast<int64_t>(options_.expiry_batch));

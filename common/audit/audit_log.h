@@ -26,7 +26,7 @@ struct AuditEntry {
   std::string caller_subject;
   std::string caller_role;
   std::string user_ref;  // AuditLog::UserRef of the user the call named
-  std::string outcome;  // a gRPC status code's name
+  std::string outcome;   // a gRPC status code's name
 };
 
 // A service's append-only audit log, in the service's own database (an

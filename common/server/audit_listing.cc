@@ -18,15 +18,16 @@ absl::Status ListAuditEvents(AuditLog* log,
                                     limits::kAuditPageSize, "page_size"));
   ASSIGN_OR_RETURN(
       const TimeRangeMillis range,
-      ValidateTimeRange(request.has_start_time() ? &request.start_time() : nullptr,
-                        request.has_end_time() ? &request.end_time() : nullptr));
+      ValidateTimeRange(
+          request.has_start_time() ? &request.start_time() : nullptr,
+          request.has_end_time() ? &request.end_time() : nullptr));
   if (log == nullptr) {
     return absl::FailedPreconditionError("this service keeps no audit log");
   }
-  ASSIGN_OR_RETURN(AuditLog::Page page,
-                   log->List({range.start_unix_ms, range.end_unix_ms},
-                             request.user_id(), page_size,
-                             request.page_token()));
+  ASSIGN_OR_RETURN(
+      AuditLog::Page page,
+      log->List({range.start_unix_ms, range.end_unix_ms}, request.user_id(),
+                page_size, request.page_token()));
   for (const AuditEntry& entry : page.entries) {
     v1::AuditEvent* event = response->add_events();
     *event->mutable_time() =

@@ -90,10 +90,10 @@ class BoundedBatchWriter {
   void Loop() {
     if (options_.nice != 0) {
       // Linux: a thread's own nice value, by its thread id.
-      setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)),
-                  getpriority(PRIO_PROCESS,
-                              static_cast<id_t>(syscall(SYS_gettid))) +
-                      options_.nice);
+      setpriority(
+          PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)),
+          getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid))) +
+              options_.nice);
     }
     std::vector<T> batch;
     while (true) {
@@ -117,9 +117,9 @@ class BoundedBatchWriter {
         if (queue_.size() <= options_.max_batch) {
           batch.swap(queue_);
         } else {
-          batch.assign(std::make_move_iterator(queue_.begin()),
-                       std::make_move_iterator(queue_.begin() +
-                                               options_.max_batch));
+          batch.assign(
+              std::make_move_iterator(queue_.begin()),
+              std::make_move_iterator(queue_.begin() + options_.max_batch));
           queue_.erase(queue_.begin(), queue_.begin() + options_.max_batch);
         }
       }

@@ -18,7 +18,8 @@ PeriodicTask::~PeriodicTask() {
 void PeriodicTask::Loop() {
   absl::MutexLock lock(&mutex_);
   while (!mutex_.AwaitWithTimeout(
-      absl::Condition(+[](bool* stopping) { return *stopping; }, &stopping_),
+      absl::Condition(
+          +[](bool* stopping) { return *stopping; }, &stopping_),
       interval_)) {
     mutex_.Unlock();
     work_();

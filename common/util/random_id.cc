@@ -18,7 +18,8 @@ void RandomBytes(unsigned char (&bytes)[N]) {
   if (RAND_bytes(bytes, N) != 1) {
     // OpenSSL's generator failing is exceptional; the OS's is the fallback.
     std::random_device device;
-    for (unsigned char& byte : bytes) byte = static_cast<unsigned char>(device());
+    for (unsigned char& byte : bytes)
+      byte = static_cast<unsigned char>(device());
   }
 }
 
@@ -33,9 +34,9 @@ std::string TimeOrderedId(absl::string_view prefix, int64_t unix_ms) {
   // Made on every answered Predict: a per-thread generator (seeded from
   // the OS) rather than OpenSSL's shared one.
   thread_local absl::BitGen generator;
-  return absl::StrCat(prefix, absl::Hex(unix_ms, absl::kZeroPad12),
-                      absl::Hex(absl::Uniform<uint64_t>(generator),
-                                absl::kZeroPad16));
+  return absl::StrCat(
+      prefix, absl::Hex(unix_ms, absl::kZeroPad12),
+      absl::Hex(absl::Uniform<uint64_t>(generator), absl::kZeroPad16));
 }
 
 std::string RandomId(absl::string_view prefix) {

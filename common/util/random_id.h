@@ -14,8 +14,8 @@ namespace taaco {
 std::string RandomId(absl::string_view prefix);
 
 // `prefix`, the time in 12 hex digits of Unix milliseconds and 64 random
-// bits in hex (not for secrets): ids that sort by time, so that an index of them grows at
-// its end (cheap inserts) while staying unique across replicas.
+// bits in hex (not for secrets): ids that sort by time, so that an index of
+// them grows at its end (cheap inserts) while staying unique across replicas.
 std::string TimeOrderedId(absl::string_view prefix, int64_t unix_ms);
 
 }  // namespace taaco

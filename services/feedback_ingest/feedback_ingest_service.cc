@@ -445,8 +445,8 @@ grpc::Status FeedbackIngestService::CorrectDecision(
       return InvalidField("adaptation", "must be one of the four adaptations");
     }
     if (request->conditions_size() > limits::kConditionsPerLevel) {
-      return InvalidField("conditions", absl::StrCat("at most ",
-                                                     limits::kConditionsPerLevel));
+      return InvalidField(
+          "conditions", absl::StrCat("at most ", limits::kConditionsPerLevel));
     }
     if (request->explanations_size() > limits::kExplanationsPerLevel) {
       return InvalidField(
@@ -459,8 +459,8 @@ grpc::Status FeedbackIngestService::CorrectDecision(
           absl::StrCat("at most ", limits::kNewConceptsPerRequest));
     }
     for (int i = 0; i < request->conditions_size(); ++i) {
-      RETURN_IF_ERROR(
-          ValidateText(request->conditions(i), absl::StrCat("conditions[", i, "]")));
+      RETURN_IF_ERROR(ValidateText(request->conditions(i),
+                                   absl::StrCat("conditions[", i, "]")));
     }
     if (personalization_ == nullptr) {
       return absl::FailedPreconditionError(
@@ -484,9 +484,9 @@ grpc::Status FeedbackIngestService::CorrectDecision(
             "decision_id: no such decision of this user (decisions are kept "
             "for personalization's --decision_retention)");
       }
-      return absl::UnavailableError(absl::StrCat(
-          "personalization did not return the decision: ",
-          got.error_message()));
+      return absl::UnavailableError(
+          absl::StrCat("personalization did not return the decision: ",
+                       got.error_message()));
     }
     // A fact given as the reason must have held when the robot decided.
     for (int i = 0; i < request->conditions_size(); ++i) {

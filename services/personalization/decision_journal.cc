@@ -30,9 +30,9 @@ prometheus::Counter& Dropped(const char* reason) {
 }
 
 prometheus::Counter& Recorded() {
-  static prometheus::Counter& counter = metrics::Counter(
-      "taaco_decisions_recorded_total",
-      "Decisions written to the decision journal");
+  static prometheus::Counter& counter =
+      metrics::Counter("taaco_decisions_recorded_total",
+                       "Decisions written to the decision journal");
   return counter;
 }
 
@@ -43,8 +43,8 @@ constexpr size_t kRowsPerInsert = 64;
 void WriteMessageField(int field, const google::protobuf::MessageLite& message,
                        google::protobuf::io::CodedOutputStream& out) {
   out.WriteTag(google::protobuf::internal::WireFormatLite::MakeTag(
-      field, google::protobuf::internal::WireFormatLite::
-                 WIRETYPE_LENGTH_DELIMITED));
+      field,
+      google::protobuf::internal::WireFormatLite::WIRETYPE_LENGTH_DELIMITED));
   out.WriteVarint32(static_cast<uint32_t>(message.ByteSizeLong()));
   message.SerializeWithCachedSizes(&out);
 }
@@ -244,9 +244,10 @@ absl::StatusOr<DecisionJournal::Page> DecisionJournal::List(
 absl::StatusOr<v1::Decision> DecisionJournal::Get(
     const std::string& user_id, const std::string& decision_id) {
   absl::MutexLock lock(&mutex_);
-  ASSIGN_OR_RETURN(SqlStatement select,
-                   database_->Prepare("SELECT record FROM decisions"
-                                      " WHERE decision_id = ?1 AND user_id = ?2"));
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare("SELECT record FROM decisions"
+                         " WHERE decision_id = ?1 AND user_id = ?2"));
   select.Bind(1, decision_id).Bind(2, user_id);
   ASSIGN_OR_RETURN(const bool row, select.Step());
   if (!row) {
@@ -257,8 +258,8 @@ absl::StatusOr<v1::Decision> DecisionJournal::Get(
   v1::Decision decision;
   if (!ParseStoredRecord(select.ColumnBlob(0), decision_id, user_id,
                          decision)) {
-    return absl::DataLossError(
-        absl::StrCat("decision ", decision_id, " is corrupt and cannot be read"));
+    return absl::DataLossError(absl::StrCat("decision ", decision_id,
+                                            " is corrupt and cannot be read"));
   }
   return decision;
 }
@@ -293,27 +294,30 @@ absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
 absl::StatusOr<int> DecisionJournal::DeleteOverCap(const std::string& user_id,
                                                    int budget) {
   // The newest decision past the cap: it and everything older go.
-  ASSIGN_OR_RETURN(SqlStatement boundary,
-                   database_->Prepare(
-                       "SELECT decided_unix_ms, decision_id FROM decisions"
-                       " WHERE user_id = ?1"
-                       " ORDER BY decided_unix_ms DESC, decision_id DESC"
-                       " LIMIT 1 OFFSET ?2"));
-  boundary.Bind(1, user_id).Bind(2, static_cast<int64_t>(options_.per_user_cap));
+  ASSIGN_OR_RETURN(
+      SqlStatement boundary,
+      database_->Prepare("SELECT decided_unix_ms, decision_id FROM decisions"
+                         " WHERE user_id = ?1"
+                         " ORDER BY decided_unix_ms DESC, decision_id DESC"
+                         " LIMIT 1 OFFSET ?2"));
+  boundary.Bind(1, user_id)
+      .Bind(2, static_cast<int64_t>(options_.per_user_cap));
   ASSIGN_OR_RETURN(const bool over, boundary.Step());
   if (!over) return 0;
   const int64_t unix_ms = boundary.ColumnInt(0);
   const std::string decision_id = boundary.ColumnText(1);
   RETURN_IF_ERROR(boundary.Run());
-  ASSIGN_OR_RETURN(SqlStatement remove,
-                   database_->Prepare(
-                       "DELETE FROM decisions WHERE decision_id IN ("
-                       " SELECT decision_id FROM decisions WHERE user_id = ?1"
-                       " AND (decided_unix_ms, decision_id) <= (?2, ?3)"
-                       " ORDER BY decided_unix_ms, decision_id LIMIT ?4)"
-                       " RETURNING decision_id"));
-  remove.Bind(1, user_id).Bind(2, unix_ms).Bind(3, decision_id).Bind(
-      4, static_cast<int64_t>(budget));
+  ASSIGN_OR_RETURN(
+      SqlStatement remove,
+      database_->Prepare("DELETE FROM decisions WHERE decision_id IN ("
+                         " SELECT decision_id FROM decisions WHERE user_id = ?1"
+                         " AND (decided_unix_ms, decision_id) <= (?2, ?3)"
+                         " ORDER BY decided_unix_ms, decision_id LIMIT ?4)"
+                         " RETURNING decision_id"));
+  remove.Bind(1, user_id)
+      .Bind(2, unix_ms)
+      .Bind(3, decision_id)
+      .Bind(4, static_cast<int64_t>(budget));
   int deleted = 0;
   while (true) {
     ASSIGN_OR_RETURN(const bool row, remove.Step());
@@ -328,13 +332,13 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
   absl::MutexLock lock(&mutex_);
   int deleted = 0;
   absl::Status status = [&]() -> absl::Status {
-    ASSIGN_OR_RETURN(SqlStatement expire,
-                     database_->Prepare(
-                         "DELETE FROM decisions WHERE decision_id IN ("
-                         " SELECT decision_id FROM decisions"
-                         " WHERE decided_unix_ms < ?1"
-                         " ORDER BY decided_unix_ms LIMIT ?2)"
-                         " RETURNING decision_id"));
+    ASSIGN_OR_RETURN(
+        SqlStatement expire,
+        database_->Prepare("DELETE FROM decisions WHERE decision_id IN ("
+                           " SELECT decision_id FROM decisions"
+                           " WHERE decided_unix_ms < ?1"
+                           " ORDER BY decided_unix_ms LIMIT ?2)"
+                           " RETURNING decision_id"));
     expire.Bind(1, cutoff).Bind(2, static_cast<int64_t>(options_.expiry_batch));
     while (true) {
       ASSIGN_OR_RETURN(const bool row, expire.Step());
@@ -343,10 +347,10 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
     }
     if (tracking_overflowed_) {
       // Too many users to track one by one: find those over the cap.
-      ASSIGN_OR_RETURN(SqlStatement over,
-                       database_->Prepare(
-                           "SELECT user_id FROM decisions GROUP BY user_id"
-                           " HAVING COUNT(*) > ?1 LIMIT ?2"));
+      ASSIGN_OR_RETURN(
+          SqlStatement over,
+          database_->Prepare("SELECT user_id FROM decisions GROUP BY user_id"
+                             " HAVING COUNT(*) > ?1 LIMIT ?2"));
       over.Bind(1, static_cast<int64_t>(options_.per_user_cap))
           .Bind(2, static_cast<int64_t>(kTrackedUsers));
       written_users_.clear();

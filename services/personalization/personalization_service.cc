@@ -2,11 +2,10 @@
 
 #include <cmath>
 
-#include "absl/strings/str_cat.h"
 #include "absl/container/flat_hash_map.h"
+#include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
-#include "google/protobuf/util/time_util.h"
 #include "common/api/grpc_status.h"
 #include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
@@ -17,6 +16,7 @@
 #include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
+#include "google/protobuf/util/time_util.h"
 
 namespace taaco {
 namespace {
@@ -574,8 +574,8 @@ absl::Status PersonalizationService::AddCorrections(
     by_id[decision->decision_id()] = decision;
   }
   grpc::ClientContext context;
-  context.set_deadline(absl::ToChronoTime(absl::Now() +
-                                          options_.corrections_deadline));
+  context.set_deadline(
+      absl::ToChronoTime(absl::Now() + options_.corrections_deadline));
   v1::ListCorrectionsResponse response;
   const grpc::Status status =
       feedback_->ListCorrections(&context, request, &response);
@@ -610,11 +610,11 @@ grpc::Status PersonalizationService::ListDecisions(
             request->has_start_time() ? &request->start_time() : nullptr,
             request->has_end_time() ? &request->end_time() : nullptr));
     RETURN_IF_ERROR(CheckJournal());
-    ASSIGN_OR_RETURN(DecisionJournal::Page page,
-                     options_.journal->List(
-                         request->user_id(),
-                         {range.start_unix_ms, range.end_unix_ms}, page_size,
-                         request->page_token()));
+    ASSIGN_OR_RETURN(
+        DecisionJournal::Page page,
+        options_.journal->List(request->user_id(),
+                               {range.start_unix_ms, range.end_unix_ms},
+                               page_size, request->page_token()));
     std::vector<v1::Decision*> listed;
     for (v1::Decision& decision : page.decisions) {
       *response->add_decisions() = std::move(decision);

@@ -8,8 +8,8 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "common/core/model/model_config.h"
 #include "common/audit/audit_log.h"
+#include "common/core/model/model_config.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
 #include "common/util/worker_pool.h"

@@ -124,11 +124,10 @@ TEST_P(AuditLogTest, ServicesSharingADatabaseListOnlyTheirOwn) {
 }
 
 TEST_P(AuditLogTest, RetentionExpiresTheOldestBoundedPerPass) {
-  std::unique_ptr<AuditLog> log =
-      Open({.service = "personalization",
-            .retention = absl::Hours(1),
-            .expiry_interval = absl::Hours(24),
-            .expiry_batch = 5});
+  std::unique_ptr<AuditLog> log = Open({.service = "personalization",
+                                        .retention = absl::Hours(1),
+                                        .expiry_interval = absl::Hours(24),
+                                        .expiry_batch = 5});
   ASSERT_NE(log, nullptr);
   const int64_t now = absl::ToUnixMillis(absl::Now());
   for (int i = 0; i < 12; ++i) {

@@ -89,8 +89,8 @@ TEST(AccessPolicyTest, EveryRpcOfEveryServiceHasTheReadmesRule) {
 // it; everything an operator does; no reads by others.
 TEST(AccessPolicyTest, ChangesAndOperatorsAreAuditedReadsAreNot) {
   const std::set<std::string> changes = {
-      "Train",          "DeleteModel",     "TrainPrior",    "DeleteDecisions",
-      "SubmitFeedback", "DeleteFeedback",  "DeleteUser",    "AddConcept",
+      "Train",          "DeleteModel",     "TrainPrior",      "DeleteDecisions",
+      "SubmitFeedback", "DeleteFeedback",  "DeleteUser",      "AddConcept",
       "ImportPersona",  "SetPriorConsent", "CorrectDecision", "ImportScores"};
   for (const google::protobuf::ServiceDescriptor* service :
        {v1::PredictRequest::descriptor()->file()->service(0),

@@ -105,13 +105,15 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
   constexpr int kTasks = 6;
   for (int i = 0; i < kTasks; ++i) {
     v1::SubmitFeedbackResponse response;
-    ASSERT_TRUE(testing::Submit(*caregiver.feedback,
-                                testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
-                                &response)
-                    .ok());
+    ASSERT_TRUE(
+        testing::Submit(*caregiver.feedback,
+                        testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
+                        &response)
+            .ok());
   }
   ASSERT_TRUE(
-      testing::WaitForModel(*operators.personalization, kUser, kTasks + 1).ok());
+      testing::WaitForModel(*operators.personalization, kUser, kTasks + 1)
+          .ok());
 
   // The robot asks, while grandpa is asleep.
   v1::PredictResponse before;
@@ -126,8 +128,8 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
 
   // The caregiver finds it, with what the robot was told.
   v1::Decision decision;
-  const v1::ListDecisionsResponse page = ListOnceRecorded(
-      *caregiver.personalization, kUser, before.decision_id());
+  const v1::ListDecisionsResponse page =
+      ListOnceRecorded(*caregiver.personalization, kUser, before.decision_id());
   for (const v1::Decision& listed : page.decisions()) {
     if (listed.decision_id() == before.decision_id()) decision = listed;
   }
@@ -219,7 +221,8 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
 
   // The model retrains from it; the same moment now gets what was wanted.
   ASSERT_TRUE(
-      testing::WaitForModel(*operators.personalization, kUser, kTasks + 2).ok());
+      testing::WaitForModel(*operators.personalization, kUser, kTasks + 2)
+          .ok());
   v1::PredictResponse after;
   ASSERT_TRUE(
       testing::Predict(*robot.personalization, KnifeWhileAsleep(kUser), &after)
@@ -333,7 +336,7 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
       }
       if (absl::EndsWith(event.method(), "/DeleteFeedback")) ++deletions;
     }
-    EXPECT_EQ(corrections_ok, 2);        // the correction and its retry
+    EXPECT_EQ(corrections_ok, 2);  // the correction and its retry
     // 4 invalid, 1 reused id, 1 naming another user's decision.
     EXPECT_EQ(corrections_refused, 6);
     EXPECT_EQ(deletions, 1);

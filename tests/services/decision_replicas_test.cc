@@ -6,8 +6,8 @@
 #include <string>
 #include <vector>
 
-#include "absl/strings/str_cat.h"
 #include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/testing/postgres_server.h"
 #include "common/testing/service_process.h"
@@ -25,9 +25,9 @@ using ::taaco::testing::ServiceProcess;
 constexpr char kUser[] = "replicated-grandma";
 constexpr char kAsleep[] = "user is asleep";
 
-std::unique_ptr<ServiceProcess> Start(const std::string& binary,
-                                      std::vector<std::string> flags,
-                                      const std::string& listen = "127.0.0.1:0") {
+std::unique_ptr<ServiceProcess> Start(
+    const std::string& binary, std::vector<std::string> flags,
+    const std::string& listen = "127.0.0.1:0") {
   absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
       ServiceProcess::Start(binary, std::move(flags), listen, "", "");
   EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
@@ -68,12 +68,12 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
   ASSERT_NE(first, nullptr);
   ASSERT_NE(second, nullptr);
   // feedback-ingest reaches only the second replica.
-  std::unique_ptr<ServiceProcess> feedback = Start(
-      "taaco-feedback-ingest",
-      {absl::StrCat("--db=", *feedback_db),
-       "--personalization_addr=" + second->address(), "--retrain_quiet_ms=100",
-       "--data_dir=" + ResolveDataDir("")},
-      feedback_address);
+  std::unique_ptr<ServiceProcess> feedback =
+      Start("taaco-feedback-ingest",
+            {absl::StrCat("--db=", *feedback_db),
+             "--personalization_addr=" + second->address(),
+             "--retrain_quiet_ms=100", "--data_dir=" + ResolveDataDir("")},
+            feedback_address);
   ASSERT_NE(feedback, nullptr);
   auto feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
       feedback->address(), grpc::InsecureChannelCredentials()));
@@ -84,10 +84,11 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
   constexpr int kTasks = 6;
   for (int i = 0; i < kTasks; ++i) {
     v1::SubmitFeedbackResponse response;
-    ASSERT_TRUE(testing::Submit(*feedback_stub,
-                                testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
-                                &response)
-                    .ok());
+    ASSERT_TRUE(
+        testing::Submit(*feedback_stub,
+                        testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
+                        &response)
+            .ok());
   }
   ASSERT_TRUE(testing::WaitForModel(*on_first, kUser, kTasks + 1).ok());
 
@@ -177,8 +178,9 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
       on_first->ListAuditEvents(&audit_context, audit_request, &events).ok());
   bool deletion = false;
   for (const v1::AuditEvent& event : events.events()) {
-    deletion = deletion || (absl::EndsWith(event.method(), "/DeleteDecisions") &&
-                            event.outcome() == "OK");
+    deletion =
+        deletion || (absl::EndsWith(event.method(), "/DeleteDecisions") &&
+                     event.outcome() == "OK");
   }
   EXPECT_TRUE(deletion);
 }

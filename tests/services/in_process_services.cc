@@ -84,8 +84,8 @@ InProcessServices::InProcessServices() {
       ModelStore::Open(directory_ + "/personalization.db");
   Check(model_store.ok(), "model store");
   model_store_ = *std::move(model_store);
-  absl::StatusOr<std::unique_ptr<SqlDatabase>> journal_db = OpenSqlDatabase(
-      directory_ + "/personalization.db", ModelStore::Schema());
+  absl::StatusOr<std::unique_ptr<SqlDatabase>> journal_db =
+      OpenSqlDatabase(directory_ + "/personalization.db", ModelStore::Schema());
   Check(journal_db.ok(), "decision journal");
   journal_ = std::make_unique<DecisionJournal>(*std::move(journal_db),
                                                DecisionJournal::Options());

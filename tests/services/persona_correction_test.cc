@@ -38,11 +38,13 @@ v1::PredictResponse Answer(v1::Personalization::Stub& stub, const Task& task) {
 
 TEST(PersonaCorrectionTest, CorrectedHeldOutTasksAreLearntAndTheRestStays) {
   const std::string dir = ResolveDataDir("") + "/personas/personaA";
-  absl::StatusOr<std::string> jsonl = ReadFileToString(dir + "/preferences.jsonl");
+  absl::StatusOr<std::string> jsonl =
+      ReadFileToString(dir + "/preferences.jsonl");
   absl::StatusOr<std::string> concepts =
       ReadFileToString(dir + "/all_concepts.json");
   ASSERT_TRUE(jsonl.ok() && concepts.ok());
-  absl::StatusOr<std::vector<TaskFeedback>> tasks = ParsePreferencesJsonl(*jsonl);
+  absl::StatusOr<std::vector<TaskFeedback>> tasks =
+      ParsePreferencesJsonl(*jsonl);
   absl::StatusOr<Vocabulary> vocabulary = ParseVocabularyJson(*concepts);
   ASSERT_TRUE(tasks.ok() && vocabulary.ok());
 
@@ -134,13 +136,15 @@ TEST(PersonaCorrectionTest, CorrectedHeldOutTasksAreLearntAndTheRestStays) {
   }
   int moved = 0;
   for (int i = 0; i < kTrainTasks; ++i) {
-    moved += *AdaptationFromProto(
-                 Answer(*clients.personalization, (*tasks)[i].task)
-                     .adaptation()) != trained_before[i];
+    moved +=
+        *AdaptationFromProto(
+            Answer(*clients.personalization, (*tasks)[i].task).adaptation()) !=
+        trained_before[i];
   }
-  std::printf("corrections learnt: %d of %d; training tasks whose answer "
-              "moved: %d of %d\n",
-              learnt, kCorrections, moved, kTrainTasks);
+  std::printf(
+      "corrections learnt: %d of %d; training tasks whose answer "
+      "moved: %d of %d\n",
+      learnt, kCorrections, moved, kTrainTasks);
   EXPECT_EQ(learnt, kCorrections);
   EXPECT_LE(moved, kTrainTasks / 10);
 }

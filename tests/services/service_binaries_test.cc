@@ -132,10 +132,10 @@ TEST_P(ServiceBinaryTest, RefusesToStartWithKernelsTheCpuCannotRun) {
 INSTANTIATE_TEST_SUITE_P(
     AllThree, ServiceBinaryTest,
     ::testing::Values(
-        BinaryCase{"taaco-concept-scoring",
-                   "taaco.v1.ConceptScoring",
-                   {"Score", "Embed", "ImportScores", "GetStats",
-                    "ListAuditEvents"}},
+        BinaryCase{
+            "taaco-concept-scoring",
+            "taaco.v1.ConceptScoring",
+            {"Score", "Embed", "ImportScores", "GetStats", "ListAuditEvents"}},
         BinaryCase{"taaco-personalization",
                    "taaco.v1.Personalization",
                    {"Predict", "PredictBatch", "Train", "GetModelInfo",

@@ -18,13 +18,12 @@ TEST(BoundedBatchWriterTest, AFullQueueRefusesWhileTheWriterIsStuck) {
   absl::Mutex mutex;
   std::vector<int> written;
   {
-    BoundedBatchWriter<int> writer({.capacity = 10, .max_batch = 4},
-                                   [&](std::vector<int>& batch) {
-                                     release.WaitForNotification();
-                                     absl::MutexLock lock(&mutex);
-                                     written.insert(written.end(), batch.begin(),
-                                                    batch.end());
-                                   });
+    BoundedBatchWriter<int> writer(
+        {.capacity = 10, .max_batch = 4}, [&](std::vector<int>& batch) {
+          release.WaitForNotification();
+          absl::MutexLock lock(&mutex);
+          written.insert(written.end(), batch.begin(), batch.end());
+        });
     int accepted = 0;
     for (int i = 0; i < 1000; ++i) {
       int item = i;

@@ -54,8 +54,8 @@ v1::Decision MakeDecision(const std::string& user, const std::string& id,
 class DecisionJournalTest : public ::testing::TestWithParam<SqlDialect> {
  protected:
   void SetUp() override {
-    absl::StatusOr<std::string> spec =
-        testing::StoreSpecFor(GetParam(), directory_.File("personalization.db"));
+    absl::StatusOr<std::string> spec = testing::StoreSpecFor(
+        GetParam(), directory_.File("personalization.db"));
     ASSERT_TRUE(spec.ok()) << spec.status();
     spec_ = *spec;
   }
@@ -109,8 +109,9 @@ TEST_P(DecisionJournalTest, ListsNewestFirstInPagesAndWithinAWindow) {
   // What was recorded is what is read.
   absl::StatusOr<v1::Decision> got = journal->Get("u1", "dec_107");
   ASSERT_TRUE(got.ok()) << got.status();
-  EXPECT_EQ(got->SerializeAsString(),
-            MakeDecision("u1", "dec_107", t0 + 3, "task 7").SerializeAsString());
+  EXPECT_EQ(
+      got->SerializeAsString(),
+      MakeDecision("u1", "dec_107", t0 + 3, "task 7").SerializeAsString());
 
   // [t0 + 2, t0 + 4): decisions 4 to 7.
   absl::StatusOr<DecisionJournal::Page> window =
@@ -135,16 +136,14 @@ TEST_P(DecisionJournalTest, ARecordSerializedWhereAnsweredReadsBackWhole) {
                    "wiping the counter");
   v1::PredictResponse answer = expected.answer();
   answer.clear_decision_id();
-  DecisionJournal::Entry entry{
-      expected.decision_id(), expected.user_id(), 1'800'000'000'123,
-      DecisionJournal::SerializeRecord(1'800'000'000'123,
-                                       expected.caller_subject(),
-                                       expected.task(), expected.state(),
-                                       answer)};
+  DecisionJournal::Entry entry{expected.decision_id(), expected.user_id(),
+                               1'800'000'000'123,
+                               DecisionJournal::SerializeRecord(
+                                   1'800'000'000'123, expected.caller_subject(),
+                                   expected.task(), expected.state(), answer)};
   ASSERT_TRUE(journal->Record(entry));
   journal->Flush();
-  absl::StatusOr<v1::Decision> got =
-      journal->Get("u1", expected.decision_id());
+  absl::StatusOr<v1::Decision> got = journal->Get("u1", expected.decision_id());
   ASSERT_TRUE(got.ok()) << got.status();
   EXPECT_EQ(got->SerializeAsString(), expected.SerializeAsString())
       << got->ShortDebugString();
@@ -218,8 +217,8 @@ TEST_P(DecisionJournalTest, RetentionAndThePerUserCapExpireTheOldest) {
                                   now - 2 * 3600 * 1000 + i, "old"));
   }
   for (int i = 0; i < 8; ++i) {  // 3 over the cap
-    Record(*journal, MakeDecision("busy", absl::StrCat("dec_b", i), now + i,
-                                  "busy"));
+    Record(*journal,
+           MakeDecision("busy", absl::StrCat("dec_b", i), now + i, "busy"));
   }
   journal->Flush();
   int total = 0;
