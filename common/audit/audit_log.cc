@@ -21,36 +21,29 @@ prometheus::Counter& AuditCounter(const std::string& service,
 }
 
 constexpr char kColumns[] =
-    "event_id, time_unix_ms, method, caller_subject, caller_role, user_id,"
+    "event_id, time_unix_ms, method, caller_subject, caller_role, user_ref,"
     " outcome";
 
 }  // namespace
 
-const char AuditLog::kSqliteSchema[] =
-    "CREATE TABLE IF NOT EXISTS audit_events ("
-    "  event_id TEXT PRIMARY KEY, service TEXT NOT NULL,"
-    "  time_unix_ms INTEGER NOT NULL, method TEXT NOT NULL,"
-    "  caller_subject TEXT NOT NULL, caller_role TEXT NOT NULL,"
-    "  user_id TEXT NOT NULL, outcome TEXT NOT NULL);"
-    "CREATE INDEX IF NOT EXISTS audit_events_by_time"
-    "  ON audit_events (service, time_unix_ms, event_id);"
-    "CREATE INDEX IF NOT EXISTS audit_events_by_user"
-    "  ON audit_events (service, user_id, time_unix_ms, event_id);"
-    "CREATE TABLE IF NOT EXISTS audit_keys ("
-    "  id INTEGER PRIMARY KEY CHECK (id = 1), pseudonym_key TEXT NOT NULL);";
-
-const char AuditLog::kPostgresSchema[] =
-    "CREATE TABLE IF NOT EXISTS audit_events ("
-    "  event_id TEXT PRIMARY KEY, service TEXT NOT NULL,"
-    "  time_unix_ms BIGINT NOT NULL, method TEXT NOT NULL,"
-    "  caller_subject TEXT NOT NULL, caller_role TEXT NOT NULL,"
-    "  user_id TEXT NOT NULL, outcome TEXT NOT NULL);"
-    "CREATE INDEX IF NOT EXISTS audit_events_by_time"
-    "  ON audit_events (service, time_unix_ms, event_id);"
-    "CREATE INDEX IF NOT EXISTS audit_events_by_user"
-    "  ON audit_events (service, user_id, time_unix_ms, event_id);"
-    "CREATE TABLE IF NOT EXISTS audit_keys ("
-    "  id INTEGER PRIMARY KEY CHECK (id = 1), pseudonym_key TEXT NOT NULL);";
+std::string AuditLog::Schema(SqlDialect dialect) {
+  // The engines differ only in the name of a 64-bit integer.
+  const char* integer = dialect == SqlDialect::kPostgres ? "BIGINT" : "INTEGER";
+  return absl::StrCat(
+      "CREATE TABLE IF NOT EXISTS audit_events ("
+      "  event_id TEXT PRIMARY KEY, service TEXT NOT NULL,"
+      "  time_unix_ms ",
+      integer,
+      " NOT NULL, method TEXT NOT NULL,"
+      "  caller_subject TEXT NOT NULL, caller_role TEXT NOT NULL,"
+      "  user_ref TEXT NOT NULL, outcome TEXT NOT NULL);"
+      "CREATE INDEX IF NOT EXISTS audit_events_by_time"
+      "  ON audit_events (service, time_unix_ms, event_id);"
+      "CREATE INDEX IF NOT EXISTS audit_events_by_user"
+      "  ON audit_events (service, user_ref, time_unix_ms, event_id);"
+      "CREATE TABLE IF NOT EXISTS audit_keys ("
+      "  id INTEGER PRIMARY KEY CHECK (id = 1), pseudonym_key TEXT NOT NULL);");
+}
 
 absl::StatusOr<std::unique_ptr<AuditLog>> AuditLog::Open(
     std::unique_ptr<SqlDatabase> database, Options options) {
@@ -153,7 +146,7 @@ absl::StatusOr<AuditLog::Page> AuditLog::List(const TimeWindow& window,
                        "SELECT ", kColumns,
                        " FROM audit_events WHERE service = ?1"
                        " AND time_unix_ms >= ?2 AND time_unix_ms < ?3"
-                       " AND (?4 = '' OR user_id = ?4)"
+                       " AND (?4 = '' OR user_ref = ?4)"
                        " AND (time_unix_ms, event_id) < (?5, ?6)"
                        " ORDER BY time_unix_ms DESC, event_id DESC LIMIT ?7")));
   select.Bind(1, options_.service)

@@ -38,10 +38,9 @@ struct AuditEntry {
 // counted (taaco_audit_events_dropped_total). Thread-safe.
 class AuditLog {
  public:
-  // The table, created by each service's own migrations (so that a shared
-  // PostgreSQL database gets it once).
-  static const char kSqliteSchema[];
-  static const char kPostgresSchema[];
+  // The tables, created by each service's own migrations (IF NOT EXISTS,
+  // so that a PostgreSQL database the services share gets them once).
+  static std::string Schema(SqlDialect dialect);
 
   struct Options {
     std::string service;  // e.g. "feedback-ingest"

@@ -34,7 +34,7 @@ const SqlMigrations& ScoreCache::Schema() {
               "  revision INTEGER NOT NULL);"
               "INSERT INTO score_revision (id, revision) VALUES (1, 0);",
               // 3: the audit log (AuditLog).
-              AuditLog::kSqliteSchema,
+              AuditLog::Schema(SqlDialect::kSqlite),
           },
       .postgres =
           {
@@ -54,7 +54,7 @@ const SqlMigrations& ScoreCache::Schema() {
               "  revision BIGINT NOT NULL);"
               "INSERT INTO score_revision (id, revision) VALUES (1, 0);",
               // 2: as SQLite's 3.
-              AuditLog::kPostgresSchema,
+              AuditLog::Schema(SqlDialect::kPostgres),
           },
   };
   return *migrations;

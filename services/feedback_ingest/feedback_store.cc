@@ -53,7 +53,7 @@ const SqlMigrations& FeedbackStore::Schema() {
               "CREATE INDEX feedback_by_decision"
               "  ON feedback (user_id, decision_id);",
               // 5: the audit log (AuditLog).
-              AuditLog::kSqliteSchema,
+              AuditLog::Schema(SqlDialect::kSqlite),
           },
       .postgres =
           {
@@ -79,7 +79,7 @@ const SqlMigrations& FeedbackStore::Schema() {
               "  ADD COLUMN decision_id TEXT NOT NULL DEFAULT '';"
               "CREATE INDEX feedback_by_decision"
               "  ON feedback (user_id, decision_id);",
-              AuditLog::kPostgresSchema,
+              AuditLog::Schema(SqlDialect::kPostgres),
           },
   };
   return *migrations;

@@ -31,7 +31,7 @@ const SqlMigrations& ModelStore::Schema() {
               "  ON decisions (user_id, decided_unix_ms, decision_id);"
               "CREATE INDEX decisions_by_time ON decisions (decided_unix_ms);",
               // 4: the audit log (AuditLog).
-              AuditLog::kSqliteSchema,
+              AuditLog::Schema(SqlDialect::kSqlite),
           },
       .postgres =
           {
@@ -53,7 +53,7 @@ const SqlMigrations& ModelStore::Schema() {
               "CREATE INDEX decisions_by_user"
               "  ON decisions (user_id, decided_unix_ms, decision_id);"
               "CREATE INDEX decisions_by_time ON decisions (decided_unix_ms);",
-              AuditLog::kPostgresSchema,
+              AuditLog::Schema(SqlDialect::kPostgres),
           },
   };
   return *migrations;

@@ -20,8 +20,8 @@ namespace {
 
 SqlMigrations AuditSchema() {
   return {.name = "audit_log_test",
-          .sqlite = {AuditLog::kSqliteSchema},
-          .postgres = {AuditLog::kPostgresSchema}};
+          .sqlite = {AuditLog::Schema(SqlDialect::kSqlite)},
+          .postgres = {AuditLog::Schema(SqlDialect::kPostgres)}};
 }
 
 class AuditLogTest : public ::testing::TestWithParam<SqlDialect> {
