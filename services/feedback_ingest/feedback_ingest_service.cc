@@ -475,6 +475,7 @@ grpc::Status FeedbackIngestService::CorrectDecision(
     v1::GetDecisionRequest get;
     get.set_user_id(request->user_id());
     get.set_decision_id(request->decision_id());
+    get.set_without_corrections(true);  // this service holds them
     v1::Decision decision;
     if (const grpc::Status got =
             personalization_->GetDecision(&get_context, get, &decision);

@@ -580,11 +580,14 @@ absl::Status PersonalizationService::AddCorrections(
   const grpc::Status status =
       feedback_->ListCorrections(&context, request, &response);
   if (!status.ok()) {
-    // Whether a decision was corrected is part of the answer: without
-    // feedback-ingest it is unknown, and the caller is told to retry.
-    return absl::UnavailableError(absl::StrCat(
-        "feedback-ingest did not say which decisions were corrected: ",
-        status.error_message()));
+    // The decisions are still what the robot was told: they are answered,
+    // marked as not knowing their corrections.
+    Log(LogLevel::kWarning, "corrections_unknown",
+        {{"code", std::to_string(static_cast<int>(status.error_code()))}});
+    for (v1::Decision* decision : decisions) {
+      decision->set_corrections_unknown(true);
+    }
+    return absl::OkStatus();
   }
   for (const v1::Correction& correction : response.corrections()) {
     auto found = by_id.find(correction.decision_id());
@@ -638,6 +641,7 @@ grpc::Status PersonalizationService::GetDecision(
     RETURN_IF_ERROR(CheckJournal());
     ASSIGN_OR_RETURN(*response, options_.journal->Get(request->user_id(),
                                                       request->decision_id()));
+    if (request->without_corrections()) return absl::OkStatus();
     return AddCorrections(request->user_id(), {response});
   }());
 }

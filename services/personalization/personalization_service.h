@@ -141,7 +141,8 @@ class PersonalizationService final
                       const std::string& caller_subject, const v1::Task& task,
                       const v1::WorldState& state,
                       v1::PredictResponse* response);
-  // Fills each decision's correction_feedback_ids from feedback-ingest.
+  // Fills each decision's correction_feedback_ids from feedback-ingest;
+  // without it, marks them corrections_unknown.
   absl::Status AddCorrections(const std::string& user_id,
                               std::vector<v1::Decision*> decisions);
   absl::Status CheckJournal() const;

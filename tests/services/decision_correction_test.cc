@@ -369,5 +369,39 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
   }
 }
 
+// Without feedback-ingest (which holds the corrections), decisions are
+// still listed and read, marked as not knowing whether they were
+// corrected, rather than refused.
+TEST(DecisionCorrectionTest, DecisionsAreReadWhileFeedbackIngestIsDown) {
+  std::unique_ptr<TaacoStack> stack =
+      testing::StartTestStack(/*import_scores=*/false);
+  ASSERT_NE(stack, nullptr);
+  Clients operators(*stack);
+  testing::TrainedUser(operators, kUser);
+  v1::PredictResponse answer;
+  ASSERT_TRUE(testing::Predict(*operators.personalization,
+                               KnifeWhileAsleep(kUser), &answer)
+                  .ok());
+  const v1::ListDecisionsResponse before =
+      ListOnceRecorded(*operators.personalization, kUser, answer.decision_id());
+  ASSERT_EQ(before.decisions_size(), 1);
+  EXPECT_FALSE(before.decisions(0).corrections_unknown());
+
+  stack->Stop(TaacoStack::Service::kFeedback);
+  const v1::ListDecisionsResponse listed =
+      ListDecisions(*operators.personalization, kUser);
+  ASSERT_EQ(listed.decisions_size(), 1);
+  EXPECT_TRUE(listed.decisions(0).corrections_unknown());
+  grpc::ClientContext context;
+  v1::GetDecisionRequest get;
+  get.set_user_id(kUser);
+  get.set_decision_id(answer.decision_id());
+  v1::Decision decision;
+  ASSERT_TRUE(
+      operators.personalization->GetDecision(&context, get, &decision).ok());
+  EXPECT_TRUE(decision.corrections_unknown());
+  EXPECT_EQ(decision.decision_id(), answer.decision_id());
+}
+
 }  // namespace
 }  // namespace taaco
