@@ -187,20 +187,12 @@ absl::StatusOr<int> AuditLog::ExpireOnce() {
                        " SELECT event_id FROM audit_events WHERE service = ?1"
                        " AND time_unix_ms < ?2 ORDER BY time_unix_ms LIMIT ?3)"
                        " RETURNING event_id"));
-  expire.Bind(1, options_.service)
-      .Bind(2, cutoff)
-      .Bind(3, static_cast<int64_t>(options_.expiry_batch));
-  int deleted = 0;
-  while (true) {
-    absl::StatusOr<bool> row = expire.Step();
-    if (!row.ok()) {
-      database_->ReportWrite(row.status());
-      return row.status();
-    }
-    if (!*row) break;
-    ++deleted;
-  }
-  database_->ReportWrite(absl::OkStatus());
+  absl::StatusOr<int> deleted =
+      expire.Bind(1, options_.service)
+          .Bind(2, cutoff)
+          .Bind(3, static_cast<int64_t>(options_.expiry_batch))
+          .CountRows();
+  database_->ReportWrite(deleted.status());
   return deleted;
 }
 

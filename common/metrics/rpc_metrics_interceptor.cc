@@ -2,29 +2,12 @@
 
 #include <chrono>
 
+#include "absl/status/status.h"
 #include "common/metrics/metrics_registry.h"
 #include "google/protobuf/descriptor.h"
 
 namespace taaco::metrics {
 namespace {
-
-const char* const kCodeNames[17] = {"OK",
-                                    "CANCELLED",
-                                    "UNKNOWN",
-                                    "INVALID_ARGUMENT",
-                                    "DEADLINE_EXCEEDED",
-                                    "NOT_FOUND",
-                                    "ALREADY_EXISTS",
-                                    "PERMISSION_DENIED",
-                                    "RESOURCE_EXHAUSTED",
-                                    "FAILED_PRECONDITION",
-                                    "ABORTED",
-                                    "OUT_OF_RANGE",
-                                    "UNIMPLEMENTED",
-                                    "INTERNAL",
-                                    "UNAVAILABLE",
-                                    "DATA_LOSS",
-                                    "UNAUTHENTICATED"};
 
 class RpcMetricsInterceptor final : public grpc::experimental::Interceptor {
  public:
@@ -63,7 +46,10 @@ RpcMetricsInterceptorFactory::MakeMethod(const std::string& server,
   for (int code = 0; code < 17; ++code) {
     metrics.by_code[code] = &Counter(
         "taaco_rpc_requests_total", "Calls answered, by method and status code",
-        {{"server", server}, {"method", method}, {"code", kCodeNames[code]}});
+        {{"server", server},
+         {"method", method},
+         {"code",
+          absl::StatusCodeToString(static_cast<absl::StatusCode>(code))}});
   }
   return metrics;
 }

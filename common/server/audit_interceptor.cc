@@ -2,6 +2,7 @@
 
 #include <string>
 
+#include "absl/status/status.h"
 #include "common/auth/access_policy.h"
 #include "common/auth/principal.h"
 #include "google/protobuf/descriptor.h"
@@ -11,48 +12,6 @@ namespace taaco {
 namespace {
 
 using grpc::experimental::InterceptionHookPoints;
-
-// gRPC's code names, as the audit log stores them.
-const char* CodeName(grpc::StatusCode code) {
-  switch (code) {
-    case grpc::StatusCode::OK:
-      return "OK";
-    case grpc::StatusCode::CANCELLED:
-      return "CANCELLED";
-    case grpc::StatusCode::UNKNOWN:
-      return "UNKNOWN";
-    case grpc::StatusCode::INVALID_ARGUMENT:
-      return "INVALID_ARGUMENT";
-    case grpc::StatusCode::DEADLINE_EXCEEDED:
-      return "DEADLINE_EXCEEDED";
-    case grpc::StatusCode::NOT_FOUND:
-      return "NOT_FOUND";
-    case grpc::StatusCode::ALREADY_EXISTS:
-      return "ALREADY_EXISTS";
-    case grpc::StatusCode::PERMISSION_DENIED:
-      return "PERMISSION_DENIED";
-    case grpc::StatusCode::RESOURCE_EXHAUSTED:
-      return "RESOURCE_EXHAUSTED";
-    case grpc::StatusCode::FAILED_PRECONDITION:
-      return "FAILED_PRECONDITION";
-    case grpc::StatusCode::ABORTED:
-      return "ABORTED";
-    case grpc::StatusCode::OUT_OF_RANGE:
-      return "OUT_OF_RANGE";
-    case grpc::StatusCode::UNIMPLEMENTED:
-      return "UNIMPLEMENTED";
-    case grpc::StatusCode::INTERNAL:
-      return "INTERNAL";
-    case grpc::StatusCode::UNAVAILABLE:
-      return "UNAVAILABLE";
-    case grpc::StatusCode::DATA_LOSS:
-      return "DATA_LOSS";
-    case grpc::StatusCode::UNAUTHENTICATED:
-      return "UNAUTHENTICATED";
-    default:
-      return "UNKNOWN";
-  }
-}
 
 // The request's top-level `user_id` string field, if it has one.
 std::string UserIdOf(const google::protobuf::Message& request) {
@@ -106,7 +65,10 @@ class AuditInterceptor : public grpc::experimental::Interceptor {
     AuditEntry entry;
     entry.method = method;
     entry.user_ref = log_->UserRef(user_id_);
-    entry.outcome = CodeName(status.error_code());
+    // gRPC's codes are absl's, and so are their names.
+    entry.outcome = absl::StatusCodeToString(
+        static_cast<absl::StatusCode>(status.error_code()));
+    if (entry.outcome.empty()) entry.outcome = "UNKNOWN";
     if (authorizer_ != nullptr) {
       absl::StatusOr<auth::Principal> caller =
           authorizer_->Identify(*info_->server_context());

@@ -64,6 +64,15 @@ class SqlStatement {
   absl::StatusOr<bool> Step() { return impl_->Step(); }
   // Runs to completion, ignoring rows (after Step: finishes it).
   absl::Status Run() { return impl_->Run(); }
+  // Steps to the end; how many rows it returned (of a DELETE ...
+  // RETURNING: how many it deleted).
+  absl::StatusOr<int> CountRows() {
+    for (int rows = 0;; ++rows) {
+      absl::StatusOr<bool> row = Step();
+      if (!row.ok()) return row.status();
+      if (!*row) return rows;
+    }
+  }
   // Makes the statement reusable with new bindings.
   void Reset() { impl_->Reset(); }
   int64_t ColumnInt(int column) const { return impl_->ColumnInt(column); }

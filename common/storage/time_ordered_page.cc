@@ -2,9 +2,15 @@
 
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
-#include "common/api/limits.h"
 
 namespace taaco {
+namespace {
+
+// The ids these pages are of are made by the services (RandomId,
+// TimeOrderedId) and are shorter: anything longer was not a token of ours.
+constexpr size_t kMaxIdBytes = 64;
+
+}  // namespace
 
 std::string PageToken(const PagePosition& position) {
   return absl::StrCat(position.unix_ms, ".", position.id);
@@ -15,7 +21,7 @@ absl::StatusOr<PagePosition> ParsePageToken(absl::string_view token) {
   PagePosition position;
   if (dot == absl::string_view::npos ||
       !absl::SimpleAtoi(token.substr(0, dot), &position.unix_ms) ||
-      dot + 1 == token.size() || token.size() - dot - 1 > limits::kIdBytes) {
+      dot + 1 == token.size() || token.size() - dot - 1 > kMaxIdBytes) {
     return absl::InvalidArgumentError(
         "page_token: not a token from a previous response");
   }

@@ -2,10 +2,9 @@
 #define TAACO_COMMON_UTIL_FREE_MEMORY_TRIMMER_H_
 
 #include <cstddef>
-#include <thread>
 
-#include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
+#include "common/util/periodic_task.h"
 
 namespace taaco {
 
@@ -18,13 +17,9 @@ namespace taaco {
 class FreeMemoryTrimmer {
  public:
   FreeMemoryTrimmer(absl::Duration period, size_t free_bytes);
-  ~FreeMemoryTrimmer();
-  FreeMemoryTrimmer(const FreeMemoryTrimmer&) = delete;
-  FreeMemoryTrimmer& operator=(const FreeMemoryTrimmer&) = delete;
 
  private:
-  absl::Notification stop_;
-  std::thread thread_;
+  PeriodicTask task_;
 };
 
 }  // namespace taaco

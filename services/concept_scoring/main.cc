@@ -108,28 +108,22 @@ int main(int argc, char** argv) {
   options.embed.max_reply_bytes = size_t{64} << 20;
   options.trusted_scorers = absl::GetFlag(FLAGS_trusted_scorers);
 
+  const std::string db = absl::GetFlag(FLAGS_db);
+  // The URL of a PostgreSQL database is not logged (it names its host and
+  // user).
+  auto cache_open_failed = [&db](const absl::Status& status) {
+    taaco::Log(taaco::LogLevel::kError, "cache_open_failed",
+               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
+                {"error", std::string(status.message())}});
+    return 1;
+  };
   absl::StatusOr<std::unique_ptr<taaco::ScoreCache>> cache =
-      taaco::ScoreCache::Open(absl::GetFlag(FLAGS_db));
-  if (!cache.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "cache_open_failed",
-               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
-                           ? std::string("postgresql")
-                           : absl::GetFlag(FLAGS_db)},
-                {"error", std::string(cache.status().message())}});
-    return 1;
-  }
+      taaco::ScoreCache::Open(db);
+  if (!cache.ok()) return cache_open_failed(cache.status());
   absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
-      taaco::OpenAuditLogFromFlags(absl::GetFlag(FLAGS_db),
-                                   taaco::ScoreCache::Schema(),
+      taaco::OpenAuditLogFromFlags(db, taaco::ScoreCache::Schema(),
                                    "concept-scoring");
-  if (!audit_log.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "cache_open_failed",
-               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
-                           ? std::string("postgresql")
-                           : absl::GetFlag(FLAGS_db)},
-                {"error", std::string(audit_log.status().message())}});
-    return 1;
-  }
+  if (!audit_log.ok()) return cache_open_failed(audit_log.status());
   taaco::ConceptScoringService service(options, std::move(*cache));
   service.set_audit_log(audit_log->get());
   if (const std::string dir = absl::GetFlag(FLAGS_import_scores);

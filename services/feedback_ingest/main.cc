@@ -64,28 +64,22 @@ int main(int argc, char** argv) {
                 {"error", std::string(factory.status().message())}});
     factory = taaco::Vocabulary();
   }
+  const std::string db = absl::GetFlag(FLAGS_db);
+  // The URL of a PostgreSQL database is not logged (it names its host and
+  // user).
+  auto store_open_failed = [&db](const absl::Status& status) {
+    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
+               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
+                {"error", std::string(status.message())}});
+    return 1;
+  };
   absl::StatusOr<std::unique_ptr<taaco::FeedbackStore>> store =
-      taaco::FeedbackStore::Open(absl::GetFlag(FLAGS_db), *factory);
-  if (!store.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
-                           ? "postgresql"
-                           : absl::GetFlag(FLAGS_db)},
-                {"error", std::string(store.status().message())}});
-    return 1;
-  }
+      taaco::FeedbackStore::Open(db, *factory);
+  if (!store.ok()) return store_open_failed(store.status());
   absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
-      taaco::OpenAuditLogFromFlags(absl::GetFlag(FLAGS_db),
-                                   taaco::FeedbackStore::Schema(),
+      taaco::OpenAuditLogFromFlags(db, taaco::FeedbackStore::Schema(),
                                    "feedback-ingest");
-  if (!audit_log.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
-                           ? "postgresql"
-                           : absl::GetFlag(FLAGS_db)},
-                {"error", std::string(audit_log.status().message())}});
-    return 1;
-  }
+  if (!audit_log.ok()) return store_open_failed(audit_log.status());
   absl::StatusOr<std::shared_ptr<grpc::Channel>> personalization_channel =
       taaco::MakeServiceChannel(absl::GetFlag(FLAGS_personalization_addr),
                                 taaco::ServiceClientSecurityFromFlags());

@@ -4,6 +4,7 @@ add_library(personalization_service STATIC
   model_registry.cc
   model_store.cc
   personalization_service.cc
+  personalization_service_decisions.cc
   population_prior.cc
   training_fingerprint.cc
   remote_embedder.cc

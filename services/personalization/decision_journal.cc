@@ -128,17 +128,6 @@ bool DecisionJournal::Record(Entry& entry) {
   return false;
 }
 
-bool DecisionJournal::Record(const v1::Decision& decision) {
-  v1::Decision stored = decision;
-  stored.clear_decision_id();
-  stored.clear_user_id();
-  stored.mutable_answer()->clear_decision_id();
-  Entry entry{decision.decision_id(), decision.user_id(),
-              TimeUtil::TimestampToMilliseconds(decision.decided_at()),
-              stored.SerializeAsString()};
-  return Record(entry);
-}
-
 void DecisionJournal::Flush() { writer_.Flush(); }
 
 void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
@@ -275,12 +264,7 @@ absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
         SqlStatement remove,
         database_->Prepare(
             "DELETE FROM decisions WHERE user_id = ?1 RETURNING decision_id"));
-    remove.Bind(1, user_id);
-    while (true) {
-      ASSIGN_OR_RETURN(const bool row, remove.Step());
-      if (!row) break;
-      ++deleted;
-    }
+    ASSIGN_OR_RETURN(deleted, remove.Bind(1, user_id).CountRows());
     RETURN_IF_ERROR(database_->Commit());
     return database_->ScrubDeletedRows();
   }();
@@ -314,17 +298,11 @@ absl::StatusOr<int> DecisionJournal::DeleteOverCap(const std::string& user_id,
                          " AND (decided_unix_ms, decision_id) <= (?2, ?3)"
                          " ORDER BY decided_unix_ms, decision_id LIMIT ?4)"
                          " RETURNING decision_id"));
-  remove.Bind(1, user_id)
+  return remove.Bind(1, user_id)
       .Bind(2, unix_ms)
       .Bind(3, decision_id)
-      .Bind(4, static_cast<int64_t>(budget));
-  int deleted = 0;
-  while (true) {
-    ASSIGN_OR_RETURN(const bool row, remove.Step());
-    if (!row) break;
-    ++deleted;
-  }
-  return deleted;
+      .Bind(4, static_cast<int64_t>(budget))
+      .CountRows();
 }
 
 absl::StatusOr<int> DecisionJournal::ExpireOnce() {
@@ -339,12 +317,10 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
                            " WHERE decided_unix_ms < ?1"
                            " ORDER BY decided_unix_ms LIMIT ?2)"
                            " RETURNING decision_id"));
-    expire.Bind(1, cutoff).Bind(2, static_cast<int64_t>(options_.expiry_batch));
-    while (true) {
-      ASSIGN_OR_RETURN(const bool row, expire.Step());
-      if (!row) break;
-      ++deleted;
-    }
+    ASSIGN_OR_RETURN(deleted,
+                     expire.Bind(1, cutoff)
+                         .Bind(2, static_cast<int64_t>(options_.expiry_batch))
+                         .CountRows());
     if (tracking_overflowed_) {
       // Too many users to track one by one: find those over the cap.
       ASSIGN_OR_RETURN(

@@ -78,8 +78,6 @@ class DecisionJournal {
 
   // Queues `entry`; false (counted as dropped) if the queue is full.
   bool Record(Entry& entry);
-  // Queues `decision` (its decision_id, user_id and decided_at set).
-  bool Record(const v1::Decision& decision);
   // Waits until every decision queued so far is written.
   void Flush();
 

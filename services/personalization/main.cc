@@ -85,41 +85,35 @@ int main(int argc, char** argv) {
     return 1;
   }
 
-  absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
-      taaco::ModelStore::Open(absl::GetFlag(FLAGS_db));
-  if (!store.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", taaco::IsPostgresSpec(absl::GetFlag(FLAGS_db))
-                           ? "postgresql"
-                           : absl::GetFlag(FLAGS_db)},
-                {"error", std::string(store.status().message())}});
-    return 1;
-  }
   const std::string db = absl::GetFlag(FLAGS_db);
-  std::unique_ptr<taaco::DecisionJournal> journal;
+  // The URL of a PostgreSQL database is not logged (it names its host and
+  // user).
+  auto store_open_failed = [&db](const absl::Status& status) {
+    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
+               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
+                {"error", std::string(status.message())}});
+    return 1;
+  };
+  absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
+      taaco::ModelStore::Open(db);
+  if (!store.ok()) return store_open_failed(store.status());
   absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
       taaco::OpenAuditLogFromFlags(db, taaco::ModelStore::Schema(),
                                    "personalization");
-  if (audit_log.ok() && absl::GetFlag(FLAGS_decision_journal)) {
+  if (!audit_log.ok()) return store_open_failed(audit_log.status());
+  std::unique_ptr<taaco::DecisionJournal> journal;
+  if (absl::GetFlag(FLAGS_decision_journal)) {
     absl::StatusOr<std::unique_ptr<taaco::SqlDatabase>> journal_db =
         taaco::OpenSqlDatabase(db, taaco::ModelStore::Schema());
-    if (!journal_db.ok()) audit_log = journal_db.status();
-    if (journal_db.ok()) {
-      taaco::DecisionJournal::Options journal_options;
-      journal_options.retention = absl::GetFlag(FLAGS_decision_retention);
-      journal_options.per_user_cap =
-          std::max(1, absl::GetFlag(FLAGS_decisions_per_user));
-      journal_options.queue_capacity =
-          static_cast<size_t>(std::max(1, absl::GetFlag(FLAGS_decision_queue)));
-      journal = std::make_unique<taaco::DecisionJournal>(*std::move(journal_db),
-                                                         journal_options);
-    }
-  }
-  if (!audit_log.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
-                {"error", std::string(audit_log.status().message())}});
-    return 1;
+    if (!journal_db.ok()) return store_open_failed(journal_db.status());
+    taaco::DecisionJournal::Options journal_options;
+    journal_options.retention = absl::GetFlag(FLAGS_decision_retention);
+    journal_options.per_user_cap =
+        std::max(1, absl::GetFlag(FLAGS_decisions_per_user));
+    journal_options.queue_capacity =
+        static_cast<size_t>(std::max(1, absl::GetFlag(FLAGS_decision_queue)));
+    journal = std::make_unique<taaco::DecisionJournal>(*std::move(journal_db),
+                                                       journal_options);
   }
   const taaco::ChannelSecurityOptions outgoing =
       taaco::ServiceClientSecurityFromFlags();

@@ -4,7 +4,6 @@
 #include <functional>
 #include <memory>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "absl/status/statusor.h"
@@ -12,6 +11,7 @@
 #include "common/core/model/model_config.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
+#include "common/util/periodic_task.h"
 #include "common/util/worker_pool.h"
 #include "services/personalization/decision_journal.h"
 #include "services/personalization/model_registry.h"
@@ -105,8 +105,6 @@ class PersonalizationService final
                                const v1::ListAuditEventsRequest* request,
                                v1::ListAuditEventsResponse* response) override;
 
-  ~PersonalizationService() override;
-
  private:
   // The model that answers a user: their own, else the population prior.
   struct ModelChoice {
@@ -114,8 +112,6 @@ class PersonalizationService final
     v1::ModelSource source = v1::MODEL_SOURCE_USER;
   };
   absl::StatusOr<ModelChoice> ModelFor(const std::string& user_id);
-  // Schedules the prior's training every prior_retrain_interval.
-  void PriorScheduleLoop();
   struct PendingPredict;
   // Validates the request, finds the model, then PreparePredict.
   absl::Status StartPredict(const v1::PredictRequest& request,
@@ -162,9 +158,9 @@ class PersonalizationService final
   TrainingQueue training_;
   // The prior's own queue: a long pooled training never holds up users'.
   TrainingQueue prior_training_;
-  absl::Mutex schedule_mutex_;
-  bool stopping_ ABSL_GUARDED_BY(schedule_mutex_) = false;
-  std::thread prior_schedule_;
+  // Schedules the prior's training every prior_retrain_interval (after
+  // the queues, so that it stops first).
+  std::unique_ptr<PeriodicTask> prior_schedule_;
   // Last, so that it is destroyed first: its queued Predicts still use the
   // members above.
   WorkerPool cold_predicts_;

@@ -51,6 +51,18 @@ v1::Decision MakeDecision(const std::string& user, const std::string& id,
   return decision;
 }
 
+// What Predict queues for `decision` (its answer without the id).
+DecisionJournal::Entry EntryOf(const v1::Decision& decision) {
+  const int64_t unix_ms =
+      TimeUtil::TimestampToMilliseconds(decision.decided_at());
+  v1::PredictResponse answer = decision.answer();
+  answer.clear_decision_id();
+  return {decision.decision_id(), decision.user_id(), unix_ms,
+          DecisionJournal::SerializeRecord(unix_ms, decision.caller_subject(),
+                                           decision.task(), decision.state(),
+                                           answer)};
+}
+
 class DecisionJournalTest : public ::testing::TestWithParam<SqlDialect> {
  protected:
   void SetUp() override {
@@ -66,8 +78,9 @@ class DecisionJournalTest : public ::testing::TestWithParam<SqlDialect> {
     if (!db.ok()) return nullptr;
     return std::make_unique<DecisionJournal>(*std::move(db), options);
   }
-  static void Record(DecisionJournal& journal, v1::Decision decision) {
-    ASSERT_TRUE(journal.Record(decision));
+  static void Record(DecisionJournal& journal, const v1::Decision& decision) {
+    DecisionJournal::Entry entry = EntryOf(decision);
+    ASSERT_TRUE(journal.Record(entry));
   }
 
   testing::ScratchDirectory directory_;
@@ -134,13 +147,7 @@ TEST_P(DecisionJournalTest, ARecordSerializedWhereAnsweredReadsBackWhole) {
   const v1::Decision expected =
       MakeDecision("u1", "dec_0190000000001234567890abcdef", 1'800'000'000'123,
                    "wiping the counter");
-  v1::PredictResponse answer = expected.answer();
-  answer.clear_decision_id();
-  DecisionJournal::Entry entry{expected.decision_id(), expected.user_id(),
-                               1'800'000'000'123,
-                               DecisionJournal::SerializeRecord(
-                                   1'800'000'000'123, expected.caller_subject(),
-                                   expected.task(), expected.state(), answer)};
+  DecisionJournal::Entry entry = EntryOf(expected);
   ASSERT_TRUE(journal->Record(entry));
   journal->Flush();
   absl::StatusOr<v1::Decision> got = journal->Get("u1", expected.decision_id());
@@ -258,7 +265,8 @@ TEST_P(DecisionJournalTest, AStuckDatabaseDropsDecisionsInsteadOfQueueing) {
   for (int i = 0; i < 2000; ++i) {
     v1::Decision decision =
         MakeDecision("flood", absl::StrCat("dec_f", i), now, "flood");
-    if (journal->Record(decision)) ++accepted;
+    DecisionJournal::Entry entry = EntryOf(decision);
+    if (journal->Record(entry)) ++accepted;
   }
   EXPECT_LE(journal->queued(), options.queue_capacity);
   // The queue and at most one batch in the writer's hands.
