@@ -63,19 +63,27 @@ absl::StatusOr<std::unique_ptr<SqliteDatabase>> SqliteDatabase::Open(
   // What the files hold is about people: only the service's own account may
   // read them. SQLite gives its -wal and -shm files the database file's
   // mode, so the file is created 0600 before SQLite opens it, and a file
-  // left readable by an older deployment is narrowed.
-  const int fd = ::open(path.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0600);
-  if (fd < 0) {
-    return absl::UnavailableError(
-        absl::StrCat("cannot open ", path, ": ", std::strerror(errno)));
+  // left readable by an older deployment is narrowed. By path, never
+  // through a descriptor of an existing file: closing any descriptor of a
+  // file drops every POSIX lock this process holds on it, and with them
+  // the locks of SQLite connections already open here (another process
+  // could then take the file for unused and delete its write-ahead log,
+  // commits and all).
+  struct stat existing;
+  if (::stat(path.c_str(), &existing) != 0) {
+    // A new file: no connection of this process can hold a lock on it.
+    const int fd =
+        ::open(path.c_str(), O_RDWR | O_CREAT | O_EXCL | O_CLOEXEC, 0600);
+    if (fd >= 0) {
+      ::close(fd);
+    } else if (errno != EEXIST) {
+      return absl::UnavailableError(
+          absl::StrCat("cannot open ", path, ": ", std::strerror(errno)));
+    }
   }
-  const int chmod_rc = ::fchmod(fd, 0600);
-  const int chmod_errno = errno;
-  ::close(fd);
-  if (chmod_rc != 0) {
-    return absl::UnavailableError(
-        absl::StrCat("cannot restrict ", path,
-                     " to mode 0600: ", std::strerror(chmod_errno)));
+  if (::chmod(path.c_str(), 0600) != 0) {
+    return absl::UnavailableError(absl::StrCat(
+        "cannot restrict ", path, " to mode 0600: ", std::strerror(errno)));
   }
   absl::StatusOr<sqlite3*> db = OpenConnection(path);
   if (!db.ok()) return db.status();
@@ -189,6 +197,9 @@ absl::Status SqliteDatabase::Migrate(
   absl::StatusOr<bool> row = read->Step();
   if (!row.ok()) return row.status();
   const int stored = static_cast<int>(read->ColumnInt(0));
+  // A statement left open would hold a read of the schema, which a
+  // migration that drops a table must not find.
+  read->Reset();
   if (stored > static_cast<int>(migrations.size())) {
     return absl::FailedPreconditionError(absl::StrCat(
         path_, " has schema version ", stored, ", newer than this binary's ",

@@ -1,16 +1,21 @@
 // The SQLite wrappers on real files: creation mode, migrations (applied
-// once, atomic, never downgraded), statements, transactions, error codes
-// and health.
+// once, atomic, never downgraded), statements, transactions, error codes,
+// health, and connections that keep each other's locks.
 #include "common/storage/sqlite_database.h"
 
+#include <spawn.h>
+#include <sqlite3.h>
 #include <sys/resource.h>
 #include <sys/stat.h>
+#include <sys/wait.h>
 
 #include <algorithm>
 #include <csignal>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <vector>
 
 #include "absl/strings/match.h"
 #include "common/testing/scratch_directory.h"
@@ -39,6 +44,64 @@ TEST(SqliteDatabaseTest, CreatesAPrivateFileAndItsFolder) {
   struct stat file_status;
   ASSERT_EQ(::stat(path.c_str(), &file_status), 0);
   EXPECT_EQ(file_status.st_mode & 0777, 0600);
+}
+
+// When this binary is started as the other process of the test below
+// (TAACO_TEST_OPEN_AND_CLOSE names a database), it does what a backup or an
+// operator's tool does, opens the database, counts its items and closes
+// it, and exits with the count before any test runs. SQLite checkpoints on
+// that close and, if no other process holds a lock on the file, deletes
+// its write-ahead log.
+const bool kRunAsAnotherProcess = [] {
+  const char* path = std::getenv("TAACO_TEST_OPEN_AND_CLOSE");
+  if (path == nullptr) return false;
+  sqlite3* db = nullptr;
+  sqlite3_stmt* count = nullptr;
+  int items = -1;
+  if (sqlite3_open(path, &db) == SQLITE_OK &&
+      sqlite3_prepare_v2(db, "SELECT count(*) FROM items", -1, &count,
+                         nullptr) == SQLITE_OK &&
+      sqlite3_step(count) == SQLITE_ROW) {
+    items = sqlite3_column_int(count, 0);
+  }
+  sqlite3_finalize(count);
+  if (sqlite3_close(db) != SQLITE_OK) items = -1;
+  std::_Exit(items >= 0 && items < 100 ? items : 100);
+}();
+
+// How many items another process reads in `db` (100 for an error).
+int CountItemsInAnotherProcess(const std::string& db) {
+  std::vector<char*> argv = {const_cast<char*>("/proc/self/exe"), nullptr};
+  const std::string env = "TAACO_TEST_OPEN_AND_CLOSE=" + db;
+  std::vector<char*> envp = {const_cast<char*>(env.c_str()), nullptr};
+  pid_t child = 0;
+  if (posix_spawn(&child, "/proc/self/exe", nullptr, nullptr, argv.data(),
+                  envp.data()) != 0) {
+    return 100;
+  }
+  int status = 0;
+  if (waitpid(child, &status, 0) != child || !WIFEXITED(status)) return 100;
+  return WEXITSTATUS(status);
+}
+
+// Closing any descriptor of a file drops every POSIX lock this process
+// holds on it. Opening a second connection must not do that to the first:
+// another process would find the file unused and delete its write-ahead
+// log, and the first connection's later commits would go to a log no
+// one reads.
+TEST(SqliteDatabaseTest, ASecondConnectionLeavesTheFirstsCommitsDurable) {
+  testing::ScratchDirectory directory;
+  const std::string path = directory.File("service.db");
+  auto first = SqliteDatabase::Open(path, kMigrations);
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE((*first)->Execute("INSERT INTO items (name) VALUES ('a')").ok());
+  auto second = SqliteDatabase::Open(path, kMigrations);
+  ASSERT_TRUE(second.ok()) << second.status();
+  EXPECT_EQ(CountItemsInAnotherProcess(path), 1);
+  EXPECT_TRUE(std::filesystem::exists(path + "-wal"));
+  ASSERT_TRUE((*first)->Execute("INSERT INTO items (name) VALUES ('b')").ok());
+  // What the first committed is what anyone reads, while it is open.
+  EXPECT_EQ(CountItemsInAnotherProcess(path), 2);
 }
 
 TEST(SqliteDatabaseTest, BindsStepsAndReadsEveryColumnType) {
