@@ -68,6 +68,7 @@ find_package(prometheus-cpp CONFIG REQUIRED)
 find_package(PostgreSQL REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(JWT REQUIRED IMPORTED_TARGET libjwt)
+pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
 # Snowball's stemmers (libstemmer-dev) ship no CMake or pkg-config files.
 find_path(STEMMER_INCLUDE_DIR libstemmer.h REQUIRED)
 find_library(STEMMER_LIBRARY stemmer REQUIRED)

@@ -653,8 +653,8 @@ int Run() {
       absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
           OpenSqlDatabase(db, ModelStore::Schema());
       if (!database.ok()) return -1;
-      absl::StatusOr<SqlStatement> count =
-          (*database)->Prepare("SELECT count(*) FROM decisions");
+      absl::StatusOr<SqlStatement> count = (*database)->Prepare(
+          "SELECT COALESCE(SUM(decisions), 0) FROM decision_groups");
       if (!count.ok() || !count->Step().value_or(false)) return -1;
       return count->ColumnInt(0);
     };
@@ -691,9 +691,17 @@ int Run() {
         const double throughput = result.latencies_ms.size() / result.seconds;
         std::string written = "";
         if (journal) {
-          // What the journal holds a moment later is what it kept up with.
-          absl::SleepFor(absl::Seconds(2));
-          const int64_t stored = count_decisions() - decisions_before;
+          // What the journal holds once its writer is done (no change for
+          // longer than its linger and a write) is what it kept; the rest
+          // were dropped.
+          int64_t now_stored = count_decisions();
+          for (int wait = 0; wait < 10; ++wait) {
+            absl::SleepFor(absl::Seconds(2));
+            const int64_t later = count_decisions();
+            if (later == now_stored) break;
+            now_stored = later;
+          }
+          const int64_t stored = now_stored - decisions_before;
           decisions_per_second = stored / result.seconds;
           written = absl::StrFormat(
               "%.0f (%lld of %zu answers)", decisions_per_second,
@@ -707,29 +715,43 @@ int Run() {
         if (result.failures > 0) return 1;
       }
     }
+    // Each round's on and off run a few seconds apart: their ratio is what
+    // the journal costs, with the machine's drift over the rounds (other
+    // tenants of a shared host) mostly cancelled.
+    std::vector<double> ratios;
+    for (size_t i = 0; i < on.size(); ++i) ratios.push_back(on[i] / off[i]);
+    std::sort(ratios.begin(), ratios.end());
     std::sort(on.begin(), on.end());
     std::sort(off.begin(), off.end());
     const double on_median = on[on.size() / 2],
                  off_median = off[off.size() / 2];
     std::printf("journal on / off, median throughput: %.0f / %.0f = %.3f\n",
                 on_median, off_median, on_median / off_median);
+    std::printf(
+        "journal on / off, median of the rounds' ratios: %.3f "
+        "(from %.3f to %.3f)\n",
+        ratios[ratios.size() / 2], ratios.front(), ratios.back());
     // Bytes per stored decision: the journal's pages (table and indexes)
-    // over its rows.
+    // over the decisions its rows hold.
     absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
         OpenSqlDatabase(db, ModelStore::Schema());
     if (database.ok()) {
       absl::StatusOr<SqlStatement> size = (*database)->Prepare(
           "SELECT (SELECT sum(pgsize) FROM dbstat WHERE name IN"
-          " ('decisions', 'decisions_by_user', 'decisions_by_time',"
-          " 'sqlite_autoindex_decisions_1')),"
-          " (SELECT count(*) FROM decisions),"
-          " (SELECT avg(length(record)) FROM decisions)");
+          " ('decision_groups', 'decision_groups_by_user',"
+          " 'decision_groups_by_time')),"
+          " (SELECT sum(decisions) FROM decision_groups),"
+          " (SELECT sum(length(records)) FROM decision_groups),"
+          " (SELECT count(*) FROM decision_groups)");
       if (size.ok() && size->Step().value_or(false) && size->ColumnInt(1) > 0) {
+        const double decisions = static_cast<double>(size->ColumnInt(1));
         std::printf(
-            "stored decisions: %lld, %.0f bytes each on disk (table and "
-            "indexes), %.0f of them the serialized decision\n",
+            "stored decisions: %lld in %lld groups, %.0f bytes each on disk "
+            "(table and indexes), %.0f of them the compressed decision\n",
             static_cast<long long>(size->ColumnInt(1)),
-            size->ColumnDouble(0) / size->ColumnInt(1), size->ColumnDouble(2));
+            static_cast<long long>(size->ColumnInt(3)),
+            size->ColumnDouble(0) / decisions,
+            size->ColumnDouble(2) / decisions);
       }
     }
     (*stack)->set_extra_flags(Service::kPersonalization, {});

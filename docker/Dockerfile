@@ -12,7 +12,7 @@ RUN apt-get update \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libabsl-dev libeigen3-dev libcurl4-openssl-dev libsqlite3-dev \
       nlohmann-json3-dev grpc-proto libssl-dev libjwt-dev prometheus-cpp-dev libpq-dev \
-      libstemmer-dev \
+      libstemmer-dev libzstd-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt CMakePresets.json ./
@@ -33,7 +33,7 @@ RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libgrpc++1.51 libprotobuf32 libabsl20220623 libsqlite3-0 libcurl4 ca-certificates \
       libssl3 libjwt0 libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libpq5 \
-      libstemmer0d \
+      libstemmer0d libzstd1 \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 taaco \
  && useradd --system --uid 10001 --gid 10001 --home-dir /var/lib/taaco taaco \

@@ -1,4 +1,5 @@
-# Generates C++ messages and gRPC stubs for proto/taaco/v1 and for the
+# Generates C++ messages and gRPC stubs for proto/taaco/v1, the messages
+# of proto/taaco/storage (formats stored in the databases), and for the
 # standard health and reflection protos that tests use as clients.
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 set(GRPC_STANDARD_PROTO_DIR /usr/share/grpc-proto)
@@ -36,7 +37,8 @@ taaco_generate(taaco_proto ${CMAKE_CURRENT_SOURCE_DIR}
   taaco/v1/common.proto
   taaco/v1/concept_scoring.proto
   taaco/v1/personalization.proto
-  taaco/v1/feedback_ingest.proto)
+  taaco/v1/feedback_ingest.proto
+  taaco/storage/decision_group.proto)
 
 taaco_generate(grpc_standard_proto ${GRPC_STANDARD_PROTO_DIR}
   grpc/health/v1/health.proto

@@ -32,14 +32,21 @@ class BoundedBatchWriter {
   struct Options {
     size_t capacity = 8192;  // items queued at most
     size_t max_batch = 512;  // items per call of `write` at most
-    // How long the writer waits for a batch to fill once it has an item
-    // (fewer, larger transactions); 0 writes at once.
+    // How long the oldest queued item waits for its batch to fill (fewer,
+    // larger transactions); 0 writes at once. Counted from the item's
+    // push, so that a slow write does not add a linger of its own: batches
+    // stay at the rate times max(linger, write time).
     absl::Duration linger = absl::ZeroDuration();
     // Added to the writer thread's nice value: a positive one makes it
     // yield the CPU to the threads that produce the items (answering
     // calls), writing with what they leave; if that is too little, the
     // queue fills and items are refused rather than calls slowed.
     int nice = 0;
+    // Written items kept (at most this many) for producers to refill, each
+    // handed back by a TryPush: buffers allocated by a producer are then
+    // reused rather than freed on the writer thread, which with glibc's
+    // per-thread arenas takes the producers' arena locks, item by item.
+    size_t spares = 0;
   };
   // `write` runs on the writer thread with each batch, oldest first; it
   // reports failures itself (the items are gone either way).
@@ -60,11 +67,20 @@ class BoundedBatchWriter {
   BoundedBatchWriter& operator=(const BoundedBatchWriter&) = delete;
 
   // Queues `item`; false (and `item` untouched) when the queue is full.
+  // On success `item` becomes a spare to refill for the next push (a
+  // written item, its buffers' capacity kept) or, if none is spare, T{}.
   bool TryPush(T& item) {
     absl::MutexLock lock(&mutex_);
     if (queue_.size() >= options_.capacity || stopping_) return false;
+    if (queue_.empty()) oldest_pushed_ = absl::Now();
     queue_.push_back(std::move(item));
     ++pushed_;
+    if (spares_.empty()) {
+      item = T{};
+    } else {
+      item = std::move(spares_.back());
+      spares_.pop_back();
+    }
     return true;
   }
 
@@ -109,7 +125,8 @@ class BoundedBatchWriter {
             return stopping_ || flushes_waiting_ > 0 ||
                    queue_.size() >= options_.max_batch;
           };
-          mutex_.AwaitWithTimeout(absl::Condition(&full), options_.linger);
+          mutex_.AwaitWithDeadline(absl::Condition(&full),
+                                   oldest_pushed_ + options_.linger);
         }
         // Producers wait for this lock: a whole queue changes hands in a
         // swap, not item by item.
@@ -121,11 +138,17 @@ class BoundedBatchWriter {
               std::make_move_iterator(queue_.begin()),
               std::make_move_iterator(queue_.begin() + options_.max_batch));
           queue_.erase(queue_.begin(), queue_.begin() + options_.max_batch);
+          // What is left has waited its linger already.
+          oldest_pushed_ = absl::InfinitePast();
         }
       }
       write_(batch);
       absl::MutexLock lock(&mutex_);
       written_ += batch.size();
+      for (T& item : batch) {
+        if (spares_.size() >= options_.spares) break;
+        spares_.push_back(std::move(item));
+      }
     }
   }
 
@@ -133,6 +156,8 @@ class BoundedBatchWriter {
   const std::function<void(std::vector<T>&)> write_;
   mutable absl::Mutex mutex_;
   std::vector<T> queue_ ABSL_GUARDED_BY(mutex_);
+  std::vector<T> spares_ ABSL_GUARDED_BY(mutex_);
+  absl::Time oldest_pushed_ ABSL_GUARDED_BY(mutex_);  // of queue_.front()
   uint64_t pushed_ ABSL_GUARDED_BY(mutex_) = 0;
   uint64_t written_ ABSL_GUARDED_BY(mutex_) = 0;
   int flushes_waiting_ ABSL_GUARDED_BY(mutex_) = 0;

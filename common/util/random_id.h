@@ -2,6 +2,7 @@
 #define TAACO_COMMON_UTIL_RANDOM_ID_H_
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 #include "absl/strings/string_view.h"
@@ -17,6 +18,13 @@ std::string RandomId(absl::string_view prefix);
 // bits in hex (not for secrets): ids that sort by time, so that an index of
 // them grows at its end (cheap inserts) while staying unique across replicas.
 std::string TimeOrderedId(absl::string_view prefix, int64_t unix_ms);
+// The same, written over `id` (whose buffer is reused).
+void AssignTimeOrderedId(absl::string_view prefix, int64_t unix_ms,
+                         std::string& id);
+// The time a TimeOrderedId with `prefix` was made for; nullopt for any other
+// string.
+std::optional<int64_t> TimeOfOrderedId(absl::string_view prefix,
+                                       absl::string_view id);
 
 }  // namespace taaco
 

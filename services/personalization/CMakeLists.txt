@@ -15,7 +15,8 @@ add_library(personalization_service STATIC
   user_model_training.cc)
 target_include_directories(personalization_service PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(personalization_service PUBLIC
-  taaco_api taaco_proto taaco_core taaco_util taaco_storage taaco_audit taaco_server)
+  taaco_api taaco_proto taaco_core taaco_util taaco_storage taaco_audit taaco_server
+  PkgConfig::ZSTD)
 
 add_executable(taaco-personalization main.cc)
 target_link_libraries(taaco-personalization PRIVATE

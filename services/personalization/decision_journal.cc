@@ -1,13 +1,20 @@
 #include "services/personalization/decision_journal.h"
 
+#include <algorithm>
+#include <limits>
+#include <tuple>
+
+#include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "common/metrics/metrics_registry.h"
+#include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
 #include "google/protobuf/util/time_util.h"
 #include "google/protobuf/wire_format_lite.h"
+#include "taaco/storage/decision_group.pb.h"
 
 namespace taaco {
 namespace {
@@ -36,27 +43,73 @@ prometheus::Counter& Recorded() {
   return counter;
 }
 
-// Rows per INSERT statement (4 parameters each).
+constexpr absl::string_view kDecisionIdPrefix = "dec_";
+
+// Rows per INSERT statement (5 parameters each).
 constexpr size_t kRowsPerInsert = 64;
 
-// A submessage field of v1::Decision, as the wire format writes it.
+// zstd's fastest level: the records repeat their field and state names,
+// so that even it stores a decision in a fraction of its bytes.
+constexpr int kCompressionLevel = 1;
+
+// A stored group decompresses to at most this: kGroupBytes and one more
+// record, which the RPC limits keep under the ports' message size.
+constexpr unsigned long long kMaxGroupBytes = 32ull << 20;
+
+using google::protobuf::internal::WireFormatLite;
+
+void WriteLengthDelimited(int field, absl::string_view bytes,
+                          google::protobuf::io::CodedOutputStream& out) {
+  out.WriteTag(WireFormatLite::MakeTag(
+      field, WireFormatLite::WIRETYPE_LENGTH_DELIMITED));
+  out.WriteVarint32(static_cast<uint32_t>(bytes.size()));
+  out.WriteRaw(bytes.data(), static_cast<int>(bytes.size()));
+}
+
+// A submessage field, as the wire format writes it.
 void WriteMessageField(int field, const google::protobuf::MessageLite& message,
                        google::protobuf::io::CodedOutputStream& out) {
-  out.WriteTag(google::protobuf::internal::WireFormatLite::MakeTag(
-      field,
-      google::protobuf::internal::WireFormatLite::WIRETYPE_LENGTH_DELIMITED));
+  out.WriteTag(WireFormatLite::MakeTag(
+      field, WireFormatLite::WIRETYPE_LENGTH_DELIMITED));
   out.WriteVarint32(static_cast<uint32_t>(message.ByteSizeLong()));
   message.SerializeWithCachedSizes(&out);
 }
 
-// A stored record with its columns put back; false if it does not parse.
-bool ParseStoredRecord(const std::string& blob, const std::string& decision_id,
-                       const std::string& user_id, v1::Decision& decision) {
-  if (!decision.ParseFromString(blob)) return false;
-  decision.set_decision_id(decision_id);
-  decision.set_user_id(user_id);
-  decision.mutable_answer()->set_decision_id(decision_id);
-  return true;
+// The stored record of an answer (the v1::Decision without user_id and
+// answer.decision_id), written field by field into `record`, whose buffer
+// is reused, without copying the messages into a v1::Decision.
+void SerializeRecord(const std::string& decision_id, int64_t decided_unix_ms,
+                     const std::string& caller_subject, const v1::Task& task,
+                     const v1::WorldState& state,
+                     const v1::PredictResponse& answer, std::string& record) {
+  record.clear();
+  google::protobuf::io::StringOutputStream stream(&record);
+  google::protobuf::io::CodedOutputStream out(&stream);
+  WriteLengthDelimited(v1::Decision::kDecisionIdFieldNumber, decision_id, out);
+  WriteMessageField(v1::Decision::kDecidedAtFieldNumber,
+                    TimeUtil::MillisecondsToTimestamp(decided_unix_ms), out);
+  if (!caller_subject.empty()) {
+    WriteLengthDelimited(v1::Decision::kCallerSubjectFieldNumber,
+                         caller_subject, out);
+  }
+  WriteMessageField(v1::Decision::kTaskFieldNumber, task, out);
+  WriteMessageField(v1::Decision::kStateFieldNumber, state, out);
+  WriteMessageField(v1::Decision::kAnswerFieldNumber, answer, out);
+}
+
+// Where a decision sorts in a newest-first listing.
+PagePosition PositionOf(const v1::Decision& decision) {
+  return {TimeUtil::TimestampToMilliseconds(decision.decided_at()),
+          decision.decision_id()};
+}
+
+bool Before(const PagePosition& a, const PagePosition& b) {
+  return std::tie(a.unix_ms, a.id) < std::tie(b.unix_ms, b.id);
+}
+
+absl::Status Corrupt(absl::string_view what) {
+  return absl::DataLossError(absl::StrCat(
+      "a stored decision group is corrupt (", what, ") and cannot be read"));
 }
 
 // A batch the engine refused is tried again this many times, a moment
@@ -69,10 +122,13 @@ DecisionJournal::DecisionJournal(std::unique_ptr<SqlDatabase> database,
                                  Options options)
     : options_(options),
       database_(std::move(database)),
+      compressor_(ZSTD_createCCtx(), ZSTD_freeCCtx),
+      decompressor_(ZSTD_createDCtx(), ZSTD_freeDCtx),
       writer_({.capacity = options_.queue_capacity,
                .max_batch = options_.max_batch,
                .linger = options_.linger,
-               .nice = options_.writer_nice},
+               .nice = options_.writer_nice,
+               .spares = options_.max_batch},
               [this](std::vector<Entry>& batch) { WriteBatch(batch); }) {
   {
     // A decision is a record of an answer already given, not acknowledged
@@ -94,78 +150,122 @@ DecisionJournal::DecisionJournal(std::unique_ptr<SqlDatabase> database,
 
 DecisionJournal::~DecisionJournal() = default;
 
-std::string DecisionJournal::SerializeRecord(
-    int64_t decided_unix_ms, const std::string& caller_subject,
-    const v1::Task& task, const v1::WorldState& state,
-    const v1::PredictResponse& answer) {
-  // Field numbers of v1::Decision, in order; decision_id (1) and user_id
-  // (2) are columns, and the answer carries no decision_id yet.
-  const google::protobuf::Timestamp decided_at =
-      TimeUtil::MillisecondsToTimestamp(decided_unix_ms);
-  std::string record;
-  {
-    google::protobuf::io::StringOutputStream stream(&record);
-    google::protobuf::io::CodedOutputStream out(&stream);
-    WriteMessageField(v1::Decision::kDecidedAtFieldNumber, decided_at, out);
-    if (!caller_subject.empty()) {
-      out.WriteTag(google::protobuf::internal::WireFormatLite::MakeTag(
-          v1::Decision::kCallerSubjectFieldNumber,
-          google::protobuf::internal::WireFormatLite::
-              WIRETYPE_LENGTH_DELIMITED));
-      out.WriteVarint32(static_cast<uint32_t>(caller_subject.size()));
-      out.WriteString(caller_subject);
-    }
-    WriteMessageField(v1::Decision::kTaskFieldNumber, task, out);
-    WriteMessageField(v1::Decision::kStateFieldNumber, state, out);
-    WriteMessageField(v1::Decision::kAnswerFieldNumber, answer, out);
-  }
-  return record;
-}
-
-bool DecisionJournal::Record(Entry& entry) {
+bool DecisionJournal::Record(const std::string& user_id,
+                             int64_t decided_unix_ms,
+                             const std::string& caller_subject,
+                             const v1::Task& task, const v1::WorldState& state,
+                             v1::PredictResponse& answer) {
+  // Refilled for each decision on this thread: a push hands back a written
+  // entry's buffers in its place, so that a Predict allocates none.
+  thread_local Entry entry;
+  AssignTimeOrderedId(kDecisionIdPrefix, decided_unix_ms, entry.decision_id);
+  entry.user_id.assign(user_id);
+  entry.decided_unix_ms = decided_unix_ms;
+  SerializeRecord(entry.decision_id, decided_unix_ms, caller_subject, task,
+                  state, answer, entry.record);
+  answer.set_decision_id(entry.decision_id);
   if (writer_.TryPush(entry)) return true;
+  answer.clear_decision_id();
   Dropped("queue_full").Increment();
   return false;
 }
 
 void DecisionJournal::Flush() { writer_.Flush(); }
 
+absl::Status DecisionJournal::InsertGroups(const std::vector<Entry>& batch) {
+  // One user's decisions in push order, cut into groups.
+  absl::flat_hash_map<absl::string_view, std::vector<const Entry*>> by_user;
+  std::vector<absl::string_view> users;  // in order of first appearance
+  for (const Entry& entry : batch) {
+    std::vector<const Entry*>& entries = by_user[entry.user_id];
+    if (entries.empty()) users.push_back(entry.user_id);
+    entries.push_back(&entry);
+  }
+  struct Row {
+    absl::string_view user_id;
+    int64_t first_unix_ms = 0;
+    int64_t last_unix_ms = 0;
+    int64_t decisions = 0;
+    std::string records;
+  };
+  std::vector<Row> rows;
+  std::string raw;
+  for (absl::string_view user : users) {
+    const std::vector<const Entry*>& entries = by_user[user];
+    for (size_t first = 0; first < entries.size();) {
+      Row row;
+      row.user_id = user;
+      row.first_unix_ms = entries[first]->decided_unix_ms;
+      row.last_unix_ms = entries[first]->decided_unix_ms;
+      raw.clear();
+      {
+        google::protobuf::io::StringOutputStream stream(&raw);
+        google::protobuf::io::CodedOutputStream out(&stream);
+        size_t next = first;
+        while (next < entries.size() && row.decisions < kDecisionsPerGroup &&
+               static_cast<size_t>(out.ByteCount()) < kGroupBytes) {
+          const Entry& entry = *entries[next++];
+          row.first_unix_ms =
+              std::min(row.first_unix_ms, entry.decided_unix_ms);
+          row.last_unix_ms = std::max(row.last_unix_ms, entry.decided_unix_ms);
+          ++row.decisions;
+          WriteLengthDelimited(storage::DecisionGroup::kDecisionsFieldNumber,
+                               entry.record, out);
+        }
+        first = next;
+      }
+      row.records.resize(ZSTD_compressBound(raw.size()));
+      const size_t compressed = ZSTD_compressCCtx(
+          compressor_.get(), row.records.data(), row.records.size(), raw.data(),
+          raw.size(), kCompressionLevel);
+      if (ZSTD_isError(compressed)) {
+        return absl::InternalError(absl::StrCat("compressing decisions: ",
+                                                ZSTD_getErrorName(compressed)));
+      }
+      row.records.resize(compressed);
+      rows.push_back(std::move(row));
+    }
+  }
+
+  // Many rows per statement: one parse (and, in PostgreSQL, one round trip
+  // for them all) instead of one per row.
+  RETURN_IF_ERROR(database_->Begin());
+  std::vector<SqlStatement> inserts;
+  for (size_t first = 0; first < rows.size(); first += kRowsPerInsert) {
+    const size_t count = std::min(kRowsPerInsert, rows.size() - first);
+    std::string sql =
+        "INSERT INTO decision_groups (user_id, first_unix_ms, last_unix_ms,"
+        " decisions, records) VALUES ";
+    for (size_t r = 0; r < count; ++r) {
+      const size_t p = 5 * r;
+      absl::StrAppend(&sql, r == 0 ? "" : ", ", "(?", p + 1, ", ?", p + 2,
+                      ", ?", p + 3, ", ?", p + 4, ", ?", p + 5, ")");
+    }
+    ASSIGN_OR_RETURN(SqlStatement insert, database_->Prepare(sql));
+    for (size_t r = 0; r < count; ++r) {
+      const Row& row = rows[first + r];
+      const int p = static_cast<int>(5 * r);
+      insert.Bind(p + 1, row.user_id)
+          .Bind(p + 2, row.first_unix_ms)
+          .Bind(p + 3, row.last_unix_ms)
+          .Bind(p + 4, row.decisions)
+          .BindBlob(p + 5, row.records);
+    }
+    inserts.push_back(std::move(insert));
+  }
+  std::vector<SqlStatement*> pointers;
+  for (SqlStatement& insert : inserts) pointers.push_back(&insert);
+  RETURN_IF_ERROR(database_->RunPipelined(pointers));
+  for (SqlStatement* insert : pointers) RETURN_IF_ERROR(insert->Run());
+  return database_->Commit();
+}
+
 void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
   absl::MutexLock lock(&mutex_);
   absl::Status status;
   for (int attempt = 0; attempt < kWriteAttempts; ++attempt) {
     if (attempt > 0) absl::SleepFor(absl::Milliseconds(100 << attempt));
-    status = [&]() -> absl::Status {
-      RETURN_IF_ERROR(database_->Begin());
-      // Many rows per statement: one parse (and, in PostgreSQL, one round
-      // trip for them all) instead of one per row.
-      std::vector<SqlStatement> inserts;
-      for (size_t first = 0; first < batch.size(); first += kRowsPerInsert) {
-        const size_t rows = std::min(kRowsPerInsert, batch.size() - first);
-        std::string sql =
-            "INSERT INTO decisions (decision_id, user_id, decided_unix_ms,"
-            " record) VALUES ";
-        for (size_t r = 0; r < rows; ++r) {
-          absl::StrAppend(&sql, r == 0 ? "" : ", ", "(?", 4 * r + 1, ", ?",
-                          4 * r + 2, ", ?", 4 * r + 3, ", ?", 4 * r + 4, ")");
-        }
-        ASSIGN_OR_RETURN(SqlStatement insert, database_->Prepare(sql));
-        for (size_t r = 0; r < rows; ++r) {
-          const Entry& entry = batch[first + r];
-          const int column = static_cast<int>(4 * r);
-          insert.Bind(column + 1, entry.decision_id)
-              .Bind(column + 2, entry.user_id)
-              .Bind(column + 3, entry.decided_unix_ms)
-              .BindBlob(column + 4, entry.record);
-        }
-        inserts.push_back(std::move(insert));
-      }
-      std::vector<SqlStatement*> pointers;
-      for (SqlStatement& insert : inserts) pointers.push_back(&insert);
-      RETURN_IF_ERROR(database_->RunPipelined(pointers));
-      for (SqlStatement* insert : pointers) RETURN_IF_ERROR(insert->Run());
-      return database_->Commit();
-    }();
+    status = InsertGroups(batch);
     if (!status.ok() && database_->InTransaction()) database_->Rollback();
     database_->ReportWrite(status);
     if (status.ok()) break;
@@ -187,6 +287,31 @@ void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
   }
 }
 
+absl::StatusOr<std::vector<v1::Decision>> DecisionJournal::ReadGroup(
+    const std::string& user_id, const std::string& compressed) {
+  const unsigned long long size =
+      ZSTD_getFrameContentSize(compressed.data(), compressed.size());
+  if (size == ZSTD_CONTENTSIZE_ERROR || size == ZSTD_CONTENTSIZE_UNKNOWN ||
+      size > kMaxGroupBytes) {
+    return Corrupt("its size");
+  }
+  std::string raw(static_cast<size_t>(size), '\0');
+  const size_t got =
+      ZSTD_decompressDCtx(decompressor_.get(), raw.data(), raw.size(),
+                          compressed.data(), compressed.size());
+  if (ZSTD_isError(got) || got != raw.size()) return Corrupt("compression");
+  storage::DecisionGroup group;
+  if (!group.ParseFromString(raw)) return Corrupt("its records");
+  std::vector<v1::Decision> decisions;
+  decisions.reserve(group.decisions_size());
+  for (v1::Decision& decision : *group.mutable_decisions()) {
+    decision.set_user_id(user_id);
+    decision.mutable_answer()->set_decision_id(decision.decision_id());
+    decisions.push_back(std::move(decision));
+  }
+  return decisions;
+}
+
 absl::StatusOr<DecisionJournal::Page> DecisionJournal::List(
     const std::string& user_id, const TimeWindow& window, int page_size,
     const std::string& page_token) {
@@ -194,63 +319,96 @@ absl::StatusOr<DecisionJournal::Page> DecisionJournal::List(
   if (!page_token.empty()) {
     ASSIGN_OR_RETURN(after, ParsePageToken(page_token));
   }
+  const size_t wanted = static_cast<size_t>(std::max(page_size, 1)) + 1;
   absl::MutexLock lock(&mutex_);
+  // Groups newest first, a few per query; groups may overlap in time (one
+  // per replica), so that a decision is certain to be among the newest
+  // only once a group's newest decision is older than the page's last.
   ASSIGN_OR_RETURN(
       SqlStatement select,
       database_->Prepare(
-          "SELECT decision_id, decided_unix_ms, record FROM decisions"
-          " WHERE user_id = ?1 AND decided_unix_ms >= ?2"
-          " AND decided_unix_ms < ?3"
-          " AND (decided_unix_ms, decision_id) < (?4, ?5)"
-          " ORDER BY decided_unix_ms DESC, decision_id DESC LIMIT ?6"));
-  select.Bind(1, user_id)
-      .Bind(2, window.start_unix_ms)
-      .Bind(3, window.end_unix_ms)
-      .Bind(4, after.unix_ms)
-      .Bind(5, after.id)
-      .Bind(6, static_cast<int64_t>(page_size) + 1);
-  Page page;
-  PagePosition last;
-  while (true) {
-    ASSIGN_OR_RETURN(const bool row, select.Step());
-    if (!row) break;
-    if (static_cast<int>(page.decisions.size()) == page_size) {
-      page.next_page_token = PageToken(last);
-      break;
+          "SELECT group_id, last_unix_ms, records FROM decision_groups"
+          " WHERE user_id = ?1 AND last_unix_ms >= ?2 AND first_unix_ms < ?3"
+          " AND first_unix_ms <= ?4 AND (last_unix_ms, group_id) < (?5, ?6)"
+          " ORDER BY last_unix_ms DESC, group_id DESC LIMIT 16"));
+  std::vector<v1::Decision> found;  // newest first, at most `wanted`
+  auto newer = [](const v1::Decision& a, const v1::Decision& b) {
+    return Before(PositionOf(b), PositionOf(a));
+  };
+  int64_t below_last = std::numeric_limits<int64_t>::max();
+  int64_t below_group = std::numeric_limits<int64_t>::max();
+  bool more_groups = true;
+  while (more_groups) {
+    select.Reset();
+    select.Bind(1, user_id)
+        .Bind(2, window.start_unix_ms)
+        .Bind(3, window.end_unix_ms)
+        .Bind(4, after.unix_ms)
+        .Bind(5, below_last)
+        .Bind(6, below_group);
+    int groups = 0;
+    bool complete = false;
+    while (true) {
+      ASSIGN_OR_RETURN(const bool row, select.Step());
+      if (!row) break;
+      ++groups;
+      below_group = select.ColumnInt(0);
+      below_last = select.ColumnInt(1);
+      if (found.size() == wanted &&
+          PositionOf(found.back()).unix_ms > below_last) {
+        complete = true;  // nothing in this or older groups can be newer
+        break;
+      }
+      ASSIGN_OR_RETURN(std::vector<v1::Decision> decisions,
+                       ReadGroup(user_id, select.ColumnBlob(2)));
+      for (v1::Decision& decision : decisions) {
+        const PagePosition position = PositionOf(decision);
+        if (position.unix_ms < window.start_unix_ms ||
+            position.unix_ms >= window.end_unix_ms ||
+            !Before(position, after)) {
+          continue;
+        }
+        found.push_back(std::move(decision));
+      }
+      std::sort(found.begin(), found.end(), newer);
+      if (found.size() > wanted) found.resize(wanted);
     }
-    v1::Decision decision;
-    if (!ParseStoredRecord(select.ColumnBlob(2), select.ColumnText(0), user_id,
-                           decision)) {
-      return absl::DataLossError(absl::StrCat(
-          "decision ", select.ColumnText(0), " is corrupt and cannot be read"));
-    }
-    last = {select.ColumnInt(1), select.ColumnText(0)};
-    page.decisions.push_back(std::move(decision));
+    more_groups = !complete && groups == 16;
   }
+  Page page;
+  if (found.size() == wanted) {
+    found.pop_back();
+    page.next_page_token = PageToken(PositionOf(found.back()));
+  }
+  page.decisions = std::move(found);
   return page;
 }
 
 absl::StatusOr<v1::Decision> DecisionJournal::Get(
     const std::string& user_id, const std::string& decision_id) {
+  const absl::Status not_found = absl::NotFoundError(
+      "decision_id: no such decision of this user (decisions are kept for "
+      "the journal's retention)");
+  const std::optional<int64_t> unix_ms =
+      TimeOfOrderedId(kDecisionIdPrefix, decision_id);
+  if (!unix_ms.has_value()) return not_found;
   absl::MutexLock lock(&mutex_);
   ASSIGN_OR_RETURN(
       SqlStatement select,
-      database_->Prepare("SELECT record FROM decisions"
-                         " WHERE decision_id = ?1 AND user_id = ?2"));
-  select.Bind(1, decision_id).Bind(2, user_id);
-  ASSIGN_OR_RETURN(const bool row, select.Step());
-  if (!row) {
-    return absl::NotFoundError(
-        "decision_id: no such decision of this user (decisions are kept for "
-        "the journal's retention)");
+      database_->Prepare("SELECT records FROM decision_groups"
+                         " WHERE user_id = ?1 AND last_unix_ms >= ?2"
+                         " AND first_unix_ms <= ?2"));
+  select.Bind(1, user_id).Bind(2, *unix_ms);
+  while (true) {
+    ASSIGN_OR_RETURN(const bool row, select.Step());
+    if (!row) break;
+    ASSIGN_OR_RETURN(std::vector<v1::Decision> decisions,
+                     ReadGroup(user_id, select.ColumnBlob(0)));
+    for (v1::Decision& decision : decisions) {
+      if (decision.decision_id() == decision_id) return std::move(decision);
+    }
   }
-  v1::Decision decision;
-  if (!ParseStoredRecord(select.ColumnBlob(0), decision_id, user_id,
-                         decision)) {
-    return absl::DataLossError(absl::StrCat("decision ", decision_id,
-                                            " is corrupt and cannot be read"));
-  }
-  return decision;
+  return not_found;
 }
 
 absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
@@ -260,11 +418,16 @@ absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
   int deleted = 0;
   absl::Status status = [&]() -> absl::Status {
     RETURN_IF_ERROR(database_->Begin());
-    ASSIGN_OR_RETURN(
-        SqlStatement remove,
-        database_->Prepare(
-            "DELETE FROM decisions WHERE user_id = ?1 RETURNING decision_id"));
-    ASSIGN_OR_RETURN(deleted, remove.Bind(1, user_id).CountRows());
+    ASSIGN_OR_RETURN(SqlStatement remove,
+                     database_->Prepare("DELETE FROM decision_groups"
+                                        " WHERE user_id = ?1"
+                                        " RETURNING decisions"));
+    remove.Bind(1, user_id);
+    while (true) {
+      ASSIGN_OR_RETURN(const bool row, remove.Step());
+      if (!row) break;
+      deleted += static_cast<int>(remove.ColumnInt(0));
+    }
     RETURN_IF_ERROR(database_->Commit());
     return database_->ScrubDeletedRows();
   }();
@@ -275,34 +438,103 @@ absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
   return deleted;
 }
 
+absl::Status DecisionJournal::TrimGroup(const std::string& user_id,
+                                        int64_t group_id, int keep) {
+  ASSIGN_OR_RETURN(SqlStatement select,
+                   database_->Prepare("SELECT records FROM decision_groups"
+                                      " WHERE group_id = ?1"));
+  select.Bind(1, group_id);
+  ASSIGN_OR_RETURN(const bool row, select.Step());
+  if (!row) return absl::OkStatus();  // gone meanwhile
+  ASSIGN_OR_RETURN(std::vector<v1::Decision> decisions,
+                   ReadGroup(user_id, select.ColumnBlob(0)));
+  RETURN_IF_ERROR(select.Run());
+  std::sort(decisions.begin(), decisions.end(),
+            [](const v1::Decision& a, const v1::Decision& b) {
+              return Before(PositionOf(a), PositionOf(b));
+            });
+  decisions.erase(decisions.begin(),
+                  decisions.end() - std::min<size_t>(keep, decisions.size()));
+  storage::DecisionGroup group;
+  for (v1::Decision& decision : decisions) {
+    decision.clear_user_id();
+    decision.mutable_answer()->clear_decision_id();
+    *group.add_decisions() = std::move(decision);
+  }
+  const std::string raw = group.SerializeAsString();
+  std::string records(ZSTD_compressBound(raw.size()), '\0');
+  const size_t compressed =
+      ZSTD_compressCCtx(compressor_.get(), records.data(), records.size(),
+                        raw.data(), raw.size(), kCompressionLevel);
+  if (ZSTD_isError(compressed)) {
+    return absl::InternalError(
+        absl::StrCat("compressing decisions: ", ZSTD_getErrorName(compressed)));
+  }
+  records.resize(compressed);
+  ASSIGN_OR_RETURN(
+      SqlStatement update,
+      database_->Prepare("UPDATE decision_groups SET first_unix_ms = ?2,"
+                         " decisions = ?3, records = ?4 WHERE group_id = ?1"));
+  return update.Bind(1, group_id)
+      .Bind(2, PositionOf(group.decisions(0)).unix_ms)
+      .Bind(3, static_cast<int64_t>(group.decisions_size()))
+      .BindBlob(4, records)
+      .Run();
+}
+
 absl::StatusOr<int> DecisionJournal::DeleteOverCap(const std::string& user_id,
                                                    int budget) {
-  // The newest decision past the cap: it and everything older go.
-  ASSIGN_OR_RETURN(
-      SqlStatement boundary,
-      database_->Prepare("SELECT decided_unix_ms, decision_id FROM decisions"
-                         " WHERE user_id = ?1"
-                         " ORDER BY decided_unix_ms DESC, decision_id DESC"
-                         " LIMIT 1 OFFSET ?2"));
-  boundary.Bind(1, user_id)
-      .Bind(2, static_cast<int64_t>(options_.per_user_cap));
-  ASSIGN_OR_RETURN(const bool over, boundary.Step());
-  if (!over) return 0;
-  const int64_t unix_ms = boundary.ColumnInt(0);
-  const std::string decision_id = boundary.ColumnText(1);
-  RETURN_IF_ERROR(boundary.Run());
-  ASSIGN_OR_RETURN(
-      SqlStatement remove,
-      database_->Prepare("DELETE FROM decisions WHERE decision_id IN ("
-                         " SELECT decision_id FROM decisions WHERE user_id = ?1"
-                         " AND (decided_unix_ms, decision_id) <= (?2, ?3)"
-                         " ORDER BY decided_unix_ms, decision_id LIMIT ?4)"
-                         " RETURNING decision_id"));
-  return remove.Bind(1, user_id)
-      .Bind(2, unix_ms)
-      .Bind(3, decision_id)
-      .Bind(4, static_cast<int64_t>(budget))
-      .CountRows();
+  ASSIGN_OR_RETURN(SqlStatement total,
+                   database_->Prepare("SELECT COALESCE(SUM(decisions), 0)"
+                                      " FROM decision_groups"
+                                      " WHERE user_id = ?1"));
+  total.Bind(1, user_id);
+  ASSIGN_OR_RETURN(const bool summed, total.Step());
+  if (!summed || total.ColumnInt(0) <= options_.per_user_cap) return 0;
+  total.Reset();
+  // Newest first: the groups within the cap, then the one it falls in (to
+  // trim), then the ones past it (to delete).
+  ASSIGN_OR_RETURN(SqlStatement groups,
+                   database_->Prepare("SELECT group_id, decisions"
+                                      " FROM decision_groups"
+                                      " WHERE user_id = ?1"
+                                      " ORDER BY last_unix_ms DESC,"
+                                      " group_id DESC"));
+  groups.Bind(1, user_id);
+  struct Over {
+    int64_t group_id;
+    int decisions;
+    int excess;  // how many of them are past the cap
+  };
+  std::vector<Over> over;
+  int64_t kept = 0;
+  while (true) {
+    ASSIGN_OR_RETURN(const bool row, groups.Step());
+    if (!row) break;
+    const int decisions = static_cast<int>(groups.ColumnInt(1));
+    const int64_t room = std::max<int64_t>(options_.per_user_cap - kept, 0);
+    if (decisions > room) {
+      over.push_back(
+          {groups.ColumnInt(0), decisions, decisions - static_cast<int>(room)});
+    }
+    kept += std::min<int64_t>(decisions, room);
+  }
+  // Oldest first, within the budget.
+  ASSIGN_OR_RETURN(SqlStatement remove,
+                   database_->Prepare("DELETE FROM decision_groups"
+                                      " WHERE group_id = ?1"));
+  int deleted = 0;
+  for (auto it = over.rbegin(); it != over.rend() && deleted < budget; ++it) {
+    const int take = std::min(it->excess, budget - deleted);
+    if (take == it->decisions) {
+      remove.Reset();
+      RETURN_IF_ERROR(remove.Bind(1, it->group_id).Run());
+    } else {
+      RETURN_IF_ERROR(TrimGroup(user_id, it->group_id, it->decisions - take));
+    }
+    deleted += take;
+  }
+  return deleted;
 }
 
 absl::StatusOr<int> DecisionJournal::ExpireOnce() {
@@ -310,23 +542,39 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
   absl::MutexLock lock(&mutex_);
   int deleted = 0;
   absl::Status status = [&]() -> absl::Status {
+    RETURN_IF_ERROR(database_->Begin());
     ASSIGN_OR_RETURN(
-        SqlStatement expire,
-        database_->Prepare("DELETE FROM decisions WHERE decision_id IN ("
-                           " SELECT decision_id FROM decisions"
-                           " WHERE decided_unix_ms < ?1"
-                           " ORDER BY decided_unix_ms LIMIT ?2)"
-                           " RETURNING decision_id"));
-    ASSIGN_OR_RETURN(deleted,
-                     expire.Bind(1, cutoff)
-                         .Bind(2, static_cast<int64_t>(options_.expiry_batch))
-                         .CountRows());
+        SqlStatement expired,
+        database_->Prepare("SELECT group_id, decisions FROM decision_groups"
+                           " WHERE last_unix_ms < ?1"
+                           " ORDER BY last_unix_ms LIMIT ?2"));
+    expired.Bind(1, cutoff).Bind(2,
+                                 static_cast<int64_t>(options_.expiry_batch));
+    std::vector<int64_t> expired_groups;
+    while (true) {
+      ASSIGN_OR_RETURN(const bool row, expired.Step());
+      if (!row) break;
+      const int decisions = static_cast<int>(expired.ColumnInt(1));
+      // A group larger than a whole pass still goes, alone.
+      if (deleted > 0 && deleted + decisions > options_.expiry_batch) break;
+      expired_groups.push_back(expired.ColumnInt(0));
+      deleted += decisions;
+    }
+    expired.Reset();
+    ASSIGN_OR_RETURN(SqlStatement remove,
+                     database_->Prepare("DELETE FROM decision_groups"
+                                        " WHERE group_id = ?1"));
+    for (const int64_t group_id : expired_groups) {
+      remove.Reset();
+      RETURN_IF_ERROR(remove.Bind(1, group_id).Run());
+    }
     if (tracking_overflowed_) {
       // Too many users to track one by one: find those over the cap.
       ASSIGN_OR_RETURN(
           SqlStatement over,
-          database_->Prepare("SELECT user_id FROM decisions GROUP BY user_id"
-                             " HAVING COUNT(*) > ?1 LIMIT ?2"));
+          database_->Prepare("SELECT user_id FROM decision_groups"
+                             " GROUP BY user_id HAVING SUM(decisions) > ?1"
+                             " LIMIT ?2"));
       over.Bind(1, static_cast<int64_t>(options_.per_user_cap))
           .Bind(2, static_cast<int64_t>(kTrackedUsers));
       written_users_.clear();
@@ -345,8 +593,9 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
       // A user with more to remove than this pass allowed stays listed.
       if (deleted < options_.expiry_batch) written_users_.erase(user_id);
     }
-    return absl::OkStatus();
+    return database_->Commit();
   }();
+  if (!status.ok() && database_->InTransaction()) database_->Rollback();
   database_->ReportWrite(status);
   RETURN_IF_ERROR(status);
   return deleted;

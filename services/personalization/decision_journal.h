@@ -1,6 +1,8 @@
 #ifndef TAACO_SERVICES_PERSONALIZATION_DECISION_JOURNAL_H_
 #define TAACO_SERVICES_PERSONALIZATION_DECISION_JOURNAL_H_
 
+#include <zstd.h>
+
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -28,10 +30,19 @@ namespace taaco {
 // its Predict answers without a decision_id. A recorded decision is
 // readable within the writer's linger and a batch's write (some 300 ms);
 // its commit does not wait for the disk (a power failure may take the
-// last moments' decisions, never feedback). Kept for the
-// retention and at most per_user_cap per user (oldest dropped first),
-// enforced in the background a bounded number of rows per pass.
-// Thread-safe.
+// last moments' decisions, never feedback).
+//
+// A batch is stored as one row per user and up to kDecisionsPerGroup of
+// that user's decisions (storage::DecisionGroup, zstd-compressed): at
+// Predict rates, a row and an index entry per decision cost the writer
+// more than the two cores answering can spare. A decision is found by its
+// user and the time in its id (TimeOrderedId), which falls within its
+// group's first and last times.
+//
+// Kept for the retention (a group goes when its newest decision is older)
+// and at most per_user_cap per user (oldest dropped first, a group trimmed
+// where the cap falls), enforced in the background a bounded number of
+// decisions per pass. Thread-safe.
 class DecisionJournal {
  public:
   struct Options {
@@ -39,45 +50,34 @@ class DecisionJournal {
     int per_user_cap = 10000;
     size_t queue_capacity = 16384;
     absl::Duration expiry_interval = absl::Minutes(1);
-    int expiry_batch = 5000;  // rows deleted per pass at most
+    int expiry_batch = 5000;  // decisions deleted per pass at most
     // How long the writer waits to fill a batch of up to max_batch: the
-    // delay before a decision is readable, traded for larger transactions.
-    // Each touches a page of the per-user index per user in it, so that
-    // few large batches write far fewer pages per decision than many small
-    // ones.
+    // delay before a decision is readable, traded for larger transactions
+    // and larger groups (each touches a page of the per-user index).
     absl::Duration linger = absl::Seconds(1);
     size_t max_batch = 8192;
     // The writer thread's nice value over the service's: Predicts come
-    // first when the CPU is short (then the queue fills and decisions are
+    // first when the CPU is short (the writer then writes in what they
+    // leave, and if that is too little the queue fills and decisions are
     // dropped and counted, never Predicts slowed).
-    int writer_nice = 10;
+    int writer_nice = 19;
   };
+  // A group holds at most this many decisions, and closes once its
+  // serialized decisions reach kGroupBytes: bounded rows, bounded reads.
+  static constexpr int kDecisionsPerGroup = 64;
+  static constexpr size_t kGroupBytes = 256 * 1024;
 
   // `database`: a connection of the journal's own to personalization's
   // database, its schema migrated (ModelStore::Schema()).
   DecisionJournal(std::unique_ptr<SqlDatabase> database, Options options);
   ~DecisionJournal();
 
-  // One decision as queued: its columns and the stored record (the
-  // v1::Decision without what the columns hold), serialized where the
-  // answer was given, so that the queue holds one buffer per decision and
-  // the writer thread frees no protos the Predict threads allocated.
-  struct Entry {
-    std::string decision_id;
-    std::string user_id;
-    int64_t decided_unix_ms = 0;
-    std::string record;
-  };
-  // The stored record of an answer, written field by field without
-  // copying the messages into a v1::Decision.
-  static std::string SerializeRecord(int64_t decided_unix_ms,
-                                     const std::string& caller_subject,
-                                     const v1::Task& task,
-                                     const v1::WorldState& state,
-                                     const v1::PredictResponse& answer);
-
-  // Queues `entry`; false (counted as dropped) if the queue is full.
-  bool Record(Entry& entry);
+  // Queues the decision answered at `decided_unix_ms` and gives `answer`
+  // its new decision_id; false, and no decision_id, if the queue was full
+  // (dropped and counted).
+  bool Record(const std::string& user_id, int64_t decided_unix_ms,
+              const std::string& caller_subject, const v1::Task& task,
+              const v1::WorldState& state, v1::PredictResponse& answer);
   // Waits until every decision queued so far is written.
   void Flush();
 
@@ -97,19 +97,49 @@ class DecisionJournal {
 
   // One pass of retention: decisions older than the retention, then users
   // written since the last pass that are over the cap; at most
-  // expiry_batch rows. Returns how many were deleted.
+  // expiry_batch decisions (or one group, if a group holds more). Returns
+  // how many were deleted.
   absl::StatusOr<int> ExpireOnce();
 
   size_t queued() const { return writer_.queued(); }
 
  private:
+  // One decision as queued: its columns and its record (the v1::Decision
+  // without user_id, serialized where the answer was given). Entries come
+  // back from the writer as spares, so that a Predict refills buffers
+  // instead of allocating ones the writer thread would free.
+  struct Entry {
+    std::string decision_id;
+    std::string user_id;
+    int64_t decided_unix_ms = 0;
+    std::string record;
+  };
+  // A group as read back: its row and its decisions, oldest first.
+  struct StoredGroup {
+    int64_t group_id = 0;
+    std::vector<v1::Decision> decisions;
+  };
+
   void WriteBatch(std::vector<Entry>& batch);
+  absl::Status InsertGroups(const std::vector<Entry>& batch)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  // The row's compressed records as decisions of `user_id`, each whole.
+  absl::StatusOr<std::vector<v1::Decision>> ReadGroup(
+      const std::string& user_id, const std::string& compressed)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   absl::StatusOr<int> DeleteOverCap(const std::string& user_id, int budget)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  // Keeps the newest `keep` decisions of a stored group.
+  absl::Status TrimGroup(const std::string& user_id, int64_t group_id, int keep)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
 
   const Options options_;
   absl::Mutex mutex_;
   std::unique_ptr<SqlDatabase> database_ ABSL_GUARDED_BY(mutex_);
+  std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> compressor_
+      ABSL_GUARDED_BY(mutex_);
+  std::unique_ptr<ZSTD_DCtx, size_t (*)(ZSTD_DCtx*)> decompressor_
+      ABSL_GUARDED_BY(mutex_);
   // Users written since the last expiry pass (bounded: past the bound, a
   // pass finds the users over the cap with one query instead).
   static constexpr size_t kTrackedUsers = 10000;

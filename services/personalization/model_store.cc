@@ -32,6 +32,18 @@ const SqlMigrations& ModelStore::Schema() {
               "CREATE INDEX decisions_by_time ON decisions (decided_unix_ms);",
               // 4: the audit log (AuditLog).
               AuditLog::Schema(SqlDialect::kSqlite),
+              // 5: the decision journal in groups of a user's decisions
+              // (DecisionJournal); the table of one row per decision
+              // goes, with its rows.
+              "DROP TABLE decisions;"
+              "CREATE TABLE decision_groups ("
+              "  group_id INTEGER PRIMARY KEY, user_id TEXT NOT NULL,"
+              "  first_unix_ms INTEGER NOT NULL, last_unix_ms INTEGER NOT NULL,"
+              "  decisions INTEGER NOT NULL, records BLOB NOT NULL);"
+              "CREATE INDEX decision_groups_by_user ON decision_groups"
+              "  (user_id, last_unix_ms, first_unix_ms, decisions);"
+              "CREATE INDEX decision_groups_by_time"
+              "  ON decision_groups (last_unix_ms);",
           },
       .postgres =
           {
@@ -54,6 +66,17 @@ const SqlMigrations& ModelStore::Schema() {
               "  ON decisions (user_id, decided_unix_ms, decision_id);"
               "CREATE INDEX decisions_by_time ON decisions (decided_unix_ms);",
               AuditLog::Schema(SqlDialect::kPostgres),
+              // 5: as SQLite's.
+              "DROP TABLE decisions;"
+              "CREATE TABLE decision_groups ("
+              "  group_id BIGINT GENERATED ALWAYS AS IDENTITY PRIMARY KEY,"
+              "  user_id TEXT NOT NULL,"
+              "  first_unix_ms BIGINT NOT NULL, last_unix_ms BIGINT NOT NULL,"
+              "  decisions BIGINT NOT NULL, records BYTEA NOT NULL);"
+              "CREATE INDEX decision_groups_by_user ON decision_groups"
+              "  (user_id, last_unix_ms, first_unix_ms, decisions);"
+              "CREATE INDEX decision_groups_by_time"
+              "  ON decision_groups (last_unix_ms);",
           },
   };
   return *migrations;

@@ -8,7 +8,6 @@
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
 #include "common/server/audit_listing.h"
-#include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "services/personalization/personalization_service.h"
@@ -21,15 +20,8 @@ void PersonalizationService::RecordDecision(const std::string& user_id,
                                             const v1::WorldState& state,
                                             v1::PredictResponse* response) {
   if (options_.journal == nullptr) return;
-  const int64_t now_ms = absl::ToUnixMillis(absl::Now());
-  DecisionJournal::Entry entry{
-      TimeOrderedId("dec_", now_ms), user_id, now_ms,
-      DecisionJournal::SerializeRecord(now_ms, caller_subject, task, state,
-                                       *response)};
-  std::string id = entry.decision_id;
-  if (options_.journal->Record(entry)) {
-    response->set_decision_id(std::move(id));
-  }
+  options_.journal->Record(user_id, absl::ToUnixMillis(absl::Now()),
+                           caller_subject, task, state, *response);
 }
 
 absl::Status PersonalizationService::CheckJournal() const {

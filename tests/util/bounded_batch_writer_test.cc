@@ -1,7 +1,8 @@
 // BoundedBatchWriter: pushes never wait for the writer, a full queue
 // refuses items (so that memory stays bounded however fast producers are),
-// batches arrive in order, Flush waits for what was pushed before it, and
-// destruction writes what is queued.
+// batches arrive in order, Flush waits for what was pushed before it,
+// destruction writes what is queued, and written items come back to the
+// producers as spares (their buffers reused), never more than the option.
 #include "common/util/bounded_batch_writer.h"
 
 #include <string>
@@ -60,6 +61,47 @@ TEST(BoundedBatchWriterTest, BatchesAreBoundedAndDestructionDrains) {
   }
   EXPECT_EQ(total, 5000);
   for (size_t size : batch_sizes) EXPECT_LE(size, 64u);
+}
+
+TEST(BoundedBatchWriterTest, WrittenItemsComeBackAsSparesWithTheirBuffers) {
+  absl::Mutex mutex;
+  bool paused = false;
+  BoundedBatchWriter<std::string> writer(
+      {.capacity = 100, .max_batch = 100, .spares = 3},
+      [&](std::vector<std::string>&) {
+        absl::MutexLock lock(&mutex);
+        mutex.Await(absl::Condition(
+            +[](bool* p) { return !*p; }, &paused));
+      });
+  for (int i = 0; i < 5; ++i) {
+    std::string item(1000, static_cast<char>('a' + i));
+    ASSERT_TRUE(writer.TryPush(item));
+  }
+  writer.Flush();
+  {
+    absl::MutexLock lock(&mutex);
+    paused = true;  // no more spares come back meanwhile
+  }
+  // Three of the five written (the option's bound) come back, as written,
+  // for their callers to refill; then there are none.
+  std::vector<size_t> capacities;
+  for (int i = 0; i < 5; ++i) {
+    std::string item = "x";
+    ASSERT_TRUE(writer.TryPush(item));
+    capacities.push_back(item.capacity());
+    if (i < 3) {
+      EXPECT_EQ(item.size(), 1000u);
+    }
+  }
+  for (int i = 0; i < 5; ++i) {
+    if (i < 3) {
+      EXPECT_GE(capacities[i], 1000u);
+    } else {
+      EXPECT_LT(capacities[i], 1000u);
+    }
+  }
+  absl::MutexLock lock(&mutex);
+  paused = false;
 }
 
 }  // namespace

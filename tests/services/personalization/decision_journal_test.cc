@@ -2,16 +2,19 @@
 // newest first, paged without repeats and within a time window; another
 // user's decision is NOT_FOUND like a missing one; a deleted user's
 // decisions (queued ones too) are gone, on SQLite overwritten in the file
-// and its log; retention and the per-user cap expire the oldest, a bounded
-// number per pass; and a stuck database drops decisions instead of growing
-// the queue.
+// and its log; retention and the per-user cap expire the oldest (whole
+// groups, and the group the cap falls in trimmed), a bounded number per
+// pass; and a stuck database drops decisions instead of growing the queue.
 #include "services/personalization/decision_journal.h"
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <set>
 #include <sstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
@@ -26,10 +29,9 @@ namespace {
 
 using google::protobuf::util::TimeUtil;
 
-v1::Decision MakeDecision(const std::string& user, const std::string& id,
-                          int64_t unix_ms, const std::string& action) {
+v1::Decision MakeDecision(const std::string& user, int64_t unix_ms,
+                          const std::string& action) {
   v1::Decision decision;
-  decision.set_decision_id(id);
   decision.set_user_id(user);
   *decision.mutable_decided_at() = TimeUtil::MillisecondsToTimestamp(unix_ms);
   decision.set_caller_subject("robot-7");
@@ -43,7 +45,6 @@ v1::Decision MakeDecision(const std::string& user, const std::string& id,
   v1::PredictResponse* answer = decision.mutable_answer();
   answer->set_adaptation(v1::ADAPTATION_DO_NOW);
   answer->set_model_version(3);
-  answer->set_decision_id(id);
   v1::Explanation* why = answer->add_explanations();
   why->set_state_variable("user is asleep");
   why->set_probability(0.4);
@@ -51,16 +52,22 @@ v1::Decision MakeDecision(const std::string& user, const std::string& id,
   return decision;
 }
 
-// What Predict queues for `decision` (its answer without the id).
-DecisionJournal::Entry EntryOf(const v1::Decision& decision) {
-  const int64_t unix_ms =
-      TimeUtil::TimestampToMilliseconds(decision.decided_at());
-  v1::PredictResponse answer = decision.answer();
-  answer.clear_decision_id();
-  return {decision.decision_id(), decision.user_id(), unix_ms,
-          DecisionJournal::SerializeRecord(unix_ms, decision.caller_subject(),
-                                           decision.task(), decision.state(),
-                                           answer)};
+int64_t MillisOf(const v1::Decision& decision) {
+  return TimeUtil::TimestampToMilliseconds(decision.decided_at());
+}
+
+// Newest first, as listings order them.
+bool Newer(const v1::Decision& a, const v1::Decision& b) {
+  return std::make_pair(MillisOf(a), a.decision_id()) >
+         std::make_pair(MillisOf(b), b.decision_id());
+}
+
+std::vector<std::string> IdsOf(const std::vector<v1::Decision>& decisions) {
+  std::vector<std::string> ids;
+  for (const v1::Decision& decision : decisions) {
+    ids.push_back(decision.decision_id());
+  }
+  return ids;
 }
 
 class DecisionJournalTest : public ::testing::TestWithParam<SqlDialect> {
@@ -78,9 +85,15 @@ class DecisionJournalTest : public ::testing::TestWithParam<SqlDialect> {
     if (!db.ok()) return nullptr;
     return std::make_unique<DecisionJournal>(*std::move(db), options);
   }
-  static void Record(DecisionJournal& journal, const v1::Decision& decision) {
-    DecisionJournal::Entry entry = EntryOf(decision);
-    ASSERT_TRUE(journal.Record(entry));
+  // Records `decision` as Predict does (its answer without an id); the
+  // decision as it should read back, with the id the journal gave it.
+  static v1::Decision Record(DecisionJournal& journal, v1::Decision decision) {
+    EXPECT_TRUE(journal.Record(decision.user_id(), MillisOf(decision),
+                               decision.caller_subject(), decision.task(),
+                               decision.state(), *decision.mutable_answer()));
+    EXPECT_FALSE(decision.answer().decision_id().empty());
+    decision.set_decision_id(decision.answer().decision_id());
+    return decision;
   }
 
   testing::ScratchDirectory directory_;
@@ -91,20 +104,28 @@ TEST_P(DecisionJournalTest, ListsNewestFirstInPagesAndWithinAWindow) {
   std::unique_ptr<DecisionJournal> journal = Open();
   ASSERT_NE(journal, nullptr);
   const int64_t t0 = 1'800'000'000'000;
-  for (int i = 0; i < 25; ++i) {
-    // Two decisions share each millisecond: the id breaks the tie.
-    Record(*journal, MakeDecision("u1", absl::StrCat("dec_", 100 + i),
-                                  t0 + i / 2, absl::StrCat("task ", i)));
+  // Two batches over the same milliseconds, four decisions to each: the
+  // user's groups overlap in time (as two replicas' do), and the id breaks
+  // the ties, across groups too.
+  std::vector<v1::Decision> recorded;
+  for (int batch = 0; batch < 2; ++batch) {
+    for (int i = 0; i < 100; ++i) {
+      recorded.push_back(Record(
+          *journal,
+          MakeDecision("u1", t0 + i / 2, absl::StrCat("task ", batch, i))));
+    }
+    Record(*journal, MakeDecision("u2", t0, "someone else's"));
+    journal->Flush();
   }
-  Record(*journal, MakeDecision("u2", "dec_other", t0, "someone else's"));
-  journal->Flush();
+  std::vector<v1::Decision> newest_first = recorded;
+  std::sort(newest_first.begin(), newest_first.end(), Newer);
 
   std::vector<std::string> seen;
   std::string token;
   int pages = 0;
   do {
     absl::StatusOr<DecisionJournal::Page> page =
-        journal->List("u1", {}, 10, token);
+        journal->List("u1", {}, 7, token);
     ASSERT_TRUE(page.ok()) << page.status();
     for (const v1::Decision& decision : page->decisions) {
       seen.push_back(decision.decision_id());
@@ -112,27 +133,28 @@ TEST_P(DecisionJournalTest, ListsNewestFirstInPagesAndWithinAWindow) {
     }
     token = page->next_page_token;
     ++pages;
-  } while (!token.empty());
-  EXPECT_EQ(pages, 3);
-  ASSERT_EQ(seen.size(), 25u);
-  for (int i = 0; i < 25; ++i) {
-    EXPECT_EQ(seen[i], absl::StrCat("dec_", 124 - i));  // newest first
-  }
+  } while (!token.empty() && pages < 100);
+  EXPECT_EQ(pages, 29);  // 200 in pages of 7
+  EXPECT_EQ(seen, IdsOf(newest_first));
 
   // What was recorded is what is read.
-  absl::StatusOr<v1::Decision> got = journal->Get("u1", "dec_107");
+  absl::StatusOr<v1::Decision> got =
+      journal->Get("u1", recorded[107].decision_id());
   ASSERT_TRUE(got.ok()) << got.status();
-  EXPECT_EQ(
-      got->SerializeAsString(),
-      MakeDecision("u1", "dec_107", t0 + 3, "task 7").SerializeAsString());
+  EXPECT_EQ(got->SerializeAsString(), recorded[107].SerializeAsString());
 
-  // [t0 + 2, t0 + 4): decisions 4 to 7.
+  // [t0 + 10, t0 + 20): 40 decisions, in one page.
+  std::vector<v1::Decision> in_window;
+  for (const v1::Decision& decision : newest_first) {
+    if (MillisOf(decision) >= t0 + 10 && MillisOf(decision) < t0 + 20) {
+      in_window.push_back(decision);
+    }
+  }
+  ASSERT_EQ(in_window.size(), 40u);
   absl::StatusOr<DecisionJournal::Page> window =
-      journal->List("u1", {t0 + 2, t0 + 4}, 100, "");
+      journal->List("u1", {t0 + 10, t0 + 20}, 100, "");
   ASSERT_TRUE(window.ok());
-  ASSERT_EQ(window->decisions.size(), 4u);
-  EXPECT_EQ(window->decisions.front().decision_id(), "dec_107");
-  EXPECT_EQ(window->decisions.back().decision_id(), "dec_104");
+  EXPECT_EQ(IdsOf(window->decisions), IdsOf(in_window));
   EXPECT_TRUE(window->next_page_token.empty());
 
   EXPECT_EQ(journal->List("u1", {}, 10, "garbage").status().code(),
@@ -144,11 +166,8 @@ TEST_P(DecisionJournalTest, ListsNewestFirstInPagesAndWithinAWindow) {
 TEST_P(DecisionJournalTest, ARecordSerializedWhereAnsweredReadsBackWhole) {
   std::unique_ptr<DecisionJournal> journal = Open();
   ASSERT_NE(journal, nullptr);
-  const v1::Decision expected =
-      MakeDecision("u1", "dec_0190000000001234567890abcdef", 1'800'000'000'123,
-                   "wiping the counter");
-  DecisionJournal::Entry entry = EntryOf(expected);
-  ASSERT_TRUE(journal->Record(entry));
+  const v1::Decision expected = Record(
+      *journal, MakeDecision("u1", 1'800'000'000'123, "wiping the counter"));
   journal->Flush();
   absl::StatusOr<v1::Decision> got = journal->Get("u1", expected.decision_id());
   ASSERT_TRUE(got.ok()) << got.status();
@@ -159,13 +178,19 @@ TEST_P(DecisionJournalTest, ARecordSerializedWhereAnsweredReadsBackWhole) {
 TEST_P(DecisionJournalTest, AnotherUsersDecisionIsNotFoundLikeAMissingOne) {
   std::unique_ptr<DecisionJournal> journal = Open();
   ASSERT_NE(journal, nullptr);
-  Record(*journal, MakeDecision("u2", "dec_theirs", 1'800'000'000'000, "x"));
+  const std::string theirs =
+      Record(*journal, MakeDecision("u2", 1'800'000'000'000, "x"))
+          .decision_id();
   journal->Flush();
-  const absl::Status foreign = journal->Get("u1", "dec_theirs").status();
-  const absl::Status missing = journal->Get("u1", "dec_nothing").status();
+  const absl::Status foreign = journal->Get("u1", theirs).status();
   EXPECT_EQ(foreign.code(), absl::StatusCode::kNotFound);
-  EXPECT_EQ(foreign, missing);  // the same words: nothing to tell apart
-  EXPECT_TRUE(journal->Get("u2", "dec_theirs").ok());
+  // Never made, of the same millisecond and in the same form; and not an
+  // id of ours at all: the same words, nothing to tell apart.
+  std::string unmade = theirs;
+  unmade.back() = unmade.back() == '0' ? '1' : '0';
+  EXPECT_EQ(journal->Get("u2", unmade).status(), foreign);
+  EXPECT_EQ(journal->Get("u1", "dec_nothing").status(), foreign);
+  EXPECT_TRUE(journal->Get("u2", theirs).ok());
 }
 
 std::string ReadFiles(const std::string& db) {
@@ -184,15 +209,17 @@ TEST_P(DecisionJournalTest, DeletingAUserRemovesQueuedAndStoredDecisions) {
   ASSERT_NE(journal, nullptr);
   const int64_t now = absl::ToUnixMillis(absl::Now());
   for (int i = 0; i < 50; ++i) {
-    Record(*journal, MakeDecision("gone-qx81", absl::StrCat("dec_g", i), now,
-                                  "polishing the qx81 silver teapot"));
+    Record(*journal,
+           MakeDecision("gone-qx81", now, "polishing the qx81 silver teapot"));
   }
-  Record(*journal, MakeDecision("stays", "dec_s", now, "watering plants"));
+  const std::string stays =
+      Record(*journal, MakeDecision("stays", now, "watering plants"))
+          .decision_id();
   journal->Flush();
   // Some still queued when the deletion comes.
   for (int i = 50; i < 60; ++i) {
-    Record(*journal, MakeDecision("gone-qx81", absl::StrCat("dec_g", i), now,
-                                  "polishing the qx81 silver teapot"));
+    Record(*journal,
+           MakeDecision("gone-qx81", now, "polishing the qx81 silver teapot"));
   }
   absl::StatusOr<int> deleted = journal->DeleteUser("gone-qx81");
   ASSERT_TRUE(deleted.ok()) << deleted.status();
@@ -201,12 +228,13 @@ TEST_P(DecisionJournalTest, DeletingAUserRemovesQueuedAndStoredDecisions) {
       journal->List("gone-qx81", {}, 100, "");
   ASSERT_TRUE(left.ok());
   EXPECT_TRUE(left->decisions.empty());
-  EXPECT_TRUE(journal->Get("stays", "dec_s").ok());
+  EXPECT_TRUE(journal->Get("stays", stays).ok());
   if (GetParam() == SqlDialect::kSqlite) {
+    // Stored compressed: the user id is a column, the words are found by
+    // reading the decision back.
     const std::string bytes = ReadFiles(directory_.File("personalization.db"));
     EXPECT_EQ(bytes.find("gone-qx81"), std::string::npos);
-    EXPECT_EQ(bytes.find("qx81 silver teapot"), std::string::npos);
-    EXPECT_NE(bytes.find("watering plants"), std::string::npos);
+    EXPECT_NE(bytes.find("stays"), std::string::npos);
   }
 }
 
@@ -220,31 +248,42 @@ TEST_P(DecisionJournalTest, RetentionAndThePerUserCapExpireTheOldest) {
   ASSERT_NE(journal, nullptr);
   const int64_t now = absl::ToUnixMillis(absl::Now());
   for (int i = 0; i < 3; ++i) {  // expired
-    Record(*journal, MakeDecision("old", absl::StrCat("dec_o", i),
-                                  now - 2 * 3600 * 1000 + i, "old"));
+    Record(*journal, MakeDecision("old", now - 2 * 3600 * 1000 + i, "old"));
   }
-  for (int i = 0; i < 8; ++i) {  // 3 over the cap
-    Record(*journal,
-           MakeDecision("busy", absl::StrCat("dec_b", i), now + i, "busy"));
+  // Three batches of the busy user's (groups of 4, 4 and 3), 6 over the
+  // cap: the oldest group goes whole, the middle one is trimmed to 2.
+  std::vector<v1::Decision> busy_recorded;
+  for (int i = 0; i < 11; ++i) {
+    busy_recorded.push_back(
+        Record(*journal, MakeDecision("busy", now + i, "busy")));
+    if (i == 3 || i == 7) journal->Flush();
   }
   journal->Flush();
   int total = 0;
-  for (int pass = 0; pass < 4; ++pass) {
+  for (int pass = 0; pass < 5; ++pass) {
     absl::StatusOr<int> expired = journal->ExpireOnce();
     ASSERT_TRUE(expired.ok()) << expired.status();
     EXPECT_LE(*expired, options.expiry_batch);  // bounded per pass
     total += *expired;
   }
-  EXPECT_EQ(total, 6);
+  EXPECT_EQ(total, 9);
   absl::StatusOr<DecisionJournal::Page> old = journal->List("old", {}, 10, "");
   ASSERT_TRUE(old.ok());
   EXPECT_TRUE(old->decisions.empty());
   absl::StatusOr<DecisionJournal::Page> busy =
       journal->List("busy", {}, 10, "");
   ASSERT_TRUE(busy.ok());
-  ASSERT_EQ(busy->decisions.size(), 5u);
-  EXPECT_EQ(busy->decisions.front().decision_id(), "dec_b7");
-  EXPECT_EQ(busy->decisions.back().decision_id(), "dec_b3");
+  std::vector<v1::Decision> newest_five(busy_recorded.rbegin(),
+                                        busy_recorded.rbegin() + 5);
+  EXPECT_EQ(IdsOf(busy->decisions), IdsOf(newest_five));
+  // A trimmed group still reads back whole.
+  absl::StatusOr<v1::Decision> trimmed =
+      journal->Get("busy", busy_recorded[6].decision_id());
+  ASSERT_TRUE(trimmed.ok()) << trimmed.status();
+  EXPECT_EQ(trimmed->SerializeAsString(), busy_recorded[6].SerializeAsString());
+  EXPECT_EQ(
+      journal->Get("busy", busy_recorded[5].decision_id()).status().code(),
+      absl::StatusCode::kNotFound);
 }
 
 TEST_P(DecisionJournalTest, AStuckDatabaseDropsDecisionsInsteadOfQueueing) {
@@ -258,15 +297,19 @@ TEST_P(DecisionJournalTest, AStuckDatabaseDropsDecisionsInsteadOfQueueing) {
   ASSERT_TRUE(blocker.ok());
   ASSERT_TRUE((*blocker)->Begin().ok());
   if (GetParam() == SqlDialect::kPostgres) {
-    ASSERT_TRUE((*blocker)->Execute("LOCK TABLE decisions").ok());
+    ASSERT_TRUE((*blocker)->Execute("LOCK TABLE decision_groups").ok());
   }
   int accepted = 0;
   const int64_t now = absl::ToUnixMillis(absl::Now());
   for (int i = 0; i < 2000; ++i) {
-    v1::Decision decision =
-        MakeDecision("flood", absl::StrCat("dec_f", i), now, "flood");
-    DecisionJournal::Entry entry = EntryOf(decision);
-    if (journal->Record(entry)) ++accepted;
+    v1::Decision decision = MakeDecision("flood", now, "flood");
+    if (journal->Record("flood", now, "robot-7", decision.task(),
+                        decision.state(), *decision.mutable_answer())) {
+      EXPECT_FALSE(decision.answer().decision_id().empty());
+      ++accepted;
+    } else {
+      EXPECT_TRUE(decision.answer().decision_id().empty());
+    }
   }
   EXPECT_LE(journal->queued(), options.queue_capacity);
   // The queue and at most one batch in the writer's hands.
