@@ -125,8 +125,9 @@ class BoundedBatchWriter {
             return stopping_ || flushes_waiting_ > 0 ||
                    queue_.size() >= options_.max_batch;
           };
-          mutex_.AwaitWithDeadline(absl::Condition(&full),
-                                   oldest_pushed_ + options_.linger);
+          mutex_.AwaitWithTimeout(
+              absl::Condition(&full),
+              oldest_pushed_ + options_.linger - absl::Now());
         }
         // Producers wait for this lock: a whole queue changes hands in a
         // swap, not item by item.
