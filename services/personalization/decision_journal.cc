@@ -214,15 +214,7 @@ absl::Status DecisionJournal::InsertGroups(const std::vector<Entry>& batch) {
         }
         first = next;
       }
-      row.records.resize(ZSTD_compressBound(raw.size()));
-      const size_t compressed = ZSTD_compressCCtx(
-          compressor_.get(), row.records.data(), row.records.size(), raw.data(),
-          raw.size(), kCompressionLevel);
-      if (ZSTD_isError(compressed)) {
-        return absl::InternalError(absl::StrCat("compressing decisions: ",
-                                                ZSTD_getErrorName(compressed)));
-      }
-      row.records.resize(compressed);
+      RETURN_IF_ERROR(Compress(raw, row.records));
       rows.push_back(std::move(row));
     }
   }
@@ -285,6 +277,20 @@ void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
     }
     written_users_.insert(entry.user_id);
   }
+}
+
+absl::Status DecisionJournal::Compress(absl::string_view raw,
+                                       std::string& compressed) {
+  compressed.resize(ZSTD_compressBound(raw.size()));
+  const size_t size =
+      ZSTD_compressCCtx(compressor_.get(), compressed.data(), compressed.size(),
+                        raw.data(), raw.size(), kCompressionLevel);
+  if (ZSTD_isError(size)) {
+    return absl::InternalError(
+        absl::StrCat("compressing decisions: ", ZSTD_getErrorName(size)));
+  }
+  compressed.resize(size);
+  return absl::OkStatus();
 }
 
 absl::StatusOr<std::vector<v1::Decision>> DecisionJournal::ReadGroup(
@@ -462,15 +468,8 @@ absl::Status DecisionJournal::TrimGroup(const std::string& user_id,
     *group.add_decisions() = std::move(decision);
   }
   const std::string raw = group.SerializeAsString();
-  std::string records(ZSTD_compressBound(raw.size()), '\0');
-  const size_t compressed =
-      ZSTD_compressCCtx(compressor_.get(), records.data(), records.size(),
-                        raw.data(), raw.size(), kCompressionLevel);
-  if (ZSTD_isError(compressed)) {
-    return absl::InternalError(
-        absl::StrCat("compressing decisions: ", ZSTD_getErrorName(compressed)));
-  }
-  records.resize(compressed);
+  std::string records;
+  RETURN_IF_ERROR(Compress(raw, records));
   ASSIGN_OR_RETURN(
       SqlStatement update,
       database_->Prepare("UPDATE decision_groups SET first_unix_ms = ?2,"

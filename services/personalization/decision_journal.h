@@ -123,6 +123,9 @@ class DecisionJournal {
   void WriteBatch(std::vector<Entry>& batch);
   absl::Status InsertGroups(const std::vector<Entry>& batch)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  // A group's serialized records as stored (zstd).
+  absl::Status Compress(absl::string_view raw, std::string& compressed)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   // The row's compressed records as decisions of `user_id`, each whole.
   absl::StatusOr<std::vector<v1::Decision>> ReadGroup(
       const std::string& user_id, const std::string& compressed)
