@@ -1,5 +1,6 @@
 add_library(personalization_service STATIC
   concept_ids.cc
+  decision_group_codec.cc
   decision_journal.cc
   model_registry.cc
   model_store.cc

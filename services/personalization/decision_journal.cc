@@ -10,11 +10,7 @@
 #include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
-#include "google/protobuf/io/coded_stream.h"
-#include "google/protobuf/io/zero_copy_stream_impl_lite.h"
 #include "google/protobuf/util/time_util.h"
-#include "google/protobuf/wire_format_lite.h"
-#include "taaco/storage/decision_group.pb.h"
 
 namespace taaco {
 namespace {
@@ -48,55 +44,6 @@ constexpr absl::string_view kDecisionIdPrefix = "dec_";
 // Rows per INSERT statement (5 parameters each).
 constexpr size_t kRowsPerInsert = 64;
 
-// zstd's fastest level: the records repeat their field and state names,
-// so that even it stores a decision in a fraction of its bytes.
-constexpr int kCompressionLevel = 1;
-
-// A stored group decompresses to at most this: kGroupBytes and one more
-// record, which the RPC limits keep under the ports' message size.
-constexpr unsigned long long kMaxGroupBytes = 32ull << 20;
-
-using google::protobuf::internal::WireFormatLite;
-
-void WriteLengthDelimited(int field, absl::string_view bytes,
-                          google::protobuf::io::CodedOutputStream& out) {
-  out.WriteTag(WireFormatLite::MakeTag(
-      field, WireFormatLite::WIRETYPE_LENGTH_DELIMITED));
-  out.WriteVarint32(static_cast<uint32_t>(bytes.size()));
-  out.WriteRaw(bytes.data(), static_cast<int>(bytes.size()));
-}
-
-// A submessage field, as the wire format writes it.
-void WriteMessageField(int field, const google::protobuf::MessageLite& message,
-                       google::protobuf::io::CodedOutputStream& out) {
-  out.WriteTag(WireFormatLite::MakeTag(
-      field, WireFormatLite::WIRETYPE_LENGTH_DELIMITED));
-  out.WriteVarint32(static_cast<uint32_t>(message.ByteSizeLong()));
-  message.SerializeWithCachedSizes(&out);
-}
-
-// The stored record of an answer (the v1::Decision without user_id and
-// answer.decision_id), written field by field into `record`, whose buffer
-// is reused, without copying the messages into a v1::Decision.
-void SerializeRecord(const std::string& decision_id, int64_t decided_unix_ms,
-                     const std::string& caller_subject, const v1::Task& task,
-                     const v1::WorldState& state,
-                     const v1::PredictResponse& answer, std::string& record) {
-  record.clear();
-  google::protobuf::io::StringOutputStream stream(&record);
-  google::protobuf::io::CodedOutputStream out(&stream);
-  WriteLengthDelimited(v1::Decision::kDecisionIdFieldNumber, decision_id, out);
-  WriteMessageField(v1::Decision::kDecidedAtFieldNumber,
-                    TimeUtil::MillisecondsToTimestamp(decided_unix_ms), out);
-  if (!caller_subject.empty()) {
-    WriteLengthDelimited(v1::Decision::kCallerSubjectFieldNumber,
-                         caller_subject, out);
-  }
-  WriteMessageField(v1::Decision::kTaskFieldNumber, task, out);
-  WriteMessageField(v1::Decision::kStateFieldNumber, state, out);
-  WriteMessageField(v1::Decision::kAnswerFieldNumber, answer, out);
-}
-
 // Where a decision sorts in a newest-first listing.
 PagePosition PositionOf(const v1::Decision& decision) {
   return {TimeUtil::TimestampToMilliseconds(decision.decided_at()),
@@ -105,11 +52,6 @@ PagePosition PositionOf(const v1::Decision& decision) {
 
 bool Before(const PagePosition& a, const PagePosition& b) {
   return std::tie(a.unix_ms, a.id) < std::tie(b.unix_ms, b.id);
-}
-
-absl::Status Corrupt(absl::string_view what) {
-  return absl::DataLossError(absl::StrCat(
-      "a stored decision group is corrupt (", what, ") and cannot be read"));
 }
 
 // A batch the engine refused is tried again this many times, a moment
@@ -122,8 +64,6 @@ DecisionJournal::DecisionJournal(std::unique_ptr<SqlDatabase> database,
                                  Options options)
     : options_(options),
       database_(std::move(database)),
-      compressor_(ZSTD_createCCtx(), ZSTD_freeCCtx),
-      decompressor_(ZSTD_createDCtx(), ZSTD_freeDCtx),
       writer_({.capacity = options_.queue_capacity,
                .max_batch = options_.max_batch,
                .linger = options_.linger,
@@ -161,8 +101,9 @@ bool DecisionJournal::Record(const std::string& user_id,
   AssignTimeOrderedId(kDecisionIdPrefix, decided_unix_ms, entry.decision_id);
   entry.user_id.assign(user_id);
   entry.decided_unix_ms = decided_unix_ms;
-  SerializeRecord(entry.decision_id, decided_unix_ms, caller_subject, task,
-                  state, answer, entry.record);
+  DecisionGroupCodec::SerializeRecord(entry.decision_id, decided_unix_ms,
+                                      caller_subject, task, state, answer,
+                                      entry.record);
   answer.set_decision_id(entry.decision_id);
   if (writer_.TryPush(entry)) return true;
   answer.clear_decision_id();
@@ -189,32 +130,26 @@ absl::Status DecisionJournal::InsertGroups(const std::vector<Entry>& batch) {
     std::string records;
   };
   std::vector<Row> rows;
-  std::string raw;
+  std::vector<absl::string_view> records;
   for (absl::string_view user : users) {
     const std::vector<const Entry*>& entries = by_user[user];
-    for (size_t first = 0; first < entries.size();) {
+    for (size_t next = 0; next < entries.size();) {
       Row row;
       row.user_id = user;
-      row.first_unix_ms = entries[first]->decided_unix_ms;
-      row.last_unix_ms = entries[first]->decided_unix_ms;
-      raw.clear();
-      {
-        google::protobuf::io::StringOutputStream stream(&raw);
-        google::protobuf::io::CodedOutputStream out(&stream);
-        size_t next = first;
-        while (next < entries.size() && row.decisions < kDecisionsPerGroup &&
-               static_cast<size_t>(out.ByteCount()) < kGroupBytes) {
-          const Entry& entry = *entries[next++];
-          row.first_unix_ms =
-              std::min(row.first_unix_ms, entry.decided_unix_ms);
-          row.last_unix_ms = std::max(row.last_unix_ms, entry.decided_unix_ms);
-          ++row.decisions;
-          WriteLengthDelimited(storage::DecisionGroup::kDecisionsFieldNumber,
-                               entry.record, out);
-        }
-        first = next;
+      row.first_unix_ms = entries[next]->decided_unix_ms;
+      row.last_unix_ms = entries[next]->decided_unix_ms;
+      records.clear();
+      size_t bytes = 0;
+      while (next < entries.size() && row.decisions < kDecisionsPerGroup &&
+             bytes < kGroupBytes) {
+        const Entry& entry = *entries[next++];
+        row.first_unix_ms = std::min(row.first_unix_ms, entry.decided_unix_ms);
+        row.last_unix_ms = std::max(row.last_unix_ms, entry.decided_unix_ms);
+        ++row.decisions;
+        bytes += entry.record.size();
+        records.push_back(entry.record);
       }
-      RETURN_IF_ERROR(Compress(raw, row.records));
+      RETURN_IF_ERROR(codec_.Encode(records, row.records));
       rows.push_back(std::move(row));
     }
   }
@@ -279,45 +214,6 @@ void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
   }
 }
 
-absl::Status DecisionJournal::Compress(absl::string_view raw,
-                                       std::string& compressed) {
-  compressed.resize(ZSTD_compressBound(raw.size()));
-  const size_t size =
-      ZSTD_compressCCtx(compressor_.get(), compressed.data(), compressed.size(),
-                        raw.data(), raw.size(), kCompressionLevel);
-  if (ZSTD_isError(size)) {
-    return absl::InternalError(
-        absl::StrCat("compressing decisions: ", ZSTD_getErrorName(size)));
-  }
-  compressed.resize(size);
-  return absl::OkStatus();
-}
-
-absl::StatusOr<std::vector<v1::Decision>> DecisionJournal::ReadGroup(
-    const std::string& user_id, const std::string& compressed) {
-  const unsigned long long size =
-      ZSTD_getFrameContentSize(compressed.data(), compressed.size());
-  if (size == ZSTD_CONTENTSIZE_ERROR || size == ZSTD_CONTENTSIZE_UNKNOWN ||
-      size > kMaxGroupBytes) {
-    return Corrupt("its size");
-  }
-  std::string raw(static_cast<size_t>(size), '\0');
-  const size_t got =
-      ZSTD_decompressDCtx(decompressor_.get(), raw.data(), raw.size(),
-                          compressed.data(), compressed.size());
-  if (ZSTD_isError(got) || got != raw.size()) return Corrupt("compression");
-  storage::DecisionGroup group;
-  if (!group.ParseFromString(raw)) return Corrupt("its records");
-  std::vector<v1::Decision> decisions;
-  decisions.reserve(group.decisions_size());
-  for (v1::Decision& decision : *group.mutable_decisions()) {
-    decision.set_user_id(user_id);
-    decision.mutable_answer()->set_decision_id(decision.decision_id());
-    decisions.push_back(std::move(decision));
-  }
-  return decisions;
-}
-
 absl::StatusOr<DecisionJournal::Page> DecisionJournal::List(
     const std::string& user_id, const TimeWindow& window, int page_size,
     const std::string& page_token) {
@@ -366,7 +262,7 @@ absl::StatusOr<DecisionJournal::Page> DecisionJournal::List(
         break;
       }
       ASSIGN_OR_RETURN(std::vector<v1::Decision> decisions,
-                       ReadGroup(user_id, select.ColumnBlob(2)));
+                       codec_.Decode(select.ColumnBlob(2), user_id));
       for (v1::Decision& decision : decisions) {
         const PagePosition position = PositionOf(decision);
         if (position.unix_ms < window.start_unix_ms ||
@@ -409,7 +305,7 @@ absl::StatusOr<v1::Decision> DecisionJournal::Get(
     ASSIGN_OR_RETURN(const bool row, select.Step());
     if (!row) break;
     ASSIGN_OR_RETURN(std::vector<v1::Decision> decisions,
-                     ReadGroup(user_id, select.ColumnBlob(0)));
+                     codec_.Decode(select.ColumnBlob(0), user_id));
     for (v1::Decision& decision : decisions) {
       if (decision.decision_id() == decision_id) return std::move(decision);
     }
@@ -453,7 +349,7 @@ absl::Status DecisionJournal::TrimGroup(const std::string& user_id,
   ASSIGN_OR_RETURN(const bool row, select.Step());
   if (!row) return absl::OkStatus();  // gone meanwhile
   ASSIGN_OR_RETURN(std::vector<v1::Decision> decisions,
-                   ReadGroup(user_id, select.ColumnBlob(0)));
+                   codec_.Decode(select.ColumnBlob(0), user_id));
   RETURN_IF_ERROR(select.Run());
   std::sort(decisions.begin(), decisions.end(),
             [](const v1::Decision& a, const v1::Decision& b) {
@@ -461,22 +357,24 @@ absl::Status DecisionJournal::TrimGroup(const std::string& user_id,
             });
   decisions.erase(decisions.begin(),
                   decisions.end() - std::min<size_t>(keep, decisions.size()));
-  storage::DecisionGroup group;
-  for (v1::Decision& decision : decisions) {
-    decision.clear_user_id();
-    decision.mutable_answer()->clear_decision_id();
-    *group.add_decisions() = std::move(decision);
+  if (decisions.empty()) {
+    return absl::DataLossError("a stored decision group holds no decisions");
   }
-  const std::string raw = group.SerializeAsString();
+  const int64_t first_unix_ms = PositionOf(decisions.front()).unix_ms;
+  std::vector<std::string> kept;
+  for (v1::Decision& decision : decisions) {
+    kept.push_back(DecisionGroupCodec::RecordOf(std::move(decision)));
+  }
   std::string records;
-  RETURN_IF_ERROR(Compress(raw, records));
+  RETURN_IF_ERROR(codec_.Encode(
+      std::vector<absl::string_view>(kept.begin(), kept.end()), records));
   ASSIGN_OR_RETURN(
       SqlStatement update,
       database_->Prepare("UPDATE decision_groups SET first_unix_ms = ?2,"
                          " decisions = ?3, records = ?4 WHERE group_id = ?1"));
   return update.Bind(1, group_id)
-      .Bind(2, PositionOf(group.decisions(0)).unix_ms)
-      .Bind(3, static_cast<int64_t>(group.decisions_size()))
+      .Bind(2, first_unix_ms)
+      .Bind(3, static_cast<int64_t>(kept.size()))
       .BindBlob(4, records)
       .Run();
 }

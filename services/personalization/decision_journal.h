@@ -1,8 +1,6 @@
 #ifndef TAACO_SERVICES_PERSONALIZATION_DECISION_JOURNAL_H_
 #define TAACO_SERVICES_PERSONALIZATION_DECISION_JOURNAL_H_
 
-#include <zstd.h>
-
 #include <cstdint>
 #include <memory>
 #include <string>
@@ -17,6 +15,7 @@
 #include "common/storage/time_ordered_page.h"
 #include "common/util/bounded_batch_writer.h"
 #include "common/util/periodic_task.h"
+#include "services/personalization/decision_group_codec.h"
 #include "taaco/v1/personalization.pb.h"
 
 namespace taaco {
@@ -114,21 +113,9 @@ class DecisionJournal {
     int64_t decided_unix_ms = 0;
     std::string record;
   };
-  // A group as read back: its row and its decisions, oldest first.
-  struct StoredGroup {
-    int64_t group_id = 0;
-    std::vector<v1::Decision> decisions;
-  };
 
   void WriteBatch(std::vector<Entry>& batch);
   absl::Status InsertGroups(const std::vector<Entry>& batch)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
-  // A group's serialized records as stored (zstd).
-  absl::Status Compress(absl::string_view raw, std::string& compressed)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
-  // The row's compressed records as decisions of `user_id`, each whole.
-  absl::StatusOr<std::vector<v1::Decision>> ReadGroup(
-      const std::string& user_id, const std::string& compressed)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   absl::StatusOr<int> DeleteOverCap(const std::string& user_id, int budget)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
@@ -139,10 +126,7 @@ class DecisionJournal {
   const Options options_;
   absl::Mutex mutex_;
   std::unique_ptr<SqlDatabase> database_ ABSL_GUARDED_BY(mutex_);
-  std::unique_ptr<ZSTD_CCtx, size_t (*)(ZSTD_CCtx*)> compressor_
-      ABSL_GUARDED_BY(mutex_);
-  std::unique_ptr<ZSTD_DCtx, size_t (*)(ZSTD_DCtx*)> decompressor_
-      ABSL_GUARDED_BY(mutex_);
+  DecisionGroupCodec codec_ ABSL_GUARDED_BY(mutex_);
   // Users written since the last expiry pass (bounded: past the bound, a
   // pass finds the users over the cap with one query instead).
   static constexpr size_t kTrackedUsers = 10000;
