@@ -15,6 +15,7 @@
 #include "common/core/domain/score_estimator.h"
 #include "common/core/model/float_network_prediction.h"
 #include "common/core/model/model_trainer.h"
+#include "common/core/model/promotion_check.h"
 #include "common/core/model/served_model.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/util/allocator_tuning.h"
@@ -176,16 +177,19 @@ BENCHMARK_CAPTURE(BM_TrainFortyTasks, paper_config, true)
 // from the current model: personaA's first 40 tasks arrive one at a time,
 // each followed by a warm retrain over all of them so far (15 epochs, the
 // evaluation's taaco_incremental default). Reports the median and p90
-// and slowest retrain and, for scale, one training of all 40 from scratch
-// in the run.
+// and slowest retrain, the promotion check after each (the replay of the
+// feedback so far on the new model and the one before it) and its ratio to
+// the retrain, and, for scale, one training of all 40 from scratch in the
+// run.
 void BM_WarmRetrainReplay(benchmark::State& state) {
   const PersonaFixture& persona = PersonaA();
   const HashedNgramEmbedder embedder;
   constexpr int kEpochs = 15;
-  std::vector<double> retrains;
+  std::vector<double> retrains, checks, check_ratios;
   for (auto _ : state) {
     auto trainer = *ModelTrainer::Create(ModelConfig::Default(),
                                          persona.vocabulary, embedder);
+    std::unique_ptr<const ServedModel> serving;
     std::vector<TaskFeedback> arrived;
     for (int t = 0; t < 40; ++t) {
       arrived.push_back(persona.feedback[t]);
@@ -198,9 +202,24 @@ void BM_WarmRetrainReplay(benchmark::State& state) {
       retrains.push_back(std::chrono::duration<double>(
                              std::chrono::steady_clock::now() - start)
                              .count());
+      std::unique_ptr<const ServedModel> candidate =
+          *ServedModel::FromSnapshot(trainer->snapshot(), nullptr);
+      const auto check_start = std::chrono::steady_clock::now();
+      const std::vector<Datapoint> replay =
+          *PromotionCheck::ReplayPoints(arrived, persona.vocabulary);
+      benchmark::DoNotOptimize(PromotionCheck::Decide(
+          *candidate, serving.get(), replay, persona.scores,
+          PromotionCheck::kDefaultTolerance));
+      checks.push_back(std::chrono::duration<double>(
+                           std::chrono::steady_clock::now() - check_start)
+                           .count());
+      check_ratios.push_back(checks.back() / retrains.back());
+      serving = std::move(candidate);
     }
   }
   std::sort(retrains.begin(), retrains.end());
+  std::sort(checks.begin(), checks.end());
+  std::sort(check_ratios.begin(), check_ratios.end());
   const auto scratch = *ModelTrainer::Create(ModelConfig::Default(),
                                              persona.vocabulary, embedder);
   const auto start = std::chrono::steady_clock::now();
@@ -213,6 +232,11 @@ void BM_WarmRetrainReplay(benchmark::State& state) {
   state.counters["median_retrain_s"] = retrains[retrains.size() / 2];
   state.counters["p90_retrain_s"] = retrains[retrains.size() * 9 / 10];
   state.counters["max_retrain_s"] = retrains.back();
+  state.counters["median_check_s"] = checks[checks.size() / 2];
+  state.counters["max_check_s"] = checks.back();
+  state.counters["median_check_per_retrain"] =
+      check_ratios[check_ratios.size() / 2];
+  state.counters["max_check_per_retrain"] = check_ratios.back();
   state.counters["scratch_40_tasks_s"] = scratch_seconds;
 }
 BENCHMARK(BM_WarmRetrainReplay)->Unit(benchmark::kSecond)->Iterations(1);

@@ -58,6 +58,8 @@ target_link_libraries(taaco_stack_test_support PUBLIC
 
 taaco_test(trained_model_test SOURCES core/model/trained_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
+taaco_test(promotion_check_test SOURCES core/model/promotion_check_test.cc
+  LIBS taaco_core taaco_test_support)
 taaco_test(datapoint_expansion_test SOURCES core/domain/datapoint_expansion_test.cc LIBS taaco_core)
 taaco_test(model_blob_test SOURCES core/model/model_blob_test.cc LIBS taaco_core)
 taaco_test(warm_start_test SOURCES core/model/warm_start_test.cc
@@ -147,6 +149,10 @@ add_dependencies(feedback_replicas_test taaco-feedback-ingest)
 taaco_test(persona_correction_test SOURCES services/persona_correction_test.cc
   LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
 add_dependencies(persona_correction_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+taaco_test(model_promotion_test SOURCES services/model_promotion_test.cc
+  LIBS taaco_stack_test_support LABELS threads)
+add_dependencies(model_promotion_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 taaco_test(decision_replicas_test SOURCES services/decision_replicas_test.cc
   LIBS taaco_stack_test_support)

@@ -27,6 +27,9 @@ const std::vector<MethodRule>& AccessRules() {
       {methods::kTrain, {kService, kOperator}, true, kChanges},
       {methods::kDeleteModel, {kService, kOperator}, true, kChanges},
       {methods::kTrainPrior, {kOperator}, false, kChanges},
+      // A caregiver undoes what the robot learnt; a robot never does.
+      {methods::kRollbackModel, {kCaregiver, kOperator}, true, kChanges},
+      {methods::kUnpinModel, {kCaregiver, kOperator}, true, kChanges},
       // The decision journal: what the robot was told, read by the user's
       // robots and caregivers; feedback-ingest reads a decision to file its
       // correction, and deletes a deleted user's.

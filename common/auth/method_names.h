@@ -12,6 +12,9 @@ inline constexpr char kTrain[] = "/taaco.v1.Personalization/Train";
 inline constexpr char kGetModelInfo[] =
     "/taaco.v1.Personalization/GetModelInfo";
 inline constexpr char kDeleteModel[] = "/taaco.v1.Personalization/DeleteModel";
+inline constexpr char kRollbackModel[] =
+    "/taaco.v1.Personalization/RollbackModel";
+inline constexpr char kUnpinModel[] = "/taaco.v1.Personalization/UnpinModel";
 inline constexpr char kTrainPrior[] = "/taaco.v1.Personalization/TrainPrior";
 inline constexpr char kListDecisions[] =
     "/taaco.v1.Personalization/ListDecisions";

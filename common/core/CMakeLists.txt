@@ -18,6 +18,7 @@ add_library(taaco_core STATIC
   model/model_trainer.cc
   model/prediction.cc
   model/sample_batch.cc
+  model/promotion_check.cc
   model/served_model.cc
   nn/adam_optimizer.cc
   nn/encoder_layer.cc

@@ -6,6 +6,7 @@ add_library(personalization_service STATIC
   model_store.cc
   personalization_service.cc
   personalization_service_decisions.cc
+  personalization_service_models.cc
   population_prior.cc
   training_fingerprint.cc
   remote_embedder.cc

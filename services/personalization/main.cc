@@ -60,6 +60,15 @@ ABSL_FLAG(int, full_retrain_every, 20,
 ABSL_FLAG(int, warm_training_states, 64,
           "Users whose training state is kept in memory for a warm retrain");
 
+ABSL_FLAG(double, promotion_tolerance, 0.02,
+          "How far a newly trained model's accuracy on the replay of the "
+          "user's current feedback may fall below the serving model's and "
+          "still serve (it must also make no new prohibited-task error)");
+ABSL_FLAG(int, promotion_attempts, 2,
+          "Trainings of a new model version, each from another start, until "
+          "one passes the promotion check");
+ABSL_FLAG(int, model_versions_kept, 5,
+          "Stored versions kept per user for rollback (and the serving one)");
 ABSL_FLAG(bool, decision_journal, true,
           "Record every answered Predict (ListDecisions, GetDecision, and "
           "corrections of them); false: answers carry no decision_id");
@@ -95,7 +104,8 @@ int main(int argc, char** argv) {
     return 1;
   };
   absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
-      taaco::ModelStore::Open(db);
+      taaco::ModelStore::Open(
+          db, std::max(1, absl::GetFlag(FLAGS_model_versions_kept)));
   if (!store.ok()) return store_open_failed(store.status());
   absl::StatusOr<std::unique_ptr<taaco::AuditLog>> audit_log =
       taaco::OpenAuditLogFromFlags(db, taaco::ModelStore::Schema(),
@@ -159,6 +169,10 @@ int main(int argc, char** argv) {
       std::max(0, absl::GetFlag(FLAGS_warm_retrain_epochs));
   options.training.full_retrain_every =
       std::max(0, absl::GetFlag(FLAGS_full_retrain_every));
+  options.training.promotion_tolerance =
+      std::clamp(absl::GetFlag(FLAGS_promotion_tolerance), 0.0, 1.0);
+  options.training.promotion_attempts =
+      std::max(1, absl::GetFlag(FLAGS_promotion_attempts));
   options.training.warm_states = static_cast<size_t>(
       std::max(1, absl::GetFlag(FLAGS_warm_training_states)));
   options.prior_max_feedback =

@@ -44,11 +44,11 @@ absl::StatusOr<std::shared_ptr<const ServingModel>> ModelRegistry::Get(
   }
   if (unverified != nullptr) {
     // Another replica may have trained or deleted this user's model.
-    absl::StatusOr<int64_t> newest = store_->LatestVersion(user_id);
+    absl::StatusOr<ServingVersion> newest = store_->ServingOf(user_id);
     if (!newest.ok()) return unverified;  // the store is down: keep serving
     absl::MutexLock lock(&mutex_);
     auto it = entries_.find(user_id);
-    if (*newest == unverified->meta.version) {
+    if (newest->version == unverified->meta.version) {
       if (it != entries_.end() && it->second.model == unverified) {
         it->second.verified_at = absl::Now();
       }
@@ -100,7 +100,7 @@ ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
   int64_t below = std::numeric_limits<int64_t>::max();
   while (serving == nullptr) {
     absl::StatusOr<std::optional<ModelRecord>> record =
-        store_->Latest(user_id, below);
+        store_->Serving(user_id, below);
     if (!record.ok()) return record.status();
     if (!record->has_value()) {
       return skipped_newest
@@ -130,22 +130,29 @@ ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
     absl::MutexLock lock(&mutex_);
     if (removals_ == removals) {
       auto it = entries_.find(user_id);
-      // A retrain may have installed a newer version meanwhile.
-      if (it != entries_.end() &&
-          it->second.model->meta.version >= serving->meta.version) {
-        return it->second.model;
-      }
+      // An Install may have run meanwhile (it counts as a removal too).
+      if (it != entries_.end()) return it->second.model;
       InsertLocked(user_id, serving);
       return serving;
     }
   }
-  // A Remove ran meanwhile (perhaps deleting what was just loaded): answer
-  // only with what the store still holds, and keep nothing.
-  absl::StatusOr<std::optional<ModelRecord>> still =
-      store_->Latest(user_id, serving->meta.version + 1);
+  // A Remove or Install ran meanwhile (perhaps deleting what was just
+  // loaded, or serving another version): answer with what is resident now,
+  // else only with what the store still serves, and keep nothing.
+  {
+    absl::MutexLock lock(&mutex_);
+    auto it = entries_.find(user_id);
+    if (it != entries_.end()) return it->second.model;
+  }
+  absl::StatusOr<ServingVersion> still = store_->ServingOf(user_id);
   if (!still.ok()) return still.status();
-  if (!still->has_value() || (*still)->meta.version != serving->meta.version) {
+  if (still->version == 0) {
     return absl::NotFoundError(absl::StrCat("user ", user_id, " has no model"));
+  }
+  if (still->version != serving->meta.version &&
+      !serving->meta.older_than_stored) {
+    return absl::UnavailableError(absl::StrCat(
+        "the model of user ", user_id, " changed while it loaded; retry"));
   }
   return serving;
 }
@@ -170,6 +177,7 @@ void ModelRegistry::InsertLocked(const std::string& user_id,
 void ModelRegistry::Install(const std::string& user_id,
                             std::shared_ptr<const ServingModel> model) {
   absl::MutexLock lock(&mutex_);
+  ++removals_;  // a load in progress must not replace it
   InsertLocked(user_id, std::move(model));
 }
 

@@ -39,11 +39,13 @@ struct ServingModel {
 // loaded on demand from the ModelStore. Install swaps a user's model
 // atomically; callers holding the old one finish with it. A stored version
 // that cannot be loaded (a corrupt blob) is skipped for the one before it,
-// logged, and reported to `on_corrupt_model` (health). A Remove that
-// overtakes a load in progress wins: the loaded model is not kept. When the
-// store is shared with other replicas, a resident model is checked against
-// the store's newest version at most every `verify_interval` (one indexed
-// query), so a version trained or deleted elsewhere is served within it.
+// logged, and reported to `on_corrupt_model` (health). A Remove or Install
+// that overtakes a load in progress wins: the loaded model is not kept (an
+// Install may serve an older version: a rollback). When the store is
+// shared with other replicas, a resident model is checked against the
+// store's serving version at most every `verify_interval` (one indexed
+// query), so a version promoted, rolled back or deleted elsewhere is served
+// within it.
 class ModelRegistry {
  public:
   ModelRegistry(ModelStore* store, size_t capacity,
@@ -51,7 +53,7 @@ class ModelRegistry {
                     on_corrupt_model = nullptr,
                 absl::Duration verify_interval = absl::Milliseconds(500));
 
-  // The user's newest model; NOT_FOUND if they have none.
+  // The user's serving model; NOT_FOUND if they have none.
   absl::StatusOr<std::shared_ptr<const ServingModel>> Get(
       const std::string& user_id);
   void Install(const std::string& user_id,
@@ -78,8 +80,9 @@ class ModelRegistry {
     std::list<std::string>::iterator position;
     absl::Time verified_at;  // last found to be the store's newest
   };
-  // The user's newest loadable model from the store, kept unless a Remove
-  // ran since `removals` was read.
+  // The user's serving model from the store (the newest promoted one
+  // below it if its blob is corrupt), kept unless a Remove or Install ran
+  // since `removals` was read.
   absl::StatusOr<std::shared_ptr<const ServingModel>> LoadFromStore(
       const std::string& user_id, uint64_t removals);
   void InsertLocked(const std::string& user_id,
@@ -91,8 +94,8 @@ class ModelRegistry {
   const absl::Duration verify_interval_;
   std::function<void(const std::string&)> on_corrupt_model_;
   mutable absl::Mutex mutex_;
-  // Counts Remove calls, so that a load that started before one does not
-  // put back what it removed.
+  // Counts Remove and Install calls, so that a load that started before
+  // one does not put back what it removed or replaced.
   uint64_t removals_ ABSL_GUARDED_BY(mutex_) = 0;
   std::list<std::string> recency_ ABSL_GUARDED_BY(mutex_);  // most recent first
   absl::flat_hash_map<std::string, Entry> entries_ ABSL_GUARDED_BY(mutex_);

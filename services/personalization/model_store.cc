@@ -1,6 +1,7 @@
 #include "services/personalization/model_store.h"
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "common/audit/audit_log.h"
 #include "common/util/status_macros.h"
 
@@ -44,6 +45,31 @@ const SqlMigrations& ModelStore::Schema() {
               "  (user_id, last_unix_ms, first_unix_ms, decisions);"
               "CREATE INDEX decision_groups_by_time"
               "  ON decision_groups (last_unix_ms);",
+              // 6: promotion (PromotionCheck): each version's check, and
+              // which version serves each user (the newest until now).
+              "ALTER TABLE models"
+              "  ADD COLUMN promoted INTEGER NOT NULL DEFAULT 1;"
+              "ALTER TABLE models"
+              "  ADD COLUMN rejection_reason TEXT NOT NULL DEFAULT '';"
+              "ALTER TABLE models"
+              "  ADD COLUMN replay_points INTEGER NOT NULL DEFAULT 0;"
+              "ALTER TABLE models"
+              "  ADD COLUMN replay_correct INTEGER NOT NULL DEFAULT 0;"
+              "ALTER TABLE models"
+              "  ADD COLUMN replay_prohibited INTEGER NOT NULL DEFAULT 0;"
+              "ALTER TABLE models"
+              "  ADD COLUMN new_prohibited INTEGER NOT NULL DEFAULT 0;"
+              "ALTER TABLE models ADD COLUMN baseline TEXT NOT NULL DEFAULT '';"
+              "ALTER TABLE models"
+              "  ADD COLUMN baseline_correct INTEGER NOT NULL DEFAULT 0;"
+              "ALTER TABLE models"
+              "  ADD COLUMN baseline_prohibited INTEGER NOT NULL DEFAULT 0;"
+              "CREATE TABLE model_serving ("
+              "  user_id TEXT PRIMARY KEY, version INTEGER NOT NULL,"
+              "  pinned INTEGER NOT NULL, since_unix_ms INTEGER NOT NULL);"
+              "INSERT INTO model_serving (user_id, version, pinned,"
+              "  since_unix_ms) SELECT user_id, MAX(version), 0, 0"
+              "  FROM models GROUP BY user_id;",
           },
       .postgres =
           {
@@ -77,6 +103,23 @@ const SqlMigrations& ModelStore::Schema() {
               "  (user_id, last_unix_ms, first_unix_ms, decisions);"
               "CREATE INDEX decision_groups_by_time"
               "  ON decision_groups (last_unix_ms);",
+              // 6: as SQLite's.
+              "ALTER TABLE models"
+              "  ADD COLUMN promoted BIGINT NOT NULL DEFAULT 1,"
+              "  ADD COLUMN rejection_reason TEXT NOT NULL DEFAULT '',"
+              "  ADD COLUMN replay_points BIGINT NOT NULL DEFAULT 0,"
+              "  ADD COLUMN replay_correct BIGINT NOT NULL DEFAULT 0,"
+              "  ADD COLUMN replay_prohibited BIGINT NOT NULL DEFAULT 0,"
+              "  ADD COLUMN new_prohibited BIGINT NOT NULL DEFAULT 0,"
+              "  ADD COLUMN baseline TEXT NOT NULL DEFAULT '',"
+              "  ADD COLUMN baseline_correct BIGINT NOT NULL DEFAULT 0,"
+              "  ADD COLUMN baseline_prohibited BIGINT NOT NULL DEFAULT 0;"
+              "CREATE TABLE model_serving ("
+              "  user_id TEXT PRIMARY KEY, version BIGINT NOT NULL,"
+              "  pinned BIGINT NOT NULL, since_unix_ms BIGINT NOT NULL);"
+              "INSERT INTO model_serving (user_id, version, pinned,"
+              "  since_unix_ms) SELECT user_id, MAX(version), 0, 0"
+              "  FROM models GROUP BY user_id;",
           },
   };
   return *migrations;
@@ -90,17 +133,53 @@ constexpr int64_t kTrainingLeaseClass = 7306;
 }  // namespace
 
 absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
-    const std::string& spec) {
+    const std::string& spec, int versions_kept) {
   absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
       OpenSqlDatabase(spec, Schema());
   if (!database.ok()) return database.status();
-  return std::unique_ptr<ModelStore>(new ModelStore(std::move(*database)));
+  return std::unique_ptr<ModelStore>(
+      new ModelStore(std::move(*database), versions_kept));
 }
 
-absl::StatusOr<int64_t> ModelStore::Put(const std::string& user_id,
-                                        const ModelRecord& record) {
+namespace {
+
+constexpr char kMetaColumns[] =
+    "version, feedback_count, datapoints, train_loss, train_accuracy,"
+    " trained_unix_ms, config, trained_from, promoted, rejection_reason,"
+    " replay_points, replay_correct, replay_prohibited, new_prohibited,"
+    " baseline, baseline_correct, baseline_prohibited";
+
+// Reads kMetaColumns from column `first` on.
+ModelMeta MetaAt(const SqlStatement& row, int first) {
+  ModelMeta meta;
+  int c = first;
+  meta.version = row.ColumnInt(c++);
+  meta.feedback_count = static_cast<int>(row.ColumnInt(c++));
+  meta.datapoints = static_cast<int>(row.ColumnInt(c++));
+  meta.train_loss = row.ColumnDouble(c++);
+  meta.train_accuracy = row.ColumnDouble(c++);
+  meta.trained_unix_ms = row.ColumnInt(c++);
+  meta.config = row.ColumnText(c++);
+  meta.trained_from = row.ColumnText(c++);
+  meta.promoted = row.ColumnInt(c++) != 0;
+  meta.rejection_reason = row.ColumnText(c++);
+  meta.replay.points = static_cast<int>(row.ColumnInt(c++));
+  meta.replay.correct = static_cast<int>(row.ColumnInt(c++));
+  meta.replay.prohibited = static_cast<int>(row.ColumnInt(c++));
+  meta.new_prohibited = static_cast<int>(row.ColumnInt(c++));
+  meta.baseline = row.ColumnText(c++);
+  meta.baseline_replay.points = meta.replay.points;
+  meta.baseline_replay.correct = static_cast<int>(row.ColumnInt(c++));
+  meta.baseline_replay.prohibited = static_cast<int>(row.ColumnInt(c++));
+  return meta;
+}
+
+}  // namespace
+
+absl::StatusOr<ModelMeta> ModelStore::Put(const std::string& user_id,
+                                          const ModelRecord& record) {
   absl::MutexLock lock(&mutex_);
-  return PutKeeping(user_id, record, kKeptVersions);
+  return PutKeeping(user_id, record, versions_kept_);
 }
 
 void ModelStore::set_on_writable(std::function<void(bool)> on_writable) {
@@ -111,14 +190,16 @@ void ModelStore::set_on_writable(std::function<void(bool)> on_writable) {
 absl::StatusOr<int64_t> ModelStore::Replace(const std::string& user_id,
                                             const ModelRecord& record) {
   absl::MutexLock lock(&mutex_);
-  ASSIGN_OR_RETURN(const int64_t version, PutKeeping(user_id, record, 1));
+  ModelRecord serving = record;
+  serving.meta.promoted = true;
+  ASSIGN_OR_RETURN(const ModelMeta stored, PutKeeping(user_id, serving, 1));
   RETURN_IF_ERROR(database_->ScrubDeletedRows());
-  return version;
+  return stored.version;
 }
 
-absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
-                                               const ModelRecord& record,
-                                               int kept_versions) {
+absl::StatusOr<ModelMeta> ModelStore::PutKeeping(const std::string& user_id,
+                                                 const ModelRecord& record,
+                                                 int kept_versions) {
   if (absl::Status s = database_->Begin(); !s.ok()) {
     database_->ReportWrite(s);
     return s;
@@ -137,76 +218,184 @@ absl::StatusOr<int64_t> ModelStore::PutKeeping(const std::string& user_id,
     if (absl::Status s = lock->Bind(1, user_id).Run(); !s.ok()) return fail(s);
   }
   absl::StatusOr<SqlStatement> next = database_->Prepare(
-      "SELECT COALESCE(MAX(version), 0) + 1 FROM models WHERE user_id = ?1");
+      "SELECT COALESCE(MAX(version), 0) + 1,"
+      " (SELECT COALESCE(MAX(pinned), 0) FROM model_serving"
+      "  WHERE user_id = ?1) FROM models WHERE user_id = ?1");
   if (!next.ok()) return fail(next.status());
   next->Bind(1, user_id);
   if (absl::StatusOr<bool> row = next->Step(); !row.ok())
     return fail(row.status());
-  const int64_t version = next->ColumnInt(0);
-  absl::StatusOr<SqlStatement> insert = database_->Prepare(
-      "INSERT INTO models (user_id, version, blob, feedback_count, datapoints,"
-      " train_loss, train_accuracy, trained_unix_ms, config, trained_from)"
-      " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10)");
+  ModelMeta meta = record.meta;
+  meta.version = next->ColumnInt(0);
+  if (meta.promoted && next->ColumnInt(1) != 0) {
+    // A rollback pinned what serves: this one is kept for the caregiver to
+    // apply (UnpinModel), not served.
+    meta.promoted = false;
+    meta.rejection_reason = kPinnedReason;
+  }
+  absl::StatusOr<SqlStatement> insert = database_->Prepare(absl::StrCat(
+      "INSERT INTO models (user_id, blob, ", kMetaColumns,
+      ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14,"
+      " ?15, ?16, ?17, ?18, ?19)"));
   if (!insert.ok()) return fail(insert.status());
   insert->Bind(1, user_id)
-      .Bind(2, version)
-      .BindBlob(3, record.blob)
-      .Bind(4, static_cast<int64_t>(record.meta.feedback_count))
-      .Bind(5, static_cast<int64_t>(record.meta.datapoints))
-      .Bind(6, record.meta.train_loss)
-      .Bind(7, record.meta.train_accuracy)
-      .Bind(8, record.meta.trained_unix_ms)
-      .Bind(9, record.meta.config)
-      .Bind(10, record.meta.trained_from);
+      .BindBlob(2, record.blob)
+      .Bind(3, meta.version)
+      .Bind(4, static_cast<int64_t>(meta.feedback_count))
+      .Bind(5, static_cast<int64_t>(meta.datapoints))
+      .Bind(6, meta.train_loss)
+      .Bind(7, meta.train_accuracy)
+      .Bind(8, meta.trained_unix_ms)
+      .Bind(9, meta.config)
+      .Bind(10, meta.trained_from)
+      .Bind(11, static_cast<int64_t>(meta.promoted ? 1 : 0))
+      .Bind(12, meta.rejection_reason)
+      .Bind(13, static_cast<int64_t>(meta.replay.points))
+      .Bind(14, static_cast<int64_t>(meta.replay.correct))
+      .Bind(15, static_cast<int64_t>(meta.replay.prohibited))
+      .Bind(16, static_cast<int64_t>(meta.new_prohibited))
+      .Bind(17, meta.baseline)
+      .Bind(18, static_cast<int64_t>(meta.baseline_replay.correct))
+      .Bind(19, static_cast<int64_t>(meta.baseline_replay.prohibited));
   if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
+  if (meta.promoted) {
+    absl::StatusOr<SqlStatement> serve = database_->Prepare(
+        "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
+        " VALUES (?1, ?2, 0, ?3) ON CONFLICT (user_id) DO UPDATE"
+        " SET version = excluded.version, pinned = 0,"
+        " since_unix_ms = excluded.since_unix_ms");
+    if (!serve.ok()) return fail(serve.status());
+    serve->Bind(1, user_id).Bind(2, meta.version).Bind(3, meta.trained_unix_ms);
+    if (absl::Status s = serve->Run(); !s.ok()) return fail(s);
+  }
+  // The serving version stays, however old.
   absl::StatusOr<SqlStatement> prune = database_->Prepare(
-      "DELETE FROM models WHERE user_id = ?1 AND version <= ?2");
+      "DELETE FROM models WHERE user_id = ?1 AND version <= ?2"
+      " AND version NOT IN"
+      " (SELECT version FROM model_serving WHERE user_id = ?1)");
   if (!prune.ok()) return fail(prune.status());
-  prune->Bind(1, user_id).Bind(2, version - kept_versions);
+  prune->Bind(1, user_id).Bind(2, meta.version - kept_versions);
   if (absl::Status s = prune->Run(); !s.ok()) return fail(s);
   if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
   database_->ReportWrite(absl::OkStatus());
-  return version;
+  return meta;
 }
 
-absl::StatusOr<std::optional<ModelRecord>> ModelStore::Latest(
+absl::StatusOr<std::optional<ModelRecord>> ModelStore::Serving(
     const std::string& user_id, int64_t below) {
-  return LatestRow(user_id, below, /*with_blob=*/true);
+  absl::MutexLock lock(&mutex_);
+  if (below == std::numeric_limits<int64_t>::max()) {
+    return Row(user_id,
+               "version = (SELECT version FROM model_serving"
+               " WHERE user_id = ?1) AND version < ?2",
+               below, /*with_blob=*/true);
+  }
+  return Row(user_id, "version < ?2 AND promoted = 1", below,
+             /*with_blob=*/true);
 }
 
 absl::StatusOr<std::optional<ModelMeta>> ModelStore::LatestMeta(
     const std::string& user_id) {
-  ASSIGN_OR_RETURN(std::optional<ModelRecord> record,
-                   LatestRow(user_id, std::numeric_limits<int64_t>::max(),
-                             /*with_blob=*/false));
+  absl::MutexLock lock(&mutex_);
+  ASSIGN_OR_RETURN(
+      std::optional<ModelRecord> record,
+      Row(user_id, "version < ?2", std::numeric_limits<int64_t>::max(),
+          /*with_blob=*/false));
   if (!record.has_value()) return std::nullopt;
   return std::move(record->meta);
 }
 
-absl::StatusOr<std::optional<ModelRecord>> ModelStore::LatestRow(
-    const std::string& user_id, int64_t below, bool with_blob) {
-  absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(absl::StrCat(
-      "SELECT version, ", with_blob ? "blob" : "NULL",
-      ", feedback_count, datapoints, train_loss, train_accuracy,"
-      " trained_unix_ms, config, trained_from FROM models WHERE user_id = ?1"
-      " AND version < ?2 ORDER BY version DESC LIMIT 1"));
+absl::StatusOr<std::optional<ModelRecord>> ModelStore::Row(
+    const std::string& user_id, const std::string& where, int64_t version,
+    bool with_blob) {
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
+      absl::StrCat("SELECT ", with_blob ? "blob" : "NULL", ", ", kMetaColumns,
+                   " FROM models WHERE user_id = ?1 AND ", where,
+                   " ORDER BY version DESC LIMIT 1"));
   if (!select.ok()) return select.status();
-  select->Bind(1, user_id).Bind(2, below);
+  select->Bind(1, user_id).Bind(2, version);
   absl::StatusOr<bool> row = select->Step();
   if (!row.ok()) return row.status();
   if (!*row) return std::nullopt;
   ModelRecord record;
-  record.meta.version = select->ColumnInt(0);
-  if (with_blob) record.blob = select->ColumnBlob(1);
-  record.meta.feedback_count = static_cast<int>(select->ColumnInt(2));
-  record.meta.datapoints = static_cast<int>(select->ColumnInt(3));
-  record.meta.train_loss = select->ColumnDouble(4);
-  record.meta.train_accuracy = select->ColumnDouble(5);
-  record.meta.trained_unix_ms = select->ColumnInt(6);
-  record.meta.config = select->ColumnText(7);
-  record.meta.trained_from = select->ColumnText(8);
+  if (with_blob) record.blob = select->ColumnBlob(0);
+  record.meta = MetaAt(*select, 1);
   return record;
+}
+
+absl::StatusOr<std::optional<ModelRecord>> ModelStore::Version(
+    const std::string& user_id, int64_t version) {
+  absl::MutexLock lock(&mutex_);
+  return Row(user_id, "version = ?2", version, /*with_blob=*/true);
+}
+
+absl::StatusOr<std::vector<ModelMeta>> ModelStore::Versions(
+    const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  absl::StatusOr<SqlStatement> select = database_->Prepare(
+      absl::StrCat("SELECT ", kMetaColumns,
+                   " FROM models WHERE user_id = ?1 ORDER BY version DESC"));
+  if (!select.ok()) return select.status();
+  select->Bind(1, user_id);
+  std::vector<ModelMeta> versions;
+  while (true) {
+    ASSIGN_OR_RETURN(const bool row, select->Step());
+    if (!row) break;
+    versions.push_back(MetaAt(*select, 0));
+  }
+  return versions;
+}
+
+absl::Status ModelStore::Serve(const std::string& user_id, int64_t version,
+                               bool pinned) {
+  absl::MutexLock lock(&mutex_);
+  if (absl::Status s = database_->Begin(); !s.ok()) {
+    database_->ReportWrite(s);
+    return s;
+  }
+  auto fail = [&](absl::Status status) {
+    database_->Rollback();
+    if (!absl::IsNotFound(status)) database_->ReportWrite(status);
+    return status;
+  };
+  // Served once, it counts as promoted (a fallback may serve it again).
+  absl::StatusOr<SqlStatement> mark = database_->Prepare(
+      "UPDATE models SET promoted = 1 WHERE user_id = ?1 AND version = ?2"
+      " RETURNING trained_unix_ms");
+  if (!mark.ok()) return fail(mark.status());
+  mark->Bind(1, user_id).Bind(2, version);
+  ASSIGN_OR_RETURN(const bool found, mark->Step());
+  if (!found) {
+    return fail(absl::NotFoundError(
+        absl::StrCat("version: no stored model version ", version)));
+  }
+  while (true) {  // finish the statement before the next one
+    absl::StatusOr<bool> more = mark->Step();
+    if (!more.ok()) return fail(more.status());
+    if (!*more) break;
+  }
+  absl::StatusOr<SqlStatement> serve = database_->Prepare(
+      "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
+      " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (user_id) DO UPDATE"
+      " SET version = excluded.version, pinned = excluded.pinned,"
+      " since_unix_ms = excluded.since_unix_ms");
+  if (!serve.ok()) return fail(serve.status());
+  serve->Bind(1, user_id)
+      .Bind(2, version)
+      .Bind(3, static_cast<int64_t>(pinned ? 1 : 0))
+      .Bind(4, absl::ToUnixMillis(absl::Now()));
+  if (absl::Status s = serve->Run(); !s.ok()) return fail(s);
+  if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
+  database_->ReportWrite(absl::OkStatus());
+  return absl::OkStatus();
+}
+
+absl::Status ModelStore::Unpin(const std::string& user_id) {
+  absl::MutexLock lock(&mutex_);
+  absl::StatusOr<SqlStatement> unpin = database_->Prepare(
+      "UPDATE model_serving SET pinned = 0 WHERE user_id = ?1");
+  if (!unpin.ok()) return unpin.status();
+  return unpin->Bind(1, user_id).Run();
 }
 
 absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
@@ -224,21 +413,28 @@ absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
       ++deleted;
     }
   }
+  {
+    absl::StatusOr<SqlStatement> remove =
+        database_->Prepare("DELETE FROM model_serving WHERE user_id = ?1");
+    if (!remove.ok()) return remove.status();
+    RETURN_IF_ERROR(remove->Bind(1, user_id).Run());
+  }
   if (deleted > 0) {
     if (absl::Status s = database_->ScrubDeletedRows(); !s.ok()) return s;
   }
   return deleted;
 }
 
-absl::StatusOr<int64_t> ModelStore::LatestVersion(const std::string& user_id) {
+absl::StatusOr<ServingVersion> ModelStore::ServingOf(
+    const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
   absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT COALESCE(MAX(version), 0) FROM models WHERE user_id = ?1");
+      "SELECT version, pinned FROM model_serving WHERE user_id = ?1");
   if (!select.ok()) return select.status();
   select->Bind(1, user_id);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  return select->ColumnInt(0);
+  ASSIGN_OR_RETURN(const bool row, select->Step());
+  if (!row) return ServingVersion{};
+  return ServingVersion{select->ColumnInt(0), select->ColumnInt(1) != 0};
 }
 
 absl::StatusOr<bool> ModelStore::TryTrainingLease(const std::string& user_id) {

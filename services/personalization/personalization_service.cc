@@ -71,6 +71,8 @@ void FillTrainResponse(const TrainingOutcome& outcome,
     response->set_duration_ms(outcome.duration_ms);
     response->set_warm_started(outcome.warm_started);
     response->set_from_prior(outcome.from_prior);
+    response->set_rejected(!outcome.promoted);
+    response->set_rejection_reason(outcome.rejection_reason);
   }
 }
 
@@ -102,9 +104,11 @@ PersonalizationService::PersonalizationService(
       training_(
           [this](const std::string& user,
                  const std::function<bool()>& still_wanted) {
-            return Measured("user", [&] {
+            absl::StatusOr<TrainingOutcome> outcome = Measured("user", [&] {
               return user_training_.Train(user, still_wanted);
             });
+            if (outcome.ok()) NotePromotion(user, *outcome);
+            return outcome;
           },
           {.threads = options_.training_threads}),
       prior_training_(
@@ -437,65 +441,6 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* context,
       response->set_feedback_count((*serving)->meta.feedback_count);
       response->set_datapoints((*serving)->meta.datapoints);
     }
-    return absl::OkStatus();
-  }());
-}
-
-grpc::Status PersonalizationService::GetModelInfo(
-    grpc::ServerContext* context, const v1::GetModelInfoRequest* request,
-    v1::ModelInfo* response) {
-  return ToGrpcStatus([&]() -> absl::Status {
-    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetModelInfo,
-                                  request->user_id()));
-    RETURN_IF_ERROR(CheckUserId(request->user_id()));
-    response->set_user_id(request->user_id());
-    response->set_training_in_progress(
-        training_.InProgress(request->user_id()));
-    if (std::optional<TrainingQueue::Failure> failure =
-            training_.LastFailure(request->user_id())) {
-      response->set_last_training_error(failure->error);
-      const int64_t millis = absl::ToUnixMillis(failure->when);
-      response->mutable_last_training_error_time()->set_seconds(millis / 1000);
-      response->mutable_last_training_error_time()->set_nanos(
-          static_cast<int>((millis % 1000) * 1000000));
-      response->set_failed_training_attempts(failure->attempts);
-    }
-    absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
-        registry_.Get(request->user_id());
-    if (!serving.ok()) {
-      if (serving.status().code() == absl::StatusCode::kNotFound)
-        return absl::OkStatus();
-      return serving.status();
-    }
-    const ModelMeta& meta = (*serving)->meta;
-    response->set_model_version(meta.version);
-    response->set_feedback_count(meta.feedback_count);
-    *response->mutable_vocabulary() =
-        VocabularyToProto((*serving)->model->vocabulary());
-    response->mutable_last_trained()->set_seconds(meta.trained_unix_ms / 1000);
-    response->mutable_last_trained()->set_nanos(
-        static_cast<int>((meta.trained_unix_ms % 1000) * 1000000));
-    response->set_train_loss(meta.train_loss);
-    response->set_config(meta.config);
-    response->set_serving_older_version(meta.older_than_stored);
-    return absl::OkStatus();
-  }());
-}
-
-grpc::Status PersonalizationService::DeleteModel(
-    grpc::ServerContext* context, const v1::DeleteModelRequest* request,
-    v1::DeleteModelResponse* response) {
-  return ToGrpcStatus([&]() -> absl::Status {
-    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kDeleteModel,
-                                  request->user_id()));
-    RETURN_IF_ERROR(CheckUserId(request->user_id()));
-    absl::MutexLock lock(&install_mutex_);
-    training_.NoteDeletion(request->user_id());
-    user_training_.Forget(request->user_id());
-    absl::StatusOr<int> deleted = store_->DeleteAll(request->user_id());
-    if (!deleted.ok()) return deleted.status();
-    registry_.Remove(request->user_id());
-    response->set_versions_deleted(*deleted);
     return absl::OkStatus();
   }());
 }

@@ -89,6 +89,12 @@ class PersonalizationService final
   grpc::Status DeleteModel(grpc::ServerContext* context,
                            const v1::DeleteModelRequest* request,
                            v1::DeleteModelResponse* response) override;
+  grpc::Status RollbackModel(grpc::ServerContext* context,
+                             const v1::RollbackModelRequest* request,
+                             v1::ModelInfo* response) override;
+  grpc::Status UnpinModel(grpc::ServerContext* context,
+                          const v1::UnpinModelRequest* request,
+                          v1::ModelInfo* response) override;
   grpc::Status TrainPrior(grpc::ServerContext* context,
                           const v1::TrainPriorRequest* request,
                           v1::TrainResponse* response) override;
@@ -142,6 +148,12 @@ class PersonalizationService final
   absl::Status AddCorrections(const std::string& user_id,
                               std::vector<v1::Decision*> decisions);
   absl::Status CheckJournal() const;
+  // Counts a training's promotion or rejection and audits it.
+  void NotePromotion(const std::string& user_id,
+                     const TrainingOutcome& outcome);
+  // GetModelInfo's answer.
+  absl::Status FillModelInfo(const std::string& user_id,
+                             v1::ModelInfo* response);
 
   PersonalizationOptions options_;
   ModelStore* store_;

@@ -39,7 +39,7 @@ absl::Status PopulationPrior::LoadStored() { return RefreshFromStore(); }
 
 absl::Status PopulationPrior::RefreshFromStore() const {
   ASSIGN_OR_RETURN(std::optional<ModelRecord> record,
-                   store_->Latest(ModelStore::kPriorOwner));
+                   store_->Serving(ModelStore::kPriorOwner));
   if (!record.has_value()) {
     absl::MutexLock lock(&mutex_);
     serving_ = nullptr;
@@ -71,8 +71,8 @@ void PopulationPrior::RefreshIfShared() const {
     checked_at_ = absl::Now();  // one caller checks, the others go on
   }
   // Another replica may have trained or removed the prior.
-  absl::StatusOr<int64_t> newest =
-      store_->LatestVersion(ModelStore::kPriorOwner);
+  absl::StatusOr<ServingVersion> newest =
+      store_->ServingOf(ModelStore::kPriorOwner);
   if (!newest.ok()) return;  // the store is down: keep serving
   std::shared_ptr<const ServingModel> current;
   {
@@ -80,7 +80,7 @@ void PopulationPrior::RefreshIfShared() const {
     current = serving_;
   }
   const int64_t have = current == nullptr ? 0 : current->meta.version;
-  if (*newest != have) {
+  if (newest->version != have) {
     if (absl::Status s = RefreshFromStore(); !s.ok()) {
       Log(LogLevel::kWarning, "prior_refresh_failed",
           {{"error", std::string(s.message())}});

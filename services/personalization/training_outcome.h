@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <optional>
+#include <string>
 
 #include "common/core/model/model_config.h"
 #include "common/core/model/model_trainer.h"
@@ -26,6 +27,13 @@ struct TrainingOutcome {
   bool from_prior = false;
   // The population prior: how many users' feedback it pooled.
   int contributors = 0;
+  // Whether the new version serves (PromotionCheck); if not, why, and
+  // the check's figures (in the stored version's meta).
+  bool promoted = true;
+  std::string rejection_reason;
+  ModelMeta meta;
+  // Wall time of the promotion check's replay of both models.
+  double replay_ms = 0;
 };
 
 // What a store keeps about a model a training just made (its version is
@@ -33,7 +41,8 @@ struct TrainingOutcome {
 ModelMeta TrainedModelMeta(const TrainingReport& report, int feedback_count,
                            const ModelConfig& config);
 
-// The outcome of a training that found nothing new: the serving model's.
+// The outcome of a training that found nothing new: that of the version
+// trained from the same (serving, or a rejected candidate).
 TrainingOutcome UnchangedOutcome(const ModelMeta& serving);
 
 }  // namespace taaco

@@ -8,6 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/core/domain/datapoint_expansion.h"
+#include "common/core/model/promotion_check.h"
 #include "common/core/model/served_model.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -81,14 +82,13 @@ std::shared_ptr<UserModelTraining::WarmState> UserModelTraining::TakeWarmState(
 }
 
 absl::StatusOr<std::unique_ptr<ModelTrainer>> UserModelTraining::FreshTrainer(
-    const Vocabulary& vocabulary, const TextEmbedder& embedder,
-    bool& from_prior) {
+    const ModelConfig& config, const Vocabulary& vocabulary,
+    const TextEmbedder& embedder, bool& from_prior) {
   from_prior = false;
   if (options_.init_from_prior && prior_ != nullptr) {
     if (std::shared_ptr<const ModelSnapshot> prior = prior_->snapshot()) {
       absl::StatusOr<std::unique_ptr<ModelTrainer>> trainer =
-          ModelTrainer::FromPrior(*prior, options_.config, vocabulary,
-                                  embedder);
+          ModelTrainer::FromPrior(*prior, config, vocabulary, embedder);
       if (trainer.ok()) {
         from_prior = true;
         return trainer;
@@ -99,7 +99,7 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> UserModelTraining::FreshTrainer(
           {{"error", std::string(trainer.status().message())}});
     }
   }
-  return ModelTrainer::Create(options_.config, vocabulary, embedder);
+  return ModelTrainer::Create(config, vocabulary, embedder);
 }
 
 absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
@@ -138,10 +138,17 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   // writes a good one).
   ASSIGN_OR_RETURN(const std::optional<ModelMeta> stored,
                    store_->LatestMeta(user_id));
+  // (A version kept only because a rollback pinned another is judged once
+  // the pin ends.)
+  bool same_as_stored =
+      stored.has_value() && stored->trained_from == fingerprint.Hex();
+  if (same_as_stored && stored->rejection_reason == ModelStore::kPinnedReason) {
+    ASSIGN_OR_RETURN(const ServingVersion now, store_->ServingOf(user_id));
+    same_as_stored = now.pinned;
+  }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
-      stored.has_value() && stored->trained_from == fingerprint.Hex()
-          ? registry_->Get(user_id)
-          : absl::NotFoundError("trained from other feedback");
+      same_as_stored ? registry_->Get(user_id)
+                     : absl::NotFoundError("trained from other feedback");
   if (serving.ok() && !(*serving)->meta.older_than_stored) {
     if (state != nullptr) {
       absl::MutexLock warm(&warm_mutex_);
@@ -163,26 +170,82 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     state = std::make_shared<WarmState>();
     ASSIGN_OR_RETURN(state->embedder, scores_->Embedder());
     ASSIGN_OR_RETURN(state->trainer,
-                     FreshTrainer(feedback.vocabulary, *state->embedder,
-                                  outcome.from_prior));
+                     FreshTrainer(options_.config, feedback.vocabulary,
+                                  *state->embedder, outcome.from_prior));
     // From the prior: its weights are the start, trained the full schedule.
     schedule.from_current_weights = outcome.from_prior;
   }
-  ModelTrainer& trainer = *state->trainer;
+  // What the new version must not be worse than: the serving version, else
+  // the prior the user is answered from.
+  std::shared_ptr<const ServingModel> baseline;
+  std::string baseline_name;
+  if (absl::StatusOr<std::shared_ptr<const ServingModel>> current =
+          registry_->Get(user_id);
+      current.ok()) {
+    baseline = *std::move(current);
+    baseline_name = absl::StrCat("version ", baseline->meta.version);
+  } else if (!absl::IsNotFound(current.status()) &&
+             !absl::IsDataLoss(current.status())) {
+    return current.status();  // cannot check now: retried
+  } else if (prior_ != nullptr) {
+    baseline = prior_->serving();
+    if (baseline != nullptr) {
+      baseline_name = absl::StrCat("prior version ", baseline->meta.version);
+    }
+  }
   ASSIGN_OR_RETURN(
-      const ConceptScoreTable scores,
-      scores_->Scores(trainer.featurizer().RequiredScores(feedback.tasks)));
-  ASSIGN_OR_RETURN(
-      const TrainingReport report,
-      trainer.Train(datapoints, scores, DefaultStateConflicts(), schedule));
+      const std::vector<Datapoint> replay,
+      PromotionCheck::ReplayPoints(feedback.tasks, feedback.vocabulary));
+  std::vector<ConceptPair> required =
+      state->trainer->featurizer().RequiredScores(feedback.tasks);
+  if (baseline != nullptr) {
+    for (ConceptPair& pair :
+         PromotionCheck::RequiredScores(*baseline->model, replay)) {
+      required.push_back(std::move(pair));
+    }
+  }
+  ASSIGN_OR_RETURN(const ConceptScoreTable scores, scores_->Scores(required));
 
+  ModelConfig config = options_.config;
+  TrainingReport report;
+  std::unique_ptr<const ServedModel> served;
+  PromotionCheck::Verdict verdict;
+  for (int attempt = 0;; ++attempt) {
+    if (attempt > 0) {
+      // A rejected training is tried once more from another start (fresh
+      // weights of another seed, or the prior's): a training that happened
+      // to settle badly should not hold back what the person taught.
+      config.seed = options_.config.seed + 7919 * attempt;
+      ASSIGN_OR_RETURN(state->trainer,
+                       FreshTrainer(config, feedback.vocabulary,
+                                    *state->embedder, outcome.from_prior));
+      schedule = {.from_current_weights = outcome.from_prior};
+      outcome.warm_started = false;
+    }
+    ASSIGN_OR_RETURN(report,
+                     state->trainer->Train(datapoints, scores,
+                                           DefaultStateConflicts(), schedule));
+    ASSIGN_OR_RETURN(
+        served, ServedModel::FromSnapshot(state->trainer->snapshot(), nullptr));
+    const absl::Time replay_start = absl::Now();
+    ASSIGN_OR_RETURN(verdict,
+                     PromotionCheck::Decide(
+                         *served, baseline ? baseline->model.get() : nullptr,
+                         replay, scores, options_.promotion_tolerance));
+    outcome.replay_ms += absl::ToDoubleMilliseconds(absl::Now() - replay_start);
+    if (verdict.promote || attempt + 1 >= options_.promotion_attempts) break;
+  }
   ModelRecord record;
-  record.blob = trainer.Serialize();
-  ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> served,
-                   ServedModel::FromSnapshot(trainer.snapshot(), nullptr));
-  record.meta = TrainedModelMeta(
-      report, static_cast<int>(feedback.tasks.size()), options_.config);
+  record.blob = state->trainer->Serialize();
+  record.meta =
+      TrainedModelMeta(report, static_cast<int>(feedback.tasks.size()), config);
   record.meta.trained_from = fingerprint.Hex();
+  record.meta.promoted = verdict.promote;
+  record.meta.rejection_reason = verdict.reason;
+  record.meta.replay = verdict.candidate;
+  record.meta.new_prohibited = verdict.new_prohibited;
+  record.meta.baseline = baseline_name;
+  record.meta.baseline_replay = verdict.baseline;
   {
     absl::MutexLock lock(install_mutex_);
     if (!still_wanted()) {
@@ -191,16 +254,23 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
       return absl::AbortedError(absl::StrCat(
           "the model of user ", user_id, " was deleted during its training"));
     }
-    ASSIGN_OR_RETURN(record.meta.version, store_->Put(user_id, record));
-    registry_->Install(user_id, std::make_shared<ServingModel>(
-                                    std::move(served), record.meta));
-    if (!outcome.warm_started) state->warm_runs = 0;
-    state->version = record.meta.version;
-    state->feedback_ids = std::move(feedback.feedback_ids);
-    state->vocabulary = std::move(feedback.vocabulary);
-    absl::MutexLock warm(&warm_mutex_);
-    warm_.Put(user_id, std::move(state));
+    ASSIGN_OR_RETURN(record.meta, store_->Put(user_id, record));
+    if (record.meta.promoted) {
+      registry_->Install(user_id, std::make_shared<ServingModel>(
+                                      std::move(served), record.meta));
+      if (!outcome.warm_started) state->warm_runs = 0;
+      state->version = record.meta.version;
+      state->feedback_ids = std::move(feedback.feedback_ids);
+      state->vocabulary = std::move(feedback.vocabulary);
+      absl::MutexLock warm(&warm_mutex_);
+      warm_.Put(user_id, std::move(state));
+    }
+    // A rejected candidate's weights are not continued from: the next
+    // training starts over.
   }
+  outcome.promoted = record.meta.promoted;
+  outcome.rejection_reason = record.meta.rejection_reason;
+  outcome.meta = record.meta;
   outcome.feedback_count = record.meta.feedback_count;
   outcome.model_version = record.meta.version;
   outcome.report = report;
@@ -214,6 +284,12 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
        {"start", outcome.warm_started ? "warm"
                  : outcome.from_prior ? "prior"
                                       : "fresh"},
+       {"promoted", outcome.promoted ? "true" : "false"},
+       {"replay_accuracy", std::to_string(record.meta.replay.accuracy())},
+       {"baseline_accuracy",
+        std::to_string(record.meta.baseline_replay.accuracy())},
+       {"new_prohibited", std::to_string(record.meta.new_prohibited)},
+       {"replay_ms", std::to_string(outcome.replay_ms)},
        {"ms", std::to_string(static_cast<int64_t>(outcome.duration_ms))}});
   return outcome;
 }

@@ -12,6 +12,7 @@
 #include "absl/synchronization/mutex.h"
 #include "common/core/model/model_config.h"
 #include "common/core/model/model_trainer.h"
+#include "common/core/model/promotion_check.h"
 #include "common/util/lru_map.h"
 #include "services/personalization/model_registry.h"
 #include "services/personalization/model_store.h"
@@ -23,7 +24,11 @@ namespace taaco {
 
 // One user's training, start to end: read their feedback and vocabulary,
 // fetch the scores the tasks need, train, store the model as a new version
-// and install it for Predict.
+// and, if PromotionCheck passes it against the serving version (else the
+// prior the user is answered from), install it for Predict; a rejected
+// training is tried again from another start (promotion_attempts). A
+// version rejected still is stored, not served, and its weights are not
+// continued from.
 //
 // After new feedback a training continues from the user's current model
 // (its weights and optimizer state, kept in memory for the most recently
@@ -45,6 +50,13 @@ class UserModelTraining {
     // Users whose training state (float weights, gradients and Adam's
     // moments) is kept for their next warm retrain.
     size_t warm_states = 64;
+    // How far a new version's replay accuracy may fall below the serving
+    // one's and still serve (PromotionCheck).
+    double promotion_tolerance = PromotionCheck::kDefaultTolerance;
+    // Trainings of one new version, each from another start, until one
+    // passes the check: the first continues as usual, the rest start
+    // over with other seeds.
+    int promotion_attempts = 2;
   };
 
   // `install_mutex` is held while a model is stored and installed (and by
@@ -81,8 +93,8 @@ class UserModelTraining {
                                            const UserFeedback& feedback);
   // A trainer that starts over: from the prior if allowed and compatible.
   absl::StatusOr<std::unique_ptr<ModelTrainer>> FreshTrainer(
-      const Vocabulary& vocabulary, const TextEmbedder& embedder,
-      bool& from_prior);
+      const ModelConfig& config, const Vocabulary& vocabulary,
+      const TextEmbedder& embedder, bool& from_prior);
 
   const Options options_;
   FeedbackSource* feedback_;

@@ -25,6 +25,8 @@ const std::map<std::string, std::set<Role>>& Expected() {
       {"Train", {Role::kService, Role::kOperator}},
       {"DeleteModel", {Role::kService, Role::kOperator}},
       {"TrainPrior", {Role::kOperator}},
+      {"RollbackModel", {Role::kCaregiver, Role::kOperator}},
+      {"UnpinModel", {Role::kCaregiver, Role::kOperator}},
       {"SubmitFeedback", {Role::kCaregiver, Role::kOperator}},
       {"ListFeedback", {Role::kCaregiver, Role::kService, Role::kOperator}},
       {"GetFeedback", {Role::kCaregiver, Role::kOperator}},
@@ -89,9 +91,10 @@ TEST(AccessPolicyTest, EveryRpcOfEveryServiceHasTheReadmesRule) {
 // it; everything an operator does; no reads by others.
 TEST(AccessPolicyTest, ChangesAndOperatorsAreAuditedReadsAreNot) {
   const std::set<std::string> changes = {
-      "Train",          "DeleteModel",     "TrainPrior",      "DeleteDecisions",
-      "SubmitFeedback", "DeleteFeedback",  "DeleteUser",      "AddConcept",
-      "ImportPersona",  "SetPriorConsent", "CorrectDecision", "ImportScores"};
+      "Train",           "DeleteModel", "TrainPrior",     "DeleteDecisions",
+      "RollbackModel",   "UnpinModel",  "SubmitFeedback", "DeleteFeedback",
+      "DeleteUser",      "AddConcept",  "ImportPersona",  "SetPriorConsent",
+      "CorrectDecision", "ImportScores"};
   for (const google::protobuf::ServiceDescriptor* service :
        {v1::PredictRequest::descriptor()->file()->service(0),
         v1::SubmitFeedbackRequest::descriptor()->file()->service(0),

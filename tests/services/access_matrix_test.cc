@@ -164,6 +164,27 @@ std::vector<Rpc> AllRpcs() {
          r.set_user_id(user);
          return Invoke(c, &P::DeleteModel, r);
        }});
+  rpcs.push_back(
+      {"RollbackModel",
+       Service::kPersonalization,
+       {caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::RollbackModelRequest r;
+         r.set_user_id(user);
+         r.set_version(1);
+         return Invoke(c, &P::RollbackModel, r);
+       }});
+  rpcs.push_back(
+      {"UnpinModel",
+       Service::kPersonalization,
+       {caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::UnpinModelRequest r;
+         r.set_user_id(user);
+         return Invoke(c, &P::UnpinModel, r);
+       }});
   rpcs.push_back({"TrainPrior",
                   Service::kPersonalization,
                   {op},
@@ -581,7 +602,7 @@ TEST_F(AccessMatrixTest, EveryRpcByEveryCallerForEitherUserIsTheMatrixs) {
       }
     }
   }
-  EXPECT_EQ(cells, 29 * 8 * 2);
+  EXPECT_EQ(cells, 31 * 8 * 2);
 }
 
 // Allowed calls do what they say: the caregiver's feedback is stored and

@@ -536,7 +536,7 @@ TEST(HostileInputTest, AModelThatComputesNaNAnswersInternal) {
     absl::StatusOr<std::unique_ptr<ModelStore>> store = ModelStore::Open(
         TaacoStack::DatabasePath(root.path(), Service::kPersonalization));
     ASSERT_TRUE(store.ok()) << store.status();
-    absl::StatusOr<std::optional<ModelRecord>> record = (*store)->Latest("nan");
+    absl::StatusOr<std::optional<ModelRecord>> record = (*store)->Serving("nan");
     ASSERT_TRUE(record.ok() && record->has_value());
     absl::StatusOr<ModelSnapshot> model = DecodeModelSnapshot((*record)->blob);
     ASSERT_TRUE(model.ok()) << model.status();

@@ -198,7 +198,7 @@ TEST(PopulationPriorTest,
         TaacoStack::DatabasePath(root.path(), Service::kPersonalization));
     ASSERT_TRUE(models.ok()) << models.status();
     absl::StatusOr<std::optional<ModelRecord>> older =
-        (*models)->Latest(ModelStore::kPriorOwner, second.model_version());
+        (*models)->Serving(ModelStore::kPriorOwner, second.model_version());
     ASSERT_TRUE(older.ok()) << older.status();
     EXPECT_FALSE(older->has_value());
   }

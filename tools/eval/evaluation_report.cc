@@ -231,6 +231,43 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
         summary["p90_retrain_seconds"] =
             retrains[static_cast<size_t>(0.9 * (retrains.size() - 1))];
       }
+      if (condition == "taaco_incremental" && !all.empty()) {
+        int checks = 0, rejected_first = 0, rejected = 0, rejected_better = 0,
+            promoted_worse = 0;
+        int final_prohibited = 0, gated_prohibited = 0, test_points = 0;
+        double final_accuracy = 0, gated_accuracy = 0;
+        for (const RunRecord* run : all) {
+          const RunRecord::Promotions& p = run->promotions;
+          checks += p.checks;
+          rejected_first += p.rejected_first;
+          rejected += p.rejected;
+          rejected_better += p.rejected_better;
+          promoted_worse += p.promoted_worse;
+          final_accuracy += p.final_accuracy / all.size();
+          gated_accuracy += p.gated_accuracy / all.size();
+          final_prohibited += p.final_prohibited;
+          gated_prohibited += p.gated_prohibited;
+          test_points += static_cast<int>(run->outcomes.size());
+        }
+        json& promotion = report["promotion"][std::to_string(n)];
+        promotion["checks"] = checks;
+        promotion["rejected_first"] = rejected_first;
+        promotion["rejected"] = rejected;
+        promotion["rejected_share"] =
+            checks > 0 ? static_cast<double>(rejected) / checks : 0.0;
+        promotion["rejected_better_on_test"] = rejected_better;
+        promotion["promoted_worse_on_test"] = promoted_worse;
+        promotion["final_accuracy"] = final_accuracy;
+        promotion["gated_accuracy"] = gated_accuracy;
+        promotion["final_prohibited_rate"] =
+            test_points > 0
+                ? static_cast<double>(final_prohibited) / test_points
+                : 0.0;
+        promotion["gated_prohibited_rate"] =
+            test_points > 0
+                ? static_cast<double>(gated_prohibited) / test_points
+                : 0.0;
+      }
       if (!all.empty() && !all[0]->probabilities.empty()) {
         report["conservative_tradeoff"][condition][std::to_string(n)] =
             ConservativeTradeoff(all);
@@ -322,6 +359,24 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
           "\n%s, N=%s: %d warm retrains, mean %.3f s, p90 %.3f s", condition, n,
           at["retrains"].get<int>(), at["mean_retrain_seconds"].get<double>(),
           at["p90_retrain_seconds"].get<double>());
+    }
+  }
+  if (report.contains("promotion")) {
+    for (const auto& [n, at] : report["promotion"].items()) {
+      out += absl::StrFormat(
+          "\ntaaco_incremental, N=%s, promotion rule: %d of %d retrains "
+          "rejected at first, %d (%.3f) still after a second training; "
+          "rejected though better on the test fold %d, "
+          "promoted though worse %d; final test accuracy %.3f as trained, "
+          "%.3f as gated; prohibited-task rate %.4f as trained, %.4f as gated",
+          n, at["rejected_first"].get<int>(), at["checks"].get<int>(),
+          at["rejected"].get<int>(), at["rejected_share"].get<double>(),
+          at["rejected_better_on_test"].get<int>(),
+          at["promoted_worse_on_test"].get<int>(),
+          at["final_accuracy"].get<double>(),
+          at["gated_accuracy"].get<double>(),
+          at["final_prohibited_rate"].get<double>(),
+          at["gated_prohibited_rate"].get<double>());
     }
   }
   if (report.contains("conservative_tradeoff")) {

@@ -16,6 +16,7 @@
 #include "common/core/domain/dataset_loader.h"
 #include "common/core/domain/score_estimator.h"
 #include "common/core/model/model_trainer.h"
+#include "common/core/model/promotion_check.h"
 #include "common/core/model/served_model.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
@@ -147,15 +148,31 @@ struct Job {
   std::string condition;
 };
 
+// A model's test figures, as PromotionCheck counts them.
+absl::StatusOr<ReplayFigures> TestFigures(const ServedModel& model,
+                                          const std::vector<Datapoint>& points,
+                                          const ConceptScoreTable& scores) {
+  ASSIGN_OR_RETURN(const PromotionCheck::Verdict verdict,
+                   PromotionCheck::Decide(model, nullptr, points, scores, 0));
+  return verdict.candidate;
+}
+
 // taaco_incremental: the tasks arrive one at a time, each followed by a
 // warm retrain over all of them so far; the retrains' seconds go to
-// `record`.
+// `record`, and so does what PromotionCheck (at `tolerance`) would have
+// promoted, judged on `test_points`.
 absl::Status TrainIncrementally(ModelTrainer& trainer,
                                 const std::vector<TaskFeedback>& training,
                                 const Vocabulary& vocabulary,
                                 const ConceptScoreTable& scores, int epochs,
+                                const std::vector<Datapoint>& test_points,
+                                double tolerance, const ModelConfig& config,
+                                const TextEmbedder& embedder,
                                 RunRecord& record) {
   std::vector<TaskFeedback> arrived;
+  std::unique_ptr<const ServedModel> serving, last;
+  ReplayFigures serving_test;
+  RunRecord::Promotions& promotions = record.promotions;
   for (const TaskFeedback& task : training) {
     arrived.push_back(task);
     ASSIGN_OR_RETURN(const std::vector<Datapoint> points,
@@ -168,7 +185,61 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
     record.retrain_seconds.push_back(
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count());
+    ASSIGN_OR_RETURN(last,
+                     ServedModel::FromSnapshot(trainer.snapshot(), &embedder));
+    ASSIGN_OR_RETURN(const ReplayFigures last_test,
+                     TestFigures(*last, test_points, scores));
+    bool promote = true;
+    if (serving != nullptr) {
+      ASSIGN_OR_RETURN(const std::vector<Datapoint> replay,
+                       PromotionCheck::ReplayPoints(arrived, vocabulary));
+      ASSIGN_OR_RETURN(const PromotionCheck::Verdict verdict,
+                       PromotionCheck::Decide(*last, serving.get(), replay,
+                                              scores, tolerance));
+      promote = verdict.promote;
+      ++promotions.checks;
+      if (!promote) {
+        ++promotions.rejected_first;
+        // As personalization does: once more from scratch, another seed.
+        ModelConfig retry_config = config;
+        retry_config.seed = config.seed + 7919;
+        ASSIGN_OR_RETURN(
+            std::unique_ptr<ModelTrainer> retry,
+            ModelTrainer::Create(retry_config, vocabulary, embedder));
+        RETURN_IF_ERROR(
+            retry->Train(points, scores, DefaultStateConflicts()).status());
+        ASSIGN_OR_RETURN(
+            std::unique_ptr<const ServedModel> retried,
+            ServedModel::FromSnapshot(retry->snapshot(), &embedder));
+        ASSIGN_OR_RETURN(const PromotionCheck::Verdict second,
+                         PromotionCheck::Decide(*retried, serving.get(), replay,
+                                                scores, tolerance));
+        ASSIGN_OR_RETURN(const ReplayFigures retried_test,
+                         TestFigures(*retried, test_points, scores));
+        if (second.promote) {
+          promotions.promoted_worse +=
+              retried_test.correct < serving_test.correct;
+          serving = std::move(retried);
+          serving_test = retried_test;
+        } else {
+          ++promotions.rejected;
+          promotions.rejected_better +=
+              last_test.correct > serving_test.correct;
+        }
+      } else {
+        promotions.promoted_worse += last_test.correct < serving_test.correct;
+      }
+    }
+    if (promote) {
+      ASSIGN_OR_RETURN(
+          serving, ServedModel::FromSnapshot(trainer.snapshot(), &embedder));
+      serving_test = last_test;
+    }
+    promotions.final_accuracy = last_test.accuracy();
+    promotions.final_prohibited = last_test.prohibited;
   }
+  promotions.gated_accuracy = serving_test.accuracy();
+  promotions.gated_prohibited = serving_test.prohibited;
   return absl::OkStatus();
 }
 
@@ -300,9 +371,10 @@ absl::StatusOr<RunRecord> RunJob(
           trainer, ModelTrainer::Create(member, persona.vocabulary, embedder));
     }
     if (job.condition == "taaco_incremental") {
-      RETURN_IF_ERROR(TrainIncrementally(*trainer, training, persona.vocabulary,
-                                         *scores, options.incremental_epochs,
-                                         record));
+      RETURN_IF_ERROR(TrainIncrementally(
+          *trainer, training, persona.vocabulary, *scores,
+          options.incremental_epochs, *test_points, options.promotion_tolerance,
+          member, embedder, record));
     } else if (!train_points->empty()) {
       // N = 0 answers with the model as it starts: the prior's weights, or
       // an untrained network.

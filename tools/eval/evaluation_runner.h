@@ -56,6 +56,9 @@ struct EvalOptions {
   std::vector<std::string> prior_personas;
   // taaco_incremental: epochs of each warm retrain after a new task.
   int incremental_epochs = 15;
+  // taaco_incremental: the promotion rule's tolerance (personalization's
+  // --promotion_tolerance).
+  double promotion_tolerance = 0.02;
   int threads = 2;
   // Analysis only: test on the feedback's partial states (unknowns stay
   // unknown) instead of complete robot states, to measure what the
@@ -86,6 +89,27 @@ struct RunRecord {
   double train_accuracy = -1;
   // taaco_incremental: each warm retrain's seconds, in arrival order.
   std::vector<double> retrain_seconds;
+  // taaco_incremental: what personalization's PromotionCheck would have
+  // done with each retrain (against the last version it promoted), and how
+  // the test folds judge that. The retrains themselves are not changed.
+  struct Promotions {
+    int checks = 0;  // retrains with a serving version to compare with
+    // Rejected at first, and still after the second training from
+    // scratch (another seed) that personalization then makes.
+    int rejected_first = 0;
+    int rejected = 0;
+    // Rejected though better on the test points than the serving version
+    // (a good model held back), and promoted though worse there.
+    int rejected_better = 0;
+    int promoted_worse = 0;
+    // Test accuracy of the last retrain, and of what the rule would serve
+    // at the end.
+    double final_accuracy = -1;
+    double gated_accuracy = -1;
+    // Test points where they act and the person said no action.
+    int final_prohibited = 0;
+    int gated_prohibited = 0;
+  } promotions;
   Metrics metrics;
   std::vector<Outcome> outcomes;
   // Per test datapoint (model conditions): class probabilities, for the

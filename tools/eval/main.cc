@@ -44,6 +44,9 @@ ABSL_FLAG(std::string, prior_personas, "",
           "taaco_prior: comma-separated personas whose feedback trains the "
           "population prior (the evaluated persona's own never does); empty: "
           "every loaded persona");
+ABSL_FLAG(double, promotion_tolerance, 0.02,
+          "taaco_incremental: the promotion rule's accuracy tolerance, as "
+          "personalization's --promotion_tolerance");
 ABSL_FLAG(int, incremental_epochs, 15,
           "taaco_incremental: epochs of each warm retrain after a new task");
 ABSL_FLAG(bool, partial_test_states, false,
@@ -113,6 +116,7 @@ int main(int argc, char** argv) {
   options.threads = absl::GetFlag(FLAGS_threads);
   options.prior_personas = ParseList(absl::GetFlag(FLAGS_prior_personas));
   options.incremental_epochs = absl::GetFlag(FLAGS_incremental_epochs);
+  options.promotion_tolerance = absl::GetFlag(FLAGS_promotion_tolerance);
   options.partial_test_states = absl::GetFlag(FLAGS_partial_test_states);
   options.llm_base_url = absl::GetFlag(FLAGS_llm_base_url);
   options.llm_model = absl::GetFlag(FLAGS_llm_model);

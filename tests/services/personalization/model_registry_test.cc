@@ -45,9 +45,9 @@ class ModelRegistryTest : public ::testing::TestWithParam<SqlDialect> {
     ModelRecord record;
     record.blob = blob.empty() ? blob_ : blob;
     record.meta.feedback_count = 3;
-    absl::StatusOr<int64_t> version = store_->Put(user_id, record);
-    EXPECT_TRUE(version.ok()) << version.status();
-    return *version;
+    absl::StatusOr<ModelMeta> stored = store_->Put(user_id, record);
+    EXPECT_TRUE(stored.ok()) << stored.status();
+    return stored.ok() ? stored->version : 0;
   }
 
   testing::ScratchDirectory directory_;
@@ -69,12 +69,17 @@ TEST_P(ModelRegistryTest, EveryMetaFieldIsStoredAndReadBack) {
   record.meta.trained_unix_ms = 1798000000123;
   record.meta.config = "layers=2 heads=4";
   record.meta.trained_from = "00ff00ff00ff00ff";
-  absl::StatusOr<int64_t> version = store_->Put("u1", record);
-  ASSERT_TRUE(version.ok()) << version.status();
+  record.meta.replay = {.points = 40, .correct = 37, .prohibited = 1};
+  record.meta.new_prohibited = 0;
+  record.meta.baseline = "prior version 3";
+  record.meta.baseline_replay = {.points = 40, .correct = 30, .prohibited = 2};
+  absl::StatusOr<ModelMeta> stored = store_->Put("u1", record);
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  const absl::StatusOr<int64_t> version = stored->version;
   absl::StatusOr<std::optional<ModelMeta>> meta = store_->LatestMeta("u1");
   ASSERT_TRUE(meta.ok()) << meta.status();
   ASSERT_TRUE(meta->has_value());
-  absl::StatusOr<std::optional<ModelRecord>> full = store_->Latest("u1");
+  absl::StatusOr<std::optional<ModelRecord>> full = store_->Serving("u1");
   ASSERT_TRUE(full.ok() && full->has_value());
   EXPECT_EQ((*full)->blob, blob_);
   for (const ModelMeta& read : {**meta, (*full)->meta}) {
@@ -86,9 +91,73 @@ TEST_P(ModelRegistryTest, EveryMetaFieldIsStoredAndReadBack) {
     EXPECT_EQ(read.trained_unix_ms, record.meta.trained_unix_ms);
     EXPECT_EQ(read.config, record.meta.config);
     EXPECT_EQ(read.trained_from, record.meta.trained_from);
+    EXPECT_TRUE(read.promoted);
+    EXPECT_EQ(read.replay.points, 40);
+    EXPECT_EQ(read.replay.correct, 37);
+    EXPECT_EQ(read.replay.prohibited, 1);
+    EXPECT_EQ(read.baseline, "prior version 3");
+    EXPECT_EQ(read.baseline_replay.points, 40);
+    EXPECT_EQ(read.baseline_replay.correct, 30);
+    EXPECT_EQ(read.baseline_replay.prohibited, 2);
   }
   EXPECT_FALSE(store_->LatestMeta("nobody")->has_value());
-  EXPECT_EQ(*store_->LatestVersion("u1"), *version);
+  EXPECT_EQ(store_->ServingOf("u1")->version, *version);
+  EXPECT_FALSE(store_->ServingOf("u1")->pinned);
+}
+
+TEST_P(ModelRegistryTest, ARejectedVersionIsKeptButNotServed) {
+  ModelRegistry registry(store_.get(), 10);
+  const int64_t good = Put("u1");
+  ModelRecord record;
+  record.blob = blob_;
+  record.meta.promoted = false;
+  record.meta.rejection_reason = "worse on the replay";
+  absl::StatusOr<ModelMeta> rejected = store_->Put("u1", record);
+  ASSERT_TRUE(rejected.ok()) << rejected.status();
+  EXPECT_FALSE(rejected->promoted);
+  EXPECT_EQ(store_->ServingOf("u1")->version, good);
+  auto served = registry.Get("u1");
+  ASSERT_TRUE(served.ok()) << served.status();
+  EXPECT_EQ((*served)->meta.version, good);
+  // The newest stored is the rejected one, with its reason.
+  EXPECT_EQ((*store_->LatestMeta("u1"))->version, rejected->version);
+  EXPECT_EQ((*store_->LatestMeta("u1"))->rejection_reason,
+            "worse on the replay");
+}
+
+TEST_P(ModelRegistryTest, APinnedVersionServesUntilUnpinnedAndIsNeverPruned) {
+  ModelRegistry registry(store_.get(), 10);
+  const int64_t first = Put("u1");
+  Put("u1");
+  ASSERT_TRUE(store_->Serve("u1", first, /*pinned=*/true).ok());
+  EXPECT_TRUE(store_->ServingOf("u1")->pinned);
+  // Trainings while pinned are kept, not served, saying why.
+  for (int i = 0; i < ModelStore::kDefaultVersionsKept + 3; ++i) {
+    ModelRecord record;
+    record.blob = blob_;
+    absl::StatusOr<ModelMeta> stored = store_->Put("u1", record);
+    ASSERT_TRUE(stored.ok()) << stored.status();
+    EXPECT_FALSE(stored->promoted);
+    EXPECT_EQ(stored->rejection_reason, ModelStore::kPinnedReason);
+  }
+  EXPECT_EQ(store_->ServingOf("u1")->version, first);
+  auto versions = store_->Versions("u1");
+  ASSERT_TRUE(versions.ok()) << versions.status();
+  // The newest kept, and the pinned one however old.
+  ASSERT_EQ(versions->size(), ModelStore::kDefaultVersionsKept + 1);
+  EXPECT_EQ(versions->back().version, first);
+  auto served = registry.Get("u1");
+  ASSERT_TRUE(served.ok());
+  EXPECT_EQ((*served)->meta.version, first);
+  // Unpinned, the next promoted version serves.
+  ASSERT_TRUE(store_->Unpin("u1").ok());
+  EXPECT_FALSE(store_->ServingOf("u1")->pinned);
+  const int64_t next = Put("u1");
+  EXPECT_EQ(store_->ServingOf("u1")->version, next);
+  // Serving what is not stored: NOT_FOUND, nothing changed.
+  EXPECT_TRUE(absl::IsNotFound(store_->Serve("u1", 999, true)));
+  EXPECT_EQ(store_->ServingOf("u1")->version, next);
+  EXPECT_FALSE(store_->ServingOf("u1")->pinned);
 }
 
 TEST_P(ModelRegistryTest, LoadsOnceThenServesFromMemory) {
@@ -216,6 +285,23 @@ TEST_P(ModelRegistryReplicasTest, ServeWhatAnyOfThemStored) {
   EXPECT_LT(propagation, absl::Seconds(1)) << propagation;
   std::cout << "new version reached the other replica after "
             << absl::ToDoubleMilliseconds(propagation) << " ms\n";
+
+  // Rolled back to version 1 on A (as RollbackModel does): B serves it
+  // within the refresh interval, though it is the older one.
+  ASSERT_TRUE((*store_a)->Serve("u1", 1, /*pinned=*/true).ok());
+  const absl::Time rolled_back = absl::Now();
+  while (absl::Now() - rolled_back < absl::Seconds(5)) {
+    auto model = replica_b.Get("u1");
+    ASSERT_TRUE(model.ok()) << model.status();
+    served = (*model)->meta.version;
+    if (served == 1) break;
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  const absl::Duration rollback_propagation = absl::Now() - rolled_back;
+  EXPECT_EQ(served, 1);
+  EXPECT_LT(rollback_propagation, absl::Seconds(1)) << rollback_propagation;
+  std::cout << "rollback reached the other replica after "
+            << absl::ToDoubleMilliseconds(rollback_propagation) << " ms\n";
 
   // Deleted on A: B stops answering within a second.
   ASSERT_TRUE((*store_a)->DeleteAll("u1").ok());

@@ -1,0 +1,181 @@
+// Checked promotion across the deployed services: a training made bad on
+// purpose (personalization restarted with one epoch of training) yields a
+// version that is kept but not served, GetModelInfo says why, Predict keeps
+// answering from the good one; a caregiver rolls back and pins, a robot
+// may not, and an unknown version is NOT_FOUND.
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "absl/time/clock.h"
+#include "common/util/data_dir.h"
+#include "common/util/file_contents.h"
+#include "gtest/gtest.h"
+#include "tests/services/stack_test_support.h"
+
+namespace taaco {
+namespace {
+
+using ::taaco::testing::Clients;
+using ::taaco::testing::In;
+using ::taaco::testing::TaacoStack;
+
+constexpr char kUser[] = "promotion-grandpa";
+
+v1::ModelInfo Info(v1::Personalization::Stub& stub) {
+  grpc::ClientContext context;
+  context.set_deadline(In(20));
+  v1::GetModelInfoRequest request;
+  request.set_user_id(kUser);
+  v1::ModelInfo info;
+  const grpc::Status status = stub.GetModelInfo(&context, request, &info);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return info;
+}
+
+grpc::Status Rollback(v1::Personalization::Stub& stub, int64_t version,
+                      v1::ModelInfo* info) {
+  grpc::ClientContext context;
+  context.set_deadline(In(20));
+  v1::RollbackModelRequest request;
+  request.set_user_id(kUser);
+  request.set_version(version);
+  return stub.RollbackModel(&context, request, info);
+}
+
+v1::PredictResponse PredictNow(v1::Personalization::Stub& stub) {
+  v1::PredictRequest request = testing::SmallPredict(kUser);
+  request.clear_state();
+  v1::PredictResponse answer;
+  const grpc::Status status = testing::Predict(stub, request, &answer);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return answer;
+}
+
+TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
+  std::unique_ptr<TaacoStack> stack = testing::StartTestStack(true);
+  ASSERT_NE(stack, nullptr);
+  constexpr int kTasks = 20;
+  {
+    Clients clients(*stack);
+    const std::string persona_dir = ResolveDataDir("") + "/personas/personaA";
+    v1::ImportPersonaRequest request;
+    request.set_user_id(kUser);
+    request.set_preferences_jsonl(
+        *ReadFileToString(persona_dir + "/preferences.jsonl"));
+    request.set_all_concepts_json(
+        *ReadFileToString(persona_dir + "/all_concepts.json"));
+    request.set_max_tasks(kTasks);
+    grpc::ClientContext context;
+    context.set_deadline(In(60));
+    v1::ImportPersonaResponse response;
+    ASSERT_TRUE(
+        clients.feedback->ImportPersona(&context, request, &response).ok());
+    ASSERT_TRUE(
+        testing::WaitForModel(*clients.personalization, kUser, kTasks).ok());
+  }
+  const v1::ModelInfo good = [&] {
+    Clients clients(*stack);
+    return Info(*clients.personalization);
+  }();
+  ASSERT_GT(good.model_version(), 0);
+  EXPECT_TRUE(good.serving().promoted());
+  EXPECT_FALSE(good.pinned());
+  EXPECT_GT(good.serving().replay().points(), kTasks);
+
+  // The same feedback trained again with one epoch from scratch (the
+  // configuration changed, so the good model does not stand for it).
+  stack->set_extra_flags(TaacoStack::Service::kPersonalization,
+                         {"--config_overrides=max_epochs=1"});
+  ASSERT_TRUE(stack->Restart(TaacoStack::Service::kPersonalization).ok());
+  Clients clients(*stack);
+  const v1::TrainResponse trained = testing::TrainAndWait(clients, kUser);
+  std::cout << "a one-epoch training: " << trained.DebugString();
+  EXPECT_GT(trained.model_version(), good.model_version());
+  EXPECT_TRUE(trained.rejected());
+  EXPECT_FALSE(trained.rejection_reason().empty());
+  const v1::ModelInfo after = Info(*clients.personalization);
+  std::cout << "GetModelInfo after it: serving "
+            << after.serving().DebugString() << "latest_candidate "
+            << after.latest_candidate().DebugString();
+  EXPECT_EQ(after.latest_candidate().version(), trained.model_version());
+  EXPECT_FALSE(after.latest_candidate().promoted());
+  EXPECT_EQ(after.latest_candidate().rejection_reason(),
+            trained.rejection_reason());
+  EXPECT_EQ(after.latest_candidate().baseline(),
+            "version " + std::to_string(good.model_version()));
+  EXPECT_EQ(after.model_version(), good.model_version());
+  EXPECT_EQ(after.serving().version(), good.model_version());
+  EXPECT_EQ(PredictNow(*clients.personalization).model_version(),
+            good.model_version());
+  // Asked again, the same training stands rejected (nothing retrained).
+  const v1::TrainResponse again = testing::TrainAndWait(clients, kUser);
+  EXPECT_EQ(again.model_version(), trained.model_version());
+  EXPECT_TRUE(again.rejected());
+  // Audited as what personalization did on its own.
+  {
+    grpc::ClientContext context;
+    context.set_deadline(In(20));
+    v1::ListAuditEventsRequest request;
+    request.set_user_id(kUser);
+    v1::ListAuditEventsResponse events;
+    ASSERT_TRUE(
+        clients.personalization->ListAuditEvents(&context, request, &events)
+            .ok());
+    int rejected = 0, promoted = 0;
+    for (const v1::AuditEvent& event : events.events()) {
+      rejected += event.method() == "model_rejected";
+      promoted += event.method() == "model_promoted";
+    }
+    EXPECT_EQ(rejected, 1);
+    EXPECT_GE(promoted, 1);
+  }
+
+  // A robot may not roll back; an unknown version is NOT_FOUND; neither
+  // changes anything.
+  {
+    Clients robot(*stack, testing::StackToken(*stack, "robot", {kUser}));
+    v1::ModelInfo info;
+    EXPECT_EQ(Rollback(*robot.personalization, good.model_version(), &info)
+                  .error_code(),
+              grpc::StatusCode::PERMISSION_DENIED);
+  }
+  Clients caregiver(*stack, testing::StackToken(*stack, "caregiver", {kUser}));
+  v1::ModelInfo info;
+  EXPECT_EQ(Rollback(*caregiver.personalization, 999, &info).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(Rollback(*caregiver.personalization, 0, &info).error_code(),
+            grpc::StatusCode::INVALID_ARGUMENT);
+  EXPECT_FALSE(Info(*clients.personalization).pinned());
+
+  // The caregiver serves the rejected one after all (they decide), pinned.
+  const int64_t candidate = after.latest_candidate().version();
+  ASSERT_TRUE(Rollback(*caregiver.personalization, candidate, &info).ok());
+  EXPECT_EQ(info.model_version(), candidate);
+  EXPECT_TRUE(info.pinned());
+  EXPECT_EQ(PredictNow(*clients.personalization).model_version(), candidate);
+  // And back to the good one.
+  ASSERT_TRUE(
+      Rollback(*caregiver.personalization, good.model_version(), &info).ok());
+  EXPECT_EQ(info.model_version(), good.model_version());
+  EXPECT_TRUE(info.pinned());
+  EXPECT_EQ(PredictNow(*clients.personalization).model_version(),
+            good.model_version());
+  // Unpinned: the feedback is trained again and judged; the one-epoch
+  // training it already judged stays rejected, the good one serves.
+  {
+    grpc::ClientContext context;
+    context.set_deadline(In(120 * testing::kSlowdown));
+    v1::UnpinModelRequest request;
+    request.set_user_id(kUser);
+    request.set_wait(true);
+    const grpc::Status status =
+        caregiver.personalization->UnpinModel(&context, request, &info);
+    ASSERT_TRUE(status.ok()) << status.error_message();
+  }
+  EXPECT_FALSE(info.pinned());
+  EXPECT_EQ(info.model_version(), good.model_version());
+}
+
+}  // namespace
+}  // namespace taaco
