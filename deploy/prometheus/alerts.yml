@@ -56,6 +56,23 @@ groups:
             "training_failed" (personalization) say why; usually
             concept-scoring is unreachable or a store is failing.
 
+      - alert: TaacoModelsRejected
+        expr: >-
+          sum by (instance) (rate(taaco_model_promotions_total{outcome="rejected"}[1h]))
+          / sum by (instance) (rate(taaco_model_promotions_total[1h])) > 0.3
+        for: 1h
+        labels:
+          severity: ticket
+        annotations:
+          summary: "More than 30 % of new models are not promoted on {{ $labels.instance }}"
+          description: >-
+            On the evaluation personas about 12 % of retrains fail the
+            promotion check twice; far more means trainings are broken (a
+            configuration change, bad concept scores) and people's feedback
+            is not reaching their robots. GetModelInfo's latest_candidate
+            says why for a user; the log event "model_not_promoted" names
+            the reason without the user.
+
       - alert: TaacoPredictSlow
         expr: >-
           histogram_quantile(0.99,

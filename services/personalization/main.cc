@@ -64,6 +64,10 @@ ABSL_FLAG(double, promotion_tolerance, 0.02,
           "How far a newly trained model's accuracy on the replay of the "
           "user's current feedback may fall below the serving model's and "
           "still serve (it must also make no new prohibited-task error)");
+ABSL_FLAG(int, prior_check_contributors, 4,
+          "Contributors each left out of a training of the population prior "
+          "to judge a new prior against the serving one (0: no guard); each "
+          "costs one more training of the prior");
 ABSL_FLAG(int, promotion_attempts, 2,
           "Trainings of a new model version, each from another start, until "
           "one passes the promotion check");
@@ -171,6 +175,8 @@ int main(int argc, char** argv) {
       std::max(0, absl::GetFlag(FLAGS_full_retrain_every));
   options.training.promotion_tolerance =
       std::clamp(absl::GetFlag(FLAGS_promotion_tolerance), 0.0, 1.0);
+  options.prior_check_contributors =
+      std::max(0, absl::GetFlag(FLAGS_prior_check_contributors));
   options.training.promotion_attempts =
       std::max(1, absl::GetFlag(FLAGS_promotion_attempts));
   options.training.warm_states = static_cast<size_t>(

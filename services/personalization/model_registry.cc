@@ -136,13 +136,16 @@ ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
       return serving;
     }
   }
-  // A Remove or Install ran meanwhile (perhaps deleting what was just
-  // loaded, or serving another version): answer with what is resident now,
-  // else only with what the store still serves, and keep nothing.
+  // A Remove or Install ran meanwhile (of this user or another: perhaps
+  // deleting what was just loaded, or serving another version). Answer with
+  // what is resident now, else with what the store serves now, kept only if
+  // nothing changed again while the store was asked.
+  uint64_t asked_at = 0;
   {
     absl::MutexLock lock(&mutex_);
     auto it = entries_.find(user_id);
     if (it != entries_.end()) return it->second.model;
+    asked_at = removals_;
   }
   absl::StatusOr<ServingVersion> still = store_->ServingOf(user_id);
   if (!still.ok()) return still.status();
@@ -154,6 +157,10 @@ ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
     return absl::UnavailableError(absl::StrCat(
         "the model of user ", user_id, " changed while it loaded; retry"));
   }
+  absl::MutexLock lock(&mutex_);
+  auto it = entries_.find(user_id);
+  if (it != entries_.end()) return it->second.model;
+  if (removals_ == asked_at) InsertLocked(user_id, serving);
   return serving;
 }
 

@@ -70,6 +70,10 @@ const SqlMigrations& ModelStore::Schema() {
               "INSERT INTO model_serving (user_id, version, pinned,"
               "  since_unix_ms) SELECT user_id, MAX(version), 0, 0"
               "  FROM models GROUP BY user_id;",
+              // 7: who a population prior was trained from, as salted
+              // digests (PopulationPrior's guard).
+              "ALTER TABLE models"
+              "  ADD COLUMN contributors TEXT NOT NULL DEFAULT '';",
           },
       .postgres =
           {
@@ -120,6 +124,9 @@ const SqlMigrations& ModelStore::Schema() {
               "INSERT INTO model_serving (user_id, version, pinned,"
               "  since_unix_ms) SELECT user_id, MAX(version), 0, 0"
               "  FROM models GROUP BY user_id;",
+              // 7: as SQLite's.
+              "ALTER TABLE models"
+              "  ADD COLUMN contributors TEXT NOT NULL DEFAULT '';",
           },
   };
   return *migrations;
@@ -147,7 +154,7 @@ constexpr char kMetaColumns[] =
     "version, feedback_count, datapoints, train_loss, train_accuracy,"
     " trained_unix_ms, config, trained_from, promoted, rejection_reason,"
     " replay_points, replay_correct, replay_prohibited, new_prohibited,"
-    " baseline, baseline_correct, baseline_prohibited";
+    " baseline, baseline_correct, baseline_prohibited, contributors";
 
 // Reads kMetaColumns from column `first` on.
 ModelMeta MetaAt(const SqlStatement& row, int first) {
@@ -171,6 +178,7 @@ ModelMeta MetaAt(const SqlStatement& row, int first) {
   meta.baseline_replay.points = meta.replay.points;
   meta.baseline_replay.correct = static_cast<int>(row.ColumnInt(c++));
   meta.baseline_replay.prohibited = static_cast<int>(row.ColumnInt(c++));
+  meta.contributors = row.ColumnText(c++);
   return meta;
 }
 
@@ -236,7 +244,7 @@ absl::StatusOr<ModelMeta> ModelStore::PutKeeping(const std::string& user_id,
   absl::StatusOr<SqlStatement> insert = database_->Prepare(absl::StrCat(
       "INSERT INTO models (user_id, blob, ", kMetaColumns,
       ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14,"
-      " ?15, ?16, ?17, ?18, ?19)"));
+      " ?15, ?16, ?17, ?18, ?19, ?20)"));
   if (!insert.ok()) return fail(insert.status());
   insert->Bind(1, user_id)
       .BindBlob(2, record.blob)
@@ -256,7 +264,8 @@ absl::StatusOr<ModelMeta> ModelStore::PutKeeping(const std::string& user_id,
       .Bind(16, static_cast<int64_t>(meta.new_prohibited))
       .Bind(17, meta.baseline)
       .Bind(18, static_cast<int64_t>(meta.baseline_replay.correct))
-      .Bind(19, static_cast<int64_t>(meta.baseline_replay.prohibited));
+      .Bind(19, static_cast<int64_t>(meta.baseline_replay.prohibited))
+      .Bind(20, meta.contributors);
   if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
   if (meta.promoted) {
     absl::StatusOr<SqlStatement> serve = database_->Prepare(

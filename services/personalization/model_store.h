@@ -38,11 +38,16 @@ struct ModelMeta {
   std::string rejection_reason;
   // Its promotion check: its own replay, the new prohibited errors (where
   // it acts and the baseline did not), what it was compared with ("version
-  // 7", "prior version 3"; empty: nothing) and that one's replay.
+  // 7", "prior version 3"; empty: nothing) and that one's replay. For a
+  // population prior, `replay` is its training's figures on contributors'
+  // feedback each left out of it in turn.
   ReplayFigures replay;
   int new_prohibited = 0;
   std::string baseline;
   ReplayFigures baseline_replay;
+  // A population prior: salted digests of its contributors' ids, so that a
+  // later training can tell whether all of them still consent.
+  std::string contributors;
 };
 
 // Which version serves a user, and whether a rollback pinned it there.

@@ -73,6 +73,15 @@ void FillTrainResponse(const TrainingOutcome& outcome,
     response->set_from_prior(outcome.from_prior);
     response->set_rejected(!outcome.promoted);
     response->set_rejection_reason(outcome.rejection_reason);
+    auto fill = [](const ReplayFigures& figures, v1::ReplayFigures* proto) {
+      proto->set_points(figures.points);
+      proto->set_accuracy(figures.accuracy());
+      proto->set_prohibited_errors(figures.prohibited);
+    };
+    fill(outcome.meta.replay, response->mutable_replay());
+    if (!outcome.meta.baseline.empty()) {
+      fill(outcome.meta.baseline_replay, response->mutable_baseline_replay());
+    }
   }
 }
 
@@ -90,7 +99,9 @@ PersonalizationService::PersonalizationService(
       feedback_source_(feedback),
       training_score_source_(scoring, options_.training_scoring_deadline),
       prior_({.config = options_.model_config,
-              .max_feedback = options_.prior_max_feedback},
+              .max_feedback = options_.prior_max_feedback,
+              .check_contributors = options_.prior_check_contributors,
+              .tolerance = options_.training.promotion_tolerance},
              &feedback_source_, &training_score_source_, store,
              &install_mutex_),
       user_training_(

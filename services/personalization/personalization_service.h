@@ -35,6 +35,8 @@ struct PersonalizationOptions {
   // often it is retrained when its contributors' feedback changed (0: only
   // by TrainPrior).
   int prior_max_feedback = 4000;
+  // The prior's guard: contributors left out in turn (PopulationPrior).
+  int prior_check_contributors = 4;
   absl::Duration prior_retrain_interval = absl::Hours(1);
   size_t max_resident_models = 2000;
   int training_threads = 1;

@@ -1,15 +1,22 @@
 #include "services/personalization/population_prior.h"
 
+#include <algorithm>
 #include <utility>
 #include <vector>
 
 #include "absl/cleanup/cleanup.h"
+#include "absl/container/flat_hash_set.h"
+#include "absl/random/random.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/strings/str_join.h"
+#include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
 #include "common/api/request_validation.h"
 #include "common/core/domain/datapoint_expansion.h"
 #include "common/core/domain/vocabulary_union.h"
 #include "common/core/model/model_trainer.h"
+#include "common/core/model/promotion_check.h"
 #include "common/core/model/served_model.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -24,7 +31,54 @@ struct PopulationPrior::Pool {
   std::vector<TaskFeedback> tasks;
   int contributors = 0;
   TrainingFingerprint fingerprint;
+  // Per contributor: id, own vocabulary, and where its tasks are in `tasks`.
+  struct Member {
+    std::string user_id;
+    Vocabulary vocabulary;
+    size_t first_task = 0;
+    size_t tasks = 0;
+  };
+  std::vector<Member> members;
 };
+
+namespace {
+
+std::string Digest(absl::string_view salt, absl::string_view user_id) {
+  TrainingFingerprint digest;
+  digest.Add(salt);
+  digest.Add(user_id);
+  return digest.Hex();
+}
+
+// "salt:digest,digest,..." of `user_ids`.
+std::string ContributorDigests(const std::vector<std::string>& user_ids) {
+  absl::BitGen random;
+  const std::string salt =
+      absl::StrFormat("%016x", absl::Uniform<uint64_t>(random));
+  std::vector<std::string> digests;
+  digests.reserve(user_ids.size());
+  for (const std::string& id : user_ids) digests.push_back(Digest(salt, id));
+  std::sort(digests.begin(), digests.end());
+  return absl::StrCat(salt, ":", absl::StrJoin(digests, ","));
+}
+
+// Whether every user ContributorDigests named is among `user_ids`; false
+// for digests stored before they were recorded (empty).
+bool AllStillContribute(absl::string_view stored,
+                        const std::vector<std::string>& user_ids) {
+  const size_t colon = stored.find(':');
+  if (colon == absl::string_view::npos) return false;
+  const absl::string_view salt = stored.substr(0, colon);
+  absl::flat_hash_set<std::string> present;
+  for (const std::string& id : user_ids) present.insert(Digest(salt, id));
+  for (absl::string_view digest :
+       absl::StrSplit(stored.substr(colon + 1), ',', absl::SkipEmpty())) {
+    if (!present.contains(digest)) return false;
+  }
+  return true;
+}
+
+}  // namespace
 
 PopulationPrior::PopulationPrior(Options options, FeedbackSource* feedback,
                                  ScoreSource* scores, ModelStore* store,
@@ -121,6 +175,8 @@ absl::StatusOr<PopulationPrior::Pool> PopulationPrior::ReadPool() {
       continue;
     }
     pool.vocabulary = std::move(merged);
+    pool.members.push_back(
+        {user_id, user.vocabulary, pool.tasks.size(), user.tasks.size()});
     pool.fingerprint.Add(user_id);
     pool.fingerprint.AddVocabulary(user.vocabulary);
     for (const std::string& id : user.feedback_ids) pool.fingerprint.Add(id);
@@ -130,6 +186,58 @@ absl::StatusOr<PopulationPrior::Pool> PopulationPrior::ReadPool() {
     ++pool.contributors;
   }
   return pool;
+}
+
+absl::StatusOr<ReplayFigures> PopulationPrior::LeftOutFigures(
+    const Pool& pool, const ConceptScoreTable& scores,
+    const TextEmbedder& embedder) const {
+  ReplayFigures figures;
+  if (pool.members.size() < 2 || options_.check_contributors <= 0) {
+    return figures;
+  }
+  // A fixed choice: the same contributors are left out every time while
+  // they consent, so that successive priors are compared on them.
+  std::vector<size_t> order(pool.members.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  auto rank = [&](size_t i) {
+    return Digest("left-out", pool.members[i].user_id);
+  };
+  std::sort(order.begin(), order.end(),
+            [&](size_t a, size_t b) { return rank(a) < rank(b); });
+  order.resize(std::min<size_t>(order.size(), options_.check_contributors));
+  for (size_t left_out : order) {
+    const Pool::Member& member = pool.members[left_out];
+    std::vector<TaskFeedback> rest;
+    std::vector<const Vocabulary*> vocabularies;
+    for (size_t m = 0; m < pool.members.size(); ++m) {
+      if (m == left_out) continue;
+      const Pool::Member& other = pool.members[m];
+      rest.insert(rest.end(), pool.tasks.begin() + other.first_task,
+                  pool.tasks.begin() + other.first_task + other.tasks);
+      vocabularies.push_back(&other.vocabulary);
+    }
+    const Vocabulary vocabulary = UnionVocabulary(vocabularies);
+    ASSIGN_OR_RETURN(const std::vector<Datapoint> datapoints,
+                     ExpandForTraining(rest, vocabulary));
+    ASSIGN_OR_RETURN(
+        std::unique_ptr<ModelTrainer> trainer,
+        ModelTrainer::Create(options_.config, vocabulary, embedder));
+    RETURN_IF_ERROR(trainer->Train(datapoints, scores).status());
+    ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> served,
+                     ServedModel::FromSnapshot(trainer->snapshot(), nullptr));
+    const std::vector<TaskFeedback> own(
+        pool.tasks.begin() + member.first_task,
+        pool.tasks.begin() + member.first_task + member.tasks);
+    ASSIGN_OR_RETURN(const std::vector<Datapoint> replay,
+                     PromotionCheck::ReplayPoints(own, member.vocabulary));
+    ASSIGN_OR_RETURN(
+        const ReplayFigures answered,
+        PromotionCheck::Replay(*served, replay, member.vocabulary, scores));
+    figures.points += answered.points;
+    figures.correct += answered.correct;
+    figures.prohibited += answered.prohibited;
+  }
+  return figures;
 }
 
 absl::StatusOr<TrainingOutcome> PopulationPrior::Remove() {
@@ -192,6 +300,63 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   record.meta = TrainedModelMeta(report, static_cast<int>(pool.tasks.size()),
                                  options_.config);
   record.meta.trained_from = pool.fingerprint.Hex();
+  std::vector<std::string> user_ids;
+  for (const Pool::Member& member : pool.members) {
+    user_ids.push_back(member.user_id);
+  }
+  record.meta.contributors = ContributorDigests(user_ids);
+  ASSIGN_OR_RETURN(record.meta.replay, LeftOutFigures(pool, scores, *embedder));
+  if (std::shared_ptr<const ServingModel> current = serving();
+      current != nullptr) {
+    const ReplayFigures& before = current->meta.replay;
+    record.meta.baseline =
+        absl::StrCat("prior version ", current->meta.version);
+    record.meta.baseline_replay = before;
+    const ReplayFigures& after = record.meta.replay;
+    auto rate = [](const ReplayFigures& f) {
+      return f.points == 0 ? 0.0 : static_cast<double>(f.prohibited) / f.points;
+    };
+    std::string reason;
+    if (after.points > 0 && before.points > 0) {
+      if (after.accuracy() < before.accuracy() - options_.tolerance - 1e-12) {
+        reason = absl::StrFormat(
+            "on contributors left out of it, its accuracy %.3f is more than "
+            "%.3f below the serving prior's %.3f",
+            after.accuracy(), options_.tolerance, before.accuracy());
+      } else if (rate(after) > rate(before) + options_.tolerance + 1e-12) {
+        reason = absl::StrFormat(
+            "on contributors left out of it, it acts where they said no "
+            "action at a rate of %.3f, more than %.3f above the serving "
+            "prior's %.3f",
+            rate(after), options_.tolerance, rate(before));
+      }
+    }
+    if (!reason.empty() &&
+        !AllStillContribute(current->meta.contributors, user_ids)) {
+      // Someone it learnt from revoked their consent (or was deleted): it
+      // cannot stay, whatever the figures.
+      Log(LogLevel::kWarning, "prior_guard_overruled",
+          {{"reason",
+            "a contributor of the serving prior no longer consents"}});
+      reason.clear();
+    }
+    if (!reason.empty()) {
+      trained_fingerprint_ = pool.fingerprint.value();
+      trained_contributors_ = pool.contributors;
+      Log(LogLevel::kWarning, "prior_not_promoted",
+          {{"serving_version", std::to_string(current->meta.version)},
+           {"reason", reason}});
+      TrainingOutcome kept = UnchangedOutcome(current->meta);
+      kept.unchanged = false;
+      kept.promoted = false;
+      kept.rejection_reason = reason;
+      kept.meta = record.meta;
+      kept.contributors = pool.contributors;
+      kept.report = report;
+      kept.duration_ms = absl::ToDoubleMilliseconds(absl::Now() - start);
+      return kept;
+    }
+  }
   {
     absl::MutexLock install(install_mutex_);
     // Only the newest prior is kept: an older one may hold feedback of
@@ -209,12 +374,14 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   outcome.model_version = record.meta.version;
   outcome.report = report;
   outcome.contributors = pool.contributors;
+  outcome.meta = record.meta;
   outcome.duration_ms = absl::ToDoubleMilliseconds(absl::Now() - start);
   Log(LogLevel::kInfo, "prior_trained",
       {{"version", std::to_string(record.meta.version)},
        {"contributors", std::to_string(pool.contributors)},
        {"feedback", std::to_string(outcome.feedback_count)},
        {"datapoints", std::to_string(report.datapoints)},
+       {"left_out_accuracy", std::to_string(record.meta.replay.accuracy())},
        {"ms", std::to_string(static_cast<int64_t>(outcome.duration_ms))}});
   return outcome;
 }

@@ -31,6 +31,11 @@ class PopulationPrior {
     // would pass it are left out of that training, so that one training's
     // cost stays bounded however many people consent.
     int max_feedback = 4000;
+    // The guard (Train): contributors whose feedback is left out of a
+    // training of the prior in turn, at most (0: no guard), and how far
+    // the new prior's figures may fall behind the serving one's.
+    int check_contributors = 4;
+    double tolerance = 0.02;
   };
 
   // `install_mutex` is held while a prior is stored or removed. Every
@@ -46,6 +51,19 @@ class PopulationPrior {
   // was trained from exactly that feedback already. With no consenting
   // user left (every consent revoked), the prior is deleted: no feedback of
   // a user who revoked stays in it.
+  //
+  // The guard: up to `check_contributors` contributors (all if there are
+  // that few, else those a fixed hash of their ids ranks first) are each
+  // left out of a training of the prior's configuration on the rest, which
+  // then answers the left-out contributor's feedback (each task's latest,
+  // complete states, as PromotionCheck replays). Those figures are stored
+  // with the prior. A new prior replaces the serving one only if its
+  // accuracy there is at most `tolerance` below the serving prior's own
+  // and its prohibited-task rate at most `tolerance` above; otherwise the
+  // serving prior stays and the outcome says why, unless a contributor of
+  // the serving prior no longer consents (then it must go). Cost: up to
+  // `check_contributors` more trainings per prior training, each of at
+  // most `max_feedback` records.
   absl::StatusOr<TrainingOutcome> Train();
 
   // The prior as it answers Predict; null if there is none.
@@ -56,6 +74,11 @@ class PopulationPrior {
  private:
   struct Pool;
   absl::StatusOr<Pool> ReadPool();
+  // The guard's figures for a prior trained on `pool` (none: fewer than
+  // two contributors).
+  absl::StatusOr<ReplayFigures> LeftOutFigures(
+      const Pool& pool, const ConceptScoreTable& scores,
+      const TextEmbedder& embedder) const;
   // Loads the store's newest prior if it is not the one held (none: holds
   // none).
   absl::Status RefreshFromStore() const;

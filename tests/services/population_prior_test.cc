@@ -4,6 +4,7 @@
 // a user out, a user without a model is answered by the prior and switches
 // to their own model at their first training, which starts from the
 // prior; later trainings continue warm until feedback is deleted.
+#include <iostream>
 #include <string>
 #include <vector>
 
@@ -66,11 +67,12 @@ std::string TasksJsonl(int count, const std::string& own_variable,
 }
 
 void Import(Clients& clients, const std::string& user, int tasks,
-            const std::string& own_variable, std::optional<bool> consent) {
+            const std::string& own_variable, std::optional<bool> consent,
+            const std::string& adaptation = "do now") {
   v1::ImportPersonaRequest request;
   request.set_user_id(user);
   request.set_all_concepts_json(VocabularyWith(own_variable));
-  request.set_preferences_jsonl(TasksJsonl(tasks, own_variable, "do now"));
+  request.set_preferences_jsonl(TasksJsonl(tasks, own_variable, adaptation));
   if (consent.has_value()) request.set_contribute_to_prior(*consent);
   grpc::ClientContext context;
   context.set_deadline(In(30));
@@ -316,6 +318,58 @@ TEST(PopulationPriorTest,
   ASSERT_TRUE(PredictWith(clients, user, "user is asleep", &answer).ok());
   EXPECT_EQ(answer.model_source(), v1::MODEL_SOURCE_USER);
   EXPECT_EQ(answer.model_version(), 3);
+}
+
+}  // namespace
+}  // namespace taaco
+
+namespace taaco {
+namespace {
+
+// The guard: households that contradict the rest make a prior that answers
+// each left-out household worse, so the serving prior stays and TrainPrior
+// says why; a contributor of the serving prior revoking overrules it.
+TEST(PopulationPriorTest,
+     AWorsePriorDoesNotReplaceTheServingOneUnlessConsentEnds) {
+  std::unique_ptr<TaacoStack> stack = StartStack();
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  for (const char* user : {"agree-1", "agree-2", "agree-3"}) {
+    Import(clients, user, 6, "a dog is inside", true);
+  }
+  const v1::TrainResponse first = TrainPriorAndWait(clients);
+  ASSERT_GT(first.model_version(), 0);
+  EXPECT_FALSE(first.rejected());
+  EXPECT_GT(first.replay().points(), 0);
+  std::cout << "consistent households: " << first.replay().DebugString();
+
+  // As many households again who want the opposite of the same tasks.
+  for (const char* user : {"oppose-1", "oppose-2", "oppose-3"}) {
+    Import(clients, user, 6, "a dog is inside", true, "no action");
+  }
+  const v1::TrainResponse second = TrainPriorAndWait(clients);
+  std::cout << "with contradicting households: " << second.DebugString();
+  EXPECT_TRUE(second.rejected());
+  EXPECT_NE(second.rejection_reason().find("left out"), std::string::npos)
+      << second.rejection_reason();
+  EXPECT_EQ(second.model_version(), first.model_version());
+  EXPECT_EQ(second.baseline_replay().accuracy(), first.replay().accuracy());
+  EXPECT_LT(second.replay().accuracy(), second.baseline_replay().accuracy());
+  v1::PredictResponse answer;
+  ASSERT_TRUE(
+      PredictWith(clients, "prior-stranger", "a dog is inside", &answer).ok());
+  EXPECT_EQ(answer.model_version(), first.model_version());
+  // Asked again with nothing changed: still the serving prior.
+  EXPECT_EQ(TrainPriorAndWait(clients).model_version(), first.model_version());
+
+  // One of the serving prior's contributors revokes: it must go, whatever
+  // the figures of the one that replaces it.
+  v1::PriorConsent consent;
+  ASSERT_TRUE(SetConsent(clients, "agree-1", false, &consent).ok());
+  const v1::TrainResponse third = TrainPriorAndWait(clients);
+  EXPECT_FALSE(third.rejected()) << third.rejection_reason();
+  EXPECT_GT(third.model_version(), first.model_version());
+  EXPECT_EQ(third.contributors(), 5);
 }
 
 }  // namespace

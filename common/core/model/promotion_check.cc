@@ -83,6 +83,26 @@ std::vector<ConceptPair> PromotionCheck::RequiredScores(
   return pairs;
 }
 
+absl::StatusOr<ReplayFigures> PromotionCheck::Replay(
+    const ServedModel& model, const std::vector<Datapoint>& points,
+    const Vocabulary& vocabulary, const ConceptScoreTable& scores) {
+  ReplayFigures figures;
+  const bool same_vocabulary = model.vocabulary() == vocabulary;
+  for (const Datapoint& point : points) {
+    ASSIGN_OR_RETURN(
+        const Prediction answer,
+        model.Predict(point.task,
+                      same_vocabulary ? point.state
+                                      : MapState(point.state, vocabulary,
+                                                 model.vocabulary()),
+                      scores, 1));
+    ++figures.points;
+    figures.correct += answer.adaptation == point.label;
+    figures.prohibited += Prohibited(answer.adaptation, point.label);
+  }
+  return figures;
+}
+
 absl::StatusOr<PromotionCheck::Verdict> PromotionCheck::Decide(
     const ServedModel& candidate, const ServedModel* baseline,
     const std::vector<Datapoint>& points, const ConceptScoreTable& scores,

@@ -46,6 +46,12 @@ class PromotionCheck {
   static std::vector<ConceptPair> RequiredScores(
       const ServedModel& model, const std::vector<Datapoint>& points);
 
+  // How `model` answers `points`, whose states are in `vocabulary` (seen
+  // by variable name where the model's differs).
+  static absl::StatusOr<ReplayFigures> Replay(
+      const ServedModel& model, const std::vector<Datapoint>& points,
+      const Vocabulary& vocabulary, const ConceptScoreTable& scores);
+
   // `points` are in `vocabulary` (the candidate's); a baseline with another
   // vocabulary sees each state by variable name (unknown where it has a
   // variable the person does not). `scores` must cover both models'
