@@ -5,8 +5,10 @@
 #include <vector>
 
 #include "absl/cleanup/cleanup.h"
+#include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/random/random.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -50,32 +52,62 @@ std::string Digest(absl::string_view salt, absl::string_view user_id) {
   return digest.Hex();
 }
 
-// "salt:digest,digest,..." of `user_ids`.
-std::string ContributorDigests(const std::vector<std::string>& user_ids) {
+// What a prior stores of its contributors: a salt, then each one's digest,
+// with its left-out figures if it was left out ("salt:d1=40/31/2,d2,...").
+struct ContributorRecord {
+  std::string salt;
+  absl::flat_hash_map<std::string, std::optional<ReplayFigures>> figures;
+};
+
+std::string EncodeContributors(
+    const std::vector<std::string>& user_ids,
+    const absl::flat_hash_map<std::string, ReplayFigures>& left_out) {
   absl::BitGen random;
   const std::string salt =
       absl::StrFormat("%016x", absl::Uniform<uint64_t>(random));
-  std::vector<std::string> digests;
-  digests.reserve(user_ids.size());
-  for (const std::string& id : user_ids) digests.push_back(Digest(salt, id));
-  std::sort(digests.begin(), digests.end());
-  return absl::StrCat(salt, ":", absl::StrJoin(digests, ","));
+  std::vector<std::string> entries;
+  entries.reserve(user_ids.size());
+  for (const std::string& id : user_ids) {
+    std::string entry = Digest(salt, id);
+    if (auto it = left_out.find(id); it != left_out.end()) {
+      absl::StrAppend(&entry, "=", it->second.points, "/", it->second.correct,
+                      "/", it->second.prohibited);
+    }
+    entries.push_back(std::move(entry));
+  }
+  std::sort(entries.begin(), entries.end());
+  return absl::StrCat(salt, ":", absl::StrJoin(entries, ","));
 }
 
-// Whether every user ContributorDigests named is among `user_ids`; false
-// for digests stored before they were recorded (empty).
-bool AllStillContribute(absl::string_view stored,
-                        const std::vector<std::string>& user_ids) {
+// Nothing (no salt) for a prior stored before contributors were recorded.
+ContributorRecord DecodeContributors(absl::string_view stored) {
+  ContributorRecord record;
   const size_t colon = stored.find(':');
-  if (colon == absl::string_view::npos) return false;
-  const absl::string_view salt = stored.substr(0, colon);
-  absl::flat_hash_set<std::string> present;
-  for (const std::string& id : user_ids) present.insert(Digest(salt, id));
-  for (absl::string_view digest :
+  if (colon == absl::string_view::npos) return record;
+  record.salt = std::string(stored.substr(0, colon));
+  for (absl::string_view entry :
        absl::StrSplit(stored.substr(colon + 1), ',', absl::SkipEmpty())) {
-    if (!present.contains(digest)) return false;
+    const std::vector<absl::string_view> parts = absl::StrSplit(entry, '=');
+    std::optional<ReplayFigures> figures;
+    if (parts.size() == 2) {
+      const std::vector<absl::string_view> numbers =
+          absl::StrSplit(parts[1], '/');
+      ReplayFigures read;
+      if (numbers.size() == 3 && absl::SimpleAtoi(numbers[0], &read.points) &&
+          absl::SimpleAtoi(numbers[1], &read.correct) &&
+          absl::SimpleAtoi(numbers[2], &read.prohibited)) {
+        figures = read;
+      }
+    }
+    record.figures[parts[0]] = figures;
   }
-  return true;
+  return record;
+}
+
+void AddFigures(const ReplayFigures& from, ReplayFigures& to) {
+  to.points += from.points;
+  to.correct += from.correct;
+  to.prohibited += from.prohibited;
 }
 
 }  // namespace
@@ -188,22 +220,27 @@ absl::StatusOr<PopulationPrior::Pool> PopulationPrior::ReadPool() {
   return pool;
 }
 
-absl::StatusOr<ReplayFigures> PopulationPrior::LeftOutFigures(
+absl::StatusOr<absl::flat_hash_map<std::string, ReplayFigures>>
+PopulationPrior::LeftOutFigures(
     const Pool& pool, const ConceptScoreTable& scores,
-    const TextEmbedder& embedder) const {
-  ReplayFigures figures;
+    const TextEmbedder& embedder,
+    const std::function<bool(const std::string&)>& judged_before) const {
+  absl::flat_hash_map<std::string, ReplayFigures> figures;
   if (pool.members.size() < 2 || options_.check_contributors <= 0) {
     return figures;
   }
-  // A fixed choice: the same contributors are left out every time while
-  // they consent, so that successive priors are compared on them.
+  // A fixed choice: those the serving prior was judged on first, then by a
+  // hash of their ids, so that successive priors are compared on the same
+  // people while they consent.
   std::vector<size_t> order(pool.members.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  auto rank = [&](size_t i) {
-    return Digest("left-out", pool.members[i].user_id);
-  };
+  std::vector<std::pair<bool, std::string>> rank(pool.members.size());
+  for (size_t i = 0; i < order.size(); ++i) {
+    order[i] = i;
+    rank[i] = {!judged_before(pool.members[i].user_id),
+               Digest("left-out", pool.members[i].user_id)};
+  }
   std::sort(order.begin(), order.end(),
-            [&](size_t a, size_t b) { return rank(a) < rank(b); });
+            [&](size_t a, size_t b) { return rank[a] < rank[b]; });
   order.resize(std::min<size_t>(order.size(), options_.check_contributors));
   for (size_t left_out : order) {
     const Pool::Member& member = pool.members[left_out];
@@ -233,9 +270,7 @@ absl::StatusOr<ReplayFigures> PopulationPrior::LeftOutFigures(
     ASSIGN_OR_RETURN(
         const ReplayFigures answered,
         PromotionCheck::Replay(*served, replay, member.vocabulary, scores));
-    figures.points += answered.points;
-    figures.correct += answered.correct;
-    figures.prohibited += answered.prohibited;
+    figures[member.user_id] = answered;
   }
   return figures;
 }
@@ -304,15 +339,45 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
   for (const Pool::Member& member : pool.members) {
     user_ids.push_back(member.user_id);
   }
-  record.meta.contributors = ContributorDigests(user_ids);
-  ASSIGN_OR_RETURN(record.meta.replay, LeftOutFigures(pool, scores, *embedder));
-  if (std::shared_ptr<const ServingModel> current = serving();
-      current != nullptr) {
-    const ReplayFigures& before = current->meta.replay;
+  const std::shared_ptr<const ServingModel> current = serving();
+  const ContributorRecord before_record =
+      DecodeContributors(current == nullptr ? "" : current->meta.contributors);
+  ASSIGN_OR_RETURN(
+      const auto left_out,
+      LeftOutFigures(pool, scores, *embedder, [&](const std::string& id) {
+        auto it = before_record.figures.find(Digest(before_record.salt, id));
+        return it != before_record.figures.end() && it->second.has_value();
+      }));
+  record.meta.contributors = EncodeContributors(user_ids, left_out);
+  for (const auto& [user_id, figures] : left_out) {
+    AddFigures(figures, record.meta.replay);
+  }
+  if (current != nullptr) {
+    // Compared on the contributors both were judged on: each prior trained
+    // without them, answering them.
+    ReplayFigures before, after;
+    bool all_still_in = !before_record.salt.empty();
+    absl::flat_hash_set<std::string> present;
+    for (const std::string& id : user_ids) {
+      present.insert(Digest(before_record.salt, id));
+    }
+    for (const auto& [digest, figures] : before_record.figures) {
+      all_still_in = all_still_in && present.contains(digest);
+    }
+    for (const auto& [user_id, figures] : left_out) {
+      auto it = before_record.figures.find(Digest(before_record.salt, user_id));
+      if (it == before_record.figures.end() || !it->second.has_value()) {
+        continue;
+      }
+      AddFigures(*it->second, before);
+      AddFigures(figures, after);
+    }
     record.meta.baseline =
         absl::StrCat("prior version ", current->meta.version);
-    record.meta.baseline_replay = before;
-    const ReplayFigures& after = record.meta.replay;
+    if (before.points > 0) {
+      record.meta.replay = after;
+      record.meta.baseline_replay = before;
+    }
     auto rate = [](const ReplayFigures& f) {
       return f.points == 0 ? 0.0 : static_cast<double>(f.prohibited) / f.points;
     };
@@ -321,18 +386,17 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
       if (after.accuracy() < before.accuracy() - options_.tolerance - 1e-12) {
         reason = absl::StrFormat(
             "on contributors left out of it, its accuracy %.3f is more than "
-            "%.3f below the serving prior's %.3f",
+            "%.3f below the serving prior's %.3f on them",
             after.accuracy(), options_.tolerance, before.accuracy());
       } else if (rate(after) > rate(before) + options_.tolerance + 1e-12) {
         reason = absl::StrFormat(
             "on contributors left out of it, it acts where they said no "
             "action at a rate of %.3f, more than %.3f above the serving "
-            "prior's %.3f",
+            "prior's %.3f on them",
             rate(after), options_.tolerance, rate(before));
       }
     }
-    if (!reason.empty() &&
-        !AllStillContribute(current->meta.contributors, user_ids)) {
+    if (!reason.empty() && !all_still_in) {
       // Someone it learnt from revoked their consent (or was deleted): it
       // cannot stay, whatever the figures.
       Log(LogLevel::kWarning, "prior_guard_overruled",

@@ -2,11 +2,13 @@
 #define TAACO_SERVICES_PERSONALIZATION_POPULATION_PRIOR_H_
 
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
 
 #include "absl/base/thread_annotations.h"
+#include "absl/container/flat_hash_map.h"
 #include "absl/status/statusor.h"
 #include "absl/synchronization/mutex.h"
 #include "common/core/model/model_config.h"
@@ -74,11 +76,14 @@ class PopulationPrior {
  private:
   struct Pool;
   absl::StatusOr<Pool> ReadPool();
-  // The guard's figures for a prior trained on `pool` (none: fewer than
-  // two contributors).
-  absl::StatusOr<ReplayFigures> LeftOutFigures(
+  // The guard's figures for a prior trained on `pool`, by left-out
+  // contributor (none: fewer than two contributors); those for whom
+  // `judged_before` holds are left out first.
+  absl::StatusOr<absl::flat_hash_map<std::string, ReplayFigures>>
+  LeftOutFigures(
       const Pool& pool, const ConceptScoreTable& scores,
-      const TextEmbedder& embedder) const;
+      const TextEmbedder& embedder,
+      const std::function<bool(const std::string&)>& judged_before) const;
   // Loads the store's newest prior if it is not the one held (none: holds
   // none).
   absl::Status RefreshFromStore() const;

@@ -82,7 +82,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 #elif defined(TAACO_FUZZ_PERSONALIZATION)
   using Stub = v1::Personalization::Stub;
   Stub& stub = services.personalization();
-  switch (data[0] % 9) {
+  switch (data[0] % 11) {
     case 0:
       return Call(data, size, stub, &Stub::Predict), 0;
     case 1:
@@ -99,6 +99,10 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       return Call(data, size, stub, &Stub::GetDecision), 0;
     case 7:
       return Call(data, size, stub, &Stub::DeleteDecisions), 0;
+    case 8:
+      return Call(data, size, stub, &Stub::RollbackModel), 0;
+    case 9:
+      return Call(data, size, stub, &Stub::UnpinModel), 0;
     default:
       return Call(data, size, stub, &Stub::ListAuditEvents), 0;
   }

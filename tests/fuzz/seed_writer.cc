@@ -179,5 +179,13 @@ int main(int argc, char** argv) {
   v1::DeleteModelRequest delete_model;
   delete_model.set_user_id("nobody");
   WriteRequest("personalization_rpc", 4, delete_model);
+  v1::RollbackModelRequest rollback;
+  rollback.set_user_id("trained-user");
+  rollback.set_version(1);
+  WriteRequest("personalization_rpc", 8, rollback);
+  v1::UnpinModelRequest unpin;
+  unpin.set_user_id("trained-user");
+  unpin.set_wait(true);
+  WriteRequest("personalization_rpc", 9, unpin);
   return 0;
 }

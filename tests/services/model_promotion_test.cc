@@ -6,10 +6,17 @@
 #include <iostream>
 #include <memory>
 #include <string>
+#include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/domain/dataset_loader.h"
+#include "common/testing/postgres_server.h"
+#include "common/testing/service_process.h"
 #include "common/util/data_dir.h"
 #include "common/util/file_contents.h"
+#include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "tests/services/stack_test_support.h"
 
@@ -18,6 +25,7 @@ namespace {
 
 using ::taaco::testing::Clients;
 using ::taaco::testing::In;
+using ::taaco::testing::ServiceProcess;
 using ::taaco::testing::TaacoStack;
 
 constexpr char kUser[] = "promotion-grandpa";
@@ -52,28 +60,31 @@ v1::PredictResponse PredictNow(v1::Personalization::Stub& stub) {
   return answer;
 }
 
+// personaA's first `tasks` tasks for kUser, trained.
+void ImportPersonaA(TaacoStack& stack, int tasks) {
+  Clients clients(stack);
+  const std::string persona_dir = ResolveDataDir("") + "/personas/personaA";
+  v1::ImportPersonaRequest request;
+  request.set_user_id(kUser);
+  request.set_preferences_jsonl(
+      *ReadFileToString(persona_dir + "/preferences.jsonl"));
+  request.set_all_concepts_json(
+      *ReadFileToString(persona_dir + "/all_concepts.json"));
+  request.set_max_tasks(tasks);
+  grpc::ClientContext context;
+  context.set_deadline(In(60));
+  v1::ImportPersonaResponse response;
+  ASSERT_TRUE(
+      clients.feedback->ImportPersona(&context, request, &response).ok());
+  ASSERT_TRUE(
+      testing::WaitForModel(*clients.personalization, kUser, tasks).ok());
+}
+
 TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
   std::unique_ptr<TaacoStack> stack = testing::StartTestStack(true);
   ASSERT_NE(stack, nullptr);
   constexpr int kTasks = 20;
-  {
-    Clients clients(*stack);
-    const std::string persona_dir = ResolveDataDir("") + "/personas/personaA";
-    v1::ImportPersonaRequest request;
-    request.set_user_id(kUser);
-    request.set_preferences_jsonl(
-        *ReadFileToString(persona_dir + "/preferences.jsonl"));
-    request.set_all_concepts_json(
-        *ReadFileToString(persona_dir + "/all_concepts.json"));
-    request.set_max_tasks(kTasks);
-    grpc::ClientContext context;
-    context.set_deadline(In(60));
-    v1::ImportPersonaResponse response;
-    ASSERT_TRUE(
-        clients.feedback->ImportPersona(&context, request, &response).ok());
-    ASSERT_TRUE(
-        testing::WaitForModel(*clients.personalization, kUser, kTasks).ok());
-  }
+  ImportPersonaA(*stack, kTasks);
   const v1::ModelInfo good = [&] {
     Clients clients(*stack);
     return Info(*clients.personalization);
@@ -175,6 +186,145 @@ TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
   }
   EXPECT_FALSE(info.pinned());
   EXPECT_EQ(info.model_version(), good.model_version());
+}
+
+// A person who said to leave a task alone now wants it done: the new
+// version acts where the old feedback said no action, and is promoted,
+// because the replay expects the latest preferences.
+TEST(ModelPromotionTest, AChangeOfMindIsPromoted) {
+  std::unique_ptr<TaacoStack> stack = testing::StartTestStack(true);
+  ASSERT_NE(stack, nullptr);
+  constexpr int kTasks = 20;
+  ImportPersonaA(*stack, kTasks);
+  const std::vector<TaskFeedback> tasks =
+      *ParsePreferencesJsonl(*ReadFileToString(
+          ResolveDataDir("") + "/personas/personaA/preferences.jsonl"));
+  const TaskFeedback* left_alone = nullptr;
+  for (int i = 0; i < kTasks && left_alone == nullptr; ++i) {
+    if (tasks[i].levels.back().adaptation == Adaptation::kNoAction) {
+      left_alone = &tasks[i];
+    }
+  }
+  ASSERT_NE(left_alone, nullptr) << "personaA leaves none of its tasks alone";
+  Clients clients(*stack);
+  const v1::ModelInfo before = Info(*clients.personalization);
+  v1::SubmitFeedbackRequest change;
+  change.set_user_id(kUser);
+  change.set_client_request_id("change-of-mind");
+  *change.mutable_task() = TaskToProto(left_alone->task);
+  change.add_preferences()->set_adaptation(v1::ADAPTATION_DO_NOW);
+  v1::SubmitFeedbackResponse filed;
+  ASSERT_TRUE(testing::Submit(*clients.feedback, change, &filed).ok());
+  absl::StatusOr<v1::ModelInfo> after =
+      testing::WaitForModel(*clients.personalization, kUser, kTasks + 1);
+  ASSERT_TRUE(after.ok()) << after.status();
+  std::cout << "after the change of mind: " << after->serving().DebugString();
+  EXPECT_GT(after->model_version(), before.model_version());
+  EXPECT_TRUE(after->serving().promoted());
+  EXPECT_EQ(after->serving().new_prohibited_errors(), 0);
+  EXPECT_EQ(after->latest_candidate().version(), 0);
+}
+
+std::unique_ptr<ServiceProcess> Start(
+    const std::string& binary, std::vector<std::string> flags,
+    const std::string& listen = "127.0.0.1:0") {
+  absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
+      ServiceProcess::Start(binary, std::move(flags), listen, "", "");
+  EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
+  return process.ok() ? std::move(*process) : nullptr;
+}
+
+// Two personalization replicas sharing PostgreSQL: a rollback taken by one
+// is served by the other within the registry's refresh interval.
+TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
+  absl::StatusOr<std::string> feedback_db =
+      testing::NewDatabaseOnSharedServer();
+  absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
+  ASSERT_TRUE(feedback_db.ok() && models_db.ok());
+  std::unique_ptr<ServiceProcess> scoring = Start("taaco-concept-scoring", {});
+  ASSERT_NE(scoring, nullptr);
+  const std::string feedback_address =
+      absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
+  const std::vector<std::string> flags = {
+      absl::StrCat("--db=", *models_db), "--scoring_addr=" + scoring->address(),
+      "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
+  std::unique_ptr<ServiceProcess> first = Start("taaco-personalization", flags);
+  std::unique_ptr<ServiceProcess> second =
+      Start("taaco-personalization", flags);
+  ASSERT_NE(first, nullptr);
+  ASSERT_NE(second, nullptr);
+  std::unique_ptr<ServiceProcess> feedback =
+      Start("taaco-feedback-ingest",
+            {absl::StrCat("--db=", *feedback_db),
+             "--personalization_addr=" + first->address(),
+             "--retrain_quiet_ms=100", "--data_dir=" + ResolveDataDir("")},
+            feedback_address);
+  ASSERT_NE(feedback, nullptr);
+  auto stub_of = [](const ServiceProcess& process) {
+    return v1::Personalization::NewStub(grpc::CreateChannel(
+        process.address(), grpc::InsecureChannelCredentials()));
+  };
+  auto on_first = stub_of(*first);
+  auto on_second = stub_of(*second);
+  auto feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
+      feedback->address(), grpc::InsecureChannelCredentials()));
+
+  // Two trainings: two stored versions (served or not).
+  testing::GiveSmallVocabulary(*feedback_stub, kUser);
+  int count = 1;
+  for (int round = 0; round < 2; ++round) {
+    for (int i = 0; i < 3; ++i, ++count) {
+      v1::SubmitFeedbackResponse response;
+      ASSERT_TRUE(testing::Submit(*feedback_stub,
+                                  testing::SmallTask(kUser, 3 * round + i,
+                                                     v1::ADAPTATION_DO_NOW),
+                                  &response)
+                      .ok());
+    }
+    const absl::Time deadline =
+        absl::Now() + absl::Seconds(120 * testing::kSlowdown);
+    while (absl::Now() < deadline) {
+      const v1::ModelInfo info = Info(*on_first);
+      if (!info.versions().empty() &&
+          info.versions(0).feedback_count() == count &&
+          !info.training_in_progress()) {
+        break;
+      }
+      absl::SleepFor(absl::Milliseconds(50));
+    }
+  }
+  const v1::ModelInfo before = Info(*on_second);
+  ASSERT_GE(before.versions_size(), 2);
+  const int64_t serving = PredictNow(*on_second).model_version();
+  ASSERT_EQ(serving, before.model_version());
+  int64_t other = 0;
+  for (const v1::ModelVersion& version : before.versions()) {
+    if (version.version() != serving) other = version.version();
+  }
+  ASSERT_GT(other, 0);
+
+  v1::ModelInfo rolled;
+  ASSERT_TRUE(Rollback(*on_first, other, &rolled).ok());
+  EXPECT_EQ(rolled.model_version(), other);
+  EXPECT_TRUE(rolled.pinned());
+  const absl::Time rolled_back = absl::Now();
+  int64_t answered = serving;
+  while (absl::Now() - rolled_back < absl::Seconds(10)) {
+    answered = PredictNow(*on_second).model_version();
+    if (answered == other) break;
+    absl::SleepFor(absl::Milliseconds(10));
+  }
+  const absl::Duration reached = absl::Now() - rolled_back;
+  EXPECT_EQ(answered, other);
+  EXPECT_LT(reached, absl::Seconds(1) * testing::kSlowdown) << reached;
+  std::cout << "a rollback on one replica answered Predict on the other after "
+            << absl::ToDoubleMilliseconds(reached) << " ms\n";
+  const v1::ModelInfo there = Info(*on_second);
+  EXPECT_EQ(there.model_version(), other);
+  EXPECT_TRUE(there.pinned());
+  // Unknown there too.
+  EXPECT_EQ(Rollback(*on_second, 999, &rolled).error_code(),
+            grpc::StatusCode::NOT_FOUND);
 }
 
 }  // namespace
