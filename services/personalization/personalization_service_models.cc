@@ -82,9 +82,21 @@ absl::Status PersonalizationService::FillModelInfo(const std::string& user_id,
   }
   absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
       registry_.Get(user_id);
-  if (!serving.ok()) {
-    if (absl::IsNotFound(serving.status())) return absl::OkStatus();
+  if (!serving.ok() && !absl::IsNotFound(serving.status())) {
     return serving.status();
+  }
+  ASSIGN_OR_RETURN(const std::vector<ModelMeta> versions,
+                   store_->Versions(user_id));
+  for (const ModelMeta& version : versions) {
+    FillVersion(version, response->add_versions());
+  }
+  if (!serving.ok()) {
+    // No version serves (the first one was not promoted over the prior):
+    // what was trained is still shown.
+    if (!versions.empty()) {
+      FillVersion(versions.front(), response->mutable_latest_candidate());
+    }
+    return absl::OkStatus();
   }
   const ModelMeta& meta = (*serving)->meta;
   response->set_model_version(meta.version);
@@ -100,11 +112,6 @@ absl::Status PersonalizationService::FillModelInfo(const std::string& user_id,
                    store_->ServingOf(user_id));
   response->set_pinned(serving_version.pinned &&
                        serving_version.version == meta.version);
-  ASSIGN_OR_RETURN(const std::vector<ModelMeta> versions,
-                   store_->Versions(user_id));
-  for (const ModelMeta& version : versions) {
-    FillVersion(version, response->add_versions());
-  }
   if (!versions.empty() && versions.front().version != meta.version) {
     FillVersion(versions.front(), response->mutable_latest_candidate());
   }

@@ -206,6 +206,11 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   }
   ASSIGN_OR_RETURN(const ConceptScoreTable scores, scores_->Scores(required));
 
+  // While a rollback pins the serving version nothing trained here serves:
+  // one attempt is enough to show what the feedback would make.
+  ASSIGN_OR_RETURN(const ServingVersion serving_now,
+                   store_->ServingOf(user_id));
+  const int attempts = serving_now.pinned ? 1 : options_.promotion_attempts;
   ModelConfig config = options_.config;
   TrainingReport report;
   std::unique_ptr<const ServedModel> served;
@@ -233,7 +238,7 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
                          *served, baseline ? baseline->model.get() : nullptr,
                          replay, scores, options_.promotion_tolerance));
     outcome.replay_ms += absl::ToDoubleMilliseconds(absl::Now() - replay_start);
-    if (verdict.promote || attempt + 1 >= options_.promotion_attempts) break;
+    if (verdict.promote || attempt + 1 >= attempts) break;
   }
   ModelRecord record;
   record.blob = state->trainer->Serialize();
