@@ -124,7 +124,12 @@ PersonalizationService::PersonalizationService(
           {.threads = options_.training_threads}),
       prior_training_(
           [this](const std::string&, const std::function<bool()>&) {
-            return Measured("prior", [this] { return prior_.Train(); });
+            absl::StatusOr<TrainingOutcome> outcome =
+                Measured("prior", [this] { return prior_.Train(); });
+            if (outcome.ok()) {
+              NotePromotion(std::string(ModelStore::kPriorOwner), *outcome);
+            }
+            return outcome;
           },
           {.threads = 1}),
       cold_predicts_(options_.cold_predict_threads) {

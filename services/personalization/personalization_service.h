@@ -150,7 +150,8 @@ class PersonalizationService final
   absl::Status AddCorrections(const std::string& user_id,
                               std::vector<v1::Decision*> decisions);
   absl::Status CheckJournal() const;
-  // Counts a training's promotion or rejection and audits it.
+  // Counts a user training's promotion or rejection and audits it (the
+  // prior's too, as ModelStore::kPriorOwner).
   void NotePromotion(const std::string& user_id,
                      const TrainingOutcome& outcome);
   // GetModelInfo's answer.

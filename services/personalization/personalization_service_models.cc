@@ -45,25 +45,28 @@ void FillVersion(const ModelMeta& meta, v1::ModelVersion* proto) {
 void PersonalizationService::NotePromotion(const std::string& user_id,
                                            const TrainingOutcome& outcome) {
   if (!outcome.model_version.has_value() || outcome.unchanged) return;
+  const bool prior = user_id == ModelStore::kPriorOwner;
   const char* result = outcome.promoted ? "promoted" : "rejected";
-  metrics::Counter("taaco_model_promotions_total",
-                   "Newly trained user models by whether they serve "
-                   "(promoted) or were kept unserved (rejected)",
-                   {{"outcome", result}})
-      .Increment();
-  if (!outcome.promoted) {
-    Log(LogLevel::kWarning, "model_not_promoted",
-        {{"user", LoggedUserId(user_id)},
-         {"version", std::to_string(*outcome.model_version)},
-         {"reason", outcome.rejection_reason}});
+  if (!prior) {
+    metrics::Counter("taaco_model_promotions_total",
+                     "Newly trained user models by whether they serve "
+                     "(promoted) or were kept unserved (rejected)",
+                     {{"outcome", result}})
+        .Increment();
+    if (!outcome.promoted) {
+      Log(LogLevel::kWarning, "model_not_promoted",
+          {{"user", LoggedUserId(user_id)},
+           {"version", std::to_string(*outcome.model_version)},
+           {"reason", outcome.rejection_reason}});
+    }
   }
   if (options_.audit_log != nullptr) {
     AuditEntry entry;
     entry.time_unix_ms = absl::ToUnixMillis(absl::Now());
-    entry.method = absl::StrCat("model_", result);
+    entry.method = absl::StrCat(prior ? "prior_" : "model_", result);
     entry.caller_subject = "personalization";
     entry.caller_role = "service";
-    entry.user_ref = options_.audit_log->UserRef(user_id);
+    if (!prior) entry.user_ref = options_.audit_log->UserRef(user_id);
     entry.outcome = "OK";
     options_.audit_log->Record(std::move(entry));
   }

@@ -361,6 +361,22 @@ TEST(PopulationPriorTest,
   EXPECT_EQ(answer.model_version(), first.model_version());
   // Asked again with nothing changed: still the serving prior.
   EXPECT_EQ(TrainPriorAndWait(clients).model_version(), first.model_version());
+  {
+    grpc::ClientContext context;
+    context.set_deadline(In(20));
+    v1::ListAuditEventsResponse events;
+    ASSERT_TRUE(
+        clients.personalization
+            ->ListAuditEvents(&context, v1::ListAuditEventsRequest(), &events)
+            .ok());
+    int promoted = 0, rejected = 0;
+    for (const v1::AuditEvent& event : events.events()) {
+      promoted += event.method() == "prior_promoted";
+      rejected += event.method() == "prior_rejected";
+    }
+    EXPECT_EQ(promoted, 1);
+    EXPECT_EQ(rejected, 1);
+  }
 
   // One of the serving prior's contributors revokes: it must go, whatever
   // the figures of the one that replaces it.
