@@ -404,6 +404,56 @@ absl::Status PostgresDatabase::CheckHealth() {
   return Execute("SELECT 1");
 }
 
+namespace {
+
+// A lock space's advisory-lock arguments for key ?1. The identities are
+// those of earlier releases (one-key locks seeded 0 and 1, two-key classes
+// 7305 and 7306), so that replicas of two releases still exclude each other
+// during a rolling update.
+const char* AdvisoryLockArguments(LockSpace space) {
+  switch (space) {
+    case LockSpace::kUserFeedback:
+      return "hashtextextended(?1, 0)";
+    case LockSpace::kModelVersions:
+      return "hashtextextended(?1, 1)";
+    case LockSpace::kRetrainClaim:
+      return "CAST(7305 AS INTEGER), hashtext(?1)";
+    case LockSpace::kTrainingLease:
+      return "CAST(7306 AS INTEGER), hashtext(?1)";
+  }
+  return "hashtextextended(?1, 0)";
+}
+
+}  // namespace
+
+absl::StatusOr<bool> PostgresDatabase::TryLock(LockSpace space,
+                                               absl::string_view key) {
+  absl::StatusOr<SqlStatement> take = Prepare(absl::StrCat(
+      "SELECT pg_try_advisory_lock(", AdvisoryLockArguments(space), ")"));
+  if (!take.ok()) return take.status();
+  take->Bind(1, key);
+  absl::StatusOr<bool> row = take->Step();
+  if (!row.ok()) return row.status();
+  return *row && take->ColumnText(0) == "t";
+}
+
+absl::Status PostgresDatabase::Unlock(LockSpace space, absl::string_view key) {
+  absl::StatusOr<SqlStatement> release = Prepare(absl::StrCat(
+      "SELECT pg_advisory_unlock(", AdvisoryLockArguments(space), ")"));
+  if (!release.ok()) return release.status();
+  return release->Bind(1, key).Run();
+}
+
+absl::StatusOr<std::optional<SqlStatement>>
+PostgresDatabase::PrepareLockUntilCommit(LockSpace space,
+                                         absl::string_view key) {
+  absl::StatusOr<SqlStatement> lock = Prepare(absl::StrCat(
+      "SELECT pg_advisory_xact_lock(", AdvisoryLockArguments(space), ")"));
+  if (!lock.ok()) return lock.status();
+  lock->Bind(1, key);
+  return std::optional<SqlStatement>(*std::move(lock));
+}
+
 absl::Status PostgresDatabase::Migrate(
     const std::string& name, const std::vector<std::string>& migrations) {
   if (absl::Status s = Begin(); !s.ok()) return s;

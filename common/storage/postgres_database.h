@@ -41,6 +41,10 @@ class PostgresDatabase final : public SqlDatabase {
   // VACUUM, and its write-ahead log and backups are the operator's.
   absl::Status ScrubDeletedRows() override { return absl::OkStatus(); }
   absl::Status CheckHealth() override;
+  absl::StatusOr<bool> TryLock(LockSpace space, absl::string_view key) override;
+  absl::Status Unlock(LockSpace space, absl::string_view key) override;
+  absl::StatusOr<std::optional<SqlStatement>> PrepareLockUntilCommit(
+      LockSpace space, absl::string_view key) override;
   absl::Status RelaxCommitDurability() override {
     return Execute("SET synchronous_commit = off");
   }

@@ -13,6 +13,27 @@ absl::Status SqlDatabase::RunPipelined(
   return absl::OkStatus();
 }
 
+absl::StatusOr<bool> SqlDatabase::TryLock(LockSpace, absl::string_view) {
+  return true;
+}
+
+absl::Status SqlDatabase::Unlock(LockSpace, absl::string_view) {
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::optional<SqlStatement>> SqlDatabase::PrepareLockUntilCommit(
+    LockSpace, absl::string_view) {
+  return std::nullopt;
+}
+
+absl::Status SqlDatabase::LockUntilCommit(LockSpace space,
+                                          absl::string_view key) {
+  absl::StatusOr<std::optional<SqlStatement>> lock =
+      PrepareLockUntilCommit(space, key);
+  if (!lock.ok()) return lock.status();
+  return lock->has_value() ? (*lock)->Run() : absl::OkStatus();
+}
+
 void SqlDatabase::ReportWrite(const absl::Status& outcome) {
   if (!outcome.ok()) AfterFailedWrite();
   if (outcome.ok() == writable_) return;

@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <functional>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "absl/status/statusor.h"
 #include "absl/strings/string_view.h"
 #include "absl/types/span.h"
+#include "common/storage/lock_space.h"
 
 namespace taaco {
 
@@ -94,6 +96,9 @@ class SqlDatabase {
   virtual ~SqlDatabase() = default;
 
   virtual SqlDialect dialect() const = 0;
+  // True where other processes (replicas) may write the same database, so
+  // that what one holds in memory must be checked against it.
+  bool shared() const { return dialect() == SqlDialect::kPostgres; }
   virtual absl::StatusOr<SqlStatement> Prepare(absl::string_view sql) = 0;
   // Runs one or more statements without parameters or results.
   virtual absl::Status Execute(absl::string_view sql) = 0;
@@ -115,6 +120,21 @@ class SqlDatabase {
   virtual absl::Status ScrubDeletedRows() = 0;
   // Fails when the database became unusable.
   virtual absl::Status CheckHealth() = 0;
+
+  // Named locks on the work of one key in `space`, shared by every process
+  // using the database (PostgreSQL: advisory locks). An SQLite file has a
+  // single writing process, so they are granted at once there.
+  //
+  // Held until Unlock or the connection's end; false while another
+  // connection holds it.
+  virtual absl::StatusOr<bool> TryLock(LockSpace space, absl::string_view key);
+  virtual absl::Status Unlock(LockSpace space, absl::string_view key);
+  // Waits for the lock and holds it until the current transaction ends.
+  absl::Status LockUntilCommit(LockSpace space, absl::string_view key);
+  // The statement LockUntilCommit runs, to send in a pipeline
+  // (RunPipelined); nullopt where nothing needs to run.
+  virtual absl::StatusOr<std::optional<SqlStatement>> PrepareLockUntilCommit(
+      LockSpace space, absl::string_view key);
   // For data that may lose its last moments to a power failure (never
   // acknowledged feedback): this connection's commits stop waiting for the
   // disk (SQLite: synchronous=NORMAL, until the connection is reopened;

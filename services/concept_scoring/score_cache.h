@@ -123,7 +123,7 @@ class ScoreCache {
   ScoreCache(std::unique_ptr<SqlDatabase> writer,
              std::unique_ptr<SqlDatabase> reader, ScoreCacheOptions options)
       : options_(options),
-        shared_(writer->dialect() == SqlDialect::kPostgres),
+        shared_(writer->shared()),
         writer_(std::move(writer)),
         reader_(std::move(reader)),
         ratings_(options.memory_ratings),

@@ -10,6 +10,7 @@
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/audit/audit_log.h"
+#include "common/storage/sql_transaction.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "google/protobuf/util/time_util.h"
@@ -102,7 +103,6 @@ absl::StatusOr<Vocabulary> ParseStoredVocabulary(const std::string& user_id,
 }  // namespace feedback_store_internal
 
 using feedback_store_internal::kRetrainBumpSql;
-using feedback_store_internal::kUserLockSql;
 using feedback_store_internal::kVocabularySql;
 using feedback_store_internal::NowMillis;
 using feedback_store_internal::ParseStoredVocabulary;
@@ -175,25 +175,19 @@ absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
 }
 
 absl::StatusOr<int64_t> FeedbackStore::BumpRetrain(const std::string& user_id) {
-  absl::StatusOr<SqlStatement> upsert = database_->Prepare(kRetrainBumpSql);
-  if (!upsert.ok()) return upsert.status();
-  upsert->Bind(1, user_id).Bind(2, NowMillis());
-  absl::StatusOr<bool> row = upsert->Step();
-  if (!row.ok()) return row.status();
-  if (!*row) return absl::InternalError("outbox upsert returned nothing");
-  const int64_t generation = upsert->ColumnInt(0);
-  (void)upsert->Run();
+  ASSIGN_OR_RETURN(SqlStatement upsert, database_->Prepare(kRetrainBumpSql));
+  upsert.Bind(1, user_id).Bind(2, NowMillis());
+  ASSIGN_OR_RETURN(const bool row, upsert.Step());
+  if (!row) return absl::InternalError("outbox upsert returned nothing");
+  const int64_t generation = upsert.ColumnInt(0);
+  RETURN_IF_ERROR(upsert.Run());  // the statement ends before the next one
   return generation;
 }
 
 absl::Status FeedbackStore::LockUser(const std::string& user_id) {
-  // SQLite's write transaction already excludes every other writer.
-  if (database_->dialect() != SqlDialect::kPostgres) return absl::OkStatus();
   // Replicas changing one user's rows take turns (the vocabulary is read,
   // changed and written back); other users are not held up.
-  absl::StatusOr<SqlStatement> lock = database_->Prepare(kUserLockSql);
-  if (!lock.ok()) return lock.status();
-  return lock->Bind(1, user_id).Run();
+  return database_->LockUntilCommit(LockSpace::kUserFeedback, user_id);
 }
 
 absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(
@@ -314,42 +308,30 @@ void FeedbackStore::set_on_writable(std::function<void(bool)> on_writable) {
 absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
                                               const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
-  if (absl::Status s = database_->Begin(); !s.ok()) {
-    database_->ReportWrite(s);
-    return s;
+  absl::StatusOr<SqlTransaction> transaction =
+      SqlTransaction::Begin(*database_);
+  if (!transaction.ok()) {
+    database_->ReportWrite(transaction.status());
+    return transaction.status();
   }
-  if (absl::Status s = LockUser(user_id); !s.ok()) {
-    database_->Rollback();
-    return s;
+  RETURN_IF_ERROR(LockUser(user_id));
+  {
+    ASSIGN_OR_RETURN(SqlStatement remove,
+                     database_->Prepare("DELETE FROM feedback WHERE user_id = "
+                                        "?1 AND feedback_id = ?2 RETURNING 1"));
+    remove.Bind(1, user_id).Bind(2, feedback_id);
+    ASSIGN_OR_RETURN(const bool found, remove.Step());
+    if (!found) {
+      return absl::NotFoundError(absl::StrCat(
+          "feedback_id: no feedback ", feedback_id, " for user ", user_id));
+    }
+    RETURN_IF_ERROR(remove.Run());  // the statement ends before the next one
   }
-  absl::StatusOr<SqlStatement> remove = database_->Prepare(
-      "DELETE FROM feedback WHERE user_id = ?1 AND feedback_id = ?2 RETURNING "
-      "1");
-  if (!remove.ok()) {
-    database_->Rollback();
-    return remove.status();
-  }
-  remove->Bind(1, user_id).Bind(2, feedback_id);
-  absl::StatusOr<bool> row = remove->Step();
-  if (!row.ok() || !*row) {
-    database_->Rollback();
-    if (!row.ok()) return row.status();
-    return absl::NotFoundError(absl::StrCat(
-        "feedback_id: no feedback ", feedback_id, " for user ", user_id));
-  }
-  (void)remove->Run();
-  absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
-  if (!generation.ok()) {
-    database_->Rollback();
-    return generation.status();
-  }
-  absl::Status committed = database_->Commit();
+  ASSIGN_OR_RETURN(const int64_t generation, BumpRetrain(user_id));
+  const absl::Status committed = transaction->Commit();
   database_->ReportWrite(committed);
-  if (!committed.ok()) {
-    database_->Rollback();
-    return committed;
-  }
-  return *generation;
+  RETURN_IF_ERROR(committed);
+  return generation;
 }
 
 absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
@@ -366,54 +348,41 @@ absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
 
 absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUserRows(
     const std::string& user_id) {
-  if (absl::Status s = database_->Begin(); !s.ok()) {
-    database_->ReportWrite(s);
-    return s;
-  }
-  if (absl::Status s = LockUser(user_id); !s.ok()) {
-    database_->Rollback();
-    return s;
-  }
+  // Every failure here is the engine's.
+  absl::StatusOr<DeletedUser> deleted = DeleteUserRowsInTransaction(user_id);
+  database_->ReportWrite(deleted.status());
+  return deleted;
+}
+
+absl::StatusOr<FeedbackStore::DeletedUser>
+FeedbackStore::DeleteUserRowsInTransaction(const std::string& user_id) {
+  ASSIGN_OR_RETURN(SqlTransaction transaction,
+                   SqlTransaction::Begin(*database_));
+  RETURN_IF_ERROR(LockUser(user_id));
   DeletedUser deleted;
-  absl::StatusOr<SqlStatement> count =
-      database_->Prepare("SELECT count(*) FROM feedback WHERE user_id = ?1");
-  absl::StatusOr<SqlStatement> remove_feedback =
-      database_->Prepare("DELETE FROM feedback WHERE user_id = ?1");
-  absl::StatusOr<SqlStatement> remove_user =
-      database_->Prepare("DELETE FROM users WHERE user_id = ?1");
-  // A person who withdrew is forgotten entirely, their numbering too.
-  absl::StatusOr<SqlStatement> remove_sequence =
-      database_->Prepare("DELETE FROM feedback_sequences WHERE user_id = ?1");
-  // Their consent goes with them: a user id used again starts without it.
-  absl::StatusOr<SqlStatement> remove_consent =
-      database_->Prepare("DELETE FROM prior_consent WHERE user_id = ?1");
-  absl::Status status = count.status();
-  if (status.ok()) status = remove_feedback.status();
-  if (status.ok()) status = remove_user.status();
-  if (status.ok()) status = remove_sequence.status();
-  if (status.ok()) status = remove_consent.status();
-  if (status.ok()) {
-    count->Bind(1, user_id);
-    absl::StatusOr<bool> row = count->Step();
-    status = row.status();
-    if (status.ok())
-      deleted.feedback_deleted = static_cast<int>(count->ColumnInt(0));
+  {
+    ASSIGN_OR_RETURN(
+        SqlStatement count,
+        database_->Prepare("SELECT count(*) FROM feedback WHERE user_id = ?1"));
+    count.Bind(1, user_id);
+    RETURN_IF_ERROR(count.Step().status());
+    deleted.feedback_deleted = static_cast<int>(count.ColumnInt(0));
   }
-  if (status.ok()) status = remove_feedback->Bind(1, user_id).Run();
-  if (status.ok()) status = remove_user->Bind(1, user_id).Run();
-  if (status.ok()) status = remove_sequence->Bind(1, user_id).Run();
-  if (status.ok()) status = remove_consent->Bind(1, user_id).Run();
-  if (status.ok()) {
-    absl::StatusOr<int64_t> generation = BumpRetrain(user_id);
-    status = generation.status();
-    if (status.ok()) deleted.retrain_generation = *generation;
+  for (const char* remove : {
+           "DELETE FROM feedback WHERE user_id = ?1",
+           "DELETE FROM users WHERE user_id = ?1",
+           // A person who withdrew is forgotten entirely, their numbering
+           // too.
+           "DELETE FROM feedback_sequences WHERE user_id = ?1",
+           // Their consent goes with them: a user id used again starts
+           // without it.
+           "DELETE FROM prior_consent WHERE user_id = ?1",
+       }) {
+    ASSIGN_OR_RETURN(SqlStatement statement, database_->Prepare(remove));
+    RETURN_IF_ERROR(statement.Bind(1, user_id).Run());
   }
-  if (status.ok()) status = database_->Commit();
-  database_->ReportWrite(status);  // every failure above is the engine's
-  if (!status.ok()) {
-    database_->Rollback();
-    return status;
-  }
+  ASSIGN_OR_RETURN(deleted.retrain_generation, BumpRetrain(user_id));
+  RETURN_IF_ERROR(transaction.Commit());
   return deleted;
 }
 
@@ -460,23 +429,13 @@ absl::Status FeedbackStore::CompleteRetrain(const std::string& user_id,
   return remove->Bind(1, user_id).Bind(2, generation).Run();
 }
 
-// Claims live in advisory locks of the two-key space (this class id), which
-// never meets the one-key locks LockUser takes.
-constexpr int64_t kRetrainClaimClass = 7305;
-
 absl::StatusOr<FeedbackStore::RetrainClaim> FeedbackStore::ClaimRetrain(
     const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
   RetrainClaim claim;
-  if (database_->dialect() == SqlDialect::kPostgres) {
-    absl::StatusOr<SqlStatement> take = database_->Prepare(
-        "SELECT pg_try_advisory_lock(CAST(?1 AS INTEGER), hashtext(?2))");
-    if (!take.ok()) return take.status();
-    take->Bind(1, kRetrainClaimClass).Bind(2, user_id);
-    absl::StatusOr<bool> row = take->Step();
-    if (!row.ok()) return row.status();
-    if (!*row || take->ColumnText(0) != "t") return claim;
-  }
+  ASSIGN_OR_RETURN(const bool taken,
+                   database_->TryLock(LockSpace::kRetrainClaim, user_id));
+  if (!taken) return claim;
   claim.claimed = true;
   absl::StatusOr<SqlStatement> select = database_->Prepare(
       "SELECT generation FROM retrain_outbox WHERE user_id = ?1");
@@ -490,11 +449,7 @@ absl::StatusOr<FeedbackStore::RetrainClaim> FeedbackStore::ClaimRetrain(
 
 absl::Status FeedbackStore::ReleaseRetrain(const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
-  if (database_->dialect() != SqlDialect::kPostgres) return absl::OkStatus();
-  absl::StatusOr<SqlStatement> release = database_->Prepare(
-      "SELECT pg_advisory_unlock(CAST(?1 AS INTEGER), hashtext(?2))");
-  if (!release.ok()) return release.status();
-  return release->Bind(1, kRetrainClaimClass).Bind(2, user_id).Run();
+  return database_->Unlock(LockSpace::kRetrainClaim, user_id);
 }
 
 }  // namespace taaco

@@ -154,6 +154,9 @@ class FeedbackStore {
   absl::Status ReleaseRetrain(const std::string& user_id);
 
  private:
+  absl::StatusOr<DeletedUser> DeleteUserRowsInTransaction(
+      const std::string& user_id)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<DeletedUser> DeleteUserRows(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   struct QueuedJob {
@@ -163,7 +166,7 @@ class FeedbackStore {
   };
   FeedbackStore(std::unique_ptr<SqlDatabase> database, Vocabulary factory)
       : database_(std::move(database)),
-        shared_database_(database_->dialect() == SqlDialect::kPostgres),
+        shared_database_(database_->shared()),
         factory_vocabulary_(std::move(factory)) {}
   // At most this many jobs share a transaction.
   static constexpr size_t kMaxBatchJobs = 512;

@@ -13,11 +13,6 @@
 
 namespace taaco::feedback_store_internal {
 
-// PostgreSQL: holds user ?1's rows for this replica until the transaction
-// ends.
-inline constexpr char kUserLockSql[] =
-    "SELECT pg_advisory_xact_lock(hashtextextended(?1, 0))";
-
 inline constexpr char kVocabularySql[] =
     "SELECT vocabulary FROM users WHERE user_id = ?1";
 

@@ -12,6 +12,7 @@
 #include "absl/strings/str_format.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
+#include "common/util/status_macros.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
 #include "services/feedback_ingest/feedback_store.h"
@@ -22,7 +23,6 @@ namespace taaco {
 namespace {
 
 using feedback_store_internal::kRetrainBumpSql;
-using feedback_store_internal::kUserLockSql;
 using feedback_store_internal::kVocabularySql;
 using feedback_store_internal::NowMillis;
 using feedback_store_internal::ParseStoredVocabulary;
@@ -124,9 +124,11 @@ class FeedbackStore::StatementList {
   explicit StatementList(SqlDatabase& database) : database_(database) {}
 
   absl::StatusOr<SqlStatement*> Add(absl::string_view sql) {
-    absl::StatusOr<SqlStatement> statement = database_.Prepare(sql);
-    if (!statement.ok()) return statement.status();
-    owned_.push_back(*std::move(statement));
+    ASSIGN_OR_RETURN(SqlStatement statement, database_.Prepare(sql));
+    return Add(std::move(statement));
+  }
+  SqlStatement* Add(SqlStatement statement) {
+    owned_.push_back(std::move(statement));
     order_.push_back(&owned_.back());
     return order_.back();
   }
@@ -180,14 +182,13 @@ absl::Status FeedbackStore::ReadBatchUsers(
   // never wait on each other in a cycle.
   for (auto& [user_id, user] : users) {
     Reads& read = reads.emplace_back();
-    if (database_->dialect() == SqlDialect::kPostgres) {
-      // Replicas changing one user's rows take turns (the vocabulary and
-      // the numbering are read, changed and written back); other users
-      // are not held up.
-      absl::StatusOr<SqlStatement*> lock = statements.Add(kUserLockSql);
-      if (!lock.ok()) return lock.status();
-      (*lock)->Bind(1, user_id);
-    }
+    // Replicas changing one user's rows take turns (the vocabulary and the
+    // numbering are read, changed and written back); other users are not
+    // held up.
+    ASSIGN_OR_RETURN(
+        std::optional<SqlStatement> lock,
+        database_->PrepareLockUntilCommit(LockSpace::kUserFeedback, user_id));
+    if (lock.has_value()) statements.Add(*std::move(lock));
     if (const Vocabulary* cached =
             shared_database_ ? nullptr : vocabularies_.Find(user_id)) {
       user.vocabulary = *cached;

@@ -3,7 +3,9 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/audit/audit_log.h"
+#include "common/storage/sql_transaction.h"
 #include "common/util/status_macros.h"
+#include "common/util/structured_log.h"
 
 namespace taaco {
 
@@ -132,20 +134,12 @@ const SqlMigrations& ModelStore::Schema() {
   return *migrations;
 }
 
-namespace {
-
-// Training leases are advisory locks of this class id (two-key space).
-constexpr int64_t kTrainingLeaseClass = 7306;
-
-}  // namespace
-
 absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
     const std::string& spec, int versions_kept) {
-  absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
-      OpenSqlDatabase(spec, Schema());
-  if (!database.ok()) return database.status();
+  ASSIGN_OR_RETURN(std::unique_ptr<SqlDatabase> database,
+                   OpenSqlDatabase(spec, Schema()));
   return std::unique_ptr<ModelStore>(
-      new ModelStore(std::move(*database), versions_kept));
+      new ModelStore(std::move(database), versions_kept));
 }
 
 namespace {
@@ -208,45 +202,42 @@ absl::StatusOr<int64_t> ModelStore::Replace(const std::string& user_id,
 absl::StatusOr<ModelMeta> ModelStore::PutKeeping(const std::string& user_id,
                                                  const ModelRecord& record,
                                                  int kept_versions) {
-  if (absl::Status s = database_->Begin(); !s.ok()) {
-    database_->ReportWrite(s);
-    return s;
-  }
   // Every failure here is the engine's.
-  auto fail = [&](absl::Status status) {
-    database_->Rollback();
-    database_->ReportWrite(status);
-    return status;
-  };
-  if (database_->dialect() == SqlDialect::kPostgres) {
-    // Replicas storing versions of one user take turns for the number.
-    absl::StatusOr<SqlStatement> lock = database_->Prepare(
-        "SELECT pg_advisory_xact_lock(hashtextextended(?1, 1))");
-    if (!lock.ok()) return fail(lock.status());
-    if (absl::Status s = lock->Bind(1, user_id).Run(); !s.ok()) return fail(s);
-  }
-  absl::StatusOr<SqlStatement> next = database_->Prepare(
-      "SELECT COALESCE(MAX(version), 0) + 1,"
-      " (SELECT COALESCE(MAX(pinned), 0) FROM model_serving"
-      "  WHERE user_id = ?1) FROM models WHERE user_id = ?1");
-  if (!next.ok()) return fail(next.status());
-  next->Bind(1, user_id);
-  if (absl::StatusOr<bool> row = next->Step(); !row.ok())
-    return fail(row.status());
+  absl::StatusOr<ModelMeta> stored =
+      PutInTransaction(user_id, record, kept_versions);
+  database_->ReportWrite(stored.status());
+  return stored;
+}
+
+absl::StatusOr<ModelMeta> ModelStore::PutInTransaction(
+    const std::string& user_id, const ModelRecord& record, int kept_versions) {
+  ASSIGN_OR_RETURN(SqlTransaction transaction,
+                   SqlTransaction::Begin(*database_));
+  // Replicas storing versions of one user take turns for the number.
+  RETURN_IF_ERROR(
+      database_->LockUntilCommit(LockSpace::kModelVersions, user_id));
+  ASSIGN_OR_RETURN(SqlStatement next,
+                   database_->Prepare(
+                       "SELECT COALESCE(MAX(version), 0) + 1,"
+                       " (SELECT COALESCE(MAX(pinned), 0) FROM model_serving"
+                       "  WHERE user_id = ?1) FROM models WHERE user_id = ?1"));
+  next.Bind(1, user_id);
+  RETURN_IF_ERROR(next.Step().status());
   ModelMeta meta = record.meta;
-  meta.version = next->ColumnInt(0);
-  if (meta.promoted && next->ColumnInt(1) != 0) {
+  meta.version = next.ColumnInt(0);
+  if (meta.promoted && next.ColumnInt(1) != 0) {
     // A rollback pinned what serves: this one is kept for the caregiver to
     // apply (UnpinModel), not served.
     meta.promoted = false;
     meta.rejection_reason = kPinnedReason;
   }
-  absl::StatusOr<SqlStatement> insert = database_->Prepare(absl::StrCat(
-      "INSERT INTO models (user_id, blob, ", kMetaColumns,
-      ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13, ?14,"
-      " ?15, ?16, ?17, ?18, ?19, ?20)"));
-  if (!insert.ok()) return fail(insert.status());
-  insert->Bind(1, user_id)
+  ASSIGN_OR_RETURN(
+      SqlStatement insert,
+      database_->Prepare(absl::StrCat(
+          "INSERT INTO models (user_id, blob, ", kMetaColumns,
+          ") VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11, ?12, ?13,"
+          " ?14, ?15, ?16, ?17, ?18, ?19, ?20)")));
+  insert.Bind(1, user_id)
       .BindBlob(2, record.blob)
       .Bind(3, meta.version)
       .Bind(4, static_cast<int64_t>(meta.feedback_count))
@@ -266,27 +257,30 @@ absl::StatusOr<ModelMeta> ModelStore::PutKeeping(const std::string& user_id,
       .Bind(18, static_cast<int64_t>(meta.baseline_replay.correct))
       .Bind(19, static_cast<int64_t>(meta.baseline_replay.prohibited))
       .Bind(20, meta.contributors);
-  if (absl::Status s = insert->Run(); !s.ok()) return fail(s);
+  RETURN_IF_ERROR(insert.Run());
   if (meta.promoted) {
-    absl::StatusOr<SqlStatement> serve = database_->Prepare(
-        "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
-        " VALUES (?1, ?2, 0, ?3) ON CONFLICT (user_id) DO UPDATE"
-        " SET version = excluded.version, pinned = 0,"
-        " since_unix_ms = excluded.since_unix_ms");
-    if (!serve.ok()) return fail(serve.status());
-    serve->Bind(1, user_id).Bind(2, meta.version).Bind(3, meta.trained_unix_ms);
-    if (absl::Status s = serve->Run(); !s.ok()) return fail(s);
+    ASSIGN_OR_RETURN(
+        SqlStatement serve,
+        database_->Prepare(
+            "INSERT INTO model_serving (user_id, version, pinned,"
+            " since_unix_ms) VALUES (?1, ?2, 0, ?3) ON CONFLICT (user_id)"
+            " DO UPDATE SET version = excluded.version, pinned = 0,"
+            " since_unix_ms = excluded.since_unix_ms"));
+    RETURN_IF_ERROR(serve.Bind(1, user_id)
+                        .Bind(2, meta.version)
+                        .Bind(3, meta.trained_unix_ms)
+                        .Run());
   }
   // The serving version stays, however old.
-  absl::StatusOr<SqlStatement> prune = database_->Prepare(
-      "DELETE FROM models WHERE user_id = ?1 AND version <= ?2"
-      " AND version NOT IN"
-      " (SELECT version FROM model_serving WHERE user_id = ?1)");
-  if (!prune.ok()) return fail(prune.status());
-  prune->Bind(1, user_id).Bind(2, meta.version - kept_versions);
-  if (absl::Status s = prune->Run(); !s.ok()) return fail(s);
-  if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
-  database_->ReportWrite(absl::OkStatus());
+  ASSIGN_OR_RETURN(
+      SqlStatement prune,
+      database_->Prepare(
+          "DELETE FROM models WHERE user_id = ?1 AND version <= ?2"
+          " AND version NOT IN"
+          " (SELECT version FROM model_serving WHERE user_id = ?1)"));
+  RETURN_IF_ERROR(
+      prune.Bind(1, user_id).Bind(2, meta.version - kept_versions).Run());
+  RETURN_IF_ERROR(transaction.Commit());
   return meta;
 }
 
@@ -317,18 +311,17 @@ absl::StatusOr<std::optional<ModelMeta>> ModelStore::LatestMeta(
 absl::StatusOr<std::optional<ModelRecord>> ModelStore::Row(
     const std::string& user_id, const std::string& where, int64_t version,
     bool with_blob) {
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      absl::StrCat("SELECT ", with_blob ? "blob" : "NULL", ", ", kMetaColumns,
-                   " FROM models WHERE user_id = ?1 AND ", where,
-                   " ORDER BY version DESC LIMIT 1"));
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id).Bind(2, version);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  if (!*row) return std::nullopt;
+  ASSIGN_OR_RETURN(SqlStatement select,
+                   database_->Prepare(absl::StrCat(
+                       "SELECT ", with_blob ? "blob" : "NULL", ", ",
+                       kMetaColumns, " FROM models WHERE user_id = ?1 AND ",
+                       where, " ORDER BY version DESC LIMIT 1")));
+  select.Bind(1, user_id).Bind(2, version);
+  ASSIGN_OR_RETURN(bool row, select.Step());
+  if (!row) return std::nullopt;
   ModelRecord record;
-  if (with_blob) record.blob = select->ColumnBlob(0);
-  record.meta = MetaAt(*select, 1);
+  if (with_blob) record.blob = select.ColumnBlob(0);
+  record.meta = MetaAt(select, 1);
   return record;
 }
 
@@ -341,16 +334,17 @@ absl::StatusOr<std::optional<ModelRecord>> ModelStore::Version(
 absl::StatusOr<std::vector<ModelMeta>> ModelStore::Versions(
     const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      absl::StrCat("SELECT ", kMetaColumns,
-                   " FROM models WHERE user_id = ?1 ORDER BY version DESC"));
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id);
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare(absl::StrCat(
+          "SELECT ", kMetaColumns,
+          " FROM models WHERE user_id = ?1 ORDER BY version DESC")));
+  select.Bind(1, user_id);
   std::vector<ModelMeta> versions;
   while (true) {
-    ASSIGN_OR_RETURN(const bool row, select->Step());
+    ASSIGN_OR_RETURN(const bool row, select.Step());
     if (!row) break;
-    versions.push_back(MetaAt(*select, 0));
+    versions.push_back(MetaAt(select, 0));
   }
   return versions;
 }
@@ -358,75 +352,74 @@ absl::StatusOr<std::vector<ModelMeta>> ModelStore::Versions(
 absl::Status ModelStore::Serve(const std::string& user_id, int64_t version,
                                bool pinned) {
   absl::MutexLock lock(&mutex_);
-  if (absl::Status s = database_->Begin(); !s.ok()) {
-    database_->ReportWrite(s);
-    return s;
+  const absl::Status served = ServeInTransaction(user_id, version, pinned);
+  // A version that is not stored is the caller's mistake, not the engine's.
+  if (!absl::IsNotFound(served)) database_->ReportWrite(served);
+  return served;
+}
+
+absl::Status ModelStore::ServeInTransaction(const std::string& user_id,
+                                            int64_t version, bool pinned) {
+  ASSIGN_OR_RETURN(SqlTransaction transaction,
+                   SqlTransaction::Begin(*database_));
+  {
+    // Served once, it counts as promoted (a fallback may serve it again).
+    ASSIGN_OR_RETURN(SqlStatement mark,
+                     database_->Prepare("UPDATE models SET promoted = 1"
+                                        " WHERE user_id = ?1 AND version = ?2"
+                                        " RETURNING version"));
+    mark.Bind(1, user_id).Bind(2, version);
+    ASSIGN_OR_RETURN(const bool found, mark.Step());
+    if (!found) {
+      return absl::NotFoundError(
+          absl::StrCat("version: no stored model version ", version));
+    }
+    RETURN_IF_ERROR(mark.Run());  // the statement ends before the next one
   }
-  auto fail = [&](absl::Status status) {
-    database_->Rollback();
-    if (!absl::IsNotFound(status)) database_->ReportWrite(status);
-    return status;
-  };
-  // Served once, it counts as promoted (a fallback may serve it again).
-  absl::StatusOr<SqlStatement> mark = database_->Prepare(
-      "UPDATE models SET promoted = 1 WHERE user_id = ?1 AND version = ?2"
-      " RETURNING trained_unix_ms");
-  if (!mark.ok()) return fail(mark.status());
-  mark->Bind(1, user_id).Bind(2, version);
-  ASSIGN_OR_RETURN(const bool found, mark->Step());
-  if (!found) {
-    return fail(absl::NotFoundError(
-        absl::StrCat("version: no stored model version ", version)));
-  }
-  while (true) {  // finish the statement before the next one
-    absl::StatusOr<bool> more = mark->Step();
-    if (!more.ok()) return fail(more.status());
-    if (!*more) break;
-  }
-  absl::StatusOr<SqlStatement> serve = database_->Prepare(
-      "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
-      " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (user_id) DO UPDATE"
-      " SET version = excluded.version, pinned = excluded.pinned,"
-      " since_unix_ms = excluded.since_unix_ms");
-  if (!serve.ok()) return fail(serve.status());
-  serve->Bind(1, user_id)
-      .Bind(2, version)
-      .Bind(3, static_cast<int64_t>(pinned ? 1 : 0))
-      .Bind(4, absl::ToUnixMillis(absl::Now()));
-  if (absl::Status s = serve->Run(); !s.ok()) return fail(s);
-  if (absl::Status s = database_->Commit(); !s.ok()) return fail(s);
-  database_->ReportWrite(absl::OkStatus());
-  return absl::OkStatus();
+  ASSIGN_OR_RETURN(
+      SqlStatement serve,
+      database_->Prepare(
+          "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
+          " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (user_id) DO UPDATE"
+          " SET version = excluded.version, pinned = excluded.pinned,"
+          " since_unix_ms = excluded.since_unix_ms"));
+  RETURN_IF_ERROR(serve.Bind(1, user_id)
+                      .Bind(2, version)
+                      .Bind(3, static_cast<int64_t>(pinned ? 1 : 0))
+                      .Bind(4, absl::ToUnixMillis(absl::Now()))
+                      .Run());
+  return transaction.Commit();
 }
 
 absl::Status ModelStore::Unpin(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqlStatement> unpin = database_->Prepare(
-      "UPDATE model_serving SET pinned = 0 WHERE user_id = ?1");
-  if (!unpin.ok()) return unpin.status();
-  return unpin->Bind(1, user_id).Run();
+  ASSIGN_OR_RETURN(
+      SqlStatement unpin,
+      database_->Prepare(
+          "UPDATE model_serving SET pinned = 0 WHERE user_id = ?1"));
+  return unpin.Bind(1, user_id).Run();
 }
 
 absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
   int deleted = 0;
   {
-    absl::StatusOr<SqlStatement> remove = database_->Prepare(
-        "DELETE FROM models WHERE user_id = ?1 RETURNING version");
-    if (!remove.ok()) return remove.status();
-    remove->Bind(1, user_id);
+    ASSIGN_OR_RETURN(
+        SqlStatement remove,
+        database_->Prepare(
+            "DELETE FROM models WHERE user_id = ?1 RETURNING version"));
+    remove.Bind(1, user_id);
     while (true) {
-      absl::StatusOr<bool> row = remove->Step();
-      if (!row.ok()) return row.status();
-      if (!*row) break;
+      ASSIGN_OR_RETURN(bool row, remove.Step());
+      if (!row) break;
       ++deleted;
     }
   }
   {
-    absl::StatusOr<SqlStatement> remove =
-        database_->Prepare("DELETE FROM model_serving WHERE user_id = ?1");
-    if (!remove.ok()) return remove.status();
-    RETURN_IF_ERROR(remove->Bind(1, user_id).Run());
+    ASSIGN_OR_RETURN(
+        SqlStatement remove,
+        database_->Prepare("DELETE FROM model_serving WHERE user_id = ?1"));
+    RETURN_IF_ERROR(remove.Bind(1, user_id).Run());
   }
   if (deleted > 0) {
     if (absl::Status s = database_->ScrubDeletedRows(); !s.ok()) return s;
@@ -437,34 +430,29 @@ absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
 absl::StatusOr<ServingVersion> ModelStore::ServingOf(
     const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT version, pinned FROM model_serving WHERE user_id = ?1");
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id);
-  ASSIGN_OR_RETURN(const bool row, select->Step());
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare(
+          "SELECT version, pinned FROM model_serving WHERE user_id = ?1"));
+  select.Bind(1, user_id);
+  ASSIGN_OR_RETURN(const bool row, select.Step());
   if (!row) return ServingVersion{};
-  return ServingVersion{select->ColumnInt(0), select->ColumnInt(1) != 0};
+  return ServingVersion{select.ColumnInt(0), select.ColumnInt(1) != 0};
 }
 
 absl::StatusOr<bool> ModelStore::TryTrainingLease(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  if (database_->dialect() != SqlDialect::kPostgres) return true;
-  absl::StatusOr<SqlStatement> take = database_->Prepare(
-      "SELECT pg_try_advisory_lock(CAST(?1 AS INTEGER), hashtext(?2))");
-  if (!take.ok()) return take.status();
-  take->Bind(1, kTrainingLeaseClass).Bind(2, user_id);
-  absl::StatusOr<bool> row = take->Step();
-  if (!row.ok()) return row.status();
-  return *row && take->ColumnText(0) == "t";
+  return database_->TryLock(LockSpace::kTrainingLease, user_id);
 }
 
 void ModelStore::ReleaseTrainingLease(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
-  if (database_->dialect() != SqlDialect::kPostgres) return;
-  absl::StatusOr<SqlStatement> release = database_->Prepare(
-      "SELECT pg_advisory_unlock(CAST(?1 AS INTEGER), hashtext(?2))");
-  if (release.ok()) {
-    (void)release->Bind(1, kTrainingLeaseClass).Bind(2, user_id).Run();
+  // A lease that cannot be given back ends with the connection.
+  if (absl::Status released =
+          database_->Unlock(LockSpace::kTrainingLease, user_id);
+      !released.ok()) {
+    Log(LogLevel::kWarning, "training_lease_not_released",
+        {{"error", std::string(released.message())}});
   }
 }
 

@@ -141,12 +141,20 @@ class ModelStore {
                                                  int64_t version,
                                                  bool with_blob)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  // Put's transaction, and how its writes ended reported.
   absl::StatusOr<ModelMeta> PutKeeping(const std::string& user_id,
                                        const ModelRecord& record,
                                        int kept_versions)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  absl::StatusOr<ModelMeta> PutInTransaction(const std::string& user_id,
+                                             const ModelRecord& record,
+                                             int kept_versions)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+  absl::Status ServeInTransaction(const std::string& user_id, int64_t version,
+                                  bool pinned)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
   ModelStore(std::unique_ptr<SqlDatabase> database, int versions_kept)
-      : shared_(database->dialect() == SqlDialect::kPostgres),
+      : shared_(database->shared()),
         versions_kept_(versions_kept < 1 ? 1 : versions_kept),
         database_(std::move(database)) {}
   const bool shared_;

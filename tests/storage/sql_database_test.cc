@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "absl/strings/match.h"
+#include "common/storage/sql_transaction.h"
 #include "common/testing/scratch_directory.h"
 #include "gtest/gtest.h"
 #include "tests/storage/both_engines.h"
@@ -144,6 +145,72 @@ TEST_P(SqlDatabaseTest, RollbackUndoesAndCommitKeeps) {
   ASSERT_NE(other, nullptr);
   EXPECT_EQ(CountItems(*other), 1);
   EXPECT_TRUE(db->CheckHealth().ok());
+}
+
+TEST_P(SqlDatabaseTest, ATransactionLeftUncommittedRollsBack) {
+  std::unique_ptr<SqlDatabase> db = Open();
+  ASSERT_NE(db, nullptr);
+  {
+    absl::StatusOr<SqlTransaction> transaction = SqlTransaction::Begin(*db);
+    ASSERT_TRUE(transaction.ok()) << transaction.status();
+    ASSERT_TRUE(
+        db->Execute("INSERT INTO items (id, name) VALUES (1, 'gone')").ok());
+  }  // an early return, say
+  EXPECT_FALSE(db->InTransaction());
+  EXPECT_EQ(CountItems(*db), 0);
+  {
+    absl::StatusOr<SqlTransaction> transaction = SqlTransaction::Begin(*db);
+    ASSERT_TRUE(transaction.ok());
+    ASSERT_TRUE(
+        db->Execute("INSERT INTO items (id, name) VALUES (2, 'kept')").ok());
+    ASSERT_TRUE(transaction->Commit().ok());
+  }
+  EXPECT_FALSE(db->InTransaction());
+  EXPECT_EQ(CountItems(*db), 1);
+  {
+    // A statement fails (a duplicate name): the guard rolls back, and the
+    // connection is usable after.
+    absl::StatusOr<SqlTransaction> transaction = SqlTransaction::Begin(*db);
+    ASSERT_TRUE(transaction.ok());
+    EXPECT_FALSE(
+        db->Execute("INSERT INTO items (id, name) VALUES (3, 'kept')").ok());
+  }
+  EXPECT_FALSE(db->InTransaction());
+  EXPECT_EQ(CountItems(*db), 1);
+}
+
+TEST_P(SqlDatabaseTest, NamedLocksExcludeOtherConnectionsWhereTheyShare) {
+  std::unique_ptr<SqlDatabase> first = Open();
+  std::unique_ptr<SqlDatabase> second = Open();
+  ASSERT_NE(first, nullptr);
+  ASSERT_NE(second, nullptr);
+  absl::StatusOr<bool> taken = first->TryLock(LockSpace::kTrainingLease, "u1");
+  ASSERT_TRUE(taken.ok()) << taken.status();
+  EXPECT_TRUE(*taken);
+  // Another key, another space: free.
+  EXPECT_TRUE(*second->TryLock(LockSpace::kTrainingLease, "u2"));
+  EXPECT_TRUE(*second->TryLock(LockSpace::kRetrainClaim, "u1"));
+  // The same key and space from another connection: held where processes
+  // share the database; an SQLite file has one writing process.
+  EXPECT_EQ(*second->TryLock(LockSpace::kTrainingLease, "u1"),
+            !first->shared());
+  ASSERT_TRUE(first->Unlock(LockSpace::kTrainingLease, "u1").ok());
+  if (first->shared()) {
+    EXPECT_TRUE(*second->TryLock(LockSpace::kTrainingLease, "u1"));
+  }
+  // Until commit: released when the transaction ends.
+  ASSERT_TRUE(first->Begin().ok());
+  ASSERT_TRUE(first->LockUntilCommit(LockSpace::kUserFeedback, "u1").ok());
+  absl::StatusOr<std::optional<SqlStatement>> pipelined =
+      second->PrepareLockUntilCommit(LockSpace::kUserFeedback, "u1");
+  ASSERT_TRUE(pipelined.ok()) << pipelined.status();
+  EXPECT_EQ(pipelined->has_value(), first->shared());
+  ASSERT_TRUE(first->Commit().ok());
+  if (pipelined->has_value()) {
+    ASSERT_TRUE(second->Begin().ok());
+    EXPECT_TRUE((*pipelined)->Run().ok());  // would wait were it held
+    ASSERT_TRUE(second->Commit().ok());
+  }
 }
 
 TEST_P(SqlDatabaseTest, AConstraintViolationIsAnErrorThatNamesNoSchema) {
