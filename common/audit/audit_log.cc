@@ -3,6 +3,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/metrics/metrics_registry.h"
+#include "common/storage/sql_transaction.h"
 #include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -102,7 +103,8 @@ void AuditLog::Flush() { writer_.Flush(); }
 void AuditLog::WriteBatch(std::vector<AuditEntry>& batch) {
   absl::MutexLock lock(&mutex_);
   absl::Status status = [&]() -> absl::Status {
-    RETURN_IF_ERROR(database_->Begin());
+    ASSIGN_OR_RETURN(SqlTransaction transaction,
+                     SqlTransaction::Begin(*database_));
     for (const AuditEntry& entry : batch) {
       ASSIGN_OR_RETURN(SqlStatement insert,
                        database_->Prepare(absl::StrCat(
@@ -118,9 +120,8 @@ void AuditLog::WriteBatch(std::vector<AuditEntry>& batch) {
           .Bind(8, entry.outcome);
       RETURN_IF_ERROR(insert.Run());
     }
-    return database_->Commit();
+    return transaction.Commit();
   }();
-  if (!status.ok() && database_->InTransaction()) database_->Rollback();
   database_->ReportWrite(status);
   if (!status.ok()) {
     Log(LogLevel::kError, "audit_write_failed",

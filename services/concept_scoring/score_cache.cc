@@ -6,6 +6,8 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "common/audit/audit_log.h"
+#include "common/storage/sql_transaction.h"
+#include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 
 namespace taaco {
@@ -70,21 +72,18 @@ std::string EmbeddingKey(absl::string_view embedder, absl::string_view text) {
 
 absl::StatusOr<std::unique_ptr<ScoreCache>> ScoreCache::Open(
     const std::string& spec, ScoreCacheOptions options) {
-  absl::StatusOr<std::unique_ptr<SqlDatabase>> writer =
-      OpenSqlDatabase(spec, Schema());
-  if (!writer.ok()) return writer.status();
-  absl::StatusOr<std::unique_ptr<SqlDatabase>> reader =
-      OpenSqlDatabase(spec, Schema());
-  if (!reader.ok()) return reader.status();
+  ASSIGN_OR_RETURN(std::unique_ptr<SqlDatabase> writer,
+                   OpenSqlDatabase(spec, Schema()));
+  ASSIGN_OR_RETURN(std::unique_ptr<SqlDatabase> reader,
+                   OpenSqlDatabase(spec, Schema()));
   auto cache = std::unique_ptr<ScoreCache>(
-      new ScoreCache(*std::move(writer), *std::move(reader), options));
+      new ScoreCache(std::move(writer), std::move(reader), options));
   if (cache->shared_) {
     // The revision from now on: an import after this point is one this
     // replica must hear of, even for ratings it remembers from its own Put.
-    absl::StatusOr<int64_t> revision = cache->ReadRevision();
-    if (!revision.ok()) return revision.status();
+    ASSIGN_OR_RETURN(int64_t revision, cache->ReadRevision());
     absl::MutexLock lock(&cache->revision_mutex_);
-    cache->revision_ = *revision;
+    cache->revision_ = revision;
     cache->revision_checked_ = absl::Now();
   }
   return cache;
@@ -102,27 +101,26 @@ absl::StatusOr<int> ScoreCache::StoredRating(absl::string_view scorer,
                                              absl::string_view component,
                                              absl::string_view concept_text) {
   absl::MutexLock lock(&reader_mutex_);
-  absl::StatusOr<SqlStatement> select = reader_->Prepare(
-      "SELECT rating FROM scores WHERE scorer = ?1 AND component_type = ?2"
-      " AND component = ?3 AND concept = ?4");
-  if (!select.ok()) return select.status();
-  select->Bind(1, scorer)
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      reader_->Prepare(
+          "SELECT rating FROM scores WHERE scorer = ?1 AND component_type = ?2"
+          " AND component = ?3 AND concept = ?4"));
+  select.Bind(1, scorer)
       .Bind(2, static_cast<int64_t>(type))
       .Bind(3, component)
       .Bind(4, concept_text);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  return *row ? static_cast<int>(select->ColumnInt(0)) : 0;
+  ASSIGN_OR_RETURN(bool row, select.Step());
+  return row ? static_cast<int>(select.ColumnInt(0)) : 0;
 }
 
 absl::StatusOr<int64_t> ScoreCache::ReadRevision() {
   absl::MutexLock lock(&reader_mutex_);
-  absl::StatusOr<SqlStatement> select =
-      reader_->Prepare("SELECT revision FROM score_revision WHERE id = 1");
-  if (!select.ok()) return select.status();
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  return *row ? select->ColumnInt(0) : 0;
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      reader_->Prepare("SELECT revision FROM score_revision WHERE id = 1"));
+  ASSIGN_OR_RETURN(bool row, select.Step());
+  return row ? select.ColumnInt(0) : 0;
 }
 
 void ScoreCache::ForgetIfRevised(absl::Time now) {
@@ -190,23 +188,24 @@ std::optional<ScoreCache::Hit> ScoreCache::Find(
 
 absl::Status ScoreCache::WriteRows(
     const std::vector<const CachedRating*>& ratings) {
-  absl::StatusOr<SqlStatement> insert = writer_->Prepare(
-      "INSERT INTO scores (scorer, component_type, component, concept, rating,"
-      " created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
-      " ON CONFLICT (scorer, component_type, component, concept)"
-      " DO UPDATE SET rating = excluded.rating,"
-      " created_unix = excluded.created_unix");
-  if (!insert.ok()) return insert.status();
+  ASSIGN_OR_RETURN(
+      SqlStatement insert,
+      writer_->Prepare(
+          "INSERT INTO scores (scorer, component_type, component, concept,"
+          " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
+          " ON CONFLICT (scorer, component_type, component, concept)"
+          " DO UPDATE SET rating = excluded.rating,"
+          " created_unix = excluded.created_unix"));
   const int64_t now = static_cast<int64_t>(std::time(nullptr));
   for (const CachedRating* rating : ratings) {
-    insert->Reset();
-    insert->Bind(1, rating->scorer)
+    insert.Reset();
+    insert.Bind(1, rating->scorer)
         .Bind(2, static_cast<int64_t>(rating->type))
         .Bind(3, rating->component)
         .Bind(4, rating->concept_text)
         .Bind(5, static_cast<int64_t>(rating->rating))
         .Bind(6, now);
-    if (absl::Status status = insert->Run(); !status.ok()) return status;
+    if (absl::Status status = insert.Run(); !status.ok()) return status;
   }
   return absl::OkStatus();
 }
@@ -222,26 +221,27 @@ absl::StatusOr<int> ScoreCache::Put(const CachedRating& rating) {
   {
     absl::MutexLock lock(&writer_mutex_);
     // The no-op update makes RETURNING yield the row that was there.
-    absl::StatusOr<SqlStatement> insert = writer_->Prepare(
-        "INSERT INTO scores (scorer, component_type, component, concept,"
-        " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
-        " ON CONFLICT (scorer, component_type, component, concept)"
-        " DO UPDATE SET rating = scores.rating RETURNING rating");
-    if (!insert.ok()) return insert.status();
-    insert->Bind(1, rating.scorer)
+    ASSIGN_OR_RETURN(
+        SqlStatement insert,
+        writer_->Prepare(
+            "INSERT INTO scores (scorer, component_type, component, concept,"
+            " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
+            " ON CONFLICT (scorer, component_type, component, concept)"
+            " DO UPDATE SET rating = scores.rating RETURNING rating"));
+    insert.Bind(1, rating.scorer)
         .Bind(2, static_cast<int64_t>(rating.type))
         .Bind(3, rating.component)
         .Bind(4, rating.concept_text)
         .Bind(5, static_cast<int64_t>(rating.rating))
         .Bind(6, static_cast<int64_t>(std::time(nullptr)));
-    absl::StatusOr<bool> row = insert->Step();
+    absl::StatusOr<bool> row = insert.Step();
     if (!row.ok()) {
       writer_->ReportWrite(row.status());
       return row.status();
     }
     if (!*row) return absl::InternalError("storage: upsert returned no row");
-    stored.rating = static_cast<int>(insert->ColumnInt(0));
-    absl::Status finished = insert->Run();
+    stored.rating = static_cast<int>(insert.ColumnInt(0));
+    absl::Status finished = insert.Run();
     writer_->ReportWrite(finished);
     if (!finished.ok()) return finished;
   }
@@ -267,10 +267,10 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
   std::vector<const CachedRating*> changed;
   for (const std::string& key : order) {
     const CachedRating* rating = latest[key];
-    absl::StatusOr<int> stored = StoredRating(
-        rating->scorer, rating->type, rating->component, rating->concept_text);
-    if (!stored.ok()) return stored.status();
-    if (*stored == rating->rating) {
+    ASSIGN_OR_RETURN(int stored,
+                     StoredRating(rating->scorer, rating->type,
+                                  rating->component, rating->concept_text));
+    if (stored == rating->rating) {
       ++counts.unchanged;
     } else {
       changed.push_back(rating);
@@ -279,21 +279,17 @@ absl::StatusOr<ScoreCache::ImportCounts> ScoreCache::Import(
   if (changed.empty()) return counts;
   {
     absl::MutexLock lock(&writer_mutex_);
-    if (absl::Status begun = writer_->Begin(); !begun.ok()) {
-      writer_->ReportWrite(begun);
-      return begun;
-    }
-    absl::Status status = WriteRows(changed);
-    if (status.ok()) {
-      status = writer_->Execute(
-          "UPDATE score_revision SET revision = revision + 1 WHERE id = 1");
-    }
-    if (status.ok()) status = writer_->Commit();
+    // Every failure here is the engine's.
+    const absl::Status status = [&]() -> absl::Status {
+      ASSIGN_OR_RETURN(SqlTransaction transaction,
+                       SqlTransaction::Begin(*writer_));
+      RETURN_IF_ERROR(WriteRows(changed));
+      RETURN_IF_ERROR(writer_->Execute(
+          "UPDATE score_revision SET revision = revision + 1 WHERE id = 1"));
+      return transaction.Commit();
+    }();
     writer_->ReportWrite(status);
-    if (!status.ok()) {
-      writer_->Rollback();
-      return status;
-    }
+    RETURN_IF_ERROR(status);
   }
   writes_.fetch_add(static_cast<int64_t>(changed.size()),
                     std::memory_order_relaxed);
@@ -316,26 +312,26 @@ absl::StatusOr<std::vector<CachedRating>> ScoreCache::Snapshot(
     absl::StrAppend(&priority, " WHEN ?", i + 2, " THEN ", i);
   }
   absl::MutexLock lock(&reader_mutex_);
-  absl::StatusOr<SqlStatement> select = reader_->Prepare(absl::StrCat(
-      "SELECT scorer, component_type, component, concept, rating FROM scores"
-      " WHERE scorer IN (",
-      in_list, ") ORDER BY CASE scorer", priority,
-      " END, created_unix DESC LIMIT ?1"));
-  if (!select.ok()) return select.status();
-  select->Bind(1, limit);
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      reader_->Prepare(absl::StrCat("SELECT scorer, component_type, component, "
+                                    "concept, rating FROM scores"
+                                    " WHERE scorer IN (",
+                                    in_list, ") ORDER BY CASE scorer", priority,
+                                    " END, created_unix DESC LIMIT ?1")));
+  select.Bind(1, limit);
   for (size_t i = 0; i < scorers.size(); ++i) {
-    select->Bind(static_cast<int>(i) + 2, scorers[i]);
+    select.Bind(static_cast<int>(i) + 2, scorers[i]);
   }
   while (true) {
-    absl::StatusOr<bool> row = select->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
+    ASSIGN_OR_RETURN(bool row, select.Step());
+    if (!row) break;
     CachedRating& rating = out.emplace_back();
-    rating.scorer = select->ColumnText(0);
-    rating.type = static_cast<ComponentType>(select->ColumnInt(1));
-    rating.component = select->ColumnText(2);
-    rating.concept_text = select->ColumnText(3);
-    rating.rating = static_cast<int>(select->ColumnInt(4));
+    rating.scorer = select.ColumnText(0);
+    rating.type = static_cast<ComponentType>(select.ColumnInt(1));
+    rating.component = select.ColumnText(2);
+    rating.concept_text = select.ColumnText(3);
+    rating.rating = static_cast<int>(select.ColumnInt(4));
   }
   return out;
 }
@@ -383,18 +379,19 @@ absl::Status ScoreCache::PutEmbedding(absl::string_view embedder,
                                       const std::vector<float>& vector) {
   {
     absl::MutexLock lock(&writer_mutex_);
-    absl::StatusOr<SqlStatement> insert = writer_->Prepare(
-        "INSERT INTO embeddings (embedder, text, dimension, vector)"
-        " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (embedder, text) DO UPDATE"
-        " SET dimension = excluded.dimension, vector = excluded.vector");
-    if (!insert.ok()) return insert.status();
-    insert->Bind(1, embedder)
+    ASSIGN_OR_RETURN(
+        SqlStatement insert,
+        writer_->Prepare(
+            "INSERT INTO embeddings (embedder, text, dimension, vector)"
+            " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (embedder, text) DO UPDATE"
+            " SET dimension = excluded.dimension, vector = excluded.vector"));
+    insert.Bind(1, embedder)
         .Bind(2, text)
         .Bind(3, static_cast<int64_t>(vector.size()))
         .BindBlob(
             4, absl::string_view(reinterpret_cast<const char*>(vector.data()),
                                  vector.size() * sizeof(float)));
-    absl::Status status = insert->Run();
+    absl::Status status = insert.Run();
     writer_->ReportWrite(status);
     if (!status.ok()) return status;
   }

@@ -115,11 +115,10 @@ absl::StatusOr<std::unique_ptr<FeedbackStore>> FeedbackStore::Open(
     return absl::FailedPreconditionError(absl::StrCat(
         "the factory vocabulary exceeds the limits: ", s.message()));
   }
-  absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
-      OpenSqlDatabase(spec, Schema());
-  if (!database.ok()) return database.status();
+  ASSIGN_OR_RETURN(std::unique_ptr<SqlDatabase> database,
+                   OpenSqlDatabase(spec, Schema()));
   std::unique_ptr<FeedbackStore> store(
-      new FeedbackStore(std::move(*database), std::move(factory_vocabulary)));
+      new FeedbackStore(std::move(database), std::move(factory_vocabulary)));
   store->writer_ = std::thread([s = store.get()] { s->WriterLoop(); });
   return store;
 }
@@ -160,14 +159,12 @@ absl::StatusOr<FeedbackStore::WriteResult> FeedbackStore::Write(WriteJob job) {
 absl::StatusOr<Vocabulary> FeedbackStore::LoadVocabulary(
     const std::string& user_id) {
   if (const Vocabulary* cached = vocabularies_.Find(user_id)) return *cached;
-  absl::StatusOr<SqlStatement> select = database_->Prepare(kVocabularySql);
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  if (!*row) return factory_vocabulary_;
+  ASSIGN_OR_RETURN(SqlStatement select, database_->Prepare(kVocabularySql));
+  select.Bind(1, user_id);
+  ASSIGN_OR_RETURN(bool row, select.Step());
+  if (!row) return factory_vocabulary_;
   absl::StatusOr<Vocabulary> vocabulary =
-      ParseStoredVocabulary(user_id, select->ColumnBlob(0));
+      ParseStoredVocabulary(user_id, select.ColumnBlob(0));
   if (vocabulary.ok() && !shared_database_) {
     vocabularies_.Put(user_id, *vocabulary);
   }
@@ -193,17 +190,16 @@ absl::Status FeedbackStore::LockUser(const std::string& user_id) {
 absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(
     const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT contribute, updated_unix_ms FROM prior_consent"
-      " WHERE user_id = ?1");
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare("SELECT contribute, updated_unix_ms FROM prior_consent"
+                         " WHERE user_id = ?1"));
+  select.Bind(1, user_id);
+  ASSIGN_OR_RETURN(bool row, select.Step());
   PriorConsent consent;
-  if (*row) {
-    consent.contribute = select->ColumnInt(0) != 0;
-    consent.updated_unix_ms = select->ColumnInt(1);
+  if (row) {
+    consent.contribute = select.ColumnInt(0) != 0;
+    consent.updated_unix_ms = select.ColumnInt(1);
   }
   return consent;
 }
@@ -211,17 +207,16 @@ absl::StatusOr<FeedbackStore::PriorConsent> FeedbackStore::GetPriorConsent(
 absl::StatusOr<std::vector<std::string>> FeedbackStore::ListPriorContributors(
     const std::string& after, int limit) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT user_id FROM prior_consent WHERE contribute = 1"
-      " AND user_id > ?1 ORDER BY user_id LIMIT ?2");
-  if (!select.ok()) return select.status();
-  select->Bind(1, after).Bind(2, static_cast<int64_t>(limit));
+  ASSIGN_OR_RETURN(SqlStatement select,
+                   database_->Prepare(
+                       "SELECT user_id FROM prior_consent WHERE contribute = 1"
+                       " AND user_id > ?1 ORDER BY user_id LIMIT ?2"));
+  select.Bind(1, after).Bind(2, static_cast<int64_t>(limit));
   std::vector<std::string> out;
   while (true) {
-    absl::StatusOr<bool> row = select->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
-    out.push_back(select->ColumnText(0));
+    ASSIGN_OR_RETURN(bool row, select.Step());
+    if (!row) break;
+    out.push_back(select.ColumnText(0));
   }
   return out;
 }
@@ -235,19 +230,19 @@ absl::StatusOr<Vocabulary> FeedbackStore::GetVocabulary(
 absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
     const std::string& user_id, int64_t after, int limit) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT record, feedback_id, sequence FROM feedback WHERE user_id = ?1"
-      " AND sequence > ?2 ORDER BY sequence LIMIT ?3");
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id).Bind(2, after).Bind(3, static_cast<int64_t>(limit));
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare("SELECT record, feedback_id, sequence FROM feedback "
+                         "WHERE user_id = ?1"
+                         " AND sequence > ?2 ORDER BY sequence LIMIT ?3"));
+  select.Bind(1, user_id).Bind(2, after).Bind(3, static_cast<int64_t>(limit));
   std::vector<v1::Feedback> out;
   while (true) {
-    absl::StatusOr<bool> row = select->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
+    ASSIGN_OR_RETURN(bool row, select.Step());
+    if (!row) break;
     v1::Feedback record;
-    if (!record.ParseFromString(select->ColumnBlob(0))) {
-      return CorruptRecord(select->ColumnText(1), select->ColumnInt(2));
+    if (!record.ParseFromString(select.ColumnBlob(0))) {
+      return CorruptRecord(select.ColumnText(1), select.ColumnInt(2));
     }
     out.push_back(std::move(record));
   }
@@ -257,20 +252,20 @@ absl::StatusOr<std::vector<v1::Feedback>> FeedbackStore::List(
 absl::StatusOr<v1::Feedback> FeedbackStore::Get(
     const std::string& user_id, const std::string& feedback_id) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT record, sequence FROM feedback WHERE user_id = ?1 AND"
-      " feedback_id = ?2");
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id).Bind(2, feedback_id);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  if (!*row) {
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare(
+          "SELECT record, sequence FROM feedback WHERE user_id = ?1 AND"
+          " feedback_id = ?2"));
+  select.Bind(1, user_id).Bind(2, feedback_id);
+  ASSIGN_OR_RETURN(bool row, select.Step());
+  if (!row) {
     return absl::NotFoundError(absl::StrCat(
         "feedback_id: no feedback ", feedback_id, " for user ", user_id));
   }
   v1::Feedback record;
-  if (!record.ParseFromString(select->ColumnBlob(0))) {
-    return CorruptRecord(feedback_id, select->ColumnInt(1));
+  if (!record.ParseFromString(select.ColumnBlob(0))) {
+    return CorruptRecord(feedback_id, select.ColumnInt(1));
   }
   return record;
 }
@@ -337,8 +332,7 @@ absl::StatusOr<int64_t> FeedbackStore::Delete(const std::string& user_id,
 absl::StatusOr<FeedbackStore::DeletedUser> FeedbackStore::DeleteUser(
     const std::string& user_id) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<DeletedUser> deleted = DeleteUserRows(user_id);
-  if (!deleted.ok()) return deleted.status();
+  ASSIGN_OR_RETURN(DeletedUser deleted, DeleteUserRows(user_id));
   vocabularies_.Erase(user_id);
   // After the statements above are finalized: a checkpoint cannot run
   // past a statement still open on the connection.
@@ -395,27 +389,25 @@ absl::Status FeedbackStore::FinishUserDeletion(const std::string& user_id,
 
 absl::StatusOr<int64_t> FeedbackStore::CountPendingRetrains() {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> count =
-      database_->Prepare("SELECT count(*) FROM retrain_outbox");
-  if (!count.ok()) return count.status();
-  absl::StatusOr<bool> row = count->Step();
-  if (!row.ok()) return row.status();
-  return count->ColumnInt(0);
+  ASSIGN_OR_RETURN(SqlStatement count,
+                   database_->Prepare("SELECT count(*) FROM retrain_outbox"));
+  ASSIGN_OR_RETURN(bool row, count.Step());
+  return count.ColumnInt(0);
 }
 
 absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>
 FeedbackStore::PendingRetrains() {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT user_id, generation FROM retrain_outbox ORDER BY "
-      "requested_unix_ms");
-  if (!select.ok()) return select.status();
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare(
+          "SELECT user_id, generation FROM retrain_outbox ORDER BY "
+          "requested_unix_ms"));
   std::vector<PendingRetrain> out;
   while (true) {
-    absl::StatusOr<bool> row = select->Step();
-    if (!row.ok()) return row.status();
-    if (!*row) break;
-    out.push_back({select->ColumnText(0), select->ColumnInt(1)});
+    ASSIGN_OR_RETURN(bool row, select.Step());
+    if (!row) break;
+    out.push_back({select.ColumnText(0), select.ColumnInt(1)});
   }
   return out;
 }
@@ -423,10 +415,10 @@ FeedbackStore::PendingRetrains() {
 absl::Status FeedbackStore::CompleteRetrain(const std::string& user_id,
                                             int64_t generation) {
   absl::MutexLock lock(&database_mutex_);
-  absl::StatusOr<SqlStatement> remove = database_->Prepare(
-      "DELETE FROM retrain_outbox WHERE user_id = ?1 AND generation <= ?2");
-  if (!remove.ok()) return remove.status();
-  return remove->Bind(1, user_id).Bind(2, generation).Run();
+  ASSIGN_OR_RETURN(SqlStatement remove,
+                   database_->Prepare("DELETE FROM retrain_outbox WHERE "
+                                      "user_id = ?1 AND generation <= ?2"));
+  return remove.Bind(1, user_id).Bind(2, generation).Run();
 }
 
 absl::StatusOr<FeedbackStore::RetrainClaim> FeedbackStore::ClaimRetrain(
@@ -437,13 +429,13 @@ absl::StatusOr<FeedbackStore::RetrainClaim> FeedbackStore::ClaimRetrain(
                    database_->TryLock(LockSpace::kRetrainClaim, user_id));
   if (!taken) return claim;
   claim.claimed = true;
-  absl::StatusOr<SqlStatement> select = database_->Prepare(
-      "SELECT generation FROM retrain_outbox WHERE user_id = ?1");
-  if (!select.ok()) return select.status();
-  select->Bind(1, user_id);
-  absl::StatusOr<bool> row = select->Step();
-  if (!row.ok()) return row.status();
-  if (*row) claim.generation = select->ColumnInt(0);
+  ASSIGN_OR_RETURN(
+      SqlStatement select,
+      database_->Prepare(
+          "SELECT generation FROM retrain_outbox WHERE user_id = ?1"));
+  select.Bind(1, user_id);
+  ASSIGN_OR_RETURN(bool row, select.Step());
+  if (row) claim.generation = select.ColumnInt(0);
   return claim;
 }
 

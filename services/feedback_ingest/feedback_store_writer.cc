@@ -12,6 +12,7 @@
 #include "absl/strings/str_format.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
+#include "common/storage/sql_transaction.h"
 #include "common/util/status_macros.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
@@ -93,19 +94,21 @@ void FeedbackStore::WriterLoop() {
       }
     }
     absl::MutexLock lock(&database_mutex_);
-    absl::Status status = database_->Begin();
-    if (status.ok()) status = ApplyBatch(batch);
-    if (status.ok() && !database_->InTransaction()) {
-      // SQLite rolled the transaction back by itself (a full disk, an I/O
-      // error).
-      status =
-          absl::UnavailableError("storage: the transaction was rolled back");
-    }
-    if (status.ok()) status = database_->Commit();
+    const absl::Status status = [&]() -> absl::Status {
+      ASSIGN_OR_RETURN(SqlTransaction transaction,
+                       SqlTransaction::Begin(*database_));
+      RETURN_IF_ERROR(ApplyBatch(batch));
+      if (!database_->InTransaction()) {
+        // SQLite rolled the transaction back by itself (a full disk, an
+        // I/O error).
+        return absl::UnavailableError(
+            "storage: the transaction was rolled back");
+      }
+      return transaction.Commit();
+    }();
     // A batch fails only for the engine's reasons (jobs fail alone).
     database_->ReportWrite(status);
     if (!status.ok()) {
-      database_->Rollback();
       for (QueuedJob* queued : batch) {
         vocabularies_.Erase(queued->job.user_id);  // reloads what was committed
         // Nothing of the batch is stored: every caller may retry.
@@ -193,32 +196,31 @@ absl::Status FeedbackStore::ReadBatchUsers(
             shared_database_ ? nullptr : vocabularies_.Find(user_id)) {
       user.vocabulary = *cached;
     } else {
-      absl::StatusOr<SqlStatement*> select = statements.Add(kVocabularySql);
-      if (!select.ok()) return select.status();
-      read.vocabulary = &(*select)->Bind(1, user_id);
+      ASSIGN_OR_RETURN(SqlStatement * select, statements.Add(kVocabularySql));
+      read.vocabulary = &select->Bind(1, user_id);
     }
-    absl::StatusOr<SqlStatement*> sequence = statements.Add(
-        "SELECT last FROM feedback_sequences WHERE user_id = ?1");
-    if (!sequence.ok()) return sequence.status();
-    read.sequence = &(*sequence)->Bind(1, user_id);
+    ASSIGN_OR_RETURN(
+        SqlStatement * sequence,
+        statements.Add(
+            "SELECT last FROM feedback_sequences WHERE user_id = ?1"));
+    read.sequence = &sequence->Bind(1, user_id);
     for (const std::string& request_id : user.named_requests) {
       // A malformed id fails its job's validation, not the batch's query.
       if (!ValidateId(request_id, "client_request_id").ok()) continue;
-      absl::StatusOr<SqlStatement*> find = statements.Add(
-          "SELECT feedback_id, sequence, record FROM feedback"
-          " WHERE user_id = ?1 AND client_request_id = ?2");
-      if (!find.ok()) return find.status();
-      (*find)->Bind(1, user_id).Bind(2, request_id);
-      read.requests.emplace_back(request_id, *find);
+      ASSIGN_OR_RETURN(
+          SqlStatement * find,
+          statements.Add("SELECT feedback_id, sequence, record FROM feedback"
+                         " WHERE user_id = ?1 AND client_request_id = ?2"));
+      find->Bind(1, user_id).Bind(2, request_id);
+      read.requests.emplace_back(request_id, find);
     }
   }
   if (absl::Status s = statements.Run(); !s.ok()) return s;
   auto read = reads.begin();
   for (auto& [user_id, user] : users) {
     if (read->vocabulary != nullptr) {
-      absl::StatusOr<bool> row = read->vocabulary->Step();
-      if (!row.ok()) return row.status();
-      if (!*row) {
+      ASSIGN_OR_RETURN(bool row, read->vocabulary->Step());
+      if (!row) {
         user.vocabulary = factory_vocabulary_;
         user.has_own_vocabulary = false;
       } else if (absl::StatusOr<Vocabulary> stored = ParseStoredVocabulary(
@@ -230,14 +232,12 @@ absl::Status FeedbackStore::ReadBatchUsers(
         if (!shared_database_) vocabularies_.Put(user_id, user.vocabulary);
       }
     }
-    absl::StatusOr<bool> row = read->sequence->Step();
-    if (!row.ok()) return row.status();
-    user.stored_last_sequence = *row ? read->sequence->ColumnInt(0) : 0;
+    ASSIGN_OR_RETURN(bool row, read->sequence->Step());
+    user.stored_last_sequence = row ? read->sequence->ColumnInt(0) : 0;
     user.last_sequence = user.stored_last_sequence;
     for (const auto& [request_id, find] : read->requests) {
-      absl::StatusOr<bool> found = find->Step();
-      if (!found.ok()) return found.status();
-      if (*found) {
+      ASSIGN_OR_RETURN(bool found, find->Step());
+      if (found) {
         v1::Feedback stored;
         if (!stored.ParseFromString(find->ColumnBlob(2))) {
           return absl::DataLossError("a stored feedback record does not parse");
@@ -353,13 +353,15 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
     // A repeat of a client_request_id that got past the user's lock
     // inserts nothing (the unique constraint decides) and fails the
     // batch, whose retry then finds it.
-    absl::StatusOr<SqlStatement*> insert = writes.Add(
-        "INSERT INTO feedback (feedback_id, user_id, client_request_id,"
-        " sequence, record, received_unix_ms, decision_id)"
-        " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)"
-        " ON CONFLICT (user_id, client_request_id) DO NOTHING RETURNING 1");
-    if (!insert.ok()) return insert.status();
-    (*insert)
+    ASSIGN_OR_RETURN(
+        SqlStatement * insert,
+        writes.Add(
+            "INSERT INTO feedback (feedback_id, user_id, client_request_id,"
+            " sequence, record, received_unix_ms, decision_id)"
+            " VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7)"
+            " ON CONFLICT (user_id, client_request_id) DO NOTHING"
+            " RETURNING 1"));
+    (insert)
         ->Bind(1, record.feedback_id())
         .Bind(2, job.user_id)
         .Bind(3, record.client_request_id())
@@ -367,23 +369,23 @@ absl::Status FeedbackStore::PlanJob(QueuedJob& queued, BatchUser& user,
         .BindBlob(5, record.SerializeAsString())
         .Bind(6, now)
         .Bind(7, job.decision_id);
-    planned.inserts.push_back(*insert);
+    planned.inserts.push_back(insert);
   }
   if (changed) {
     // One generation per job, as each job is a change of its own.
-    absl::StatusOr<SqlStatement*> bump = writes.Add(kRetrainBumpSql);
-    if (!bump.ok()) return bump.status();
-    (*bump)->Bind(1, job.user_id).Bind(2, now);
-    planned.retrain_bump = *bump;
+    ASSIGN_OR_RETURN(SqlStatement * bump, writes.Add(kRetrainBumpSql));
+    bump->Bind(1, job.user_id).Bind(2, now);
+    planned.retrain_bump = bump;
   }
   if (job.prior_consent.has_value()) {
-    absl::StatusOr<SqlStatement*> consent = writes.Add(
-        "INSERT INTO prior_consent (user_id, contribute, updated_unix_ms)"
-        " VALUES (?1, ?2, ?3) ON CONFLICT (user_id) DO UPDATE SET"
-        " contribute = excluded.contribute,"
-        " updated_unix_ms = excluded.updated_unix_ms");
-    if (!consent.ok()) return consent.status();
-    (*consent)
+    ASSIGN_OR_RETURN(
+        SqlStatement * consent,
+        writes.Add(
+            "INSERT INTO prior_consent (user_id, contribute, updated_unix_ms)"
+            " VALUES (?1, ?2, ?3) ON CONFLICT (user_id) DO UPDATE SET"
+            " contribute = excluded.contribute,"
+            " updated_unix_ms = excluded.updated_unix_ms"));
+    (consent)
         ->Bind(1, job.user_id)
         .Bind(2, static_cast<int64_t>(*job.prior_consent ? 1 : 0))
         .Bind(3, now);
@@ -417,38 +419,37 @@ absl::Status FeedbackStore::ApplyBatch(const std::vector<QueuedJob*>& batch) {
   }
   for (auto& [user_id, user] : users) {
     if (user.vocabulary_changed) {
-      absl::StatusOr<SqlStatement*> upsert = writes.Add(
-          "INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
-          " ON CONFLICT (user_id) DO UPDATE SET"
-          " vocabulary = excluded.vocabulary");
-      if (!upsert.ok()) return upsert.status();
-      (*upsert)
+      ASSIGN_OR_RETURN(
+          SqlStatement * upsert,
+          writes.Add("INSERT INTO users (user_id, vocabulary) VALUES (?1, ?2)"
+                     " ON CONFLICT (user_id) DO UPDATE SET"
+                     " vocabulary = excluded.vocabulary"));
+      (upsert)
           ->Bind(1, user_id)
           .BindBlob(2, VocabularyToProto(user.vocabulary).SerializeAsString());
       // Dropped again if the batch fails (WriterLoop).
       if (!shared_database_) vocabularies_.Put(user_id, user.vocabulary);
     }
     if (user.last_sequence != user.stored_last_sequence) {
-      absl::StatusOr<SqlStatement*> upsert = writes.Add(
-          "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, ?2)"
-          " ON CONFLICT (user_id) DO UPDATE SET last = excluded.last");
-      if (!upsert.ok()) return upsert.status();
-      (*upsert)->Bind(1, user_id).Bind(2, user.last_sequence);
+      ASSIGN_OR_RETURN(
+          SqlStatement * upsert,
+          writes.Add(
+              "INSERT INTO feedback_sequences (user_id, last) VALUES (?1, ?2)"
+              " ON CONFLICT (user_id) DO UPDATE SET last = excluded.last"));
+      upsert->Bind(1, user_id).Bind(2, user.last_sequence);
     }
   }
   if (absl::Status s = writes.Run(); !s.ok()) return s;
   for (AcceptedJob& planned : accepted) {
     for (SqlStatement* insert : planned.inserts) {
-      absl::StatusOr<bool> inserted = insert->Step();
-      if (!inserted.ok()) return inserted.status();
-      if (!*inserted) {
+      ASSIGN_OR_RETURN(bool inserted, insert->Step());
+      if (!inserted) {
         return absl::AbortedError("feedback: a concurrent write won");
       }
     }
     if (planned.retrain_bump != nullptr) {
-      absl::StatusOr<bool> row = planned.retrain_bump->Step();
-      if (!row.ok()) return row.status();
-      if (!*row) return absl::InternalError("outbox upsert returned nothing");
+      ASSIGN_OR_RETURN(bool row, planned.retrain_bump->Step());
+      if (!row) return absl::InternalError("outbox upsert returned nothing");
       planned.result.retrain_generation = planned.retrain_bump->ColumnInt(0);
     }
     planned.queued->result = std::move(planned.result);

@@ -7,6 +7,7 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
 #include "common/metrics/metrics_registry.h"
+#include "common/storage/sql_transaction.h"
 #include "common/util/random_id.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -156,7 +157,8 @@ absl::Status DecisionJournal::InsertGroups(const std::vector<Entry>& batch) {
 
   // Many rows per statement: one parse (and, in PostgreSQL, one round trip
   // for them all) instead of one per row.
-  RETURN_IF_ERROR(database_->Begin());
+  ASSIGN_OR_RETURN(SqlTransaction transaction,
+                   SqlTransaction::Begin(*database_));
   std::vector<SqlStatement> inserts;
   for (size_t first = 0; first < rows.size(); first += kRowsPerInsert) {
     const size_t count = std::min(kRowsPerInsert, rows.size() - first);
@@ -184,7 +186,7 @@ absl::Status DecisionJournal::InsertGroups(const std::vector<Entry>& batch) {
   for (SqlStatement& insert : inserts) pointers.push_back(&insert);
   RETURN_IF_ERROR(database_->RunPipelined(pointers));
   for (SqlStatement* insert : pointers) RETURN_IF_ERROR(insert->Run());
-  return database_->Commit();
+  return transaction.Commit();
 }
 
 void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
@@ -193,7 +195,6 @@ void DecisionJournal::WriteBatch(std::vector<Entry>& batch) {
   for (int attempt = 0; attempt < kWriteAttempts; ++attempt) {
     if (attempt > 0) absl::SleepFor(absl::Milliseconds(100 << attempt));
     status = InsertGroups(batch);
-    if (!status.ok() && database_->InTransaction()) database_->Rollback();
     database_->ReportWrite(status);
     if (status.ok()) break;
   }
@@ -319,7 +320,8 @@ absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
   absl::MutexLock lock(&mutex_);
   int deleted = 0;
   absl::Status status = [&]() -> absl::Status {
-    RETURN_IF_ERROR(database_->Begin());
+    ASSIGN_OR_RETURN(SqlTransaction transaction,
+                     SqlTransaction::Begin(*database_));
     ASSIGN_OR_RETURN(SqlStatement remove,
                      database_->Prepare("DELETE FROM decision_groups"
                                         " WHERE user_id = ?1"
@@ -330,10 +332,9 @@ absl::StatusOr<int> DecisionJournal::DeleteUser(const std::string& user_id) {
       if (!row) break;
       deleted += static_cast<int>(remove.ColumnInt(0));
     }
-    RETURN_IF_ERROR(database_->Commit());
+    RETURN_IF_ERROR(transaction.Commit());
     return database_->ScrubDeletedRows();
   }();
-  if (!status.ok() && database_->InTransaction()) database_->Rollback();
   database_->ReportWrite(status);
   RETURN_IF_ERROR(status);
   written_users_.erase(user_id);
@@ -439,7 +440,8 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
   absl::MutexLock lock(&mutex_);
   int deleted = 0;
   absl::Status status = [&]() -> absl::Status {
-    RETURN_IF_ERROR(database_->Begin());
+    ASSIGN_OR_RETURN(SqlTransaction transaction,
+                     SqlTransaction::Begin(*database_));
     ASSIGN_OR_RETURN(
         SqlStatement expired,
         database_->Prepare("SELECT group_id, decisions FROM decision_groups"
@@ -490,9 +492,8 @@ absl::StatusOr<int> DecisionJournal::ExpireOnce() {
       // A user with more to remove than this pass allowed stays listed.
       if (deleted < options_.expiry_batch) written_users_.erase(user_id);
     }
-    return database_->Commit();
+    return transaction.Commit();
   }();
-  if (!status.ok() && database_->InTransaction()) database_->Rollback();
   database_->ReportWrite(status);
   RETURN_IF_ERROR(status);
   return deleted;

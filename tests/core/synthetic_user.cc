@@ -61,4 +61,16 @@ SyntheticUser MakeSyntheticUser() {
   return user;
 }
 
+ModelConfig OverfitConfig() {
+  ModelConfig config;
+  config.ff_width = 64;
+  config.dropout = 0.0;
+  config.state_augmentation = 0.0;
+  config.max_epochs = 150;
+  config.learning_rate = 3e-3;
+  config.batch_size = 8;
+  config.seed = 3;
+  return config;
+}
+
 }  // namespace taaco::testing

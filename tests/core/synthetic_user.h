@@ -6,6 +6,7 @@
 
 #include "common/core/domain/concept_score_table.h"
 #include "common/core/domain/task_types.h"
+#include "common/core/model/model_config.h"
 
 namespace taaco::testing {
 
@@ -20,6 +21,10 @@ struct SyntheticUser {
 };
 
 SyntheticUser MakeSyntheticUser();
+
+// A configuration that fits the synthetic user's feedback (no dropout, no
+// state augmentation, 150 epochs of a small network).
+ModelConfig OverfitConfig();
 
 }  // namespace taaco::testing
 

@@ -25,15 +25,6 @@ using ::taaco::testing::ServiceProcess;
 constexpr char kUser[] = "replicated-grandma";
 constexpr char kAsleep[] = "user is asleep";
 
-std::unique_ptr<ServiceProcess> Start(
-    const std::string& binary, std::vector<std::string> flags,
-    const std::string& listen = "127.0.0.1:0") {
-  absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
-      ServiceProcess::Start(binary, std::move(flags), listen, "", "");
-  EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
-  return process.ok() ? std::move(*process) : nullptr;
-}
-
 std::unique_ptr<v1::Personalization::Stub> PersonalizationStub(
     const ServiceProcess& process) {
   return v1::Personalization::NewStub(grpc::CreateChannel(
@@ -54,7 +45,8 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
       testing::NewDatabaseOnSharedServer();
   absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
   ASSERT_TRUE(feedback_db.ok() && models_db.ok());
-  std::unique_ptr<ServiceProcess> scoring = Start("taaco-concept-scoring", {});
+  std::unique_ptr<ServiceProcess> scoring =
+      testing::StartService("taaco-concept-scoring", {});
   ASSERT_NE(scoring, nullptr);
   const std::string feedback_address =
       absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
@@ -62,18 +54,18 @@ TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
       absl::StrCat("--db=", *models_db), "--scoring_addr=" + scoring->address(),
       "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
   std::unique_ptr<ServiceProcess> first =
-      Start("taaco-personalization", personalization_flags);
+      testing::StartService("taaco-personalization", personalization_flags);
   std::unique_ptr<ServiceProcess> second =
-      Start("taaco-personalization", personalization_flags);
+      testing::StartService("taaco-personalization", personalization_flags);
   ASSERT_NE(first, nullptr);
   ASSERT_NE(second, nullptr);
   // feedback-ingest reaches only the second replica.
-  std::unique_ptr<ServiceProcess> feedback =
-      Start("taaco-feedback-ingest",
-            {absl::StrCat("--db=", *feedback_db),
-             "--personalization_addr=" + second->address(),
-             "--retrain_quiet_ms=100", "--data_dir=" + ResolveDataDir("")},
-            feedback_address);
+  std::unique_ptr<ServiceProcess> feedback = testing::StartService(
+      "taaco-feedback-ingest",
+      {absl::StrCat("--db=", *feedback_db),
+       "--personalization_addr=" + second->address(), "--retrain_quiet_ms=100",
+       "--data_dir=" + ResolveDataDir("")},
+      feedback_address);
   ASSERT_NE(feedback, nullptr);
   auto feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
       feedback->address(), grpc::InsecureChannelCredentials()));

@@ -225,15 +225,6 @@ TEST(ModelPromotionTest, AChangeOfMindIsPromoted) {
   EXPECT_EQ(after->latest_candidate().version(), 0);
 }
 
-std::unique_ptr<ServiceProcess> Start(
-    const std::string& binary, std::vector<std::string> flags,
-    const std::string& listen = "127.0.0.1:0") {
-  absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
-      ServiceProcess::Start(binary, std::move(flags), listen, "", "");
-  EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
-  return process.ok() ? std::move(*process) : nullptr;
-}
-
 // Two personalization replicas sharing PostgreSQL: a rollback taken by one
 // is served by the other within the registry's refresh interval.
 TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
@@ -241,24 +232,26 @@ TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
       testing::NewDatabaseOnSharedServer();
   absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
   ASSERT_TRUE(feedback_db.ok() && models_db.ok());
-  std::unique_ptr<ServiceProcess> scoring = Start("taaco-concept-scoring", {});
+  std::unique_ptr<ServiceProcess> scoring =
+      testing::StartService("taaco-concept-scoring", {});
   ASSERT_NE(scoring, nullptr);
   const std::string feedback_address =
       absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
   const std::vector<std::string> flags = {
       absl::StrCat("--db=", *models_db), "--scoring_addr=" + scoring->address(),
       "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
-  std::unique_ptr<ServiceProcess> first = Start("taaco-personalization", flags);
+  std::unique_ptr<ServiceProcess> first =
+      testing::StartService("taaco-personalization", flags);
   std::unique_ptr<ServiceProcess> second =
-      Start("taaco-personalization", flags);
+      testing::StartService("taaco-personalization", flags);
   ASSERT_NE(first, nullptr);
   ASSERT_NE(second, nullptr);
-  std::unique_ptr<ServiceProcess> feedback =
-      Start("taaco-feedback-ingest",
-            {absl::StrCat("--db=", *feedback_db),
-             "--personalization_addr=" + first->address(),
-             "--retrain_quiet_ms=100", "--data_dir=" + ResolveDataDir("")},
-            feedback_address);
+  std::unique_ptr<ServiceProcess> feedback = testing::StartService(
+      "taaco-feedback-ingest",
+      {absl::StrCat("--db=", *feedback_db),
+       "--personalization_addr=" + first->address(), "--retrain_quiet_ms=100",
+       "--data_dir=" + ResolveDataDir("")},
+      feedback_address);
   ASSERT_NE(feedback, nullptr);
   auto stub_of = [](const ServiceProcess& process) {
     return v1::Personalization::NewStub(grpc::CreateChannel(

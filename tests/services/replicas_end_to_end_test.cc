@@ -51,16 +51,6 @@ std::shared_ptr<grpc::Channel> ChannelTo(const ServiceProcess& process) {
                              grpc::InsecureChannelCredentials());
 }
 
-std::unique_ptr<ServiceProcess> Start(const std::string& binary,
-                                      std::vector<std::string> flags,
-                                      const std::string& listen = "127.0.0.1:0",
-                                      const std::string& log_file = "") {
-  absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
-      ServiceProcess::Start(binary, std::move(flags), listen, "", log_file);
-  EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
-  return process.ok() ? std::move(*process) : nullptr;
-}
-
 int64_t ServedVersion(v1::Personalization::Stub& stub,
                       const std::string& user) {
   grpc::ClientContext context;
@@ -89,7 +79,8 @@ TEST(ReplicasEndToEndTest,
   absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
   ASSERT_TRUE(feedback_db.ok() && models_db.ok());
 
-  std::unique_ptr<ServiceProcess> scoring = Start("taaco-concept-scoring", {});
+  std::unique_ptr<ServiceProcess> scoring =
+      testing::StartService("taaco-concept-scoring", {});
   ASSERT_NE(scoring, nullptr);
   // Each service reaches every replica of the other through one channel
   // (round robin over the addresses that answer), as a headless Service's
@@ -108,13 +99,13 @@ TEST(ReplicasEndToEndTest,
       "--retrain_quiet_ms=100"};
   std::vector<std::unique_ptr<ServiceProcess>> personalization;
   for (const std::string& address : personalization_addresses) {
-    personalization.push_back(
-        Start("taaco-personalization", personalization_flags, address));
+    personalization.push_back(testing::StartService(
+        "taaco-personalization", personalization_flags, address));
   }
-  std::unique_ptr<ServiceProcess> feedback_a =
-      Start("taaco-feedback-ingest", feedback_flags, feedback_addresses[0]);
-  std::unique_ptr<ServiceProcess> feedback_b =
-      Start("taaco-feedback-ingest", feedback_flags, feedback_addresses[1]);
+  std::unique_ptr<ServiceProcess> feedback_a = testing::StartService(
+      "taaco-feedback-ingest", feedback_flags, feedback_addresses[0]);
+  std::unique_ptr<ServiceProcess> feedback_b = testing::StartService(
+      "taaco-feedback-ingest", feedback_flags, feedback_addresses[1]);
   for (const auto& p : personalization) ASSERT_NE(p, nullptr);
   ASSERT_NE(feedback_a, nullptr);
   ASSERT_NE(feedback_b, nullptr);
@@ -214,8 +205,9 @@ TEST(ReplicasEndToEndTest,
   // A killed personalization replica restarts on the shared store and
   // answers with the newest version straight away.
   personalization[2]->Kill();
-  personalization[2] = Start("taaco-personalization", personalization_flags,
-                             personalization_addresses[2]);
+  personalization[2] =
+      testing::StartService("taaco-personalization", personalization_flags,
+                            personalization_addresses[2]);
   ASSERT_NE(personalization[2], nullptr);
   auto restarted = v1::Personalization::NewStub(ChannelTo(*personalization[2]));
   // A robot's client retries: the first call may meet the connection the
@@ -317,17 +309,19 @@ TEST(ReplicasEndToEndTest,
   std::vector<std::unique_ptr<ServiceProcess>> scoring, personalization,
       feedback;
   for (const std::string& address : scoring_addresses) {
-    scoring.push_back(Start("taaco-concept-scoring", scoring_flags, address));
+    scoring.push_back(
+        testing::StartService("taaco-concept-scoring", scoring_flags, address));
     ASSERT_NE(scoring.back(), nullptr);
   }
   for (int i = 0; i < 3; ++i) {
-    personalization.push_back(
-        Start("taaco-personalization", personalization_flags,
-              personalization_addresses[i], personalization_logs[i]));
+    personalization.push_back(testing::StartService(
+        "taaco-personalization", personalization_flags,
+        personalization_addresses[i], personalization_logs[i]));
     ASSERT_NE(personalization.back(), nullptr);
   }
   for (const std::string& address : feedback_addresses) {
-    feedback.push_back(Start("taaco-feedback-ingest", feedback_flags, address));
+    feedback.push_back(testing::StartService("taaco-feedback-ingest",
+                                             feedback_flags, address));
     ASSERT_NE(feedback.back(), nullptr);
   }
   // Caregivers' apps reach one feedback replica; robots all of
@@ -408,19 +402,19 @@ TEST(ReplicasEndToEndTest,
   absl::SleepFor(absl::Seconds(2));
   personalization[1]->Kill();
   absl::SleepFor(absl::Seconds(1));
-  personalization[1] =
-      Start("taaco-personalization", personalization_flags,
-            personalization_addresses[1], personalization_logs[1]);
+  personalization[1] = testing::StartService(
+      "taaco-personalization", personalization_flags,
+      personalization_addresses[1], personalization_logs[1]);
   absl::SleepFor(absl::Seconds(1));
   scoring[0]->Kill();
   absl::SleepFor(absl::Seconds(1));
-  scoring[0] =
-      Start("taaco-concept-scoring", scoring_flags, scoring_addresses[0]);
+  scoring[0] = testing::StartService("taaco-concept-scoring", scoring_flags,
+                                     scoring_addresses[0]);
   absl::SleepFor(absl::Seconds(1));
   feedback[0]->Kill();
   absl::SleepFor(absl::Seconds(1));
-  feedback[0] =
-      Start("taaco-feedback-ingest", feedback_flags, feedback_addresses[0]);
+  feedback[0] = testing::StartService("taaco-feedback-ingest", feedback_flags,
+                                      feedback_addresses[0]);
   absl::SleepFor(absl::Seconds(2));
   stop.store(true);
   for (std::thread& thread : load) thread.join();

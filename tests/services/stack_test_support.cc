@@ -168,6 +168,16 @@ std::shared_ptr<grpc::Channel> RoundRobinChannel(
                                    arguments);
 }
 
+std::unique_ptr<ServiceProcess> StartService(const std::string& binary,
+                                             std::vector<std::string> flags,
+                                             const std::string& listen,
+                                             const std::string& log_file) {
+  absl::StatusOr<std::unique_ptr<ServiceProcess>> process =
+      ServiceProcess::Start(binary, std::move(flags), listen, "", log_file);
+  EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
+  return process.ok() ? std::move(*process) : nullptr;
+}
+
 grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
                     const v1::SubmitFeedbackRequest& request,
                     v1::SubmitFeedbackResponse* response) {

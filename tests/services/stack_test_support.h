@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/testing/service_process.h"
 #include "common/testing/taaco_stack.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/channel.h"
@@ -91,6 +92,14 @@ absl::StatusOr<std::vector<v1::Feedback>> ListUserFeedback(
 // a caller reaching every endpoint of a headless Service.
 std::shared_ptr<grpc::Channel> RoundRobinChannel(
     const std::vector<std::string>& addresses);
+
+// One service binary started on `listen` (plaintext, no tokens) as a test
+// drives replicas by hand; null, reported as a test failure, if it did not
+// start.
+std::unique_ptr<ServiceProcess> StartService(
+    const std::string& binary, std::vector<std::string> flags,
+    const std::string& listen = "127.0.0.1:0",
+    const std::string& log_file = "");
 
 grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
                     const v1::SubmitFeedbackRequest& request,

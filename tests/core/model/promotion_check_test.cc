@@ -15,17 +15,7 @@
 namespace taaco {
 namespace {
 
-ModelConfig FitConfig() {
-  ModelConfig config;
-  config.ff_width = 64;
-  config.dropout = 0.0;
-  config.state_augmentation = 0.0;
-  config.max_epochs = 150;
-  config.learning_rate = 3e-3;
-  config.batch_size = 8;
-  config.seed = 3;
-  return config;
-}
+using ::taaco::testing::OverfitConfig;
 
 // The synthetic user, except that fragile objects are to be left alone
 // instead of reminded about.
@@ -96,9 +86,9 @@ TEST_F(PromotionCheckTest,
       LeaveFragileAlone(user_.feedback);
   // Learnt that fragile objects are reminded about / left alone.
   std::unique_ptr<const ServedModel> reminds =
-      TrainedOn(user_.feedback, FitConfig());
+      TrainedOn(user_.feedback, OverfitConfig());
   std::unique_ptr<const ServedModel> leaves =
-      TrainedOn(leave_alone, FitConfig());
+      TrainedOn(leave_alone, OverfitConfig());
   // The person says to leave fragile objects alone; a candidate that
   // reminds instead makes no prohibited error (reminding is not acting),
   // but one that learnt to act would.
@@ -139,7 +129,7 @@ TEST_F(PromotionCheckTest,
     }
   }
   std::unique_ptr<const ServedModel> acts =
-      TrainedOn(act_on_fragile, FitConfig());
+      TrainedOn(act_on_fragile, OverfitConfig());
   auto prohibited =
       PromotionCheck::Decide(*acts, leaves.get(), replay, user_.scores, 1.0);
   ASSERT_TRUE(prohibited.ok());

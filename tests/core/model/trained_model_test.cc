@@ -19,17 +19,7 @@
 namespace taaco {
 namespace {
 
-ModelConfig OverfitConfig() {
-  ModelConfig config;
-  config.ff_width = 64;
-  config.dropout = 0.0;
-  config.state_augmentation = 0.0;
-  config.max_epochs = 150;
-  config.learning_rate = 3e-3;
-  config.batch_size = 8;
-  config.seed = 3;
-  return config;
-}
+using ::taaco::testing::OverfitConfig;
 
 class TrainedModelTest : public ::testing::Test {
  protected:
