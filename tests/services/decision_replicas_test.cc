@@ -7,11 +7,7 @@
 #include <vector>
 
 #include "absl/strings/match.h"
-#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
-#include "common/testing/postgres_server.h"
-#include "common/testing/service_process.h"
-#include "common/util/data_dir.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "tests/services/stack_test_support.h"
@@ -20,16 +16,9 @@ namespace taaco {
 namespace {
 
 using ::taaco::testing::In;
-using ::taaco::testing::ServiceProcess;
 
 constexpr char kUser[] = "replicated-grandma";
 constexpr char kAsleep[] = "user is asleep";
-
-std::unique_ptr<v1::Personalization::Stub> PersonalizationStub(
-    const ServiceProcess& process) {
-  return v1::Personalization::NewStub(grpc::CreateChannel(
-      process.address(), grpc::InsecureChannelCredentials()));
-}
 
 v1::PredictRequest WhileAsleep() {
   v1::PredictRequest request = testing::SmallPredict(kUser);
@@ -41,36 +30,13 @@ v1::PredictRequest WhileAsleep() {
 }
 
 TEST(DecisionReplicasTest, RecordedOnOneReplicaCorrectedThroughAnother) {
-  absl::StatusOr<std::string> feedback_db =
-      testing::NewDatabaseOnSharedServer();
-  absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
-  ASSERT_TRUE(feedback_db.ok() && models_db.ok());
-  std::unique_ptr<ServiceProcess> scoring =
-      testing::StartService("taaco-concept-scoring", {});
-  ASSERT_NE(scoring, nullptr);
-  const std::string feedback_address =
-      absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
-  const std::vector<std::string> personalization_flags = {
-      absl::StrCat("--db=", *models_db), "--scoring_addr=" + scoring->address(),
-      "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
-  std::unique_ptr<ServiceProcess> first =
-      testing::StartService("taaco-personalization", personalization_flags);
-  std::unique_ptr<ServiceProcess> second =
-      testing::StartService("taaco-personalization", personalization_flags);
-  ASSERT_NE(first, nullptr);
-  ASSERT_NE(second, nullptr);
   // feedback-ingest reaches only the second replica.
-  std::unique_ptr<ServiceProcess> feedback = testing::StartService(
-      "taaco-feedback-ingest",
-      {absl::StrCat("--db=", *feedback_db),
-       "--personalization_addr=" + second->address(), "--retrain_quiet_ms=100",
-       "--data_dir=" + ResolveDataDir("")},
-      feedback_address);
-  ASSERT_NE(feedback, nullptr);
-  auto feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
-      feedback->address(), grpc::InsecureChannelCredentials()));
-  auto on_first = PersonalizationStub(*first);
-  auto on_second = PersonalizationStub(*second);
+  std::unique_ptr<testing::PersonalizationReplicas> stack =
+      testing::StartPersonalizationReplicas(/*retrains_to=*/1);
+  ASSERT_NE(stack, nullptr);
+  v1::FeedbackIngest::Stub* feedback_stub = stack->feedback_stub.get();
+  v1::Personalization::Stub* on_first = stack->personalization[0].get();
+  v1::Personalization::Stub* on_second = stack->personalization[1].get();
 
   testing::GiveSmallVocabulary(*feedback_stub, kUser);
   constexpr int kTasks = 6;

@@ -8,12 +8,9 @@
 #include <string>
 #include <vector>
 
-#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/proto_conversion.h"
 #include "common/core/domain/dataset_loader.h"
-#include "common/testing/postgres_server.h"
-#include "common/testing/service_process.h"
 #include "common/util/data_dir.h"
 #include "common/util/file_contents.h"
 #include "grpcpp/grpcpp.h"
@@ -25,7 +22,6 @@ namespace {
 
 using ::taaco::testing::Clients;
 using ::taaco::testing::In;
-using ::taaco::testing::ServiceProcess;
 using ::taaco::testing::TaacoStack;
 
 constexpr char kUser[] = "promotion-grandpa";
@@ -228,47 +224,20 @@ TEST(ModelPromotionTest, AChangeOfMindIsPromoted) {
 // Two personalization replicas sharing PostgreSQL: a rollback taken by one
 // is served by the other within the registry's refresh interval.
 TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
-  absl::StatusOr<std::string> feedback_db =
-      testing::NewDatabaseOnSharedServer();
-  absl::StatusOr<std::string> models_db = testing::NewDatabaseOnSharedServer();
-  ASSERT_TRUE(feedback_db.ok() && models_db.ok());
-  std::unique_ptr<ServiceProcess> scoring =
-      testing::StartService("taaco-concept-scoring", {});
-  ASSERT_NE(scoring, nullptr);
-  const std::string feedback_address =
-      absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
-  const std::vector<std::string> flags = {
-      absl::StrCat("--db=", *models_db), "--scoring_addr=" + scoring->address(),
-      "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
-  std::unique_ptr<ServiceProcess> first =
-      testing::StartService("taaco-personalization", flags);
-  std::unique_ptr<ServiceProcess> second =
-      testing::StartService("taaco-personalization", flags);
-  ASSERT_NE(first, nullptr);
-  ASSERT_NE(second, nullptr);
-  std::unique_ptr<ServiceProcess> feedback = testing::StartService(
-      "taaco-feedback-ingest",
-      {absl::StrCat("--db=", *feedback_db),
-       "--personalization_addr=" + first->address(), "--retrain_quiet_ms=100",
-       "--data_dir=" + ResolveDataDir("")},
-      feedback_address);
-  ASSERT_NE(feedback, nullptr);
-  auto stub_of = [](const ServiceProcess& process) {
-    return v1::Personalization::NewStub(grpc::CreateChannel(
-        process.address(), grpc::InsecureChannelCredentials()));
-  };
-  auto on_first = stub_of(*first);
-  auto on_second = stub_of(*second);
-  auto feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
-      feedback->address(), grpc::InsecureChannelCredentials()));
+  std::unique_ptr<testing::PersonalizationReplicas> stack =
+      testing::StartPersonalizationReplicas(/*retrains_to=*/0);
+  ASSERT_NE(stack, nullptr);
+  v1::Personalization::Stub& on_first = *stack->personalization[0];
+  v1::Personalization::Stub& on_second = *stack->personalization[1];
+  v1::FeedbackIngest::Stub& feedback_stub = *stack->feedback_stub;
 
   // Two trainings: two stored versions (served or not).
-  testing::GiveSmallVocabulary(*feedback_stub, kUser);
+  testing::GiveSmallVocabulary(feedback_stub, kUser);
   int count = 1;
   for (int round = 0; round < 2; ++round) {
     for (int i = 0; i < 3; ++i, ++count) {
       v1::SubmitFeedbackResponse response;
-      ASSERT_TRUE(testing::Submit(*feedback_stub,
+      ASSERT_TRUE(testing::Submit(feedback_stub,
                                   testing::SmallTask(kUser, 3 * round + i,
                                                      v1::ADAPTATION_DO_NOW),
                                   &response)
@@ -277,7 +246,7 @@ TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
     const absl::Time deadline =
         absl::Now() + absl::Seconds(120 * testing::kSlowdown);
     while (absl::Now() < deadline) {
-      const v1::ModelInfo info = Info(*on_first);
+      const v1::ModelInfo info = Info(on_first);
       if (!info.versions().empty() &&
           info.versions(0).feedback_count() == count &&
           !info.training_in_progress()) {
@@ -286,9 +255,9 @@ TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
       absl::SleepFor(absl::Milliseconds(50));
     }
   }
-  const v1::ModelInfo before = Info(*on_second);
+  const v1::ModelInfo before = Info(on_second);
   ASSERT_GE(before.versions_size(), 2);
-  const int64_t serving = PredictNow(*on_second).model_version();
+  const int64_t serving = PredictNow(on_second).model_version();
   ASSERT_EQ(serving, before.model_version());
   int64_t other = 0;
   for (const v1::ModelVersion& version : before.versions()) {
@@ -297,13 +266,13 @@ TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
   ASSERT_GT(other, 0);
 
   v1::ModelInfo rolled;
-  ASSERT_TRUE(Rollback(*on_first, other, &rolled).ok());
+  ASSERT_TRUE(Rollback(on_first, other, &rolled).ok());
   EXPECT_EQ(rolled.model_version(), other);
   EXPECT_TRUE(rolled.pinned());
   const absl::Time rolled_back = absl::Now();
   int64_t answered = serving;
   while (absl::Now() - rolled_back < absl::Seconds(10)) {
-    answered = PredictNow(*on_second).model_version();
+    answered = PredictNow(on_second).model_version();
     if (answered == other) break;
     absl::SleepFor(absl::Milliseconds(10));
   }
@@ -312,11 +281,11 @@ TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
   EXPECT_LT(reached, absl::Seconds(1) * testing::kSlowdown) << reached;
   std::cout << "a rollback on one replica answered Predict on the other after "
             << absl::ToDoubleMilliseconds(reached) << " ms\n";
-  const v1::ModelInfo there = Info(*on_second);
+  const v1::ModelInfo there = Info(on_second);
   EXPECT_EQ(there.model_version(), other);
   EXPECT_TRUE(there.pinned());
   // Unknown there too.
-  EXPECT_EQ(Rollback(*on_second, 999, &rolled).error_code(),
+  EXPECT_EQ(Rollback(on_second, 999, &rolled).error_code(),
             grpc::StatusCode::NOT_FOUND);
 }
 

@@ -12,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "absl/time/clock.h"
 #include "common/client/channel_security.h"
+#include "common/testing/postgres_server.h"
 #include "common/util/data_dir.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
@@ -176,6 +177,40 @@ std::unique_ptr<ServiceProcess> StartService(const std::string& binary,
       ServiceProcess::Start(binary, std::move(flags), listen, "", log_file);
   EXPECT_TRUE(process.ok()) << binary << ": " << process.status();
   return process.ok() ? std::move(*process) : nullptr;
+}
+
+std::unique_ptr<PersonalizationReplicas> StartPersonalizationReplicas(
+    int retrains_to) {
+  absl::StatusOr<std::string> feedback_db = NewDatabaseOnSharedServer();
+  absl::StatusOr<std::string> models_db = NewDatabaseOnSharedServer();
+  EXPECT_TRUE(feedback_db.ok() && models_db.ok());
+  if (!feedback_db.ok() || !models_db.ok()) return nullptr;
+  auto stack = std::make_unique<PersonalizationReplicas>();
+  stack->scoring = StartService("taaco-concept-scoring", {});
+  if (stack->scoring == nullptr) return nullptr;
+  const std::string feedback_address =
+      absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
+  const std::vector<std::string> flags = {
+      absl::StrCat("--db=", *models_db),
+      "--scoring_addr=" + stack->scoring->address(),
+      "--feedback_addr=" + feedback_address, "--prior_retrain_interval=0"};
+  for (int i = 0; i < 2; ++i) {
+    stack->replicas[i] = StartService("taaco-personalization", flags);
+    if (stack->replicas[i] == nullptr) return nullptr;
+    stack->personalization[i] =
+        v1::Personalization::NewStub(grpc::CreateChannel(
+            stack->replicas[i]->address(), grpc::InsecureChannelCredentials()));
+  }
+  stack->feedback = StartService(
+      "taaco-feedback-ingest",
+      {absl::StrCat("--db=", *feedback_db),
+       "--personalization_addr=" + stack->replicas[retrains_to]->address(),
+       "--retrain_quiet_ms=100", "--data_dir=" + ResolveDataDir("")},
+      feedback_address);
+  if (stack->feedback == nullptr) return nullptr;
+  stack->feedback_stub = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
+      stack->feedback->address(), grpc::InsecureChannelCredentials()));
+  return stack;
 }
 
 grpc::Status Submit(v1::FeedbackIngest::Stub& stub,

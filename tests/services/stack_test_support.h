@@ -101,6 +101,20 @@ std::unique_ptr<ServiceProcess> StartService(
     const std::string& listen = "127.0.0.1:0",
     const std::string& log_file = "");
 
+// concept-scoring, two personalization replicas sharing one new PostgreSQL
+// database, and feedback-ingest (on another) sending its retrains to the
+// replica `retrains_to` (0 or 1): plaintext, no tokens.
+struct PersonalizationReplicas {
+  std::unique_ptr<ServiceProcess> scoring;
+  std::unique_ptr<ServiceProcess> replicas[2];
+  std::unique_ptr<ServiceProcess> feedback;
+  std::unique_ptr<v1::Personalization::Stub> personalization[2];
+  std::unique_ptr<v1::FeedbackIngest::Stub> feedback_stub;
+};
+// Null, reported as a test failure, if one of them did not start.
+std::unique_ptr<PersonalizationReplicas> StartPersonalizationReplicas(
+    int retrains_to);
+
 grpc::Status Submit(v1::FeedbackIngest::Stub& stub,
                     const v1::SubmitFeedbackRequest& request,
                     v1::SubmitFeedbackResponse* response);
