@@ -151,8 +151,12 @@ taaco_test(persona_correction_test SOURCES services/persona_correction_test.cc
 add_dependencies(persona_correction_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 taaco_test(model_promotion_test SOURCES services/model_promotion_test.cc
-  LIBS taaco_stack_test_support taaco_api taaco_core)
+  LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
 add_dependencies(model_promotion_test
+  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+taaco_test(model_rollback_test SOURCES services/model_rollback_test.cc
+  LIBS taaco_stack_test_support)
+add_dependencies(model_rollback_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 taaco_test(decision_replicas_test SOURCES services/decision_replicas_test.cc
   LIBS taaco_stack_test_support)

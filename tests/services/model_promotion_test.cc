@@ -1,8 +1,11 @@
-// Checked promotion across the deployed services: a training made bad on
-// purpose (personalization restarted with one epoch of training) yields a
-// version that is kept but not served, GetModelInfo says why, Predict keeps
-// answering from the good one; a caregiver rolls back and pins, a robot
-// may not, and an unknown version is NOT_FOUND.
+// Checked promotion across the deployed services, on personaA: a training
+// made bad on purpose (personalization restarted with one epoch of
+// training) yields a version that is kept but not served, GetModelInfo says
+// why, Predict keeps answering from the good one; a caregiver rolls back
+// and pins, a robot may not, and an unknown version is NOT_FOUND; a change
+// of mind is promoted. Persona-sized trainings (label accuracy): the
+// rollback across replicas is model_rollback_test, and the rule itself
+// promotion_check_test.
 #include <iostream>
 #include <memory>
 #include <string>
@@ -25,36 +28,6 @@ using ::taaco::testing::In;
 using ::taaco::testing::TaacoStack;
 
 constexpr char kUser[] = "promotion-grandpa";
-
-v1::ModelInfo Info(v1::Personalization::Stub& stub) {
-  grpc::ClientContext context;
-  context.set_deadline(In(20));
-  v1::GetModelInfoRequest request;
-  request.set_user_id(kUser);
-  v1::ModelInfo info;
-  const grpc::Status status = stub.GetModelInfo(&context, request, &info);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return info;
-}
-
-grpc::Status Rollback(v1::Personalization::Stub& stub, int64_t version,
-                      v1::ModelInfo* info) {
-  grpc::ClientContext context;
-  context.set_deadline(In(20));
-  v1::RollbackModelRequest request;
-  request.set_user_id(kUser);
-  request.set_version(version);
-  return stub.RollbackModel(&context, request, info);
-}
-
-v1::PredictResponse PredictNow(v1::Personalization::Stub& stub) {
-  v1::PredictRequest request = testing::SmallPredict(kUser);
-  request.clear_state();
-  v1::PredictResponse answer;
-  const grpc::Status status = testing::Predict(stub, request, &answer);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return answer;
-}
 
 // personaA's first `tasks` tasks for kUser, trained.
 void ImportPersonaA(TaacoStack& stack, int tasks) {
@@ -83,7 +56,7 @@ TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
   ImportPersonaA(*stack, kTasks);
   const v1::ModelInfo good = [&] {
     Clients clients(*stack);
-    return Info(*clients.personalization);
+    return testing::GetModelInfo(*clients.personalization, kUser);
   }();
   ASSERT_GT(good.model_version(), 0);
   EXPECT_TRUE(good.serving().promoted());
@@ -101,7 +74,8 @@ TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
   EXPECT_GT(trained.model_version(), good.model_version());
   EXPECT_TRUE(trained.rejected());
   EXPECT_FALSE(trained.rejection_reason().empty());
-  const v1::ModelInfo after = Info(*clients.personalization);
+  const v1::ModelInfo after =
+      testing::GetModelInfo(*clients.personalization, kUser);
   std::cout << "GetModelInfo after it: serving "
             << after.serving().DebugString() << "latest_candidate "
             << after.latest_candidate().DebugString();
@@ -113,7 +87,8 @@ TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
             "version " + std::to_string(good.model_version()));
   EXPECT_EQ(after.model_version(), good.model_version());
   EXPECT_EQ(after.serving().version(), good.model_version());
-  EXPECT_EQ(PredictNow(*clients.personalization).model_version(),
+  EXPECT_EQ(testing::PredictSmallTask(*clients.personalization, kUser)
+                .model_version(),
             good.model_version());
   // Asked again, the same training stands rejected (nothing retrained).
   const v1::TrainResponse again = testing::TrainAndWait(clients, kUser);
@@ -143,30 +118,40 @@ TEST(ModelPromotionTest, ABadTrainingIsKeptUnservedAndARollbackPins) {
   {
     Clients robot(*stack, testing::StackToken(*stack, "robot", {kUser}));
     v1::ModelInfo info;
-    EXPECT_EQ(Rollback(*robot.personalization, good.model_version(), &info)
+    EXPECT_EQ(testing::RollbackModel(*robot.personalization, kUser,
+                                     good.model_version(), &info)
                   .error_code(),
               grpc::StatusCode::PERMISSION_DENIED);
   }
   Clients caregiver(*stack, testing::StackToken(*stack, "caregiver", {kUser}));
   v1::ModelInfo info;
-  EXPECT_EQ(Rollback(*caregiver.personalization, 999, &info).error_code(),
-            grpc::StatusCode::NOT_FOUND);
-  EXPECT_EQ(Rollback(*caregiver.personalization, 0, &info).error_code(),
+  EXPECT_EQ(
+      testing::RollbackModel(*caregiver.personalization, kUser, 999, &info)
+          .error_code(),
+      grpc::StatusCode::NOT_FOUND);
+  EXPECT_EQ(testing::RollbackModel(*caregiver.personalization, kUser, 0, &info)
+                .error_code(),
             grpc::StatusCode::INVALID_ARGUMENT);
-  EXPECT_FALSE(Info(*clients.personalization).pinned());
+  EXPECT_FALSE(testing::GetModelInfo(*clients.personalization, kUser).pinned());
 
   // The caregiver serves the rejected one after all (they decide), pinned.
   const int64_t candidate = after.latest_candidate().version();
-  ASSERT_TRUE(Rollback(*caregiver.personalization, candidate, &info).ok());
+  ASSERT_TRUE(testing::RollbackModel(*caregiver.personalization, kUser,
+                                     candidate, &info)
+                  .ok());
   EXPECT_EQ(info.model_version(), candidate);
   EXPECT_TRUE(info.pinned());
-  EXPECT_EQ(PredictNow(*clients.personalization).model_version(), candidate);
+  EXPECT_EQ(testing::PredictSmallTask(*clients.personalization, kUser)
+                .model_version(),
+            candidate);
   // And back to the good one.
-  ASSERT_TRUE(
-      Rollback(*caregiver.personalization, good.model_version(), &info).ok());
+  ASSERT_TRUE(testing::RollbackModel(*caregiver.personalization, kUser,
+                                     good.model_version(), &info)
+                  .ok());
   EXPECT_EQ(info.model_version(), good.model_version());
   EXPECT_TRUE(info.pinned());
-  EXPECT_EQ(PredictNow(*clients.personalization).model_version(),
+  EXPECT_EQ(testing::PredictSmallTask(*clients.personalization, kUser)
+                .model_version(),
             good.model_version());
   // Unpinned: the feedback is trained again and judged; the one-epoch
   // training it already judged stays rejected, the good one serves.
@@ -203,7 +188,8 @@ TEST(ModelPromotionTest, AChangeOfMindIsPromoted) {
   }
   ASSERT_NE(left_alone, nullptr) << "personaA leaves none of its tasks alone";
   Clients clients(*stack);
-  const v1::ModelInfo before = Info(*clients.personalization);
+  const v1::ModelInfo before =
+      testing::GetModelInfo(*clients.personalization, kUser);
   v1::SubmitFeedbackRequest change;
   change.set_user_id(kUser);
   change.set_client_request_id("change-of-mind");
@@ -219,74 +205,6 @@ TEST(ModelPromotionTest, AChangeOfMindIsPromoted) {
   EXPECT_TRUE(after->serving().promoted());
   EXPECT_EQ(after->serving().new_prohibited_errors(), 0);
   EXPECT_EQ(after->latest_candidate().version(), 0);
-}
-
-// Two personalization replicas sharing PostgreSQL: a rollback taken by one
-// is served by the other within the registry's refresh interval.
-TEST(ModelPromotionTest, ARollbackOnOneReplicaIsServedByTheOther) {
-  std::unique_ptr<testing::PersonalizationReplicas> stack =
-      testing::StartPersonalizationReplicas(/*retrains_to=*/0);
-  ASSERT_NE(stack, nullptr);
-  v1::Personalization::Stub& on_first = *stack->personalization[0];
-  v1::Personalization::Stub& on_second = *stack->personalization[1];
-  v1::FeedbackIngest::Stub& feedback_stub = *stack->feedback_stub;
-
-  // Two trainings: two stored versions (served or not).
-  testing::GiveSmallVocabulary(feedback_stub, kUser);
-  int count = 1;
-  for (int round = 0; round < 2; ++round) {
-    for (int i = 0; i < 3; ++i, ++count) {
-      v1::SubmitFeedbackResponse response;
-      ASSERT_TRUE(testing::Submit(feedback_stub,
-                                  testing::SmallTask(kUser, 3 * round + i,
-                                                     v1::ADAPTATION_DO_NOW),
-                                  &response)
-                      .ok());
-    }
-    const absl::Time deadline =
-        absl::Now() + absl::Seconds(120 * testing::kSlowdown);
-    while (absl::Now() < deadline) {
-      const v1::ModelInfo info = Info(on_first);
-      if (!info.versions().empty() &&
-          info.versions(0).feedback_count() == count &&
-          !info.training_in_progress()) {
-        break;
-      }
-      absl::SleepFor(absl::Milliseconds(50));
-    }
-  }
-  const v1::ModelInfo before = Info(on_second);
-  ASSERT_GE(before.versions_size(), 2);
-  const int64_t serving = PredictNow(on_second).model_version();
-  ASSERT_EQ(serving, before.model_version());
-  int64_t other = 0;
-  for (const v1::ModelVersion& version : before.versions()) {
-    if (version.version() != serving) other = version.version();
-  }
-  ASSERT_GT(other, 0);
-
-  v1::ModelInfo rolled;
-  ASSERT_TRUE(Rollback(on_first, other, &rolled).ok());
-  EXPECT_EQ(rolled.model_version(), other);
-  EXPECT_TRUE(rolled.pinned());
-  const absl::Time rolled_back = absl::Now();
-  int64_t answered = serving;
-  while (absl::Now() - rolled_back < absl::Seconds(10)) {
-    answered = PredictNow(on_second).model_version();
-    if (answered == other) break;
-    absl::SleepFor(absl::Milliseconds(10));
-  }
-  const absl::Duration reached = absl::Now() - rolled_back;
-  EXPECT_EQ(answered, other);
-  EXPECT_LT(reached, absl::Seconds(1) * testing::kSlowdown) << reached;
-  std::cout << "a rollback on one replica answered Predict on the other after "
-            << absl::ToDoubleMilliseconds(reached) << " ms\n";
-  const v1::ModelInfo there = Info(on_second);
-  EXPECT_EQ(there.model_version(), other);
-  EXPECT_TRUE(there.pinned());
-  // Unknown there too.
-  EXPECT_EQ(Rollback(on_second, 999, &rolled).error_code(),
-            grpc::StatusCode::NOT_FOUND);
 }
 
 }  // namespace

@@ -29,12 +29,15 @@ using Service = TaacoStack::Service;
 
 // Feedback-ingest never sends a retrain by itself here (the test calls
 // Train and TrainPrior), and the prior trains only when asked.
+// The prior's guard leaves two contributors out (half the default's
+// trainings).
 std::unique_ptr<TaacoStack> StartStack(const std::string& root = "") {
   return testing::StartTestStack(
       /*import_scores=*/false,
       {"--retrain_quiet_ms=3600000", "--retrain_max_delay_ms=3600000"},
-      {"--prior_retrain_interval=0", "--config_overrides=max_epochs=40"}, {},
-      root);
+      {"--prior_retrain_interval=0", "--config_overrides=max_epochs=40",
+       "--prior_check_contributors=2"},
+      {}, root);
 }
 
 // The small vocabulary plus one state variable of this user's own.
@@ -335,7 +338,7 @@ TEST(PopulationPriorTest,
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   for (const char* user : {"agree-1", "agree-2", "agree-3"}) {
-    Import(clients, user, 6, "a dog is inside", true);
+    Import(clients, user, 4, "a dog is inside", true);
   }
   const v1::TrainResponse first = TrainPriorAndWait(clients);
   ASSERT_GT(first.model_version(), 0);
@@ -345,7 +348,7 @@ TEST(PopulationPriorTest,
 
   // As many households again who want the opposite of the same tasks.
   for (const char* user : {"oppose-1", "oppose-2", "oppose-3"}) {
-    Import(clients, user, 6, "a dog is inside", true, "no action");
+    Import(clients, user, 4, "a dog is inside", true, "no action");
   }
   const v1::TrainResponse second = TrainPriorAndWait(clients);
   std::cout << "with contradicting households: " << second.DebugString();

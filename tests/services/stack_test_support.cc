@@ -169,6 +169,39 @@ std::shared_ptr<grpc::Channel> RoundRobinChannel(
                                    arguments);
 }
 
+v1::PredictResponse PredictSmallTask(v1::Personalization::Stub& stub,
+                                     const std::string& user) {
+  v1::PredictRequest request = SmallPredict(user);
+  request.clear_state();
+  v1::PredictResponse answer;
+  const grpc::Status status = Predict(stub, request, &answer);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return answer;
+}
+
+v1::ModelInfo GetModelInfo(v1::Personalization::Stub& stub,
+                           const std::string& user) {
+  grpc::ClientContext context;
+  context.set_deadline(In(20));
+  v1::GetModelInfoRequest request;
+  request.set_user_id(user);
+  v1::ModelInfo info;
+  const grpc::Status status = stub.GetModelInfo(&context, request, &info);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return info;
+}
+
+grpc::Status RollbackModel(v1::Personalization::Stub& stub,
+                           const std::string& user, int64_t version,
+                           v1::ModelInfo* info) {
+  grpc::ClientContext context;
+  context.set_deadline(In(20));
+  v1::RollbackModelRequest request;
+  request.set_user_id(user);
+  request.set_version(version);
+  return stub.RollbackModel(&context, request, info);
+}
+
 std::unique_ptr<ServiceProcess> StartService(const std::string& binary,
                                              std::vector<std::string> flags,
                                              const std::string& listen,

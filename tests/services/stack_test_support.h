@@ -131,6 +131,17 @@ grpc::Status Predict(v1::Personalization::Stub& stub,
                      const v1::PredictRequest& request,
                      v1::PredictResponse* response);
 
+// The small Predict with no state given, answered (a test failure if not).
+v1::PredictResponse PredictSmallTask(v1::Personalization::Stub& stub,
+                                     const std::string& user);
+// GetModelInfo of `user` (a test failure if the call fails).
+v1::ModelInfo GetModelInfo(v1::Personalization::Stub& stub,
+                           const std::string& user);
+// RollbackModel of `user` to `version`.
+grpc::Status RollbackModel(v1::Personalization::Stub& stub,
+                           const std::string& user, int64_t version,
+                           v1::ModelInfo* info);
+
 // A user with the small vocabulary and a trained model.
 void TrainedUser(Clients& clients, const std::string& user);
 
