@@ -19,6 +19,7 @@
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "common/util/user_pseudonym.h"
+#include "google/protobuf/util/time_util.h"
 #include "services/feedback_ingest/feedback_validation.h"
 
 namespace taaco {
@@ -347,9 +348,9 @@ absl::Status FeedbackIngestService::ReadPriorConsent(
   response->set_user_id(user_id);
   response->set_contribute(consent.contribute);
   if (consent.updated_unix_ms > 0) {
-    response->mutable_updated_at()->set_seconds(consent.updated_unix_ms / 1000);
-    response->mutable_updated_at()->set_nanos(
-        static_cast<int>((consent.updated_unix_ms % 1000) * 1000000));
+    *response->mutable_updated_at() =
+        google::protobuf::util::TimeUtil::MillisecondsToTimestamp(
+            consent.updated_unix_ms);
   }
   return absl::OkStatus();
 }

@@ -16,6 +16,7 @@
 #include "common/util/status_macros.h"
 #include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/io/zero_copy_stream_impl_lite.h"
+#include "google/protobuf/util/time_util.h"
 #include "services/feedback_ingest/feedback_store.h"
 #include "services/feedback_ingest/feedback_store_sql.h"
 #include "services/feedback_ingest/feedback_validation.h"
@@ -45,9 +46,8 @@ v1::Feedback NewRecord(const std::string& user_id,
   *record.mutable_task() = submission.task();
   *record.mutable_preferences() = submission.preferences();
   *record.mutable_new_concepts() = submission.new_concepts();
-  record.mutable_received_at()->set_seconds(now_ms / 1000);
-  record.mutable_received_at()->set_nanos(
-      static_cast<int>((now_ms % 1000) * 1000000));
+  *record.mutable_received_at() =
+      google::protobuf::util::TimeUtil::MillisecondsToTimestamp(now_ms);
   record.set_sequence(sequence);
   return record;
 }

@@ -10,14 +10,15 @@
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "common/util/user_pseudonym.h"
+#include "google/protobuf/util/time_util.h"
 #include "services/personalization/personalization_service.h"
 
 namespace taaco {
 namespace {
 
 void SetTimestamp(int64_t unix_ms, google::protobuf::Timestamp* timestamp) {
-  timestamp->set_seconds(unix_ms / 1000);
-  timestamp->set_nanos(static_cast<int>((unix_ms % 1000) * 1000000));
+  *timestamp =
+      google::protobuf::util::TimeUtil::MillisecondsToTimestamp(unix_ms);
 }
 
 void FillReplay(const ReplayFigures& figures, v1::ReplayFigures* proto) {
