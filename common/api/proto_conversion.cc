@@ -153,4 +153,12 @@ void TaskFeedbackToProto(
   }
 }
 
+v1::ReplayFigures ReplayFiguresToProto(const ReplayFigures& figures) {
+  v1::ReplayFigures proto;
+  proto.set_points(figures.points);
+  proto.set_accuracy(figures.accuracy());
+  proto.set_prohibited_errors(figures.prohibited);
+  return proto;
+}
+
 }  // namespace taaco

@@ -3,8 +3,10 @@
 
 #include "absl/status/statusor.h"
 #include "common/core/domain/task_types.h"
+#include "common/core/model/replay_figures.h"
 #include "taaco/v1/common.pb.h"
 #include "taaco/v1/feedback_ingest.pb.h"
+#include "taaco/v1/personalization.pb.h"
 
 namespace taaco {
 
@@ -19,6 +21,9 @@ v1::Adaptation AdaptationToProto(Adaptation adaptation);
 
 Task TaskFromProto(const v1::Task& task);
 v1::Task TaskToProto(const Task& task);
+
+// A promotion check's replay figures.
+v1::ReplayFigures ReplayFiguresToProto(const ReplayFigures& figures);
 
 Vocabulary VocabularyFromProto(const v1::Vocabulary& vocabulary);
 v1::Vocabulary VocabularyToProto(const Vocabulary& vocabulary);

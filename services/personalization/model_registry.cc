@@ -154,8 +154,8 @@ ModelRegistry::LoadFromStore(const std::string& user_id, uint64_t removals) {
   }
   if (still->version != serving->meta.version &&
       !serving->meta.older_than_stored) {
-    return absl::UnavailableError(absl::StrCat(
-        "the model of user ", user_id, " changed while it loaded; retry"));
+    return absl::UnavailableError(
+        "the user's model changed while it loaded; retry");
   }
   absl::MutexLock lock(&mutex_);
   auto it = entries_.find(user_id);

@@ -71,16 +71,12 @@ void FillTrainResponse(const TrainingOutcome& outcome,
     response->set_duration_ms(outcome.duration_ms);
     response->set_warm_started(outcome.warm_started);
     response->set_from_prior(outcome.from_prior);
-    response->set_rejected(!outcome.promoted);
-    response->set_rejection_reason(outcome.rejection_reason);
-    auto fill = [](const ReplayFigures& figures, v1::ReplayFigures* proto) {
-      proto->set_points(figures.points);
-      proto->set_accuracy(figures.accuracy());
-      proto->set_prohibited_errors(figures.prohibited);
-    };
-    fill(outcome.meta.replay, response->mutable_replay());
+    response->set_rejected(!outcome.meta.promoted);
+    response->set_rejection_reason(outcome.meta.rejection_reason);
+    *response->mutable_replay() = ReplayFiguresToProto(outcome.meta.replay);
     if (!outcome.meta.baseline.empty()) {
-      fill(outcome.meta.baseline_replay, response->mutable_baseline_replay());
+      *response->mutable_baseline_replay() =
+          ReplayFiguresToProto(outcome.meta.baseline_replay);
     }
   }
 }

@@ -21,22 +21,17 @@ void SetTimestamp(int64_t unix_ms, google::protobuf::Timestamp* timestamp) {
       google::protobuf::util::TimeUtil::MillisecondsToTimestamp(unix_ms);
 }
 
-void FillReplay(const ReplayFigures& figures, v1::ReplayFigures* proto) {
-  proto->set_points(figures.points);
-  proto->set_accuracy(figures.accuracy());
-  proto->set_prohibited_errors(figures.prohibited);
-}
-
 void FillVersion(const ModelMeta& meta, v1::ModelVersion* proto) {
   proto->set_version(meta.version);
   SetTimestamp(meta.trained_unix_ms, proto->mutable_trained());
   proto->set_feedback_count(meta.feedback_count);
   proto->set_promoted(meta.promoted);
   proto->set_rejection_reason(meta.rejection_reason);
-  FillReplay(meta.replay, proto->mutable_replay());
+  *proto->mutable_replay() = ReplayFiguresToProto(meta.replay);
   proto->set_baseline(meta.baseline);
   if (!meta.baseline.empty()) {
-    FillReplay(meta.baseline_replay, proto->mutable_baseline_replay());
+    *proto->mutable_baseline_replay() =
+        ReplayFiguresToProto(meta.baseline_replay);
   }
   proto->set_new_prohibited_errors(meta.new_prohibited);
 }
@@ -47,18 +42,18 @@ void PersonalizationService::NotePromotion(const std::string& user_id,
                                            const TrainingOutcome& outcome) {
   if (!outcome.model_version.has_value() || outcome.unchanged) return;
   const bool prior = user_id == ModelStore::kPriorOwner;
-  const char* result = outcome.promoted ? "promoted" : "rejected";
+  const char* result = outcome.meta.promoted ? "promoted" : "rejected";
   if (!prior) {
     metrics::Counter("taaco_model_promotions_total",
                      "Newly trained user models by whether they serve "
                      "(promoted) or were kept unserved (rejected)",
                      {{"outcome", result}})
         .Increment();
-    if (!outcome.promoted) {
+    if (!outcome.meta.promoted) {
       Log(LogLevel::kWarning, "model_not_promoted",
           {{"user", LoggedUserId(user_id)},
            {"version", std::to_string(*outcome.model_version)},
-           {"reason", outcome.rejection_reason}});
+           {"reason", outcome.meta.rejection_reason}});
     }
   }
   if (options_.audit_log != nullptr) {

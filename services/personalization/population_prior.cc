@@ -104,12 +104,6 @@ ContributorRecord DecodeContributors(absl::string_view stored) {
   return record;
 }
 
-void AddFigures(const ReplayFigures& from, ReplayFigures& to) {
-  to.points += from.points;
-  to.correct += from.correct;
-  to.prohibited += from.prohibited;
-}
-
 }  // namespace
 
 PopulationPrior::PopulationPrior(Options options, FeedbackSource* feedback,
@@ -350,7 +344,7 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
       }));
   record.meta.contributors = EncodeContributors(user_ids, left_out);
   for (const auto& [user_id, figures] : left_out) {
-    AddFigures(figures, record.meta.replay);
+    record.meta.replay += figures;
   }
   if (current != nullptr) {
     // Compared on the contributors both were judged on: each prior trained
@@ -369,8 +363,8 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
       if (it == before_record.figures.end() || !it->second.has_value()) {
         continue;
       }
-      AddFigures(*it->second, before);
-      AddFigures(figures, after);
+      before += *it->second;
+      after += figures;
     }
     record.meta.baseline =
         absl::StrCat("prior version ", current->meta.version);
@@ -378,9 +372,6 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
       record.meta.replay = after;
       record.meta.baseline_replay = before;
     }
-    auto rate = [](const ReplayFigures& f) {
-      return f.points == 0 ? 0.0 : static_cast<double>(f.prohibited) / f.points;
-    };
     std::string reason;
     if (after.points > 0 && before.points > 0) {
       if (after.accuracy() < before.accuracy() - options_.tolerance - 1e-12) {
@@ -388,12 +379,14 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
             "on contributors left out of it, its accuracy %.3f is more than "
             "%.3f below the serving prior's %.3f on them",
             after.accuracy(), options_.tolerance, before.accuracy());
-      } else if (rate(after) > rate(before) + options_.tolerance + 1e-12) {
+      } else if (after.prohibited_rate() >
+                 before.prohibited_rate() + options_.tolerance + 1e-12) {
         reason = absl::StrFormat(
             "on contributors left out of it, it acts where they said no "
             "action at a rate of %.3f, more than %.3f above the serving "
             "prior's %.3f on them",
-            rate(after), options_.tolerance, rate(before));
+            after.prohibited_rate(), options_.tolerance,
+            before.prohibited_rate());
       }
     }
     if (!reason.empty() && !all_still_in) {
@@ -412,9 +405,9 @@ absl::StatusOr<TrainingOutcome> PopulationPrior::Train() {
            {"reason", reason}});
       TrainingOutcome kept = UnchangedOutcome(current->meta);
       kept.unchanged = false;
-      kept.promoted = false;
-      kept.rejection_reason = reason;
       kept.meta = record.meta;
+      kept.meta.promoted = false;
+      kept.meta.rejection_reason = reason;
       kept.contributors = pool.contributors;
       kept.report = report;
       kept.duration_ms = absl::ToDoubleMilliseconds(absl::Now() - start);

@@ -24,8 +24,6 @@ TrainingOutcome UnchangedOutcome(const ModelMeta& serving) {
   outcome.report.train_accuracy = serving.train_accuracy;
   outcome.report.datapoints = serving.datapoints;
   outcome.unchanged = true;
-  outcome.promoted = serving.promoted;
-  outcome.rejection_reason = serving.rejection_reason;
   outcome.meta = serving;
   return outcome;
 }

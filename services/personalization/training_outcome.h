@@ -27,10 +27,8 @@ struct TrainingOutcome {
   bool from_prior = false;
   // The population prior: how many users' feedback it pooled.
   int contributors = 0;
-  // Whether the new version serves (PromotionCheck); if not, why, and
-  // the check's figures (in the stored version's meta).
-  bool promoted = true;
-  std::string rejection_reason;
+  // The version's meta as stored: whether it serves (PromotionCheck), why
+  // not, and the check's figures.
   ModelMeta meta;
   // Wall time of the promotion check's replay of both models.
   double replay_ms = 0;

@@ -1,5 +1,6 @@
 #include "services/personalization/training_queue.h"
 
+#include "absl/strings/str_replace.h"
 #include "absl/time/clock.h"
 #include "common/util/structured_log.h"
 #include "common/util/user_pseudonym.h"
@@ -133,7 +134,10 @@ void TrainingQueue::RecordOutcome(
     Log(unavailable ? LogLevel::kWarning : LogLevel::kError,
         unavailable ? "training_deferred" : "training_failed",
         {{"user", LoggedUserId(user_id)},
-         {"error", std::string(result.status().message())},
+         // Trainings' errors may name the user (they go back to the
+         // caller that way); the log names them only by pseudonym.
+         {"error", absl::StrReplaceAll(result.status().message(),
+                                       {{user_id, LoggedUserId(user_id)}})},
          {"retry_in_ms",
           std::to_string(absl::ToInt64Milliseconds(state.backoff))}});
     state.backoff =

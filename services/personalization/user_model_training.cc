@@ -273,8 +273,6 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
     // A rejected candidate's weights are not continued from: the next
     // training starts over.
   }
-  outcome.promoted = record.meta.promoted;
-  outcome.rejection_reason = record.meta.rejection_reason;
   outcome.meta = record.meta;
   outcome.feedback_count = record.meta.feedback_count;
   outcome.model_version = record.meta.version;
@@ -289,7 +287,7 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
        {"start", outcome.warm_started ? "warm"
                  : outcome.from_prior ? "prior"
                                       : "fresh"},
-       {"promoted", outcome.promoted ? "true" : "false"},
+       {"promoted", record.meta.promoted ? "true" : "false"},
        {"replay_accuracy", std::to_string(record.meta.replay.accuracy())},
        {"baseline_accuracy",
         std::to_string(record.meta.baseline_replay.accuracy())},

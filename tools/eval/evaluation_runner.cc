@@ -148,15 +148,6 @@ struct Job {
   std::string condition;
 };
 
-// A model's test figures, as PromotionCheck counts them.
-absl::StatusOr<ReplayFigures> TestFigures(const ServedModel& model,
-                                          const std::vector<Datapoint>& points,
-                                          const ConceptScoreTable& scores) {
-  ASSIGN_OR_RETURN(const PromotionCheck::Verdict verdict,
-                   PromotionCheck::Decide(model, nullptr, points, scores, 0));
-  return verdict.candidate;
-}
-
 // taaco_incremental: the tasks arrive one at a time, each followed by a
 // warm retrain over all of them so far; the retrains' seconds go to
 // `record`, and so does what PromotionCheck (at `tolerance`) would have
@@ -170,7 +161,7 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
                                 const TextEmbedder& embedder,
                                 RunRecord& record) {
   std::vector<TaskFeedback> arrived;
-  std::unique_ptr<const ServedModel> serving, last;
+  std::unique_ptr<const ServedModel> serving;
   ReplayFigures serving_test;
   RunRecord::Promotions& promotions = record.promotions;
   for (const TaskFeedback& task : training) {
@@ -185,10 +176,11 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
     record.retrain_seconds.push_back(
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count());
-    ASSIGN_OR_RETURN(last,
+    ASSIGN_OR_RETURN(std::unique_ptr<const ServedModel> last,
                      ServedModel::FromSnapshot(trainer.snapshot(), &embedder));
-    ASSIGN_OR_RETURN(const ReplayFigures last_test,
-                     TestFigures(*last, test_points, scores));
+    ASSIGN_OR_RETURN(
+        const ReplayFigures last_test,
+        PromotionCheck::Replay(*last, test_points, vocabulary, scores));
     bool promote = true;
     if (serving != nullptr) {
       ASSIGN_OR_RETURN(const std::vector<Datapoint> replay,
@@ -214,8 +206,9 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
         ASSIGN_OR_RETURN(const PromotionCheck::Verdict second,
                          PromotionCheck::Decide(*retried, serving.get(), replay,
                                                 scores, tolerance));
-        ASSIGN_OR_RETURN(const ReplayFigures retried_test,
-                         TestFigures(*retried, test_points, scores));
+        ASSIGN_OR_RETURN(
+            const ReplayFigures retried_test,
+            PromotionCheck::Replay(*retried, test_points, vocabulary, scores));
         if (second.promote) {
           promotions.promoted_worse +=
               retried_test.correct < serving_test.correct;
@@ -231,8 +224,7 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
       }
     }
     if (promote) {
-      ASSIGN_OR_RETURN(
-          serving, ServedModel::FromSnapshot(trainer.snapshot(), &embedder));
+      serving = std::move(last);
       serving_test = last_test;
     }
     promotions.final_accuracy = last_test.accuracy();

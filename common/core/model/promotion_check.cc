@@ -48,6 +48,37 @@ std::vector<StateValue> MapState(const std::vector<StateValue>& state,
   return mapped;
 }
 
+// What `model` answers at each point (states in `vocabulary`).
+absl::StatusOr<std::vector<Adaptation>> Answers(
+    const ServedModel& model, const std::vector<Datapoint>& points,
+    const Vocabulary& vocabulary, const ConceptScoreTable& scores) {
+  const bool same_vocabulary = model.vocabulary() == vocabulary;
+  std::vector<Adaptation> answers;
+  answers.reserve(points.size());
+  for (const Datapoint& point : points) {
+    ASSIGN_OR_RETURN(
+        const Prediction answer,
+        model.Predict(point.task,
+                      same_vocabulary ? point.state
+                                      : MapState(point.state, vocabulary,
+                                                 model.vocabulary()),
+                      scores, 1));
+    answers.push_back(answer.adaptation);
+  }
+  return answers;
+}
+
+ReplayFigures Figures(const std::vector<Adaptation>& answers,
+                      const std::vector<Datapoint>& points) {
+  ReplayFigures figures;
+  for (size_t i = 0; i < points.size(); ++i) {
+    ++figures.points;
+    figures.correct += answers[i] == points[i].label;
+    figures.prohibited += Prohibited(answers[i], points[i].label);
+  }
+  return figures;
+}
+
 }  // namespace
 
 absl::StatusOr<std::vector<Datapoint>> PromotionCheck::ReplayPoints(
@@ -86,21 +117,9 @@ std::vector<ConceptPair> PromotionCheck::RequiredScores(
 absl::StatusOr<ReplayFigures> PromotionCheck::Replay(
     const ServedModel& model, const std::vector<Datapoint>& points,
     const Vocabulary& vocabulary, const ConceptScoreTable& scores) {
-  ReplayFigures figures;
-  const bool same_vocabulary = model.vocabulary() == vocabulary;
-  for (const Datapoint& point : points) {
-    ASSIGN_OR_RETURN(
-        const Prediction answer,
-        model.Predict(point.task,
-                      same_vocabulary ? point.state
-                                      : MapState(point.state, vocabulary,
-                                                 model.vocabulary()),
-                      scores, 1));
-    ++figures.points;
-    figures.correct += answer.adaptation == point.label;
-    figures.prohibited += Prohibited(answer.adaptation, point.label);
-  }
-  return figures;
+  ASSIGN_OR_RETURN(const std::vector<Adaptation> answers,
+                   Answers(model, points, vocabulary, scores));
+  return Figures(answers, points);
 }
 
 absl::StatusOr<PromotionCheck::Verdict> PromotionCheck::Decide(
@@ -109,30 +128,17 @@ absl::StatusOr<PromotionCheck::Verdict> PromotionCheck::Decide(
     double tolerance) {
   Verdict verdict;
   const Vocabulary& vocabulary = candidate.vocabulary();
-  const bool same_vocabulary =
-      baseline != nullptr && baseline->vocabulary() == vocabulary;
-  for (const Datapoint& point : points) {
-    ASSIGN_OR_RETURN(const Prediction answer,
-                     candidate.Predict(point.task, point.state, scores, 1));
-    ++verdict.candidate.points;
-    verdict.candidate.correct += answer.adaptation == point.label;
-    const bool prohibited = Prohibited(answer.adaptation, point.label);
-    verdict.candidate.prohibited += prohibited;
-    if (baseline == nullptr) continue;
-    ASSIGN_OR_RETURN(
-        const Prediction before,
-        baseline->Predict(point.task,
-                          same_vocabulary ? point.state
-                                          : MapState(point.state, vocabulary,
-                                                     baseline->vocabulary()),
-                          scores, 1));
-    ++verdict.baseline.points;
-    verdict.baseline.correct += before.adaptation == point.label;
-    const bool was_prohibited = Prohibited(before.adaptation, point.label);
-    verdict.baseline.prohibited += was_prohibited;
-    verdict.new_prohibited += prohibited && !was_prohibited;
-  }
+  ASSIGN_OR_RETURN(const std::vector<Adaptation> now,
+                   Answers(candidate, points, vocabulary, scores));
+  verdict.candidate = Figures(now, points);
   if (baseline == nullptr) return verdict;
+  ASSIGN_OR_RETURN(const std::vector<Adaptation> before,
+                   Answers(*baseline, points, vocabulary, scores));
+  verdict.baseline = Figures(before, points);
+  for (size_t i = 0; i < points.size(); ++i) {
+    verdict.new_prohibited += Prohibited(now[i], points[i].label) &&
+                              !Prohibited(before[i], points[i].label);
+  }
   if (verdict.new_prohibited > 0) {
     verdict.promote = false;
     verdict.reason = absl::StrCat(

@@ -14,6 +14,16 @@ struct ReplayFigures {
   double accuracy() const {
     return points == 0 ? 0.0 : static_cast<double>(correct) / points;
   }
+  double prohibited_rate() const {
+    return points == 0 ? 0.0 : static_cast<double>(prohibited) / points;
+  }
+  // The figures of both replays together.
+  ReplayFigures& operator+=(const ReplayFigures& other) {
+    points += other.points;
+    correct += other.correct;
+    prohibited += other.prohibited;
+    return *this;
+  }
 };
 
 }  // namespace taaco

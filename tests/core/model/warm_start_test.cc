@@ -14,13 +14,8 @@ namespace taaco {
 namespace {
 
 ModelConfig SmallConfig() {
-  ModelConfig config;
-  config.ff_width = 64;
-  config.dropout = 0.0;
-  config.state_augmentation = 0.0;
+  ModelConfig config = testing::OverfitConfig();
   config.max_epochs = 60;
-  config.learning_rate = 3e-3;
-  config.batch_size = 8;
   config.seed = 5;
   return config;
 }

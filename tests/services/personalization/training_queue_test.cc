@@ -7,7 +7,9 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
+#include "common/util/user_pseudonym.h"
 #include "gtest/gtest.h"
 
 namespace taaco {
@@ -185,6 +187,24 @@ TEST_F(TrainingQueueTest, SuccessClearsTheFailureAndStopsRetrying) {
   queue->StartDueRetries();
   EXPECT_FALSE(queue->InProgress("u1"));
   EXPECT_EQ(training_.started("u1"), 2);
+}
+
+TEST_F(TrainingQueueTest, AFailureLogsTheUserOnlyByPseudonym) {
+  auto queue = MakeQueue();
+  const std::string user = "grandma-rosa";
+  training_.Script(user, {absl::UnavailableError(absl::StrCat(
+                             "user ", user, " is being trained elsewhere"))});
+  training_.Release(100);
+  ::testing::internal::CaptureStderr();
+  const absl::Status failed = queue->Schedule(user)->Wait().status();
+  const std::string logged = ::testing::internal::GetCapturedStderr();
+  // The caller is told as it was; the log keeps the message, not the id.
+  EXPECT_NE(failed.message().find(user), absl::string_view::npos);
+  EXPECT_EQ(logged.find(user), std::string::npos) << logged;
+  EXPECT_NE(logged.find(absl::StrCat("user ", LoggedUserId(user),
+                                     " is being trained elsewhere")),
+            std::string::npos)
+      << logged;
 }
 
 TEST_F(TrainingQueueTest, UnavailableRetriesAreCappedAtTheirMaximum) {
