@@ -65,7 +65,9 @@ TEST(BoundedBatchWriterTest, BatchesAreBoundedAndDestructionDrains) {
 
 TEST(BoundedBatchWriterTest, WrittenItemsComeBackAsSparesWithTheirBuffers) {
   absl::Mutex mutex;
-  bool paused = false;
+  // Paused while the five are pushed: no write completes, so no spare exists
+  // that a push could take back before all five are queued.
+  bool paused = true;
   BoundedBatchWriter<std::string> writer(
       {.capacity = 100, .max_batch = 100, .spares = 3},
       [&](std::vector<std::string>&) {
@@ -76,6 +78,11 @@ TEST(BoundedBatchWriterTest, WrittenItemsComeBackAsSparesWithTheirBuffers) {
   for (int i = 0; i < 5; ++i) {
     std::string item(1000, static_cast<char>('a' + i));
     ASSERT_TRUE(writer.TryPush(item));
+    EXPECT_TRUE(item.empty());
+  }
+  {
+    absl::MutexLock lock(&mutex);
+    paused = false;
   }
   writer.Flush();
   {
