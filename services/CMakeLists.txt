@@ -1,3 +1,4 @@
 add_subdirectory(concept_scoring)
 add_subdirectory(personalization)
 add_subdirectory(feedback_ingest)
+add_subdirectory(caregiver_web)

@@ -1,6 +1,7 @@
 include(GoogleTest)
 
-# taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>])
+# taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>]
+#            [FIXTURES <ctest fixtures the tests require>])
 # Label "kernels": tests of the model's arithmetic, which .ci/run repeats at
 # every kernel level the CPU supports (TAACO_KERNELS). Label "threads":
 # tests that run several threads (in the test or in the service binaries
@@ -13,7 +14,7 @@ add_dependencies(taaco_threads_tests taaco-admin taaco-concept-scoring
   taaco-feedback-ingest taaco-grpc-call taaco-health-probe
   taaco-personalization)
 function(taaco_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   if("threads" IN_LIST ARG_LABELS)
     add_dependencies(taaco_threads_tests ${name})
@@ -27,6 +28,7 @@ function(taaco_test name)
     PROPERTIES ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin"
       SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]"
       LABELS "${ARG_LABELS}"
+      FIXTURES_REQUIRED "${ARG_FIXTURES}"
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -270,3 +272,20 @@ taaco_test(soak_test SOURCES services/soak_test.cc
   LIBS taaco_stack_test_support LABELS soak)
 add_dependencies(soak_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+# The caregiver app in Debian's chromium (label browser), driven by
+# playwright-core from npm (pinned in tests/browser/package-lock.json),
+# which the fixture browser_deps installs into the build folder.
+add_test(NAME browser_deps
+  COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/browser-deps
+    ${PROJECT_BINARY_DIR}/browser-deps)
+set_tests_properties(browser_deps PROPERTIES
+  FIXTURES_SETUP browser_deps LABELS browser)
+taaco_test(caregiver_app_test SOURCES browser/caregiver_app_test.cc
+  LIBS taaco_stack_test_support nlohmann_json::nlohmann_json
+  LABELS browser FIXTURES browser_deps)
+target_compile_definitions(caregiver_app_test PRIVATE
+  TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+  TAACO_BINARY_DIR="${PROJECT_BINARY_DIR}")
+add_dependencies(caregiver_app_test taaco-concept-scoring
+  taaco-personalization taaco-feedback-ingest taaco-caregiver-web)

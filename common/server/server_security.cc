@@ -12,6 +12,7 @@
 #include "absl/strings/str_join.h"
 #include "common/client/pem_file.h"
 #include "common/server/token_auth_processor.h"
+#include "common/util/loopback_address.h"
 #include "grpcpp/security/server_credentials.h"
 
 ABSL_FLAG(std::string, tls_cert, "",
@@ -85,15 +86,6 @@ absl::StatusOr<ServerSecurityOptions> ServerSecurityOptionsFromFlags() {
   options.auth_revoked = absl::GetFlag(FLAGS_auth_revoked);
   options.allow_insecure = absl::GetFlag(FLAGS_allow_insecure);
   return options;
-}
-
-bool IsLoopbackAddress(const std::string& listen) {
-  const size_t colon = listen.rfind(':');
-  absl::string_view host = absl::string_view(listen).substr(
-      0, colon == std::string::npos ? listen.size() : colon);
-  if (host == "localhost" || host == "[::1]") return true;
-  return absl::StartsWith(host, "127.") &&
-         host.find_first_not_of("0123456789.") == absl::string_view::npos;
 }
 
 absl::StatusOr<std::unique_ptr<ServerSecurity>> ServerSecurity::Create(

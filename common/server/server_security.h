@@ -63,10 +63,6 @@ class ServerSecurity {
   std::string description_;
 };
 
-// Whether `listen` ("HOST:PORT") binds only the loopback interface:
-// 127.0.0.0/8, [::1] or localhost.
-bool IsLoopbackAddress(const std::string& listen);
-
 }  // namespace taaco
 
 #endif  // TAACO_COMMON_SERVER_SERVER_SECURITY_H_

@@ -3,8 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <csignal>
-#include <cstdio>
-#include <fstream>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
@@ -18,6 +16,7 @@
 #include "common/server/logged_user_ids_flags.h"
 #include "common/server/malformed_request_interceptor.h"
 #include "common/server/termination_signal.h"
+#include "common/util/port_file.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/ext/proto_server_reflection_plugin.h"
@@ -140,18 +139,7 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // behind; 32 MB of it is handed back within seconds.
   trimmer_ = std::make_unique<FreeMemoryTrimmer>(absl::Seconds(2), 32 << 20);
   SetServing(true);
-  if (!port_file.empty()) {
-    // Write then rename, so a reader never sees a partial number.
-    const std::string tmp = port_file + ".tmp";
-    {
-      std::ofstream out(tmp);
-      out << port_ << "\n";
-      if (!out) return absl::InternalError("cannot write " + tmp);
-    }
-    if (std::rename(tmp.c_str(), port_file.c_str()) != 0) {
-      return absl::InternalError("cannot rename to " + port_file);
-    }
-  }
+  if (!port_file.empty()) RETURN_IF_ERROR(WritePortFile(port_file, port_));
   Log((*port_security)->description() == "plaintext" ? LogLevel::kWarning
                                                      : LogLevel::kInfo,
       "listening",

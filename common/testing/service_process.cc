@@ -40,9 +40,12 @@ absl::StatusOr<std::unique_ptr<ServiceProcess>> ServiceProcess::Start(
   }
   const std::string port_file = process->work_dir_ + "/port";
   std::filesystem::remove(port_file);
-  std::vector<std::string> args = {
-      path, "--listen=" + listen, "--port_file=" + port_file,
-      "--db=" + process->work_dir_ + "/service.db"};
+  std::vector<std::string> args = {path, "--listen=" + listen,
+                                   "--port_file=" + port_file};
+  // The caregiver app keeps no data of its own.
+  if (binary != "taaco-caregiver-web") {
+    args.push_back("--db=" + process->work_dir_ + "/service.db");
+  }
   args.insert(args.end(), extra_flags.begin(), extra_flags.end());
   const pid_t parent = getpid();
   const pid_t pid = fork();

@@ -16,7 +16,8 @@ namespace taaco::testing {
 class ServiceProcess {
  public:
   // `binary` is a file name in $TAACO_BIN_DIR. It serves on `listen`
-  // (default: a free port) and keeps its SQLite file in `work_dir`; an empty
+  // (default: a free port) and keeps its SQLite file in `work_dir` (the
+  // caregiver app, which keeps no data, gets no --db); an empty
   // work_dir makes a fresh one that is deleted with this object. Passing a
   // previous process's work_dir restarts a service on its old data. A
   // non-empty `log_file` receives the service's log (appended, so that it

@@ -135,6 +135,14 @@ const std::string& TaacoStack::ca_file() const {
   return *file;
 }
 
+std::string TaacoStack::server_cert_file() const {
+  return CertificateDir() + "/server.pem";
+}
+
+std::string TaacoStack::server_key_file() const {
+  return CertificateDir() + "/server.key";
+}
+
 std::string TaacoStack::client_cert_file(const std::string& name) const {
   return absl::StrCat(CertificateDir(), "/", name, ".pem");
 }

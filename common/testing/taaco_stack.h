@@ -63,6 +63,10 @@ class TaacoStack {
   // currently runs secure). They are made once per process by
   // scripts/dev-certs and deleted at exit.
   const std::string& ca_file() const;
+  // The certificate and key the services serve TLS with (127.0.0.1 and
+  // localhost), for other servers of a test.
+  std::string server_cert_file() const;
+  std::string server_key_file() const;
   // A client certificate and key of scripts/dev-certs: "operator",
   // "concept-scoring", "personalization" or "feedback-ingest".
   std::string client_cert_file(const std::string& name) const;

@@ -8,8 +8,10 @@ add_library(taaco_util STATIC
   worker_pool.cc
   file_contents.cc
   free_memory_trimmer.cc
+  loopback_address.cc
   fnv_hash.cc
   monotonic_clock.cc
+  port_file.cc
   printable_excerpt.cc
   random_id.cc
   token_bucket.cc

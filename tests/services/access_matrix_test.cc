@@ -750,7 +750,7 @@ TEST_F(AccessMatrixTest, AServiceTokenNeedsTheServicesCertificate) {
 TEST_F(AccessMatrixTest, AServiceTokenWorksOnlyWithItsOwnServicesCertificate) {
   const std::vector<std::string> certificates = {
       "concept-scoring", "personalization", "feedback-ingest", "operator"};
-  for (const std::string& subject :
+  for (const std::string subject :
        {"concept-scoring", "personalization", "feedback-ingest"}) {
     absl::StatusOr<std::string> token =
         stack_->IssueToken("service", subject, {});
