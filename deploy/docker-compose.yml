@@ -1,5 +1,6 @@
-# The three TAACo services, TLS on every port, mutual TLS and service tokens
-# between them, their SQLite files on named volumes.
+# The three TAACo services and the caregiver web app, TLS on every port,
+# mutual TLS and service tokens between the services, their SQLite files on
+# named volumes.
 #
 #   TAACO_CERT_GROUP=10001 bash scripts/dev-certs deploy/secrets
 #   TAACO_DATA_DIR=/path/to/taaco-data docker-compose -f deploy/docker-compose.yml up
@@ -217,6 +218,40 @@ services:
     healthcheck:
       test: ["CMD", "taaco-health-probe", "--tls_ca=/run/secrets/ca",
              "127.0.0.1:50053", "taaco.v1.FeedbackIngest"]
+      interval: 10s
+      timeout: 5s
+      retries: 5
+    restart: unless-stopped
+
+  # The caregiver app at https://127.0.0.1:8443/: it holds no identity of
+  # its own (no client certificate, no token) and forwards each call with
+  # the signed-in caregiver's token.
+  caregiver-web:
+    build:
+      context: ..
+      dockerfile: docker/Dockerfile
+      target: caregiver-web
+    image: taaco/caregiver-web:latest
+    command:
+      - --personalization_addr=personalization:50052
+      - --feedback_addr=feedback-ingest:50053
+      - --tls_cert=/run/secrets/server_cert
+      - --tls_key=/run/secrets/server_key
+      - --tls_ca=/run/secrets/ca
+    secrets:
+      - ca
+      - server_cert
+      - server_key
+    ports:
+      - "127.0.0.1:8443:8443"
+    depends_on:
+      personalization:
+        condition: service_healthy
+      feedback-ingest:
+        condition: service_healthy
+    healthcheck:
+      test: ["CMD", "taaco-health-probe", "--tls_ca=/run/secrets/ca",
+             "https://127.0.0.1:8443/healthz"]
       interval: 10s
       timeout: 5s
       retries: 5

@@ -1,5 +1,5 @@
-# One build image for all three services; one small runtime image per
-# service (select with --target). Build from the repository root:
+# One build image for all three services and the caregiver app; one small
+# runtime image per service (select with --target). Build from the repository root:
 #   docker build -f docker/Dockerfile --target concept-scoring -t taaco/concept-scoring .
 # The images listen on 0.0.0.0, so a service refuses to start until it is
 # given TLS and token flags (deploy/docker-compose.yml passes them). Health
@@ -12,7 +12,7 @@ RUN apt-get update \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libabsl-dev libeigen3-dev libcurl4-openssl-dev libsqlite3-dev \
       nlohmann-json3-dev grpc-proto libssl-dev libjwt-dev prometheus-cpp-dev libpq-dev \
-      libstemmer-dev libzstd-dev \
+      libstemmer-dev libzstd-dev libcpp-httplib-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt CMakePresets.json ./
@@ -26,14 +26,14 @@ COPY tools tools
 RUN cmake --preset ship \
  && cmake --build build-ship -j"$(nproc)" --target \
       taaco-concept-scoring taaco-personalization taaco-feedback-ingest \
-      taaco-health-probe taaco-grpc-call taaco-admin
+      taaco-caregiver-web taaco-health-probe taaco-grpc-call taaco-admin
 
 FROM debian:bookworm-slim AS runtime
 RUN apt-get update \
  && DEBIAN_FRONTEND=noninteractive apt-get install -y --no-install-recommends \
       libgrpc++1.51 libprotobuf32 libabsl20220623 libsqlite3-0 libcurl4 ca-certificates \
       libssl3 libjwt0 libprometheus-cpp-core1.0 libprometheus-cpp-pull1.0 libpq5 \
-      libstemmer0d libzstd1 \
+      libstemmer0d libzstd1 libcpp-httplib0.11 \
  && rm -rf /var/lib/apt/lists/* \
  && groupadd --system --gid 10001 taaco \
  && useradd --system --uid 10001 --gid 10001 --home-dir /var/lib/taaco taaco \
@@ -61,3 +61,10 @@ FROM runtime AS feedback-ingest
 COPY --from=build /src/build-ship/bin/taaco-feedback-ingest /usr/local/bin/
 EXPOSE 50053
 ENTRYPOINT ["taaco-feedback-ingest", "--listen=0.0.0.0:50053", "--db=/var/lib/taaco/feedback_ingest.db"]
+
+# The caregiver app keeps no data: it forwards each call, with the
+# caregiver's own token, to personalization and feedback-ingest.
+FROM runtime AS caregiver-web
+COPY --from=build /src/build-ship/bin/taaco-caregiver-web /usr/local/bin/
+EXPOSE 8443
+ENTRYPOINT ["taaco-caregiver-web", "--listen=0.0.0.0:8443"]

@@ -273,6 +273,14 @@ taaco_test(soak_test SOURCES services/soak_test.cc
 add_dependencies(soak_test
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
+taaco_test(web_server_test SOURCES services/caregiver_web/web_server_test.cc
+  LIBS caregiver_web taaco_stack_test_support nlohmann_json::nlohmann_json
+  LABELS threads)
+taaco_test(caregiver_api_test
+  SOURCES services/caregiver_web/caregiver_api_test.cc
+  LIBS caregiver_web taaco_in_process_services nlohmann_json::nlohmann_json
+  LABELS threads)
+
 # The caregiver app in Debian's chromium (label browser), driven by
 # playwright-core from npm (pinned in tests/browser/package-lock.json),
 # which the fixture browser_deps installs into the build folder.

@@ -11,6 +11,7 @@
 #include <system_error>
 
 #include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
 #include "common/storage/sqlite_error.h"
 #include "common/util/structured_log.h"
 
@@ -123,8 +124,15 @@ absl::Status SqliteDatabase::Execute(absl::string_view sql) {
 absl::Status SqliteDatabase::ScrubWriteAheadLog() {
   int log_frames = 0;
   int checkpointed = 0;
-  const int rc = sqlite3_wal_checkpoint_v2(
-      db_, nullptr, SQLITE_CHECKPOINT_TRUNCATE, &log_frames, &checkpointed);
+  // Another connection's automatic checkpoint (after any commit that grew
+  // the log) makes this one fail at once with SQLITE_BUSY, without waiting
+  // in the busy handler; that one ends within milliseconds.
+  int rc = SQLITE_BUSY;
+  for (int attempt = 0; attempt < 50 && rc == SQLITE_BUSY; ++attempt) {
+    if (attempt > 0) absl::SleepFor(absl::Milliseconds(20));
+    rc = sqlite3_wal_checkpoint_v2(db_, nullptr, SQLITE_CHECKPOINT_TRUNCATE,
+                                   &log_frames, &checkpointed);
+  }
   if (rc != SQLITE_OK) return SqliteError(db_, rc, "PRAGMA wal_checkpoint");
   return absl::OkStatus();
 }

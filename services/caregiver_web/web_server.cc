@@ -9,6 +9,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
+#include "absl/time/clock.h"
 #include "common/util/loopback_address.h"
 #include "common/util/structured_log.h"
 #include "httplib.h"
@@ -147,8 +148,15 @@ absl::StatusOr<std::unique_ptr<CaregiverWebServer>> CaregiverWebServer::Start(
     return absl::UnavailableError(
         absl::StrCat("could not listen on ", options.listen));
   }
-  // Bound already: connections wait in the backlog until the loop runs.
+  // Bound already: connections wait in the backlog until the loop runs. A
+  // stop() before the loop runs would be lost, so Start returns only once
+  // it does.
   server->listener_ = std::thread([&http] { http.listen_after_bind(); });
+  for (int wait = 0; !http.is_running() && wait < 5000; ++wait) {
+    absl::SleepFor(absl::Milliseconds(1));
+  }
+  if (!http.is_running())
+    return absl::InternalError("the server did not start");
   return server;
 }
 

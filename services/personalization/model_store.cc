@@ -421,9 +421,9 @@ absl::StatusOr<int> ModelStore::DeleteAll(const std::string& user_id) {
         database_->Prepare("DELETE FROM model_serving WHERE user_id = ?1"));
     RETURN_IF_ERROR(remove.Bind(1, user_id).Run());
   }
-  if (deleted > 0) {
-    if (absl::Status s = database_->ScrubDeletedRows(); !s.ok()) return s;
-  }
+  // Also when nothing was left to delete: a repeated deletion after a
+  // failed scrub completes it.
+  RETURN_IF_ERROR(database_->ScrubDeletedRows());
   return deleted;
 }
 

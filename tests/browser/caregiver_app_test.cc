@@ -10,6 +10,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -118,6 +119,11 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
                                     ? v1::ADAPTATION_NO_ACTION
                                     : v1::ADAPTATION_DO_LATER;
 
+  const std::string output_dir =
+      absl::StrCat(TAACO_BINARY_DIR, "/test-output/caregiver_app");
+  std::filesystem::remove_all(output_dir);
+  std::filesystem::create_directories(output_dir);
+  const std::string app_log = output_dir + "/caregiver-web.log";
   // The app, with the services' own certificate (valid for 127.0.0.1).
   absl::StatusOr<std::unique_ptr<testing::ServiceProcess>> app =
       testing::ServiceProcess::Start(
@@ -127,19 +133,17 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
            "--tls_ca=" + stack->ca_file(),
            "--personalization_addr=" +
                stack->address(TaacoStack::Service::kPersonalization),
-           "--feedback_addr=" +
-               stack->address(TaacoStack::Service::kFeedback)});
+           "--feedback_addr=" + stack->address(TaacoStack::Service::kFeedback)},
+          "127.0.0.1:0", "", app_log);
   ASSERT_TRUE(app.ok()) << app.status();
 
-  const std::string output_dir =
-      absl::StrCat(TAACO_BINARY_DIR, "/test-output/caregiver_app");
-  std::filesystem::create_directories(output_dir);
+  const std::string caregiver_token = StackToken(*stack, "caregiver", {kUser});
   const std::string config_file = output_dir + "/config.json";
   {
     nlohmann::json config = {
         {"url",
          absl::StrCat("https://127.0.0.1:", (*app)->address().substr(10), "/")},
-        {"caregiverToken", StackToken(*stack, "caregiver", {kUser})},
+        {"caregiverToken", caregiver_token},
         {"otherToken", StackToken(*stack, "caregiver", {kOther})},
         {"user", kUser},
         {"other", kOther},
@@ -159,6 +163,7 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
       SourceDir(), "/tests/browser/caregiver_app_scenarios.js' '", config_file,
       "' 2>&1"));
   std::printf("%s", run.output.c_str());
+  std::filesystem::remove(config_file);  // it holds tokens
   ASSERT_EQ(run.exit_status, 0) << "the browser scenarios failed";
 
   // What the browser did, as the services saw it: a correction of the
@@ -185,6 +190,19 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
   ASSERT_TRUE(other.ok());
   EXPECT_EQ(other->size(), 2u);  // the vocabulary's import and the mug
   EXPECT_EQ((*app)->Stop(), 0);
+
+  // The app logged calls, and no token, person or feedback text.
+  std::ifstream in(app_log);
+  const std::string log((std::istreambuf_iterator<char>(in)),
+                        std::istreambuf_iterator<char>());
+  EXPECT_TRUE(log.find("\"event\":\"api_call\"") != std::string::npos);
+  for (const std::string& secret : std::vector<std::string>{
+           caregiver_token.substr(caregiver_token.rfind('.')),
+           std::string(kUser), std::string(kOther),
+           std::string("handling the knife"), std::string("drying the cups"),
+           std::string("is noisy")}) {
+    EXPECT_EQ(log.find(secret), std::string::npos) << secret;
+  }
 }
 
 }  // namespace

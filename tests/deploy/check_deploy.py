@@ -7,7 +7,9 @@ runtime stage must install every shared library the binaries load. Security:
 every port serves TLS and checks tokens, services call each other with their
 own certificate and token, every secret a service names is one it is granted
 and one scripts/dev-certs writes, and the token-signing key reaches only the
-job that issues the services' tokens."""
+job that issues the services' tokens. The caregiver web app keeps no data
+and holds no identity: no volume, no client certificate, no token, no key
+but its server certificate's."""
 import json
 import os
 import re
@@ -55,12 +57,14 @@ def main():
                 "personalization": "taaco-personalization",
                 "feedback-ingest": "taaco-feedback-ingest"}
     token_job = "service-tokens"
-    check(set(compose["services"]) == set(binaries) | {token_job},
+    app = "caregiver-web"
+    check(set(compose["services"]) == set(binaries) | {token_job, app},
           "services are %s" % sorted(compose["services"]))
     check_security(compose, binaries, token_job, dockerfile)
+    check_app(compose.get("services", {}).get(app, {}), stages, app)
     ports = {}
     for name, service in compose["services"].items():
-        if name == token_job:
+        if name in (token_job, app):
             continue
         target = service.get("build", {}).get("target")
         check(target in stages, "%s: build target %s is not a Dockerfile stage" % (name, target))
@@ -123,7 +127,8 @@ def main():
           "scripts/build does not configure with --preset release")
     built = re.search(r"--target \\\s*\n((?:.*\\\s*\n)*.*)", dockerfile)
     built_targets = set(built.group(1).replace("\\", " ").split()) if built else set()
-    for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-grpc-call", "taaco-admin"]:
+    for binary in list(binaries.values()) + ["taaco-caregiver-web", "taaco-health-probe",
+                                             "taaco-grpc-call", "taaco-admin"]:
         check(binary in built_targets, "%s is not built in the build stage" % binary)
     runtime_copies = "\n".join(l for l in stages.get("runtime", []) if l.startswith("COPY"))
     check("taaco-admin" in runtime_copies, "the runtime image lacks taaco-admin (the token job runs it)")
@@ -143,7 +148,8 @@ def main():
                 if line and not line.startswith(" ")}
     provided |= {"libc6", "libstdc++6", "libgcc-s1"}  # in every Debian image
     libraries = {}  # library path -> first binary needing it
-    for binary in list(binaries.values()) + ["taaco-health-probe", "taaco-admin"]:
+    for binary in list(binaries.values()) + ["taaco-caregiver-web", "taaco-health-probe",
+                                             "taaco-admin"]:
         ldd = subprocess.run(["ldd", os.path.join(BIN, binary)], capture_output=True, text=True)
         for line in ldd.stdout.splitlines():
             match = re.search(r"=> (/\S+)", line)
@@ -160,6 +166,42 @@ def main():
         owner = owners.get(os.path.realpath(library)) or owners.get(library)
         check(owner in provided, "%s needs %s (package %s), not in the runtime image"
               % (binary, library, owner or "?"))
+
+
+def check_app(service, stages, name):
+    """The caregiver app: its stage runs it on the published port over TLS,
+    it reaches personalization and feedback-ingest by name with the CA only,
+    and it is granted nothing that could act as an identity."""
+    stage = "\n".join(stages.get(service.get("build", {}).get("target"), []))
+    entry = re.search(r'ENTRYPOINT \["taaco-caregiver-web", "--listen=0.0.0.0:(\d+)"\]', stage)
+    check(entry is not None, "%s: its stage does not run taaco-caregiver-web on a port" % name)
+    port = entry.group(1) if entry else "?"
+    check(not service.get("volumes"), "%s keeps no data, yet has volumes" % name)
+    flags = flag_values(service.get("command", []) or [])
+    for flag in ("--tls_cert", "--tls_key", "--tls_ca"):
+        check(flags.get(flag), "%s: no %s" % (name, flag))
+    for flag in ("--tls_client_cert", "--tls_client_key", "--auth_token_file"):
+        check(flag not in flags, "%s holds an identity of its own (%s)" % (name, flag))
+    check(flags.get("--personalization_addr") == "personalization:50052" and
+          flags.get("--feedback_addr") == "feedback-ingest:50053",
+          "%s does not reach personalization and feedback-ingest by name" % name)
+    granted = {entry if isinstance(entry, str) else entry.get("source")
+               for entry in service.get("secrets", [])}
+    check(granted == {"ca", "server_cert", "server_key"},
+          "%s is granted %s; it needs only the CA and its server certificate" % (name, sorted(granted)))
+    health = service.get("healthcheck", {}).get("test", [])
+    check("taaco-health-probe" in health and
+          "https://127.0.0.1:%s/healthz" % port in health,
+          "%s: health check %s does not fetch /healthz on port %s" % (name, health, port))
+    published = [str(p) for p in service.get("ports", [])]
+    check(any(p.split("/")[0].endswith(":%s" % port) for p in published) or
+          any(isinstance(p, dict) and str(p.get("target")) == port for p in service.get("ports", [])),
+          "%s: port %s is not published" % (name, port))
+    helpfull = subprocess.run([os.path.join(BIN, "taaco-caregiver-web"), "--helpfull"],
+                              capture_output=True, text=True).stdout
+    for flag in flags:
+        check("%s " % flag in helpfull or "%s (" % flag in helpfull,
+              "%s: taaco-caregiver-web does not define %s" % (name, flag))
 
 
 def volume_mounts(service):

@@ -6,7 +6,10 @@ defines, every file an argument names is mounted from a Secret or ConfigMap
 key that exists, every referenced Secret, ConfigMap and key exists, ports
 agree between binaries, probes, Services, metrics annotations and
 cross-service addresses, and every workload runs non-root with a read-only
-root filesystem, resource requests and limits, and gRPC health probes."""
+root filesystem, resource requests and limits, and gRPC health probes. The
+caregiver web app holds no identity (no client certificate, no token, only
+the TLS Secret mounted), probes its /healthz over HTTPS, and may reach only
+personalization and feedback-ingest."""
 import os
 import re
 import shutil
@@ -21,6 +24,8 @@ BIN = os.environ.get("TAACO_BIN_DIR", os.path.join(ROOT, "build", "bin"))
 BINARIES = {"concept-scoring": "taaco-concept-scoring",
             "personalization": "taaco-personalization",
             "feedback-ingest": "taaco-feedback-ingest"}
+APP = "caregiver-web"
+APP_BINARY = "taaco-caregiver-web"
 failures = []
 
 
@@ -83,9 +88,12 @@ def check_overlay(name, documents, ports):
     # Generated names carry a hash suffix; references are rewritten to it.
     workloads = dict(kinds.get("Deployment", {}))
     workloads.update(kinds.get("StatefulSet", {}))
-    check(set(workloads) == set(BINARIES), "%s: workloads are %s" % (name, sorted(workloads)))
+    check(set(workloads) == set(BINARIES) | {APP}, "%s: workloads are %s" % (name, sorted(workloads)))
+    check_app(name, workloads.get(APP), kinds.get("NetworkPolicy", {}), ports)
     # Every service scales out: a Deployment on PostgreSQL, no local state.
-    for wname in workloads:
+    for wname in BINARIES:
+        if wname not in workloads:
+            continue
         check(wname in kinds.get("Deployment", {}), "%s/%s: not a Deployment" % (name, wname))
         args = workloads[wname]["spec"]["template"]["spec"]["containers"][0].get("args", [])
         check("--db=$(TAACO_DB_URL)" in args, "%s/%s: --db is not the database URL" % (name, wname))
@@ -96,6 +104,8 @@ def check_overlay(name, documents, ports):
               for h in kinds.get("HorizontalPodAutoscaler", {}).values()),
           name + ": personalization has no HorizontalPodAutoscaler")
     for wname, workload in workloads.items():
+        if wname == APP:
+            continue
         where = "%s/%s" % (name, wname)
         pod = workload["spec"]["template"]
         spec = pod["spec"]
@@ -232,6 +242,57 @@ def check_overlay(name, documents, ports):
     for w in workloads:
         check(any(p["spec"]["podSelector"].get("matchLabels", {}).get("app") == w for p in policies.values()),
               "%s: no NetworkPolicy lets anything reach %s" % (name, w))
+
+
+def check_app(name, workload, policies, ports):
+    where = "%s/%s" % (name, APP)
+    check(workload is not None, where + ": missing")
+    if workload is None:
+        return
+    spec = workload["spec"]["template"]["spec"]
+    check(spec.get("securityContext", {}).get("runAsNonRoot") is True, where + ": not runAsNonRoot")
+    container = spec["containers"][0]
+    check(("taaco/" + APP) in container["image"], where + ": image is not the app's")
+    csec = container.get("securityContext", {})
+    check(csec.get("readOnlyRootFilesystem") is True and csec.get("allowPrivilegeEscalation") is False,
+          where + ": root filesystem writable or privilege escalation allowed")
+    resources = container.get("resources", {})
+    check({"cpu", "memory"} <= set(resources.get("requests", {})) and
+          {"cpu", "memory"} <= set(resources.get("limits", {})), where + ": requests and limits")
+    port = {p["name"]: p["containerPort"] for p in container.get("ports", [])}.get("https")
+    check(port == ports.get(APP_BINARY), "%s: https port %s, the image listens on %s"
+          % (where, port, ports.get(APP_BINARY)))
+    args = container.get("args", [])
+    for argument in args:
+        flag = argument.lstrip("-").partition("=")[0]
+        check(defines(APP_BINARY, flag), "%s: %s does not define --%s" % (where, APP_BINARY, flag))
+        check(flag not in ("tls_client_cert", "tls_client_key", "auth_token_file"),
+              "%s holds an identity of its own (--%s)" % (where, flag))
+    volumes = {v["name"]: v for v in spec.get("volumes", [])}
+    # Without the hash suffix kustomize's generators add.
+    mounted_secrets = {re.sub(r"-[a-z0-9]{10}$", "", v["secret"]["secretName"])
+                       for v in volumes.values() if "secret" in v}
+    check(mounted_secrets == {"taaco-tls"}, "%s mounts Secrets %s; only taaco-tls" % (where, sorted(mounted_secrets)))
+    for probe_name in ["readinessProbe", "livenessProbe"]:
+        command = container.get(probe_name, {}).get("exec", {}).get("command", [])
+        check(command[:1] == ["taaco-health-probe"] and
+              "https://127.0.0.1:%s/healthz" % port in command,
+              "%s: %s does not fetch /healthz" % (where, probe_name))
+    policy = [p for p in policies.values()
+              if p["spec"]["podSelector"].get("matchLabels", {}).get("app") == APP]
+    check(len(policy) == 1, where + ": no NetworkPolicy of its own")
+    if policy:
+        reached = set()
+        for rule in policy[0]["spec"].get("egress", []):
+            targets = rule.get("to")
+            if not targets:
+                check({p["port"] for p in rule.get("ports", [])} <= {53},
+                      "%s may reach anything on %s" % (where, rule.get("ports")))
+                continue
+            for target in targets:
+                reached.add(target.get("podSelector", {}).get("matchLabels", {}).get("app"))
+        check(reached == {"personalization", "feedback-ingest"},
+              "%s may reach %s; only personalization and feedback-ingest" % (where, sorted(reached)))
 
 
 def main():

@@ -83,9 +83,9 @@ TEST(ConcurrencyStressTest, PredictTrainAndDeletionsOnTheSameUsers) {
         v1::DeleteModelRequest request;
         request.set_user_id(user);
         v1::DeleteModelResponse response;
-        EXPECT_TRUE(services.personalization()
-                        .DeleteModel(&context, request, &response)
-                        .ok());
+        const grpc::Status status = services.personalization().DeleteModel(
+            &context, request, &response);
+        EXPECT_TRUE(status.ok()) << status.error_message();
         break;
       }
       case 3: {

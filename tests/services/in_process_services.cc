@@ -77,8 +77,9 @@ InProcessServices::InProcessServices() {
   // personalization's channel to it exists before it serves.
   const std::string feedback_address =
       absl::StrCat("127.0.0.1:", ServiceProcess::ReserveFreePort());
-  feedback_stub_ = v1::FeedbackIngest::NewStub(grpc::CreateChannel(
-      feedback_address, grpc::InsecureChannelCredentials()));
+  feedback_channel_ =
+      grpc::CreateChannel(feedback_address, grpc::InsecureChannelCredentials());
+  feedback_stub_ = v1::FeedbackIngest::NewStub(feedback_channel_);
 
   absl::StatusOr<std::unique_ptr<ModelStore>> model_store =
       ModelStore::Open(directory_ + "/personalization.db");
@@ -97,8 +98,10 @@ InProcessServices::InProcessServices() {
   personalization_ = std::make_unique<PersonalizationService>(
       options, model_store_.get(), scoring_stub_.get(), feedback_stub_.get());
   personalization_server_ = Serve(personalization_.get());
-  personalization_stub_ = v1::Personalization::NewStub(
-      personalization_server_->InProcessChannel(grpc::ChannelArguments()));
+  personalization_channel_ =
+      personalization_server_->InProcessChannel(grpc::ChannelArguments());
+  personalization_stub_ =
+      v1::Personalization::NewStub(personalization_channel_);
 
   absl::StatusOr<std::unique_ptr<FeedbackStore>> feedback_store =
       FeedbackStore::Open(directory_ + "/feedback.db", SmallVocabulary());

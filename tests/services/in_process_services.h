@@ -32,6 +32,14 @@ class InProcessServices {
     return *personalization_stub_;
   }
   ConceptScoringService& scoring_service() { return *scoring_; }
+  // The channels the stubs above use (plaintext, no tokens: the services
+  // here check none).
+  std::shared_ptr<grpc::Channel> feedback_channel() const {
+    return feedback_channel_;
+  }
+  std::shared_ptr<grpc::Channel> personalization_channel() const {
+    return personalization_channel_;
+  }
 
   static constexpr char kUser[] = "trained-user";
 
@@ -44,11 +52,13 @@ class InProcessServices {
   std::unique_ptr<RetrainScheduler> scheduler_;
   std::unique_ptr<FeedbackIngestService> feedback_;
   std::unique_ptr<ServiceHost> feedback_host_;
+  std::shared_ptr<grpc::Channel> feedback_channel_;
   std::unique_ptr<v1::FeedbackIngest::Stub> feedback_stub_;
   std::unique_ptr<ModelStore> model_store_;
   std::unique_ptr<DecisionJournal> journal_;
   std::unique_ptr<PersonalizationService> personalization_;
   std::unique_ptr<grpc::Server> personalization_server_;
+  std::shared_ptr<grpc::Channel> personalization_channel_;
   std::unique_ptr<v1::Personalization::Stub> personalization_stub_;
 };
 

@@ -1,3 +1,3 @@
 add_executable(taaco-health-probe main.cc)
 target_link_libraries(taaco-health-probe PRIVATE grpc_standard_proto taaco_client
-  absl::flags absl::flags_parse)
+  CURL::libcurl absl::flags absl::flags_parse)

@@ -1,5 +1,5 @@
 # The three TAACo services, each a Deployment of stateless replicas on
-# PostgreSQL. Secrets and the factory vocabulary come from an overlay (see
+# PostgreSQL, and the caregiver web app in front of two of them. Secrets and the factory vocabulary come from an overlay (see
 # overlays/dev); PostgreSQL is an external dependency, one database per
 # service, whose URL and password are the Secrets taaco-feedback-db,
 # taaco-personalization-db and taaco-scoring-db.
@@ -13,4 +13,5 @@ resources:
   - concept-scoring.yaml
   - personalization.yaml
   - feedback-ingest.yaml
+  - caregiver-web.yaml
   - network-policies.yaml

@@ -1,5 +1,6 @@
 # Only the calls the architecture makes: robots and apps reach
-# personalization and feedback-ingest; personalization reaches
+# personalization and feedback-ingest; the caregiver web app is reached on
+# 8443 and reaches only those two; personalization reaches
 # concept-scoring and feedback-ingest; feedback-ingest reaches
 # personalization; each reaches PostgreSQL; concept-scoring reaches an LLM
 # over HTTPS; Prometheus (namespace labelled taaco-monitoring=true) scrapes 9464.
@@ -99,3 +100,29 @@ spec:
         - {port: 50052, protocol: TCP}
     - ports:  # PostgreSQL, outside the cluster or in it
         - {port: 5432, protocol: TCP}
+---
+apiVersion: networking.k8s.io/v1
+kind: NetworkPolicy
+metadata:
+  name: caregiver-web
+spec:
+  podSelector:
+    matchLabels: {app: caregiver-web}
+  policyTypes: ["Ingress", "Egress"]
+  ingress:
+    - ports:  # caregivers' browsers, through the ingress or load balancer
+        - {port: 8443, protocol: TCP}
+  egress:
+    - ports:
+        - {port: 53, protocol: UDP}
+        - {port: 53, protocol: TCP}
+    - to:
+        - podSelector:
+            matchLabels: {app: personalization}
+      ports:
+        - {port: 50052, protocol: TCP}
+    - to:
+        - podSelector:
+            matchLabels: {app: feedback-ingest}
+      ports:
+        - {port: 50053, protocol: TCP}

@@ -13,8 +13,10 @@ resources:
   - ../../base
   - database.yaml
 patches:
-  - path: database-connection.yaml
-    target: {kind: Deployment}
+  - path: database-connection.yaml  # the services (the app has no database)
+    target:
+      kind: Deployment
+      name: concept-scoring|personalization|feedback-ingest
 secretGenerator:
   - name: taaco-tls
     files:
