@@ -1,7 +1,11 @@
 include(GoogleTest)
 
 # taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>]
-#            [FIXTURES <ctest fixtures the tests require>])
+#            [FIXTURES <ctest fixtures the tests require>]
+#            [NEEDS_STACK] [NEEDS <binaries...>])
+# NEEDS_STACK: the test starts the three service binaries (TaacoStack and
+# the like), which are then built with it; NEEDS names other binaries it
+# starts.
 # Label "kernels": tests of the model's arithmetic, which .ci/run repeats at
 # every kernel level the CPU supports (TAACO_KERNELS). Label "threads":
 # tests that run several threads (in the test or in the service binaries
@@ -14,8 +18,16 @@ add_dependencies(taaco_threads_tests taaco-admin taaco-concept-scoring
   taaco-feedback-ingest taaco-grpc-call taaco-health-probe
   taaco-personalization)
 function(taaco_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS;FIXTURES" ${ARGN})
+  cmake_parse_arguments(ARG "NEEDS_STACK" ""
+    "SOURCES;LIBS;LABELS;FIXTURES;NEEDS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
+  if(ARG_NEEDS_STACK)
+    add_dependencies(${name} taaco-concept-scoring taaco-personalization
+      taaco-feedback-ingest)
+  endif()
+  if(ARG_NEEDS)
+    add_dependencies(${name} ${ARG_NEEDS})
+  endif()
   if("threads" IN_LIST ARG_LABELS)
     add_dependencies(taaco_threads_tests ${name})
   endif()
@@ -32,12 +44,14 @@ function(taaco_test name)
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
-taaco_test(gradient_check_test SOURCES core/nn/gradient_check_test.cc LIBS taaco_core LABELS kernels)
+taaco_test(gradient_check_test SOURCES core/nn/gradient_check_test.cc LIBS taaco_core
+  LABELS kernels)
 taaco_test(cpu_features_test SOURCES core/kernels/cpu_features_test.cc
   LIBS taaco_kernels LABELS kernels)
 taaco_test(half_float_test SOURCES core/kernels/half_float_test.cc
   LIBS taaco_kernels LABELS kernels)
-taaco_test(kernels_test SOURCES core/kernels/kernels_test.cc LIBS taaco_kernels LABELS kernels)
+taaco_test(kernels_test SOURCES core/kernels/kernels_test.cc LIBS taaco_kernels
+  LABELS kernels)
 taaco_test(tile_weights_test SOURCES core/kernels/tile_weights_test.cc
   LIBS taaco_kernels LABELS kernels)
 taaco_test(state_variable_index_test SOURCES core/domain/state_variable_index_test.cc
@@ -86,22 +100,20 @@ taaco_test(feedback_validation_test
   LIBS feedback_ingest_service)
 
 taaco_test(service_binaries_test SOURCES services/service_binaries_test.cc
-  LIBS taaco_stack_test_support taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client LABELS threads)
+  LIBS taaco_stack_test_support taaco_testing taaco_proto taaco_kernels grpc_standard_proto reflection_client
+  LABELS threads NEEDS_STACK NEEDS taaco-grpc-call)
 taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
   LIBS taaco_proto)
-# The binaries under test must be built before the test runs.
-add_dependencies(service_binaries_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
 
 taaco_test(score_calibration_test SOURCES tools/score_calibration_test.cc
   LIBS taaco_eval)
 # Accuracy on the dataset: full-size trainings, left out of sanitizer runs.
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
-  LIBS nlohmann_json::nlohmann_json LABELS accuracy)
-add_dependencies(eval_quick_test taaco-eval)
+  LIBS nlohmann_json::nlohmann_json LABELS accuracy NEEDS taaco-eval)
 
 taaco_test(concept_scoring_test SOURCES services/concept_scoring/concept_scoring_test.cc
-  LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock LABELS threads)
+  LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock
+  LABELS threads)
 
 taaco_test(score_cache_test SOURCES services/concept_scoring/score_cache_test.cc
   LIBS concept_scoring_service taaco_testing LABELS threads)
@@ -111,74 +123,53 @@ taaco_test(concept_ids_test SOURCES services/personalization/concept_ids_test.cc
 
 taaco_test(score_fetcher_test SOURCES services/personalization/score_fetcher_test.cc
   LIBS personalization_service taaco_testing taaco_test_support LABELS threads)
-add_dependencies(score_fetcher_test taaco-concept-scoring)
 
 taaco_test(feedback_store_test SOURCES services/feedback_ingest/feedback_store_test.cc
   LIBS feedback_ingest_service taaco_storage taaco_testing LABELS threads)
 
 taaco_test(access_matrix_test SOURCES services/access_matrix_test.cc
   LIBS taaco_stack_test_support taaco_auth grpc_standard_proto
-  reflection_client LABELS threads)
+  reflection_client LABELS threads NEEDS_STACK)
 target_compile_definitions(access_matrix_test PRIVATE
   TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-add_dependencies(access_matrix_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
 
 taaco_test(persona_accuracy_test SOURCES services/persona_accuracy_test.cc
-  LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
-add_dependencies(persona_accuracy_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support taaco_api taaco_core
+  LABELS accuracy NEEDS_STACK)
 
 taaco_test(decision_correction_test
   SOURCES services/decision_correction_test.cc
-  LIBS taaco_stack_test_support LABELS threads)
-add_dependencies(decision_correction_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support LABELS threads NEEDS_STACK)
 taaco_test(user_deletion_test SOURCES services/user_deletion_test.cc
-  LIBS taaco_stack_test_support LABELS threads)
-add_dependencies(user_deletion_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support LABELS threads NEEDS_STACK)
 
 taaco_test(population_prior_test SOURCES services/population_prior_test.cc
-  LIBS taaco_stack_test_support personalization_service LABELS threads)
-add_dependencies(population_prior_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support personalization_service
+  LABELS threads NEEDS_STACK)
 
 taaco_test(feedback_replicas_test SOURCES services/feedback_replicas_test.cc
   LIBS taaco_stack_test_support)
-add_dependencies(feedback_replicas_test taaco-feedback-ingest)
 
 taaco_test(persona_correction_test SOURCES services/persona_correction_test.cc
-  LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
-add_dependencies(persona_correction_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support taaco_api taaco_core
+  LABELS accuracy NEEDS_STACK)
 taaco_test(model_promotion_test SOURCES services/model_promotion_test.cc
-  LIBS taaco_stack_test_support taaco_api taaco_core LABELS accuracy)
-add_dependencies(model_promotion_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support taaco_api taaco_core
+  LABELS accuracy NEEDS_STACK)
 taaco_test(model_rollback_test SOURCES services/model_rollback_test.cc
-  LIBS taaco_stack_test_support)
-add_dependencies(model_rollback_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support NEEDS_STACK)
 taaco_test(decision_replicas_test SOURCES services/decision_replicas_test.cc
-  LIBS taaco_stack_test_support)
-add_dependencies(decision_replicas_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support NEEDS_STACK)
 taaco_test(replicas_end_to_end_test SOURCES services/replicas_end_to_end_test.cc
-  LIBS taaco_stack_test_support)
-add_dependencies(replicas_end_to_end_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support NEEDS_STACK)
 
 taaco_test(metrics_test SOURCES services/metrics_test.cc
   LIBS taaco_stack_test_support CURL::libcurl nlohmann_json::nlohmann_json
-  LABELS threads)
-add_dependencies(metrics_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LABELS threads NEEDS_STACK)
 
 taaco_test(end_to_end_test SOURCES services/end_to_end_test.cc
-  LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock LABELS threads)
-add_dependencies(end_to_end_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest taaco-grpc-call)
+  LIBS taaco_stack_test_support taaco_api taaco_core GTest::gmock
+  LABELS threads NEEDS_STACK NEEDS taaco-grpc-call)
 
 # docker-compose.yml and the Dockerfile, validated without a Docker engine.
 add_test(NAME deploy_config_check
@@ -214,16 +205,12 @@ taaco_test(printable_excerpt_test SOURCES util/printable_excerpt_test.cc
 
 taaco_test(hostile_input_test SOURCES services/hostile_input_test.cc
   LIBS taaco_stack_test_support taaco_api personalization_service
-  grpc_standard_proto SQLite::SQLite3 LABELS threads)
-add_dependencies(hostile_input_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  grpc_standard_proto SQLite::SQLite3 LABELS threads NEEDS_STACK)
 
 # Time and memory bounds, meaningless under a sanitizer: .ci/run's
 # sanitizer stages leave the label out.
 taaco_test(resource_bounds_test SOURCES services/resource_bounds_test.cc
-  LIBS taaco_stack_test_support LABELS resources)
-add_dependencies(resource_bounds_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support LABELS resources NEEDS_STACK)
 
 taaco_test(retrain_scheduler_test SOURCES services/feedback_ingest/retrain_scheduler_test.cc
   LIBS feedback_ingest_service LABELS threads)
@@ -239,17 +226,13 @@ taaco_test(watched_file_test SOURCES util/watched_file_test.cc LIBS taaco_util)
 # Trains the population prior on two whole personas: label accuracy, like
 # the other full-size trainings (the sanitizer runs leave them out).
 taaco_test(unseen_wording_test SOURCES services/unseen_wording_test.cc
-  LIBS taaco_stack_test_support taaco_util LABELS accuracy)
-add_dependencies(unseen_wording_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support taaco_util LABELS accuracy NEEDS_STACK)
 
 taaco_test(metrics_endpoint_test SOURCES metrics/metrics_endpoint_test.cc
   LIBS taaco_metrics LABELS threads)
 
 taaco_test(storage_health_test SOURCES services/storage_health_test.cc
-  LIBS taaco_stack_test_support taaco_testing grpc_standard_proto)
-add_dependencies(storage_health_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support taaco_testing grpc_standard_proto NEEDS_STACK)
 
 taaco_test(user_pseudonym_test SOURCES util/user_pseudonym_test.cc
   LIBS taaco_util)
@@ -257,21 +240,15 @@ taaco_test(structured_log_test SOURCES util/structured_log_test.cc
   LIBS taaco_util nlohmann_json::nlohmann_json)
 
 taaco_test(idle_connections_test SOURCES services/idle_connections_test.cc
-  LIBS taaco_stack_test_support OpenSSL::SSL LABELS resources)
-add_dependencies(idle_connections_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support OpenSSL::SSL LABELS resources NEEDS_STACK)
 
 taaco_test(malformed_request_test SOURCES services/malformed_request_test.cc
-  LIBS taaco_stack_test_support)
-add_dependencies(malformed_request_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support NEEDS_STACK)
 
 # Minutes of steady traffic: `scripts/test --soak` runs it, the plain test
 # run leaves it out.
 taaco_test(soak_test SOURCES services/soak_test.cc
-  LIBS taaco_stack_test_support LABELS soak)
-add_dependencies(soak_test
-  taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+  LIBS taaco_stack_test_support LABELS soak NEEDS_STACK)
 
 taaco_test(web_server_test SOURCES services/caregiver_web/web_server_test.cc
   LIBS caregiver_web taaco_stack_test_support nlohmann_json::nlohmann_json
@@ -291,9 +268,7 @@ set_tests_properties(browser_deps PROPERTIES
   FIXTURES_SETUP browser_deps LABELS browser)
 taaco_test(caregiver_app_test SOURCES browser/caregiver_app_test.cc
   LIBS taaco_stack_test_support nlohmann_json::nlohmann_json
-  LABELS browser FIXTURES browser_deps)
+  LABELS browser FIXTURES browser_deps NEEDS_STACK NEEDS taaco-caregiver-web)
 target_compile_definitions(caregiver_app_test PRIVATE
   TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TAACO_BINARY_DIR="${PROJECT_BINARY_DIR}")
-add_dependencies(caregiver_app_test taaco-concept-scoring
-  taaco-personalization taaco-feedback-ingest taaco-caregiver-web)
