@@ -35,12 +35,17 @@ function(taaco_test name)
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   # A test that skips (e.g. for a CPU feature this machine lacks) is
   # reported as skipped, not as passed.
+  # An empty property value would shift the ones after it.
+  set(fixtures)
+  if(ARG_FIXTURES)
+    set(fixtures FIXTURES_REQUIRED "${ARG_FIXTURES}")
+  endif()
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     PROPERTIES ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin"
       SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]"
       LABELS "${ARG_LABELS}"
-      FIXTURES_REQUIRED "${ARG_FIXTURES}"
+      ${fixtures}
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -76,6 +81,8 @@ taaco_test(trained_model_test SOURCES core/model/trained_model_test.cc
   LIBS taaco_core taaco_test_support LABELS kernels)
 taaco_test(promotion_check_test SOURCES core/model/promotion_check_test.cc
   LIBS taaco_core taaco_test_support)
+taaco_test(question_ranking_test SOURCES core/model/question_ranking_test.cc
+  LIBS taaco_core)
 taaco_test(datapoint_expansion_test SOURCES core/domain/datapoint_expansion_test.cc LIBS taaco_core)
 taaco_test(model_blob_test SOURCES core/model/model_blob_test.cc LIBS taaco_core)
 taaco_test(warm_start_test SOURCES core/model/warm_start_test.cc
@@ -250,6 +257,9 @@ taaco_test(malformed_request_test SOURCES services/malformed_request_test.cc
 taaco_test(soak_test SOURCES services/soak_test.cc
   LIBS taaco_stack_test_support LABELS soak NEEDS_STACK)
 
+taaco_test(suggest_questions_test
+  SOURCES services/personalization/suggest_questions_test.cc
+  LIBS taaco_in_process_services LABELS threads)
 taaco_test(web_server_test SOURCES services/caregiver_web/web_server_test.cc
   LIBS caregiver_web taaco_stack_test_support nlohmann_json::nlohmann_json
   LABELS threads)

@@ -28,6 +28,11 @@ inline constexpr int kTokensPerBatch = 16384;
 inline constexpr int kBatchItems = 256;
 // Explanations asked per prediction (num_explanations).
 inline constexpr int kExplanations = 32;
+// SuggestQuestions: candidate tasks (kBatchItems), questions asked for, and
+// predictions made in all (each candidate in 1 + state variables
+// situations): a few hundred milliseconds of arithmetic at most.
+inline constexpr int kQuestions = 32;
+inline constexpr int kQuestionPredictions = 4096;
 // Preference levels of one piece of feedback.
 inline constexpr int kPreferenceLevels = 16;
 // Conditions of one level; each distinct.

@@ -34,6 +34,7 @@ const std::vector<MethodRule>& AccessRules() {
       // robots and caregivers; feedback-ingest reads a decision to file its
       // correction, and deletes a deleted user's.
       {methods::kListDecisions, {kRobot, kCaregiver, kOperator}},
+      {methods::kSuggestQuestions, {kRobot, kCaregiver, kOperator}},
       {methods::kGetDecision, {kRobot, kCaregiver, kService, kOperator}},
       {methods::kDeleteDecisions, {kService, kOperator}, true, kChanges},
       // Feedback: caregivers for their users; personalization (a service)

@@ -19,6 +19,8 @@ inline constexpr char kTrainPrior[] = "/taaco.v1.Personalization/TrainPrior";
 inline constexpr char kListDecisions[] =
     "/taaco.v1.Personalization/ListDecisions";
 inline constexpr char kGetDecision[] = "/taaco.v1.Personalization/GetDecision";
+inline constexpr char kSuggestQuestions[] =
+    "/taaco.v1.Personalization/SuggestQuestions";
 inline constexpr char kDeleteDecisions[] =
     "/taaco.v1.Personalization/DeleteDecisions";
 inline constexpr char kListPersonalizationAuditEvents[] =

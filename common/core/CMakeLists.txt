@@ -19,6 +19,7 @@ add_library(taaco_core STATIC
   model/prediction.cc
   model/sample_batch.cc
   model/promotion_check.cc
+  model/question_ranking.cc
   model/served_model.cc
   nn/adam_optimizer.cc
   nn/encoder_layer.cc

@@ -173,6 +173,7 @@ CaregiverApi::CaregiverApi(std::shared_ptr<grpc::Channel> personalization,
   AddRoute("Personalization/UnpinModel", p, &P::UnpinModel);
   AddRoute("Personalization/ListDecisions", p, &P::ListDecisions);
   AddRoute("Personalization/GetDecision", p, &P::GetDecision);
+  AddRoute("Personalization/SuggestQuestions", p, &P::SuggestQuestions);
   AddRoute("FeedbackIngest/SubmitFeedback", f, &F::SubmitFeedback);
   AddRoute("FeedbackIngest/ListFeedback", f, &F::ListFeedback);
   AddRoute("FeedbackIngest/GetFeedback", f, &F::GetFeedback);

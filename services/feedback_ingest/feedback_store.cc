@@ -391,8 +391,8 @@ absl::StatusOr<int64_t> FeedbackStore::CountPendingRetrains() {
   absl::MutexLock lock(&database_mutex_);
   ASSIGN_OR_RETURN(SqlStatement count,
                    database_->Prepare("SELECT count(*) FROM retrain_outbox"));
-  ASSIGN_OR_RETURN(bool row, count.Step());
-  return count.ColumnInt(0);
+  ASSIGN_OR_RETURN(const bool row, count.Step());
+  return row ? count.ColumnInt(0) : 0;
 }
 
 absl::StatusOr<std::vector<FeedbackStore::PendingRetrain>>

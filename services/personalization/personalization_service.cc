@@ -1,6 +1,8 @@
 #include "services/personalization/personalization_service.h"
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -10,6 +12,7 @@
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
+#include "common/core/model/question_ranking.h"
 #include "common/metrics/metrics_registry.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
@@ -425,6 +428,115 @@ grpc::Status PersonalizationService::PredictBatch(
                      request->items(i).task(), request->items(i).state(),
                      response->mutable_responses(i));
     }
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status PersonalizationService::SuggestQuestions(
+    grpc::ServerContext* context, const v1::SuggestQuestionsRequest* request,
+    v1::SuggestQuestionsResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kSuggestQuestions,
+                                  request->user_id()));
+    RETURN_IF_ERROR(CheckUserId(request->user_id()));
+    const int candidates = request->candidates_size();
+    if (candidates == 0) return Invalid("candidates: must not be empty");
+    if (candidates > limits::kBatchItems) {
+      return Invalid(absl::StrCat("candidates: at most ", limits::kBatchItems,
+                                  ", got ", candidates));
+    }
+    if (request->k() < 0 || request->k() > limits::kQuestions) {
+      return Invalid(absl::StrCat("k: must be 0-", limits::kQuestions, ", got ",
+                                  request->k()));
+    }
+    for (int i = 0; i < candidates; ++i) {
+      RETURN_IF_ERROR(ValidateTask(request->candidates(i),
+                                   absl::StrCat("candidates[", i, "].")));
+    }
+    ASSIGN_OR_RETURN(const ModelChoice choice, ModelFor(request->user_id()));
+    const ServingModel& serving = *choice.serving;
+    const std::vector<std::string>& variables =
+        serving.model->vocabulary().state_variables;
+    // Each candidate as usual and with each state variable true alone.
+    const int situations = 1 + static_cast<int>(variables.size());
+    if (int64_t{candidates} * situations > limits::kQuestionPredictions) {
+      return Invalid(absl::StrCat(
+          "candidates: ", candidates, " tasks in ", situations,
+          " situations each (as usual and each of this user's state "
+          "variables true) are ",
+          int64_t{candidates} * situations, " predictions, at most ",
+          limits::kQuestionPredictions));
+    }
+    std::vector<PendingPredict> items(candidates);
+    std::vector<ScoreFetcher::TaskScores*> partials;
+    for (int i = 0; i < candidates; ++i) {
+      const std::string prefix = absl::StrCat("candidates[", i, "].");
+      if (const int64_t tokens = PredictionTokens(request->candidates(i),
+                                                  serving.model->vocabulary());
+          tokens > limits::kTokensPerPredict) {
+        return Invalid(absl::StrCat(prefix, "task: ", tokens,
+                                    " tokens under this user's vocabulary, "
+                                    "at most ",
+                                    limits::kTokensPerPredict));
+      }
+      RETURN_IF_ERROR(PreparePredict(choice, request->candidates(i),
+                                     v1::WorldState(), 1, 0, prefix, items[i]));
+      partials.push_back(&items[i].scores);
+    }
+    if (context->IsCancelled()) {
+      return absl::CancelledError("the caller cancelled");
+    }
+    RETURN_IF_ERROR(
+        predict_scores_.FetchRest(partials, options_.predict_cache_only));
+    std::vector<SituationAnswer> answers;
+    answers.reserve(static_cast<size_t>(candidates) * situations);
+    std::vector<StateValue> state(variables.size());
+    for (int i = 0; i < candidates; ++i) {
+      for (int true_variable = -1;
+           true_variable < static_cast<int>(variables.size());
+           ++true_variable) {
+        std::fill(state.begin(), state.end(), StateValue::kFalse);
+        if (true_variable >= 0) state[true_variable] = StateValue::kTrue;
+        ASSIGN_OR_RETURN(
+            const Prediction prediction,
+            serving.model->Predict(items[i].task, state,
+                                   items[i].scores.scores.in_order, 1,
+                                   items[i].scores.scores.uncertainty));
+        SituationAnswer& answer = answers.emplace_back();
+        answer.candidate = i;
+        answer.true_variable = true_variable;
+        answer.probabilities = prediction.probabilities;
+        for (double p : answer.probabilities) {
+          if (!std::isfinite(p)) {
+            return absl::InternalError(
+                "the model produced no valid probabilities for a candidate");
+          }
+        }
+      }
+    }
+    for (const RankedQuestion& ranked :
+         RankQuestions(answers, request->k() == 0 ? 3 : request->k())) {
+      v1::Question* question = response->add_questions();
+      question->set_candidate(ranked.candidate);
+      *question->mutable_task() = request->candidates(ranked.candidate);
+      for (int v = 0; v < static_cast<int>(variables.size()); ++v) {
+        v1::StateVariable* variable =
+            question->mutable_state()->add_variables();
+        variable->set_name(variables[v]);
+        variable->set_value(v == ranked.true_variable);
+      }
+      for (const auto& [adaptation, probability] :
+           {std::pair{ranked.first, ranked.first_probability},
+            std::pair{ranked.second, ranked.second_probability}}) {
+        v1::AdaptationProbability* unsure = question->add_unsure_between();
+        unsure->set_adaptation(AdaptationToProto(adaptation));
+        unsure->set_probability(probability);
+      }
+      question->set_uncertainty(ranked.uncertainty);
+      question->set_reason(QuestionReason(ranked, variables));
+    }
+    response->set_model_version(serving.meta.version);
+    response->set_model_source(choice.source);
     return absl::OkStatus();
   }());
 }

@@ -100,6 +100,9 @@ class PersonalizationService final
   grpc::Status TrainPrior(grpc::ServerContext* context,
                           const v1::TrainPriorRequest* request,
                           v1::TrainResponse* response) override;
+  grpc::Status SuggestQuestions(
+      grpc::ServerContext* context, const v1::SuggestQuestionsRequest* request,
+      v1::SuggestQuestionsResponse* response) override;
   grpc::Status ListDecisions(grpc::ServerContext* context,
                              const v1::ListDecisionsRequest* request,
                              v1::ListDecisionsResponse* response) override;

@@ -43,6 +43,7 @@ const std::map<std::string, std::set<Role>>& Expected() {
       {"ImportScores", {Role::kOperator}},
       {"GetStats", {Role::kOperator}},
       {"ListDecisions", {Role::kRobot, Role::kCaregiver, Role::kOperator}},
+      {"SuggestQuestions", {Role::kRobot, Role::kCaregiver, Role::kOperator}},
       {"GetDecision",
        {Role::kRobot, Role::kCaregiver, Role::kService, Role::kOperator}},
       {"DeleteDecisions", {Role::kService, Role::kOperator}},

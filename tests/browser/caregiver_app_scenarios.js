@@ -166,6 +166,18 @@ async function main() {
   await page.getByRole('link', { name: 'Teach' }).click();
   await page.getByRole('heading', { name: 'Teach a preference' }).waitFor();
   await page.locator('#teach-levels fieldset').first().waitFor();
+  // The robot's own questions about the tasks it knows of for this person.
+  await page.locator('#questions-box').waitFor({ state: 'visible', timeout });
+  const questions = page.locator('#questions [data-question]');
+  const asked = await questions.count();
+  check(asked >= 1 && asked <= 3, `the robot would like to know ${asked} things`);
+  const firstQuestion = await questions.first().innerText();
+  check(/cannot tell whether to/.test(firstQuestion),
+    `a question says what the robot is unsure of: "${firstQuestion.replace(/\n+/g, ' / ')}"`);
+  await questions.first().getByRole('button', { name: 'Answer this' }).click();
+  const filled = await page.locator('#teach-form').getByLabel('Action', { exact: true }).inputValue();
+  check(filled.length > 0 && firstQuestion.startsWith(filled), `answering it fills in its task ("${filled}")`);
+  await screenshot(page, 'questions');
   await page.locator('#teach-form').getByLabel('Action', { exact: true }).fill('drying the cups');
   await page.locator('#teach-form').getByLabel('Activity', { exact: true }).fill('tidying up');
   await page.locator('#teach-form').getByLabel('Objects', { exact: true }).fill('cup, Cup');

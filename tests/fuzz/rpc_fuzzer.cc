@@ -82,7 +82,7 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
 #elif defined(TAACO_FUZZ_PERSONALIZATION)
   using Stub = v1::Personalization::Stub;
   Stub& stub = services.personalization();
-  switch (data[0] % 11) {
+  switch (data[0] % 12) {
     case 0:
       return Call(data, size, stub, &Stub::Predict), 0;
     case 1:
@@ -103,6 +103,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       return Call(data, size, stub, &Stub::RollbackModel), 0;
     case 9:
       return Call(data, size, stub, &Stub::UnpinModel), 0;
+    case 10:
+      return Call(data, size, stub, &Stub::SuggestQuestions), 0;
     default:
       return Call(data, size, stub, &Stub::ListAuditEvents), 0;
   }

@@ -356,6 +356,19 @@ std::vector<Rpc> AllRpcs() {
          return Invoke(c, &P::ListDecisions, r);
        }});
   rpcs.push_back(
+      {"SuggestQuestions",
+       Service::kPersonalization,
+       {robot, caregiver, op},
+       true,
+       [](std::shared_ptr<grpc::Channel> c, const std::string& user) {
+         v1::SuggestQuestionsRequest r;
+         r.set_user_id(user);
+         v1::Task* task = r.add_candidates();
+         task->set_action("handling the knife");
+         task->set_activity("tidying up");
+         return Invoke(c, &P::SuggestQuestions, r);
+       }});
+  rpcs.push_back(
       {"GetDecision",
        Service::kPersonalization,
        {robot, caregiver, service, op},
@@ -602,7 +615,7 @@ TEST_F(AccessMatrixTest, EveryRpcByEveryCallerForEitherUserIsTheMatrixs) {
       }
     }
   }
-  EXPECT_EQ(cells, 31 * 8 * 2);
+  EXPECT_EQ(cells, 32 * 8 * 2);
 }
 
 // Allowed calls do what they say: the caregiver's feedback is stored and

@@ -727,13 +727,82 @@ function renderLevels() {
 }
 
 async function showTeach() {
-  if (teach.vocab && teach.user === session.user) return;
-  const vocab = await busy('Loading…', null, vocabulary);
-  if (!vocab) return;
-  teach.vocab = vocab;
-  teach.user = session.user;
+  if (!teach.vocab || teach.user !== session.user) {
+    const vocab = await busy('Loading…', null, vocabulary);
+    if (!vocab) return;
+    teach.vocab = vocab;
+    teach.user = session.user;
+    resetLevels();
+  }
+  showQuestions();
+}
+
+function resetLevels() {
   teach.levels = [levelBlock(0, false)];
   renderLevels();
+}
+
+function taskKey(task) {
+  return JSON.stringify([task.action || '', task.activity || '', task.objects || [], task.locations || []]);
+}
+
+// The robot's own questions: the tasks it knows of for this person (from
+// the feedback and its decisions) that it is least sure how to handle.
+async function showQuestions() {
+  const box = $('questions-box');
+  const list = $('questions');
+  const current = startRender(list);
+  let suggested = null;
+  try {
+    const [feedback, decisions] = await Promise.all([
+      api('FeedbackIngest/ListFeedback', { userId: session.user, pageSize: 100 }),
+      api('Personalization/ListDecisions', { userId: session.user, pageSize: 50 }),
+    ]);
+    const candidates = new Map();
+    for (const task of (decisions.decisions || []).map((d) => d.task)
+      .concat((feedback.feedback || []).map((f) => f.task))) {
+      if (task && task.action && candidates.size < 64) candidates.set(taskKey(task), task);
+    }
+    if (candidates.size) {
+      suggested = await api('Personalization/SuggestQuestions',
+        { userId: session.user, candidates: Array.from(candidates.values()), k: 3 });
+    }
+  } catch (error) {
+    suggested = null;  // the page works without them
+  }
+  if (!current()) return;
+  const questions = (suggested && suggested.questions) || [];
+  box.hidden = questions.length === 0;
+  for (const question of questions) {
+    const fact = ((question.state && question.state.variables) || []).find((v) => v.value);
+    const between = (question.unsureBetween || []).map((p) => DO[p.adaptation] || '?');
+    const answer = el('button', { type: 'button', class: 'secondary' }, 'Answer this');
+    answer.addEventListener('click', () => answerQuestion(question.task, fact ? fact.name : ''));
+    list.append(el('li', { class: 'card', 'data-question': String(question.candidate) },
+      el('h3', {}, taskWords(question.task || {})),
+      el('p', {}, fact ? `When ${fact.name}: ` : 'Usually: ',
+        `it cannot tell whether to ${between.join(' or ').toLowerCase()}.`),
+      answer));
+  }
+}
+
+// Fills the form with the question's task, and the situation it asks about
+// as a level of its own.
+function answerQuestion(task, fact) {
+  $('teach-action').value = task.action || '';
+  $('teach-activity').value = task.activity || '';
+  $('teach-objects').value = (task.objects || []).join(', ');
+  $('teach-locations').value = (task.locations || []).join(', ');
+  resetLevels();
+  if (fact) {
+    const level = levelBlock(1, true);
+    teach.levels.push(level);
+    renderLevels();
+    const box = Array.from(level.node.querySelectorAll('input[data-condition]'))
+      .find((input) => input.getAttribute('data-condition') === fact);
+    if (box) box.checked = true;
+  }
+  $('teach-action').focus();
 }
 
 async function submitTeaching(event) {
