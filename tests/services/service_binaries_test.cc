@@ -136,12 +136,12 @@ INSTANTIATE_TEST_SUITE_P(
             "taaco-concept-scoring",
             "taaco.v1.ConceptScoring",
             {"Score", "Embed", "ImportScores", "GetStats", "ListAuditEvents"}},
-        BinaryCase{
-            "taaco-personalization",
-            "taaco.v1.Personalization",
-            {"Predict", "PredictBatch", "Train", "GetModelInfo", "DeleteModel",
-             "RollbackModel", "UnpinModel", "TrainPrior", "ListDecisions",
-             "GetDecision", "DeleteDecisions", "ListAuditEvents"}},
+        BinaryCase{"taaco-personalization",
+                   "taaco.v1.Personalization",
+                   {"Predict", "PredictBatch", "Train", "GetModelInfo",
+                    "DeleteModel", "RollbackModel", "UnpinModel", "TrainPrior",
+                    "SuggestQuestions", "ListDecisions", "GetDecision",
+                    "DeleteDecisions", "ListAuditEvents"}},
         BinaryCase{
             "taaco-feedback-ingest",
             "taaco.v1.FeedbackIngest",

@@ -17,6 +17,7 @@
 #include "common/core/domain/score_estimator.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/model/promotion_check.h"
+#include "common/core/model/question_ranking.h"
 #include "common/core/model/served_model.h"
 #include "common/core/text/hashed_ngram_embedder.h"
 #include "common/llm/openai_client.h"
@@ -235,6 +236,117 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
   return absl::OkStatus();
 }
 
+// taaco_active's score of one candidate task under `model`: its most
+// uncertain situation (every state variable false, or one true) by the
+// strategy's measure; larger is asked first.
+absl::StatusOr<double> QuestionValue(const ServedModel& model,
+                                     const TaskFeedback& candidate,
+                                     const Vocabulary& vocabulary,
+                                     const ConceptScoreTable& scores,
+                                     const std::string& strategy) {
+  std::vector<SituationAnswer> answers;
+  std::vector<StateValue> state(vocabulary.state_variables.size());
+  for (int v = -1; v < static_cast<int>(state.size()); ++v) {
+    std::fill(state.begin(), state.end(), StateValue::kFalse);
+    if (v >= 0) state[v] = StateValue::kTrue;
+    ASSIGN_OR_RETURN(const Prediction prediction,
+                     model.Predict(candidate.task, state, scores, 1));
+    answers.push_back({0, v, prediction.probabilities});
+  }
+  if (strategy == "entropy") {
+    double most = 0;
+    for (const SituationAnswer& answer : answers) {
+      double entropy = 0;
+      for (double p : answer.probabilities) {
+        if (p > 0) entropy -= p * std::log(p);
+      }
+      most = std::max(most, entropy);
+    }
+    return most;
+  }
+  return RankQuestions(answers, 1).front().uncertainty;
+}
+
+// taaco_active: from the trainer's current model (the prior's weights, or
+// a fresh network), `count` tasks are chosen from `pool` one at a time by
+// the strategy, each followed by a warm retrain over all chosen so far.
+absl::Status TrainActively(ModelTrainer& trainer,
+                           const std::vector<TaskFeedback>& pool, int count,
+                           const Vocabulary& vocabulary,
+                           const ConceptScoreTable& scores,
+                           const EvalOptions& options,
+                           const TextEmbedder& embedder, RunRecord& record) {
+  std::vector<bool> taken(pool.size(), false);
+  std::vector<TaskFeedback> arrived;
+  // coverage: the components (normalized texts, by type) already answered.
+  absl::flat_hash_set<std::string> covered;
+  auto components = [](const Task& task) {
+    std::vector<std::string> keys = {
+        absl::StrCat("a:", NormalizeText(task.action)),
+        absl::StrCat("v:", NormalizeText(task.activity))};
+    for (const std::string& object : task.objects) {
+      keys.push_back(absl::StrCat("o:", NormalizeText(object)));
+    }
+    for (const std::string& location : task.locations) {
+      keys.push_back(absl::StrCat("l:", NormalizeText(location)));
+    }
+    return keys;
+  };
+  for (int step = 0; step < count && step < static_cast<int>(pool.size());
+       ++step) {
+    int next = -1;
+    if (options.active_strategy == "first") {
+      next = step;
+    } else if (options.active_strategy == "coverage") {
+      int most = -1;
+      for (size_t i = 0; i < pool.size(); ++i) {
+        if (taken[i]) continue;
+        int unseen = 0;
+        for (const std::string& key : components(pool[i].task)) {
+          unseen += covered.contains(key) ? 0 : 1;
+        }
+        if (unseen > most) {  // ties: the earlier task
+          most = unseen;
+          next = static_cast<int>(i);
+        }
+      }
+    } else {
+      ASSIGN_OR_RETURN(
+          std::unique_ptr<const ServedModel> model,
+          ServedModel::FromSnapshot(trainer.snapshot(), &embedder));
+      double best = -1;
+      for (size_t i = 0; i < pool.size(); ++i) {
+        if (taken[i]) continue;
+        ASSIGN_OR_RETURN(const double value,
+                         QuestionValue(*model, pool[i], vocabulary, scores,
+                                       options.active_strategy));
+        if (value > best) {  // ties: the earlier task
+          best = value;
+          next = static_cast<int>(i);
+        }
+      }
+    }
+    taken[next] = true;
+    for (const std::string& key : components(pool[next].task)) {
+      covered.insert(key);
+    }
+    record.chosen_tasks.push_back(next);
+    arrived.push_back(pool[next]);
+    ASSIGN_OR_RETURN(const std::vector<Datapoint> points,
+                     ExpandForTraining(arrived, vocabulary));
+    const auto start = std::chrono::steady_clock::now();
+    RETURN_IF_ERROR(trainer
+                        .Train(points, scores, DefaultStateConflicts(),
+                               {.from_current_weights = true,
+                                .epochs = options.incremental_epochs})
+                        .status());
+    record.retrain_seconds.push_back(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
+            .count());
+  }
+  return absl::OkStatus();
+}
+
 absl::StatusOr<RunRecord> RunJob(
     const Job& job, const EvalOptions& options,
     const ConceptScoreTable& gpt4_scores,
@@ -252,6 +364,15 @@ absl::StatusOr<RunRecord> RunJob(
   for (size_t i = 0; i < persona.feedback.size(); ++i) {
     (static_cast<int>(i % 5) == job.fold ? test_tasks : train_pool)
         .push_back(persona.feedback[i]);
+  }
+  if (job.condition == "taaco_active" && options.active_inner_validation) {
+    // Tested on a quarter of the training pool, never on the test fold.
+    std::vector<TaskFeedback> pool, validation;
+    for (size_t i = 0; i < train_pool.size(); ++i) {
+      (i % 4 == 3 ? validation : pool).push_back(train_pool[i]);
+    }
+    train_pool = std::move(pool);
+    test_tasks = std::move(validation);
   }
   std::vector<TaskFeedback> training(
       train_pool.begin(),
@@ -340,6 +461,7 @@ absl::StatusOr<RunRecord> RunJob(
     ensemble = std::max(1, options.plus.ensemble);
   } else if (job.condition != "taaco" && job.condition != "taaco_prior" &&
              job.condition != "taaco_incremental" &&
+             job.condition != "taaco_active" &&
              job.condition != "unseen_components") {
     return absl::InvalidArgumentError(
         absl::StrCat("unknown condition ", job.condition));
@@ -352,7 +474,7 @@ absl::StatusOr<RunRecord> RunJob(
     ModelConfig member = config;
     member.seed = config.seed + 7919 * e;
     std::unique_ptr<ModelTrainer> trainer;
-    if (job.condition == "taaco_prior") {
+    if (job.condition == "taaco_prior" || job.condition == "taaco_active") {
       ASSIGN_OR_RETURN(const ModelSnapshot* prior,
                        priors.Get(persona.name, job.seed));
       ASSIGN_OR_RETURN(
@@ -362,7 +484,11 @@ absl::StatusOr<RunRecord> RunJob(
       ASSIGN_OR_RETURN(
           trainer, ModelTrainer::Create(member, persona.vocabulary, embedder));
     }
-    if (job.condition == "taaco_incremental") {
+    if (job.condition == "taaco_active") {
+      RETURN_IF_ERROR(TrainActively(*trainer, train_pool, job.train_size,
+                                    persona.vocabulary, *scores, options,
+                                    embedder, record));
+    } else if (job.condition == "taaco_incremental") {
       RETURN_IF_ERROR(TrainIncrementally(
           *trainer, training, persona.vocabulary, *scores,
           options.incremental_epochs, *test_points, options.promotion_tolerance,

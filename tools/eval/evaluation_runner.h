@@ -23,6 +23,7 @@ inline const std::vector<std::string>& AllConditions() {
                                                 "taaco_plus",
                                                 "taaco_prior",
                                                 "taaco_incremental",
+                                                "taaco_active",
                                                 "unseen_components"};
   return kAll;
 }
@@ -59,6 +60,19 @@ struct EvalOptions {
   // taaco_incremental: the promotion rule's tolerance (personalization's
   // --promotion_tolerance).
   double promotion_tolerance = 0.02;
+  // taaco_active: how the next task is chosen from the fold's training
+  // pool, with the answers so far only: "margin" (SuggestQuestions' rule:
+  // the task whose most uncertain situation has the smallest gap between
+  // the two most probable adaptations), "entropy" (the largest entropy of
+  // the four over its situations), "coverage" (the most action, activity,
+  // object and location texts not yet among the answered tasks) or "first"
+  // (pool order, as taaco_prior, but learned one task at a time like the
+  // others).
+  std::string active_strategy = "margin";
+  // taaco_active, for choosing the strategy without the test folds: every
+  // fourth task of the training pool is held out and tested on instead of
+  // the fold's test tasks (and never chosen).
+  bool active_inner_validation = false;
   int threads = 2;
   // Analysis only: test on the feedback's partial states (unknowns stay
   // unknown) instead of complete robot states, to measure what the
@@ -87,8 +101,12 @@ struct RunRecord {
   int train_datapoints = 0;
   double train_seconds = 0;
   double train_accuracy = -1;
-  // taaco_incremental: each warm retrain's seconds, in arrival order.
+  // taaco_incremental, taaco_active: each warm retrain's seconds, in
+  // arrival order.
   std::vector<double> retrain_seconds;
+  // taaco_active: the training pool's indices in the order they were
+  // chosen.
+  std::vector<int> chosen_tasks;
   // taaco_incremental: what personalization's PromotionCheck would have
   // done with each retrain (against the last version it promoted), and how
   // the test folds judge that. The retrains themselves are not changed.

@@ -49,6 +49,14 @@ ABSL_FLAG(double, promotion_tolerance, 0.02,
           "personalization's --promotion_tolerance");
 ABSL_FLAG(int, incremental_epochs, 15,
           "taaco_incremental: epochs of each warm retrain after a new task");
+ABSL_FLAG(std::string, active_strategy, "margin",
+          "taaco_active: how the next task is chosen from the training pool: "
+          "margin (SuggestQuestions' rule), entropy, coverage (the most "
+          "components not yet answered) or first (pool order)");
+ABSL_FLAG(bool, active_inner_validation, false,
+          "taaco_active: test on every fourth task of the training pool "
+          "(held out of it) instead of the test fold, to choose a strategy "
+          "without the test folds");
 ABSL_FLAG(bool, partial_test_states, false,
           "Analysis: test on the feedback's partial states instead of complete "
           "robot states (measures what irrelevant facts cost)");
@@ -174,6 +182,18 @@ int main(int argc, char** argv) {
   }
   options.unseen_neighbour_mean = unseen_estimator == "neighbour_mean";
   options.unseen_discount = absl::GetFlag(FLAGS_unseen_discount);
+  options.active_strategy = absl::GetFlag(FLAGS_active_strategy);
+  options.active_inner_validation =
+      absl::GetFlag(FLAGS_active_inner_validation);
+  if (options.active_strategy != "margin" &&
+      options.active_strategy != "entropy" &&
+      options.active_strategy != "coverage" &&
+      options.active_strategy != "first") {
+    std::fprintf(stderr,
+                 "--active_strategy must be margin, entropy, coverage or "
+                 "first\n");
+    return 2;
+  }
   if (options.folds < 1 || options.folds > 5 || options.seeds < 1 ||
       options.train_sizes.empty() ||
       *std::min_element(options.train_sizes.begin(),
