@@ -260,13 +260,14 @@ taaco_test(soak_test SOURCES services/soak_test.cc
 taaco_test(suggest_questions_test
   SOURCES services/personalization/suggest_questions_test.cc
   LIBS taaco_in_process_services LABELS threads)
+# The caregiver app's own code: cpp-httplib's threads are Debian's
+# uninstrumented library, so these stay out of the ThreadSanitizer stage
+# (which would build the app for them) and run under ASan and release.
 taaco_test(web_server_test SOURCES services/caregiver_web/web_server_test.cc
-  LIBS caregiver_web taaco_stack_test_support nlohmann_json::nlohmann_json
-  LABELS threads)
+  LIBS caregiver_web taaco_stack_test_support nlohmann_json::nlohmann_json)
 taaco_test(caregiver_api_test
   SOURCES services/caregiver_web/caregiver_api_test.cc
-  LIBS caregiver_web taaco_in_process_services nlohmann_json::nlohmann_json
-  LABELS threads)
+  LIBS caregiver_web taaco_in_process_services nlohmann_json::nlohmann_json)
 
 # The caregiver app in Debian's chromium (label browser), driven by
 # playwright-core from npm (pinned in tests/browser/package-lock.json),
@@ -278,7 +279,8 @@ set_tests_properties(browser_deps PROPERTIES
   FIXTURES_SETUP browser_deps LABELS browser)
 taaco_test(caregiver_app_test SOURCES browser/caregiver_app_test.cc
   LIBS taaco_stack_test_support nlohmann_json::nlohmann_json
-  LABELS browser FIXTURES browser_deps NEEDS_STACK NEEDS taaco-caregiver-web)
+  LABELS browser FIXTURES browser_deps NEEDS_STACK
+  NEEDS taaco-caregiver-web taaco-admin)
 target_compile_definitions(caregiver_app_test PRIVATE
   TAACO_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   TAACO_BINARY_DIR="${PROJECT_BINARY_DIR}")

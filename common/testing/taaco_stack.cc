@@ -135,6 +135,10 @@ const std::string& TaacoStack::ca_file() const {
   return *file;
 }
 
+std::string TaacoStack::signing_key_file() const {
+  return CertificateDir() + "/auth/private.pem";
+}
+
 std::string TaacoStack::server_cert_file() const {
   return CertificateDir() + "/server.pem";
 }

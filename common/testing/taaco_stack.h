@@ -78,6 +78,8 @@ class TaacoStack {
                                          const std::string& subject,
                                          const std::vector<std::string>& users,
                                          int ttl_seconds = 3600) const;
+  // The private key that signs those tokens (for taaco-admin token --key).
+  std::string signing_key_file() const;
   // The services' --auth_revoked file: append a token id to revoke it.
   std::string revocation_file() const { return root_ + "/revoked.txt"; }
   // The running process's id (for load tools that account its CPU time).

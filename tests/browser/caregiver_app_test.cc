@@ -4,7 +4,8 @@
 // through sign-in, the robot's decisions, a correction the robot learns,
 // teaching with an invalid field, what another user's caregiver sees,
 // inert hostile texts, signing out and a phone-sized screen. This file sets
-// up the stack and its data, runs the scenarios and checks on the services
+// up the stack and its data (caregiver tokens from taaco-admin, as an
+// operator issues them), runs the scenarios and checks on the services
 // what the browser did.
 #include <cstdio>
 #include <cstdlib>
@@ -14,6 +15,7 @@
 #include <string>
 #include <vector>
 
+#include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "gtest/gtest.h"
@@ -48,6 +50,16 @@ v1::PredictRequest KnifeWhileAsleep() {
 }
 
 std::string SourceDir() { return TAACO_SOURCE_DIR; }
+
+// A caregiver token for `user`, issued the way an operator issues one.
+std::string CaregiverToken(const TaacoStack& stack, const std::string& user) {
+  const testing::CommandOutcome issued = testing::RunCommand(absl::StrCat(
+      std::getenv("TAACO_BIN_DIR"), "/taaco-admin token --key='",
+      stack.signing_key_file(), "' --role=caregiver --sub=family-app-", user,
+      " --users=", user, " --ttl=1h 2>/dev/null"));
+  EXPECT_EQ(issued.exit_status, 0) << issued.output;
+  return std::string(absl::StripAsciiWhitespace(issued.output));
+}
 
 TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
   std::unique_ptr<TaacoStack> stack =
@@ -137,14 +149,14 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
           "127.0.0.1:0", "", app_log);
   ASSERT_TRUE(app.ok()) << app.status();
 
-  const std::string caregiver_token = StackToken(*stack, "caregiver", {kUser});
+  const std::string caregiver_token = CaregiverToken(*stack, kUser);
   const std::string config_file = output_dir + "/config.json";
   {
     nlohmann::json config = {
         {"url",
          absl::StrCat("https://127.0.0.1:", (*app)->address().substr(10), "/")},
         {"caregiverToken", caregiver_token},
-        {"otherToken", StackToken(*stack, "caregiver", {kOther})},
+        {"otherToken", CaregiverToken(*stack, kOther)},
         {"user", kUser},
         {"other", kOther},
         {"decisionId", decided.decision_id()},

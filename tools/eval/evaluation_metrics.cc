@@ -18,7 +18,8 @@ Metrics ComputeMetrics(const std::vector<Outcome>& outcomes) {
   Metrics metrics;
   metrics.datapoints = static_cast<int>(outcomes.size());
   if (outcomes.empty()) return metrics;
-  int correct = 0, explained = 0, explained_correct = 0;
+  int correct = 0, explained = 0, explained_correct = 0,
+      explained_correct_all = 0;
   std::array<int, kNumAdaptations> true_positive{}, predicted_count{},
       truth_count{};
   std::array<int, 5> errors{};
@@ -27,6 +28,10 @@ Metrics ComputeMetrics(const std::vector<Outcome>& outcomes) {
     const int p = static_cast<int>(outcome.predicted);
     ++truth_count[t];
     ++predicted_count[p];
+    if (outcome.has_explanation) {
+      ++metrics.explanation_count_all;
+      if (outcome.explanation_correct) ++explained_correct_all;
+    }
     if (t == p) {
       ++correct;
       ++true_positive[t];
@@ -42,6 +47,10 @@ Metrics ComputeMetrics(const std::vector<Outcome>& outcomes) {
   metrics.explanation_count = explained;
   if (explained > 0)
     metrics.explanation_accuracy = double(explained_correct) / explained;
+  if (metrics.explanation_count_all > 0) {
+    metrics.explanation_accuracy_all =
+        double(explained_correct_all) / metrics.explanation_count_all;
+  }
   // Macro-F1 over the classes present in truth or prediction.
   double f1_sum = 0;
   int classes = 0;

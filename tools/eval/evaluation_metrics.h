@@ -35,6 +35,10 @@ struct Metrics {
   // when there are none.
   double explanation_accuracy = -1;
   int explanation_count = 0;
+  // The authors' headline count: over every datapoint with a ground-truth
+  // set, whatever was predicted; -1 when there are none.
+  double explanation_accuracy_all = -1;
+  int explanation_count_all = 0;
   double macro_f1 = 0;
   // Fractions of all datapoints.
   double performed_prohibited_task = 0;

@@ -51,7 +51,7 @@ double ErrorValue(const Metrics& m, int k) {
 
 // Aggregates runs of one (condition, N, persona): mean/std over folds x seeds.
 json AggregateRuns(const std::vector<const RunRecord*>& runs) {
-  std::vector<double> accuracy, explanation, f1;
+  std::vector<double> accuracy, explanation, explanation_all, f1;
   std::array<std::vector<double>, 4> errors;
   int datapoints = 0;
   double train_seconds = 0;
@@ -59,6 +59,9 @@ json AggregateRuns(const std::vector<const RunRecord*>& runs) {
     accuracy.push_back(run->metrics.accuracy);
     if (run->metrics.explanation_accuracy >= 0) {
       explanation.push_back(run->metrics.explanation_accuracy);
+    }
+    if (run->metrics.explanation_accuracy_all >= 0) {
+      explanation_all.push_back(run->metrics.explanation_accuracy_all);
     }
     f1.push_back(run->metrics.macro_f1);
     for (int k = 0; k < 4; ++k)
@@ -72,6 +75,9 @@ json AggregateRuns(const std::vector<const RunRecord*>& runs) {
   out["accuracy_std"] = acc.stddev;
   out["explanation_accuracy"] =
       explanation.empty() ? json(nullptr) : json(MeanStd(explanation).mean);
+  out["explanation_accuracy_all"] = explanation_all.empty()
+                                        ? json(nullptr)
+                                        : json(MeanStd(explanation_all).mean);
   out["macro_f1"] = MeanStd(f1).mean;
   for (int k = 0; k < 4; ++k)
     out["errors"][kErrorKeys[k]] = MeanStd(errors[k]).mean;
@@ -111,6 +117,8 @@ json AverageOverPersonas(const std::vector<json>& per_persona) {
       mean_of([](const json& p) { return p["accuracy_std"]; });
   out["explanation_accuracy"] =
       mean_of([](const json& p) { return p["explanation_accuracy"]; });
+  out["explanation_accuracy_all"] =
+      mean_of([](const json& p) { return p["explanation_accuracy_all"]; });
   out["macro_f1"] = mean_of([](const json& p) { return p["macro_f1"]; });
   for (const char* key : kErrorKeys) {
     out["errors"][key] =
@@ -193,6 +201,10 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
         {"explanation_accuracy", run.metrics.explanation_accuracy >= 0
                                      ? json(run.metrics.explanation_accuracy)
                                      : json(nullptr)},
+        {"explanation_accuracy_all",
+         run.metrics.explanation_accuracy_all >= 0
+             ? json(run.metrics.explanation_accuracy_all)
+             : json(nullptr)},
         {"macro_f1", run.metrics.macro_f1},
         {"datapoints", run.metrics.datapoints}};
     for (int k = 0; k < 4; ++k)
@@ -281,9 +293,12 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
   const std::string largest = std::to_string(options.train_sizes.back());
   std::vector<std::string> header = {"condition"};
   for (int n : options.train_sizes) header.push_back(absl::StrCat("acc N=", n));
-  header.insert(header.end(), {absl::StrCat("expl acc N=", largest), "macro-F1",
-                               "prohibited", "skipped", "delay/disturb",
-                               "unnec. interaction", "datapoints"});
+  // Explanation accuracy over correct predictions (this tool's), and over
+  // every explained datapoint (the authors' headline).
+  header.insert(header.end(),
+                {absl::StrCat("expl acc N=", largest), "expl acc (all)",
+                 "macro-F1", "prohibited", "skipped", "delay/disturb",
+                 "unnec. interaction", "datapoints"});
   std::string out = absl::StrCat("| ", absl::StrJoin(header, " | "), " |\n|");
   for (size_t i = 0; i < header.size(); ++i) out += "---|";
   out += "\n";
@@ -308,6 +323,9 @@ std::string MarkdownReport(const json& report, const EvalOptions& options) {
     const json& at = by_n.contains(largest) ? by_n[largest] : json::object();
     row.push_back(at.contains("explanation_accuracy")
                       ? Format(at["explanation_accuracy"])
+                      : "-");
+    row.push_back(at.contains("explanation_accuracy_all")
+                      ? Format(at["explanation_accuracy_all"])
                       : "-");
     row.push_back(at.contains("macro_f1") ? Format(at["macro_f1"]) : "-");
     for (const char* key : kErrorKeys) {

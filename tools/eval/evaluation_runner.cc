@@ -362,7 +362,7 @@ absl::StatusOr<RunRecord> RunJob(
 
   std::vector<TaskFeedback> train_pool, test_tasks;
   for (size_t i = 0; i < persona.feedback.size(); ++i) {
-    (static_cast<int>(i % 5) == job.fold ? test_tasks : train_pool)
+    (static_cast<int>(i % options.split) == job.fold ? test_tasks : train_pool)
         .push_back(persona.feedback[i]);
   }
   if (job.condition == "taaco_active" && options.active_inner_validation) {

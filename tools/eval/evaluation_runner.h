@@ -45,6 +45,9 @@ struct EvalOptions {
   std::vector<std::string> personas = {"personaA", "personaB", "personaC",
                                        "personaD"};
   std::vector<int> train_sizes = {10, 20, 30, 40};
+  // Fold k tests the tasks whose index is k modulo `split` (the paper's
+  // authors split into 3: tasks[k::3]); the first `folds` of them run.
+  int split = 5;
   int folds = 5;
   int seeds = 3;
   std::vector<std::string> conditions = {"taaco", "oracle", "no_concepts",
@@ -146,7 +149,7 @@ struct EvalResult {
   double wall_seconds = 0;
 };
 
-// Runs the protocol: per persona, 5 folds by task index mod 5, the first N
+// Runs the protocol: per persona, folds by task index mod `split`, the first N
 // training tasks, every condition and seed; `progress(done, total)` is
 // called as jobs finish (from worker threads, serialized).
 absl::StatusOr<EvalResult> RunEvaluation(

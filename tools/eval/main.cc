@@ -25,7 +25,12 @@ ABSL_FLAG(
 ABSL_FLAG(std::string, personas, "personaA,personaB,personaC,personaD",
           "Comma-separated personas");
 ABSL_FLAG(std::string, train_sizes, "10,20,30,40", "Feedback budgets N");
-ABSL_FLAG(int, folds, 5, "How many of the 5 folds to run (1-5)");
+ABSL_FLAG(int, split, 5,
+          "Folds the tasks are split into, by index modulo this (3 is the "
+          "paper's authors' split, tasks[k::3]); 2-10");
+ABSL_FLAG(int, folds, 5,
+          "How many of the --split folds to run (1 to --split; more runs "
+          "all of them)");
 ABSL_FLAG(int, seeds, 3, "Training seeds per fold");
 ABSL_FLAG(std::string, conditions,
           "taaco,oracle,no_concepts,no_concept_training,rule_based,llm_fewshot,"
@@ -118,7 +123,8 @@ int main(int argc, char** argv) {
   options.data_dir = taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
   options.personas = ParseList(absl::GetFlag(FLAGS_personas));
   options.train_sizes = ParseInts(absl::GetFlag(FLAGS_train_sizes));
-  options.folds = absl::GetFlag(FLAGS_folds);
+  options.split = absl::GetFlag(FLAGS_split);
+  options.folds = std::min(absl::GetFlag(FLAGS_folds), options.split);
   options.seeds = absl::GetFlag(FLAGS_seeds);
   options.conditions = ParseList(absl::GetFlag(FLAGS_conditions));
   options.threads = absl::GetFlag(FLAGS_threads);
@@ -194,13 +200,14 @@ int main(int argc, char** argv) {
                  "first\n");
     return 2;
   }
-  if (options.folds < 1 || options.folds > 5 || options.seeds < 1 ||
-      options.train_sizes.empty() ||
+  if (options.split < 2 || options.split > 10 || options.folds < 1 ||
+      options.seeds < 1 || options.train_sizes.empty() ||
       *std::min_element(options.train_sizes.begin(),
                         options.train_sizes.end()) < 0 ||
       options.incremental_epochs < 1) {
     std::fprintf(stderr,
-                 "--folds must be 1-5, --seeds >= 1, --train_sizes non-empty "
+                 "--split must be 2-10, --folds >= 1, --seeds >= 1, "
+                 "--train_sizes non-empty "
                  "and >= 0, --incremental_epochs >= 1\n");
     return 2;
   }

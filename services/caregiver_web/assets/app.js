@@ -379,15 +379,18 @@ function stateFacts(state) {
 
 // Waits until the model has learned from new feedback (or a training was
 // held back); `before` is the ModelInfo from before the feedback.
+function newestVersion(info) {
+  const candidate = info.latestCandidate || {};
+  return Math.max(Number(info.modelVersion || 0), Number(candidate.version || 0));
+}
+
 async function waitForLearning(before) {
   const deadline = Date.now() + 180000;
   while (Date.now() < deadline) {
     await new Promise((resolve) => setTimeout(resolve, 1000));
     const info = await api('Personalization/GetModelInfo', { userId: session.user });
-    const candidate = info.latestCandidate || {};
-    const newest = Math.max(Number(info.modelVersion || 0), Number(candidate.version || 0));
-    if (!info.trainingInProgress && newest > Number(before.modelVersion || 0) &&
-        Number(info.feedbackCount || 0) !== Number(before.feedbackCount || -1)) {
+    // A new version, served or held back by the promotion check.
+    if (!info.trainingInProgress && newestVersion(info) > newestVersion(before)) {
       return info;
     }
     if (!info.trainingInProgress && info.lastTrainingError &&
