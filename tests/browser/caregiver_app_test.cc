@@ -31,23 +31,11 @@ using ::taaco::testing::TaacoStack;
 
 constexpr char kUser[] = "grandpa-ruiz";
 constexpr char kOther[] = "neighbour-kim";
-constexpr char kAsleep[] = "user is asleep";
+constexpr char kAsleep[] = "user is asleep";  // as SmallPredictWhileAsleep
 // A concept and a task named like markup: the page must show the
 // characters and run nothing.
 constexpr char kHostileConcept[] = "<img src=x onerror=alert(1)>";
 constexpr char kHostileObject[] = "<b>mug</b><script>alert(2)</script>";
-
-v1::PredictRequest KnifeWhileAsleep() {
-  v1::PredictRequest request = testing::SmallPredict(kUser);
-  request.set_num_explanations(3);
-  v1::StateVariable* asleep = request.mutable_state()->add_variables();
-  asleep->set_name(kAsleep);
-  asleep->set_value(true);
-  v1::StateVariable* guests = request.mutable_state()->add_variables();
-  guests->set_name("guests are present");
-  guests->set_value(false);
-  return request;
-}
 
 std::string SourceDir() { return TAACO_SOURCE_DIR; }
 
@@ -74,14 +62,8 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
   testing::GiveSmallVocabulary(*operators.feedback, kUser);
   testing::GiveSmallVocabulary(*operators.feedback, kOther);
   constexpr int kTasks = 6;
-  for (int i = 0; i < kTasks; ++i) {
-    v1::SubmitFeedbackResponse response;
-    ASSERT_TRUE(
-        testing::Submit(*caregiver.feedback,
-                        testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
-                        &response)
-            .ok());
-  }
+  ASSERT_TRUE(testing::SubmitSmallTasks(*caregiver.feedback, kUser, kTasks,
+                                        v1::ADAPTATION_DO_NOW));
   {
     v1::SubmitFeedbackRequest hostile =
         testing::SmallTask(kOther, 0, v1::ADAPTATION_DO_LATER);
@@ -106,27 +88,14 @@ TEST(CaregiverAppTest, ACaregiverUsesTheAppInABrowser) {
 
   // The robot decides about the knife while the person is asleep.
   v1::PredictResponse decided;
-  ASSERT_TRUE(
-      testing::Predict(*robot.personalization, KnifeWhileAsleep(), &decided)
-          .ok());
+  ASSERT_TRUE(testing::Predict(*robot.personalization,
+                               testing::SmallPredictWhileAsleep(kUser),
+                               &decided)
+                  .ok());
   ASSERT_FALSE(decided.decision_id().empty());
   // The journal writes within about a second; the page lists it then.
-  bool listed = false;
-  for (int attempt = 0; attempt < 100 && !listed; ++attempt) {
-    v1::ListDecisionsRequest request;
-    request.set_user_id(kUser);
-    grpc::ClientContext context;
-    context.set_deadline(testing::In(10));
-    v1::ListDecisionsResponse page;
-    ASSERT_TRUE(
-        caregiver.personalization->ListDecisions(&context, request, &page)
-            .ok());
-    for (const v1::Decision& decision : page.decisions()) {
-      listed = listed || decision.decision_id() == decided.decision_id();
-    }
-    if (!listed) absl::SleepFor(absl::Milliseconds(100));
-  }
-  ASSERT_TRUE(listed) << "the decision was never recorded";
+  testing::ListDecisionsOnceRecorded(*caregiver.personalization, kUser,
+                                     decided.decision_id());
   const v1::Adaptation wanted = decided.adaptation() == v1::ADAPTATION_DO_LATER
                                     ? v1::ADAPTATION_NO_ACTION
                                     : v1::ADAPTATION_DO_LATER;

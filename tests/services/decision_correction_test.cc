@@ -28,47 +28,6 @@ constexpr char kUser[] = "grandpa-ruiz";
 constexpr char kOther[] = "neighbour-kim";
 constexpr char kAsleep[] = "user is asleep";
 
-v1::PredictRequest KnifeWhileAsleep(const std::string& user) {
-  v1::PredictRequest request = testing::SmallPredict(user);
-  request.set_num_explanations(3);
-  v1::StateVariable* asleep = request.mutable_state()->add_variables();
-  asleep->set_name(kAsleep);
-  asleep->set_value(true);
-  v1::StateVariable* guests = request.mutable_state()->add_variables();
-  guests->set_name("guests are present");
-  guests->set_value(false);
-  return request;
-}
-
-v1::ListDecisionsResponse ListDecisions(v1::Personalization::Stub& stub,
-                                        const std::string& user) {
-  v1::ListDecisionsRequest request;
-  request.set_user_id(user);
-  grpc::ClientContext context;
-  context.set_deadline(In(10));
-  v1::ListDecisionsResponse response;
-  const grpc::Status status = stub.ListDecisions(&context, request, &response);
-  EXPECT_TRUE(status.ok()) << status.error_message();
-  return response;
-}
-
-// The user's decisions once `decision_id` is among them (the journal
-// writes within about a second of the answer).
-v1::ListDecisionsResponse ListOnceRecorded(v1::Personalization::Stub& stub,
-                                           const std::string& user,
-                                           const std::string& decision_id) {
-  v1::ListDecisionsResponse listed;
-  for (int attempt = 0; attempt < 100; ++attempt) {
-    listed = ListDecisions(stub, user);
-    for (const v1::Decision& decision : listed.decisions()) {
-      if (decision.decision_id() == decision_id) return listed;
-    }
-    absl::SleepFor(absl::Milliseconds(100));
-  }
-  ADD_FAILURE() << "decision " << decision_id << " never listed";
-  return listed;
-}
-
 grpc::Status Correct(v1::FeedbackIngest::Stub& stub,
                      const v1::CorrectDecisionRequest& request,
                      v1::SubmitFeedbackResponse* response) {
@@ -103,23 +62,17 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
   // The user's history: household tasks they want done now.
   testing::GiveSmallVocabulary(*operators.feedback, kUser);
   constexpr int kTasks = 6;
-  for (int i = 0; i < kTasks; ++i) {
-    v1::SubmitFeedbackResponse response;
-    ASSERT_TRUE(
-        testing::Submit(*caregiver.feedback,
-                        testing::SmallTask(kUser, i, v1::ADAPTATION_DO_NOW),
-                        &response)
-            .ok());
-  }
+  ASSERT_TRUE(testing::SubmitSmallTasks(*caregiver.feedback, kUser, kTasks,
+                                        v1::ADAPTATION_DO_NOW));
   ASSERT_TRUE(
       testing::WaitForModel(*operators.personalization, kUser, kTasks + 1)
           .ok());
 
   // The robot asks, while grandpa is asleep.
   v1::PredictResponse before;
-  ASSERT_TRUE(
-      testing::Predict(*robot.personalization, KnifeWhileAsleep(kUser), &before)
-          .ok());
+  ASSERT_TRUE(testing::Predict(*robot.personalization,
+                               testing::SmallPredictWhileAsleep(kUser), &before)
+                  .ok());
   ASSERT_FALSE(before.decision_id().empty());
   const v1::Adaptation wanted = before.adaptation() == v1::ADAPTATION_DO_LATER
                                     ? v1::ADAPTATION_NO_ACTION
@@ -128,8 +81,8 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
 
   // The caregiver finds it, with what the robot was told.
   v1::Decision decision;
-  const v1::ListDecisionsResponse page =
-      ListOnceRecorded(*caregiver.personalization, kUser, before.decision_id());
+  const v1::ListDecisionsResponse page = testing::ListDecisionsOnceRecorded(
+      *caregiver.personalization, kUser, before.decision_id());
   for (const v1::Decision& listed : page.decisions()) {
     if (listed.decision_id() == before.decision_id()) decision = listed;
   }
@@ -224,9 +177,9 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
       testing::WaitForModel(*operators.personalization, kUser, kTasks + 2)
           .ok());
   v1::PredictResponse after;
-  ASSERT_TRUE(
-      testing::Predict(*robot.personalization, KnifeWhileAsleep(kUser), &after)
-          .ok());
+  ASSERT_TRUE(testing::Predict(*robot.personalization,
+                               testing::SmallPredictWhileAsleep(kUser), &after)
+                  .ok());
   std::printf("after:  %s\n", Describe(after).c_str());
   EXPECT_EQ(after.adaptation(), wanted) << Describe(after);
   EXPECT_TRUE(HasStateReason(after)) << Describe(after);
@@ -246,8 +199,8 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
   }
   // Newest first: the second Predict, then the corrected one.
   {
-    const v1::ListDecisionsResponse listed =
-        ListOnceRecorded(personalization, kUser, after.decision_id());
+    const v1::ListDecisionsResponse listed = testing::ListDecisionsOnceRecorded(
+        personalization, kUser, after.decision_id());
     ASSERT_GE(listed.decisions_size(), 2);
     int newer = -1, older = -1;
     for (int i = 0; i < listed.decisions_size(); ++i) {
@@ -267,9 +220,11 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
         testing::WaitForModel(*operators.personalization, kOther, 1).ok());
     v1::PredictResponse theirs;
     ASSERT_TRUE(testing::Predict(*operators.personalization,
-                                 KnifeWhileAsleep(kOther), &theirs)
+                                 testing::SmallPredictWhileAsleep(kOther),
+                                 &theirs)
                     .ok());
-    ListOnceRecorded(*operators.personalization, kOther, theirs.decision_id());
+    testing::ListDecisionsOnceRecorded(*operators.personalization, kOther,
+                                       theirs.decision_id());
     grpc::ClientContext context;
     v1::GetDecisionRequest get;
     get.set_user_id(kUser);
@@ -362,10 +317,12 @@ TEST(DecisionCorrectionTest, ACaregiverCorrectsADecisionAndTheRobotLearnsIt) {
     status = operators.feedback->DeleteUser(&context, request, &deleted);
     ASSERT_TRUE(status.ok()) << status.error_message();
     EXPECT_EQ(deleted.decisions_deleted(), 2);
-    EXPECT_EQ(ListDecisions(*operators.personalization, kUser).decisions_size(),
+    EXPECT_EQ(testing::ListDecisions(*operators.personalization, kUser)
+                  .decisions_size(),
               0);
-    EXPECT_EQ(
-        ListDecisions(*operators.personalization, kOther).decisions_size(), 1);
+    EXPECT_EQ(testing::ListDecisions(*operators.personalization, kOther)
+                  .decisions_size(),
+              1);
   }
 }
 
@@ -380,16 +337,16 @@ TEST(DecisionCorrectionTest, DecisionsAreReadWhileFeedbackIngestIsDown) {
   testing::TrainedUser(operators, kUser);
   v1::PredictResponse answer;
   ASSERT_TRUE(testing::Predict(*operators.personalization,
-                               KnifeWhileAsleep(kUser), &answer)
+                               testing::SmallPredictWhileAsleep(kUser), &answer)
                   .ok());
-  const v1::ListDecisionsResponse before =
-      ListOnceRecorded(*operators.personalization, kUser, answer.decision_id());
+  const v1::ListDecisionsResponse before = testing::ListDecisionsOnceRecorded(
+      *operators.personalization, kUser, answer.decision_id());
   ASSERT_EQ(before.decisions_size(), 1);
   EXPECT_FALSE(before.decisions(0).corrections_unknown());
 
   stack->Stop(TaacoStack::Service::kFeedback);
   const v1::ListDecisionsResponse listed =
-      ListDecisions(*operators.personalization, kUser);
+      testing::ListDecisions(*operators.personalization, kUser);
   ASSERT_EQ(listed.decisions_size(), 1);
   EXPECT_TRUE(listed.decisions(0).corrections_unknown());
   grpc::ClientContext context;

@@ -169,6 +169,59 @@ std::shared_ptr<grpc::Channel> RoundRobinChannel(
                                    arguments);
 }
 
+bool SubmitSmallTasks(v1::FeedbackIngest::Stub& stub, const std::string& user,
+                      int count, v1::Adaptation adaptation) {
+  for (int i = 0; i < count; ++i) {
+    v1::SubmitFeedbackResponse response;
+    const grpc::Status status =
+        Submit(stub, SmallTask(user, i, adaptation), &response);
+    if (!status.ok()) {
+      ADD_FAILURE() << "task " << i << ": " << status.error_message();
+      return false;
+    }
+  }
+  return true;
+}
+
+v1::PredictRequest SmallPredictWhileAsleep(const std::string& user) {
+  v1::PredictRequest request = SmallPredict(user);
+  request.set_num_explanations(3);
+  v1::StateVariable* asleep = request.mutable_state()->add_variables();
+  asleep->set_name("user is asleep");
+  asleep->set_value(true);
+  v1::StateVariable* guests = request.mutable_state()->add_variables();
+  guests->set_name("guests are present");
+  guests->set_value(false);
+  return request;
+}
+
+v1::ListDecisionsResponse ListDecisions(v1::Personalization::Stub& stub,
+                                        const std::string& user) {
+  v1::ListDecisionsRequest request;
+  request.set_user_id(user);
+  grpc::ClientContext context;
+  context.set_deadline(In(10));
+  v1::ListDecisionsResponse response;
+  const grpc::Status status = stub.ListDecisions(&context, request, &response);
+  EXPECT_TRUE(status.ok()) << status.error_message();
+  return response;
+}
+
+v1::ListDecisionsResponse ListDecisionsOnceRecorded(
+    v1::Personalization::Stub& stub, const std::string& user,
+    const std::string& decision_id) {
+  v1::ListDecisionsResponse listed;
+  for (int attempt = 0; attempt < 100 * kSlowdown; ++attempt) {
+    listed = ListDecisions(stub, user);
+    for (const v1::Decision& decision : listed.decisions()) {
+      if (decision.decision_id() == decision_id) return listed;
+    }
+    absl::SleepFor(absl::Milliseconds(100));
+  }
+  ADD_FAILURE() << "decision " << decision_id << " never listed";
+  return listed;
+}
+
 v1::PredictResponse PredictSmallTask(v1::Personalization::Stub& stub,
                                      const std::string& user) {
   v1::PredictRequest request = SmallPredict(user);

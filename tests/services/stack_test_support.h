@@ -125,6 +125,25 @@ v1::ImportPersonaRequest SmallVocabularyImport(const std::string& user);
 void GiveSmallVocabulary(v1::FeedbackIngest::Stub& stub,
                          const std::string& user);
 
+// Submits SmallTask(user, i, adaptation) for i < count; false (and a test
+// failure) if one is refused.
+bool SubmitSmallTasks(v1::FeedbackIngest::Stub& stub, const std::string& user,
+                      int count, v1::Adaptation adaptation);
+
+// The small Predict while "user is asleep" holds and "guests are present"
+// does not, asking for 3 explanations.
+v1::PredictRequest SmallPredictWhileAsleep(const std::string& user);
+
+// One page of `user`'s decisions (a test failure if the call fails).
+v1::ListDecisionsResponse ListDecisions(v1::Personalization::Stub& stub,
+                                        const std::string& user);
+// The user's decisions once `decision_id` is among them (the journal
+// writes within about a second of the answer); a test failure if it never
+// is.
+v1::ListDecisionsResponse ListDecisionsOnceRecorded(
+    v1::Personalization::Stub& stub, const std::string& user,
+    const std::string& decision_id);
+
 // A Predict of one small task (a knife in the kitchen) for `user`.
 v1::PredictRequest SmallPredict(const std::string& user);
 grpc::Status Predict(v1::Personalization::Stub& stub,
