@@ -3,6 +3,8 @@
 // parsed as its request (inputs that are not one are skipped). Whatever the
 // request, a handler answers with a status: no crash, leak or undefined
 // behaviour.
+#include <openssl/crypto.h>
+
 #include <chrono>
 #include <cstddef>
 #include <cstdint>
@@ -14,8 +16,13 @@ namespace {
 using namespace taaco;  // NOLINT: a fuzzer's one file
 
 testing::InProcessServices& Services() {
-  static testing::InProcessServices* services =
-      new testing::InProcessServices();
+  static testing::InProcessServices* services = [] {
+    // Never destroyed: the services' threads run until the process ends,
+    // so OpenSSL (HMACs of logged user ids, TLS) must not free its locks at
+    // exit under them.
+    OPENSSL_init_crypto(OPENSSL_INIT_NO_ATEXIT, nullptr);
+    return new testing::InProcessServices();
+  }();
   return *services;
 }
 
