@@ -704,6 +704,7 @@ function levelBlock(index, withConditions) {
   return {
     node,
     withConditions,
+    refresh: reasons.refresh,
     read: () => {
       const checked = node.querySelector(`input[name="${name}"]:checked`);
       return {
@@ -797,6 +798,7 @@ function answerQuestion(task, fact) {
   $('teach-objects').value = (task.objects || []).join(', ');
   $('teach-locations').value = (task.locations || []).join(', ');
   resetLevels();
+  teach.levels.forEach((level) => level.refresh());
   if (fact) {
     const level = levelBlock(1, true);
     teach.levels.push(level);
@@ -982,6 +984,10 @@ function init() {
     teach.levels.push(levelBlock(teach.levels.length, true));
     renderLevels();
   });
+  // The reasons' "About" lists follow the task as it is typed.
+  for (const field of ['action', 'activity', 'objects', 'locations']) {
+    $(`teach-${field}`).addEventListener('change', () => teach.levels.forEach((level) => level.refresh()));
+  }
   $('consent').addEventListener('change', setConsent);
   window.addEventListener('hashchange', route);
   if (session.token && !signInProblem(session.token)) startSession();
