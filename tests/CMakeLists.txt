@@ -114,6 +114,8 @@ taaco_test(proto_round_trip_test SOURCES services/proto_round_trip_test.cc
 
 taaco_test(score_calibration_test SOURCES tools/score_calibration_test.cc
   LIBS taaco_eval)
+taaco_test(evaluation_split_test SOURCES tools/evaluation_split_test.cc
+  LIBS taaco_eval)
 # Accuracy on the dataset: full-size trainings, left out of sanitizer runs.
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
   LIBS nlohmann_json::nlohmann_json LABELS accuracy NEEDS taaco-eval)
