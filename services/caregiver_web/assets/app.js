@@ -38,7 +38,7 @@ const FIELD_WORDS = {
   'task.locations': 'Places',
 };
 
-const session = {
+const account = {
   token: sessionStorage.getItem(TOKEN_KEY) || '',
   user: sessionStorage.getItem(USER_KEY) || '',
   users: [],
@@ -170,7 +170,7 @@ async function api(method, request) {
       method: 'POST',
       headers: {
         'Content-Type': 'application/json',
-        'Authorization': `Bearer ${session.token}`,
+        'Authorization': `Bearer ${account.token}`,
       },
       body: JSON.stringify(request),
       credentials: 'omit',
@@ -250,9 +250,9 @@ function signIn(event) {
   input.setAttribute('aria-invalid', problem ? 'true' : 'false');
   if (problem) { input.focus(); return; }
   input.value = '';
-  session.token = token;
+  account.token = token;
   sessionStorage.setItem(TOKEN_KEY, token);
-  startSession();
+  openAccount();
   if (location.hash === '#/decisions') route();
   else location.hash = '#/decisions';  // routed by hashchange
 }
@@ -260,13 +260,13 @@ function signIn(event) {
 function signOut() {
   sessionStorage.removeItem(TOKEN_KEY);
   sessionStorage.removeItem(USER_KEY);
-  session.token = '';
-  session.user = '';
-  session.users = [];
-  session.vocabulary = null;
+  account.token = '';
+  account.user = '';
+  account.users = [];
+  account.vocabulary = null;
   for (const id of ['decision-list', 'feedback-list', 'model-info',
     'ask-answer', 'teach-result']) clear($(id));
-  $('session').hidden = true;
+  $('account').hidden = true;
   $('nav').hidden = true;
   showAlert('');
   setStatus('You are signed out.');
@@ -274,33 +274,33 @@ function signOut() {
   else location.hash = '#/signin';
 }
 
-function startSession() {
-  const claims = tokenClaims(session.token) || {};
-  session.users = Array.isArray(claims.users) ? claims.users.map(String) : [];
-  if (!session.users.includes(session.user)) session.user = session.users[0] || '';
-  sessionStorage.setItem(USER_KEY, session.user);
+function openAccount() {
+  const claims = tokenClaims(account.token) || {};
+  account.users = Array.isArray(claims.users) ? claims.users.map(String) : [];
+  if (!account.users.includes(account.user)) account.user = account.users[0] || '';
+  sessionStorage.setItem(USER_KEY, account.user);
   const select = clear($('person'));
-  for (const user of session.users) {
-    select.append(el('option', { value: user, selected: user === session.user }, user));
+  for (const user of account.users) {
+    select.append(el('option', { value: user, selected: user === account.user }, user));
   }
-  $('session').hidden = false;
+  $('account').hidden = false;
   $('nav').hidden = false;
 }
 
 function choosePerson() {
-  session.user = $('person').value;
-  session.vocabulary = null;
-  sessionStorage.setItem(USER_KEY, session.user);
+  account.user = $('person').value;
+  account.vocabulary = null;
+  sessionStorage.setItem(USER_KEY, account.user);
   route();
 }
 
 // ---- Shared pieces: vocabulary, task fields, answers -------------------
 
 async function vocabulary() {
-  if (!session.vocabulary) {
-    session.vocabulary = await api('FeedbackIngest/GetVocabulary', { userId: session.user });
+  if (!account.vocabulary) {
+    account.vocabulary = await api('FeedbackIngest/GetVocabulary', { userId: account.user });
   }
-  return session.vocabulary;
+  return account.vocabulary;
 }
 
 function textField(id, label, hint, field) {
@@ -388,7 +388,7 @@ async function waitForLearning(before) {
   const deadline = Date.now() + 180000;
   while (Date.now() < deadline) {
     await new Promise((resolve) => setTimeout(resolve, 1000));
-    const info = await api('Personalization/GetModelInfo', { userId: session.user });
+    const info = await api('Personalization/GetModelInfo', { userId: account.user });
     // A new version, served or held back by the promotion check.
     if (!info.trainingInProgress && newestVersion(info) > newestVersion(before)) {
       return info;
@@ -508,7 +508,7 @@ async function showDecisions() {
   const list = $('decision-list');
   const current = startRender(list);
   const listed = await busy('Loading the robot\'s decisions…', $('decisions-refresh'),
-    () => api('Personalization/ListDecisions', { userId: session.user, pageSize: 20 }));
+    () => api('Personalization/ListDecisions', { userId: account.user, pageSize: 20 }));
   if (!listed || !current()) return;
   const decisions = listed.decisions || [];
   if (!decisions.length) {
@@ -580,7 +580,7 @@ function correctionForm(decision, vocab) {
     const explanations = Array.from(form.querySelectorAll('input[data-reason]:checked'),
       (box) => JSON.parse(box.getAttribute('data-reason'))).concat(reasons.explanations());
     const request = {
-      userId: session.user,
+      userId: account.user,
       decisionId: decision.decisionId,
       adaptation: wanted.value,
       conditions: Array.from(form.querySelectorAll('input[data-condition]:checked'),
@@ -590,12 +590,12 @@ function correctionForm(decision, vocab) {
       clientRequestId: `web-${randomId()}`,
     };
     const outcome = await busy('Sending the correction…', submit, async () => {
-      const before = await api('Personalization/GetModelInfo', { userId: session.user });
+      const before = await api('Personalization/GetModelInfo', { userId: account.user });
       await api('FeedbackIngest/CorrectDecision', request);
-      session.vocabulary = null;
+      account.vocabulary = null;
       setStatus('Thank you. The robot is learning from this…', true);
       const info = await waitForLearning(before);
-      const again = await api('Personalization/Predict', { userId: session.user,
+      const again = await api('Personalization/Predict', { userId: account.user,
         task: decision.task, state: decision.state, numExplanations: 3 });
       return { info, again };
     });
@@ -629,7 +629,7 @@ async function ask(event) {
   event.preventDefault();
   clearFieldErrors($('ask-form'));
   const request = {
-    userId: session.user,
+    userId: account.user,
     task: readTask('ask'),
     state: { variables: Array.from($('ask-state').querySelectorAll('input[data-variable]'),
       (box) => ({ name: box.getAttribute('data-variable'), value: box.checked })) },
@@ -731,11 +731,11 @@ function renderLevels() {
 }
 
 async function showTeach() {
-  if (!teach.vocab || teach.user !== session.user) {
+  if (!teach.vocab || teach.user !== account.user) {
     const vocab = await busy('Loading…', null, vocabulary);
     if (!vocab) return;
     teach.vocab = vocab;
-    teach.user = session.user;
+    teach.user = account.user;
     resetLevels();
   }
   showQuestions();
@@ -759,8 +759,8 @@ async function showQuestions() {
   let suggested = null;
   try {
     const [feedback, decisions] = await Promise.all([
-      api('FeedbackIngest/ListFeedback', { userId: session.user, pageSize: 100 }),
-      api('Personalization/ListDecisions', { userId: session.user, pageSize: 50 }),
+      api('FeedbackIngest/ListFeedback', { userId: account.user, pageSize: 100 }),
+      api('Personalization/ListDecisions', { userId: account.user, pageSize: 50 }),
     ]);
     const candidates = new Map();
     for (const task of (decisions.decisions || []).map((d) => d.task)
@@ -769,7 +769,7 @@ async function showQuestions() {
     }
     if (candidates.size) {
       suggested = await api('Personalization/SuggestQuestions',
-        { userId: session.user, candidates: Array.from(candidates.values()), k: 3 });
+        { userId: account.user, candidates: Array.from(candidates.values()), k: 3 });
     }
   } catch (error) {
     suggested = null;  // the page works without them
@@ -823,7 +823,7 @@ async function submitTeaching(event) {
     delete level.newConcepts;
   }
   const request = {
-    userId: session.user,
+    userId: account.user,
     clientRequestId: `web-${randomId()}`,
     task: readTask('teach'),
     preferences: levels,
@@ -831,9 +831,9 @@ async function submitTeaching(event) {
   };
   const button = form.querySelector('button[type="submit"]');
   const outcome = await busyWithFields('Saving…', button, form, async () => {
-    const before = await api('Personalization/GetModelInfo', { userId: session.user });
+    const before = await api('Personalization/GetModelInfo', { userId: account.user });
     await api('FeedbackIngest/SubmitFeedback', request);
-    session.vocabulary = null;
+    account.vocabulary = null;
     setStatus('Saved. The robot is learning from this…', true);
     return { info: await waitForLearning(before) };
   });
@@ -856,7 +856,7 @@ async function showFeedback() {
   const list = $('feedback-list');
   const current = startRender(list);
   const listed = await busy('Loading what the robot was told…', null,
-    () => api('FeedbackIngest/ListFeedback', { userId: session.user, pageSize: 100 }));
+    () => api('FeedbackIngest/ListFeedback', { userId: account.user, pageSize: 100 }));
   if (!listed || !current()) return;
   const records = (listed.feedback || []).slice().reverse();  // newest first
   if (!records.length) {
@@ -875,7 +875,7 @@ async function showFeedback() {
       no.addEventListener('click', () => { clear(actions).append(remove); remove.focus(); });
       yes.addEventListener('click', async () => {
         const done = await busy('Deleting…', yes, () => api('FeedbackIngest/DeleteFeedback',
-          { userId: session.user, feedbackId: record.feedbackId }));
+          { userId: account.user, feedbackId: record.feedbackId }));
         if (done) { card.remove(); setStatus('Deleted. The robot will learn again without it.'); }
       });
       yes.focus();
@@ -897,8 +897,8 @@ async function showModel() {
   const area = $('model-info');
   const current = startRender(area);
   const loaded = await busy('Loading…', null, async () => ({
-    info: await api('Personalization/GetModelInfo', { userId: session.user }),
-    consent: await api('FeedbackIngest/GetPriorConsent', { userId: session.user }),
+    info: await api('Personalization/GetModelInfo', { userId: account.user }),
+    consent: await api('FeedbackIngest/GetPriorConsent', { userId: account.user }),
   }));
   if (!loaded || !current()) return;
   const { info, consent } = loaded;
@@ -924,7 +924,7 @@ async function showModel() {
   if (info.pinned) {
     const apply = el('button', { type: 'button' }, 'Apply the new feedback');
     apply.addEventListener('click', async () => {
-      if (await busy('Learning…', apply, () => api('Personalization/UnpinModel', { userId: session.user, wait: true }))) showModel();
+      if (await busy('Learning…', apply, () => api('Personalization/UnpinModel', { userId: account.user, wait: true }))) showModel();
     });
     area.append(apply);
   }
@@ -936,7 +936,7 @@ async function setConsent() {
   const box = $('consent');
   const wanted = box.checked;
   const done = await busy('Saving…', box, () => api('FeedbackIngest/SetPriorConsent',
-    { userId: session.user, contribute: wanted }));
+    { userId: account.user, contribute: wanted }));
   if (!done) { box.checked = !wanted; return; }
   setStatus(wanted ? 'Saved: this person\'s feedback may help the starting model.'
     : 'Saved: this person\'s feedback is left out of the starting model.');
@@ -957,7 +957,7 @@ function route() {
   if (location.hash && !location.hash.startsWith('#/')) return;  // the skip link
   let page = (location.hash || '').slice(2) || 'decisions';
   if (!(page in PAGES)) page = 'decisions';
-  if (!session.token) page = 'signin';
+  if (!account.token) page = 'signin';
   else if (page === 'signin') page = 'decisions';
   for (const name of Object.keys(PAGES)) $(`page-${name}`).hidden = name !== page;
   for (const link of document.querySelectorAll('#nav a')) {
@@ -990,8 +990,8 @@ function init() {
   }
   $('consent').addEventListener('change', setConsent);
   window.addEventListener('hashchange', route);
-  if (session.token && !signInProblem(session.token)) startSession();
-  else { session.token = ''; sessionStorage.removeItem(TOKEN_KEY); }
+  if (account.token && !signInProblem(account.token)) openAccount();
+  else { account.token = ''; sessionStorage.removeItem(TOKEN_KEY); }
   route();
 }
 
