@@ -6,6 +6,7 @@
 #include "absl/functional/function_ref.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "common/util/status_macros.h"
 #include "common/util/text_normalization.h"
 #include "google/protobuf/util/time_util.h"
 
@@ -95,21 +96,17 @@ absl::Status ValidateText(absl::string_view text, absl::string_view field) {
   return absl::OkStatus();
 }
 
-absl::Status ValidateTask(const v1::Task& task, absl::string_view prefix) {
+absl::Status ValidateTask(const v1::Task& task, absl::string_view field) {
   if (const std::string problem = TextProblem(task.action());
       !problem.empty()) {
-    return InvalidField(absl::StrCat(prefix, "task.action"), problem);
+    return InvalidField(absl::StrCat(field, ".action"), problem);
   }
   if (const std::string problem = TextProblem(task.activity());
       !problem.empty()) {
-    return InvalidField(absl::StrCat(prefix, "task.activity"), problem);
+    return InvalidField(absl::StrCat(field, ".activity"), problem);
   }
-  if (absl::Status s =
-          ValidateItems(task.objects(), prefix, "task.objects", "object");
-      !s.ok()) {
-    return s;
-  }
-  return ValidateItems(task.locations(), prefix, "task.locations", "location");
+  RETURN_IF_ERROR(ValidateItems(task.objects(), field, ".objects", "object"));
+  return ValidateItems(task.locations(), field, ".locations", "location");
 }
 
 absl::Status ValidateWorldState(const v1::WorldState& state,

@@ -32,7 +32,9 @@ absl::Status ValidateText(absl::string_view text, absl::string_view field);
 
 // A task: action and activity; 1 to limits::kItemsPerComponentType objects
 // and locations, none listed twice (compared normalized, as tokens are).
-absl::Status ValidateTask(const v1::Task& task, absl::string_view prefix);
+// Errors name the task's own field ("task", "items[3].task") followed by
+// the part ("task.objects[1]").
+absl::Status ValidateTask(const v1::Task& task, absl::string_view field);
 
 // A world state's shape: at most limits::kStateVariables variables with
 // valid names. Whether the names are the user's is the model's business.

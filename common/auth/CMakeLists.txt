@@ -2,6 +2,7 @@
 # server glue is in common/server.
 add_library(taaco_auth STATIC
   access_policy.cc
+  bearer_header.cc
   principal.cc
   revocation_list.cc
   token_inspection.cc

@@ -39,10 +39,6 @@ class CallAuthorizer {
   const std::shared_ptr<auth::TokenVerifier> verifier_;
 };
 
-// The `Bearer` token of an `authorization` header value, or an
-// UNAUTHENTICATED error saying what is wrong with it.
-absl::StatusOr<absl::string_view> BearerToken(absl::string_view header);
-
 }  // namespace taaco
 
 #endif  // TAACO_COMMON_SERVER_CALL_AUTHORIZER_H_

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "common/auth/access_policy.h"
+#include "common/auth/bearer_header.h"
 #include "common/auth/principal.h"
 #include "common/server/call_authorizer.h"
 #include "grpc/grpc_security_constants.h"

@@ -22,7 +22,7 @@ add_library(caregiver_web STATIC
   ${assets_cc})
 target_include_directories(caregiver_web PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(caregiver_web PUBLIC
-  taaco_proto taaco_util gRPC::grpc++ PkgConfig::HTTPLIB OpenSSL::SSL
+  taaco_auth taaco_proto taaco_util gRPC::grpc++ PkgConfig::HTTPLIB OpenSSL::SSL
   nlohmann_json::nlohmann_json absl::flat_hash_map absl::strings absl::time)
 
 add_executable(taaco-caregiver-web main.cc)

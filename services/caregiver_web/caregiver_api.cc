@@ -1,11 +1,11 @@
 #include "services/caregiver_web/caregiver_api.h"
 
-#include <algorithm>
 #include <utility>
 
 #include "absl/status/status.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "common/auth/token_verifier.h"
 #include "google/protobuf/util/json_util.h"
 #include "grpcpp/client_context.h"
 #include "nlohmann/json.hpp"
@@ -16,10 +16,10 @@ namespace {
 // Tokens are three base64url parts joined by dots; anything else (a space,
 // a control character) would be refused by gRPC's metadata check with a
 // less useful error, or could forge another header.
-constexpr size_t kMaxTokenBytes = 8192;
-
 bool LooksLikeToken(absl::string_view token) {
-  if (token.empty() || token.size() > kMaxTokenBytes) return false;
+  if (token.empty() || token.size() > auth::TokenVerifier::kMaxTokenBytes) {
+    return false;
+  }
   for (char c : token) {
     if (!absl::ascii_isalnum(static_cast<unsigned char>(c)) && c != '-' &&
         c != '_' && c != '.' && c != '=') {
@@ -137,6 +137,8 @@ void CaregiverApi::AddRoute(std::string name, Stub* stub,
         }
         grpc::ClientContext context;
         context.set_deadline(absl::ToChronoTime(absl::Now() + deadline_));
+        // As metadata rather than call credentials, which gRPC refuses on
+        // the plaintext loopback channels of a development set-up.
         context.AddMetadata("authorization",
                             absl::StrCat("Bearer ", bearer_token));
         Response response;
@@ -183,13 +185,6 @@ CaregiverApi::CaregiverApi(std::shared_ptr<grpc::Channel> personalization,
   AddRoute("FeedbackIngest/GetVocabulary", f, &F::GetVocabulary);
   AddRoute("FeedbackIngest/SetPriorConsent", f, &F::SetPriorConsent);
   AddRoute("FeedbackIngest/GetPriorConsent", f, &F::GetPriorConsent);
-}
-
-std::vector<std::string> CaregiverApi::forwarded_methods() const {
-  std::vector<std::string> methods;
-  for (const auto& [name, route] : routes_) methods.push_back(name);
-  std::sort(methods.begin(), methods.end());
-  return methods;
 }
 
 bool CaregiverApi::Forwards(absl::string_view method) const {

@@ -4,7 +4,6 @@
 #include <functional>
 #include <memory>
 #include <string>
-#include <vector>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/string_view.h"
@@ -22,8 +21,8 @@ namespace taaco {
 // comes back as JSON. The app has no identity of its own that could read
 // data: what a token may do is decided by the services.
 //
-// Only the methods a caregiver's app needs are forwarded
-// (forwarded_methods); anything else is NOT_FOUND. Thread-safe.
+// Only the methods a caregiver's app needs are forwarded (Forwards);
+// anything else is NOT_FOUND. Thread-safe.
 class CaregiverApi {
  public:
   struct Reply {
@@ -44,10 +43,8 @@ class CaregiverApi {
   Reply Handle(absl::string_view method, absl::string_view bearer_token,
                absl::string_view body) const;
 
-  // Whether Handle forwards `method`.
+  // Whether Handle forwards `method` ("Personalization/Predict", ...).
   bool Forwards(absl::string_view method) const;
-  // "FeedbackIngest/AddConcept", ...: what Handle forwards, sorted.
-  std::vector<std::string> forwarded_methods() const;
 
  private:
   using Route = std::function<Reply(absl::string_view bearer_token,

@@ -10,6 +10,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/string_view.h"
 #include "absl/time/clock.h"
+#include "common/auth/bearer_header.h"
 #include "common/util/loopback_address.h"
 #include "common/util/structured_log.h"
 #include "httplib.h"
@@ -207,15 +208,13 @@ void CaregiverWebServer::ServeApi(const httplib::Request& req,
     return;
   }
   const std::string authorization = req.get_header_value("Authorization");
-  constexpr absl::string_view kBearer = "Bearer ";
-  if (!absl::StartsWith(authorization, kBearer)) {
+  const absl::StatusOr<absl::string_view> token = BearerToken(authorization);
+  if (!token.ok()) {
     respond({401, ErrorJson("UNAUTHENTICATED",
                             "sign in with the token your operator gave you")});
     return;
   }
-  respond(api_->Handle(method,
-                       absl::string_view(authorization).substr(kBearer.size()),
-                       req.body));
+  respond(api_->Handle(method, *token, req.body));
 }
 
 }  // namespace taaco

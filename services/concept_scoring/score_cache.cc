@@ -64,6 +64,18 @@ const SqlMigrations& ScoreCache::Schema() {
 
 namespace {
 
+// Binds a rating's row, (scorer, type, component, concept, rating,
+// created), to ?1-?6 of an INSERT into scores.
+void BindRatingRow(SqlStatement& insert, const CachedRating& rating,
+                   int64_t created_unix) {
+  insert.Bind(1, rating.scorer)
+      .Bind(2, static_cast<int64_t>(rating.type))
+      .Bind(3, rating.component)
+      .Bind(4, rating.concept_text)
+      .Bind(5, static_cast<int64_t>(rating.rating))
+      .Bind(6, created_unix);
+}
+
 std::string EmbeddingKey(absl::string_view embedder, absl::string_view text) {
   return absl::StrCat(embedder, "\x1f", text);
 }
@@ -199,12 +211,7 @@ absl::Status ScoreCache::WriteRows(
   const int64_t now = static_cast<int64_t>(std::time(nullptr));
   for (const CachedRating* rating : ratings) {
     insert.Reset();
-    insert.Bind(1, rating->scorer)
-        .Bind(2, static_cast<int64_t>(rating->type))
-        .Bind(3, rating->component)
-        .Bind(4, rating->concept_text)
-        .Bind(5, static_cast<int64_t>(rating->rating))
-        .Bind(6, now);
+    BindRatingRow(insert, *rating, now);
     if (absl::Status status = insert.Run(); !status.ok()) return status;
   }
   return absl::OkStatus();
@@ -228,12 +235,7 @@ absl::StatusOr<int> ScoreCache::Put(const CachedRating& rating) {
             " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
             " ON CONFLICT (scorer, component_type, component, concept)"
             " DO UPDATE SET rating = scores.rating RETURNING rating"));
-    insert.Bind(1, rating.scorer)
-        .Bind(2, static_cast<int64_t>(rating.type))
-        .Bind(3, rating.component)
-        .Bind(4, rating.concept_text)
-        .Bind(5, static_cast<int64_t>(rating.rating))
-        .Bind(6, static_cast<int64_t>(std::time(nullptr)));
+    BindRatingRow(insert, rating, static_cast<int64_t>(std::time(nullptr)));
     absl::StatusOr<bool> row = insert.Step();
     if (!row.ok()) {
       writer_->ReportWrite(row.status());

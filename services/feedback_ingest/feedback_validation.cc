@@ -97,7 +97,7 @@ absl::Status ValidateFeedback(const v1::SubmitFeedbackRequest& request,
       with_new_concepts.has_value() ? *with_new_concepts : vocabulary;
 
   const v1::Task& task = request.task();
-  if (absl::Status s = ValidateTask(task, ""); !s.ok()) return s;
+  if (absl::Status s = ValidateTask(task, "task"); !s.ok()) return s;
   v1::Task* out_task = canonical->mutable_task();
   auto trim = [](std::string* text) {
     *text = std::string(absl::StripAsciiWhitespace(*text));

@@ -144,6 +144,24 @@ absl::StatusOr<std::unique_ptr<ModelStore>> ModelStore::Open(
 
 namespace {
 
+// Makes `version` the user's serving one, pinned or not, since the given
+// time.
+absl::Status WriteServing(SqlDatabase& database, const std::string& user_id,
+                          int64_t version, bool pinned, int64_t since_unix_ms) {
+  ASSIGN_OR_RETURN(
+      SqlStatement serve,
+      database.Prepare(
+          "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
+          " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (user_id) DO UPDATE"
+          " SET version = excluded.version, pinned = excluded.pinned,"
+          " since_unix_ms = excluded.since_unix_ms"));
+  return serve.Bind(1, user_id)
+      .Bind(2, version)
+      .Bind(3, static_cast<int64_t>(pinned ? 1 : 0))
+      .Bind(4, since_unix_ms)
+      .Run();
+}
+
 constexpr char kMetaColumns[] =
     "version, feedback_count, datapoints, train_loss, train_accuracy,"
     " trained_unix_ms, config, trained_from, promoted, rejection_reason,"
@@ -259,17 +277,8 @@ absl::StatusOr<ModelMeta> ModelStore::PutInTransaction(
       .Bind(20, meta.contributors);
   RETURN_IF_ERROR(insert.Run());
   if (meta.promoted) {
-    ASSIGN_OR_RETURN(
-        SqlStatement serve,
-        database_->Prepare(
-            "INSERT INTO model_serving (user_id, version, pinned,"
-            " since_unix_ms) VALUES (?1, ?2, 0, ?3) ON CONFLICT (user_id)"
-            " DO UPDATE SET version = excluded.version, pinned = 0,"
-            " since_unix_ms = excluded.since_unix_ms"));
-    RETURN_IF_ERROR(serve.Bind(1, user_id)
-                        .Bind(2, meta.version)
-                        .Bind(3, meta.trained_unix_ms)
-                        .Run());
+    RETURN_IF_ERROR(WriteServing(*database_, user_id, meta.version,
+                                 /*pinned=*/false, meta.trained_unix_ms));
   }
   // The serving version stays, however old.
   ASSIGN_OR_RETURN(
@@ -376,18 +385,8 @@ absl::Status ModelStore::ServeInTransaction(const std::string& user_id,
     }
     RETURN_IF_ERROR(mark.Run());  // the statement ends before the next one
   }
-  ASSIGN_OR_RETURN(
-      SqlStatement serve,
-      database_->Prepare(
-          "INSERT INTO model_serving (user_id, version, pinned, since_unix_ms)"
-          " VALUES (?1, ?2, ?3, ?4) ON CONFLICT (user_id) DO UPDATE"
-          " SET version = excluded.version, pinned = excluded.pinned,"
-          " since_unix_ms = excluded.since_unix_ms"));
-  RETURN_IF_ERROR(serve.Bind(1, user_id)
-                      .Bind(2, version)
-                      .Bind(3, static_cast<int64_t>(pinned ? 1 : 0))
-                      .Bind(4, absl::ToUnixMillis(absl::Now()))
-                      .Run());
+  RETURN_IF_ERROR(WriteServing(*database_, user_id, version, pinned,
+                               absl::ToUnixMillis(absl::Now())));
   return transaction.Commit();
 }
 

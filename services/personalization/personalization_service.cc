@@ -28,6 +28,20 @@ absl::Status CheckUserId(const std::string& user_id) {
   return ValidateId(user_id, "user_id");
 }
 
+// The tokens one prediction of `task` needs under `vocabulary`;
+// INVALID_ARGUMENT naming `field` if that is over the limit.
+absl::StatusOr<int64_t> CheckTaskTokens(const v1::Task& task,
+                                        const Vocabulary& vocabulary,
+                                        absl::string_view field) {
+  const int64_t tokens = PredictionTokens(task, vocabulary);
+  if (tokens > limits::kTokensPerPredict) {
+    return Invalid(absl::StrCat(
+        field, ": ", tokens, " tokens under this user's vocabulary, at most ",
+        limits::kTokensPerPredict, " (fewer objects or locations)"));
+  }
+  return tokens;
+}
+
 // Times a training and counts it by what it did.
 absl::StatusOr<TrainingOutcome> Measured(
     const char* model,
@@ -336,20 +350,16 @@ grpc::ServerUnaryReactor* PersonalizationService::Predict(
 absl::Status PersonalizationService::StartPredict(
     const v1::PredictRequest& request, PendingPredict& predict) {
   RETURN_IF_ERROR(CheckUserId(request.user_id()));
-  RETURN_IF_ERROR(ValidateTask(request.task(), ""));
+  RETURN_IF_ERROR(ValidateTask(request.task(), "task"));
   RETURN_IF_ERROR(ValidateWorldState(request.state(), ""));
   RETURN_IF_ERROR(
       ValidateNumExplanations(request.num_explanations(), "num_explanations"));
   RETURN_IF_ERROR(
       ValidateConfidenceFloor(request.confidence_floor(), "confidence_floor"));
   ASSIGN_OR_RETURN(const ModelChoice choice, ModelFor(request.user_id()));
-  if (const int64_t tokens =
-          PredictionTokens(request.task(), choice.serving->model->vocabulary());
-      tokens > limits::kTokensPerPredict) {
-    return Invalid(absl::StrCat(
-        "task: ", tokens, " tokens under this user's vocabulary, at most ",
-        limits::kTokensPerPredict, " (fewer objects or locations)"));
-  }
+  RETURN_IF_ERROR(CheckTaskTokens(request.task(),
+                                  choice.serving->model->vocabulary(), "task")
+                      .status());
   return PreparePredict(choice, request.task(), request.state(),
                         request.num_explanations(), request.confidence_floor(),
                         "", predict);
@@ -374,20 +384,16 @@ grpc::Status PersonalizationService::PredictBatch(
                                             "confidence_floor"));
     for (int i = 0; i < request->items_size(); ++i) {
       const std::string prefix = absl::StrCat("items[", i, "].");
-      RETURN_IF_ERROR(ValidateTask(request->items(i).task(), prefix));
+      RETURN_IF_ERROR(ValidateTask(request->items(i).task(), prefix + "task"));
       RETURN_IF_ERROR(ValidateWorldState(request->items(i).state(), prefix));
     }
     ASSIGN_OR_RETURN(const ModelChoice choice, ModelFor(request->user_id()));
     int64_t tokens = 0;
     for (int i = 0; i < request->items_size(); ++i) {
-      const int64_t item_tokens = PredictionTokens(
-          request->items(i).task(), choice.serving->model->vocabulary());
-      if (item_tokens > limits::kTokensPerPredict) {
-        return Invalid(absl::StrCat(
-            "items[", i, "].task: ", item_tokens,
-            " tokens under this user's vocabulary, at most ",
-            limits::kTokensPerPredict, " (fewer objects or locations)"));
-      }
+      ASSIGN_OR_RETURN(const int64_t item_tokens,
+                       CheckTaskTokens(request->items(i).task(),
+                                       choice.serving->model->vocabulary(),
+                                       absl::StrCat("items[", i, "].task")));
       tokens += item_tokens;
     }
     if (tokens > limits::kTokensPerBatch) {
@@ -451,7 +457,7 @@ grpc::Status PersonalizationService::SuggestQuestions(
     }
     for (int i = 0; i < candidates; ++i) {
       RETURN_IF_ERROR(ValidateTask(request->candidates(i),
-                                   absl::StrCat("candidates[", i, "].")));
+                                   absl::StrCat("candidates[", i, "]")));
     }
     ASSIGN_OR_RETURN(const ModelChoice choice, ModelFor(request->user_id()));
     const ServingModel& serving = *choice.serving;
@@ -470,17 +476,14 @@ grpc::Status PersonalizationService::SuggestQuestions(
     std::vector<PendingPredict> items(candidates);
     std::vector<ScoreFetcher::TaskScores*> partials;
     for (int i = 0; i < candidates; ++i) {
-      const std::string prefix = absl::StrCat("candidates[", i, "].");
-      if (const int64_t tokens = PredictionTokens(request->candidates(i),
-                                                  serving.model->vocabulary());
-          tokens > limits::kTokensPerPredict) {
-        return Invalid(absl::StrCat(prefix, "task: ", tokens,
-                                    " tokens under this user's vocabulary, "
-                                    "at most ",
-                                    limits::kTokensPerPredict));
-      }
+      const std::string field = absl::StrCat("candidates[", i, "]");
+      RETURN_IF_ERROR(CheckTaskTokens(request->candidates(i),
+                                      serving.model->vocabulary(), field)
+                          .status());
+      // Every situation is made below; the state given here is empty.
       RETURN_IF_ERROR(PreparePredict(choice, request->candidates(i),
-                                     v1::WorldState(), 1, 0, prefix, items[i]));
+                                     v1::WorldState(), 1, 0, field + ".",
+                                     items[i]));
       partials.push_back(&items[i].scores);
     }
     if (context->IsCancelled()) {
@@ -490,29 +493,26 @@ grpc::Status PersonalizationService::SuggestQuestions(
         predict_scores_.FetchRest(partials, options_.predict_cache_only));
     std::vector<SituationAnswer> answers;
     answers.reserve(static_cast<size_t>(candidates) * situations);
-    std::vector<StateValue> state(variables.size());
     for (int i = 0; i < candidates; ++i) {
-      for (int true_variable = -1;
-           true_variable < static_cast<int>(variables.size());
-           ++true_variable) {
-        std::fill(state.begin(), state.end(), StateValue::kFalse);
-        if (true_variable >= 0) state[true_variable] = StateValue::kTrue;
-        ASSIGN_OR_RETURN(
-            const Prediction prediction,
-            serving.model->Predict(items[i].task, state,
-                                   items[i].scores.scores.in_order, 1,
-                                   items[i].scores.scores.uncertainty));
-        SituationAnswer& answer = answers.emplace_back();
-        answer.candidate = i;
-        answer.true_variable = true_variable;
-        answer.probabilities = prediction.probabilities;
-        for (double p : answer.probabilities) {
-          if (!std::isfinite(p)) {
-            return absl::InternalError(
-                "the model produced no valid probabilities for a candidate");
-          }
-        }
-      }
+      RETURN_IF_ERROR(AnswerSituations(
+          i, static_cast<int>(variables.size()),
+          [&](const std::vector<StateValue>& state)
+              -> absl::StatusOr<std::array<double, kNumAdaptations>> {
+            ASSIGN_OR_RETURN(
+                const Prediction prediction,
+                serving.model->Predict(items[i].task, state,
+                                       items[i].scores.scores.in_order, 1,
+                                       items[i].scores.scores.uncertainty));
+            for (double p : prediction.probabilities) {
+              if (!std::isfinite(p)) {
+                return absl::InternalError(
+                    "the model produced no valid probabilities for a "
+                    "candidate");
+              }
+            }
+            return prediction.probabilities;
+          },
+          answers));
     }
     for (const RankedQuestion& ranked :
          RankQuestions(answers, request->k() == 0 ? 3 : request->k())) {

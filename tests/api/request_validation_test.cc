@@ -30,22 +30,22 @@ TEST(RequestValidationTest, TasksWithinTheLimitsPass) {
   for (int i = 1; i < limits::kItemsPerComponentType; ++i) {
     task.add_objects(absl::StrCat("object ", i));
   }
-  EXPECT_TRUE(ValidateTask(task, "").ok());
+  EXPECT_TRUE(ValidateTask(task, "task").ok());
 }
 
 TEST(RequestValidationTest, EachTaskFieldIsNamedWhenWrong) {
   v1::Task task = GoodTask();
   task.set_action("   ");
-  ExpectInvalid(ValidateTask(task, "items[3]."), "items[3].task.action");
+  ExpectInvalid(ValidateTask(task, "items[3].task"), "items[3].task.action");
   task = GoodTask();
   task.set_activity(std::string(limits::kTextBytes + 1, 'a'));
-  ExpectInvalid(ValidateTask(task, ""), "task.activity");
+  ExpectInvalid(ValidateTask(task, "task"), "task.activity");
   task = GoodTask();
   task.clear_locations();
-  ExpectInvalid(ValidateTask(task, ""), "task.locations");
+  ExpectInvalid(ValidateTask(task, "task"), "task.locations");
   task = GoodTask();
   task.add_objects("");
-  ExpectInvalid(ValidateTask(task, ""), "task.objects[1]");
+  ExpectInvalid(ValidateTask(task, "task"), "task.objects[1]");
 }
 
 // 12,000 copies of one object: refused for the count, before anything
@@ -53,13 +53,13 @@ TEST(RequestValidationTest, EachTaskFieldIsNamedWhenWrong) {
 TEST(RequestValidationTest, TooManyOrRepeatedItemsAreRefused) {
   v1::Task task = GoodTask();
   for (int i = 0; i < 12000; ++i) task.add_objects("knife");
-  const absl::Status many = ValidateTask(task, "");
+  const absl::Status many = ValidateTask(task, "task");
   ExpectInvalid(many, "task.objects");
   EXPECT_TRUE(absl::StrContains(many.message(), "at most 32")) << many;
 
   task = GoodTask();
   task.add_locations("Kitchen ");  // the same item once normalized
-  const absl::Status twice = ValidateTask(task, "");
+  const absl::Status twice = ValidateTask(task, "task");
   ExpectInvalid(twice, "task.locations[1]");
   EXPECT_TRUE(absl::StrContains(twice.message(), "listed twice")) << twice;
 }

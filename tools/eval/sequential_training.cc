@@ -28,14 +28,15 @@ absl::StatusOr<double> QuestionValue(const ServedModel& model,
                                      const ConceptScoreTable& scores,
                                      const std::string& strategy) {
   std::vector<SituationAnswer> answers;
-  std::vector<StateValue> state(vocabulary.state_variables.size());
-  for (int v = -1; v < static_cast<int>(state.size()); ++v) {
-    std::fill(state.begin(), state.end(), StateValue::kFalse);
-    if (v >= 0) state[v] = StateValue::kTrue;
-    ASSIGN_OR_RETURN(const Prediction prediction,
-                     model.Predict(candidate.task, state, scores, 1));
-    answers.push_back({0, v, prediction.probabilities});
-  }
+  RETURN_IF_ERROR(AnswerSituations(
+      0, static_cast<int>(vocabulary.state_variables.size()),
+      [&](const std::vector<StateValue>& state)
+          -> absl::StatusOr<std::array<double, kNumAdaptations>> {
+        ASSIGN_OR_RETURN(const Prediction prediction,
+                         model.Predict(candidate.task, state, scores, 1));
+        return prediction.probabilities;
+      },
+      answers));
   if (strategy == "entropy") {
     double most = 0;
     for (const SituationAnswer& answer : answers) {

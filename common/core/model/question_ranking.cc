@@ -4,6 +4,7 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
+#include "common/util/status_macros.h"
 
 namespace taaco {
 namespace {
@@ -46,6 +47,22 @@ RankedQuestion FromAnswer(const SituationAnswer& answer) {
 }
 
 }  // namespace
+
+absl::Status AnswerSituations(
+    int candidate, int variables,
+    absl::FunctionRef<absl::StatusOr<std::array<double, kNumAdaptations>>(
+        const std::vector<StateValue>& state)>
+        predict,
+    std::vector<SituationAnswer>& answers) {
+  std::vector<StateValue> state(variables);
+  for (int true_variable = -1; true_variable < variables; ++true_variable) {
+    std::fill(state.begin(), state.end(), StateValue::kFalse);
+    if (true_variable >= 0) state[true_variable] = StateValue::kTrue;
+    ASSIGN_OR_RETURN(const auto probabilities, predict(state));
+    answers.push_back({candidate, true_variable, probabilities});
+  }
+  return absl::OkStatus();
+}
 
 std::vector<RankedQuestion> RankQuestions(
     absl::Span<const SituationAnswer> answers, int k) {

@@ -5,6 +5,9 @@
 #include <string>
 #include <vector>
 
+#include "absl/functional/function_ref.h"
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
 #include "absl/types/span.h"
 #include "common/core/domain/task_types.h"
 
@@ -17,6 +20,16 @@ struct SituationAnswer {
   int true_variable = -1;  // -1: all false ("as usual")
   std::array<double, kNumAdaptations> probabilities{};
 };
+
+// Answers `candidate` with `predict` in every situation a question may be
+// about, over `variables` state variables: all false ("as usual"), then
+// each true alone; appended to `answers` in that order.
+absl::Status AnswerSituations(
+    int candidate, int variables,
+    absl::FunctionRef<absl::StatusOr<std::array<double, kNumAdaptations>>(
+        const std::vector<StateValue>& state)>
+        predict,
+    std::vector<SituationAnswer>& answers);
 
 // A question worth asking: the model's most uncertain situation of one
 // candidate.

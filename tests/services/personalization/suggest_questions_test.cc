@@ -120,8 +120,7 @@ TEST(SuggestQuestionsTest, LimitsNameTheirField) {
   EXPECT_TRUE(absl::StartsWith(refused(greedy), "k: "));
   v1::SuggestQuestionsRequest empty_action = Request();
   empty_action.mutable_candidates(1)->clear_action();
-  EXPECT_TRUE(
-      absl::StartsWith(refused(empty_action), "candidates[1].task.action"))
+  EXPECT_TRUE(absl::StartsWith(refused(empty_action), "candidates[1].action"))
       << refused(empty_action);
 }
 
