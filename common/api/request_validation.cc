@@ -6,6 +6,7 @@
 #include "absl/functional/function_ref.h"
 #include "absl/strings/ascii.h"
 #include "absl/strings/str_cat.h"
+#include "common/api/proto_conversion.h"
 #include "common/util/status_macros.h"
 #include "common/util/text_normalization.h"
 #include "google/protobuf/util/time_util.h"
@@ -67,6 +68,39 @@ absl::Status ValidateItems(
   }
   return ValidateDistinctTexts(
       items, [&] { return absl::StrCat(prefix, name); }, what);
+}
+
+// A list field's length: 1 to `limit` entries.
+absl::Status ValidateCount(int count, int limit, absl::string_view field) {
+  if (count == 0) return InvalidField(field, "must not be empty");
+  if (count > limit) {
+    return InvalidField(
+        field, absl::StrCat("at most ", limit, " per call, got ", count));
+  }
+  return absl::OkStatus();
+}
+
+// One (component type, component, concept) triple of a list entry at
+// `field` (built only on failure), normalized.
+template <typename FieldName>
+absl::StatusOr<ConceptPair> ValidateConceptPair(v1::ComponentType proto_type,
+                                                const std::string& component,
+                                                const std::string& concept_text,
+                                                FieldName field) {
+  absl::StatusOr<ComponentType> type = ComponentTypeFromProto(proto_type);
+  if (!type.ok()) {
+    return InvalidField(
+        absl::StrCat(field(), ".component_type"),
+        absl::StrCat("unknown value ", static_cast<int>(proto_type)));
+  }
+  if (const std::string problem = TextProblem(component); !problem.empty()) {
+    return InvalidField(absl::StrCat(field(), ".component"), problem);
+  }
+  if (const std::string problem = TextProblem(concept_text); !problem.empty()) {
+    return InvalidField(absl::StrCat(field(), ".concept_text"), problem);
+  }
+  return ConceptPair{*type, NormalizeText(component),
+                     NormalizeText(concept_text)};
 }
 
 }  // namespace
@@ -172,6 +206,57 @@ absl::Status ValidateConfidenceFloor(double floor, absl::string_view field) {
     return InvalidField(field, absl::StrCat("must be in [0, 1], got ", floor));
   }
   return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<ConceptPair>> ValidateScoreQueries(
+    const google::protobuf::RepeatedPtrField<v1::ScoreQuery>& queries) {
+  RETURN_IF_ERROR(
+      ValidateCount(queries.size(), limits::kScoreQueries, "queries"));
+  std::vector<ConceptPair> pairs;
+  pairs.reserve(queries.size());
+  for (int i = 0; i < queries.size(); ++i) {
+    const v1::ScoreQuery& query = queries[i];
+    ASSIGN_OR_RETURN(
+        ConceptPair pair,
+        ValidateConceptPair(query.component_type(), query.component(),
+                            query.concept_text(),
+                            [i] { return absl::StrCat("queries[", i, "]"); }));
+    pairs.push_back(std::move(pair));
+  }
+  return pairs;
+}
+
+absl::Status ValidateEmbedTexts(
+    const google::protobuf::RepeatedPtrField<std::string>& texts) {
+  RETURN_IF_ERROR(ValidateCount(texts.size(), limits::kScoreQueries, "texts"));
+  for (int i = 0; i < texts.size(); ++i) {
+    if (const std::string problem = TextProblem(texts[i]); !problem.empty()) {
+      return InvalidField(absl::StrCat("texts[", i, "]"), problem);
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::vector<ConceptPair>> ValidateScoreRecords(
+    const google::protobuf::RepeatedPtrField<v1::ScoreRecord>& records) {
+  RETURN_IF_ERROR(
+      ValidateCount(records.size(), limits::kImportScoresRecords, "records"));
+  std::vector<ConceptPair> pairs;
+  pairs.reserve(records.size());
+  for (int i = 0; i < records.size(); ++i) {
+    const v1::ScoreRecord& record = records[i];
+    auto field = [i] { return absl::StrCat("records[", i, "]"); };
+    ASSIGN_OR_RETURN(
+        ConceptPair pair,
+        ValidateConceptPair(record.component_type(), record.component(),
+                            record.concept_text(), field));
+    if (record.rating() < 1 || record.rating() > 10) {
+      return InvalidField(absl::StrCat(field(), ".rating"),
+                          absl::StrCat("must be 1-10, got ", record.rating()));
+    }
+    pairs.push_back(std::move(pair));
+  }
+  return pairs;
 }
 
 int64_t PredictionTokens(const v1::Task& task, const Vocabulary& vocabulary) {

@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -11,6 +12,7 @@
 #include "common/core/domain/task_types.h"
 #include "google/protobuf/timestamp.pb.h"
 #include "taaco/v1/common.pb.h"
+#include "taaco/v1/concept_scoring.pb.h"
 
 namespace taaco {
 
@@ -68,6 +70,21 @@ struct TimeRangeMillis {
 absl::StatusOr<TimeRangeMillis> ValidateTimeRange(
     const google::protobuf::Timestamp* start,
     const google::protobuf::Timestamp* end);
+
+// A Score request's queries: 1 to limits::kScoreQueries, each with a known
+// component type and valid texts; the pairs come back normalized, in order.
+absl::StatusOr<std::vector<ConceptPair>> ValidateScoreQueries(
+    const google::protobuf::RepeatedPtrField<v1::ScoreQuery>& queries);
+
+// An Embed request's texts: 1 to limits::kScoreQueries valid texts.
+absl::Status ValidateEmbedTexts(
+    const google::protobuf::RepeatedPtrField<std::string>& texts);
+
+// An ImportScores request's records: 1 to limits::kImportScoresRecords,
+// each with a known component type, valid texts and a 1-10 rating; the
+// pairs come back normalized, in order.
+absl::StatusOr<std::vector<ConceptPair>> ValidateScoreRecords(
+    const google::protobuf::RepeatedPtrField<v1::ScoreRecord>& records);
 
 // The tokens a prediction of `task` costs under `vocabulary` (see
 // limits::kTokensPerPredict), computed from counts alone.

@@ -15,22 +15,22 @@ LlmScorer::LlmScorer(OpenAiClientOptions options, int concurrency,
       cache_(cache),
       workers_(std::max(1, concurrency)) {}
 
-std::string LlmScorer::Prompt(const PairToRate& pair) {
+std::string LlmScorer::Prompt(const ConceptPair& pair) {
   return absl::StrCat(
       "On a scale from 1 to 10, how well does the following description apply "
       "to the ",
-      ComponentTypeName(pair.type), " \"", pair.component,
-      "\"? Description: \"", pair.concept_text,
+      ComponentTypeName(pair.type), " \"", pair.item, "\"? Description: \"",
+      pair.concept_text,
       "\". 1 means it does not apply at all, 10 means it applies perfectly. "
       "Answer with the number only.");
 }
 
-std::string LlmScorer::Key(const PairToRate& pair) {
-  return absl::StrCat(static_cast<int>(pair.type), "\x1f", pair.component,
-                      "\x1f", pair.concept_text);
+std::string LlmScorer::Key(const ConceptPair& pair) {
+  return absl::StrCat(static_cast<int>(pair.type), "\x1f", pair.item, "\x1f",
+                      pair.concept_text);
 }
 
-absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
+absl::StatusOr<int> LlmScorer::AskOnce(const ConceptPair& pair) {
   absl::Status last;
   for (int attempt = 0; attempt < parse_attempts_; ++attempt) {
     absl::StatusOr<std::string> answer = client_.Complete(Prompt(pair));
@@ -45,7 +45,7 @@ absl::StatusOr<int> LlmScorer::AskOnce(const PairToRate& pair) {
                                                 parse_attempts_, " attempts)"));
 }
 
-void LlmScorer::Resolve(const std::string& key, PairToRate pair,
+void LlmScorer::Resolve(const std::string& key, ConceptPair pair,
                         std::shared_ptr<Flight> flight) {
   {
     // Nobody waits any more (every caller gave up), or the service stops:
@@ -63,8 +63,7 @@ void LlmScorer::Resolve(const std::string& key, PairToRate pair,
   }
   absl::StatusOr<int> rating = AskOnce(pair);
   if (rating.ok()) {
-    CachedRating row{pair.type, pair.component, pair.concept_text, scorer_,
-                     *rating};
+    CachedRating row{pair.type, pair.item, pair.concept_text, scorer_, *rating};
     absl::StatusOr<int> stored = cache_->Put(row);
     if (stored.ok()) {
       // Another replica may have rated the pair first: serve what every
@@ -85,7 +84,8 @@ void LlmScorer::Resolve(const std::string& key, PairToRate pair,
 }
 
 std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
-    const std::vector<PairToRate>& pairs, absl::FunctionRef<bool()> cancelled) {
+    const std::vector<ConceptPair>& pairs,
+    absl::FunctionRef<bool()> cancelled) {
   std::vector<std::shared_ptr<Flight>> waits(pairs.size());
   std::vector<absl::StatusOr<int>> results(pairs.size(),
                                            absl::UnknownError("pending"));
@@ -104,9 +104,8 @@ std::vector<absl::StatusOr<int>> LlmScorer::RateAll(
         ++waits[i]->waiters;
         continue;
       }
-      if (std::optional<ScoreCache::Hit> cached =
-              cache_->Find(pairs[i].type, pairs[i].component,
-                           pairs[i].concept_text, {scorer_});
+      if (std::optional<ScoreCache::Hit> cached = cache_->Find(
+              pairs[i].type, pairs[i].item, pairs[i].concept_text, {scorer_});
           cached.has_value()) {
         results[i] = cached->rating;
         continue;

@@ -19,13 +19,6 @@
 
 namespace taaco {
 
-// A pair to rate, with normalized texts.
-struct PairToRate {
-  ComponentType type = ComponentType::kAction;
-  std::string component;
-  std::string concept_text;
-};
-
 // The commonsense step's LLM side: one independent prompt per pair, answers
 // parsed into a 1-10 rating (unparseable answers are asked again, then
 // reported), successful ratings written to the cache under `scorer()`.
@@ -45,14 +38,16 @@ class LlmScorer {
   const std::string& scorer() const { return scorer_; }
 
   // The prompt for one pair.
-  static std::string Prompt(const PairToRate& pair);
+  static std::string Prompt(const ConceptPair& pair);
 
-  // Rates every pair (in parallel, deduplicated against in-flight calls and
-  // the cache); one result per pair, in order. `cancelled` is polled while
-  // waiting: once it says true, the call stops waiting and its unanswered
-  // pairs are CANCELLED (and asked of nobody, if no one else wants them).
-  std::vector<absl::StatusOr<int>> RateAll(const std::vector<PairToRate>& pairs,
-                                           absl::FunctionRef<bool()> cancelled);
+  // Rates every pair (normalized texts; in parallel, deduplicated against
+  // in-flight calls and the cache); one result per pair, in order. `cancelled`
+  // is polled while waiting: once it says true, the call stops waiting and its
+  // unanswered pairs are CANCELLED (and asked of nobody, if no one else wants
+  // them).
+  std::vector<absl::StatusOr<int>> RateAll(
+      const std::vector<ConceptPair>& pairs,
+      absl::FunctionRef<bool()> cancelled);
 
   // From now on no LLM request starts: queued pairs and waiting calls end
   // with UNAVAILABLE, requests in progress are abandoned (at SIGTERM).
@@ -67,9 +62,9 @@ class LlmScorer {
     // Calls still waiting for it; changed under flights_mutex_.
     int waiters = 0;
   };
-  static std::string Key(const PairToRate& pair);
-  absl::StatusOr<int> AskOnce(const PairToRate& pair);
-  void Resolve(const std::string& key, PairToRate pair,
+  static std::string Key(const ConceptPair& pair);
+  absl::StatusOr<int> AskOnce(const ConceptPair& pair);
+  void Resolve(const std::string& key, ConceptPair pair,
                std::shared_ptr<Flight> flight);
 
   OpenAiClient client_;

@@ -1,19 +1,14 @@
 // taaco-concept-scoring: concept scores and language embeddings over gRPC.
 #include <cstdlib>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "absl/strings/str_split.h"
-#include "absl/synchronization/notification.h"
 #include "absl/time/time.h"
-#include "common/metrics/metrics_endpoint.h"
 #include "common/server/audit_log_flags.h"
 #include "common/server/service_host.h"
-#include "common/server/termination_signal.h"
-#include "common/storage/sql_database.h"
+#include "common/server/service_main.h"
 #include "common/util/structured_log.h"
 #include "services/concept_scoring/concept_scoring_service.h"
 
@@ -73,16 +68,10 @@ std::string EnvOrEmpty(const std::string& name) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  taaco::BlockTerminationSignals();
-  absl::ParseCommandLine(argc, argv);
-  // Security flags are checked before any file is opened.
   absl::StatusOr<taaco::ServerSecurityOptions> security =
-      taaco::ServerSecurityOptionsFromFlags();
-  if (!security.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "start_failed",
-               {{"error", std::string(security.status().message())}});
-    return 1;
-  }
+      taaco::ParseServiceFlags(argc, argv);
+  if (!security.ok())
+    return taaco::FailedStart("start_failed", security.status());
 
   taaco::ConceptScoringOptions options;
   options.llm.base_url = absl::GetFlag(FLAGS_llm_base_url);
@@ -109,13 +98,8 @@ int main(int argc, char** argv) {
   options.trusted_scorers = absl::GetFlag(FLAGS_trusted_scorers);
 
   const std::string db = absl::GetFlag(FLAGS_db);
-  // The URL of a PostgreSQL database is not logged (it names its host and
-  // user).
   auto cache_open_failed = [&db](const absl::Status& status) {
-    taaco::Log(taaco::LogLevel::kError, "cache_open_failed",
-               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
-                {"error", std::string(status.message())}});
-    return 1;
+    return taaco::FailedStoreOpen("cache_open_failed", db, status);
   };
   absl::StatusOr<std::unique_ptr<taaco::ScoreCache>> cache =
       taaco::ScoreCache::Open(db);
@@ -154,34 +138,11 @@ int main(int argc, char** argv) {
       [&host](bool writable) { host.SetStorageWritable(writable); });
   host.AddService(&service, "taaco.v1.ConceptScoring");
   host.set_audit_log(audit_log->get());
-  if (absl::Status status = host.Start(
-          absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
-          *security, taaco::metrics::MetricsListenFromFlags());
-      !status.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "start_failed",
-               {{"error", std::string(status.message())}});
-    return 1;
-  }
   // Health follows the cache: NOT_SERVING while the SQLite file is unusable.
-  absl::Notification stop;
-  std::thread health([&] {
-    bool serving = true;
-    while (!stop.WaitForNotificationWithTimeout(absl::Seconds(1))) {
-      const absl::Status status = service.cache().CheckHealth();
-      if (status.ok() != serving) {
-        serving = status.ok();
-        host.SetServing(serving);
-        taaco::Log(serving ? taaco::LogLevel::kInfo : taaco::LogLevel::kError,
-                   "cache_health",
-                   {{"serving", serving ? "true" : "false"},
-                    {"error", std::string(status.message())}});
-      }
-    }
-  });
+  host.set_health_check([&service] { return service.cache().CheckHealth(); });
   // Queued LLM work is dropped at once, so that shutdown takes seconds,
   // not the hours a queue of misses could take.
-  host.RunUntilTerminated(2.0, [&service] { service.Shutdown(); });
-  stop.Notify();
-  health.join();
-  return 0;
+  return taaco::ServeUntilTerminated(host, absl::GetFlag(FLAGS_listen),
+                                     absl::GetFlag(FLAGS_port_file), *security,
+                                     [&service] { service.Shutdown(); });
 }

@@ -146,5 +146,82 @@ TEST(RequestValidationTest, ConfidenceFloorsAreProbabilities) {
   }
 }
 
+v1::ScoreQuery Query(v1::ComponentType type, const std::string& component,
+                     const std::string& concept_text) {
+  v1::ScoreQuery query;
+  query.set_component_type(type);
+  query.set_component(component);
+  query.set_concept_text(concept_text);
+  return query;
+}
+
+TEST(RequestValidationTest, ScoreQueriesComeBackNormalizedInOrder) {
+  v1::ScoreRequest request;
+  *request.add_queries() =
+      Query(v1::COMPONENT_TYPE_OBJECT, "  Coffee  Mug ", "Is Fragile");
+  *request.add_queries() =
+      Query(v1::COMPONENT_TYPE_LOCATION, "kitchen", "is a room");
+  absl::StatusOr<std::vector<ConceptPair>> pairs =
+      ValidateScoreQueries(request.queries());
+  ASSERT_TRUE(pairs.ok()) << pairs.status();
+  ASSERT_EQ(pairs->size(), 2u);
+  EXPECT_EQ((*pairs)[0],
+            (ConceptPair{ComponentType::kObject, "coffee mug", "is fragile"}));
+  EXPECT_EQ((*pairs)[1].type, ComponentType::kLocation);
+}
+
+TEST(RequestValidationTest, EachScoreQueryFieldIsNamedWhenWrong) {
+  v1::ScoreRequest request;
+  ExpectInvalid(ValidateScoreQueries(request.queries()).status(), "queries");
+  for (int i = 0; i <= limits::kScoreQueries; ++i) {
+    *request.add_queries() = Query(v1::COMPONENT_TYPE_OBJECT, "mug", "x");
+  }
+  ExpectInvalid(ValidateScoreQueries(request.queries()).status(), "queries");
+  request.clear_queries();
+  *request.add_queries() = Query(v1::COMPONENT_TYPE_OBJECT, "mug", "x");
+  *request.add_queries() = Query(v1::COMPONENT_TYPE_UNSPECIFIED, "mug", "x");
+  ExpectInvalid(ValidateScoreQueries(request.queries()).status(),
+                "queries[1].component_type");
+  *request.mutable_queries(1) = Query(v1::COMPONENT_TYPE_OBJECT, " ", "x");
+  ExpectInvalid(ValidateScoreQueries(request.queries()).status(),
+                "queries[1].component");
+  *request.mutable_queries(1) = Query(v1::COMPONENT_TYPE_OBJECT, "mug",
+                                      std::string(limits::kTextBytes + 1, 'a'));
+  ExpectInvalid(ValidateScoreQueries(request.queries()).status(),
+                "queries[1].concept_text");
+}
+
+TEST(RequestValidationTest, EmbedTextsAreCountedAndEachIsNamed) {
+  v1::EmbedRequest request;
+  ExpectInvalid(ValidateEmbedTexts(request.texts()), "texts");
+  request.add_texts("is fragile");
+  EXPECT_TRUE(ValidateEmbedTexts(request.texts()).ok());
+  request.add_texts("\t ");
+  ExpectInvalid(ValidateEmbedTexts(request.texts()), "texts[1]");
+}
+
+TEST(RequestValidationTest, ScoreRecordsNeedARatingFromOneToTen) {
+  v1::ImportScoresRequest request;
+  ExpectInvalid(ValidateScoreRecords(request.records()).status(), "records");
+  v1::ScoreRecord* record = request.add_records();
+  record->set_component_type(v1::COMPONENT_TYPE_ACTION);
+  record->set_component("Chopping");
+  record->set_concept_text("is dangerous");
+  record->set_rating(10);
+  absl::StatusOr<std::vector<ConceptPair>> pairs =
+      ValidateScoreRecords(request.records());
+  ASSERT_TRUE(pairs.ok()) << pairs.status();
+  EXPECT_EQ((*pairs)[0].item, "chopping");
+  for (int rating : {0, 11, -3}) {
+    record->set_rating(rating);
+    ExpectInvalid(ValidateScoreRecords(request.records()).status(),
+                  "records[0].rating");
+  }
+  record->set_rating(5);
+  record->set_concept_text("");
+  ExpectInvalid(ValidateScoreRecords(request.records()).status(),
+                "records[0].concept_text");
+}
+
 }  // namespace
 }  // namespace taaco
