@@ -1,4 +1,5 @@
 add_library(feedback_ingest_service STATIC
+  feedback_batch_plan.cc
   feedback_ingest_service.cc
   feedback_store.cc
   feedback_store_writer.cc

@@ -19,6 +19,7 @@
 #include "common/core/domain/task_types.h"
 #include "common/storage/sql_database.h"
 #include "common/util/lru_map.h"
+#include "services/feedback_ingest/feedback_batch_plan.h"
 #include "taaco/v1/feedback_ingest.pb.h"
 
 namespace taaco {
@@ -54,37 +55,9 @@ class FeedbackStore {
   // used.
   void set_on_writable(std::function<void(bool)> on_writable);
 
-  struct SubmitResult {
-    std::string feedback_id;
-    int64_t sequence = 0;
-    bool duplicate = false;
-    // What was stored under the client_request_id (SubmissionContent), so
-    // that a repeat with another body is told apart from a retry.
-    std::string content;
-  };
-
-  // One unit of work for the writer, applied in one transaction.
-  struct WriteJob {
-    std::string user_id;
-    // Replaces the vocabulary first (ImportPersona).
-    std::optional<Vocabulary> replace_vocabulary;
-    // Adds concepts (AddConcept), then each submission's new_concepts.
-    std::vector<v1::ConceptDefinition> add_concepts;
-    // Submissions. The writer validates each (ValidateFeedback) against
-    // the vocabulary it is stored with, under the user's lock, and stores
-    // its canonical form; one invalid submission fails the job.
-    std::vector<v1::SubmitFeedbackRequest> submissions;
-    // Records the user's consent to contribute to the population prior.
-    std::optional<bool> prior_consent;
-    // The decision the submissions correct (CorrectDecision): stored with
-    // each record, and part of what its client_request_id stands for.
-    std::string decision_id;
-  };
-  struct WriteResult {
-    std::vector<SubmitResult> submissions;
-    Vocabulary vocabulary;           // after the job
-    int64_t retrain_generation = 0;  // 0 if nothing changed
-  };
+  using SubmitResult = StoredSubmission;
+  using WriteJob = FeedbackWriteJob;
+  using WriteResult = FeedbackWriteResult;
   // Blocks until the job is committed (or failed; then nothing of it is).
   absl::StatusOr<WriteResult> Write(WriteJob job);
 
@@ -176,20 +149,17 @@ class FeedbackStore {
   absl::Status ApplyBatch(const std::vector<QueuedJob*>& batch)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   // What a batch knows of one user, a job it accepted, and the statements
-  // it sends together (feedback_store.cc).
+  // it sends together (feedback_store_writer.cc).
   struct BatchUser;
   struct AcceptedJob;
   class StatementList;
-  // Checks one job against what the batch knows of its user. Accepted: its
-  // writes join `writes` and its effect is carried in `user`; otherwise its
-  // own failure is its result. An error fails the batch.
-  absl::Status PlanJob(QueuedJob& queued, BatchUser& user,
-                       StatementList& writes,
-                       std::vector<AcceptedJob>& accepted)
-      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   // Takes the users' locks and reads their vocabularies, numbering and the
   // client_request_ids their jobs name, in one exchange.
   absl::Status ReadBatchUsers(std::map<std::string, BatchUser>& users)
+      ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
+  // Adds the statements storing an accepted job to `writes`.
+  absl::Status AddJobWrites(const WriteJob& job, int64_t now_ms,
+                            AcceptedJob& accepted, StatementList& writes)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
   absl::StatusOr<Vocabulary> LoadVocabulary(const std::string& user_id)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(database_mutex_);
