@@ -11,10 +11,11 @@ add_library(taaco_server STATIC
   malformed_request_interceptor.cc
   server_security.cc
   service_host.cc
+  service_main.cc
   termination_signal.cc
   token_auth_processor.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_server PUBLIC
-  taaco_api taaco_audit taaco_auth taaco_client taaco_kernels taaco_metrics taaco_util gRPC::grpc++ gRPC::grpc++_reflection
+  taaco_api taaco_audit taaco_auth taaco_client taaco_kernels taaco_metrics taaco_storage taaco_util gRPC::grpc++ gRPC::grpc++_reflection
   Threads::Threads OpenSSL::Crypto
   absl::flags absl::status absl::statusor absl::strings)

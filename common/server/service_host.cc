@@ -139,6 +139,10 @@ absl::Status ServiceHost::Start(const std::string& listen,
   // behind; 32 MB of it is handed back within seconds.
   trimmer_ = std::make_unique<FreeMemoryTrimmer>(absl::Seconds(2), 32 << 20);
   SetServing(true);
+  if (health_check_) {
+    health_poller_ = std::make_unique<PeriodicTask>(absl::Seconds(1),
+                                                    [this] { PollHealth(); });
+  }
   if (!port_file.empty()) RETURN_IF_ERROR(WritePortFile(port_file, port_));
   Log((*port_security)->description() == "plaintext" ? LogLevel::kWarning
                                                      : LogLevel::kInfo,
@@ -162,6 +166,17 @@ void ServiceHost::SetServing(bool serving) {
         full_name + ".storage",
         serving && storage_healthy_.load() && storage_writable_.load());
   }
+}
+
+void ServiceHost::PollHealth() {
+  const absl::Status status = health_check_();
+  if (status.ok() == health_check_passed_) return;
+  health_check_passed_ = status.ok();
+  SetServing(health_check_passed_);
+  Log(health_check_passed_ ? LogLevel::kInfo : LogLevel::kError, "health",
+      {{"service", name_},
+       {"serving", health_check_passed_ ? "true" : "false"},
+       {"error", std::string(status.message())}});
 }
 
 void ServiceHost::SetStorageHealthy(bool healthy) {
@@ -201,6 +216,8 @@ void ServiceHost::RunUntilTerminated(double grace_seconds,
 }
 
 void ServiceHost::Shutdown(double grace_seconds) {
+  // Stopped first: it sets the serving state, which shutdown now owns.
+  health_poller_.reset();
   grpc::Server* server = nullptr;
   {
     absl::MutexLock lock(&server_mutex_);

@@ -15,6 +15,7 @@
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/server_security.h"
 #include "common/util/free_memory_trimmer.h"
+#include "common/util/periodic_task.h"
 #include "grpcpp/grpcpp.h"
 
 namespace taaco {
@@ -37,6 +38,14 @@ class ServiceHost {
   // Before Start: audited calls (auth::IsAudited) are recorded in `log`,
   // which must outlive the host.
   void set_audit_log(AuditLog* log) { audit_log_ = log; }
+
+  // Before Start: from Start until Shutdown the host asks `check` every
+  // second, and while it fails every registered service is NOT_SERVING
+  // (a dependency nothing can be answered without, such as
+  // concept-scoring's cache file); each change is logged as "health".
+  void set_health_check(std::function<absl::Status()> check) {
+    health_check_ = std::move(check);
+  }
 
   // Binds `listen` (HOST:PORT; port 0 picks a free one) and starts serving
   // with `security` (TLS, client certificates, tokens; ServerSecurity
@@ -98,6 +107,11 @@ class ServiceHost {
   std::atomic<bool> storage_writable_{true};
   // The storage entry's state from both of the above.
   void UpdateStorageEntry();
+  // One run of the health check; changes the serving state if it changed.
+  void PollHealth();
+  std::function<absl::Status()> health_check_;
+  bool health_check_passed_ = true;  // only PollHealth's thread
+  std::unique_ptr<PeriodicTask> health_poller_;
   metrics::ScrapeTimeMetrics::Handle writable_metric_;
   std::unique_ptr<metrics::MetricsEndpoint> metrics_;
   std::unique_ptr<FreeMemoryTrimmer> trimmer_;

@@ -3,15 +3,12 @@
 #include <string>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "common/api/grpc_status.h"
 #include "common/client/service_client_flags.h"
 #include "common/core/domain/dataset_loader.h"
-#include "common/metrics/metrics_endpoint.h"
 #include "common/server/audit_log_flags.h"
 #include "common/server/service_host.h"
-#include "common/server/termination_signal.h"
-#include "common/storage/sql_database.h"
+#include "common/server/service_main.h"
 #include "common/util/data_dir.h"
 #include "common/util/structured_log.h"
 #include "grpcpp/grpcpp.h"
@@ -43,16 +40,10 @@ ABSL_FLAG(int, retrain_deadline_s, 900,
           "included, before it is sent again");
 
 int main(int argc, char** argv) {
-  taaco::BlockTerminationSignals();
-  absl::ParseCommandLine(argc, argv);
-  // Security flags are checked before any file is opened.
   absl::StatusOr<taaco::ServerSecurityOptions> security =
-      taaco::ServerSecurityOptionsFromFlags();
-  if (!security.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "start_failed",
-               {{"error", std::string(security.status().message())}});
-    return 1;
-  }
+      taaco::ParseServiceFlags(argc, argv);
+  if (!security.ok())
+    return taaco::FailedStart("start_failed", security.status());
 
   const std::string data_dir =
       taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
@@ -65,13 +56,8 @@ int main(int argc, char** argv) {
     factory = taaco::Vocabulary();
   }
   const std::string db = absl::GetFlag(FLAGS_db);
-  // The URL of a PostgreSQL database is not logged (it names its host and
-  // user).
   auto store_open_failed = [&db](const absl::Status& status) {
-    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
-                {"error", std::string(status.message())}});
-    return 1;
+    return taaco::FailedStoreOpen("store_open_failed", db, status);
   };
   absl::StatusOr<std::unique_ptr<taaco::FeedbackStore>> store =
       taaco::FeedbackStore::Open(db, *factory);
@@ -84,10 +70,7 @@ int main(int argc, char** argv) {
       taaco::MakeServiceChannel(absl::GetFlag(FLAGS_personalization_addr),
                                 taaco::ServiceClientSecurityFromFlags());
   if (!personalization_channel.ok()) {
-    taaco::Log(
-        taaco::LogLevel::kError, "start_failed",
-        {{"error", std::string(personalization_channel.status().message())}});
-    return 1;
+    return taaco::FailedStart("start_failed", personalization_channel.status());
   }
   std::unique_ptr<taaco::v1::Personalization::Stub> personalization =
       taaco::v1::Personalization::NewStub(*personalization_channel);
@@ -105,9 +88,7 @@ int main(int argc, char** argv) {
       [&trainer](const std::string& user_id) { return trainer.Train(user_id); },
       options);
   if (absl::Status status = scheduler.Start(); !status.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "outbox_load_failed",
-               {{"error", std::string(status.message())}});
-    return 1;
+    return taaco::FailedStart("outbox_load_failed", status);
   }
   taaco::FeedbackIngestService service(store->get(), &scheduler,
                                        personalization.get());
@@ -118,17 +99,11 @@ int main(int argc, char** argv) {
   host.AddService(&service, "taaco.v1.FeedbackIngest");
   service.set_audit_log(audit_log->get());
   host.set_audit_log(audit_log->get());
-  if (absl::Status status = host.Start(
-          absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
-          *security, taaco::metrics::MetricsListenFromFlags());
-      !status.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "start_failed",
-               {{"error", std::string(status.message())}});
-    return 1;
-  }
   // Retrains waiting on personalization are abandoned at once (they stay
   // in the outbox for the next start).
-  host.RunUntilTerminated(2.0, [&trainer] { trainer.CancelAll(); });
+  const int exit_status = taaco::ServeUntilTerminated(
+      host, absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
+      *security, [&trainer] { trainer.CancelAll(); });
   trainer.CancelAll();
-  return 0;
+  return exit_status;
 }

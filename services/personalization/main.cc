@@ -3,15 +3,12 @@
 #include <string>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
 #include "common/client/service_client_flags.h"
-#include "common/metrics/metrics_endpoint.h"
 #include "common/server/audit_log_flags.h"
 #include "common/server/service_host.h"
-#include "common/server/termination_signal.h"
+#include "common/server/service_main.h"
 #include "common/storage/sql_database.h"
 #include "common/util/allocator_tuning.h"
-#include "common/util/structured_log.h"
 #include "grpcpp/grpcpp.h"
 #include "services/personalization/personalization_service.h"
 
@@ -87,25 +84,14 @@ ABSL_FLAG(int, decision_queue, 16384,
 
 int main(int argc, char** argv) {
   taaco::TuneAllocatorForTraining();
-  taaco::BlockTerminationSignals();
-  absl::ParseCommandLine(argc, argv);
-  // Security flags are checked before any file is opened.
   absl::StatusOr<taaco::ServerSecurityOptions> security =
-      taaco::ServerSecurityOptionsFromFlags();
-  if (!security.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "start_failed",
-               {{"error", std::string(security.status().message())}});
-    return 1;
-  }
+      taaco::ParseServiceFlags(argc, argv);
+  if (!security.ok())
+    return taaco::FailedStart("start_failed", security.status());
 
   const std::string db = absl::GetFlag(FLAGS_db);
-  // The URL of a PostgreSQL database is not logged (it names its host and
-  // user).
   auto store_open_failed = [&db](const absl::Status& status) {
-    taaco::Log(taaco::LogLevel::kError, "store_open_failed",
-               {{"db", taaco::IsPostgresSpec(db) ? "postgresql" : db},
-                {"error", std::string(status.message())}});
-    return 1;
+    return taaco::FailedStoreOpen("store_open_failed", db, status);
   };
   absl::StatusOr<std::unique_ptr<taaco::ModelStore>> store =
       taaco::ModelStore::Open(
@@ -137,9 +123,7 @@ int main(int argc, char** argv) {
       taaco::MakeServiceChannel(absl::GetFlag(FLAGS_feedback_addr), outgoing);
   for (const auto* channel : {&scoring_channel, &feedback_channel}) {
     if (!channel->ok()) {
-      taaco::Log(taaco::LogLevel::kError, "start_failed",
-                 {{"error", std::string(channel->status().message())}});
-      return 1;
+      return taaco::FailedStart("start_failed", channel->status());
     }
   }
   auto scoring = taaco::v1::ConceptScoring::NewStub(*scoring_channel);
@@ -157,9 +141,7 @@ int main(int argc, char** argv) {
     absl::StatusOr<taaco::ModelConfig> config =
         options.model_config.WithOverrides(overrides);
     if (!config.ok()) {
-      taaco::Log(taaco::LogLevel::kError, "bad_config_overrides",
-                 {{"error", std::string(config.status().message())}});
-      return 1;
+      return taaco::FailedStart("bad_config_overrides", config.status());
     }
     options.model_config = *config;
   }
@@ -194,14 +176,6 @@ int main(int argc, char** argv) {
                                         feedback.get());
   host.AddService(&service, "taaco.v1.Personalization");
   host.set_audit_log(audit_log->get());
-  if (absl::Status status = host.Start(
-          absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
-          *security, taaco::metrics::MetricsListenFromFlags());
-      !status.ok()) {
-    taaco::Log(taaco::LogLevel::kError, "start_failed",
-               {{"error", std::string(status.message())}});
-    return 1;
-  }
-  host.RunUntilTerminated();
-  return 0;
+  return taaco::ServeUntilTerminated(host, absl::GetFlag(FLAGS_listen),
+                                     absl::GetFlag(FLAGS_port_file), *security);
 }
