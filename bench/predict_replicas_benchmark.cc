@@ -24,7 +24,7 @@
 #include "grpcpp/grpcpp.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 ABSL_FLAG(int, concurrency, 16, "Callers, each with one call in flight");
 ABSL_FLAG(int, seconds, 5, "Measuring time per deployment");

@@ -1,6 +1,8 @@
 # Generates C++ messages and gRPC stubs for proto/taaco/v1, the messages
 # of proto/taaco/storage (formats stored in the databases), and for the
-# standard health and reflection protos that tests use as clients.
+# standard health and reflection protos that tests use as clients. The
+# stubs' gMock classes (<name>_mock.grpc.pb.h) are for tests of handlers
+# that call other services.
 find_program(GRPC_CPP_PLUGIN grpc_cpp_plugin REQUIRED)
 set(GRPC_STANDARD_PROTO_DIR /usr/share/grpc-proto)
 
@@ -12,14 +14,15 @@ function(taaco_generate target root)
     string(REGEX REPLACE "\\.proto$" "" stem ${rel})
     set(generated
         ${out_dir}/${stem}.pb.cc ${out_dir}/${stem}.pb.h
-        ${out_dir}/${stem}.grpc.pb.cc ${out_dir}/${stem}.grpc.pb.h)
+        ${out_dir}/${stem}.grpc.pb.cc ${out_dir}/${stem}.grpc.pb.h
+        ${out_dir}/${stem}_mock.grpc.pb.h)
     add_custom_command(
       OUTPUT ${generated}
       COMMAND ${CMAKE_COMMAND} -E make_directory ${out_dir}
       COMMAND protobuf::protoc
         --proto_path=${root}
         --cpp_out=${out_dir}
-        --grpc_out=${out_dir}
+        --grpc_out=generate_mock_code=true:${out_dir}
         --plugin=protoc-gen-grpc=${GRPC_CPP_PLUGIN}
         ${root}/${rel}
       DEPENDS ${root}/${rel} protobuf::protoc

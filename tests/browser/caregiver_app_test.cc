@@ -20,7 +20,7 @@
 #include "absl/time/clock.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

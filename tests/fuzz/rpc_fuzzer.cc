@@ -9,7 +9,7 @@
 #include <cstddef>
 #include <cstdint>
 
-#include "tests/services/in_process_services.h"
+#include "tests/stack/in_process_services.h"
 
 namespace {
 

@@ -9,7 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
-#include "tests/services/in_process_services.h"
+#include "tests/stack/in_process_services.h"
 
 namespace taaco {
 namespace {

@@ -14,7 +14,7 @@
 #include "httplib.h"
 #include "nlohmann/json.hpp"
 #include "services/caregiver_web/caregiver_api.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

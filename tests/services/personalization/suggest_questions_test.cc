@@ -8,7 +8,7 @@
 #include "absl/strings/str_cat.h"
 #include "google/protobuf/util/message_differencer.h"
 #include "gtest/gtest.h"
-#include "tests/services/in_process_services.h"
+#include "tests/stack/in_process_services.h"
 
 namespace taaco {
 namespace {

@@ -24,7 +24,7 @@
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 #include "tools/grpc_call/reflection_client.h"
 
 namespace taaco {

@@ -15,7 +15,7 @@
 #include "services/personalization/model_store.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

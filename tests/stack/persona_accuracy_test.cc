@@ -16,7 +16,7 @@
 #include "common/util/data_dir.h"
 #include "common/util/file_contents.h"
 #include "gtest/gtest.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

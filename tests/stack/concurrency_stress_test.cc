@@ -13,7 +13,7 @@
 #include "absl/time/clock.h"
 #include "gtest/gtest.h"
 #include "tests/services/concept_scoring/concept_scoring_test_support.h"
-#include "tests/services/in_process_services.h"
+#include "tests/stack/in_process_services.h"
 
 namespace taaco {
 namespace {

@@ -30,7 +30,7 @@
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
 #include "services/personalization/model_store.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {
@@ -536,7 +536,8 @@ TEST(HostileInputTest, AModelThatComputesNaNAnswersInternal) {
     absl::StatusOr<std::unique_ptr<ModelStore>> store = ModelStore::Open(
         TaacoStack::DatabasePath(root.path(), Service::kPersonalization));
     ASSERT_TRUE(store.ok()) << store.status();
-    absl::StatusOr<std::optional<ModelRecord>> record = (*store)->Serving("nan");
+    absl::StatusOr<std::optional<ModelRecord>> record =
+        (*store)->Serving("nan");
     ASSERT_TRUE(record.ok() && record->has_value());
     absl::StatusOr<ModelSnapshot> model = DecodeModelSnapshot((*record)->blob);
     ASSERT_TRUE(model.ok()) << model.status();

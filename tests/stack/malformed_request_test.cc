@@ -11,7 +11,7 @@
 #include "grpcpp/generic/generic_stub.h"
 #include "grpcpp/support/byte_buffer.h"
 #include "gtest/gtest.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

@@ -1,4 +1,4 @@
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 #include <curl/curl.h>
 #include <sys/wait.h>

@@ -10,7 +10,7 @@
 #include "absl/time/clock.h"
 #include "grpcpp/grpcpp.h"
 #include "gtest/gtest.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

@@ -1,5 +1,5 @@
-#ifndef TAACO_TESTS_SERVICES_STACK_TEST_SUPPORT_H_
-#define TAACO_TESTS_SERVICES_STACK_TEST_SUPPORT_H_
+#ifndef TAACO_TESTS_STACK_STACK_TEST_SUPPORT_H_
+#define TAACO_TESTS_STACK_STACK_TEST_SUPPORT_H_
 
 // Helpers for tests that drive the three service binaries (TaacoStack).
 #include <chrono>
@@ -197,4 +197,4 @@ int64_t ResidentBytes(pid_t pid);
 
 }  // namespace taaco::testing
 
-#endif  // TAACO_TESTS_SERVICES_STACK_TEST_SUPPORT_H_
+#endif  // TAACO_TESTS_STACK_STACK_TEST_SUPPORT_H_

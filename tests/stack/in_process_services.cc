@@ -1,4 +1,4 @@
-#include "tests/services/in_process_services.h"
+#include "tests/stack/in_process_services.h"
 
 #include <unistd.h>
 

@@ -1,5 +1,5 @@
-#ifndef TAACO_TESTS_SERVICES_IN_PROCESS_SERVICES_H_
-#define TAACO_TESTS_SERVICES_IN_PROCESS_SERVICES_H_
+#ifndef TAACO_TESTS_STACK_IN_PROCESS_SERVICES_H_
+#define TAACO_TESTS_STACK_IN_PROCESS_SERVICES_H_
 
 // The three services in one process over SQLite files in a temporary
 // folder, wired as deployed (personalization trains from feedback-ingest and
@@ -71,4 +71,4 @@ bool ParseRequest(const uint8_t* data, size_t size, Request& request) {
 
 }  // namespace taaco::testing
 
-#endif  // TAACO_TESTS_SERVICES_IN_PROCESS_SERVICES_H_
+#endif  // TAACO_TESTS_STACK_IN_PROCESS_SERVICES_H_

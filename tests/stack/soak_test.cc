@@ -27,7 +27,7 @@
 #include "absl/strings/str_format.h"
 #include "common/util/data_dir.h"
 #include "gtest/gtest.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

@@ -16,7 +16,7 @@
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
 #include "taaco/v1/personalization.grpc.pb.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

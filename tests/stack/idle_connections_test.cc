@@ -22,7 +22,7 @@
 #include "absl/time/clock.h"
 #include "common/util/data_dir.h"
 #include "gtest/gtest.h"
-#include "tests/services/stack_test_support.h"
+#include "tests/stack/stack_test_support.h"
 
 namespace taaco {
 namespace {

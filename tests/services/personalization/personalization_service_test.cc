@@ -1,0 +1,213 @@
+// PersonalizationService's handlers called in-process over a real SQLite
+// model store, with concept-scoring and feedback-ingest replaced by gRPC's
+// generated mock stubs: what training reads from them, what is served
+// after, and what a failure of either leaves in place.
+#include "services/personalization/personalization_service.h"
+
+#include <memory>
+#include <string>
+
+#include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
+#include "common/core/text/hashed_ngram_embedder.h"
+#include "common/testing/scratch_directory.h"
+#include "gmock/gmock.h"
+#include "gtest/gtest.h"
+#include "taaco/v1/concept_scoring_mock.grpc.pb.h"
+#include "taaco/v1/feedback_ingest_mock.grpc.pb.h"
+
+namespace taaco {
+namespace {
+
+using ::testing::_;
+using ::testing::AnyNumber;
+using ::testing::DoAll;
+using ::testing::Invoke;
+using ::testing::Return;
+using ::testing::SetArgPointee;
+
+constexpr char kUser[] = "grandpa";
+constexpr char kAsleep[] = "user is asleep";
+
+v1::Task Task(const std::string& action, const std::string& object) {
+  v1::Task task;
+  task.set_action(action);
+  task.set_activity("housework");
+  task.add_objects(object);
+  task.add_locations("living room");
+  return task;
+}
+
+// One record: done now, but later while the user sleeps.
+v1::Feedback Record(int sequence, const std::string& action,
+                    const std::string& object) {
+  v1::Feedback record;
+  record.set_feedback_id(absl::StrCat("fb_", sequence));
+  record.set_user_id(kUser);
+  record.set_sequence(sequence);
+  *record.mutable_task() = Task(action, object);
+  v1::Preference* asleep = record.add_preferences();
+  asleep->set_adaptation(v1::ADAPTATION_DO_LATER);
+  asleep->add_conditions(kAsleep);
+  v1::Preference* otherwise = record.add_preferences();
+  otherwise->set_adaptation(v1::ADAPTATION_DO_NOW);
+  return record;
+}
+
+v1::PredictBatchRequest Asleep(const v1::Task& task) {
+  v1::PredictBatchRequest request;
+  request.set_user_id(kUser);
+  v1::PredictItem* item = request.add_items();
+  *item->mutable_task() = task;
+  v1::StateVariable* variable = item->mutable_state()->add_variables();
+  variable->set_name(kAsleep);
+  variable->set_value(true);
+  return request;
+}
+
+class PersonalizationServiceTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    absl::StatusOr<std::unique_ptr<ModelStore>> store =
+        ModelStore::Open(scratch_.File("models.db"));
+    ASSERT_TRUE(store.ok()) << store.status();
+    store_ = *std::move(store);
+    // Concept-scoring rates every pair 0.3 and embeds with the embedded
+    // embedder, whatever it is asked.
+    ON_CALL(scoring_, Score(_, _, _))
+        .WillByDefault(
+            Invoke([this](grpc::ClientContext*, const v1::ScoreRequest& request,
+                          v1::ScoreResponse* response) {
+              score_queries_ += request.queries_size();
+              for (const v1::ScoreQuery& query : request.queries()) {
+                v1::ScoreResult* result = response->add_results();
+                *result->mutable_query() = query;
+                result->set_score(0.3);
+                result->set_source(v1::SCORE_SOURCE_CACHE);
+                result->set_raw_rating(3);
+              }
+              return grpc::Status::OK;
+            }));
+    ON_CALL(scoring_, Embed(_, _, _))
+        .WillByDefault(
+            Invoke([this](grpc::ClientContext*, const v1::EmbedRequest& request,
+                          v1::EmbedResponse* response) {
+              response->set_embedder(embedder_.name());
+              response->set_dimension(embedder_.dimension());
+              for (const std::string& text : request.texts()) {
+                const std::vector<float> vector = embedder_.EmbedOne(text);
+                response->add_embeddings()->mutable_values()->Add(
+                    vector.begin(), vector.end());
+              }
+              return grpc::Status::OK;
+            }));
+    v1::Vocabulary vocabulary;
+    vocabulary.add_object_concepts("makes a lot of noise");
+    vocabulary.add_action_concepts("is a chore");
+    vocabulary.add_state_variables(kAsleep);
+    ON_CALL(feedback_, GetVocabulary(_, _, _))
+        .WillByDefault(
+            DoAll(SetArgPointee<2>(vocabulary), Return(grpc::Status::OK)));
+    v1::ListFeedbackResponse page;
+    *page.add_feedback() = Record(1, "vacuuming the carpet", "vacuum cleaner");
+    *page.add_feedback() = Record(2, "mopping the floor", "mop");
+    *page.add_feedback() = Record(3, "washing the windows", "sponge");
+    ON_CALL(feedback_, ListFeedback(_, _, _))
+        .WillByDefault(DoAll(SetArgPointee<2>(page), Return(grpc::Status::OK)));
+    // Training may also ask about the prior's contributors.
+    EXPECT_CALL(feedback_, ListPriorContributors(_, _, _)).Times(AnyNumber());
+    service_ = std::make_unique<PersonalizationService>(
+        PersonalizationOptions(), store_.get(), &scoring_, &feedback_);
+  }
+
+  grpc::Status Train(v1::TrainResponse* response) {
+    grpc::ServerContext context;
+    v1::TrainRequest request;
+    request.set_user_id(kUser);
+    request.set_wait(true);
+    return service_->Train(&context, &request, response);
+  }
+
+  testing::ScratchDirectory scratch_;
+  HashedNgramEmbedder embedder_;
+  ::testing::NiceMock<v1::MockConceptScoringStub> scoring_;
+  ::testing::NiceMock<v1::MockFeedbackIngestStub> feedback_;
+  std::atomic<int> score_queries_{0};
+  std::unique_ptr<ModelStore> store_;
+  std::unique_ptr<PersonalizationService> service_;
+};
+
+TEST_F(PersonalizationServiceTest,
+       WithoutAModelOrPriorNothingIsAskedOrGuessed) {
+  EXPECT_CALL(scoring_, Score(_, _, _)).Times(0);
+  grpc::ServerContext context;
+  const v1::PredictBatchRequest request =
+      Asleep(Task("vacuuming the carpet", "vacuum cleaner"));
+  v1::PredictBatchResponse response;
+  const grpc::Status status =
+      service_->PredictBatch(&context, &request, &response);
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
+  EXPECT_TRUE(absl::StrContains(status.error_message(), "no trained model"));
+}
+
+TEST_F(PersonalizationServiceTest, TrainingReadsBothServicesAndItsModelServes) {
+  EXPECT_CALL(feedback_, ListFeedback(_, _, _)).Times(::testing::AtLeast(1));
+  v1::TrainResponse trained;
+  const grpc::Status status = Train(&trained);
+  ASSERT_TRUE(status.ok()) << status.error_message();
+  EXPECT_EQ(trained.model_version(), 1);
+  EXPECT_EQ(trained.feedback_count(), 3);
+  EXPECT_GT(score_queries_.load(), 0);
+
+  grpc::ServerContext context;
+  const v1::PredictBatchRequest request =
+      Asleep(Task("vacuuming the carpet", "vacuum cleaner"));
+  v1::PredictBatchResponse response;
+  ASSERT_TRUE(service_->PredictBatch(&context, &request, &response).ok());
+  ASSERT_EQ(response.responses_size(), 1);
+  const v1::PredictResponse& answer = response.responses(0);
+  // A task it was taught, in the situation it was taught about.
+  EXPECT_EQ(answer.adaptation(), v1::ADAPTATION_DO_LATER);
+  EXPECT_EQ(answer.model_source(), v1::MODEL_SOURCE_USER);
+  EXPECT_EQ(answer.model_version(), 1);
+  EXPECT_FALSE(answer.used_estimated_scores());
+  // No journal: no decision id.
+  EXPECT_TRUE(answer.decision_id().empty());
+}
+
+TEST_F(PersonalizationServiceTest, AFailedReadOfFeedbackKeepsTheServingModel) {
+  v1::TrainResponse trained;
+  ASSERT_TRUE(Train(&trained).ok());
+  EXPECT_CALL(feedback_, ListFeedback(_, _, _))
+      .WillRepeatedly(
+          Return(grpc::Status(grpc::StatusCode::UNAVAILABLE, "down")));
+  v1::TrainResponse again;
+  EXPECT_FALSE(Train(&again).ok());
+
+  grpc::ServerContext context;
+  v1::GetModelInfoRequest request;
+  request.set_user_id(kUser);
+  v1::ModelInfo info;
+  ASSERT_TRUE(service_->GetModelInfo(&context, &request, &info).ok());
+  EXPECT_EQ(info.model_version(), 1);
+  EXPECT_EQ(info.feedback_count(), 3);
+}
+
+TEST_F(PersonalizationServiceTest,
+       APredictWhoseScoresCannotBeHadIsUnavailable) {
+  v1::TrainResponse trained;
+  ASSERT_TRUE(Train(&trained).ok());
+  EXPECT_CALL(scoring_, Score(_, _, _))
+      .WillRepeatedly(
+          Return(grpc::Status(grpc::StatusCode::UNAVAILABLE, "down")));
+  grpc::ServerContext context;
+  // A task none of whose components training scored.
+  const v1::PredictBatchRequest request =
+      Asleep(Task("dusting the shelves", "feather duster"));
+  v1::PredictBatchResponse response;
+  EXPECT_EQ(service_->PredictBatch(&context, &request, &response).error_code(),
+            grpc::StatusCode::UNAVAILABLE);
+}
+
+}  // namespace
+}  // namespace taaco
