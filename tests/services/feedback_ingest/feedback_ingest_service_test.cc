@@ -9,7 +9,6 @@
 #include <vector>
 
 #include "absl/strings/match.h"
-#include "absl/synchronization/mutex.h"
 #include "common/testing/scratch_directory.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -61,12 +60,9 @@ class FeedbackIngestServiceTest : public ::testing::Test {
         FeedbackStore::Open(scratch_.File("feedback.db"), SmallVocabulary());
     ASSERT_TRUE(store.ok()) << store.status();
     store_ = *std::move(store);
+    // Not started: what the handlers queue is read from the outbox.
     scheduler_ = std::make_unique<RetrainScheduler>(
-        store_.get(), [this](const std::string& user_id) {
-          absl::MutexLock lock(&mutex_);
-          retrained_.push_back(user_id);
-          return absl::OkStatus();
-        });
+        store_.get(), [](const std::string&) { return absl::OkStatus(); });
     service_ = std::make_unique<FeedbackIngestService>(
         store_.get(), scheduler_.get(), &personalization_);
   }
@@ -81,23 +77,26 @@ class FeedbackIngestServiceTest : public ::testing::Test {
     return request;
   }
 
+  // Sends `request`, personalization answering with KnifeDecision().
+  grpc::Status CorrectKnife(const v1::CorrectDecisionRequest& request,
+                            v1::SubmitFeedbackResponse* response) {
+    EXPECT_CALL(personalization_, GetDecision(_, _, _))
+        .WillOnce(
+            DoAll(SetArgPointee<2>(KnifeDecision()), Return(grpc::Status::OK)));
+    grpc::ServerContext context;
+    return service_->CorrectDecision(&context, &request, response);
+  }
+
   testing::ScratchDirectory scratch_;
   v1::MockPersonalizationStub personalization_;
   std::unique_ptr<FeedbackStore> store_;
   std::unique_ptr<RetrainScheduler> scheduler_;
   std::unique_ptr<FeedbackIngestService> service_;
-  absl::Mutex mutex_;
-  std::vector<std::string> retrained_ ABSL_GUARDED_BY(mutex_);
 };
 
 TEST_F(FeedbackIngestServiceTest, ACorrectionIsFeedbackOnTheDecisionsTask) {
-  EXPECT_CALL(personalization_, GetDecision(_, _, _))
-      .WillOnce(
-          DoAll(SetArgPointee<2>(KnifeDecision()), Return(grpc::Status::OK)));
-  grpc::ServerContext context;
-  const v1::CorrectDecisionRequest request = Correction();
   v1::SubmitFeedbackResponse response;
-  ASSERT_TRUE(service_->CorrectDecision(&context, &request, &response).ok());
+  ASSERT_TRUE(CorrectKnife(Correction(), &response).ok());
   absl::StatusOr<v1::Feedback> stored =
       store_->Get(kUser, response.feedback_id());
   ASSERT_TRUE(stored.ok()) << stored.status();
@@ -109,15 +108,10 @@ TEST_F(FeedbackIngestServiceTest, ACorrectionIsFeedbackOnTheDecisionsTask) {
 }
 
 TEST_F(FeedbackIngestServiceTest, AReasonThatDidNotHoldIsRefusedByName) {
-  EXPECT_CALL(personalization_, GetDecision(_, _, _))
-      .WillOnce(
-          DoAll(SetArgPointee<2>(KnifeDecision()), Return(grpc::Status::OK)));
-  grpc::ServerContext context;
   v1::CorrectDecisionRequest request = Correction();
   request.add_conditions("guests are present");
   v1::SubmitFeedbackResponse response;
-  const grpc::Status status =
-      service_->CorrectDecision(&context, &request, &response);
+  const grpc::Status status = CorrectKnife(request, &response);
   EXPECT_EQ(status.error_code(), grpc::StatusCode::INVALID_ARGUMENT);
   EXPECT_TRUE(absl::StartsWith(status.error_message(), "conditions[1]: "))
       << status.error_message();
@@ -148,15 +142,8 @@ TEST_F(FeedbackIngestServiceTest, AnUnknownOrUnreachableDecisionStoresNothing) {
 
 TEST_F(FeedbackIngestServiceTest,
        ADeletionPersonalizationCouldNotFinishIsFinishedByARepeat) {
-  EXPECT_CALL(personalization_, GetDecision(_, _, _))
-      .WillOnce(
-          DoAll(SetArgPointee<2>(KnifeDecision()), Return(grpc::Status::OK)));
-  {
-    grpc::ServerContext context;
-    const v1::CorrectDecisionRequest request = Correction();
-    v1::SubmitFeedbackResponse response;
-    ASSERT_TRUE(service_->CorrectDecision(&context, &request, &response).ok());
-  }
+  v1::SubmitFeedbackResponse corrected;
+  ASSERT_TRUE(CorrectKnife(Correction(), &corrected).ok());
   v1::DeleteModelResponse model_deleted;
   model_deleted.set_versions_deleted(2);
   v1::DeleteDecisionsResponse decisions_deleted;
