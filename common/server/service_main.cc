@@ -1,10 +1,14 @@
 #include "common/server/service_main.h"
 
+#include "absl/flags/flag.h"
 #include "absl/flags/parse.h"
 #include "common/metrics/metrics_endpoint.h"
 #include "common/server/termination_signal.h"
 #include "common/storage/sql_database.h"
 #include "common/util/structured_log.h"
+
+ABSL_FLAG(std::string, port_file, "",
+          "If set, the bound port is written here once serving");
 
 namespace taaco {
 
@@ -28,11 +32,11 @@ int FailedStoreOpen(absl::string_view event, absl::string_view spec,
 }
 
 int ServeUntilTerminated(ServiceHost& host, const std::string& listen,
-                         const std::string& port_file,
                          const ServerSecurityOptions& security,
                          const std::function<void()>& on_signal) {
-  if (absl::Status started = host.Start(listen, port_file, security,
-                                        metrics::MetricsListenFromFlags());
+  if (absl::Status started =
+          host.Start(listen, absl::GetFlag(FLAGS_port_file), security,
+                     metrics::MetricsListenFromFlags());
       !started.ok()) {
     return FailedStart("start_failed", started);
   }

@@ -27,11 +27,11 @@ int FailedStart(absl::string_view event, const absl::Status& status);
 int FailedStoreOpen(absl::string_view event, absl::string_view spec,
                     const absl::Status& status);
 
-// Starts `host` on `listen` (and on the metrics flags' address), serves
-// until SIGINT or SIGTERM, then runs `on_signal` and drains in-flight calls
-// for two seconds. Returns main's exit status.
+// Starts `host` on `listen` (and on the metrics flags' address; the bound
+// port is written to --port_file if set), serves until SIGINT or SIGTERM,
+// then runs `on_signal` and drains in-flight calls for two seconds.
+// Returns main's exit status.
 int ServeUntilTerminated(ServiceHost& host, const std::string& listen,
-                         const std::string& port_file,
                          const ServerSecurityOptions& security,
                          const std::function<void()>& on_signal = nullptr);
 

@@ -18,8 +18,6 @@ ABSL_FLAG(std::string, db, "var/concept_scoring.db",
           "SQLite file of the score and embedding cache, or a postgresql:// "
           "URL that any number of replicas share (its password from "
           "PGPASSFILE or PGPASSWORD, never in the URL)");
-ABSL_FLAG(std::string, port_file, "",
-          "If set, the bound port is written here once serving");
 ABSL_FLAG(
     std::string, import_scores, "",
     "Folder of {action,activity,object,location}.jsonl ratings (the "
@@ -143,6 +141,6 @@ int main(int argc, char** argv) {
   // Queued LLM work is dropped at once, so that shutdown takes seconds,
   // not the hours a queue of misses could take.
   return taaco::ServeUntilTerminated(host, absl::GetFlag(FLAGS_listen),
-                                     absl::GetFlag(FLAGS_port_file), *security,
+                                     *security,
                                      [&service] { service.Shutdown(); });
 }

@@ -64,8 +64,15 @@ const SqlMigrations& ScoreCache::Schema() {
 
 namespace {
 
+// A rating's row, bound by BindRatingRow; the caller says what a row
+// already there becomes.
+constexpr char kInsertRatingSql[] =
+    "INSERT INTO scores (scorer, component_type, component, concept,"
+    " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
+    " ON CONFLICT (scorer, component_type, component, concept)";
+
 // Binds a rating's row, (scorer, type, component, concept, rating,
-// created), to ?1-?6 of an INSERT into scores.
+// created), to ?1-?6 of kInsertRatingSql.
 void BindRatingRow(SqlStatement& insert, const CachedRating& rating,
                    int64_t created_unix) {
   insert.Bind(1, rating.scorer)
@@ -202,17 +209,14 @@ absl::Status ScoreCache::WriteRows(
     const std::vector<const CachedRating*>& ratings) {
   ASSIGN_OR_RETURN(
       SqlStatement insert,
-      writer_->Prepare(
-          "INSERT INTO scores (scorer, component_type, component, concept,"
-          " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
-          " ON CONFLICT (scorer, component_type, component, concept)"
-          " DO UPDATE SET rating = excluded.rating,"
-          " created_unix = excluded.created_unix"));
+      writer_->Prepare(absl::StrCat(kInsertRatingSql,
+                                    " DO UPDATE SET rating = excluded.rating,"
+                                    " created_unix = excluded.created_unix")));
   const int64_t now = static_cast<int64_t>(std::time(nullptr));
   for (const CachedRating* rating : ratings) {
     insert.Reset();
     BindRatingRow(insert, *rating, now);
-    if (absl::Status status = insert.Run(); !status.ok()) return status;
+    RETURN_IF_ERROR(insert.Run());
   }
   return absl::OkStatus();
 }
@@ -230,11 +234,9 @@ absl::StatusOr<int> ScoreCache::Put(const CachedRating& rating) {
     // The no-op update makes RETURNING yield the row that was there.
     ASSIGN_OR_RETURN(
         SqlStatement insert,
-        writer_->Prepare(
-            "INSERT INTO scores (scorer, component_type, component, concept,"
-            " rating, created_unix) VALUES (?1, ?2, ?3, ?4, ?5, ?6)"
-            " ON CONFLICT (scorer, component_type, component, concept)"
-            " DO UPDATE SET rating = scores.rating RETURNING rating"));
+        writer_->Prepare(absl::StrCat(
+            kInsertRatingSql,
+            " DO UPDATE SET rating = scores.rating RETURNING rating")));
     BindRatingRow(insert, rating, static_cast<int64_t>(std::time(nullptr)));
     absl::StatusOr<bool> row = insert.Step();
     if (!row.ok()) {

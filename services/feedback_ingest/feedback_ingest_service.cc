@@ -72,11 +72,10 @@ grpc::Status FeedbackIngestService::SubmitFeedback(
     FeedbackStore::WriteJob job;
     job.user_id = request->user_id();
     job.submissions.push_back(*request);
-    absl::StatusOr<FeedbackStore::WriteResult> result =
-        WriteAndScheduleRetrain(std::move(job));
-    if (!result.ok()) return result.status();
-    response->set_feedback_id(result->submissions.front().feedback_id);
-    response->set_duplicate(result->submissions.front().duplicate);
+    ASSIGN_OR_RETURN(const FeedbackStore::WriteResult result,
+                     WriteAndScheduleRetrain(std::move(job)));
+    response->set_feedback_id(result.submissions.front().feedback_id);
+    response->set_duplicate(result.submissions.front().duplicate);
     return absl::OkStatus();
   }());
 }
@@ -133,10 +132,8 @@ grpc::Status FeedbackIngestService::GetFeedback(
                                   request->user_id()));
     RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
     RETURN_IF_ERROR(ValidateId(request->feedback_id(), "feedback_id"));
-    absl::StatusOr<v1::Feedback> record =
-        store_->Get(request->user_id(), request->feedback_id());
-    if (!record.ok()) return record.status();
-    *response = std::move(*record);
+    ASSIGN_OR_RETURN(*response,
+                     store_->Get(request->user_id(), request->feedback_id()));
     return absl::OkStatus();
   }());
 }
@@ -149,10 +146,10 @@ grpc::Status FeedbackIngestService::DeleteFeedback(
                                   request->user_id()));
     RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
     RETURN_IF_ERROR(ValidateId(request->feedback_id(), "feedback_id"));
-    absl::StatusOr<int64_t> generation =
-        store_->Delete(request->user_id(), request->feedback_id());
-    if (!generation.ok()) return generation.status();
-    scheduler_->Notify(request->user_id(), *generation);
+    ASSIGN_OR_RETURN(
+        const int64_t generation,
+        store_->Delete(request->user_id(), request->feedback_id()));
+    scheduler_->Notify(request->user_id(), generation);
     return absl::OkStatus();
   }());
 }
@@ -231,10 +228,9 @@ grpc::Status FeedbackIngestService::AddConcept(
     job.add_concepts.push_back(request->definition());
     job.add_concepts.back().set_concept_text(
         std::string(absl::StripAsciiWhitespace(text)));
-    absl::StatusOr<FeedbackStore::WriteResult> result =
-        WriteAndScheduleRetrain(std::move(job));
-    if (!result.ok()) return result.status();
-    *response = VocabularyToProto(result->vocabulary);
+    ASSIGN_OR_RETURN(const FeedbackStore::WriteResult result,
+                     WriteAndScheduleRetrain(std::move(job)));
+    *response = VocabularyToProto(result.vocabulary);
     return absl::OkStatus();
   }());
 }
@@ -246,10 +242,9 @@ grpc::Status FeedbackIngestService::GetVocabulary(
     RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kGetVocabulary,
                                   request->user_id()));
     RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
-    absl::StatusOr<Vocabulary> vocabulary =
-        store_->GetVocabulary(request->user_id());
-    if (!vocabulary.ok()) return vocabulary.status();
-    *response = VocabularyToProto(*vocabulary);
+    ASSIGN_OR_RETURN(const Vocabulary vocabulary,
+                     store_->GetVocabulary(request->user_id()));
+    *response = VocabularyToProto(vocabulary);
     return absl::OkStatus();
   }());
 }
@@ -291,11 +286,10 @@ grpc::Status FeedbackIngestService::ImportPersona(
       RETURN_IF_ERROR(ValidateVocabulary(*parsed, "all_concepts_json"));
       replacement = *std::move(parsed);
     }
-    absl::StatusOr<Vocabulary> current =
-        store_->GetVocabulary(request->user_id());
-    if (!current.ok()) return current.status();
+    ASSIGN_OR_RETURN(const Vocabulary current,
+                     store_->GetVocabulary(request->user_id()));
     const Vocabulary& vocabulary =
-        replacement.has_value() ? *replacement : *current;
+        replacement.has_value() ? *replacement : current;
 
     const size_t begin = std::min<size_t>(request->skip_tasks(), tasks->size());
     const size_t end =
@@ -326,16 +320,15 @@ grpc::Status FeedbackIngestService::ImportPersona(
       }
       job.submissions.push_back(std::move(canonical));
     }
-    absl::StatusOr<FeedbackStore::WriteResult> result =
-        WriteAndScheduleRetrain(std::move(job));
-    if (!result.ok()) return result.status();
-    for (const FeedbackStore::SubmitResult& stored : result->submissions) {
+    ASSIGN_OR_RETURN(const FeedbackStore::WriteResult result,
+                     WriteAndScheduleRetrain(std::move(job)));
+    for (const FeedbackStore::SubmitResult& stored : result.submissions) {
       if (!stored.duplicate) response->set_imported(response->imported() + 1);
       response->add_feedback_ids(stored.feedback_id);
     }
     Log(LogLevel::kInfo, "persona_imported",
         {{"user", LoggedUserId(request->user_id())},
-         {"tasks", std::to_string(result->submissions.size())},
+         {"tasks", std::to_string(result.submissions.size())},
          {"new", std::to_string(response->imported())}});
     return absl::OkStatus();
   }());

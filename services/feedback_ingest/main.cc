@@ -21,8 +21,6 @@ ABSL_FLAG(std::string, db, "var/feedback_ingest.db",
           "SQLite file of this service, or a postgresql:// URL that any "
           "number of replicas share (its password from PGPASSFILE or "
           "PGPASSWORD, never in the URL)");
-ABSL_FLAG(std::string, port_file, "",
-          "If set, the bound port is written here once serving");
 ABSL_FLAG(std::string, personalization_addr, "127.0.0.1:50052",
           "personalization service address (retrain requests)");
 ABSL_FLAG(std::string, data_dir, "",
@@ -101,9 +99,9 @@ int main(int argc, char** argv) {
   host.set_audit_log(audit_log->get());
   // Retrains waiting on personalization are abandoned at once (they stay
   // in the outbox for the next start).
-  const int exit_status = taaco::ServeUntilTerminated(
-      host, absl::GetFlag(FLAGS_listen), absl::GetFlag(FLAGS_port_file),
-      *security, [&trainer] { trainer.CancelAll(); });
+  const int exit_status =
+      taaco::ServeUntilTerminated(host, absl::GetFlag(FLAGS_listen), *security,
+                                  [&trainer] { trainer.CancelAll(); });
   trainer.CancelAll();
   return exit_status;
 }

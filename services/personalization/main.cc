@@ -18,8 +18,6 @@ ABSL_FLAG(std::string, db, "var/personalization.db",
           "SQLite file of this service, or a postgresql:// URL that any "
           "number of replicas share (its password from PGPASSFILE or "
           "PGPASSWORD, never in the URL)");
-ABSL_FLAG(std::string, port_file, "",
-          "If set, the bound port is written here once serving");
 ABSL_FLAG(std::string, scoring_addr, "127.0.0.1:50051",
           "concept-scoring service address");
 ABSL_FLAG(std::string, feedback_addr, "127.0.0.1:50053",
@@ -177,5 +175,5 @@ int main(int argc, char** argv) {
   host.AddService(&service, "taaco.v1.Personalization");
   host.set_audit_log(audit_log->get());
   return taaco::ServeUntilTerminated(host, absl::GetFlag(FLAGS_listen),
-                                     absl::GetFlag(FLAGS_port_file), *security);
+                                     *security);
 }
