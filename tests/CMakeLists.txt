@@ -1,5 +1,11 @@
 include(GoogleTest)
 
+# Coverage instrumentation is for the code the fuzzers reach (the project's
+# libraries), not for the tests' own code, which it would only slow down.
+get_directory_property(test_compile_options COMPILE_OPTIONS)
+list(REMOVE_ITEM test_compile_options -fsanitize=fuzzer-no-link)
+set_directory_properties(PROPERTIES COMPILE_OPTIONS "${test_compile_options}")
+
 # taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>]
 #            [FIXTURES <ctest fixtures the tests require>]
 #            [NEEDS_STACK] [NEEDS <binaries...>] [OWN_HEADERS])
@@ -19,8 +25,14 @@ include(GoogleTest)
 # those labelled resources (a sanitizer's own memory and slowness would be
 # measured), accuracy (full-size trainings), browser and soak. (Tests take
 # one label each: gtest_discover_tests cannot pass a list.)
+# Target taaco_tests builds every test and the binaries they or the
+# config checks start, and no benchmark (scripts/test).
 add_custom_target(taaco_threads_tests)
 add_custom_target(taaco_asan_tests)
+add_custom_target(taaco_tests)
+add_dependencies(taaco_tests taaco-admin taaco-caregiver-web
+  taaco-concept-scoring taaco-feedback-ingest taaco-grpc-call
+  taaco-health-probe taaco-kernels taaco-personalization)
 add_dependencies(taaco_threads_tests taaco-admin taaco-concept-scoring
   taaco-feedback-ingest taaco-grpc-call taaco-health-probe
   taaco-personalization)
@@ -66,6 +78,7 @@ function(taaco_test name)
   if(in_asan_run)
     add_dependencies(taaco_asan_tests ${name})
   endif()
+  add_dependencies(taaco_tests ${name})
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
   if(NOT ARG_OWN_HEADERS)
@@ -143,6 +156,12 @@ taaco_test(decision_journal_test
 taaco_test(personalization_service_test
   SOURCES services/personalization/personalization_service_test.cc
   LIBS personalization_service taaco_testing GTest::gmock LABELS threads)
+taaco_test(decision_group_codec_test
+  SOURCES services/personalization/decision_group_codec_test.cc
+  LIBS personalization_service)
+taaco_test(remote_training_sources_test
+  SOURCES services/personalization/remote_training_sources_test.cc
+  LIBS personalization_service GTest::gmock)
 taaco_test(training_queue_test SOURCES services/personalization/training_queue_test.cc
   LIBS personalization_service LABELS threads)
 taaco_test(model_registry_test SOURCES services/personalization/model_registry_test.cc
@@ -150,6 +169,9 @@ taaco_test(model_registry_test SOURCES services/personalization/model_registry_t
 taaco_test(feedback_ingest_service_test
   SOURCES services/feedback_ingest/feedback_ingest_service_test.cc
   LIBS feedback_ingest_service taaco_testing GTest::gmock LABELS threads)
+taaco_test(personalization_trainer_test
+  SOURCES services/feedback_ingest/personalization_trainer_test.cc
+  LIBS feedback_ingest_service GTest::gmock LABELS threads)
 taaco_test(feedback_batch_plan_test
   SOURCES services/feedback_ingest/feedback_batch_plan_test.cc
   LIBS feedback_ingest_service)
@@ -175,6 +197,9 @@ taaco_test(concept_scoring_test SOURCES services/concept_scoring/concept_scoring
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock
   LABELS threads)
 
+taaco_test(concept_text_embedder_test
+  SOURCES services/concept_scoring/concept_text_embedder_test.cc
+  LIBS concept_scoring_service taaco_testing LABELS threads)
 taaco_test(pair_scorer_test SOURCES services/concept_scoring/pair_scorer_test.cc
   LIBS concept_scoring_service taaco_testing LABELS threads)
 
