@@ -38,8 +38,8 @@ add_dependencies(taaco_threads_tests taaco-admin taaco-concept-scoring
   taaco-personalization)
 # Half of a test's compile time is the same headers (the standard library,
 # Abseil, GoogleTest, gRPC and the API's generated code): compiled once,
-# here, and reused by every test. Only headers that change with the API
-# are in it, so editing the project's own headers rebuilds no more than
+# here, and reused by every test. Of the project's own headers only the
+# generated API is in it, so editing any other rebuilds no more than
 # before.
 add_library(taaco_test_headers STATIC precompiled_headers.cc)
 target_link_libraries(taaco_test_headers PUBLIC taaco_proto gRPC::grpc++
@@ -159,6 +159,15 @@ taaco_test(personalization_service_test
 taaco_test(decision_group_codec_test
   SOURCES services/personalization/decision_group_codec_test.cc
   LIBS personalization_service)
+taaco_test(training_fingerprint_test
+  SOURCES services/personalization/training_fingerprint_test.cc
+  LIBS personalization_service)
+taaco_test(training_outcome_test
+  SOURCES services/personalization/training_outcome_test.cc
+  LIBS personalization_service)
+taaco_test(remote_embedder_test
+  SOURCES services/personalization/remote_embedder_test.cc
+  LIBS personalization_service GTest::gmock)
 taaco_test(remote_training_sources_test
   SOURCES services/personalization/remote_training_sources_test.cc
   LIBS personalization_service GTest::gmock)
@@ -197,6 +206,12 @@ taaco_test(concept_scoring_test SOURCES services/concept_scoring/concept_scoring
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock
   LABELS threads)
 
+taaco_test(llm_scorer_test
+  SOURCES services/concept_scoring/llm_scorer_test.cc
+  LIBS concept_scoring_service taaco_testing LABELS threads)
+taaco_test(rating_parser_test
+  SOURCES services/concept_scoring/rating_parser_test.cc
+  LIBS concept_scoring_service)
 taaco_test(concept_text_embedder_test
   SOURCES services/concept_scoring/concept_text_embedder_test.cc
   LIBS concept_scoring_service taaco_testing LABELS threads)
