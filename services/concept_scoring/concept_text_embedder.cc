@@ -32,15 +32,14 @@ absl::Status ConceptTextEmbedder::Embed(
     return absl::OkStatus();
   }
   const std::string embedder = remote_->options().model;
-  std::vector<std::string> normalized;
   std::vector<std::optional<std::vector<float>>> vectors;
   std::vector<std::string> missing;
   std::vector<int> missing_index;
   for (int i = 0; i < texts.size(); ++i) {
-    normalized.push_back(NormalizeText(texts[i]));
-    vectors.push_back(cache_->FindEmbedding(embedder, normalized.back()));
+    std::string normalized = NormalizeText(texts[i]);
+    vectors.push_back(cache_->FindEmbedding(embedder, normalized));
     if (!vectors.back().has_value()) {
-      missing.push_back(normalized.back());
+      missing.push_back(std::move(normalized));
       missing_index.push_back(i);
     }
   }
