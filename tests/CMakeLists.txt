@@ -335,6 +335,8 @@ taaco_test(watched_file_test SOURCES util/watched_file_test.cc LIBS taaco_util)
 taaco_test(unseen_wording_test SOURCES stack/unseen_wording_test.cc
   LIBS taaco_stack_test_support taaco_util LABELS accuracy NEEDS_STACK)
 
+taaco_test(connection_limit_test SOURCES server/connection_limit_test.cc
+  LIBS taaco_server LABELS threads)
 taaco_test(metrics_endpoint_test SOURCES metrics/metrics_endpoint_test.cc
   LIBS taaco_metrics LABELS threads)
 

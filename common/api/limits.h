@@ -65,6 +65,10 @@ inline constexpr int kScoreQueries = 1024;
 inline constexpr int kImportScoresRecords = 20000;
 // Tasks of one ImportPersona call.
 inline constexpr int kImportPersonaTasks = 1000;
+// A Predict request: the largest legal one (an id, 66 texts of a task and
+// 64 state variables at their limits) is about 134 kB serialized. A larger
+// one is refused unread, where the port would take kMessageBytes.
+inline constexpr size_t kPredictRequestBytes = size_t{256} << 10;
 // A whole request or response on any channel, server and client side.
 inline constexpr size_t kMessageBytes = size_t{16} << 20;
 

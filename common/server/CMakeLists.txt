@@ -7,11 +7,13 @@ add_library(taaco_server STATIC
   audit_log_flags.cc
   call_authorizer.cc
   caller_identity.cc
+  connection_limit.cc
   logged_user_ids_flags.cc
   malformed_request_interceptor.cc
   server_security.cc
   service_host.cc
   service_main.cc
+  size_limited_unary_handler.cc
   termination_signal.cc
   token_auth_processor.cc)
 target_include_directories(taaco_server PUBLIC ${PROJECT_SOURCE_DIR})

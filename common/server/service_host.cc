@@ -13,6 +13,7 @@
 #include "common/metrics/rpc_metrics_interceptor.h"
 #include "common/server/audit_interceptor.h"
 #include "common/server/authorized_service.h"
+#include "common/server/connection_limit.h"
 #include "common/server/logged_user_ids_flags.h"
 #include "common/server/malformed_request_interceptor.h"
 #include "common/server/termination_signal.h"
@@ -29,6 +30,9 @@ ABSL_FLAG(absl::Duration, handshake_timeout, absl::Seconds(10),
 ABSL_FLAG(absl::Duration, max_connection_idle, absl::Seconds(60),
           "A connection with no call in flight for this long is closed "
           "(clients reconnect when they next call)");
+ABSL_FLAG(int, max_connections, 2000,
+          "Connections held at once; one beyond is closed as it arrives "
+          "(calls on the connections held go on)");
 
 namespace taaco {
 
@@ -87,6 +91,7 @@ absl::Status ServiceHost::Start(const std::string& listen,
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
   builder.AddListeningPort(listen, (*port_security)->credentials(), &port_);
+  AddConnectionLimit(builder);
   // Feedback imports and batch predictions can exceed gRPC's 4 MB default;
   // the limits keep every legal request below this.
   builder.SetMaxReceiveMessageSize(static_cast<int>(limits::kMessageBytes));
@@ -152,6 +157,36 @@ absl::Status ServiceHost::Start(const std::string& listen,
        {"port", absl::StrCat(port_)},
        {"security", (*port_security)->description()}});
   return absl::OkStatus();
+}
+
+void ServiceHost::AddConnectionLimit(grpc::ServerBuilder& builder) {
+  const int max_connections = std::max(1, absl::GetFlag(FLAGS_max_connections));
+  // Room for the connections, and for files, outgoing channels and the
+  // metrics endpoint besides.
+  const int64_t wanted_descriptors = int64_t{max_connections} + 1024;
+  const int64_t descriptors = RaiseDescriptorLimit(wanted_descriptors);
+  if (descriptors < wanted_descriptors) {
+    Log(LogLevel::kWarning, "descriptor_limit",
+        {{"service", name_},
+         {"limit", absl::StrCat(descriptors)},
+         {"max_connections", absl::StrCat(max_connections)},
+         {"error",
+          "the process may run out of file descriptors before "
+          "--max_connections is reached; raise its hard limit"}});
+  }
+  connection_limit_ = ConnectionLimit::Create(name_, max_connections);
+  builder.SetOption(connection_limit_->BuilderOption());
+  std::shared_ptr<ConnectionLimit> limit = connection_limit_;
+  connection_metrics_.push_back(metrics::ScrapeTimeMetrics::Get()->Add(
+      "taaco_connections_open",
+      "gRPC connections the service holds (at most --max_connections)",
+      prometheus::MetricType::Gauge, {{"service", name_}},
+      [limit] { return static_cast<double>(limit->OpenConnections()); }));
+  connection_metrics_.push_back(metrics::ScrapeTimeMetrics::Get()->Add(
+      "taaco_connections_refused_total",
+      "connections closed on arrival because --max_connections were held",
+      prometheus::MetricType::Counter, {{"service", name_}},
+      [limit] { return static_cast<double>(limit->refused()); }));
 }
 
 void ServiceHost::SetServing(bool serving) {

@@ -13,6 +13,7 @@
 #include "common/audit/audit_log.h"
 #include "common/metrics/metrics_endpoint.h"
 #include "common/metrics/scrape_time_metrics.h"
+#include "common/server/connection_limit.h"
 #include "common/server/server_security.h"
 #include "common/util/free_memory_trimmer.h"
 #include "common/util/periodic_task.h"
@@ -105,6 +106,10 @@ class ServiceHost {
   int port_ = 0;
   std::atomic<bool> storage_healthy_{true};
   std::atomic<bool> storage_writable_{true};
+  // Caps the connections held (--max_connections) and exports their count.
+  void AddConnectionLimit(grpc::ServerBuilder& builder);
+  std::shared_ptr<ConnectionLimit> connection_limit_;
+  std::vector<metrics::ScrapeTimeMetrics::Handle> connection_metrics_;
   // The storage entry's state from both of the above.
   void UpdateStorageEntry();
   // One run of the health check; changes the serving state if it changed.

@@ -143,3 +143,18 @@ groups:
             Calls that change people's data are served without an audit
             record (its queue is full, or the engine refuses the writes).
             Restore the storage; who did what meanwhile is only in the logs.
+
+      - alert: TaacoConnectionsRefused
+        expr: >-
+          sum by (instance, service) (rate(taaco_connections_refused_total[5m])) > 0
+        for: 5m
+        labels:
+          severity: ticket
+        annotations:
+          summary: "{{ $labels.service }} on {{ $labels.instance }} turns connections away"
+          description: >-
+            The service holds --max_connections connections and closes new
+            ones on arrival; clients already connected are served, new ones
+            (a robot that restarted) are not. Many idle connections from one
+            place is a scan or a faulty client: block it. Otherwise add
+            replicas or raise --max_connections with the descriptor limit.

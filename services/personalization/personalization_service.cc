@@ -14,6 +14,7 @@
 #include "common/auth/method_names.h"
 #include "common/core/model/question_ranking.h"
 #include "common/metrics/metrics_registry.h"
+#include "common/server/size_limited_unary_handler.h"
 #include "common/util/status_macros.h"
 #include "common/util/structured_log.h"
 
@@ -76,28 +77,6 @@ prometheus::Histogram& PredictLatency() {
   return histogram;
 }
 
-void FillTrainResponse(const TrainingOutcome& outcome,
-                       v1::TrainResponse* response) {
-  response->set_feedback_count(outcome.feedback_count);
-  response->set_contributors(outcome.contributors);
-  if (outcome.model_version.has_value()) {
-    response->set_model_version(*outcome.model_version);
-    response->set_train_loss(outcome.report.final_loss);
-    response->set_train_accuracy(outcome.report.train_accuracy);
-    response->set_datapoints(outcome.report.datapoints);
-    response->set_duration_ms(outcome.duration_ms);
-    response->set_warm_started(outcome.warm_started);
-    response->set_from_prior(outcome.from_prior);
-    response->set_rejected(!outcome.meta.promoted);
-    response->set_rejection_reason(outcome.meta.rejection_reason);
-    *response->mutable_replay() = ReplayFiguresToProto(outcome.meta.replay);
-    if (!outcome.meta.baseline.empty()) {
-      *response->mutable_baseline_replay() =
-          ReplayFiguresToProto(outcome.meta.baseline_replay);
-    }
-  }
-}
-
 }  // namespace
 
 PersonalizationService::PersonalizationService(
@@ -146,6 +125,16 @@ PersonalizationService::PersonalizationService(
           },
           {.threads = 1}),
       cold_predicts_(options_.cold_predict_threads) {
+  // Method 0 is Predict (personalization.proto's order), the one whose
+  // legal requests are far below the port's limit.
+  MarkMethodCallback(
+      0, new SizeLimitedUnaryHandler<v1::PredictRequest, v1::PredictResponse>(
+             "Predict", limits::kPredictRequestBytes,
+             [this](grpc::CallbackServerContext* context,
+                    const v1::PredictRequest* request,
+                    v1::PredictResponse* response) {
+               return Predict(context, request, response);
+             }));
   if (absl::Status loaded = prior_.LoadStored(); !loaded.ok()) {
     // Users without a model get FAILED_PRECONDITION until the next prior.
     Log(LogLevel::kError, "prior_not_loaded",
@@ -537,55 +526,6 @@ grpc::Status PersonalizationService::SuggestQuestions(
     }
     response->set_model_version(serving.meta.version);
     response->set_model_source(choice.source);
-    return absl::OkStatus();
-  }());
-}
-
-grpc::Status PersonalizationService::Train(grpc::ServerContext* context,
-                                           const v1::TrainRequest* request,
-                                           v1::TrainResponse* response) {
-  return ToGrpcStatus([&]() -> absl::Status {
-    if (absl::Status s =
-            AuthorizeCall(*context, auth::methods::kTrain, request->user_id());
-        !s.ok()) {
-      return s;
-    }
-    RETURN_IF_ERROR(CheckUserId(request->user_id()));
-    std::shared_ptr<TrainingQueue::Waiter> waiter =
-        training_.Schedule(request->user_id());
-    if (request->wait()) {
-      ASSIGN_OR_RETURN(const TrainingOutcome outcome, waiter->Wait());
-      FillTrainResponse(outcome, response);
-      return absl::OkStatus();
-    }
-    absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
-        registry_.Get(request->user_id());
-    if (serving.ok()) {
-      response->set_model_version((*serving)->meta.version);
-      response->set_feedback_count((*serving)->meta.feedback_count);
-      response->set_datapoints((*serving)->meta.datapoints);
-    }
-    return absl::OkStatus();
-  }());
-}
-
-grpc::Status PersonalizationService::TrainPrior(
-    grpc::ServerContext* context, const v1::TrainPriorRequest* request,
-    v1::TrainResponse* response) {
-  return ToGrpcStatus([&]() -> absl::Status {
-    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kTrainPrior, ""));
-    std::shared_ptr<TrainingQueue::Waiter> waiter =
-        prior_training_.Schedule(std::string(ModelStore::kPriorOwner));
-    if (request->wait()) {
-      ASSIGN_OR_RETURN(const TrainingOutcome outcome, waiter->Wait());
-      FillTrainResponse(outcome, response);
-      return absl::OkStatus();
-    }
-    if (std::shared_ptr<const ServingModel> prior = prior_.serving()) {
-      response->set_model_version(prior->meta.version);
-      response->set_feedback_count(prior->meta.feedback_count);
-      response->set_datapoints(prior->meta.datapoints);
-    }
     return absl::OkStatus();
   }());
 }

@@ -1,5 +1,6 @@
-// Personalization's model management: what a user's model is, rolling it
-// back and pinning it, deleting it, and the record of its promotions.
+// Personalization's model management: training on request, what a user's
+// model is, rolling it back and pinning it, deleting it, and the record of
+// its promotions.
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/grpc_status.h"
@@ -34,6 +35,28 @@ void FillVersion(const ModelMeta& meta, v1::ModelVersion* proto) {
         ReplayFiguresToProto(meta.baseline_replay);
   }
   proto->set_new_prohibited_errors(meta.new_prohibited);
+}
+
+void FillTrainResponse(const TrainingOutcome& outcome,
+                       v1::TrainResponse* response) {
+  response->set_feedback_count(outcome.feedback_count);
+  response->set_contributors(outcome.contributors);
+  if (outcome.model_version.has_value()) {
+    response->set_model_version(*outcome.model_version);
+    response->set_train_loss(outcome.report.final_loss);
+    response->set_train_accuracy(outcome.report.train_accuracy);
+    response->set_datapoints(outcome.report.datapoints);
+    response->set_duration_ms(outcome.duration_ms);
+    response->set_warm_started(outcome.warm_started);
+    response->set_from_prior(outcome.from_prior);
+    response->set_rejected(!outcome.meta.promoted);
+    response->set_rejection_reason(outcome.meta.rejection_reason);
+    *response->mutable_replay() = ReplayFiguresToProto(outcome.meta.replay);
+    if (!outcome.meta.baseline.empty()) {
+      *response->mutable_baseline_replay() =
+          ReplayFiguresToProto(outcome.meta.baseline_replay);
+    }
+  }
 }
 
 }  // namespace
@@ -200,6 +223,52 @@ grpc::Status PersonalizationService::DeleteModel(
     if (!deleted.ok()) return deleted.status();
     registry_.Remove(request->user_id());
     response->set_versions_deleted(*deleted);
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status PersonalizationService::Train(grpc::ServerContext* context,
+                                           const v1::TrainRequest* request,
+                                           v1::TrainResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(
+        AuthorizeCall(*context, auth::methods::kTrain, request->user_id()));
+    RETURN_IF_ERROR(ValidateId(request->user_id(), "user_id"));
+    std::shared_ptr<TrainingQueue::Waiter> waiter =
+        training_.Schedule(request->user_id());
+    if (request->wait()) {
+      ASSIGN_OR_RETURN(const TrainingOutcome outcome, waiter->Wait());
+      FillTrainResponse(outcome, response);
+      return absl::OkStatus();
+    }
+    absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
+        registry_.Get(request->user_id());
+    if (serving.ok()) {
+      response->set_model_version((*serving)->meta.version);
+      response->set_feedback_count((*serving)->meta.feedback_count);
+      response->set_datapoints((*serving)->meta.datapoints);
+    }
+    return absl::OkStatus();
+  }());
+}
+
+grpc::Status PersonalizationService::TrainPrior(
+    grpc::ServerContext* context, const v1::TrainPriorRequest* request,
+    v1::TrainResponse* response) {
+  return ToGrpcStatus([&]() -> absl::Status {
+    RETURN_IF_ERROR(AuthorizeCall(*context, auth::methods::kTrainPrior, ""));
+    std::shared_ptr<TrainingQueue::Waiter> waiter =
+        prior_training_.Schedule(std::string(ModelStore::kPriorOwner));
+    if (request->wait()) {
+      ASSIGN_OR_RETURN(const TrainingOutcome outcome, waiter->Wait());
+      FillTrainResponse(outcome, response);
+      return absl::OkStatus();
+    }
+    if (std::shared_ptr<const ServingModel> prior = prior_.serving()) {
+      response->set_model_version(prior->meta.version);
+      response->set_feedback_count(prior->meta.feedback_count);
+      response->set_datapoints(prior->meta.datapoints);
+    }
     return absl::OkStatus();
   }());
 }

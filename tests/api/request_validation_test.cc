@@ -33,6 +33,35 @@ TEST(RequestValidationTest, TasksWithinTheLimitsPass) {
   EXPECT_TRUE(ValidateTask(task, "task").ok());
 }
 
+// Each text at its limit, made distinct by its first characters.
+std::string LongestText(int index) {
+  std::string text = absl::StrCat(index, " ");
+  text.resize(limits::kTextBytes, 'x');
+  return text;
+}
+
+TEST(RequestValidationTest, TheLargestLegalPredictFitsItsRequestLimit) {
+  v1::PredictRequest request;
+  request.set_user_id(std::string(limits::kIdBytes, 'u'));
+  request.mutable_task()->set_action(LongestText(0));
+  request.mutable_task()->set_activity(LongestText(1));
+  for (int i = 0; i < limits::kItemsPerComponentType; ++i) {
+    request.mutable_task()->add_objects(LongestText(100 + i));
+    request.mutable_task()->add_locations(LongestText(200 + i));
+  }
+  for (int i = 0; i < limits::kStateVariables; ++i) {
+    v1::StateVariable* variable = request.mutable_state()->add_variables();
+    variable->set_name(LongestText(300 + i));
+    variable->set_value(true);
+  }
+  request.set_num_explanations(limits::kExplanations);
+  request.set_confidence_floor(0.5);
+  ASSERT_TRUE(ValidateId(request.user_id(), "user_id").ok());
+  ASSERT_TRUE(ValidateTask(request.task(), "task").ok());
+  ASSERT_TRUE(ValidateWorldState(request.state(), "state").ok());
+  EXPECT_LT(request.ByteSizeLong(), limits::kPredictRequestBytes * 2 / 3);
+}
+
 TEST(RequestValidationTest, EachTaskFieldIsNamedWhenWrong) {
   v1::Task task = GoodTask();
   task.set_action("   ");

@@ -2,7 +2,9 @@
 // handshake timeout and a 3 s idle limit, drops 500 raw TCP connections
 // that never start a handshake and 20 that finish the TLS handshake and
 // then say nothing, answers legitimate calls meanwhile, and is back to the file
-// descriptors and (within 20 MB) the memory it had before.
+// descriptors and (within 20 MB) the memory it had before. Started with a
+// cap of 100 connections, it closes the ones beyond on arrival and never
+// holds more descriptors than the cap allows.
 #include <arpa/inet.h>
 #include <netinet/in.h>
 #include <openssl/ssl.h>
@@ -146,6 +148,66 @@ TEST(IdleConnectionsTest, AreDroppedAfterTheirTimeoutsAndCostNothingAfter) {
     close(SSL_get_fd(ssl));
     SSL_free(ssl);
   }
+}
+
+TEST(IdleConnectionsTest, BeyondTheCapAreClosedOnArrival) {
+  TaacoStack::Options options;
+  options.data_dir = ResolveDataDir("");
+  const int metrics_port = testing::ServiceProcess::ReserveFreePort();
+  options.feedback_flags = {
+      "--max_connections=100",
+      absl::StrCat("--metrics_listen=127.0.0.1:", metrics_port)};
+  absl::StatusOr<std::unique_ptr<TaacoStack>> started =
+      TaacoStack::Start(options);
+  ASSERT_TRUE(started.ok()) << started.status();
+  const TaacoStack& stack = **started;
+  Clients clients(stack);
+  testing::GiveSmallVocabulary(*clients.feedback, "capped-user");
+  const pid_t pid = stack.pid(Service::kFeedback);
+  const std::string address = stack.address(Service::kFeedback);
+  const int fds_before = OpenDescriptors(pid);
+
+  std::vector<int> raw;
+  for (int i = 0; i < 300; ++i) {
+    const int fd = ConnectSilently(address);
+    ASSERT_GE(fd, 0) << i;
+    raw.push_back(fd);
+  }
+  // Those beyond the cap are closed by the service, within a second.
+  absl::SleepFor(absl::Seconds(1));
+  int closed = 0;
+  for (int fd : raw) {
+    char byte;
+    const ssize_t got = recv(fd, &byte, 1, MSG_DONTWAIT);
+    if (got == 0 || (got < 0 && errno != EAGAIN && errno != EWOULDBLOCK)) {
+      ++closed;
+    }
+  }
+  const int fds_held = OpenDescriptors(pid);
+  // The test's own channel holds one place, other services' channels
+  // may hold a few; a refused connection may still be closing.
+  EXPECT_GE(closed, 195);
+  EXPECT_LE(closed, 201);
+  EXPECT_LE(fds_held, fds_before + 105);
+  // The connection held before the flood serves as before.
+  for (int i = 0; i < 5; ++i) {
+    absl::StatusOr<std::vector<v1::Feedback>> listed =
+        testing::ListUserFeedback(*clients.feedback, "capped-user");
+    EXPECT_TRUE(listed.ok()) << listed.status();
+  }
+  const std::map<std::string, double> samples = testing::Scrape(metrics_port);
+  EXPECT_GE(testing::Value(samples,
+                           "taaco_connections_refused_total{"
+                           "service=\"feedback-ingest\"}"),
+            closed);
+  EXPECT_LE(testing::Value(samples,
+                           "taaco_connections_open{"
+                           "service=\"feedback-ingest\"}"),
+            100);
+  std::cout << "descriptors: " << fds_before << " before, " << fds_held
+            << " with 300 connections offered to a cap of 100; " << closed
+            << " closed on arrival\n";
+  for (int fd : raw) close(fd);
 }
 
 }  // namespace

@@ -3,9 +3,11 @@
 // (.ci/run), since under a sanitizer a process's memory is mostly shadow
 // and quarantine and its time several times the service's.
 #include <chrono>
+#include <fstream>
 #include <functional>
 #include <iostream>
 #include <random>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -71,6 +73,61 @@ TEST(ResourceBoundsTest, AHugePredictIsRefusedAtOnceAndCostsNoMemory) {
   repeated.mutable_task()->add_objects("Knife ");
   EXPECT_EQ(Predict(*clients.personalization, repeated, &response).error_code(),
             grpc::StatusCode::INVALID_ARGUMENT);
+}
+
+// The peak resident memory of `pid` since its peak was last reset.
+int64_t PeakResidentBytes(pid_t pid) {
+  std::ifstream status(absl::StrCat("/proc/", pid, "/status"));
+  std::string line;
+  while (std::getline(status, line)) {
+    if (absl::StartsWith(line, "VmHWM:")) {
+      return std::stoll(line.substr(6)) * 1024;
+    }
+  }
+  return -1;
+}
+
+// Resets the peak to what is resident now.
+void ResetPeakResident(pid_t pid) {
+  std::ofstream(absl::StrCat("/proc/", pid, "/clear_refs")) << "5";
+}
+
+// A 15 MB Predict (within the port's 16 MB, far beyond any legal
+// Predict): two million objects would take over 100 MB as parsed objects.
+// It is refused for its size before it is parsed.
+TEST(ResourceBoundsTest, APredictBeyondAnyLegalSizeIsRefusedUnparsed) {
+  std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  TrainedUser(clients, "bulky-user");
+  const pid_t personalization = stack->pid(Service::kPersonalization);
+  v1::PredictRequest bulky = SmallPredict("bulky-user");
+  // Seven bytes each: a tag, a length and "knife".
+  for (int i = 0; i < (15 << 20) / 7; ++i) {
+    bulky.mutable_task()->add_objects("knife");
+  }
+  v1::PredictResponse response;
+  ASSERT_TRUE(
+      Predict(*clients.personalization, SmallPredict("bulky-user"), &response)
+          .ok());
+  ResetPeakResident(personalization);
+  const int64_t before = PeakResidentBytes(personalization);
+  const grpc::Status status =
+      Predict(*clients.personalization, bulky, &response);
+  const int64_t peak = PeakResidentBytes(personalization);
+  std::cout << "15 MB Predict: " << status.error_code() << " \""
+            << status.error_message() << "\"; personalization peak resident "
+            << before / kMiB << " -> " << peak / kMiB << " MiB\n";
+  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+  EXPECT_TRUE(
+      absl::StrContains(status.error_message(), "Predict takes at most 262144"))
+      << status.error_message();
+  // The bytes received, not the objects they would have made.
+  EXPECT_LT(peak - before, 40 * kMiB);
+  // The next Predict is answered as usual.
+  EXPECT_TRUE(
+      Predict(*clients.personalization, SmallPredict("bulky-user"), &response)
+          .ok());
 }
 
 // 100,000 GetVocabulary calls and 100,000 Predicts for random user ids,
