@@ -17,13 +17,22 @@ if(TAACO_NATIVE)
   add_compile_options(-march=native)
 endif()
 add_compile_options(-Wall -Wextra)
+# LLVM's linker links the tests and binaries in a quarter of the time of
+# GNU ld; builds without it (the Docker image) link with the default.
+find_program(TAACO_LLD ld.lld)
+if(TAACO_LLD)
+  add_link_options(-fuse-ld=lld)
+endif()
 
 # Sanitizer builds (scripts/test --sanitize=..., scripts/fuzz), with clang.
 set(TAACO_SANITIZE "" CACHE STRING
     "Sanitizers for every target: address,undefined or thread (empty: none)")
 option(TAACO_FUZZ "Build the libFuzzer targets of tests/fuzz" OFF)
 if(TAACO_SANITIZE)
-  add_compile_options(-fsanitize=${TAACO_SANITIZE} -fno-omit-frame-pointer -g)
+  # Line tables are all a report needs; full debug information would
+  # double the objects and the link time.
+  add_compile_options(-fsanitize=${TAACO_SANITIZE} -fno-omit-frame-pointer
+                      -gline-tables-only)
   add_link_options(-fsanitize=${TAACO_SANITIZE})
   if(TAACO_SANITIZE MATCHES "undefined")
     # A report ends the run, so that a test or fuzzer cannot pass over it.
@@ -94,9 +103,36 @@ if(TAACO_SANITIZE MATCHES "thread")
 endif()
 
 add_subdirectory(proto)
+# Half of the compile time of a source that speaks gRPC is the same headers
+# (the standard library, Abseil, protobuf, gRPC and the API's generated
+# code): compiled once, here, and reused by every library and binary that
+# includes them (taaco_reuse_grpc_headers below). The model's core and the
+# utilities do not include gRPC and do not get it this way either.
+add_library(taaco_grpc_headers STATIC common/precompiled_headers.cc)
+target_link_libraries(taaco_grpc_headers PUBLIC taaco_proto gRPC::grpc++
+  absl::status absl::statusor absl::strings absl::synchronization absl::time
+  Threads::Threads)
+target_precompile_headers(taaco_grpc_headers PRIVATE
+  <algorithm> <atomic> <chrono> <cstdint> <functional> <map> <memory>
+  <optional> <string> <utility> <vector>
+  <absl/status/status.h> <absl/status/statusor.h> <absl/strings/str_cat.h>
+  <absl/synchronization/mutex.h> <absl/time/time.h> <grpcpp/grpcpp.h>
+  <taaco/v1/concept_scoring.grpc.pb.h> <taaco/v1/feedback_ingest.grpc.pb.h>
+  <taaco/v1/personalization.grpc.pb.h>)
+function(taaco_reuse_grpc_headers)
+  foreach(target ${ARGN})
+    # -pthread, as gRPC's and Abseil's targets give the headers' target.
+    target_compile_options(${target} PRIVATE -pthread)
+    target_precompile_headers(${target} REUSE_FROM taaco_grpc_headers)
+  endforeach()
+endfunction()
 add_subdirectory(common)
 add_subdirectory(services)
 add_subdirectory(tools)
+taaco_reuse_grpc_headers(taaco_api taaco_client taaco_metrics taaco_server
+  concept_scoring_service feedback_ingest_service personalization_service
+  taaco-concept-scoring taaco-feedback-ingest taaco-personalization
+  taaco-admin reflection_client taaco-grpc-call taaco-health-probe taaco-demo)
 if(TAACO_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()
