@@ -153,6 +153,9 @@ taaco_test(bounded_batch_writer_test SOURCES util/bounded_batch_writer_test.cc
 taaco_test(decision_journal_test
   SOURCES services/personalization/decision_journal_test.cc
   LIBS personalization_service taaco_testing LABELS threads)
+taaco_test(model_store_test
+  SOURCES services/personalization/model_store_test.cc
+  LIBS personalization_service taaco_testing)
 taaco_test(personalization_service_test
   SOURCES services/personalization/personalization_service_test.cc
   LIBS personalization_service taaco_testing GTest::gmock LABELS threads)
@@ -202,7 +205,7 @@ taaco_test(evaluation_split_test SOURCES tools/evaluation_split_test.cc
 taaco_test(eval_quick_test SOURCES tools/eval_quick_test.cc
   LIBS nlohmann_json::nlohmann_json LABELS accuracy NEEDS taaco-eval)
 
-taaco_test(concept_scoring_test SOURCES services/concept_scoring/concept_scoring_test.cc
+taaco_test(concept_scoring_service_test SOURCES services/concept_scoring/concept_scoring_service_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing GTest::gmock
   LABELS threads)
 

@@ -1,6 +1,7 @@
 #include "services/concept_scoring/rating_parser.h"
 
 #include <cctype>
+#include <initializer_list>
 #include <string>
 #include <vector>
 
@@ -47,19 +48,25 @@ std::vector<NumberAt> FindIntegers(const std::string& text) {
 
 bool InRange(int value) { return value >= 1 && value <= 10; }
 
-// True if `text` right after `pos` reads like "/10" or " out of 10".
-bool FollowedByOutOfTen(const std::string& text, size_t pos) {
+// True if `text` right after `pos` reads as one of `joins` and then 10,
+// with spaces around the join allowed: "/10", " out of 10", " to 10".
+bool FollowedByTen(const std::string& text, size_t pos,
+                   std::initializer_list<absl::string_view> joins) {
   size_t i = pos;
   while (i < text.size() && text[i] == ' ') ++i;
-  if (text.compare(i, 1, "/") == 0) {
-    ++i;
-  } else if (text.compare(i, 6, "out of") == 0) {
-    i += 6;
-  } else {
-    return false;
+  const absl::string_view rest = absl::string_view(text).substr(i);
+  for (absl::string_view join : joins) {
+    if (!absl::StartsWith(rest, join)) continue;
+    i += join.size();
+    while (i < text.size() && text[i] == ' ') ++i;
+    return text.compare(i, 2, "10") == 0;
   }
-  while (i < text.size() && text[i] == ' ') ++i;
-  return text.compare(i, 2, "10") == 0;
+  return false;
+}
+
+// True if `text` right after `pos` reads like "/10" or " out of 10".
+bool FollowedByOutOfTen(const std::string& text, size_t pos) {
+  return FollowedByTen(text, pos, {"/", "out of"});
 }
 
 // True if the text just before `pos` ends with a rating cue ("rating:",
@@ -94,17 +101,7 @@ bool PrecededByCue(absl::string_view text, size_t pos) {
 // True if the text right after `pos` restates the scale's end: " to 10",
 // "-10", " - 10".
 bool FollowedByScaleEnd(const std::string& text, size_t pos) {
-  size_t i = pos;
-  while (i < text.size() && text[i] == ' ') ++i;
-  if (text.compare(i, 2, "to") == 0) {
-    i += 2;
-  } else if (text.compare(i, 1, "-") == 0) {
-    i += 1;
-  } else {
-    return false;
-  }
-  while (i < text.size() && text[i] == ' ') ++i;
-  return text.compare(i, 2, "10") == 0;
+  return FollowedByTen(text, pos, {"to", "-"});
 }
 
 }  // namespace

@@ -340,10 +340,11 @@ absl::StatusOr<std::vector<CachedRating>> ScoreCache::Snapshot(
   return out;
 }
 
-int64_t ScoreCache::size() {
+int64_t ScoreCache::size() { return CountRows("SELECT count(*) FROM scores"); }
+
+int64_t ScoreCache::CountRows(const char* count_sql) {
   absl::MutexLock lock(&reader_mutex_);
-  absl::StatusOr<SqlStatement> count =
-      reader_->Prepare("SELECT count(*) FROM scores");
+  absl::StatusOr<SqlStatement> count = reader_->Prepare(count_sql);
   if (!count.ok() || !count->Step().value_or(false)) return -1;
   return count->ColumnInt(0);
 }
@@ -405,11 +406,7 @@ absl::Status ScoreCache::PutEmbedding(absl::string_view embedder,
 }
 
 int64_t ScoreCache::embedding_count() {
-  absl::MutexLock lock(&reader_mutex_);
-  absl::StatusOr<SqlStatement> count =
-      reader_->Prepare("SELECT count(*) FROM embeddings");
-  if (!count.ok() || !count->Step().value_or(false)) return -1;
-  return count->ColumnInt(0);
+  return CountRows("SELECT count(*) FROM embeddings");
 }
 
 void ScoreCache::set_on_writable(std::function<void(bool)> on_writable) {

@@ -128,6 +128,8 @@ class ScoreCache {
         reader_(std::move(reader)),
         ratings_(options.memory_ratings),
         embeddings_(options.memory_embeddings) {}
+  // The count one `SELECT count(*)` reads; -1 if it cannot be read.
+  int64_t CountRows(const char* count_sql);
   static std::string Key(absl::string_view scorer, ComponentType type,
                          absl::string_view component,
                          absl::string_view concept_text);

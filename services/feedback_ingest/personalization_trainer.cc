@@ -3,6 +3,7 @@
 #include <chrono>
 
 #include "common/api/grpc_status.h"
+#include "common/client/call_deadline.h"
 
 namespace taaco {
 
@@ -13,8 +14,7 @@ PersonalizationTrainer::PersonalizationTrainer(
 
 absl::Status PersonalizationTrainer::Train(const std::string& user_id) {
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       absl::ToChronoMilliseconds(deadline_));
+  context.set_deadline(DeadlineIn(deadline_));
   {
     absl::MutexLock lock(&mutex_);
     if (cancelled_) {

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "absl/strings/str_cat.h"
+#include "common/client/call_deadline.h"
 
 namespace taaco {
 
@@ -26,8 +27,7 @@ absl::StatusOr<v1::EmbedResponse> RemoteEmbedder::Call(
   v1::EmbedRequest request;
   for (const std::string& text : texts) request.add_texts(text);
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       absl::ToChronoMilliseconds(deadline_));
+  context.set_deadline(DeadlineIn(deadline_));
   v1::EmbedResponse response;
   const grpc::Status status = stub_->Embed(&context, request, &response);
   if (!status.ok()) {

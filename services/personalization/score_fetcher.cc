@@ -7,6 +7,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "common/api/proto_conversion.h"
+#include "common/client/call_deadline.h"
 #include "common/util/text_normalization.h"
 #include "services/personalization/concept_ids.h"
 
@@ -228,8 +229,7 @@ absl::Status ScoreFetcher::FetchRemote(const std::vector<ConceptPair>& pairs,
     query->set_concept_text(pair.concept_text);
   }
   grpc::ClientContext context;
-  context.set_deadline(std::chrono::system_clock::now() +
-                       absl::ToChronoMilliseconds(deadline_));
+  context.set_deadline(DeadlineIn(deadline_));
   v1::ScoreResponse response;
   const grpc::Status status = stub_->Score(&context, request, &response);
   if (!status.ok()) {

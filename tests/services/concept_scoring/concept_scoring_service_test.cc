@@ -1,4 +1,4 @@
-// The concept-scoring service over real gRPC on 127.0.0.1, with a real SQLite
+// ConceptScoringService over real gRPC on 127.0.0.1, with a real SQLite
 // file and a fake OpenAI-compatible LLM server.
 #include <atomic>
 #include <cstdlib>
