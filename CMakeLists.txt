@@ -29,10 +29,18 @@ set(TAACO_SANITIZE "" CACHE STRING
     "Sanitizers for every target: address,undefined or thread (empty: none)")
 option(TAACO_FUZZ "Build the libFuzzer targets of tests/fuzz" OFF)
 if(TAACO_SANITIZE)
-  # Line tables are all a report needs; full debug information would
-  # double the objects and the link time.
+  if(TAACO_SANITIZE MATCHES "thread")
+    # ThreadSanitizer's suppressions (tests/sanitizers/tsan.supp) name
+    # functions with their namespaces, which inlined frames only have with
+    # full debug information.
+    set(sanitizer_debug_info -g)
+  else()
+    # Line tables are all these reports need; full debug information would
+    # double the objects and the link time.
+    set(sanitizer_debug_info -gline-tables-only)
+  endif()
   add_compile_options(-fsanitize=${TAACO_SANITIZE} -fno-omit-frame-pointer
-                      -gline-tables-only)
+                      ${sanitizer_debug_info})
   add_link_options(-fsanitize=${TAACO_SANITIZE})
   if(TAACO_SANITIZE MATCHES "undefined")
     # A report ends the run, so that a test or fuzzer cannot pass over it.

@@ -339,7 +339,7 @@ taaco_test(unseen_wording_test SOURCES stack/unseen_wording_test.cc
   LIBS taaco_stack_test_support taaco_util LABELS accuracy NEEDS_STACK)
 
 taaco_test(connection_limit_test SOURCES server/connection_limit_test.cc
-  LIBS taaco_server LABELS threads)
+  LIBS taaco_server grpc_standard_proto LABELS threads)
 taaco_test(metrics_endpoint_test SOURCES metrics/metrics_endpoint_test.cc
   LIBS taaco_metrics LABELS threads)
 

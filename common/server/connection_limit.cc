@@ -5,6 +5,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <atomic>
 #include <utility>
 #include <vector>
 
@@ -54,9 +55,15 @@ namespace taaco {
 namespace {
 
 // The mutator gRPC holds: its base first, so that gRPC's pointer is ours.
+// gRPC hands it to its threads, and destroys it after the last of them,
+// through its own synchronization, which is not instrumented for
+// ThreadSanitizer; the two atomics say the same in a way it can see:
+// `limit` is published with release and read with acquire, and each use
+// ends with a release that destruction acquires.
 struct LimitingMutator {
   grpc_socket_mutator base;
-  std::shared_ptr<ConnectionLimit>* limit;
+  std::atomic<std::shared_ptr<ConnectionLimit>*> limit;
+  std::atomic<uint64_t> uses_ended;
 };
 static_assert(std::is_standard_layout_v<LimitingMutator>);
 
@@ -69,7 +76,9 @@ bool MutateSocket(const SocketToMutate* socket, grpc_socket_mutator* mutator) {
   if (socket->use != kServerConnection) return true;
   // A refused connection is shut down, not failed: gRPC 1.51 stops
   // accepting on the whole port when a mutator fails.
-  (void)(*AsLimiting(mutator)->limit)->Admit(socket->fd);
+  LimitingMutator* limiting = AsLimiting(mutator);
+  (void)(*limiting->limit.load(std::memory_order_acquire))->Admit(socket->fd);
+  limiting->uses_ended.fetch_add(1, std::memory_order_release);
   return true;
 }
 
@@ -83,7 +92,8 @@ int CompareMutators(grpc_socket_mutator* a, grpc_socket_mutator* b) {
 
 void DestroyMutator(grpc_socket_mutator* mutator) {
   LimitingMutator* limiting = AsLimiting(mutator);
-  delete limiting->limit;
+  (void)limiting->uses_ended.load(std::memory_order_acquire);
+  delete limiting->limit.load(std::memory_order_acquire);
   delete limiting;
 }
 
@@ -99,7 +109,9 @@ class LimitOption final : public grpc::ServerBuilderOption {
     auto* mutator = new LimitingMutator;
     mutator->base.methods = &kLimitingMethods;
     gpr_ref_init(&mutator->base.references, 1);
-    mutator->limit = new std::shared_ptr<ConnectionLimit>(limit_);
+    mutator->uses_ended.store(0, std::memory_order_relaxed);
+    mutator->limit.store(new std::shared_ptr<ConnectionLimit>(limit_),
+                         std::memory_order_release);
     // The arguments take this reference; the server takes its own.
     arguments->SetSocketMutator(&mutator->base);
   }

@@ -14,10 +14,9 @@
 #include <vector>
 
 #include "absl/strings/str_cat.h"
-#include "absl/synchronization/mutex.h"
 #include "absl/time/clock.h"
 #include "absl/time/time.h"
-#include "grpcpp/generic/generic_stub.h"
+#include "grpc/health/v1/health.grpc.pb.h"
 #include "grpcpp/grpcpp.h"
 #include "grpcpp/health_check_service_interface.h"
 #include "gtest/gtest.h"
@@ -81,28 +80,15 @@ class ConnectionLimitTest : public ::testing::Test {
     return false;
   }
 
-  grpc::Status CheckHealth(grpc::Channel& channel) {
+  static grpc::Status CheckHealth(
+      const std::shared_ptr<grpc::Channel>& channel) {
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() +
                          std::chrono::seconds(3));
-    grpc::Slice nothing;
-    grpc::ByteBuffer request(&nothing, 1);
-    grpc::ByteBuffer response;
-    // An empty HealthCheckRequest asks for the server as a whole.
-    grpc::GenericStub stub(
-        std::shared_ptr<grpc::Channel>(&channel, [](grpc::Channel*) {}));
-    absl::Mutex mutex;
-    bool done = false;
-    grpc::Status status;
-    stub.UnaryCall(&context, "/grpc.health.v1.Health/Check", {}, &request,
-                   &response, [&](grpc::Status result) {
-                     absl::MutexLock lock(&mutex);
-                     status = result;
-                     done = true;
-                   });
-    absl::MutexLock lock(&mutex);
-    mutex.Await(absl::Condition(&done));
-    return status;
+    grpc::health::v1::HealthCheckRequest request;  // the server as a whole
+    grpc::health::v1::HealthCheckResponse response;
+    return grpc::health::v1::Health::NewStub(channel)->Check(&context, request,
+                                                             &response);
   }
 
   std::shared_ptr<grpc::Channel> NewChannel() {
@@ -162,24 +148,24 @@ TEST_F(ConnectionLimitTest, AClosedConnectionFreesItsPlace) {
 TEST_F(ConnectionLimitTest, CallsOnHeldConnectionsGoOnWhileNewOnesAreRefused) {
   StartServer(4);
   std::shared_ptr<grpc::Channel> robot = NewChannel();
-  ASSERT_TRUE(CheckHealth(*robot).ok());
+  ASSERT_TRUE(CheckHealth(robot).ok());
   for (int i = 0; i < 3; ++i) ASSERT_GE(ConnectSilently(), 0);
   // The cap is reached: a newcomer is refused ...
   std::shared_ptr<grpc::Channel> newcomer = NewChannel();
-  EXPECT_FALSE(CheckHealth(*newcomer).ok());
+  EXPECT_FALSE(CheckHealth(newcomer).ok());
   EXPECT_GE(limit_->refused(), 1);
   // ... while the robot's connection serves every call.
   for (int i = 0; i < 20; ++i) {
-    ASSERT_TRUE(CheckHealth(*robot).ok()) << i;
+    ASSERT_TRUE(CheckHealth(robot).ok()) << i;
   }
   // Once the idle connections go, the newcomer gets in.
   for (int fd : raw_) close(fd);
   raw_.clear();
   const absl::Time until = absl::Now() + absl::Seconds(10);
-  grpc::Status status = CheckHealth(*newcomer);
+  grpc::Status status = CheckHealth(newcomer);
   while (!status.ok() && absl::Now() < until) {
     absl::SleepFor(absl::Milliseconds(100));
-    status = CheckHealth(*newcomer);
+    status = CheckHealth(newcomer);
   }
   EXPECT_TRUE(status.ok()) << status.error_message();
 }
