@@ -148,7 +148,9 @@ int ConnectionLimit::OpenConnections() {
 
 bool ConnectionLimit::Admit(int fd) {
   struct stat socket_status {};
-  if (fstat(fd, &socket_status) != 0) return false;
+  // A descriptor that cannot be looked at cannot be counted either; gRPC
+  // will find it as broken.
+  if (fstat(fd, &socket_status) != 0) return true;
   int open = 0;
   {
     absl::MutexLock lock(&mutex_);

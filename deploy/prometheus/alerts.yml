@@ -156,5 +156,5 @@ groups:
             The service holds --max_connections connections and closes new
             ones on arrival; clients already connected are served, new ones
             (a robot that restarted) are not. Many idle connections from one
-            place is a scan or a faulty client: block it. Otherwise add
+            place are a scan or a faulty client: block it. Otherwise add
             replicas or raise --max_connections with the descriptor limit.
