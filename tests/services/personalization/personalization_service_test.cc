@@ -209,5 +209,52 @@ TEST_F(PersonalizationServiceTest,
             grpc::StatusCode::UNAVAILABLE);
 }
 
+TEST_F(PersonalizationServiceTest,
+       ARollbackServesAnEarlierVersionUntilUnpinnedAndDeletionRemovesAll) {
+  v1::TrainResponse first;
+  ASSERT_TRUE(Train(&first).ok());
+  // A fourth record makes a second version.
+  v1::ListFeedbackResponse four;
+  *four.add_feedback() = Record(1, "vacuuming the carpet", "vacuum cleaner");
+  *four.add_feedback() = Record(2, "mopping the floor", "mop");
+  *four.add_feedback() = Record(3, "washing the windows", "sponge");
+  *four.add_feedback() = Record(4, "dusting the shelves", "feather duster");
+  EXPECT_CALL(feedback_, ListFeedback(_, _, _))
+      .WillRepeatedly(DoAll(SetArgPointee<2>(four), Return(grpc::Status::OK)));
+  v1::TrainResponse second;
+  ASSERT_TRUE(Train(&second).ok());
+  ASSERT_EQ(second.model_version(), 2);
+
+  grpc::ServerContext context;
+  v1::RollbackModelRequest rollback;
+  rollback.set_user_id(kUser);
+  rollback.set_version(1);
+  v1::ModelInfo info;
+  ASSERT_TRUE(service_->RollbackModel(&context, &rollback, &info).ok());
+  EXPECT_EQ(info.model_version(), 1);
+  EXPECT_TRUE(info.pinned());
+  const v1::PredictBatchRequest predict =
+      Asleep(Task("vacuuming the carpet", "vacuum cleaner"));
+  v1::PredictBatchResponse answered;
+  ASSERT_TRUE(service_->PredictBatch(&context, &predict, &answered).ok());
+  EXPECT_EQ(answered.responses(0).model_version(), 1);
+  rollback.set_version(7);
+  EXPECT_EQ(service_->RollbackModel(&context, &rollback, &info).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+
+  v1::UnpinModelRequest unpin;
+  unpin.set_user_id(kUser);
+  ASSERT_TRUE(service_->UnpinModel(&context, &unpin, &info).ok());
+  EXPECT_FALSE(info.pinned());
+
+  v1::DeleteModelRequest remove;
+  remove.set_user_id(kUser);
+  v1::DeleteModelResponse removed;
+  ASSERT_TRUE(service_->DeleteModel(&context, &remove, &removed).ok());
+  EXPECT_EQ(removed.versions_deleted(), 2);
+  EXPECT_EQ(service_->PredictBatch(&context, &predict, &answered).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+}
+
 }  // namespace
 }  // namespace taaco
