@@ -17,8 +17,9 @@ if(TAACO_NATIVE)
   add_compile_options(-march=native)
 endif()
 add_compile_options(-Wall -Wextra)
-# LLVM's linker links the tests and binaries in a quarter of the time of
-# GNU ld; builds without it (the Docker image) link with the default.
+# LLVM's linker links a test or binary in a quarter to two fifths of the
+# time GNU ld takes; builds without it (the Docker image) link with the
+# default.
 find_program(TAACO_LLD ld.lld)
 if(TAACO_LLD)
   add_link_options(-fuse-ld=lld)

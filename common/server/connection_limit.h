@@ -42,7 +42,6 @@ class ConnectionLimit : public std::enable_shared_from_this<ConnectionLimit> {
   // alive as long as it needs it.
   std::unique_ptr<grpc::ServerBuilderOption> BuilderOption();
 
-  int max_connections() const { return max_connections_; }
   // Connections held now.
   int OpenConnections();
   // Connections shut down for being beyond the cap, since start.

@@ -59,6 +59,14 @@ void FillTrainResponse(const TrainingOutcome& outcome,
   }
 }
 
+// What Train answers without waiting: the version serving now.
+void FillServingSummary(const ServingModel& serving,
+                        v1::TrainResponse* response) {
+  response->set_model_version(serving.meta.version);
+  response->set_feedback_count(serving.meta.feedback_count);
+  response->set_datapoints(serving.meta.datapoints);
+}
+
 }  // namespace
 
 void PersonalizationService::NotePromotion(const std::string& user_id,
@@ -243,11 +251,7 @@ grpc::Status PersonalizationService::Train(grpc::ServerContext* context,
     }
     absl::StatusOr<std::shared_ptr<const ServingModel>> serving =
         registry_.Get(request->user_id());
-    if (serving.ok()) {
-      response->set_model_version((*serving)->meta.version);
-      response->set_feedback_count((*serving)->meta.feedback_count);
-      response->set_datapoints((*serving)->meta.datapoints);
-    }
+    if (serving.ok()) FillServingSummary(**serving, response);
     return absl::OkStatus();
   }());
 }
@@ -265,9 +269,7 @@ grpc::Status PersonalizationService::TrainPrior(
       return absl::OkStatus();
     }
     if (std::shared_ptr<const ServingModel> prior = prior_.serving()) {
-      response->set_model_version(prior->meta.version);
-      response->set_feedback_count(prior->meta.feedback_count);
-      response->set_datapoints(prior->meta.datapoints);
+      FillServingSummary(*prior, response);
     }
     return absl::OkStatus();
   }());

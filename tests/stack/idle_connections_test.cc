@@ -13,7 +13,6 @@
 
 #include <chrono>
 #include <filesystem>
-#include <fstream>
 #include <iostream>
 #include <string>
 #include <vector>
@@ -41,21 +40,6 @@ int OpenDescriptors(pid_t pid) {
     ++count;
   }
   return count;
-}
-
-int64_t ResidentKilobytes(pid_t pid) {
-  std::ifstream status(absl::StrCat("/proc/", pid, "/status"));
-  std::string line;
-  while (std::getline(status, line)) {
-    if (line.rfind("VmRSS:", 0) != 0) continue;
-    std::vector<std::string> parts =
-        absl::StrSplit(line, ' ', absl::SkipWhitespace());
-    int64_t kilobytes = 0;
-    if (parts.size() >= 2 && absl::SimpleAtoi(parts[1], &kilobytes)) {
-      return kilobytes;
-    }
-  }
-  return -1;
 }
 
 // A TCP connection to `address` (HOST:PORT on 127.0.0.1) that says nothing.
@@ -92,7 +76,7 @@ TEST(IdleConnectionsTest, AreDroppedAfterTheirTimeoutsAndCostNothingAfter) {
   // Settled: the import's connection from this test has gone idle and shut.
   absl::SleepFor(absl::Seconds(4));
   const int fds_before = OpenDescriptors(pid);
-  const int64_t rss_before = ResidentKilobytes(pid);
+  const int64_t rss_before = testing::ResidentBytes(pid) / 1024;
 
   std::vector<int> raw;
   for (int i = 0; i < 500; ++i) {
@@ -136,7 +120,7 @@ TEST(IdleConnectionsTest, AreDroppedAfterTheirTimeoutsAndCostNothingAfter) {
     fds_after = OpenDescriptors(pid);
   }
   const double seconds = absl::ToDoubleSeconds(absl::Now() - waited_from);
-  const int64_t rss_after = ResidentKilobytes(pid);
+  const int64_t rss_after = testing::ResidentBytes(pid) / 1024;
   std::cout << "descriptors: " << fds_before << " before, " << fds_held
             << " with 520 idle connections, " << fds_after << " "
             << seconds + 0.5 << " s later; resident: " << rss_before / 1024

@@ -3,7 +3,6 @@
 // (.ci/run), since under a sanitizer a process's memory is mostly shadow
 // and quarantine and its time several times the service's.
 #include <chrono>
-#include <fstream>
 #include <functional>
 #include <iostream>
 #include <random>
@@ -20,7 +19,9 @@ namespace taaco {
 namespace {
 
 using ::taaco::testing::Clients;
+using ::taaco::testing::PeakResidentBytes;
 using ::taaco::testing::Predict;
+using ::taaco::testing::ResetPeakResident;
 using ::taaco::testing::ResidentBytes;
 using ::taaco::testing::SmallPredict;
 using ::taaco::testing::SmallTask;
@@ -73,23 +74,6 @@ TEST(ResourceBoundsTest, AHugePredictIsRefusedAtOnceAndCostsNoMemory) {
   repeated.mutable_task()->add_objects("Knife ");
   EXPECT_EQ(Predict(*clients.personalization, repeated, &response).error_code(),
             grpc::StatusCode::INVALID_ARGUMENT);
-}
-
-// The peak resident memory of `pid` since its peak was last reset.
-int64_t PeakResidentBytes(pid_t pid) {
-  std::ifstream status(absl::StrCat("/proc/", pid, "/status"));
-  std::string line;
-  while (std::getline(status, line)) {
-    if (absl::StartsWith(line, "VmHWM:")) {
-      return std::stoll(line.substr(6)) * 1024;
-    }
-  }
-  return -1;
-}
-
-// Resets the peak to what is resident now.
-void ResetPeakResident(pid_t pid) {
-  std::ofstream(absl::StrCat("/proc/", pid, "/clear_refs")) << "5";
 }
 
 // A 15 MB Predict (within the port's 16 MB, far beyond any legal

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 
+#include "absl/strings/match.h"
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
@@ -454,18 +455,32 @@ CommandOutcome RunCommand(const std::string& command) {
   return outcome;
 }
 
-int64_t ResidentBytes(pid_t pid) {
+namespace {
+
+// A "Name:   123 kB" line of /proc/<pid>/status, in bytes; -1 if absent.
+int64_t StatusBytes(pid_t pid, absl::string_view name) {
   std::ifstream status(absl::StrCat("/proc/", pid, "/status"));
   std::string line;
   while (std::getline(status, line)) {
-    if (line.rfind("VmRSS:", 0) == 0) {
-      std::istringstream fields(line.substr(6));
+    if (absl::StartsWith(line, name) && line.size() > name.size() &&
+        line[name.size()] == ':') {
+      std::istringstream fields(line.substr(name.size() + 1));
       int64_t kilobytes = 0;
       fields >> kilobytes;
       return kilobytes * 1024;
     }
   }
   return -1;
+}
+
+}  // namespace
+
+int64_t ResidentBytes(pid_t pid) { return StatusBytes(pid, "VmRSS"); }
+
+int64_t PeakResidentBytes(pid_t pid) { return StatusBytes(pid, "VmHWM"); }
+
+void ResetPeakResident(pid_t pid) {
+  std::ofstream(absl::StrCat("/proc/", pid, "/clear_refs")) << "5";
 }
 
 }  // namespace taaco::testing

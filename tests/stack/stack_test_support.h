@@ -194,6 +194,10 @@ CommandOutcome RunCommand(const std::string& command);
 
 // A process's resident memory, from /proc/<pid>/status (bytes).
 int64_t ResidentBytes(pid_t pid);
+// The peak of the same since start or the last ResetPeakResident (VmHWM),
+// and the reset (the peak becomes what is resident now).
+int64_t PeakResidentBytes(pid_t pid);
+void ResetPeakResident(pid_t pid);
 
 }  // namespace taaco::testing
 

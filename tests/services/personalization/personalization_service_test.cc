@@ -108,12 +108,12 @@ class PersonalizationServiceTest : public ::testing::Test {
     ON_CALL(feedback_, GetVocabulary(_, _, _))
         .WillByDefault(
             DoAll(SetArgPointee<2>(vocabulary), Return(grpc::Status::OK)));
-    v1::ListFeedbackResponse page;
-    *page.add_feedback() = Record(1, "vacuuming the carpet", "vacuum cleaner");
-    *page.add_feedback() = Record(2, "mopping the floor", "mop");
-    *page.add_feedback() = Record(3, "washing the windows", "sponge");
+    *page_.add_feedback() = Record(1, "vacuuming the carpet", "vacuum cleaner");
+    *page_.add_feedback() = Record(2, "mopping the floor", "mop");
+    *page_.add_feedback() = Record(3, "washing the windows", "sponge");
     ON_CALL(feedback_, ListFeedback(_, _, _))
-        .WillByDefault(DoAll(SetArgPointee<2>(page), Return(grpc::Status::OK)));
+        .WillByDefault(
+            DoAll(SetArgPointee<2>(page_), Return(grpc::Status::OK)));
     // Training may also ask about the prior's contributors.
     EXPECT_CALL(feedback_, ListPriorContributors(_, _, _)).Times(AnyNumber());
     service_ = std::make_unique<PersonalizationService>(
@@ -129,6 +129,8 @@ class PersonalizationServiceTest : public ::testing::Test {
   }
 
   testing::ScratchDirectory scratch_;
+  // The user's feedback as feedback-ingest lists it.
+  v1::ListFeedbackResponse page_;
   HashedNgramEmbedder embedder_;
   ::testing::NiceMock<v1::MockConceptScoringStub> scoring_;
   ::testing::NiceMock<v1::MockFeedbackIngestStub> feedback_;
@@ -214,10 +216,7 @@ TEST_F(PersonalizationServiceTest,
   v1::TrainResponse first;
   ASSERT_TRUE(Train(&first).ok());
   // A fourth record makes a second version.
-  v1::ListFeedbackResponse four;
-  *four.add_feedback() = Record(1, "vacuuming the carpet", "vacuum cleaner");
-  *four.add_feedback() = Record(2, "mopping the floor", "mop");
-  *four.add_feedback() = Record(3, "washing the windows", "sponge");
+  v1::ListFeedbackResponse four = page_;
   *four.add_feedback() = Record(4, "dusting the shelves", "feather duster");
   EXPECT_CALL(feedback_, ListFeedback(_, _, _))
       .WillRepeatedly(DoAll(SetArgPointee<2>(four), Return(grpc::Status::OK)));
