@@ -167,13 +167,15 @@ bool ConnectionLimit::Admit(int fd) {
       return true;
     }
   }
+  // Counted before the peer can notice, so whoever sees the refusal also
+  // sees it counted.
+  const int64_t refused = refused_.fetch_add(1) + 1;
   // Closed with a reset, so that the refused connection leaves no
   // TIME_WAIT behind on this side.
   const linger reset_on_close{1, 0};
   setsockopt(fd, SOL_SOCKET, SO_LINGER, &reset_on_close,
              sizeof(reset_on_close));
   shutdown(fd, SHUT_RDWR);
-  const int64_t refused = refused_.fetch_add(1) + 1;
   Log(LogLevel::kWarning, "connection_refused",
       {{"service", service_},
        {"open", absl::StrCat(open)},
