@@ -156,6 +156,16 @@ taaco_test(decision_journal_test
 taaco_test(model_store_test
   SOURCES services/personalization/model_store_test.cc
   LIBS personalization_service taaco_testing)
+add_library(taaco_fake_training_sources STATIC
+  services/personalization/fake_training_sources.cc)
+target_link_libraries(taaco_fake_training_sources PUBLIC
+  personalization_service taaco_test_support)
+taaco_test(population_prior_test
+  SOURCES services/personalization/population_prior_test.cc
+  LIBS taaco_fake_training_sources taaco_testing)
+taaco_test(user_model_training_test
+  SOURCES services/personalization/user_model_training_test.cc
+  LIBS taaco_fake_training_sources taaco_testing)
 taaco_test(personalization_service_test
   SOURCES services/personalization/personalization_service_test.cc
   LIBS personalization_service taaco_testing GTest::gmock LABELS threads)
@@ -249,7 +259,8 @@ taaco_test(decision_correction_test
 taaco_test(user_deletion_test SOURCES stack/user_deletion_test.cc
   LIBS taaco_stack_test_support LABELS threads NEEDS_STACK)
 
-taaco_test(population_prior_test SOURCES stack/population_prior_test.cc
+taaco_test(population_prior_end_to_end_test
+  SOURCES stack/population_prior_end_to_end_test.cc
   LIBS taaco_stack_test_support personalization_service
   LABELS threads NEEDS_STACK)
 
@@ -307,6 +318,8 @@ taaco_test(llm_fewshot_test SOURCES tools/llm_fewshot_test.cc
 
 taaco_test(request_validation_test SOURCES api/request_validation_test.cc
   LIBS taaco_api)
+taaco_test(request_limits_test SOURCES api/request_limits_test.cc
+  LIBS taaco_proto)
 
 taaco_test(llm_hardening_test SOURCES services/concept_scoring/llm_hardening_test.cc
   LIBS concept_scoring_service taaco_server taaco_testing LABELS threads)
@@ -340,6 +353,9 @@ taaco_test(unseen_wording_test SOURCES stack/unseen_wording_test.cc
 
 taaco_test(connection_limit_test SOURCES server/connection_limit_test.cc
   LIBS taaco_server grpc_standard_proto LABELS threads)
+taaco_test(size_limited_sync_method_test
+  SOURCES server/size_limited_sync_method_test.cc LIBS taaco_server
+  LABELS threads)
 taaco_test(metrics_endpoint_test SOURCES metrics/metrics_endpoint_test.cc
   LIBS taaco_metrics LABELS threads)
 

@@ -69,7 +69,21 @@ inline constexpr int kImportPersonaTasks = 1000;
 // 64 state variables at their limits) is about 134 kB serialized. A larger
 // one is refused unread, where the port would take kMessageBytes.
 inline constexpr size_t kPredictRequestBytes = size_t{256} << 10;
-// A whole request or response on any channel, server and client side.
+// Requests made of ids, flags, a page and a time range (every method that
+// takes nothing larger: the model, decision, consent, vocabulary and audit
+// methods, ListFeedback, GetFeedback, DeleteFeedback, DeleteUser,
+// AddConcept, GetStats): the largest legal one is under 4 kB
+// (request_limits_test). A larger one is refused unread.
+inline constexpr size_t kSmallRequestBytes = size_t{16} << 10;
+// SubmitFeedback and CorrectDecision: one piece of feedback, which is
+// refused over kFeedbackBytes once normalized; four times that leaves room
+// for the spacing and spelling normalization removes.
+inline constexpr size_t kFeedbackRequestBytes = 4 * kFeedbackBytes;
+// ListCorrections: kCorrectionQueries decision ids, about 260 kB at most.
+inline constexpr size_t kListCorrectionsRequestBytes = size_t{512} << 10;
+// A whole request or response on any channel, server and client side
+// (the largest requests: ImportScores, ImportPersona, Score, Embed,
+// PredictBatch, SuggestQuestions).
 inline constexpr size_t kMessageBytes = size_t{16} << 20;
 
 }  // namespace taaco::limits

@@ -13,6 +13,7 @@ add_library(taaco_server STATIC
   server_security.cc
   service_host.cc
   service_main.cc
+  size_limited_sync_method.cc
   size_limited_unary_handler.cc
   termination_signal.cc
   token_auth_processor.cc)

@@ -3,26 +3,83 @@
 #include <string>
 
 #include "absl/status/status.h"
+#include "absl/strings/str_replace.h"
+#include "common/api/limits.h"
 #include "common/auth/access_policy.h"
 #include "common/auth/principal.h"
 #include "google/protobuf/descriptor.h"
+#include "google/protobuf/io/coded_stream.h"
 #include "google/protobuf/message.h"
+#include "google/protobuf/wire_format_lite.h"
+#include "grpcpp/support/byte_buffer.h"
+#include "grpcpp/support/proto_buffer_reader.h"
 
 namespace taaco {
 namespace {
 
 using grpc::experimental::InterceptionHookPoints;
 
-// The request's top-level `user_id` string field, if it has one.
-std::string UserIdOf(const google::protobuf::Message& request) {
+// The top-level `user_id` string field of requests of type `request`, if
+// it has one.
+const google::protobuf::FieldDescriptor* UserIdField(
+    const google::protobuf::Descriptor& request) {
   const google::protobuf::FieldDescriptor* field =
-      request.GetDescriptor()->FindFieldByName("user_id");
+      request.FindFieldByName("user_id");
   if (field == nullptr ||
       field->type() != google::protobuf::FieldDescriptor::TYPE_STRING ||
       field->is_repeated()) {
-    return "";
+    return nullptr;
   }
+  return field;
+}
+
+// Its number for the request of `method` ("/package.Service/Method"); 0 if
+// it has none.
+int UserIdFieldNumber(const char* method) {
+  const std::string dotted =
+      absl::StrReplaceAll(method + (*method == '/' ? 1 : 0), {{"/", "."}});
+  const google::protobuf::MethodDescriptor* found =
+      google::protobuf::DescriptorPool::generated_pool()->FindMethodByName(
+          dotted);
+  if (found == nullptr) return 0;
+  const google::protobuf::FieldDescriptor* field =
+      UserIdField(*found->input_type());
+  return field == nullptr ? 0 : field->number();
+}
+
+std::string UserIdOf(const google::protobuf::Message& request) {
+  const google::protobuf::FieldDescriptor* field =
+      UserIdField(*request.GetDescriptor());
+  if (field == nullptr) return "";
   return request.GetReflection()->GetString(request, field);
+}
+
+// The same read from a request's bytes (a method whose handler measures
+// its request before parsing it: WithRequestSizeLimits), without parsing
+// the rest: other fields are skipped, a cost of one step per top-level
+// field. As in parsing, the last occurrence counts; bytes that are no
+// message give "".
+std::string UserIdOf(grpc::ByteBuffer* bytes, int field_number) {
+  if (field_number == 0) return "";
+  grpc::ProtoBufferReader reader(bytes);
+  google::protobuf::io::CodedInputStream input(&reader);
+  using google::protobuf::internal::WireFormatLite;
+  std::string user_id;
+  while (const uint32_t tag = input.ReadTag()) {
+    if (WireFormatLite::GetTagFieldNumber(tag) == field_number &&
+        WireFormatLite::GetTagWireType(tag) ==
+            WireFormatLite::WIRETYPE_LENGTH_DELIMITED) {
+      uint32_t length = 0;
+      // No legal id is longer; a longer one is refused by the handler.
+      if (!input.ReadVarint32(&length) || length > limits::kIdBytes ||
+          !input.ReadString(&user_id, static_cast<int>(length))) {
+        return "";
+      }
+    } else if (!WireFormatLite::SkipField(&input, tag)) {
+      return "";
+    }
+  }
+  return input.ConsumedEntireMessage() ? user_id : "";
 }
 
 class AuditInterceptor : public grpc::experimental::Interceptor {
@@ -44,12 +101,18 @@ class AuditInterceptor : public grpc::experimental::Interceptor {
     }
     if (methods->QueryInterceptionHookPoint(
             InterceptionHookPoints::POST_RECV_MESSAGE)) {
-      // Every method of the three services takes a protobuf message, which
-      // gRPC hands over as the address of the generated class, whose first
-      // and only base is Message.
+      // Every method of the three services is unary. gRPC hands its
+      // request over as the address of the generated class, whose first
+      // and only base is Message; a method served as streamed unary
+      // (WithRequestSizeLimits) receives its bytes.
       if (void* message = methods->GetRecvMessage(); message != nullptr) {
         user_id_ =
-            UserIdOf(*static_cast<const google::protobuf::Message*>(message));
+            info_->type() ==
+                    grpc::experimental::ServerRpcInfo::Type::BIDI_STREAMING
+                ? UserIdOf(static_cast<grpc::ByteBuffer*>(message),
+                           UserIdFieldNumber(info_->method()))
+                : UserIdOf(
+                      *static_cast<const google::protobuf::Message*>(message));
       }
     }
     if (methods->QueryInterceptionHookPoint(

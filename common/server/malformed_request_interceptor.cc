@@ -25,9 +25,7 @@ class MalformedRequestInterceptor : public grpc::experimental::Interceptor {
            status.error_code() == grpc::StatusCode::UNIMPLEMENTED ||
            status.error_code() == grpc::StatusCode::UNKNOWN)) {
         methods->ModifySendStatus(grpc::Status(
-            grpc::StatusCode::INVALID_ARGUMENT,
-            "request: not a valid message of this method's type (malformed "
-            "protobuf, or a string field that is not UTF-8)"));
+            grpc::StatusCode::INVALID_ARGUMENT, kMalformedRequestMessage));
       }
     }
     methods->Proceed();

@@ -5,6 +5,11 @@
 
 namespace taaco {
 
+// What a request that is no message of its method's type is told.
+inline constexpr char kMalformedRequestMessage[] =
+    "request: not a valid message of this method's type (malformed "
+    "protobuf, or a string field that is not UTF-8)";
+
 // A request gRPC could not parse (not protobuf, or a string field that is
 // not UTF-8) never reaches a handler, and gRPC answers it INTERNAL or
 // UNIMPLEMENTED with no message: a status clients retry or page someone

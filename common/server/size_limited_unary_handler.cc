@@ -2,12 +2,21 @@
 
 #include "absl/strings/str_cat.h"
 
-namespace taaco::size_limit_internal {
+namespace taaco {
+
+grpc::Status RequestTooLarge(const std::string& method, size_t bytes,
+                             size_t max_bytes) {
+  return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED,
+                      absl::StrCat("request: ", bytes, " bytes; ", method,
+                                   " takes at most ", max_bytes));
+}
+
+namespace size_limit_internal {
 namespace {
 
 struct Refusal {
   grpc_call* call = nullptr;
-  std::string message;
+  grpc::Status status;
 };
 
 thread_local Refusal pending_refusal;
@@ -16,8 +25,7 @@ thread_local Refusal pending_refusal;
 
 void NoteRefusal(grpc_call* call, std::string method, size_t bytes,
                  size_t max_bytes) {
-  pending_refusal = {call, absl::StrCat("request: ", bytes, " bytes; ", method,
-                                        " takes at most ", max_bytes)};
+  pending_refusal = {call, RequestTooLarge(method, bytes, max_bytes)};
 }
 
 std::optional<grpc::Status> TakeRefusal(grpc_call* call) {
@@ -25,7 +33,8 @@ std::optional<grpc::Status> TakeRefusal(grpc_call* call) {
   // A refusal of another call is stale (its handler never ran here).
   Refusal refusal = std::exchange(pending_refusal, {});
   if (refusal.call != call) return std::nullopt;
-  return grpc::Status(grpc::StatusCode::RESOURCE_EXHAUSTED, refusal.message);
+  return refusal.status;
 }
 
-}  // namespace taaco::size_limit_internal
+}  // namespace size_limit_internal
+}  // namespace taaco

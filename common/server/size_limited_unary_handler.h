@@ -11,8 +11,14 @@
 #include "grpcpp/impl/rpc_service_method.h"
 #include "grpcpp/server_context.h"
 #include "grpcpp/support/server_callback.h"
+#include "grpcpp/support/status.h"
 
 namespace taaco {
+
+// RESOURCE_EXHAUSTED for a request of `bytes` to `method`, which takes at
+// most `max_bytes`.
+grpc::Status RequestTooLarge(const std::string& method, size_t bytes,
+                             size_t max_bytes);
 
 namespace size_limit_internal {
 // A request refused for its size on this thread, waiting for its handler.

@@ -6,6 +6,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "common/api/grpc_status.h"
+#include "common/api/limits.h"
 #include "common/api/proto_conversion.h"
 #include "common/api/request_validation.h"
 #include "common/auth/method_names.h"
@@ -24,6 +25,11 @@ ConceptScoringService::ConceptScoringService(ConceptScoringOptions options,
       cache_(std::move(cache)),
       scorer_(options_, cache_.get()),
       embedder_(options_.embed, cache_.get()) {
+  const char* service = v1::ConceptScoring::service_full_name();
+  LimitRequestBytes(service, "GetStats", limits::kSmallRequestBytes, this,
+                    &ConceptScoringService::GetStats);
+  LimitRequestBytes(service, "ListAuditEvents", limits::kSmallRequestBytes,
+                    this, &ConceptScoringService::ListAuditEvents);
   RegisterMetrics();
 }
 

@@ -12,6 +12,7 @@
 #include "common/llm/openai_client.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
+#include "common/server/size_limited_sync_method.h"
 #include "services/concept_scoring/concept_scoring_options.h"
 #include "services/concept_scoring/concept_text_embedder.h"
 #include "services/concept_scoring/pair_scorer.h"
@@ -22,8 +23,9 @@ namespace taaco {
 
 // The commonsense step as a service: scores from the SQLite cache, the LLM
 // on a miss, the estimator offline; embeddings for concept texts.
-class ConceptScoringService final : public v1::ConceptScoring::Service,
-                                    public AuthorizedService {
+class ConceptScoringService final
+    : public WithRequestSizeLimits<v1::ConceptScoring::Service>,
+      public AuthorizedService {
  public:
   static constexpr char kDatasetScorer[] = "gpt-4 (dataset)";
 

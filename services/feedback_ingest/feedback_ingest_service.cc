@@ -57,7 +57,30 @@ FeedbackIngestService::FeedbackIngestService(
           prometheus::MetricType::Gauge, {}, [store] {
             absl::StatusOr<int64_t> count = store->CountPendingRetrains();
             return count.ok() ? static_cast<double>(*count) : -1.0;
-          })) {}
+          })) {
+  const char* service = v1::FeedbackIngest::service_full_name();
+  auto limit = [&](const char* method, size_t max_bytes, auto handler) {
+    LimitRequestBytes(service, method, max_bytes, this, handler);
+  };
+  using Self = FeedbackIngestService;
+  // ImportPersona's legal requests take up to the port's limit.
+  limit("SubmitFeedback", limits::kFeedbackRequestBytes, &Self::SubmitFeedback);
+  limit("CorrectDecision", limits::kFeedbackRequestBytes,
+        &Self::CorrectDecision);
+  limit("ListCorrections", limits::kListCorrectionsRequestBytes,
+        &Self::ListCorrections);
+  limit("ListFeedback", limits::kSmallRequestBytes, &Self::ListFeedback);
+  limit("GetFeedback", limits::kSmallRequestBytes, &Self::GetFeedback);
+  limit("DeleteFeedback", limits::kSmallRequestBytes, &Self::DeleteFeedback);
+  limit("DeleteUser", limits::kSmallRequestBytes, &Self::DeleteUser);
+  limit("AddConcept", limits::kSmallRequestBytes, &Self::AddConcept);
+  limit("GetVocabulary", limits::kSmallRequestBytes, &Self::GetVocabulary);
+  limit("SetPriorConsent", limits::kSmallRequestBytes, &Self::SetPriorConsent);
+  limit("GetPriorConsent", limits::kSmallRequestBytes, &Self::GetPriorConsent);
+  limit("ListPriorContributors", limits::kSmallRequestBytes,
+        &Self::ListPriorContributors);
+  limit("ListAuditEvents", limits::kSmallRequestBytes, &Self::ListAuditEvents);
+}
 
 grpc::Status FeedbackIngestService::SubmitFeedback(
     grpc::ServerContext* context, const v1::SubmitFeedbackRequest* request,

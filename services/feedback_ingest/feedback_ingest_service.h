@@ -6,6 +6,7 @@
 #include "common/audit/audit_log.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
+#include "common/server/size_limited_sync_method.h"
 #include "services/feedback_ingest/feedback_store.h"
 #include "services/feedback_ingest/retrain_scheduler.h"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
@@ -15,8 +16,9 @@ namespace taaco {
 
 // The caregiver-facing service: validates feedback, stores it durably, and
 // has the user's model retrained (debounced, via the outbox).
-class FeedbackIngestService final : public v1::FeedbackIngest::Service,
-                                    public AuthorizedService {
+class FeedbackIngestService final
+    : public WithRequestSizeLimits<v1::FeedbackIngest::Service>,
+      public AuthorizedService {
  public:
   // `personalization` may be null (no model deletion on DeleteUser beyond the
   // queued retrain).

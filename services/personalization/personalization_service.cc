@@ -125,16 +125,33 @@ PersonalizationService::PersonalizationService(
           },
           {.threads = 1}),
       cold_predicts_(options_.cold_predict_threads) {
-  // Method 0 is Predict (personalization.proto's order), the one whose
-  // legal requests are far below the port's limit.
+  const char* service = v1::Personalization::service_full_name();
   MarkMethodCallback(
-      0, new SizeLimitedUnaryHandler<v1::PredictRequest, v1::PredictResponse>(
-             "Predict", limits::kPredictRequestBytes,
-             [this](grpc::CallbackServerContext* context,
-                    const v1::PredictRequest* request,
-                    v1::PredictResponse* response) {
-               return Predict(context, request, response);
-             }));
+      MethodIndex(service, "Predict"),
+      new SizeLimitedUnaryHandler<v1::PredictRequest, v1::PredictResponse>(
+          "Predict", limits::kPredictRequestBytes,
+          [this](grpc::CallbackServerContext* context,
+                 const v1::PredictRequest* request,
+                 v1::PredictResponse* response) {
+            return Predict(context, request, response);
+          }));
+  auto limit = [&](const char* method, auto handler) {
+    LimitRequestBytes(service, method, limits::kSmallRequestBytes, this,
+                      handler);
+  };
+  using Self = PersonalizationService;
+  // PredictBatch's and SuggestQuestions' legal requests take up to the
+  // port's limit.
+  limit("Train", &Self::Train);
+  limit("GetModelInfo", &Self::GetModelInfo);
+  limit("DeleteModel", &Self::DeleteModel);
+  limit("RollbackModel", &Self::RollbackModel);
+  limit("UnpinModel", &Self::UnpinModel);
+  limit("TrainPrior", &Self::TrainPrior);
+  limit("ListDecisions", &Self::ListDecisions);
+  limit("GetDecision", &Self::GetDecision);
+  limit("DeleteDecisions", &Self::DeleteDecisions);
+  limit("ListAuditEvents", &Self::ListAuditEvents);
   if (absl::Status loaded = prior_.LoadStored(); !loaded.ok()) {
     // Users without a model get FAILED_PRECONDITION until the next prior.
     Log(LogLevel::kError, "prior_not_loaded",

@@ -11,6 +11,7 @@
 #include "common/core/model/model_config.h"
 #include "common/metrics/scrape_time_metrics.h"
 #include "common/server/authorized_service.h"
+#include "common/server/size_limited_sync_method.h"
 #include "common/util/periodic_task.h"
 #include "common/util/worker_pool.h"
 #include "services/personalization/decision_journal.h"
@@ -68,8 +69,9 @@ struct PersonalizationOptions {
 // pool thread, which halves the CPU it costs; one that must fetch scores
 // goes to a pool, so that a slow LLM never holds up warm ones.
 class PersonalizationService final
-    : public v1::Personalization::WithCallbackMethod_Predict<
-          v1::Personalization::Service>,
+    : public WithRequestSizeLimits<
+          v1::Personalization::WithCallbackMethod_Predict<
+              v1::Personalization::Service>>,
       public AuthorizedService {
  public:
   PersonalizationService(PersonalizationOptions options, ModelStore* store,

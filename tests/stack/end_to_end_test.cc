@@ -27,6 +27,7 @@
 #include "common/util/file_contents.h"
 #include "gmock/gmock.h"
 #include "grpcpp/grpcpp.h"
+#include "common/api/limits.h"
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
 #include "taaco/v1/feedback_ingest.grpc.pb.h"
@@ -99,7 +100,7 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
        },
        "preferences[0].explanations[0].component_type"},
       {[](auto& r) {
-         r.mutable_task()->set_action(std::string(10 << 20, 'a'));
+         r.mutable_task()->set_action(std::string(limits::kTextBytes + 1, 'a'));
        },
        "task.action"},
   };
@@ -112,6 +113,17 @@ TEST_F(EndToEndTest, InvalidFeedbackNamesTheFieldAndStoresNothing) {
         << c.field;
     EXPECT_TRUE(absl::StartsWith(status.error_message(), c.field + ":"))
         << status.error_message() << " should name " << c.field;
+  }
+  // A submission larger than any legal one is refused for its size,
+  // before it is parsed.
+  {
+    v1::SubmitFeedbackRequest request = good;
+    request.mutable_task()->set_action(std::string(10 << 20, 'a'));
+    v1::SubmitFeedbackResponse response;
+    const grpc::Status status = Submit(*clients.feedback, request, &response);
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
+    EXPECT_TRUE(absl::StartsWith(status.error_message(), "request: "))
+        << status.error_message();
   }
   // Only the import's one task is stored.
   grpc::ClientContext context;

@@ -12,6 +12,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "google/protobuf/unknown_field_set.h"
 #include "gtest/gtest.h"
 #include "tests/stack/stack_test_support.h"
 
@@ -112,6 +113,96 @@ TEST(ResourceBoundsTest, APredictBeyondAnyLegalSizeIsRefusedUnparsed) {
   EXPECT_TRUE(
       Predict(*clients.personalization, SmallPredict("bulky-user"), &response)
           .ok());
+}
+
+// A request padded to 15 MB with fields its type does not have: a
+// method's request is parsed with them, kept as unknown fields.
+template <class Request>
+Request PaddedTo15MB(Request request) {
+  google::protobuf::UnknownFieldSet* unknown =
+      request.GetReflection()->MutableUnknownFields(&request);
+  // Three bytes each: a two-byte tag and a one-byte varint.
+  for (int i = 0; i < (15 << 20) / 3; ++i) unknown->AddVarint(1000, 1);
+  return request;
+}
+
+// Every service's methods that take no more than a piece of feedback, or a
+// few ids, have limits of that size: 15 MB sent to one of them (within the
+// port's 16 MB) is refused for its size before it is parsed, in each
+// service. Parsed, a submission of two million conditions, or a request of
+// five million unknown fields, would take over 100 MB.
+TEST(ResourceBoundsTest, RequestsBeyondTheirMethodsLimitAreRefusedUnparsed) {
+  std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
+  ASSERT_NE(stack, nullptr);
+  Clients clients(*stack);
+  TrainedUser(clients, "bulky-user");
+  struct Case {
+    const char* name;
+    Service service;
+    std::function<grpc::Status(grpc::ClientContext*)> call;
+    const char* limit;
+  };
+  v1::SubmitFeedbackRequest submission =
+      SmallTask("bulky-user", 1, v1::ADAPTATION_DO_LATER);
+  // Seven bytes each: a tag, a length and "knife".
+  for (int i = 0; i < (15 << 20) / 7; ++i) {
+    submission.mutable_preferences(0)->add_conditions("knife");
+  }
+  v1::TrainRequest train;
+  train.set_user_id("bulky-user");
+  train = PaddedTo15MB(train);
+  v1::ListAuditEventsRequest audit = PaddedTo15MB(v1::ListAuditEventsRequest());
+  const Case cases[] = {
+      {"SubmitFeedback", Service::kFeedback,
+       [&](grpc::ClientContext* context) {
+         v1::SubmitFeedbackResponse response;
+         return clients.feedback->SubmitFeedback(context, submission,
+                                                 &response);
+       },
+       "SubmitFeedback takes at most 1048576"},
+      {"Train", Service::kPersonalization,
+       [&](grpc::ClientContext* context) {
+         v1::TrainResponse response;
+         return clients.personalization->Train(context, train, &response);
+       },
+       "Train takes at most 16384"},
+      {"ListAuditEvents", Service::kScoring,
+       [&](grpc::ClientContext* context) {
+         v1::ListAuditEventsResponse response;
+         return clients.scoring->ListAuditEvents(context, audit, &response);
+       },
+       "ListAuditEvents takes at most 16384"},
+  };
+  for (const Case& c : cases) {
+    const pid_t pid = stack->pid(c.service);
+    ResetPeakResident(pid);
+    const int64_t before = PeakResidentBytes(pid);
+    grpc::ClientContext context;
+    context.set_deadline(testing::In(60));
+    const grpc::Status status = c.call(&context);
+    const int64_t peak = PeakResidentBytes(pid);
+    std::cout << "15 MB " << c.name << ": " << status.error_code() << " \""
+              << status.error_message() << "\"; peak resident " << before / kMiB
+              << " -> " << peak / kMiB << " MiB\n";
+    EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
+        << c.name;
+    EXPECT_TRUE(absl::StrContains(status.error_message(), c.limit))
+        << status.error_message();
+    // The bytes received, not the objects they would have made.
+    EXPECT_LT(peak - before, 40 * kMiB) << c.name;
+  }
+  // The same methods answer legal requests as before.
+  v1::SubmitFeedbackResponse submitted;
+  EXPECT_TRUE(Submit(*clients.feedback,
+                     SmallTask("bulky-user", 2, v1::ADAPTATION_DO_LATER),
+                     &submitted)
+                  .ok());
+  grpc::ClientContext context;
+  v1::TrainRequest legal_train;
+  legal_train.set_user_id("bulky-user");
+  v1::TrainResponse trained;
+  EXPECT_TRUE(
+      clients.personalization->Train(&context, legal_train, &trained).ok());
 }
 
 // 100,000 GetVocabulary calls and 100,000 Predicts for random user ids,

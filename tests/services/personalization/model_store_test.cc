@@ -109,8 +109,7 @@ TEST_P(ModelStoreTest, ARollbackPinsTheServingVersionUntilUnpinned) {
   EXPECT_FALSE(store->ServingOf(kUser)->pinned);
   Put(*store, Model("v4"));
   EXPECT_EQ(ServingBlob(*store), "v4");
-  EXPECT_EQ(store->Serve(kUser, 99, false).code(),
-            absl::StatusCode::kNotFound);
+  EXPECT_EQ(store->Serve(kUser, 99, false).code(), absl::StatusCode::kNotFound);
 }
 
 TEST_P(ModelStoreTest, TheNewestVersionsAreKeptAndTheServingOneWhateverItsAge) {

@@ -1,7 +1,8 @@
 // PersonalizationService's handlers called in-process over a real SQLite
 // model store, with concept-scoring and feedback-ingest replaced by gRPC's
 // generated mock stubs: what training reads from them, what is served
-// after, and what a failure of either leaves in place.
+// after, what a failure of either leaves in place, the model RPCs and the
+// decision journal's.
 #include "services/personalization/personalization_service.h"
 
 #include <memory>
@@ -10,6 +11,7 @@
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "common/core/text/hashed_ngram_embedder.h"
+#include "common/storage/sql_database.h"
 #include "common/testing/scratch_directory.h"
 #include "gmock/gmock.h"
 #include "gtest/gtest.h"
@@ -253,6 +255,113 @@ TEST_F(PersonalizationServiceTest,
   EXPECT_EQ(removed.versions_deleted(), 2);
   EXPECT_EQ(service_->PredictBatch(&context, &predict, &answered).error_code(),
             grpc::StatusCode::FAILED_PRECONDITION);
+}
+
+// With a journal (personalization_service_decisions.cc): every answered
+// item is recorded, read back newest first with the corrections
+// feedback-ingest knows of, marked as not knowing them when it cannot be
+// asked, and deleted with the user's decisions.
+TEST_F(PersonalizationServiceTest,
+       AnsweredItemsAreRecordedAndReadBackCorrected) {
+  absl::StatusOr<std::unique_ptr<SqlDatabase>> database =
+      OpenSqlDatabase(scratch_.File("models.db"), ModelStore::Schema());
+  ASSERT_TRUE(database.ok()) << database.status();
+  DecisionJournal journal(*std::move(database), {});
+  PersonalizationOptions options;
+  options.journal = &journal;
+  service_ = std::make_unique<PersonalizationService>(options, store_.get(),
+                                                      &scoring_, &feedback_);
+  v1::TrainResponse trained;
+  ASSERT_TRUE(Train(&trained).ok());
+
+  grpc::ServerContext context;
+  v1::PredictBatchRequest request =
+      Asleep(Task("vacuuming the carpet", "vacuum cleaner"));
+  *request.add_items() = request.items(0);
+  request.mutable_items(1)->mutable_state()->mutable_variables(0)->set_value(
+      false);
+  v1::PredictBatchResponse answered;
+  ASSERT_TRUE(service_->PredictBatch(&context, &request, &answered).ok());
+  ASSERT_EQ(answered.responses_size(), 2);
+  const std::string asleep_id = answered.responses(0).decision_id();
+  const std::string awake_id = answered.responses(1).decision_id();
+  ASSERT_FALSE(asleep_id.empty());
+  ASSERT_FALSE(awake_id.empty());
+  EXPECT_NE(asleep_id, awake_id);
+  journal.Flush();
+
+  // feedback-ingest knows of one correction, of the asleep decision.
+  EXPECT_CALL(feedback_, ListCorrections(_, _, _))
+      .WillRepeatedly(Invoke([&](grpc::ClientContext*,
+                                 const v1::ListCorrectionsRequest& asked,
+                                 v1::ListCorrectionsResponse* response) {
+        EXPECT_EQ(asked.user_id(), kUser);
+        v1::Correction* correction = response->add_corrections();
+        correction->set_decision_id(asleep_id);
+        correction->set_feedback_id("fb_9");
+        return grpc::Status::OK;
+      }));
+  v1::ListDecisionsRequest list;
+  list.set_user_id(kUser);
+  v1::ListDecisionsResponse listed;
+  ASSERT_TRUE(service_->ListDecisions(&context, &list, &listed).ok());
+  ASSERT_EQ(listed.decisions_size(), 2);
+  int corrected = 0;
+  for (const v1::Decision& decision : listed.decisions()) {
+    EXPECT_EQ(decision.user_id(), kUser);
+    EXPECT_EQ(decision.task().action(), "vacuuming the carpet");
+    EXPECT_FALSE(decision.corrections_unknown());
+    if (decision.decision_id() == asleep_id) {
+      EXPECT_EQ(decision.answer().adaptation(),
+                answered.responses(0).adaptation());
+      ASSERT_EQ(decision.correction_feedback_ids_size(), 1);
+      EXPECT_EQ(decision.correction_feedback_ids(0), "fb_9");
+      ++corrected;
+    } else {
+      EXPECT_EQ(decision.decision_id(), awake_id);
+      EXPECT_EQ(decision.correction_feedback_ids_size(), 0);
+    }
+  }
+  EXPECT_EQ(corrected, 1);
+
+  // feedback-ingest down: the decision is still what the robot was told.
+  EXPECT_CALL(feedback_, ListCorrections(_, _, _))
+      .WillRepeatedly(
+          Return(grpc::Status(grpc::StatusCode::UNAVAILABLE, "down")));
+  v1::GetDecisionRequest get;
+  get.set_user_id(kUser);
+  get.set_decision_id(awake_id);
+  v1::Decision decision;
+  ASSERT_TRUE(service_->GetDecision(&context, &get, &decision).ok());
+  EXPECT_EQ(decision.answer().adaptation(), answered.responses(1).adaptation());
+  EXPECT_TRUE(decision.corrections_unknown());
+  get.set_decision_id("d_not_recorded");
+  EXPECT_EQ(service_->GetDecision(&context, &get, &decision).error_code(),
+            grpc::StatusCode::NOT_FOUND);
+
+  v1::DeleteDecisionsRequest remove;
+  remove.set_user_id(kUser);
+  v1::DeleteDecisionsResponse removed;
+  ASSERT_TRUE(service_->DeleteDecisions(&context, &remove, &removed).ok());
+  EXPECT_EQ(removed.decisions_deleted(), 2);
+  v1::ListDecisionsResponse after;
+  ASSERT_TRUE(service_->ListDecisions(&context, &list, &after).ok());
+  EXPECT_EQ(after.decisions_size(), 0);
+}
+
+TEST_F(PersonalizationServiceTest, WithoutAJournalDecisionsAreUnavailable) {
+  grpc::ServerContext context;
+  v1::ListDecisionsRequest list;
+  list.set_user_id(kUser);
+  v1::ListDecisionsResponse listed;
+  EXPECT_EQ(service_->ListDecisions(&context, &list, &listed).error_code(),
+            grpc::StatusCode::FAILED_PRECONDITION);
+  // Deleting what was never kept succeeds (DeleteUser calls it).
+  v1::DeleteDecisionsRequest remove;
+  remove.set_user_id(kUser);
+  v1::DeleteDecisionsResponse removed;
+  EXPECT_TRUE(service_->DeleteDecisions(&context, &remove, &removed).ok());
+  EXPECT_EQ(removed.decisions_deleted(), 0);
 }
 
 }  // namespace

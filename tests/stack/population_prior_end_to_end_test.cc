@@ -140,7 +140,7 @@ std::vector<std::string> Contributors(Clients& clients, int page_size) {
   return out;
 }
 
-TEST(PopulationPriorTest,
+TEST(PopulationPriorEndToEndTest,
      OnlyConsentingUsersTrainThePriorAndRevokingTakesThemOut) {
   testing::ScratchDirectory root;
   std::unique_ptr<TaacoStack> stack = StartStack(root.path());
@@ -220,7 +220,8 @@ TEST(PopulationPriorTest,
   EXPECT_EQ(no_model.error_code(), grpc::StatusCode::FAILED_PRECONDITION);
 }
 
-TEST(PopulationPriorTest, ConsentIsValidatedPagedAndDeletedWithTheUser) {
+TEST(PopulationPriorEndToEndTest,
+     ConsentIsValidatedPagedAndDeletedWithTheUser) {
   std::unique_ptr<TaacoStack> stack = StartStack();
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
@@ -260,7 +261,7 @@ TEST(PopulationPriorTest, ConsentIsValidatedPagedAndDeletedWithTheUser) {
             (std::vector<std::string>{"page-a", "page-c"}));
 }
 
-TEST(PopulationPriorTest,
+TEST(PopulationPriorEndToEndTest,
      ANewUserIsAnsweredByThePriorUntilTheirOwnModelTrains) {
   std::unique_ptr<TaacoStack> stack = StartStack();
   ASSERT_NE(stack, nullptr);
@@ -332,7 +333,7 @@ namespace {
 // The guard: households that contradict the rest make a prior that answers
 // each left-out household worse, so the serving prior stays and TrainPrior
 // says why; a contributor of the serving prior revoking overrules it.
-TEST(PopulationPriorTest,
+TEST(PopulationPriorEndToEndTest,
      AWorsePriorDoesNotReplaceTheServingOneUnlessConsentEnds) {
   std::unique_ptr<TaacoStack> stack = StartStack();
   ASSERT_NE(stack, nullptr);
