@@ -9,9 +9,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/synchronization/mutex.h"
-#include "absl/synchronization/notification.h"
-#include "grpcpp/generic/generic_stub.h"
 #include "grpcpp/grpcpp.h"
+#include "grpcpp/impl/client_unary_call.h"
+#include "grpcpp/impl/rpc_method.h"
 #include "gtest/gtest.h"
 #include "taaco/v1/concept_scoring.grpc.pb.h"
 
@@ -94,23 +94,21 @@ class SizeLimitedSyncMethodTest : public ::testing::Test {
     return status;
   }
 
+  // The bytes as the request of `method`, sent synchronously (gRPC's
+  // callback client reports races ThreadSanitizer cannot see through its
+  // uninstrumented library).
   grpc::Status RawCall(const std::string& method, const std::string& bytes) {
-    grpc::GenericStub stub(channel_);
     grpc::ClientContext context;
     context.set_deadline(std::chrono::system_clock::now() +
                          std::chrono::seconds(10));
     grpc::Slice slice(bytes);
-    grpc::ByteBuffer request(&slice, 1);
+    const grpc::ByteBuffer request(&slice, 1);
     grpc::ByteBuffer response;
-    grpc::Status status;
-    absl::Notification done;
-    stub.UnaryCall(&context, method, grpc::StubOptions(), &request, &response,
-                   [&](grpc::Status s) {
-                     status = std::move(s);
-                     done.Notify();
-                   });
-    done.WaitForNotification();
-    return status;
+    const grpc::internal::RpcMethod rpc(method.c_str(),
+                                        grpc::internal::RpcMethod::NORMAL_RPC);
+    return grpc::internal::BlockingUnaryCall<grpc::ByteBuffer,
+                                             grpc::ByteBuffer>(
+        channel_.get(), rpc, &context, request, &response);
   }
 
   LimitedScoring service_;

@@ -27,8 +27,11 @@ class PopulationPriorTest : public ::testing::Test {
 
   std::unique_ptr<PopulationPrior> NewPrior() {
     PopulationPrior::Options options;
+    // Enough to learn the synthetic user's rule; the guard's trainings
+    // make several per Train.
     options.config = testing::OverfitConfig();
-    options.check_contributors = 4;
+    options.config.max_epochs = 40;
+    options.check_contributors = 2;
     return std::make_unique<PopulationPrior>(options, &sources_, &sources_,
                                              store_.get(), &install_mutex_);
   }
@@ -100,7 +103,7 @@ TEST_F(PopulationPriorTest, ConsentingUsersTrainItAndUnchangedFeedbackKeepsIt) {
 }
 
 TEST_F(PopulationPriorTest, AWorsePriorWaitsUnlessAContributorLeaves) {
-  for (const char* user : {"ann", "bea", "cat"}) {
+  for (const char* user : {"ann", "bea"}) {
     sources_.SetUser(user, SyntheticFeedback(user), true);
   }
   std::unique_ptr<PopulationPrior> prior = NewPrior();
@@ -109,14 +112,14 @@ TEST_F(PopulationPriorTest, AWorsePriorWaitsUnlessAContributorLeaves) {
   ASSERT_TRUE(agreed->meta.promoted);
   const int64_t serving_version = *agreed->model_version;
 
-  // A fourth person who wants the opposite: the pooled prior now answers
-  // each left-out contributor worse, so it is dropped (only the serving
-  // prior is ever stored) and the serving one stays.
+  // A third person who wants the opposite: the pooled prior now answers
+  // each contributor left out of it worse, so it is dropped (only the
+  // serving prior is ever stored) and the serving one stays.
   sources_.SetUser("dan", SyntheticFeedback("dan", /*flipped=*/true), true);
   absl::StatusOr<TrainingOutcome> worse = prior->Train();
   ASSERT_TRUE(worse.ok()) << worse.status();
   EXPECT_FALSE(worse->unchanged);
-  EXPECT_EQ(worse->contributors, 4);
+  EXPECT_EQ(worse->contributors, 3);
   EXPECT_FALSE(worse->meta.promoted);
   EXPECT_FALSE(worse->meta.rejection_reason.empty());
   EXPECT_EQ(worse->model_version, serving_version);
@@ -134,7 +137,7 @@ TEST_F(PopulationPriorTest, AWorsePriorWaitsUnlessAContributorLeaves) {
   absl::StatusOr<TrainingOutcome> without_ann = prior->Train();
   ASSERT_TRUE(without_ann.ok()) << without_ann.status();
   ASSERT_TRUE(without_ann->model_version.has_value());
-  EXPECT_EQ(without_ann->contributors, 3);
+  EXPECT_EQ(without_ann->contributors, 2);
   EXPECT_NE(*without_ann->model_version, serving_version);
   EXPECT_EQ(prior->serving()->meta.version, *without_ann->model_version);
 }

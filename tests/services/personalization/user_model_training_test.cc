@@ -39,8 +39,10 @@ class UserModelTrainingTest : public ::testing::Test {
   std::unique_ptr<UserModelTraining> NewTraining(
       const PopulationPrior* prior = nullptr) {
     UserModelTraining::Options options;
+    // The tests look at how trainings start, not at what they learn.
     options.config = testing::OverfitConfig();
-    options.warm_retrain_epochs = 15;
+    options.config.max_epochs = 30;
+    options.warm_retrain_epochs = 10;
     options.full_retrain_every = 20;
     return std::make_unique<UserModelTraining>(options, &sources_, &sources_,
                                                store_.get(), registry_.get(),
@@ -146,6 +148,7 @@ TEST_F(UserModelTrainingTest, AFirstTrainingStartsFromThePrior) {
   sources_.SetUser("contributor", SyntheticFeedback("contributor"), true);
   PopulationPrior::Options prior_options;
   prior_options.config = testing::OverfitConfig();
+  prior_options.config.max_epochs = 30;
   PopulationPrior prior(prior_options, &sources_, &sources_, store_.get(),
                         &install_mutex_);
   ASSERT_TRUE(prior.Train().ok());
