@@ -8,12 +8,14 @@ set_directory_properties(PROPERTIES COMPILE_OPTIONS "${test_compile_options}")
 
 # taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>]
 #            [FIXTURES <ctest fixtures the tests require>]
-#            [NEEDS_STACK] [NEEDS <binaries...>] [OWN_HEADERS])
+#            [NEEDS_STACK] [NEEDS <binaries...>] [OWN_HEADERS] [LONG])
 # NEEDS_STACK: the test starts the three service binaries (TaacoStack and
 # the like), which are then built with it; NEEDS names other binaries it
 # starts. OWN_HEADERS: the test's compile flags differ from the others'
 # (e.g. cpp-httplib's definitions), so it cannot reuse their precompiled
-# headers.
+# headers. LONG: some of the test's cases take a minute or more in some
+# suite; ctest starts them first, so that none is left running alone at
+# the end of a parallel run.
 # Label "kernels": tests of the model's arithmetic, which .ci/run repeats at
 # every kernel level the CPU supports (TAACO_KERNELS). Label "threads":
 # tests that run several threads (in the test or in the service binaries
@@ -56,7 +58,7 @@ target_precompile_headers(taaco_test_headers PRIVATE
   <taaco/v1/personalization.grpc.pb.h>)
 
 function(taaco_test name)
-  cmake_parse_arguments(ARG "NEEDS_STACK;OWN_HEADERS" ""
+  cmake_parse_arguments(ARG "NEEDS_STACK;OWN_HEADERS;LONG" ""
     "SOURCES;LIBS;LABELS;FIXTURES;NEEDS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   if(ARG_NEEDS_STACK)
@@ -95,12 +97,17 @@ function(taaco_test name)
   if(ARG_FIXTURES)
     set(fixtures FIXTURES_REQUIRED "${ARG_FIXTURES}")
   endif()
+  set(cost)
+  if(ARG_LONG)
+    set(cost COST 100)
+  endif()
   gtest_discover_tests(${name}
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
     PROPERTIES ENVIRONMENT "TAACO_BIN_DIR=${PROJECT_BINARY_DIR}/bin"
       SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]"
       LABELS "${ARG_LABELS}"
       ${fixtures}
+      ${cost}
     DISCOVERY_TIMEOUT 60)
 endfunction()
 
@@ -262,7 +269,7 @@ taaco_test(user_deletion_test SOURCES stack/user_deletion_test.cc
 taaco_test(population_prior_end_to_end_test
   SOURCES stack/population_prior_end_to_end_test.cc
   LIBS taaco_stack_test_support personalization_service
-  LABELS threads NEEDS_STACK)
+  LABELS threads NEEDS_STACK LONG)
 
 taaco_test(feedback_replicas_test SOURCES stack/feedback_replicas_test.cc
   LIBS taaco_stack_test_support)
@@ -278,7 +285,7 @@ taaco_test(model_rollback_test SOURCES stack/model_rollback_test.cc
 taaco_test(decision_replicas_test SOURCES stack/decision_replicas_test.cc
   LIBS taaco_stack_test_support NEEDS_STACK)
 taaco_test(replicas_end_to_end_test SOURCES stack/replicas_end_to_end_test.cc
-  LIBS taaco_stack_test_support NEEDS_STACK)
+  LIBS taaco_stack_test_support NEEDS_STACK LONG)
 
 taaco_test(metrics_test SOURCES stack/metrics_test.cc
   LIBS taaco_stack_test_support CURL::libcurl nlohmann_json::nlohmann_json
@@ -328,12 +335,12 @@ taaco_test(printable_excerpt_test SOURCES util/printable_excerpt_test.cc
 
 taaco_test(hostile_input_test SOURCES stack/hostile_input_test.cc
   LIBS taaco_stack_test_support taaco_api personalization_service
-  grpc_standard_proto SQLite::SQLite3 LABELS threads NEEDS_STACK)
+  grpc_standard_proto SQLite::SQLite3 LABELS threads NEEDS_STACK LONG)
 
 # Time and memory bounds, meaningless under a sanitizer: .ci/run's
 # sanitizer stages leave the label out.
 taaco_test(resource_bounds_test SOURCES stack/resource_bounds_test.cc
-  LIBS taaco_stack_test_support LABELS resources NEEDS_STACK)
+  LIBS taaco_stack_test_support LABELS resources NEEDS_STACK LONG)
 
 taaco_test(retrain_scheduler_test SOURCES services/feedback_ingest/retrain_scheduler_test.cc
   LIBS feedback_ingest_service LABELS threads)
@@ -349,7 +356,7 @@ taaco_test(watched_file_test SOURCES util/watched_file_test.cc LIBS taaco_util)
 # Trains the population prior on two whole personas: label accuracy, like
 # the other full-size trainings (the sanitizer runs leave them out).
 taaco_test(unseen_wording_test SOURCES stack/unseen_wording_test.cc
-  LIBS taaco_stack_test_support taaco_util LABELS accuracy NEEDS_STACK)
+  LIBS taaco_stack_test_support taaco_util LABELS accuracy NEEDS_STACK LONG)
 
 taaco_test(connection_limit_test SOURCES server/connection_limit_test.cc
   LIBS taaco_server grpc_standard_proto LABELS threads)
