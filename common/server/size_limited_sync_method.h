@@ -35,18 +35,25 @@ int MethodIndex(const char* service_full_name, const char* method);
 template <class Base>
 class WithRequestSizeLimits : public Base {
  protected:
-  // Serves `method` of the service named `service_full_name` through
-  // `handler` on `service` (normally `this`), refusing requests over
-  // `max_bytes` unparsed. Call it in the service's constructor.
+  // `service_full_name`: the generated service's, e.g.
+  // v1::X::service_full_name().
+  explicit WithRequestSizeLimits(const char* service_full_name)
+      : service_full_name_(service_full_name) {}
+
+  const char* service_full_name() const { return service_full_name_; }
+
+  // Serves `method` through `handler` (a handler of the service deriving
+  // from this), refusing requests over `max_bytes` unparsed. Call it in
+  // the service's constructor.
   template <class Service, class Request, class Response>
-  void LimitRequestBytes(const char* service_full_name, const char* method,
-                         size_t max_bytes, Service* service,
+  void LimitRequestBytes(const char* method, size_t max_bytes,
                          grpc::Status (Service::*handler)(grpc::ServerContext*,
                                                           const Request*,
                                                           Response*)) {
+    Service* service = static_cast<Service*>(this);
     using Streamer = grpc::ServerUnaryStreamer<grpc::ByteBuffer, Response>;
     this->MarkMethodStreamed(
-        MethodIndex(service_full_name, method),
+        MethodIndex(service_full_name_, method),
         new grpc::internal::StreamedUnaryHandler<grpc::ByteBuffer, Response>(
             [method, max_bytes, service, handler](
                 grpc::ServerContext* context,
@@ -76,6 +83,9 @@ class WithRequestSizeLimits : public Base {
               return status;
             }));
   }
+
+ private:
+  const char* const service_full_name_;
 };
 
 }  // namespace taaco

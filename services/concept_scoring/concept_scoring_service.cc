@@ -21,15 +21,15 @@ namespace taaco {
 
 ConceptScoringService::ConceptScoringService(ConceptScoringOptions options,
                                              std::unique_ptr<ScoreCache> cache)
-    : options_(std::move(options)),
+    : WithRequestSizeLimits(v1::ConceptScoring::service_full_name()),
+      options_(std::move(options)),
       cache_(std::move(cache)),
       scorer_(options_, cache_.get()),
       embedder_(options_.embed, cache_.get()) {
-  const char* service = v1::ConceptScoring::service_full_name();
-  LimitRequestBytes(service, "GetStats", limits::kSmallRequestBytes, this,
+  LimitRequestBytes("GetStats", limits::kSmallRequestBytes,
                     &ConceptScoringService::GetStats);
-  LimitRequestBytes(service, "ListAuditEvents", limits::kSmallRequestBytes,
-                    this, &ConceptScoringService::ListAuditEvents);
+  LimitRequestBytes("ListAuditEvents", limits::kSmallRequestBytes,
+                    &ConceptScoringService::ListAuditEvents);
   RegisterMetrics();
 }
 

@@ -48,7 +48,8 @@ FeedbackIngestService::WriteAndScheduleRetrain(FeedbackStore::WriteJob job) {
 FeedbackIngestService::FeedbackIngestService(
     FeedbackStore* store, RetrainScheduler* scheduler,
     v1::Personalization::StubInterface* personalization)
-    : store_(store),
+    : WithRequestSizeLimits(v1::FeedbackIngest::service_full_name()),
+      store_(store),
       scheduler_(scheduler),
       personalization_(personalization),
       outbox_metric_(metrics::ScrapeTimeMetrics::Get()->Add(
@@ -58,28 +59,26 @@ FeedbackIngestService::FeedbackIngestService(
             absl::StatusOr<int64_t> count = store->CountPendingRetrains();
             return count.ok() ? static_cast<double>(*count) : -1.0;
           })) {
-  const char* service = v1::FeedbackIngest::service_full_name();
-  auto limit = [&](const char* method, size_t max_bytes, auto handler) {
-    LimitRequestBytes(service, method, max_bytes, this, handler);
-  };
   using Self = FeedbackIngestService;
   // ImportPersona's legal requests take up to the port's limit.
-  limit("SubmitFeedback", limits::kFeedbackRequestBytes, &Self::SubmitFeedback);
-  limit("CorrectDecision", limits::kFeedbackRequestBytes,
-        &Self::CorrectDecision);
-  limit("ListCorrections", limits::kListCorrectionsRequestBytes,
-        &Self::ListCorrections);
-  limit("ListFeedback", limits::kSmallRequestBytes, &Self::ListFeedback);
-  limit("GetFeedback", limits::kSmallRequestBytes, &Self::GetFeedback);
-  limit("DeleteFeedback", limits::kSmallRequestBytes, &Self::DeleteFeedback);
-  limit("DeleteUser", limits::kSmallRequestBytes, &Self::DeleteUser);
-  limit("AddConcept", limits::kSmallRequestBytes, &Self::AddConcept);
-  limit("GetVocabulary", limits::kSmallRequestBytes, &Self::GetVocabulary);
-  limit("SetPriorConsent", limits::kSmallRequestBytes, &Self::SetPriorConsent);
-  limit("GetPriorConsent", limits::kSmallRequestBytes, &Self::GetPriorConsent);
-  limit("ListPriorContributors", limits::kSmallRequestBytes,
-        &Self::ListPriorContributors);
-  limit("ListAuditEvents", limits::kSmallRequestBytes, &Self::ListAuditEvents);
+  LimitRequestBytes("SubmitFeedback", limits::kFeedbackRequestBytes,
+                    &Self::SubmitFeedback);
+  LimitRequestBytes("CorrectDecision", limits::kFeedbackRequestBytes,
+                    &Self::CorrectDecision);
+  LimitRequestBytes("ListCorrections", limits::kListCorrectionsRequestBytes,
+                    &Self::ListCorrections);
+  constexpr size_t kSmall = limits::kSmallRequestBytes;
+  LimitRequestBytes("ListFeedback", kSmall, &Self::ListFeedback);
+  LimitRequestBytes("GetFeedback", kSmall, &Self::GetFeedback);
+  LimitRequestBytes("DeleteFeedback", kSmall, &Self::DeleteFeedback);
+  LimitRequestBytes("DeleteUser", kSmall, &Self::DeleteUser);
+  LimitRequestBytes("AddConcept", kSmall, &Self::AddConcept);
+  LimitRequestBytes("GetVocabulary", kSmall, &Self::GetVocabulary);
+  LimitRequestBytes("SetPriorConsent", kSmall, &Self::SetPriorConsent);
+  LimitRequestBytes("GetPriorConsent", kSmall, &Self::GetPriorConsent);
+  LimitRequestBytes("ListPriorContributors", kSmall,
+                    &Self::ListPriorContributors);
+  LimitRequestBytes("ListAuditEvents", kSmall, &Self::ListAuditEvents);
 }
 
 grpc::Status FeedbackIngestService::SubmitFeedback(

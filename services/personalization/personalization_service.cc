@@ -83,7 +83,8 @@ PersonalizationService::PersonalizationService(
     PersonalizationOptions options, ModelStore* store,
     v1::ConceptScoring::StubInterface* scoring,
     v1::FeedbackIngest::StubInterface* feedback)
-    : options_(std::move(options)),
+    : WithRequestSizeLimits(v1::Personalization::service_full_name()),
+      options_(std::move(options)),
       store_(store),
       feedback_(feedback),
       predict_scores_(scoring, options_.scoring_deadline),
@@ -125,9 +126,8 @@ PersonalizationService::PersonalizationService(
           },
           {.threads = 1}),
       cold_predicts_(options_.cold_predict_threads) {
-  const char* service = v1::Personalization::service_full_name();
   MarkMethodCallback(
-      MethodIndex(service, "Predict"),
+      MethodIndex(service_full_name(), "Predict"),
       new SizeLimitedUnaryHandler<v1::PredictRequest, v1::PredictResponse>(
           "Predict", limits::kPredictRequestBytes,
           [this](grpc::CallbackServerContext* context,
@@ -135,23 +135,20 @@ PersonalizationService::PersonalizationService(
                  v1::PredictResponse* response) {
             return Predict(context, request, response);
           }));
-  auto limit = [&](const char* method, auto handler) {
-    LimitRequestBytes(service, method, limits::kSmallRequestBytes, this,
-                      handler);
-  };
   using Self = PersonalizationService;
   // PredictBatch's and SuggestQuestions' legal requests take up to the
   // port's limit.
-  limit("Train", &Self::Train);
-  limit("GetModelInfo", &Self::GetModelInfo);
-  limit("DeleteModel", &Self::DeleteModel);
-  limit("RollbackModel", &Self::RollbackModel);
-  limit("UnpinModel", &Self::UnpinModel);
-  limit("TrainPrior", &Self::TrainPrior);
-  limit("ListDecisions", &Self::ListDecisions);
-  limit("GetDecision", &Self::GetDecision);
-  limit("DeleteDecisions", &Self::DeleteDecisions);
-  limit("ListAuditEvents", &Self::ListAuditEvents);
+  constexpr size_t kSmall = limits::kSmallRequestBytes;
+  LimitRequestBytes("Train", kSmall, &Self::Train);
+  LimitRequestBytes("GetModelInfo", kSmall, &Self::GetModelInfo);
+  LimitRequestBytes("DeleteModel", kSmall, &Self::DeleteModel);
+  LimitRequestBytes("RollbackModel", kSmall, &Self::RollbackModel);
+  LimitRequestBytes("UnpinModel", kSmall, &Self::UnpinModel);
+  LimitRequestBytes("TrainPrior", kSmall, &Self::TrainPrior);
+  LimitRequestBytes("ListDecisions", kSmall, &Self::ListDecisions);
+  LimitRequestBytes("GetDecision", kSmall, &Self::GetDecision);
+  LimitRequestBytes("DeleteDecisions", kSmall, &Self::DeleteDecisions);
+  LimitRequestBytes("ListAuditEvents", kSmall, &Self::ListAuditEvents);
   if (absl::Status loaded = prior_.LoadStored(); !loaded.ok()) {
     // Users without a model get FAILED_PRECONDITION until the next prior.
     Log(LogLevel::kError, "prior_not_loaded",

@@ -24,9 +24,9 @@ constexpr size_t kLimit = 1024;
 class LimitedScoring final
     : public WithRequestSizeLimits<v1::ConceptScoring::Service> {
  public:
-  LimitedScoring() {
-    LimitRequestBytes(v1::ConceptScoring::service_full_name(),
-                      "ListAuditEvents", kLimit, this,
+  LimitedScoring()
+      : WithRequestSizeLimits(v1::ConceptScoring::service_full_name()) {
+    LimitRequestBytes("ListAuditEvents", kLimit,
                       &LimitedScoring::ListAuditEvents);
   }
 

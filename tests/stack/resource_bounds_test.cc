@@ -12,6 +12,7 @@
 
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
+#include "common/api/limits.h"
 #include "google/protobuf/unknown_field_set.h"
 #include "gtest/gtest.h"
 #include "tests/stack/stack_test_support.h"
@@ -77,44 +78,6 @@ TEST(ResourceBoundsTest, AHugePredictIsRefusedAtOnceAndCostsNoMemory) {
             grpc::StatusCode::INVALID_ARGUMENT);
 }
 
-// A 15 MB Predict (within the port's 16 MB, far beyond any legal
-// Predict): two million objects would take over 100 MB as parsed objects.
-// It is refused for its size before it is parsed.
-TEST(ResourceBoundsTest, APredictBeyondAnyLegalSizeIsRefusedUnparsed) {
-  std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
-  ASSERT_NE(stack, nullptr);
-  Clients clients(*stack);
-  TrainedUser(clients, "bulky-user");
-  const pid_t personalization = stack->pid(Service::kPersonalization);
-  v1::PredictRequest bulky = SmallPredict("bulky-user");
-  // Seven bytes each: a tag, a length and "knife".
-  for (int i = 0; i < (15 << 20) / 7; ++i) {
-    bulky.mutable_task()->add_objects("knife");
-  }
-  v1::PredictResponse response;
-  ASSERT_TRUE(
-      Predict(*clients.personalization, SmallPredict("bulky-user"), &response)
-          .ok());
-  ResetPeakResident(personalization);
-  const int64_t before = PeakResidentBytes(personalization);
-  const grpc::Status status =
-      Predict(*clients.personalization, bulky, &response);
-  const int64_t peak = PeakResidentBytes(personalization);
-  std::cout << "15 MB Predict: " << status.error_code() << " \""
-            << status.error_message() << "\"; personalization peak resident "
-            << before / kMiB << " -> " << peak / kMiB << " MiB\n";
-  EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED);
-  EXPECT_TRUE(
-      absl::StrContains(status.error_message(), "Predict takes at most 262144"))
-      << status.error_message();
-  // The bytes received, not the objects they would have made.
-  EXPECT_LT(peak - before, 40 * kMiB);
-  // The next Predict is answered as usual.
-  EXPECT_TRUE(
-      Predict(*clients.personalization, SmallPredict("bulky-user"), &response)
-          .ok());
-}
-
 // A request padded to 15 MB with fields its type does not have: a
 // method's request is parsed with them, kept as unknown fields.
 template <class Request>
@@ -126,11 +89,12 @@ Request PaddedTo15MB(Request request) {
   return request;
 }
 
-// Every service's methods that take no more than a piece of feedback, or a
-// few ids, have limits of that size: 15 MB sent to one of them (within the
-// port's 16 MB) is refused for its size before it is parsed, in each
-// service. Parsed, a submission of two million conditions, or a request of
-// five million unknown fields, would take over 100 MB.
+// Every service's methods that take no more than a Predict, a piece of
+// feedback or a few ids have limits of that size: 15 MB sent to one of
+// them (within the port's 16 MB) is refused for its size before it is
+// parsed, in each service. Parsed, a Predict of two million objects, a
+// submission of two million conditions or a request of five million
+// unknown fields would take over 100 MB.
 TEST(ResourceBoundsTest, RequestsBeyondTheirMethodsLimitAreRefusedUnparsed) {
   std::unique_ptr<TaacoStack> stack = StartTestStack(/*import_scores=*/false);
   ASSERT_NE(stack, nullptr);
@@ -140,8 +104,13 @@ TEST(ResourceBoundsTest, RequestsBeyondTheirMethodsLimitAreRefusedUnparsed) {
     const char* name;
     Service service;
     std::function<grpc::Status(grpc::ClientContext*)> call;
-    const char* limit;
+    size_t limit;
   };
+  v1::PredictRequest predict = SmallPredict("bulky-user");
+  // Seven bytes each: a tag, a length and "knife".
+  for (int i = 0; i < (15 << 20) / 7; ++i) {
+    predict.mutable_task()->add_objects("knife");
+  }
   v1::SubmitFeedbackRequest submission =
       SmallTask("bulky-user", 1, v1::ADAPTATION_DO_LATER);
   // Seven bytes each: a tag, a length and "knife".
@@ -153,25 +122,31 @@ TEST(ResourceBoundsTest, RequestsBeyondTheirMethodsLimitAreRefusedUnparsed) {
   train = PaddedTo15MB(train);
   v1::ListAuditEventsRequest audit = PaddedTo15MB(v1::ListAuditEventsRequest());
   const Case cases[] = {
+      {"Predict", Service::kPersonalization,
+       [&](grpc::ClientContext* context) {
+         v1::PredictResponse response;
+         return clients.personalization->Predict(context, predict, &response);
+       },
+       limits::kPredictRequestBytes},
       {"SubmitFeedback", Service::kFeedback,
        [&](grpc::ClientContext* context) {
          v1::SubmitFeedbackResponse response;
          return clients.feedback->SubmitFeedback(context, submission,
                                                  &response);
        },
-       "SubmitFeedback takes at most 1048576"},
+       limits::kFeedbackRequestBytes},
       {"Train", Service::kPersonalization,
        [&](grpc::ClientContext* context) {
          v1::TrainResponse response;
          return clients.personalization->Train(context, train, &response);
        },
-       "Train takes at most 16384"},
+       limits::kSmallRequestBytes},
       {"ListAuditEvents", Service::kScoring,
        [&](grpc::ClientContext* context) {
          v1::ListAuditEventsResponse response;
          return clients.scoring->ListAuditEvents(context, audit, &response);
        },
-       "ListAuditEvents takes at most 16384"},
+       limits::kSmallRequestBytes},
   };
   for (const Case& c : cases) {
     const pid_t pid = stack->pid(c.service);
@@ -186,12 +161,18 @@ TEST(ResourceBoundsTest, RequestsBeyondTheirMethodsLimitAreRefusedUnparsed) {
               << " -> " << peak / kMiB << " MiB\n";
     EXPECT_EQ(status.error_code(), grpc::StatusCode::RESOURCE_EXHAUSTED)
         << c.name;
-    EXPECT_TRUE(absl::StrContains(status.error_message(), c.limit))
+    EXPECT_TRUE(
+        absl::StrContains(status.error_message(),
+                          absl::StrCat(c.name, " takes at most ", c.limit)))
         << status.error_message();
     // The bytes received, not the objects they would have made.
     EXPECT_LT(peak - before, 40 * kMiB) << c.name;
   }
   // The same methods answer legal requests as before.
+  v1::PredictResponse answered;
+  EXPECT_TRUE(
+      Predict(*clients.personalization, SmallPredict("bulky-user"), &answered)
+          .ok());
   v1::SubmitFeedbackResponse submitted;
   EXPECT_TRUE(Submit(*clients.feedback,
                      SmallTask("bulky-user", 2, v1::ADAPTATION_DO_LATER),
