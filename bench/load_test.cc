@@ -96,7 +96,8 @@ ABSL_FLAG(std::vector<std::string>, security,
 
 ABSL_FLAG(int, journal_rounds, 3,
           "Rounds of the decision journal comparison (each measures "
-          "concurrency 8 with the journal on, then off); 0 skips it");
+          "concurrency 8 with the journal on and off, odd rounds on first, "
+          "even rounds off first); 0 skips it");
 
 namespace taaco {
 namespace {
@@ -640,7 +641,10 @@ int Run() {
     }
   }
   // The decision journal's cost, as deployed (TLS and tokens): rounds of
-  // on then off, so that a noisy neighbour hits both alike.
+  // on and off a few seconds apart, so that a noisy neighbour hits both
+  // alike. Odd rounds run on first, even ones off first, so that whatever
+  // favours one place in a round (the first after the other's restart, or
+  // the second) is not charged to one side.
   if (const int rounds = absl::GetFlag(FLAGS_journal_rounds); rounds > 0) {
     (*stack)->set_secure(Service::kPersonalization, true);
     send_tokens = true;
@@ -664,7 +668,8 @@ int Run() {
         "decisions written /s |\n|---|---|---|---|---|\n",
         rounds);
     for (int round = 1; round <= rounds; ++round) {
-      for (const bool journal : {true, false}) {
+      const bool on_first = round % 2 == 1;
+      for (const bool journal : {on_first, !on_first}) {
         (*stack)->set_extra_flags(
             Service::kPersonalization,
             {journal ? "--decision_journal=true" : "--decision_journal=false"});
@@ -681,10 +686,10 @@ int Run() {
             kWarmUpConcurrency, 600, std::max<int>(users, requests.size()) * 2,
             0, issue_predict);
         if (warm.failures > 0) return 1;
-        if (journal) {
-          absl::SleepFor(absl::Seconds(2));  // the warm-up's written
-          decisions_before = count_decisions();
-        }
+        // The warm-up's decisions are written before the level (and both
+        // sides wait alike).
+        absl::SleepFor(absl::Seconds(2));
+        if (journal) decisions_before = count_decisions();
         LevelResult result = RunLevel<v1::PredictResponse>(
             8, absl::GetFlag(FLAGS_seconds_per_level),
             absl::GetFlag(FLAGS_max_requests_per_level), 0, issue_predict);
