@@ -31,3 +31,8 @@ target_link_libraries(predict_replicas_benchmark PRIVATE
   taaco_stack_test_support taaco_testing taaco_proto absl::flags absl::flags_parse)
 add_dependencies(predict_replicas_benchmark
   taaco-concept-scoring taaco-personalization taaco-feedback-ingest)
+
+add_executable(decision_journal_benchmark decision_journal_benchmark.cc)
+target_include_directories(decision_journal_benchmark PRIVATE ${PROJECT_SOURCE_DIR})
+target_link_libraries(decision_journal_benchmark PRIVATE
+  personalization_service benchmark::benchmark)

@@ -1,0 +1,147 @@
+// What the decision journal costs the thread that answers a Predict: the
+// record's serialization alone, and DecisionJournal::Record (id, record,
+// queue) with the writer writing to a real SQLite file meanwhile. The
+// answer is one as Predict gives it (a kitchen task, eight state variables,
+// three explanations with their sentences).
+//
+//   build/bin/decision_journal_benchmark
+
+#include <benchmark/benchmark.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/strings/str_cat.h"
+#include "absl/time/clock.h"
+#include "common/storage/sql_database.h"
+#include "services/personalization/decision_group_codec.h"
+#include "services/personalization/decision_journal.h"
+#include "services/personalization/model_store.h"
+
+namespace taaco {
+namespace {
+
+struct Decision {
+  v1::Task task;
+  v1::WorldState state;
+  v1::PredictResponse answer;
+};
+
+Decision KitchenDecision() {
+  Decision d;
+  d.task.set_action("cleaning kitchen sink and running the garbage disposal");
+  d.task.set_activity("cleaning the kitchen");
+  for (const char* object :
+       {"sponge", "dish soap", "electric switch", "kitchen sink", "faucet"}) {
+    d.task.add_objects(object);
+  }
+  d.task.add_locations("kitchen");
+  int i = 0;
+  for (const char* name :
+       {"adverse weather conditions", "early in the morning",
+        "guests are present", "user is asleep", "user is in a rush",
+        "user is injured or disabled", "user is nearby", "weekend"}) {
+    v1::StateVariable* variable = d.state.add_variables();
+    variable->set_name(name);
+    variable->set_value(i++ % 3 == 0);
+  }
+  d.answer.set_adaptation(v1::ADAPTATION_DO_LATER);
+  for (int a = 1; a <= 4; ++a) {
+    v1::AdaptationProbability* p = d.answer.add_probabilities();
+    p->set_adaptation(static_cast<v1::Adaptation>(a));
+    p->set_probability(0.25);
+  }
+  struct Reason {
+    v1::ComponentType type;
+    const char* component;
+    const char* concept_text;
+    const char* kind;
+  };
+  for (const Reason& reason :
+       {Reason{v1::COMPONENT_TYPE_ACTIVITY, "cleaning the kitchen",
+               "is a mundane chore", "an activity"},
+        Reason{v1::COMPONENT_TYPE_ACTION,
+               "cleaning kitchen sink and running the garbage disposal",
+               "makes a lot of noise", "an action"},
+        Reason{v1::COMPONENT_TYPE_ACTION,
+               "cleaning kitchen sink and running the garbage disposal",
+               "is one which a user might be particular about if they are "
+               "picky about their food",
+               "an action"}}) {
+    v1::Explanation* explanation = d.answer.add_explanations();
+    v1::ConceptRef* ref = explanation->mutable_concept_ref();
+    ref->set_component_type(reason.type);
+    ref->set_component(reason.component);
+    ref->set_concept_text(reason.concept_text);
+    explanation->set_probability(0.6);
+    explanation->set_sentence(absl::StrCat(
+        reason.component, " is ", reason.kind, " that ", reason.concept_text));
+  }
+  d.answer.set_model_version(3);
+  d.answer.set_model_source(v1::MODEL_SOURCE_USER);
+  return d;
+}
+
+void BM_SerializeRecord(benchmark::State& state) {
+  const Decision d = KitchenDecision();
+  std::string record;
+  const std::string id = "dec_01a2a9daa2a009acc1d3e5baa6eb";
+  for (auto _ : state) {
+    DecisionGroupCodec::SerializeRecord(id, 1766620800000, "robot-842", d.task,
+                                        d.state, d.answer, record);
+    benchmark::DoNotOptimize(record.data());
+  }
+  state.counters["bytes"] = static_cast<double>(record.size());
+}
+BENCHMARK(BM_SerializeRecord);
+
+// Record as Predict calls it, 1 000 users in turn, into a journal on a
+// SQLite file; every 8 000 decisions the clock stops while the writer
+// writes them, so that every Record queues (none finds the queue full).
+void BM_RecordDecision(benchmark::State& state) {
+  const std::filesystem::path directory =
+      std::filesystem::temp_directory_path() /
+      absl::StrCat("taaco-journal-bench-", getpid());
+  std::filesystem::create_directories(directory);
+  {
+    absl::StatusOr<std::unique_ptr<SqlDatabase>> database = OpenSqlDatabase(
+        (directory / "journal.db").string(), ModelStore::Schema());
+    if (!database.ok()) {
+      state.SkipWithError(database.status().ToString().c_str());
+      return;
+    }
+    DecisionJournal journal(*std::move(database), {});
+    const Decision d = KitchenDecision();
+    v1::PredictResponse answer = d.answer;
+    std::vector<std::string> users;
+    for (int u = 0; u < 1000; ++u) users.push_back(absl::StrCat("user-", u));
+    size_t next = 0;
+    int64_t recorded = 0;
+    int64_t dropped = 0;
+    for (auto _ : state) {
+      if (!journal.Record(users[next], absl::ToUnixMillis(absl::Now()),
+                          "robot-842", d.task, d.state, answer)) {
+        ++dropped;
+      }
+      next = (next + 1) % users.size();
+      if (++recorded % 8000 == 0) {
+        state.PauseTiming();
+        journal.Flush();
+        state.ResumeTiming();
+      }
+    }
+    journal.Flush();
+    state.counters["dropped"] = static_cast<double>(dropped);
+  }
+  std::filesystem::remove_all(directory);
+}
+BENCHMARK(BM_RecordDecision)->Iterations(200000);
+
+}  // namespace
+}  // namespace taaco
+
+BENCHMARK_MAIN();
