@@ -1,8 +1,8 @@
 // What the decision journal costs the thread that answers a Predict: the
 // record's serialization alone, and DecisionJournal::Record (id, record,
-// queue) with the writer writing to a real SQLite file meanwhile. The
-// answer is one as Predict gives it (a kitchen task, eight state variables,
-// three explanations with their sentences).
+// queue) into a journal on a real SQLite file, its writes left out of the
+// time. The answer is one as Predict gives it (a kitchen task, eight state
+// variables, three explanations with their sentences).
 //
 //   build/bin/decision_journal_benchmark
 
@@ -112,6 +112,7 @@ void BM_RecordDecision(benchmark::State& state) {
         (directory / "journal.db").string(), ModelStore::Schema());
     if (!database.ok()) {
       state.SkipWithError(database.status().ToString().c_str());
+      std::filesystem::remove_all(directory);
       return;
     }
     DecisionJournal journal(*std::move(database), {});
