@@ -94,6 +94,9 @@ ABSL_FLAG(std::vector<std::string>, security,
           "run of the levels each: tls_tokens (TLS, a robot token per user "
           "on every call) or plaintext (no TLS, no tokens)");
 
+ABSL_FLAG(std::string, scratch_dir, "/tmp",
+          "Where the services' databases are made (in a new directory, "
+          "removed at the end): /dev/shm measures without a disk");
 ABSL_FLAG(int, journal_rounds, 3,
           "Rounds of the decision journal comparison (each measures "
           "concurrency 8 with the journal on and off, odd rounds on first, "
@@ -355,8 +358,13 @@ int Run() {
            .ok()) {
     return 1;
   }
-  char pattern[] = "/tmp/taaco-load-XXXXXX";
-  const std::string root = mkdtemp(pattern);
+  std::string pattern =
+      absl::StrCat(absl::GetFlag(FLAGS_scratch_dir), "/taaco-load-XXXXXX");
+  if (mkdtemp(pattern.data()) == nullptr) {
+    std::perror("taaco-load: --scratch_dir");
+    return 1;
+  }
+  const std::string root = pattern;
   const int users = absl::GetFlag(FLAGS_users);
   {
     std::filesystem::create_directories(root + "/personalization");
