@@ -115,8 +115,9 @@ add_subdirectory(proto)
 # Much of the compile time of a source that speaks gRPC is the same
 # headers (the standard library, Abseil, protobuf, gRPC and the API's
 # generated code): compiled once, here, and reused by every library and
-# binary that includes them (taaco_reuse_grpc_headers below). The model's core and the
-# utilities do not include gRPC and do not get it this way either.
+# binary that includes them (taaco_reuse_grpc_headers below). The model's
+# core and the utilities do not include gRPC and do not get it this way
+# either.
 add_library(taaco_grpc_headers STATIC common/precompiled_headers.cc)
 target_link_libraries(taaco_grpc_headers PUBLIC taaco_proto gRPC::grpc++
   absl::status absl::statusor absl::strings absl::synchronization absl::time

@@ -17,6 +17,9 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
+#include "common/api/proto_conversion.h"
+#include "common/core/domain/task_types.h"
+#include "common/core/model/prediction.h"
 #include "common/storage/sql_database.h"
 #include "services/personalization/decision_group_codec.h"
 #include "services/personalization/decision_journal.h"
@@ -55,31 +58,21 @@ Decision KitchenDecision() {
     p->set_adaptation(static_cast<v1::Adaptation>(a));
     p->set_probability(0.25);
   }
-  struct Reason {
-    v1::ComponentType type;
-    const char* component;
-    const char* concept_text;
-    const char* kind;
-  };
-  for (const Reason& reason :
-       {Reason{v1::COMPONENT_TYPE_ACTIVITY, "cleaning the kitchen",
-               "is a mundane chore", "an activity"},
-        Reason{v1::COMPONENT_TYPE_ACTION,
-               "cleaning kitchen sink and running the garbage disposal",
-               "makes a lot of noise", "an action"},
-        Reason{v1::COMPONENT_TYPE_ACTION,
-               "cleaning kitchen sink and running the garbage disposal",
-               "is one which a user might be particular about if they are "
-               "picky about their food",
-               "an action"}}) {
+  const std::string action = d.task.action();
+  for (const ConceptPair& reason :
+       {ConceptPair{ComponentType::kActivity, "cleaning the kitchen",
+                    "is a mundane chore"},
+        ConceptPair{ComponentType::kAction, action, "makes a lot of noise"},
+        ConceptPair{ComponentType::kAction, action,
+                    "is one which a user might be particular about if they "
+                    "are picky about their food"}}) {
     v1::Explanation* explanation = d.answer.add_explanations();
     v1::ConceptRef* ref = explanation->mutable_concept_ref();
-    ref->set_component_type(reason.type);
-    ref->set_component(reason.component);
+    ref->set_component_type(ComponentTypeToProto(reason.type));
+    ref->set_component(reason.item);
     ref->set_concept_text(reason.concept_text);
     explanation->set_probability(0.6);
-    explanation->set_sentence(absl::StrCat(
-        reason.component, " is ", reason.kind, " that ", reason.concept_text));
+    explanation->set_sentence(ExplanationSentence(reason));
   }
   d.answer.set_model_version(3);
   d.answer.set_model_source(v1::MODEL_SOURCE_USER);

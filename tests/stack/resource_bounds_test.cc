@@ -106,15 +106,15 @@ TEST(ResourceBoundsTest, RequestsBeyondTheirMethodsLimitAreRefusedUnparsed) {
     std::function<grpc::Status(grpc::ClientContext*)> call;
     size_t limit;
   };
+  // 15 MB of repeated "knife", seven bytes each (a tag, a length, the text).
+  constexpr int kKnives = (15 << 20) / 7;
   v1::PredictRequest predict = SmallPredict("bulky-user");
-  // Seven bytes each: a tag, a length and "knife".
-  for (int i = 0; i < (15 << 20) / 7; ++i) {
+  for (int i = 0; i < kKnives; ++i) {
     predict.mutable_task()->add_objects("knife");
   }
   v1::SubmitFeedbackRequest submission =
       SmallTask("bulky-user", 1, v1::ADAPTATION_DO_LATER);
-  // Seven bytes each: a tag, a length and "knife".
-  for (int i = 0; i < (15 << 20) / 7; ++i) {
+  for (int i = 0; i < kKnives; ++i) {
     submission.mutable_preferences(0)->add_conditions("knife");
   }
   v1::TrainRequest train;
