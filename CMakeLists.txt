@@ -94,6 +94,15 @@ add_library(Snowball::stemmer UNKNOWN IMPORTED)
 set_target_properties(Snowball::stemmer PROPERTIES
   IMPORTED_LOCATION ${STEMMER_LIBRARY}
   INTERFACE_INCLUDE_DIRECTORIES ${STEMMER_INCLUDE_DIR})
+# WordNet's C library (wordnet-dev) neither. Linked statically: only
+# taaco-eval's --unseen_estimator=wordnet and the tests read the database,
+# so the services' images need neither the library nor its 28 MB of data.
+find_path(WORDNET_INCLUDE_DIR wn.h REQUIRED)
+find_library(WORDNET_LIBRARY NAMES libwordnet.a wordnet REQUIRED)
+add_library(WordNet::wordnet UNKNOWN IMPORTED)
+set_target_properties(WordNet::wordnet PROPERTIES
+  IMPORTED_LOCATION ${WORDNET_LIBRARY}
+  INTERFACE_INCLUDE_DIRECTORIES ${WORDNET_INCLUDE_DIR})
 if(TAACO_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
 endif()

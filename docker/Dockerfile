@@ -12,7 +12,7 @@ RUN apt-get update \
       libgrpc++-dev protobuf-compiler-grpc libprotobuf-dev protobuf-compiler \
       libabsl-dev libeigen3-dev libcurl4-openssl-dev libsqlite3-dev \
       nlohmann-json3-dev grpc-proto libssl-dev libjwt-dev prometheus-cpp-dev libpq-dev \
-      libstemmer-dev libzstd-dev libcpp-httplib-dev \
+      libstemmer-dev libzstd-dev libcpp-httplib-dev wordnet-dev \
  && rm -rf /var/lib/apt/lists/*
 WORKDIR /src
 COPY CMakeLists.txt CMakePresets.json ./

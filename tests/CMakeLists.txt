@@ -125,6 +125,8 @@ taaco_test(state_variable_index_test SOURCES core/domain/state_variable_index_te
   LIBS taaco_core)
 taaco_test(score_estimator_test SOURCES core/domain/score_estimator_test.cc
   LIBS taaco_core GTest::gmock)
+taaco_test(wordnet_senses_test SOURCES core/text/wordnet_senses_test.cc
+  LIBS taaco_core LABELS threads)
 add_library(taaco_test_support STATIC core/synthetic_user.cc)
 target_include_directories(taaco_test_support PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_test_support PUBLIC taaco_core)

@@ -33,9 +33,10 @@ add_library(taaco_core STATIC
   nn/token_embedding.cc
   text/content_words.cc
   text/embedding_similarity.cc
-  text/hashed_ngram_embedder.cc)
+  text/hashed_ngram_embedder.cc
+  text/wordnet_senses.cc)
 target_include_directories(taaco_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(taaco_core PUBLIC
   taaco_kernels taaco_util Eigen3::Eigen nlohmann_json::nlohmann_json
   absl::status absl::statusor absl::strings absl::flat_hash_map
-  Snowball::stemmer)
+  absl::synchronization Snowball::stemmer WordNet::wordnet)

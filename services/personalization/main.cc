@@ -28,8 +28,8 @@ ABSL_FLAG(
 ABSL_FLAG(int, training_threads, 1, "Models trained at the same time");
 ABSL_FLAG(
     bool, paper_config, false,
-    "Train with the paper's configuration (ff 2048, 1700 epochs) instead of "
-    "the tuned default");
+    "Train with the paper's configuration (ff 2048, 1700 epochs, the "
+    "authors' state handling) instead of the tuned default");
 ABSL_FLAG(std::string, config_overrides, "",
           "Model configuration overrides for new trainings, key=value pairs "
           "separated by spaces (e.g. \"max_epochs=10\" for load tests)");

@@ -1,9 +1,12 @@
-// Runs `taaco-eval --quick` as CI does and checks the ordering the paper
-// reports: the model beats the rule-based baseline, oracle commonsense beats
-// the model. Uses the public dataset.
+// Runs `taaco-eval` as a user does: `--quick` must give the ordering the
+// paper reports (the model beats the rule-based baseline, oracle
+// commonsense beats the model), and the fold flags the split they name.
+// Uses the public dataset.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
+#include <set>
+#include <string>
 
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
@@ -49,6 +52,39 @@ TEST(EvalQuick, TaacoBeatsRulesAndOracleBeatsTaaco) {
     image.read(magic, 4);
     EXPECT_EQ(std::string(magic + 1, 3), "PNG") << png;
   }
+  std::system((std::string("rm -rf ") + dir).c_str());
+}
+
+// --folds=3 alone is the paper's authors' split, tasks[k::3], every fold
+// run; --split with --folds runs the first folds of a split.
+TEST(EvalQuick, FoldsAloneSplitsIntoThatManyAndRunsThemAll) {
+  const char* bin_dir = std::getenv("TAACO_BIN_DIR");
+  ASSERT_NE(bin_dir, nullptr);
+  char dir[] = "/tmp/taaco-eval-XXXXXX";
+  ASSERT_NE(mkdtemp(dir), nullptr);
+  auto run = [&](const std::string& flags) {
+    const std::string json_path = std::string(dir) + "/folds.json";
+    const std::string command =
+        std::string(bin_dir) +
+        "/taaco-eval --personas=personaA --prior_personas=personaB "
+        "--conditions=rule_based --train_sizes=10 --seeds=1 " +
+        flags + " --json_out=" + json_path + " > /dev/null 2>&1";
+    EXPECT_EQ(std::system(command.c_str()), 0) << command;
+    std::ifstream in(json_path);
+    return nlohmann::json::parse(in);
+  };
+  const nlohmann::json authors = run("--folds=3");
+  EXPECT_EQ(authors.at("split"), 3);
+  std::set<int> folds;
+  for (const auto& entry : authors.at("runs")) {
+    folds.insert(entry.at("fold").get<int>());
+  }
+  EXPECT_EQ(folds, (std::set<int>{0, 1, 2}));
+
+  const nlohmann::json first = run("--split=5 --folds=1");
+  EXPECT_EQ(first.at("split"), 5);
+  ASSERT_EQ(first.at("runs").size(), 1u);
+  EXPECT_EQ(first.at("runs")[0].at("fold"), 0);
   std::system((std::string("rm -rf ") + dir).c_str());
 }
 

@@ -176,6 +176,7 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
   report["model_config"] = options.model_config.ToString();
   report["personas"] = options.personas;
   report["train_sizes"] = options.train_sizes;
+  report["split"] = options.split;
   report["folds"] = options.folds;
   report["seeds"] = options.seeds;
   for (const auto& [condition, reason] : result.skipped) {

@@ -321,9 +321,7 @@ absl::StatusOr<RunRecord> RunJob(
   if (job.condition == "unseen_components") {
     estimated_table = EstimateUnseenComponents(
         gpt4_scores, gpt4_ratings, train_pool, test_tasks, persona.vocabulary,
-        options.unseen_neighbour_mean ? NeighbourMeanOptions()
-                                      : ScoreEstimatorOptions(),
-        uncertainty);
+        options.unseen_estimator, uncertainty);
     scores = &estimated_table;
   }
   int64_t test_pairs = 0, estimated_pairs = 0;

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "common/core/domain/score_estimator.h"
 #include "common/core/model/model_config.h"
 #include "tools/eval/evaluation_metrics.h"
 
@@ -82,9 +83,9 @@ struct EvalOptions {
   // irrelevant facts cost.
   bool partial_test_states = false;
   // unseen_components: how the unseen components' scores are estimated
-  // (the shipped regression, or the simpler neighbour mean), and
-  // whether the answers are discounted for resting on estimates.
-  bool unseen_neighbour_mean = false;
+  // (concept-scoring's estimator by default), and whether the answers are
+  // discounted for resting on estimates.
+  ScoreEstimatorOptions unseen_estimator;
   bool unseen_discount = true;
   // llm_fewshot's endpoint (OpenAI-compatible); empty: it is skipped.
   std::string llm_base_url;

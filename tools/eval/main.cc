@@ -14,6 +14,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
+#include "common/core/domain/score_estimator.h"
 #include "common/util/allocator_tuning.h"
 #include "common/util/data_dir.h"
 #include "tools/eval/evaluation_report.h"
@@ -25,12 +26,13 @@ ABSL_FLAG(
 ABSL_FLAG(std::string, personas, "personaA,personaB,personaC,personaD",
           "Comma-separated personas");
 ABSL_FLAG(std::string, train_sizes, "10,20,30,40", "Feedback budgets N");
-ABSL_FLAG(int, split, 5,
-          "Folds the tasks are split into, by index modulo this (3 is the "
-          "paper's authors' split, tasks[k::3]); 2-10");
 ABSL_FLAG(int, folds, 5,
-          "How many of the --split folds to run (1 to --split; more runs "
-          "all of them)");
+          "Folds the tasks are split into, by index modulo this, all of them "
+          "run (--folds=3 is the paper's authors' split, tasks[k::3]); with "
+          "--split, how many of its folds run");
+ABSL_FLAG(int, split, 0,
+          "Folds the tasks are split into when only the first --folds of "
+          "them run (--split=5 --folds=1: fold 0 of 5); 0: --folds; 2-10");
 ABSL_FLAG(int, seeds, 3, "Training seeds per fold");
 ABSL_FLAG(std::string, conditions,
           "taaco,oracle,no_concepts,no_concept_training,rule_based,llm_fewshot,"
@@ -83,8 +85,8 @@ ABSL_FLAG(double, plus_calibration_similarity, 0.5,
 ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
 ABSL_FLAG(std::string, unseen_estimator, "regression",
           "unseen_components: how unseen components' scores are estimated: "
-          "regression (concept-scoring's) or neighbour_mean (the simpler "
-          "method)");
+          "regression (concept-scoring's), neighbour_mean (the simpler "
+          "method) or wordnet (the regression with WordNet's senses)");
 ABSL_FLAG(bool, unseen_discount, true,
           "unseen_components: discount answers by how much they rest on "
           "estimated scores, as Predict does (false: the model's own "
@@ -123,7 +125,8 @@ int main(int argc, char** argv) {
   options.data_dir = taaco::ResolveDataDir(absl::GetFlag(FLAGS_data_dir));
   options.personas = ParseList(absl::GetFlag(FLAGS_personas));
   options.train_sizes = ParseInts(absl::GetFlag(FLAGS_train_sizes));
-  options.split = absl::GetFlag(FLAGS_split);
+  options.split = absl::GetFlag(FLAGS_split) > 0 ? absl::GetFlag(FLAGS_split)
+                                                 : absl::GetFlag(FLAGS_folds);
   options.folds = std::min(absl::GetFlag(FLAGS_folds), options.split);
   options.seeds = absl::GetFlag(FLAGS_seeds);
   options.conditions = ParseList(absl::GetFlag(FLAGS_conditions));
@@ -180,13 +183,16 @@ int main(int argc, char** argv) {
       absl::GetFlag(FLAGS_plus_calibration_similarity);
   options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
   const std::string unseen_estimator = absl::GetFlag(FLAGS_unseen_estimator);
-  if (unseen_estimator != "regression" &&
-      unseen_estimator != "neighbour_mean") {
+  if (unseen_estimator == "neighbour_mean") {
+    options.unseen_estimator = taaco::NeighbourMeanOptions();
+  } else if (unseen_estimator == "wordnet") {
+    options.unseen_estimator = taaco::WordNetOptions();
+  } else if (unseen_estimator != "regression") {
     std::fprintf(stderr,
-                 "--unseen_estimator must be regression or neighbour_mean\n");
+                 "--unseen_estimator must be regression, neighbour_mean or "
+                 "wordnet\n");
     return 2;
   }
-  options.unseen_neighbour_mean = unseen_estimator == "neighbour_mean";
   options.unseen_discount = absl::GetFlag(FLAGS_unseen_discount);
   options.active_strategy = absl::GetFlag(FLAGS_active_strategy);
   options.active_inner_validation =

@@ -12,6 +12,7 @@
 #include "absl/strings/str_split.h"
 #include "common/core/text/content_words.h"
 #include "common/core/text/embedding_similarity.h"
+#include "common/core/text/wordnet_senses.h"
 #include "common/util/fnv_hash.h"
 
 namespace taaco {
@@ -110,6 +111,13 @@ ScoreEstimatorOptions NeighbourMeanOptions() {
   return options;
 }
 
+ScoreEstimatorOptions WordNetOptions() {
+  ScoreEstimatorOptions options;
+  options.sense_weight = 2.0;
+  options.max_neighbours = 16;
+  return options;
+}
+
 ScoreEstimator::ScoreEstimator(ScoreEstimatorOptions options)
     : options_(options) {}
 
@@ -149,10 +157,17 @@ ScoreEstimator::TextFeatures ScoreEstimator::Features(
                 1.0f, grams);
     }
   }
-  features.vector.assign(kFeatureDimension, 0.0f);
-  AddNormalized(words, options_.word_weight, features.vector);
-  AddNormalized(grams, options_.char_ngram_weight, features.vector);
-  const std::vector<float> combined = std::move(features.vector);
+  std::vector<float> senses(kFeatureDimension, 0.0f);
+  if (options_.sense_weight > 0) {
+    for (const WordSense& sense : WordSenses(text, options_.senses)) {
+      AddHashed(absl::StrCat("s:", sense.synset),
+                static_cast<float>(sense.weight), senses);
+    }
+  }
+  std::vector<float> combined(kFeatureDimension, 0.0f);
+  AddNormalized(words, options_.word_weight, combined);
+  AddNormalized(grams, options_.char_ngram_weight, combined);
+  AddNormalized(senses, options_.sense_weight, combined);
   features.vector.assign(kFeatureDimension, 0.0f);
   AddNormalized(combined, 1.0, features.vector);
   return features;

@@ -12,6 +12,7 @@
 #include "common/core/domain/concept_score_table.h"
 #include "common/core/domain/task_types.h"
 #include "common/core/text/hashed_ngram_embedder.h"
+#include "common/core/text/wordnet_senses.h"
 
 namespace taaco {
 
@@ -63,6 +64,12 @@ struct ScoreEstimatorOptions {
   // content words, character 3-5-grams of the stemmed text.
   double word_weight = 1.0;
   double char_ngram_weight = 0.7;
+  // WordNet's senses of the words and their hypernyms (WordSenses), which
+  // relate different words for related things. Off by default: it lowers
+  // the error on average but draws every kind of cleaning near vacuuming
+  // (docs/evaluation.md, "The estimator"); WordNetOptions() turns it on.
+  double sense_weight = 0.0;
+  WordSenseOptions senses;
   // kNeighbourMean: weights are similarity^sharpness.
   double mean_sharpness = 3.0;
 };
@@ -70,6 +77,10 @@ struct ScoreEstimatorOptions {
 // kNeighbourMean with its own configuration: five neighbours of similarity
 // 0.35 or more, the concept's mean otherwise.
 ScoreEstimatorOptions NeighbourMeanOptions();
+
+// kLocalGaussianProcess with WordNet's senses weighted 2 and at most 16
+// neighbours, the lowest leave-one-component-out error measured.
+ScoreEstimatorOptions WordNetOptions();
 
 // The offline commonsense step: a (component, concept) pair nobody rated is
 // estimated from the same concept's ratings of similar components of the

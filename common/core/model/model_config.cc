@@ -25,12 +25,15 @@ ModelConfig ModelConfig::Paper() {
   ModelConfig config;
   config.layers = 2;
   config.heads = 2;
-  config.state_true_only = false;
   config.ff_width = 2048;
   config.max_epochs = 1700;
   config.learning_rate = 1e-4;
   config.batch_size = 16;
-  config.state_augmentation = 0.0;
+  // The authors' loader completes every unknown fact at random, uniformly
+  // among the assignments the conflicts allow, in every batch, and feeds
+  // facts as 1 (true) and 0 (false).
+  config.state_augmentation = 1.0;
+  config.state_true_only = true;
   config.early_stop_patience = 0;
   return config;
 }

@@ -49,8 +49,9 @@ struct ModelConfig {
 
   // Our tuned default (fast enough to retrain online).
   static ModelConfig Default();
-  // The paper's configuration: two layers, two heads, feed-forward 2048,
-  // 1700 epochs at lr 1e-4, signed state values, no state augmentation.
+  // The paper's configuration as the authors' code trains it: two layers,
+  // two heads, feed-forward 2048, 1700 epochs at lr 1e-4, every unknown
+  // fact drawn at random in every batch, facts as 0/1.
   static ModelConfig Paper();
 
   // "key=value" pairs separated by spaces; Parse reads them back.

@@ -33,25 +33,11 @@ sb_stemmer* ThreadStemmer() {
 
 }  // namespace
 
-std::vector<std::string> ContentWordStems(absl::string_view text) {
-  std::vector<std::string> stems;
+std::vector<std::string> ContentWords(absl::string_view text) {
+  std::vector<std::string> words;
   std::string word;
   auto flush = [&] {
-    if (!word.empty() && !IsFunctionWord(word)) {
-      sb_stemmer* stemmer = ThreadStemmer();
-      const sb_symbol* stem =
-          stemmer == nullptr
-              ? nullptr
-              : sb_stemmer_stem(stemmer,
-                                reinterpret_cast<const sb_symbol*>(word.data()),
-                                static_cast<int>(word.size()));
-      if (stem != nullptr) {
-        stems.emplace_back(reinterpret_cast<const char*>(stem),
-                           sb_stemmer_length(stemmer));
-      } else {
-        stems.push_back(word);  // out of memory: the word as it is
-      }
-    }
+    if (!word.empty() && !IsFunctionWord(word)) words.push_back(word);
     word.clear();
   };
   for (char c : text) {
@@ -62,6 +48,22 @@ std::vector<std::string> ContentWordStems(absl::string_view text) {
     }
   }
   flush();
+  return words;
+}
+
+std::vector<std::string> ContentWordStems(absl::string_view text) {
+  std::vector<std::string> stems = ContentWords(text);
+  sb_stemmer* stemmer = ThreadStemmer();
+  if (stemmer == nullptr) return stems;  // out of memory: the words as they are
+  for (std::string& word : stems) {
+    const sb_symbol* stem = sb_stemmer_stem(
+        stemmer, reinterpret_cast<const sb_symbol*>(word.data()),
+        static_cast<int>(word.size()));
+    if (stem != nullptr) {
+      word.assign(reinterpret_cast<const char*>(stem),
+                  sb_stemmer_length(stemmer));
+    }
+  }
   return stems;
 }
 

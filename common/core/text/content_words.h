@@ -16,6 +16,10 @@ namespace taaco {
 // text order, repeats kept. Thread-safe.
 std::vector<std::string> ContentWordStems(absl::string_view text);
 
+// The same words lower-cased, unstemmed: "Vacuuming the bedroom" ->
+// {"vacuuming", "bedroom"}.
+std::vector<std::string> ContentWords(absl::string_view text);
+
 }  // namespace taaco
 
 #endif  // TAACO_COMMON_CORE_TEXT_CONTENT_WORDS_H_

@@ -1,11 +1,16 @@
 // The offline estimator of concept scores: on small ratings built here
 // (rewordings find their rated twin, unrelated words fall back to the
-// concept's mean and say so) and leaving each of the dataset's components
-// out in turn (the regression against the simpler neighbour mean).
+// concept's mean and say so, with WordNet a word for a kind of a rated
+// thing borrows its rating) and leaving each of the dataset's components
+// out in turn (the regression against the simpler neighbour mean, and with
+// WordNet's senses).
 #include "common/core/domain/score_estimator.h"
 
 #include <cmath>
 #include <iostream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "common/core/domain/dataset_loader.h"
 #include "common/core/text/content_words.h"
@@ -82,6 +87,37 @@ TEST(ScoreEstimatorTest, AnotherWordingOfARatedTaskBorrowsItsScores) {
   EXPECT_LT(mowing.uncertainty, noise.uncertainty);
 }
 
+TEST(ScoreEstimatorTest, AWordForAKindOfARatedThingBorrowsItsScores) {
+  std::vector<RatedComponentScore> ratings;
+  for (const auto& [object, rating] :
+       std::vector<std::pair<std::string, int>>{{"knife", 10},
+                                                {"scissors", 9},
+                                                {"pillow", 1},
+                                                {"blanket", 1},
+                                                {"towel", 1}}) {
+    ratings.push_back({ComponentType::kObject, object,
+                       "can easily hurt someone",
+                       ConceptScoreTable::RatingToScore(rating)});
+  }
+  ScoreEstimator estimator(WordNetOptions());
+  estimator.Build(ratings);
+  // No letter n-gram or word in common with "knife": WordNet knows a
+  // cleaver is one.
+  const ScoreEstimate cleaver = estimator.Estimate(
+      ComponentType::kObject, "cleaver", "can easily hurt someone");
+  ASSERT_FALSE(cleaver.neighbours.empty());
+  EXPECT_EQ(cleaver.neighbours[0].component, "knife");
+  EXPECT_GT(cleaver.score, 0.6);  // the concept's mean is 0.4
+
+  ScoreEstimator without_senses;
+  without_senses.Build(ratings);
+  EXPECT_LT(without_senses
+                .Estimate(ComponentType::kObject, "cleaver",
+                          "can easily hurt someone")
+                .score,
+            cleaver.score);
+}
+
 TEST(ScoreEstimatorTest, UnrelatedWordsFallBackToTheConceptMeanAndSaySo) {
   ScoreEstimator estimator;
   estimator.Build(HouseholdRatings());
@@ -137,10 +173,14 @@ TEST(ScoreEstimatorTest, LeavingEachDatasetComponentOutBeatsTheNeighbourMean) {
   regression.Build(*ratings);
   ScoreEstimator neighbour_mean(NeighbourMeanOptions());
   neighbour_mean.Build(*ratings);
+  ScoreEstimator with_wordnet(WordNetOptions());
+  with_wordnet.Build(*ratings);
   const ScoreEstimator::Evaluation after =
       regression.EvaluateLeaveOneComponentOut();
   const ScoreEstimator::Evaluation before =
       neighbour_mean.EvaluateLeaveOneComponentOut();
+  const ScoreEstimator::Evaluation wordnet =
+      with_wordnet.EvaluateLeaveOneComponentOut();
   std::cout << "leave-one-component-out over " << after.pairs << " pairs\n"
             << "  neighbour mean: MAE " << before.estimator_mae << ", Spearman "
             << before.spearman << " (within concept "
@@ -151,6 +191,11 @@ TEST(ScoreEstimatorTest, LeavingEachDatasetComponentOutBeatsTheNeighbourMean) {
             << after.mean_signed_error << ", errors within one spread "
             << after.within_one_spread << ", mean uncertainty "
             << after.mean_uncertainty << "\n"
+            << "  with WordNet:   MAE " << wordnet.estimator_mae
+            << ", Spearman " << wordnet.spearman << " (within concept "
+            << wordnet.spearman_within_concept << "), mean signed error "
+            << wordnet.mean_signed_error << ", errors within one spread "
+            << wordnet.within_one_spread << "\n"
             << "  concept mean:   MAE " << after.concept_mean_mae << "\n";
   EXPECT_GT(after.pairs, 11000);
   EXPECT_EQ(after.pairs, before.pairs);
@@ -165,6 +210,12 @@ TEST(ScoreEstimatorTest, LeavingEachDatasetComponentOutBeatsTheNeighbourMean) {
   // fall within it.
   EXPECT_GT(after.within_one_spread, 0.55);
   EXPECT_LT(after.within_one_spread, 0.85);
+  // WordNet's senses order the components better than their letters alone,
+  // still unbiased.
+  EXPECT_LT(wordnet.estimator_mae, after.estimator_mae);
+  EXPECT_GT(wordnet.spearman_within_concept,
+            1.1 * after.spearman_within_concept);
+  EXPECT_LT(std::abs(wordnet.mean_signed_error), 0.005);
 }
 
 }  // namespace
