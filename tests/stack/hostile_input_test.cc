@@ -173,9 +173,10 @@ TEST(HostileInputTest, FeedbackAndVocabulariesStayWithinTheirLimits) {
 // a history larger than one page may be: ListFeedback pages by bytes, and
 // the trainer reads them all.
 TEST(HostileInputTest, LongFeedbackHistoriesStayReadableAndTrainable) {
-  // A few epochs: what matters is that every record is read.
+  // One epoch: what matters is that every record is read (with 32 objects
+  // and 32 locations a task, an epoch is slow under the sanitizers).
   std::unique_ptr<TaacoStack> stack =
-      StartTestStack(false, {}, {"--config_overrides=max_epochs=5"});
+      StartTestStack(false, {}, {"--config_overrides=max_epochs=1"});
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   GiveSmallVocabulary(*clients.feedback, "long");

@@ -20,8 +20,8 @@ struct WordSenseOptions {
   // Senses of each word, most frequent first (WordNet orders them so); the
   // n-th weighs 1/n.
   int senses_per_word = 3;
-  // Hypernym levels followed above each sense (WordNet's noun hierarchy is
-  // at most about 18 deep), each level's weight this share of the one below.
+  // Hypernym levels followed above each noun sense, each level's weight
+  // this share of the one below.
   int hypernym_depth = 15;
   double hypernym_decay = 0.9;
   // Hypernym levels above a verb's senses: none, since verbs meet too soon
@@ -34,7 +34,7 @@ struct WordSenseOptions {
 // senses as nouns and verbs, base forms found by WordNet's morphology
 // ("vacuuming" -> vacuum, "knives" -> knife), two-word compounds read as one
 // word where WordNet has them ("vacuum cleaner", "living room"), and the
-// hypernyms of the senses, so that "cleaver" meets "knife" and "bedroom"
+// hypernyms of the noun senses, so that "cleaver" meets "knife" and "bedroom"
 // meets "living room" at "room". Function words are skipped. Empty
 // when the database cannot be opened. Thread-safe (the library is not:
 // calls are serialized).
