@@ -206,6 +206,12 @@ int main(int argc, char** argv) {
                  "first\n");
     return 2;
   }
+  if (absl::GetFlag(FLAGS_split) == 0 && options.split < 2) {
+    std::fprintf(stderr,
+                 "--folds alone is the number of folds (2-10); one fold of "
+                 "five is --split=5 --folds=1\n");
+    return 2;
+  }
   if (options.split < 2 || options.split > 10 || options.folds < 1 ||
       options.seeds < 1 || options.train_sizes.empty() ||
       *std::min_element(options.train_sizes.begin(),
