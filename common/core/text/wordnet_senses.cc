@@ -11,7 +11,6 @@
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
-#include "absl/strings/str_join.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/types/span.h"
 #include "common/core/text/content_words.h"
@@ -23,16 +22,6 @@ namespace {
 ABSL_CONST_INIT absl::Mutex library_mutex(absl::kConstInit);
 absl::Mutex& LibraryMutex() { return library_mutex; }
 
-// Each text's senses, kept because every lookup reads the database files;
-// forgotten all at once when full, since callers' texts are unbounded.
-constexpr size_t kMaxRememberedTexts = 20000;
-absl::flat_hash_map<std::string, std::vector<WordSense>>& RememberedLocked()
-    ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
-  static auto* remembered =
-      new absl::flat_hash_map<std::string, std::vector<WordSense>>();
-  return *remembered;
-}
-
 bool OpenedLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
   static const bool opened = wninit() == 0;
   return opened;
@@ -42,7 +31,7 @@ bool OpenedLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
 // read is kept: words' lemmas and index entries by (word, part of speech),
 // synsets' hypernyms by (part of speech, offset). The hypernyms are bounded
 // by WordNet's size (118,000 synsets); the words by callers' texts, so they
-// are forgotten when there are too many.
+// are forgotten when there are too many (ForgetWordsIfFullLocked).
 constexpr size_t kMaxRememberedWords = 200000;
 struct Synset {
   int pos = 0;
@@ -64,6 +53,16 @@ struct DatabaseCache {
 DatabaseCache& CacheLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
   static auto* cache = new DatabaseCache();
   return *cache;
+}
+
+// Called only where no reference into the word caches is held: once per
+// WordSenses call, before its lookups.
+void ForgetWordsIfFullLocked() ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
+  DatabaseCache& cache = CacheLocked();
+  if (cache.lemmas.size() + cache.senses.size() >= kMaxRememberedWords) {
+    cache.lemmas.clear();
+    cache.senses.clear();
+  }
 }
 
 // The synset offsets of `lemma`'s senses as `pos`, most frequent first.
@@ -135,10 +134,6 @@ std::optional<std::string> LemmaLocked(const std::string& word, int pos)
   if (auto it = cache.lemmas.find({word, pos}); it != cache.lemmas.end()) {
     return it->second;
   }
-  if (cache.lemmas.size() >= kMaxRememberedWords) {
-    cache.lemmas.clear();
-    cache.senses.clear();
-  }
   std::optional<std::string> lemma;
   if (!SenseOffsetsLocked(word, pos).empty()) {
     lemma = word;
@@ -161,8 +156,9 @@ std::optional<std::string> LemmaLocked(const std::string& word, int pos)
 }
 
 // The compound of two words as WordNet lists it, the second word in its
-// base form if need be ("living rooms" -> "living_room"). WordNet's own
-// morphology of a collocation is not used: it reads dozens of entries.
+// base form if need be ("living rooms" -> "living_room"). The library's
+// morphstr is not asked about the pair: it is the slow path (see
+// RegularBaseLocked).
 std::optional<std::string> CompoundLocked(const std::string& first,
                                           const std::string& second)
     ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
@@ -185,7 +181,7 @@ void AddSensesLocked(const std::string& lemma, int pos,
                      const WordSenseOptions& options,
                      absl::flat_hash_map<std::string, double>& out)
     ABSL_EXCLUSIVE_LOCKS_REQUIRED(LibraryMutex()) {
-  const std::vector<long> offsets = SenseOffsetsLocked(lemma, pos);
+  const std::vector<long>& offsets = SenseOffsetsLocked(lemma, pos);
   const int senses =
       std::min<int>(options.senses_per_word, static_cast<int>(offsets.size()));
   for (int sense = 0; sense < senses; ++sense) {
@@ -218,16 +214,9 @@ bool WordNetAvailable() {
 std::vector<WordSense> WordSenses(absl::string_view text,
                                   const WordSenseOptions& options) {
   const std::vector<std::string> words = ContentWords(text);
-  const std::string key =
-      absl::StrCat(options.senses_per_word, " ", options.hypernym_depth, " ",
-                   options.hypernym_decay, " ", options.verb_hypernym_depth,
-                   " ", absl::StrJoin(words, " "));
   absl::MutexLock lock(&LibraryMutex());
   if (!OpenedLocked()) return {};
-  auto& remembered = RememberedLocked();
-  if (auto it = remembered.find(key); it != remembered.end()) {
-    return it->second;
-  }
+  ForgetWordsIfFullLocked();
   absl::flat_hash_map<std::string, double> weights;
   for (size_t i = 0; i < words.size(); ++i) {
     // A compound WordNet knows is one word: "vacuum cleaner" is an
@@ -255,8 +244,6 @@ std::vector<WordSense> WordSenses(absl::string_view text,
             [](const WordSense& a, const WordSense& b) {
               return a.synset < b.synset;
             });
-  if (remembered.size() >= kMaxRememberedTexts) remembered.clear();
-  remembered.emplace(key, senses);
   return senses;
 }
 
