@@ -26,10 +26,13 @@ ABSL_FLAG(
     int, max_resident_models, 2000,
     "Users' models kept in memory (LRU); the rest load from SQLite on demand");
 ABSL_FLAG(int, training_threads, 1, "Models trained at the same time");
-ABSL_FLAG(
-    bool, paper_config, false,
-    "Train with the paper's configuration (ff 2048, 1700 epochs, the "
-    "authors' state handling) instead of the tuned default");
+ABSL_FLAG(absl::Duration, settle_after, absl::Minutes(2),
+          "After a warm retrain, how long a user gives no feedback before "
+          "their model is trained in full on the same feedback (served if it "
+          "passes the promotion check); 0 never settles");
+ABSL_FLAG(bool, paper_config, false,
+          "Train with the paper's configuration (ff 2048, 1700 epochs, the "
+          "authors' state handling) instead of the tuned default");
 ABSL_FLAG(std::string, config_overrides, "",
           "Model configuration overrides for new trainings, key=value pairs "
           "separated by spaces (e.g. \"max_epochs=10\" for load tests)");
@@ -145,6 +148,8 @@ int main(int argc, char** argv) {
   }
   options.max_resident_models = absl::GetFlag(FLAGS_max_resident_models);
   options.training_threads = absl::GetFlag(FLAGS_training_threads);
+  options.settle_after =
+      std::max(absl::ZeroDuration(), absl::GetFlag(FLAGS_settle_after));
   options.predict_cache_only = absl::GetFlag(FLAGS_predict_cache_only);
   options.cold_predict_threads =
       std::max(1, absl::GetFlag(FLAGS_cold_predict_threads));

@@ -46,17 +46,19 @@ absl::StatusOr<int64_t> CheckTaskTokens(const v1::Task& task,
 // Times a training and counts it by what it did.
 absl::StatusOr<TrainingOutcome> Measured(
     const char* model,
-    const std::function<absl::StatusOr<TrainingOutcome>()>& train) {
+    const std::function<absl::StatusOr<TrainingOutcome>()>& train,
+    bool settle = false) {
   const absl::Time start = absl::Now();
   absl::StatusOr<TrainingOutcome> outcome = train();
   const char* result = !outcome.ok()                         ? "failed"
                        : !outcome->model_version.has_value() ? "removed"
                        : outcome->unchanged                  ? "unchanged"
                        : outcome->warm_started               ? "warm"
+                       : settle                              ? "settled"
                                                              : "full";
   metrics::Counter("taaco_trainings_total",
                    "Trainings by model (user, prior) and result (full, warm, "
-                   "unchanged, removed, failed)",
+                   "settled, unchanged, removed, failed)",
                    {{"model", model}, {"result", result}})
       .Increment();
   if (outcome.ok() && !outcome->unchanged) {
@@ -107,16 +109,20 @@ PersonalizationService::PersonalizationService(
           &prior_, &install_mutex_),
       training_(
           [this](const std::string& user,
-                 const std::function<bool()>& still_wanted) {
-            absl::StatusOr<TrainingOutcome> outcome = Measured("user", [&] {
-              return user_training_.Train(user, still_wanted);
-            });
+                 const std::function<bool()>& still_wanted, bool settle) {
+            absl::StatusOr<TrainingOutcome> outcome = Measured(
+                "user",
+                [&] {
+                  return user_training_.Train(user, still_wanted, settle);
+                },
+                settle);
             if (outcome.ok()) NotePromotion(user, *outcome);
             return outcome;
           },
-          {.threads = options_.training_threads}),
+          {.threads = options_.training_threads,
+           .settle_after = options_.settle_after}),
       prior_training_(
-          [this](const std::string&, const std::function<bool()>&) {
+          [this](const std::string&, const std::function<bool()>&, bool) {
             absl::StatusOr<TrainingOutcome> outcome =
                 Measured("prior", [this] { return prior_.Train(); });
             if (outcome.ok()) {

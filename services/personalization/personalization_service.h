@@ -41,6 +41,9 @@ struct PersonalizationOptions {
   absl::Duration prior_retrain_interval = absl::Hours(1);
   size_t max_resident_models = 2000;
   int training_threads = 1;
+  // After a warm retrain, how long without new feedback before the user's
+  // model is trained in full (TrainingQueue); 0: never.
+  absl::Duration settle_after = absl::ZeroDuration();
   // Predict asks concept-scoring for cached scores only (misses estimated),
   // so a robot never waits for an LLM.
   bool predict_cache_only = false;

@@ -28,6 +28,8 @@ void TrainingQueue::EnqueueLocked(const std::string& user_id,
                                   UserState& state) {
   state.queued = true;
   state.retry_at.reset();
+  state.settle_at.reset();
+  ++busy_;
   pool_.Schedule([this, user_id] { Run(user_id); });
 }
 
@@ -37,6 +39,9 @@ std::shared_ptr<TrainingQueue::Waiter> TrainingQueue::Schedule(
   absl::MutexLock lock(&mutex_);
   UserState& state = users_[user_id];
   state.waiting.push_back(waiter);
+  // New feedback trains warm, and its run decides on settling anew.
+  state.settle = false;
+  state.settle_at.reset();
   if (state.running) {
     state.rerun = true;
   } else if (!state.queued) {
@@ -63,6 +68,7 @@ void TrainingQueue::NoteDeletion(const std::string& user_id) {
   // queued run or rerun stays: it starts after the deletion and reads the
   // feedback as it is then, and callers wait for it.
   state.retry_at.reset();
+  state.settle_at.reset();
   if (!state.running && !state.queued) users_.erase(it);
 }
 
@@ -75,6 +81,7 @@ std::optional<TrainingQueue::Failure> TrainingQueue::LastFailure(
 
 void TrainingQueue::Run(const std::string& user_id) {
   std::vector<std::shared_ptr<Waiter>> served;
+  bool settle = false;
   {
     absl::MutexLock lock(&mutex_);
     UserState& state = users_[user_id];
@@ -87,12 +94,15 @@ void TrainingQueue::Run(const std::string& user_id) {
       }
       state.waiting.clear();
       state.queued = false;
+      --busy_;
       return;
     }
     state.queued = false;
     state.running = true;
     state.rerun = false;
     state.deleted = false;
+    settle = state.settle;
+    state.settle = false;
     served.swap(state.waiting);
   }
   const std::function<bool()> still_wanted = [this, &user_id] {
@@ -100,7 +110,8 @@ void TrainingQueue::Run(const std::string& user_id) {
     auto it = users_.find(user_id);
     return it != users_.end() && !it->second.deleted;
   };
-  const absl::StatusOr<TrainingOutcome> result = train_(user_id, still_wanted);
+  const absl::StatusOr<TrainingOutcome> result =
+      train_(user_id, still_wanted, settle);
   RecordOutcome(user_id, result);
   // After the bookkeeping, so that a waiter sees the failure in
   // LastFailure and the retry scheduled.
@@ -115,6 +126,7 @@ void TrainingQueue::RecordOutcome(
   absl::MutexLock lock(&mutex_);
   UserState& state = users_[user_id];
   state.running = false;
+  --busy_;
   if (result.ok()) {
     failures_.Erase(user_id);
   } else if (!state.deleted) {
@@ -143,6 +155,10 @@ void TrainingQueue::RecordOutcome(
     state.backoff =
         std::min(unavailable ? options_.max_retry : options_.max_failure_retry,
                  state.backoff * 2);
+  } else if (result.ok() && result->warm_started && !state.deleted &&
+             options_.settle_after > absl::ZeroDuration()) {
+    state.settle_at = options_.clock->Now() +
+                      absl::ToChronoNanoseconds(options_.settle_after);
   } else {
     users_.erase(user_id);
   }
@@ -155,6 +171,16 @@ void TrainingQueue::StartDueRetries() {
     if (!state.queued && !state.running && state.retry_at.has_value() &&
         *state.retry_at <= now) {
       EnqueueLocked(user_id, state);
+    }
+  }
+  // One settling run at a time, and only into an idle queue.
+  if (busy_ > 0) return;
+  for (auto& [user_id, state] : users_) {
+    if (!state.queued && !state.running && state.settle_at.has_value() &&
+        *state.settle_at <= now) {
+      state.settle = true;
+      EnqueueLocked(user_id, state);
+      return;
     }
   }
 }

@@ -30,12 +30,21 @@ namespace taaco {
 // `max_retry`; other failures doubling to `max_failure_retry`), and the
 // failure is remembered for GetModelInfo. Retry times are on the monotonic
 // clock.
+//
+// A warm-started run that succeeded is settled: once the user has asked
+// for nothing for `settle_after`, one more run trains in full (`settle`),
+// since a few epochs from the last weights leave the model below what a
+// full training on the same feedback reaches. Settling waits for a queue
+// with nothing else to do, so that it delays someone's new feedback by at
+// most the one training it is in.
 class TrainingQueue {
  public:
   // Trains `user_id` now. `still_wanted` turns false if the user's model
   // was deleted since the run started: the run must then store nothing.
+  // `settle`: train in full, not warm.
   using TrainFn = std::function<absl::StatusOr<TrainingOutcome>(
-      const std::string& user_id, const std::function<bool()>& still_wanted)>;
+      const std::string& user_id, const std::function<bool()>& still_wanted,
+      bool settle)>;
 
   struct Options {
     int threads = 1;
@@ -46,6 +55,9 @@ class TrainingQueue {
     // (tests call StartDueRetries themselves).
     absl::Duration retry_poll_interval = absl::Milliseconds(100);
     const MonotonicClock* clock = &MonotonicClock::Real();
+    // After a warm-started run, how long without a request before the
+    // user's model is trained in full; 0: never.
+    absl::Duration settle_after = absl::ZeroDuration();
   };
 
   TrainingQueue(TrainFn train, Options options);
@@ -82,7 +94,8 @@ class TrainingQueue {
   };
   std::optional<Failure> LastFailure(const std::string& user_id) const;
 
-  // Queues every failed run whose retry is due.
+  // Queues every failed run whose retry is due, and, if nothing else is
+  // queued or running, one settling run that is due.
   void StartDueRetries();
 
  private:
@@ -92,6 +105,8 @@ class TrainingQueue {
     bool rerun = false;
     bool deleted = false;  // since the current run started
     std::optional<MonotonicClock::TimePoint> retry_at;
+    std::optional<MonotonicClock::TimePoint> settle_at;
+    bool settle = false;  // the queued run trains in full
     absl::Duration backoff;
     std::vector<std::shared_ptr<Waiter>> waiting;  // for the next run
   };
@@ -101,6 +116,9 @@ class TrainingQueue {
   void RetryLoop();
   void EnqueueLocked(const std::string& user_id, UserState& state)
       ABSL_EXCLUSIVE_LOCKS_REQUIRED(mutex_);
+
+  // Runs queued or running.
+  int busy_ ABSL_GUARDED_BY(mutex_) = 0;
 
   TrainFn train_;
   Options options_;

@@ -103,7 +103,8 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> UserModelTraining::FreshTrainer(
 }
 
 absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
-    const std::string& user_id, const std::function<bool()>& still_wanted) {
+    const std::string& user_id, const std::function<bool()>& still_wanted,
+    bool settle) {
   const absl::Time start = absl::Now();
   // One training of a user at a time across replicas; the queue retries.
   ASSIGN_OR_RETURN(const bool leased, store_->TryTrainingLease(user_id));
@@ -118,6 +119,7 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
                    ExpandForTraining(feedback.tasks, feedback.vocabulary));
 
   TrainingOutcome outcome;
+  if (settle) Forget(user_id);
   std::shared_ptr<WarmState> state = TakeWarmState(user_id, feedback);
   if (state != nullptr && state->feedback_ids == feedback.feedback_ids) {
     // Trained from exactly this feedback already (a repeated request): the
@@ -132,6 +134,10 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   fingerprint.Add(options_.config.ToString());
   fingerprint.AddVocabulary(feedback.vocabulary);
   for (const std::string& id : feedback.feedback_ids) fingerprint.Add(id);
+  // A warm retrain's model is not what a full training of the same
+  // feedback makes: only the latter makes a later training unnecessary.
+  TrainingFingerprint warm_fingerprint = fingerprint;
+  warm_fingerprint.Add("warm");
   // Trained from exactly this already, maybe by another replica (a retrain
   // request repeated after the replica that sent it died): the stored
   // model stands, unless its blob cannot be loaded (then this training
@@ -244,7 +250,8 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   record.blob = state->trainer->Serialize();
   record.meta =
       TrainedModelMeta(report, static_cast<int>(feedback.tasks.size()), config);
-  record.meta.trained_from = fingerprint.Hex();
+  record.meta.trained_from =
+      (outcome.warm_started ? warm_fingerprint : fingerprint).Hex();
   record.meta.promoted = verdict.promote;
   record.meta.rejection_reason = verdict.reason;
   record.meta.replay = verdict.candidate;

@@ -36,8 +36,8 @@ namespace taaco {
 // over instead — from the population prior's weights if there is one and
 // `init_from_prior`, else from fresh ones — when no such state is at hand,
 // when feedback was deleted or the vocabulary changed (nothing of removed
-// feedback may linger in the weights), and after every
-// `full_retrain_every` warm ones.
+// feedback may linger in the weights), after every `full_retrain_every`
+// warm ones, and when asked to settle (TrainingQueue's settle_after).
 class UserModelTraining {
  public:
   struct Options {
@@ -70,8 +70,11 @@ class UserModelTraining {
 
   // Trains on the calling thread; stores and installs only while
   // `still_wanted` (the user's model not deleted since the start).
+  // `settle`: in full even if a warm retrain could continue (a model
+  // trained in full from the same feedback stands).
   absl::StatusOr<TrainingOutcome> Train(
-      const std::string& user_id, const std::function<bool()>& still_wanted);
+      const std::string& user_id, const std::function<bool()>& still_wanted,
+      bool settle = false);
 
   // Forgets the user's training state (their models are being deleted).
   void Forget(const std::string& user_id);

@@ -179,6 +179,11 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
   report["split"] = options.split;
   report["folds"] = options.folds;
   report["seeds"] = options.seeds;
+  if (std::find(options.conditions.begin(), options.conditions.end(),
+                "taaco_active") != options.conditions.end()) {
+    report["active_strategy"] = options.active_strategy;
+    report["active_settle"] = options.active_settle;
+  }
   for (const auto& [condition, reason] : result.skipped) {
     report["skipped"][condition] = reason;
   }

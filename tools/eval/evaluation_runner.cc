@@ -289,6 +289,26 @@ absl::StatusOr<RunRecord> RunJob(
       RETURN_IF_ERROR(TrainActively(*trainer, train_pool, job.train_size,
                                     persona.vocabulary, *scores, options,
                                     embedder, record));
+      if (options.active_settle && !record.chosen_tasks.empty()) {
+        // The asked tasks trained in full from the prior, as taaco_prior
+        // trains the first N.
+        std::vector<TaskFeedback> asked;
+        for (int chosen : record.chosen_tasks) {
+          asked.push_back(train_pool[chosen]);
+        }
+        ASSIGN_OR_RETURN(const std::vector<Datapoint> asked_points,
+                         ExpandForTraining(asked, persona.vocabulary));
+        ASSIGN_OR_RETURN(const ModelSnapshot* prior,
+                         priors.Get(persona.name, job.seed));
+        ASSIGN_OR_RETURN(
+            trainer, ModelTrainer::FromPrior(*prior, member, persona.vocabulary,
+                                             embedder));
+        ASSIGN_OR_RETURN(
+            const TrainingReport report,
+            trainer->Train(asked_points, *scores, DefaultStateConflicts(),
+                           {.from_current_weights = true}));
+        train_accuracy += report.train_accuracy / ensemble;
+      }
     } else if (job.condition == "taaco_incremental") {
       RETURN_IF_ERROR(TrainIncrementally(
           *trainer, training, persona.vocabulary, *scores,

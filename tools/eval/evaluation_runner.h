@@ -77,6 +77,12 @@ struct EvalOptions {
   // fourth task of the training pool is held out and tested on instead of
   // the fold's test tasks (and never chosen).
   bool active_inner_validation = false;
+  // taaco_active: the model measured at N is trained in full from the
+  // prior on the N tasks asked, as personalization settles a user's warm
+  // retrains once they are quiet (--settle_after); false measures the
+  // last warm retrain's model. The tasks are picked with the warm models
+  // either way (answers given in a row).
+  bool active_settle = true;
   int threads = 2;
   // Analysis only: test on the feedback's partial states (unknowns stay
   // unknown) instead of complete robot states, to measure what the

@@ -64,6 +64,10 @@ ABSL_FLAG(bool, active_inner_validation, false,
           "taaco_active: test on every fourth task of the training pool "
           "(held out of it) instead of the test fold, to choose a strategy "
           "without the test folds");
+ABSL_FLAG(bool, active_settle, true,
+          "taaco_active: measure, at each N, the model trained in full from "
+          "the prior on the tasks asked, as personalization settles warm "
+          "retrains (--settle_after); false measures the last warm retrain");
 ABSL_FLAG(bool, partial_test_states, false,
           "Analysis: test on the feedback's partial states instead of complete "
           "robot states (measures what irrelevant facts cost)");
@@ -197,6 +201,7 @@ int main(int argc, char** argv) {
   options.active_strategy = absl::GetFlag(FLAGS_active_strategy);
   options.active_inner_validation =
       absl::GetFlag(FLAGS_active_inner_validation);
+  options.active_settle = absl::GetFlag(FLAGS_active_settle);
   if (options.active_strategy != "margin" &&
       options.active_strategy != "entropy" &&
       options.active_strategy != "coverage" &&

@@ -179,6 +179,48 @@ TEST_F(PersonalizationServiceTest, TrainingReadsBothServicesAndItsModelServes) {
   EXPECT_TRUE(answer.decision_id().empty());
 }
 
+TEST_F(PersonalizationServiceTest, AWarmRetrainIsTrainedInFullOnceUserIsQuiet) {
+  PersonalizationOptions options;
+  options.settle_after = absl::Milliseconds(300);
+  service_ = std::make_unique<PersonalizationService>(options, store_.get(),
+                                                      &scoring_, &feedback_);
+  v1::TrainResponse first;
+  ASSERT_TRUE(Train(&first).ok());
+  EXPECT_FALSE(first.warm_started());
+  *page_.add_feedback() = Record(4, "dusting the shelves", "duster");
+  ON_CALL(feedback_, ListFeedback(_, _, _))
+      .WillByDefault(DoAll(SetArgPointee<2>(page_), Return(grpc::Status::OK)));
+  v1::TrainResponse warm;
+  ASSERT_TRUE(Train(&warm).ok());
+  ASSERT_TRUE(warm.warm_started());
+  ASSERT_EQ(warm.model_version(), 2);
+
+  // Quiet for the settle time: version 3, the same four records in full.
+  grpc::ServerContext context;
+  v1::GetModelInfoRequest request;
+  request.set_user_id(kUser);
+  v1::ModelInfo info;
+  auto newest = [&] {  // versions are listed newest first
+    return info.versions_size() > 0 ? info.versions(0).version() : 0;
+  };
+  const absl::Time deadline = absl::Now() + absl::Seconds(30);
+  do {
+    absl::SleepFor(absl::Milliseconds(50));
+    info.Clear();
+    ASSERT_TRUE(service_->GetModelInfo(&context, &request, &info).ok());
+  } while (newest() < 3 && absl::Now() < deadline);
+  EXPECT_EQ(newest(), 3);
+  EXPECT_EQ(info.versions(0).feedback_count(), 4);
+
+  // Settled: asking again trains nothing, and nothing more is settled.
+  v1::TrainResponse again;
+  ASSERT_TRUE(Train(&again).ok());
+  absl::SleepFor(absl::Seconds(1));
+  info.Clear();
+  ASSERT_TRUE(service_->GetModelInfo(&context, &request, &info).ok());
+  EXPECT_EQ(newest(), 3);
+}
+
 TEST_F(PersonalizationServiceTest, AFailedReadOfFeedbackKeepsTheServingModel) {
   v1::TrainResponse trained;
   ASSERT_TRUE(Train(&trained).ok());

@@ -4,6 +4,7 @@
 
 #include <chrono>
 #include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -22,9 +23,11 @@ using std::chrono::milliseconds;
 class ScriptedTraining {
  public:
   absl::StatusOr<TrainingOutcome> Train(const std::string& user_id,
-                                        const std::function<bool()>& wanted) {
+                                        const std::function<bool()>& wanted,
+                                        bool settle) {
     absl::MutexLock lock(&mutex_);
     ++started_[user_id];
+    if (settle) ++settled_[user_id];
     mutex_.Await(absl::Condition(
         +[](int* releases) { return *releases > 0; }, &releases_));
     --releases_;
@@ -37,7 +40,19 @@ class ScriptedTraining {
     }
     TrainingOutcome outcome;
     outcome.model_version = ++version_;
+    // As UserModelTraining: warm when it can continue, never when settling.
+    outcome.warm_started = !settle && warm_.contains(user_id);
     return outcome;
+  }
+
+  // The user's runs continue warm from now on (unless settling).
+  void TrainWarm(const std::string& user_id) {
+    absl::MutexLock lock(&mutex_);
+    warm_.insert(user_id);
+  }
+  int settled(const std::string& user_id) {
+    absl::MutexLock lock(&mutex_);
+    return settled_[user_id];
   }
 
   // Lets `n` runs finish.
@@ -67,6 +82,8 @@ class ScriptedTraining {
  private:
   absl::Mutex mutex_;
   std::map<std::string, int> started_ ABSL_GUARDED_BY(mutex_);
+  std::map<std::string, int> settled_ ABSL_GUARDED_BY(mutex_);
+  std::set<std::string> warm_ ABSL_GUARDED_BY(mutex_);
   int releases_ ABSL_GUARDED_BY(mutex_) = 0;
   int64_t version_ ABSL_GUARDED_BY(mutex_) = 0;
   bool still_wanted_at_end_ ABSL_GUARDED_BY(mutex_) = false;
@@ -84,13 +101,13 @@ class TrainingQueueTest : public ::testing::Test {
     options.max_failure_retry = absl::Seconds(8);
     options.retry_poll_interval = absl::ZeroDuration();
     options.clock = &clock_;
+    options.settle_after = absl::Seconds(60);
     return options;
   }
   std::unique_ptr<TrainingQueue> MakeQueue() {
     return std::make_unique<TrainingQueue>(
-        [this](const std::string& user, const std::function<bool()>& wanted) {
-          return training_.Train(user, wanted);
-        },
+        [this](const std::string& user, const std::function<bool()>& wanted,
+               bool settle) { return training_.Train(user, wanted, settle); },
         Options());
   }
 
@@ -187,6 +204,69 @@ TEST_F(TrainingQueueTest, SuccessClearsTheFailureAndStopsRetrying) {
   queue->StartDueRetries();
   EXPECT_FALSE(queue->InProgress("u1"));
   EXPECT_EQ(training_.started("u1"), 2);
+}
+
+TEST_F(TrainingQueueTest, AWarmRunIsSettledOnceTheUserIsQuiet) {
+  auto queue = MakeQueue();
+  training_.Release(100);
+  ASSERT_TRUE(queue->Schedule("u1")->Wait().ok());  // in full: nothing due
+  training_.TrainWarm("u1");
+  ASSERT_TRUE(queue->Schedule("u1")->Wait().ok());  // warm
+  clock_.Advance(std::chrono::seconds(59));
+  queue->StartDueRetries();
+  EXPECT_FALSE(queue->InProgress("u1"));
+
+  // New feedback before the minute is up: warm again, and the minute
+  // starts over from its run.
+  ASSERT_TRUE(queue->Schedule("u1")->Wait().ok());
+  clock_.Advance(std::chrono::seconds(59));
+  queue->StartDueRetries();
+  EXPECT_FALSE(queue->InProgress("u1"));
+  EXPECT_EQ(training_.settled("u1"), 0);
+  clock_.Advance(std::chrono::seconds(1));
+  queue->StartDueRetries();
+  training_.AwaitStarted("u1", 4);
+  Drain(*queue);
+  EXPECT_EQ(training_.settled("u1"), 1);
+
+  // Settled in full: nothing more to do, however long the user is quiet.
+  clock_.Advance(std::chrono::hours(5));
+  queue->StartDueRetries();
+  EXPECT_FALSE(queue->InProgress("u1"));
+  EXPECT_EQ(training_.started("u1"), 4);
+}
+
+TEST_F(TrainingQueueTest, SettlingWaitsForAnIdleQueueAndTakesOneAtATime) {
+  auto queue = MakeQueue();
+  training_.TrainWarm("u1");
+  training_.TrainWarm("u2");
+  training_.Release(2);
+  ASSERT_TRUE(queue->Schedule("u1")->Wait().ok());
+  ASSERT_TRUE(queue->Schedule("u2")->Wait().ok());
+  clock_.Advance(std::chrono::minutes(2));
+
+  // u3's new feedback is running: both settlings wait.
+  auto busy = queue->Schedule("u3");
+  training_.AwaitStarted("u3", 1);
+  queue->StartDueRetries();
+  EXPECT_EQ(training_.settled("u1") + training_.settled("u2"), 0);
+  training_.Release(1);
+  ASSERT_TRUE(busy->Wait().ok());
+
+  // Idle now: one settling run, then the other.
+  queue->StartDueRetries();
+  EXPECT_EQ(static_cast<int>(queue->InProgress("u1")) +
+                static_cast<int>(queue->InProgress("u2")),
+            1);
+  queue->StartDueRetries();  // the first is still queued or running
+  training_.Release(2);      // it, then the drain
+  Drain(*queue);
+  EXPECT_EQ(training_.settled("u1") + training_.settled("u2"), 1);
+  queue->StartDueRetries();
+  training_.Release(2);
+  Drain(*queue);
+  EXPECT_EQ(training_.settled("u1"), 1);
+  EXPECT_EQ(training_.settled("u2"), 1);
 }
 
 TEST_F(TrainingQueueTest, AFailureLogsTheUserOnlyByPseudonym) {

@@ -58,9 +58,9 @@ class UserModelTrainingTest : public ::testing::Test {
     return feedback;
   }
 
-  TrainingOutcome Train(UserModelTraining& training) {
-    absl::StatusOr<TrainingOutcome> outcome =
-        training.Train(kUser, [] { return true; });
+  TrainingOutcome Train(UserModelTraining& training, bool settle = false) {
+    absl::StatusOr<TrainingOutcome> outcome = training.Train(
+        kUser, [] { return true; }, settle);
     EXPECT_TRUE(outcome.ok()) << outcome.status();
     return outcome.ok() ? *std::move(outcome) : TrainingOutcome{};
   }
@@ -107,6 +107,33 @@ TEST_F(UserModelTrainingTest, NewFeedbackContinuesWarmAndRepeatsKeepTheModel) {
   absl::StatusOr<std::vector<ModelMeta>> versions = store_->Versions(kUser);
   ASSERT_TRUE(versions.ok()) << versions.status();
   EXPECT_EQ(versions->size(), 2u);
+}
+
+TEST_F(UserModelTrainingTest, SettlingTrainsAWarmModelInFullOnce) {
+  std::unique_ptr<UserModelTraining> training = NewTraining();
+  sources_.SetUser(kUser, FirstTasks(8), false);
+  ASSERT_TRUE(Train(*training).model_version.has_value());
+  sources_.SetUser(kUser, FirstTasks(9), false);
+  const TrainingOutcome warm = Train(*training);
+  ASSERT_TRUE(warm.warm_started);
+
+  // The same feedback, settled: trained anew in full.
+  const TrainingOutcome settled = Train(*training, /*settle=*/true);
+  ASSERT_TRUE(settled.model_version.has_value());
+  EXPECT_FALSE(settled.unchanged);
+  EXPECT_FALSE(settled.warm_started);
+  EXPECT_EQ(settled.feedback_count, 9);
+  EXPECT_GT(*settled.model_version, *warm.model_version);
+
+  // Once trained in full, neither settling again nor a repeated request
+  // trains anything.
+  const int64_t serving = ServingVersion();
+  EXPECT_TRUE(Train(*training, /*settle=*/true).unchanged);
+  EXPECT_TRUE(Train(*training).unchanged);
+  EXPECT_EQ(ServingVersion(), serving);
+  absl::StatusOr<std::vector<ModelMeta>> versions = store_->Versions(kUser);
+  ASSERT_TRUE(versions.ok()) << versions.status();
+  EXPECT_EQ(versions->size(), 3u);
 }
 
 TEST_F(UserModelTrainingTest, DeletedFeedbackAndCorrectionsStartOver) {
