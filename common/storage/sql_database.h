@@ -136,9 +136,12 @@ class SqlDatabase {
   virtual absl::StatusOr<std::optional<SqlStatement>> PrepareLockUntilCommit(
       LockSpace space, absl::string_view key);
   // For data that may lose its last moments to a power failure (never
-  // acknowledged feedback): this connection's commits stop waiting for the
-  // disk (SQLite: synchronous=NORMAL, until the connection is reopened;
-  // PostgreSQL: synchronous_commit off). Transactions stay atomic.
+  // acknowledged feedback), written at a high rate: this connection's
+  // commits stop waiting for the disk (SQLite: synchronous=NORMAL, and its
+  // commits checkpoint the log only past 10,000 pages instead of 1,000, so
+  // that pages rewritten by many commits reach the file once, with fewer
+  // flushes; both until the connection is reopened; PostgreSQL:
+  // synchronous_commit off). Transactions stay atomic.
   virtual absl::Status RelaxCommitDurability() = 0;
 
   // Whether writes get through: the owner reports how each of its writes

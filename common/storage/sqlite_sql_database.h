@@ -30,7 +30,8 @@ class SqliteSqlDatabase final : public SqlDatabase {
   }
   absl::Status CheckHealth() override { return database_->CheckHealth(); }
   absl::Status RelaxCommitDurability() override {
-    return database_->Execute("PRAGMA synchronous=NORMAL");
+    return database_->Execute(
+        "PRAGMA synchronous=NORMAL; PRAGMA wal_autocheckpoint=10000");
   }
 
  protected:

@@ -147,6 +147,37 @@ TEST_P(SqlDatabaseTest, RollbackUndoesAndCommitKeeps) {
   EXPECT_TRUE(db->CheckHealth().ok());
 }
 
+TEST_P(SqlDatabaseTest, RelaxedCommitsStopWaitingForTheDiskOnThatConnection) {
+  std::unique_ptr<SqlDatabase> relaxed = Open();
+  std::unique_ptr<SqlDatabase> other = Open();
+  ASSERT_NE(relaxed, nullptr);
+  ASSERT_NE(other, nullptr);
+  ASSERT_TRUE(relaxed->RelaxCommitDurability().ok());
+  auto setting = [](SqlDatabase& db, const char* query) {
+    absl::StatusOr<SqlStatement> statement = db.Prepare(query);
+    EXPECT_TRUE(statement.ok()) << statement.status();
+    if (!statement.ok() || !statement->Step().value_or(false))
+      return std::string();
+    return statement->ColumnText(0);
+  };
+  if (GetParam() == SqlDialect::kSqlite) {
+    // NORMAL is 1, FULL 2; the log is checkpointed past 10,000 pages.
+    EXPECT_EQ(setting(*relaxed, "PRAGMA synchronous"), "1");
+    EXPECT_EQ(setting(*relaxed, "PRAGMA wal_autocheckpoint"), "10000");
+    EXPECT_EQ(setting(*other, "PRAGMA synchronous"), "2");
+    EXPECT_EQ(setting(*other, "PRAGMA wal_autocheckpoint"), "1000");
+  } else {
+    EXPECT_EQ(setting(*relaxed, "SHOW synchronous_commit"), "off");
+    EXPECT_EQ(setting(*other, "SHOW synchronous_commit"), "on");
+  }
+  // Still atomic and seen by the other connection.
+  ASSERT_TRUE(relaxed->Begin().ok());
+  ASSERT_TRUE(
+      relaxed->Execute("INSERT INTO items (id, name) VALUES (1, 'kept')").ok());
+  ASSERT_TRUE(relaxed->Commit().ok());
+  EXPECT_EQ(CountItems(*other), 1);
+}
+
 TEST_P(SqlDatabaseTest, ATransactionLeftUncommittedRollsBack) {
   std::unique_ptr<SqlDatabase> db = Open();
   ASSERT_NE(db, nullptr);
