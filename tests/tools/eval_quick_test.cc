@@ -1,12 +1,14 @@
 // Runs `taaco-eval` as a user does: `--quick` must give the ordering the
 // paper reports (the model beats the rule-based baseline, oracle
-// commonsense beats the model), and the fold flags the split they name.
+// commonsense beats the model), the fold flags the split they name, and
+// taaco_active measures the settled model.
 // Uses the public dataset.
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
 #include <set>
 #include <string>
+#include <utility>
 
 #include "gtest/gtest.h"
 #include "nlohmann/json.hpp"
@@ -85,6 +87,44 @@ TEST(EvalQuick, FoldsAloneSplitsIntoThatManyAndRunsThemAll) {
   EXPECT_EQ(first.at("split"), 5);
   ASSERT_EQ(first.at("runs").size(), 1u);
   EXPECT_EQ(first.at("runs")[0].at("fold"), 0);
+  std::system((std::string("rm -rf ") + dir).c_str());
+}
+
+// taaco_active's settled model in pool order is taaco_prior's first N,
+// trained the same way: identical figures, so that the difference between
+// the conditions is the pick alone. The last warm retrain's differs.
+TEST(EvalQuick, ActiveSettledInPoolOrderIsThePriorsFirstN) {
+  const char* bin_dir = std::getenv("TAACO_BIN_DIR");
+  ASSERT_NE(bin_dir, nullptr);
+  char dir[] = "/tmp/taaco-eval-XXXXXX";
+  ASSERT_NE(mkdtemp(dir), nullptr);
+  auto run = [&](const std::string& flags) {
+    const std::string json_path = std::string(dir) + "/active.json";
+    const std::string command =
+        std::string(bin_dir) +
+        "/taaco-eval --personas=personaA --prior_personas=personaB "
+        "--split=5 --folds=1 --seeds=1 --train_sizes=6 "
+        "--active_strategy=first " +
+        flags + " --json_out=" + json_path + " > /dev/null 2>&1";
+    EXPECT_EQ(std::system(command.c_str()), 0) << command;
+    std::ifstream in(json_path);
+    return nlohmann::json::parse(in);
+  };
+  auto figures = [](const nlohmann::json& report, const std::string& name) {
+    const auto& at_n = report.at("summary").at(name).at("6");
+    return std::make_pair(at_n.at("accuracy").get<double>(),
+                          at_n.at("explanation_accuracy").get<double>());
+  };
+  const nlohmann::json settled =
+      run("--conditions=taaco_prior,taaco_active --active_settle");
+  EXPECT_EQ(settled.at("active_settle"), true);
+  EXPECT_EQ(figures(settled, "taaco_active"), figures(settled, "taaco_prior"));
+
+  // Six 15-epoch warm retrains are not one 100-epoch training.
+  const nlohmann::json warm =
+      run("--conditions=taaco_active --active_settle=false");
+  EXPECT_EQ(warm.at("active_settle"), false);
+  EXPECT_NE(figures(warm, "taaco_active"), figures(settled, "taaco_prior"));
   std::system((std::string("rm -rf ") + dir).c_str());
 }
 

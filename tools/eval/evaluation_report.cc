@@ -183,6 +183,7 @@ json ResultToJson(const EvalResult& result, const EvalOptions& options) {
                 "taaco_active") != options.conditions.end()) {
     report["active_strategy"] = options.active_strategy;
     report["active_settle"] = options.active_settle;
+    report["active_spaced"] = options.active_spaced;
   }
   for (const auto& [condition, reason] : result.skipped) {
     report["skipped"][condition] = reason;

@@ -286,9 +286,17 @@ absl::StatusOr<RunRecord> RunJob(
           trainer, ModelTrainer::Create(member, persona.vocabulary, embedder));
     }
     if (job.condition == "taaco_active") {
-      RETURN_IF_ERROR(TrainActively(*trainer, train_pool, job.train_size,
-                                    persona.vocabulary, *scores, options,
-                                    embedder, record));
+      const std::function<absl::StatusOr<std::unique_ptr<ModelTrainer>>()>
+          from_prior = [&]() -> absl::StatusOr<std::unique_ptr<ModelTrainer>> {
+        ASSIGN_OR_RETURN(const ModelSnapshot* prior,
+                         priors.Get(persona.name, job.seed));
+        return ModelTrainer::FromPrior(*prior, member, persona.vocabulary,
+                                       embedder);
+      };
+      RETURN_IF_ERROR(
+          TrainActively(*trainer, train_pool, job.train_size,
+                        persona.vocabulary, *scores, options, embedder, record,
+                        options.active_spaced ? &from_prior : nullptr));
       if (options.active_settle && !record.chosen_tasks.empty()) {
         // The asked tasks trained in full from the prior, as taaco_prior
         // trains the first N.

@@ -83,6 +83,10 @@ struct EvalOptions {
   // last warm retrain's model. The tasks are picked with the warm models
   // either way (answers given in a row).
   bool active_settle = true;
+  // taaco_active: each answer is settled before the next question, so that
+  // every pick uses a model trained in full on the answers so far (answers
+  // spaced further apart than --settle_after).
+  bool active_spaced = false;
   int threads = 2;
   // Analysis only: test on the feedback's partial states (unknowns stay
   // unknown) instead of complete robot states, to measure what the

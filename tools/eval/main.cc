@@ -68,6 +68,10 @@ ABSL_FLAG(bool, active_settle, true,
           "taaco_active: measure, at each N, the model trained in full from "
           "the prior on the tasks asked, as personalization settles warm "
           "retrains (--settle_after); false measures the last warm retrain");
+ABSL_FLAG(bool, active_spaced, false,
+          "taaco_active: each answer is settled before the next question "
+          "(answers further apart than personalization's --settle_after), "
+          "so every pick uses a model trained in full on the answers so far");
 ABSL_FLAG(bool, partial_test_states, false,
           "Analysis: test on the feedback's partial states instead of complete "
           "robot states (measures what irrelevant facts cost)");
@@ -202,6 +206,7 @@ int main(int argc, char** argv) {
   options.active_inner_validation =
       absl::GetFlag(FLAGS_active_inner_validation);
   options.active_settle = absl::GetFlag(FLAGS_active_settle);
+  options.active_spaced = absl::GetFlag(FLAGS_active_spaced);
   if (options.active_strategy != "margin" &&
       options.active_strategy != "entropy" &&
       options.active_strategy != "coverage" &&

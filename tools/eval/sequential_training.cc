@@ -143,12 +143,13 @@ absl::Status TrainIncrementally(ModelTrainer& trainer,
 // taaco_active: from the trainer's current model (the prior's weights, or
 // a fresh network), `count` tasks are chosen from `pool` one at a time by
 // the strategy, each followed by a warm retrain over all chosen so far.
-absl::Status TrainActively(ModelTrainer& trainer,
-                           const std::vector<TaskFeedback>& pool, int count,
-                           const Vocabulary& vocabulary,
-                           const ConceptScoreTable& scores,
-                           const EvalOptions& options,
-                           const TextEmbedder& embedder, RunRecord& record) {
+absl::Status TrainActively(
+    ModelTrainer& trainer, const std::vector<TaskFeedback>& pool, int count,
+    const Vocabulary& vocabulary, const ConceptScoreTable& scores,
+    const EvalOptions& options, const TextEmbedder& embedder, RunRecord& record,
+    const std::function<absl::StatusOr<std::unique_ptr<ModelTrainer>>()>*
+        settled_from) {
+  std::unique_ptr<ModelTrainer> settled;
   std::vector<bool> taken(pool.size(), false);
   std::vector<TaskFeedback> arrived;
   // coverage: the components (normalized texts, by type) already answered.
@@ -186,7 +187,8 @@ absl::Status TrainActively(ModelTrainer& trainer,
     } else {
       ASSIGN_OR_RETURN(
           std::unique_ptr<const ServedModel> model,
-          ServedModel::FromSnapshot(trainer.snapshot(), &embedder));
+          ServedModel::FromSnapshot(
+              (settled != nullptr ? *settled : trainer).snapshot(), &embedder));
       double best = -1;
       for (size_t i = 0; i < pool.size(); ++i) {
         if (taken[i]) continue;
@@ -216,6 +218,16 @@ absl::Status TrainActively(ModelTrainer& trainer,
     record.retrain_seconds.push_back(
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start)
             .count());
+    // (Only the model-based strategies pick with it.)
+    if (settled_from != nullptr && step + 1 < count &&
+        options.active_strategy != "first" &&
+        options.active_strategy != "coverage") {
+      ASSIGN_OR_RETURN(settled, (*settled_from)());
+      RETURN_IF_ERROR(settled
+                          ->Train(points, scores, DefaultStateConflicts(),
+                                  {.from_current_weights = true})
+                          .status());
+    }
   }
   return absl::OkStatus();
 }

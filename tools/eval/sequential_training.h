@@ -1,6 +1,8 @@
 #ifndef TAACO_TOOLS_EVAL_SEQUENTIAL_TRAINING_H_
 #define TAACO_TOOLS_EVAL_SEQUENTIAL_TRAINING_H_
 
+#include <functional>
+#include <memory>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -28,12 +30,15 @@ absl::Status TrainIncrementally(
 // taaco_active: `count` tasks are chosen from `pool` by
 // options.active_strategy, using only the model trained on the ones chosen
 // before; their order goes to record.chosen_tasks.
-absl::Status TrainActively(ModelTrainer& trainer,
-                           const std::vector<TaskFeedback>& pool, int count,
-                           const Vocabulary& vocabulary,
-                           const ConceptScoreTable& scores,
-                           const EvalOptions& options,
-                           const TextEmbedder& embedder, RunRecord& record);
+// With `settled_from` (answers spaced apart, each settled before the next
+// question), each pick uses a model it makes and trains in full on the
+// tasks chosen so far.
+absl::Status TrainActively(
+    ModelTrainer& trainer, const std::vector<TaskFeedback>& pool, int count,
+    const Vocabulary& vocabulary, const ConceptScoreTable& scores,
+    const EvalOptions& options, const TextEmbedder& embedder, RunRecord& record,
+    const std::function<absl::StatusOr<std::unique_ptr<ModelTrainer>>()>*
+        settled_from = nullptr);
 
 }  // namespace taaco::eval
 
