@@ -134,8 +134,8 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   fingerprint.Add(options_.config.ToString());
   fingerprint.AddVocabulary(feedback.vocabulary);
   for (const std::string& id : feedback.feedback_ids) fingerprint.Add(id);
-  // A warm retrain's model is not what a full training of the same
-  // feedback makes: only the latter makes a later training unnecessary.
+  // A warm retrain's model is marked as such: a repeated request finds
+  // either kind and trains nothing, a settle only one trained in full.
   TrainingFingerprint warm_fingerprint = fingerprint;
   warm_fingerprint.Add("warm");
   // Trained from exactly this already, maybe by another replica (a retrain
@@ -147,7 +147,9 @@ absl::StatusOr<TrainingOutcome> UserModelTraining::Train(
   // (A version kept only because a rollback pinned another is judged once
   // the pin ends.)
   bool same_as_stored =
-      stored.has_value() && stored->trained_from == fingerprint.Hex();
+      stored.has_value() &&
+      (stored->trained_from == fingerprint.Hex() ||
+       (!settle && stored->trained_from == warm_fingerprint.Hex()));
   if (same_as_stored && stored->rejection_reason == ModelStore::kPinnedReason) {
     ASSIGN_OR_RETURN(const ServingVersion now, store_->ServingOf(user_id));
     same_as_stored = now.pinned;

@@ -116,6 +116,10 @@ TEST_F(UserModelTrainingTest, SettlingTrainsAWarmModelInFullOnce) {
   sources_.SetUser(kUser, FirstTasks(9), false);
   const TrainingOutcome warm = Train(*training);
   ASSERT_TRUE(warm.warm_started);
+  // A repeated request where no warm state is kept (another replica)
+  // trains nothing: the warm version came from this very feedback.
+  std::unique_ptr<UserModelTraining> other_replica = NewTraining();
+  EXPECT_TRUE(Train(*other_replica).unchanged);
 
   // The same feedback, settled: trained anew in full.
   const TrainingOutcome settled = Train(*training, /*settle=*/true);
