@@ -15,6 +15,19 @@
 
 namespace {
 
+// taaco-eval on personaA (prior from personaB) with `flags`; its JSON.
+nlohmann::json RunOnPersonaA(const char* bin_dir, const char* dir,
+                             const std::string& flags) {
+  const std::string json_path = std::string(dir) + "/report.json";
+  const std::string command =
+      std::string(bin_dir) +
+      "/taaco-eval --personas=personaA --prior_personas=personaB " + flags +
+      " --json_out=" + json_path + " > /dev/null 2>&1";
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  std::ifstream in(json_path);
+  return nlohmann::json::parse(in);
+}
+
 TEST(EvalQuick, TaacoBeatsRulesAndOracleBeatsTaaco) {
   const char* bin_dir = std::getenv("TAACO_BIN_DIR");
   ASSERT_NE(bin_dir, nullptr);
@@ -65,15 +78,9 @@ TEST(EvalQuick, FoldsAloneSplitsIntoThatManyAndRunsThemAll) {
   char dir[] = "/tmp/taaco-eval-XXXXXX";
   ASSERT_NE(mkdtemp(dir), nullptr);
   auto run = [&](const std::string& flags) {
-    const std::string json_path = std::string(dir) + "/folds.json";
-    const std::string command =
-        std::string(bin_dir) +
-        "/taaco-eval --personas=personaA --prior_personas=personaB "
-        "--conditions=rule_based --train_sizes=10 --seeds=1 " +
-        flags + " --json_out=" + json_path + " > /dev/null 2>&1";
-    EXPECT_EQ(std::system(command.c_str()), 0) << command;
-    std::ifstream in(json_path);
-    return nlohmann::json::parse(in);
+    return RunOnPersonaA(
+        bin_dir, dir,
+        "--conditions=rule_based --train_sizes=10 --seeds=1 " + flags);
   };
   const nlohmann::json authors = run("--folds=3");
   EXPECT_EQ(authors.at("split"), 3);
@@ -99,16 +106,10 @@ TEST(EvalQuick, ActiveSettledInPoolOrderIsThePriorsFirstN) {
   char dir[] = "/tmp/taaco-eval-XXXXXX";
   ASSERT_NE(mkdtemp(dir), nullptr);
   auto run = [&](const std::string& flags) {
-    const std::string json_path = std::string(dir) + "/active.json";
-    const std::string command =
-        std::string(bin_dir) +
-        "/taaco-eval --personas=personaA --prior_personas=personaB "
-        "--split=5 --folds=1 --seeds=1 --train_sizes=6 "
-        "--active_strategy=first " +
-        flags + " --json_out=" + json_path + " > /dev/null 2>&1";
-    EXPECT_EQ(std::system(command.c_str()), 0) << command;
-    std::ifstream in(json_path);
-    return nlohmann::json::parse(in);
+    return RunOnPersonaA(bin_dir, dir,
+                         "--split=5 --folds=1 --seeds=1 --train_sizes=6 "
+                         "--active_strategy=first " +
+                             flags);
   };
   auto figures = [](const nlohmann::json& report, const std::string& name) {
     const auto& at_n = report.at("summary").at(name).at("6");

@@ -306,11 +306,7 @@ absl::StatusOr<RunRecord> RunJob(
         }
         ASSIGN_OR_RETURN(const std::vector<Datapoint> asked_points,
                          ExpandForTraining(asked, persona.vocabulary));
-        ASSIGN_OR_RETURN(const ModelSnapshot* prior,
-                         priors.Get(persona.name, job.seed));
-        ASSIGN_OR_RETURN(
-            trainer, ModelTrainer::FromPrior(*prior, member, persona.vocabulary,
-                                             embedder));
+        ASSIGN_OR_RETURN(trainer, from_prior());
         ASSIGN_OR_RETURN(
             const TrainingReport report,
             trainer->Train(asked_points, *scores, DefaultStateConflicts(),
