@@ -1,7 +1,8 @@
 // What the decision journal costs the thread that answers a Predict: the
 // record's serialization alone, and DecisionJournal::Record (id, record,
 // queue) into a journal on a real SQLite file, its writes left out of the
-// time. The answer is one as Predict gives it (a kitchen task, eight state
+// time; and what it costs its writer thread, per decision written. The
+// answer is one as Predict gives it (a kitchen task, eight state
 // variables, three explanations with their sentences).
 //
 //   build/bin/decision_journal_benchmark
@@ -11,6 +12,7 @@
 
 #include <cstdlib>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <string>
 #include <vector>
@@ -92,10 +94,10 @@ void BM_SerializeRecord(benchmark::State& state) {
 }
 BENCHMARK(BM_SerializeRecord);
 
-// Record as Predict calls it, 1 000 users in turn, into a journal on a
-// SQLite file; every 8 000 decisions the clock stops while the writer
-// writes them, so that every Record queues (none finds the queue full).
-void BM_RecordDecision(benchmark::State& state) {
+// Runs `body` on a journal with `options` over a SQLite file of its own,
+// removed after.
+void WithJournal(benchmark::State& state, DecisionJournal::Options options,
+                 const std::function<void(DecisionJournal&)>& body) {
   const std::filesystem::path directory =
       std::filesystem::temp_directory_path() /
       absl::StrCat("taaco-journal-bench-", getpid());
@@ -103,16 +105,30 @@ void BM_RecordDecision(benchmark::State& state) {
   {
     absl::StatusOr<std::unique_ptr<SqlDatabase>> database = OpenSqlDatabase(
         (directory / "journal.db").string(), ModelStore::Schema());
-    if (!database.ok()) {
+    if (database.ok()) {
+      DecisionJournal journal(*std::move(database), options);
+      body(journal);
+    } else {
       state.SkipWithError(database.status().ToString().c_str());
-      std::filesystem::remove_all(directory);
-      return;
     }
-    DecisionJournal journal(*std::move(database), {});
+  }
+  std::filesystem::remove_all(directory);
+}
+
+std::vector<std::string> Users() {
+  std::vector<std::string> users;
+  for (int u = 0; u < 1000; ++u) users.push_back(absl::StrCat("user-", u));
+  return users;
+}
+
+// Record as Predict calls it, 1 000 users in turn, into a journal on a
+// SQLite file; every 8 000 decisions the clock stops while the writer
+// writes them, so that every Record queues (none finds the queue full).
+void BM_RecordDecision(benchmark::State& state) {
+  WithJournal(state, {}, [&state](DecisionJournal& journal) {
     const Decision d = KitchenDecision();
     v1::PredictResponse answer = d.answer;
-    std::vector<std::string> users;
-    for (int u = 0; u < 1000; ++u) users.push_back(absl::StrCat("user-", u));
+    const std::vector<std::string> users = Users();
     size_t next = 0;
     int64_t recorded = 0;
     int64_t dropped = 0;
@@ -130,10 +146,47 @@ void BM_RecordDecision(benchmark::State& state) {
     }
     journal.Flush();
     state.counters["dropped"] = static_cast<double>(dropped);
-  }
-  std::filesystem::remove_all(directory);
+  });
 }
 BENCHMARK(BM_RecordDecision)->Iterations(200000);
+
+// What the writer thread spends per decision, as at the load tool's rate:
+// 6 000 decisions of 1 000 users (six each, a second's worth at 6 000
+// Predicts a second) queued, then written as one batch (grouped per user,
+// compressed, inserted, committed) into a journal on a SQLite file that
+// already holds earlier batches. The time is the write's alone, per
+// decision. A linger longer than any iteration: each batch is written by
+// the Flush that the clock measures.
+void BM_WriteDecisions(benchmark::State& state) {
+  WithJournal(state, {.linger = absl::Hours(1)},
+              [&state](DecisionJournal& journal) {
+                const Decision d = KitchenDecision();
+                v1::PredictResponse answer = d.answer;
+                const std::vector<std::string> users = Users();
+                constexpr int kBatch = 6000;
+                int64_t dropped = 0;
+                for (auto _ : state) {
+                  state.PauseTiming();
+                  for (int i = 0; i < kBatch; ++i) {
+                    if (!journal.Record(users[i % users.size()],
+                                        absl::ToUnixMillis(absl::Now()),
+                                        "robot-842", d.task, d.state, answer)) {
+                      ++dropped;
+                    }
+                  }
+                  state.ResumeTiming();
+                  journal.Flush();
+                }
+                state.counters["dropped"] = static_cast<double>(dropped);
+                state.counters["per_decision"] = benchmark::Counter(
+                    static_cast<double>(state.iterations()) * kBatch,
+                    benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+              });
+}
+BENCHMARK(BM_WriteDecisions)
+    ->Iterations(40)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace taaco

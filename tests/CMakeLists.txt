@@ -113,6 +113,8 @@ endfunction()
 
 taaco_test(gradient_check_test SOURCES core/nn/gradient_check_test.cc LIBS taaco_core
   LABELS kernels)
+taaco_test(adam_optimizer_test SOURCES core/nn/adam_optimizer_test.cc
+  LIBS taaco_core)
 taaco_test(cpu_features_test SOURCES core/kernels/cpu_features_test.cc
   LIBS taaco_kernels LABELS kernels)
 taaco_test(half_float_test SOURCES core/kernels/half_float_test.cc

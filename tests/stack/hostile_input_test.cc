@@ -173,10 +173,11 @@ TEST(HostileInputTest, FeedbackAndVocabulariesStayWithinTheirLimits) {
 // a history larger than one page may be: ListFeedback pages by bytes, and
 // the trainer reads them all.
 TEST(HostileInputTest, LongFeedbackHistoriesStayReadableAndTrainable) {
-  // One epoch: what matters is that every record is read (with 32 objects
-  // and 32 locations a task, an epoch is slow under the sanitizers).
-  std::unique_ptr<TaacoStack> stack =
-      StartTestStack(false, {}, {"--config_overrides=max_epochs=1"});
+  // One epoch of a one-layer network: what matters is that every record is
+  // read and trained on (with 32 objects and 32 locations a task, an epoch
+  // of the shipped network takes most of a minute under the sanitizers).
+  std::unique_ptr<TaacoStack> stack = StartTestStack(
+      false, {}, {"--config_overrides=max_epochs=1 layers=1 ff_width=16"});
   ASSERT_NE(stack, nullptr);
   Clients clients(*stack);
   GiveSmallVocabulary(*clients.feedback, "long");

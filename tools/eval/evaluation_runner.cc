@@ -245,7 +245,7 @@ absl::StatusOr<RunRecord> RunJob(
   config.seed = 1000 * job.seed + 17;
   const ConceptScoreTable* scores = &gpt4_scores;
   ConceptScoreTable calibrated;
-  int ensemble = 1;
+  int ensemble = std::max(1, options.ensemble);
   if (job.condition == "oracle") {
     scores = &persona.oracle_scores;
   } else if (job.condition == "no_concepts") {
@@ -259,7 +259,7 @@ absl::StatusOr<RunRecord> RunJob(
                           options.plus.calibration_similarity, embedder);
       scores = &calibrated;
     }
-    ensemble = std::max(1, options.plus.ensemble);
+    ensemble = std::max(ensemble, options.plus.ensemble);
   } else if (job.condition != "taaco" && job.condition != "taaco_prior" &&
              job.condition != "taaco_incremental" &&
              job.condition != "taaco_active" &&
@@ -293,10 +293,17 @@ absl::StatusOr<RunRecord> RunJob(
         return ModelTrainer::FromPrior(*prior, member, persona.vocabulary,
                                        embedder);
       };
-      RETURN_IF_ERROR(
-          TrainActively(*trainer, train_pool, job.train_size,
-                        persona.vocabulary, *scores, options, embedder, record,
-                        options.active_spaced ? &from_prior : nullptr));
+      // An ensemble's later members are trained on the first member's
+      // picks: the ensemble asks once.
+      if (e == 0) {
+        RETURN_IF_ERROR(TrainActively(
+            *trainer, train_pool, job.train_size, persona.vocabulary, *scores,
+            options, embedder, record,
+            options.active_spaced ? &from_prior : nullptr));
+      } else if (!options.active_settle) {
+        return absl::InvalidArgumentError(
+            "taaco_active: an ensemble needs --active_settle");
+      }
       if (options.active_settle && !record.chosen_tasks.empty()) {
         // The asked tasks trained in full from the prior, as taaco_prior
         // trains the first N.

@@ -54,6 +54,9 @@ struct EvalOptions {
   std::vector<std::string> conditions = {"taaco", "oracle", "no_concepts",
                                          "no_concept_training", "rule_based"};
   ModelConfig model_config = ModelConfig::Default();
+  // Models per prediction in every trained condition, each trained from its
+  // own seed, their probabilities averaged (1 = one model).
+  int ensemble = 1;
   PlusOptions plus;
   // taaco_prior: the personas whose feedback trains the population prior
   // (the evaluated persona's own is always left out); empty: every loaded

@@ -90,6 +90,9 @@ ABSL_FLAG(
     "taaco_plus: per-user commonsense calibration from training feedback");
 ABSL_FLAG(double, plus_calibration_similarity, 0.5,
           "taaco_plus: similarity threshold of calibration's propagation");
+ABSL_FLAG(int, ensemble, 1,
+          "Models averaged per prediction in every trained condition, each "
+          "from its own seed");
 ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
 ABSL_FLAG(std::string, unseen_estimator, "regression",
           "unseen_components: how unseen components' scores are estimated: "
@@ -189,6 +192,7 @@ int main(int argc, char** argv) {
   options.plus.calibration = absl::GetFlag(FLAGS_plus_calibration);
   options.plus.calibration_similarity =
       absl::GetFlag(FLAGS_plus_calibration_similarity);
+  options.ensemble = absl::GetFlag(FLAGS_ensemble);
   options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
   const std::string unseen_estimator = absl::GetFlag(FLAGS_unseen_estimator);
   if (unseen_estimator == "neighbour_mean") {

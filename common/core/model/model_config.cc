@@ -64,6 +64,7 @@ const ConfigField kConfigFields[] = {
     {"state_true_only", &ModelConfig::state_true_only},
     {"early_stop_patience", &ModelConfig::early_stop_patience},
     {"cosine_decay", &ModelConfig::cosine_decay},
+    {"prior_anchor", &ModelConfig::prior_anchor},
     {"seed", &ModelConfig::seed},
 };
 
@@ -136,7 +137,7 @@ absl::StatusOr<ModelConfig> ModelConfig::WithOverrides(
   if (config.part_width <= 0 || config.heads <= 0 || config.layers <= 0 ||
       config.ff_width <= 0 || (3 * config.part_width) % config.heads != 0 ||
       config.batch_size <= 0 || config.max_epochs < 0 || config.dropout < 0 ||
-      config.dropout >= 1) {
+      config.dropout >= 1 || config.prior_anchor < 0) {
     return absl::InvalidArgumentError("config: values out of range");
   }
   return config;

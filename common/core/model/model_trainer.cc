@@ -119,6 +119,9 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> ModelTrainer::FromPrior(
       if (k >= 0) to[i]->value.row(j) = from[i]->value.row(k);
     }
   }
+  for (const nn::Param<float>* param : to) {
+    trainer->prior_weights_.push_back(param->value);
+  }
   return trainer;
 }
 
@@ -152,6 +155,19 @@ absl::StatusOr<TrainingReport> ModelTrainer::Train(
   }
   nn::AdamOptimizer<float>& optimizer = *optimizer_;
   optimizer.set_learning_rate(config.learning_rate);
+  // The first training from a prior's weights stays near them.
+  const bool anchored = schedule.from_current_weights &&
+                        config.prior_anchor > 0 && !prior_weights_.empty();
+  if (anchored) {
+    // The same pull per epoch whatever the number of steps in it: as
+    // a prior weighs against the sum of the data's evidence, its share of
+    // each step falls with the data.
+    const int steps_per_epoch = static_cast<int>(
+        (examples.size() + config.batch_size - 1) / config.batch_size);
+    optimizer.set_anchor(std::move(prior_weights_),
+                         config.prior_anchor / steps_per_epoch);
+  }
+  prior_weights_.clear();
   const int max_epochs =
       schedule.epochs > 0 ? schedule.epochs : config.max_epochs;
   std::vector<int> order(examples.size());
@@ -215,6 +231,7 @@ absl::StatusOr<TrainingReport> ModelTrainer::Train(
       }
     }
   }
+  if (anchored) optimizer.set_anchor({}, 0);
   report.train_accuracy = TrainAccuracy(examples);
   report.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start)

@@ -101,6 +101,9 @@ class ModelTrainer {
   // The optimizer's state after the last training, which a warm start
   // continues (none after Create, FromBlob or FromPrior).
   std::unique_ptr<nn::AdamOptimizer<float>> optimizer_;
+  // After FromPrior, the network's starting weights, which its first
+  // training is pulled towards (ModelConfig::prior_anchor); empty after.
+  std::vector<nn::Matrix<float>> prior_weights_;
 };
 
 }  // namespace taaco

@@ -38,6 +38,10 @@ void AdamOptimizer<T>::Step() {
     param.value.array() -=
         step_size * first_moment_[i].array() /
         (second_moment_[i].array().sqrt() * inv_sqrt_correction2 + T(kEps));
+    if (anchor_strength_ > 0 && i < anchor_.size()) {
+      param.value -=
+          T(learning_rate_ * anchor_strength_) * (param.value - anchor_[i]);
+    }
     param.ZeroGrad();
   }
 }

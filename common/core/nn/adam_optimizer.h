@@ -19,12 +19,20 @@ class AdamOptimizer {
   void set_learning_rate(double learning_rate) {
     learning_rate_ = learning_rate;
   }
+  // Each step also pulls every parameter towards `anchor` (its values at
+  // the start of a fine-tuning), by learning rate x strength of the gap.
+  void set_anchor(std::vector<Matrix<T>> anchor, double strength) {
+    anchor_ = std::move(anchor);
+    anchor_strength_ = strength;
+  }
 
  private:
   std::vector<Param<T>*> params_;
   std::vector<Matrix<T>> first_moment_;
   std::vector<Matrix<T>> second_moment_;
   double learning_rate_;
+  std::vector<Matrix<T>> anchor_;
+  double anchor_strength_ = 0;
   int64_t steps_ = 0;
 };
 

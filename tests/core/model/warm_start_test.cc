@@ -171,6 +171,50 @@ TEST_F(WarmStartTest, AUserModelStartsFromThePriorWithItsOwnVocabulary) {
   EXPECT_GT(named_new_concept, 0);
 }
 
+double SquaredDistance(const ModelSnapshot& a, const ModelSnapshot& b) {
+  const auto from = a.network.Params();
+  const auto to = b.network.Params();
+  double distance = 0;
+  for (size_t i = 0; i < from.size(); ++i) {
+    distance += (from[i]->value - to[i]->value).squaredNorm();
+  }
+  return distance;
+}
+
+// A prior trained on half the tasks, then a user's model fine-tuned from it
+// on the other half: with the anchor, the training ends nearer the prior
+// than without, and still fits its feedback.
+TEST_F(WarmStartTest, TheFirstTrainingFromThePriorStaysNearIt) {
+  const size_t half = user_.feedback.size() / 2;
+  auto prior_points =
+      ExpandForTraining({user_.feedback.begin(), user_.feedback.begin() + half},
+                        user_.vocabulary);
+  auto user_points = ExpandForTraining(
+      {user_.feedback.begin() + half, user_.feedback.end()}, user_.vocabulary);
+  ASSERT_TRUE(prior_points.ok() && user_points.ok());
+  auto prior = ModelTrainer::Create(SmallConfig(), user_.vocabulary, embedder_);
+  ASSERT_TRUE(prior.ok());
+  ASSERT_TRUE((*prior)->Train(*prior_points, user_.scores).ok());
+
+  std::vector<double> distance;
+  for (const double anchor : {0.0, 20.0}) {
+    ModelConfig config = SmallConfig();
+    config.prior_anchor = anchor;
+    auto user = ModelTrainer::FromPrior((*prior)->snapshot(), config,
+                                        user_.vocabulary, embedder_);
+    ASSERT_TRUE(user.ok()) << user.status();
+    ASSERT_TRUE((*user)
+                    ->Train(*user_points, user_.scores, DefaultStateConflicts(),
+                            {.from_current_weights = true})
+                    .ok());
+    distance.push_back(
+        SquaredDistance((*prior)->snapshot(), (*user)->snapshot()));
+    EXPECT_GE(AccuracyOn(*Serve(**user), *user_points, user_.scores), 0.9)
+        << "anchor " << anchor;
+  }
+  EXPECT_LT(distance[1], 0.5 * distance[0]);
+}
+
 TEST_F(WarmStartTest, APriorOfAnotherShapeOrEmbedderIsRefused) {
   auto prior = ModelTrainer::Create(SmallConfig(), user_.vocabulary, embedder_);
   ASSERT_TRUE(prior.ok());
