@@ -47,9 +47,9 @@ struct ModelConfig {
   bool cosine_decay = false;
   // The first training from a population prior's weights
   // (ModelTrainer::FromPrior) pulls every weight towards the prior's after
-  // each step, by learning rate x this x the gap: fitted to ten tasks with
-  // no pull, a model forgets what the population taught it
-  // (docs/evaluation.md, "Staying near the prior").
+  // each step, by learning rate x this / steps per epoch x the gap: fitted
+  // to ten tasks with no pull, a model forgets what the population taught
+  // it (docs/evaluation.md, "Staying near the prior").
   double prior_anchor = 20;
   uint64_t seed = 1;
 
