@@ -259,7 +259,6 @@ absl::StatusOr<RunRecord> RunJob(
                           options.plus.calibration_similarity, embedder);
       scores = &calibrated;
     }
-    ensemble = std::max(ensemble, options.plus.ensemble);
   } else if (job.condition != "taaco" && job.condition != "taaco_prior" &&
              job.condition != "taaco_incremental" &&
              job.condition != "taaco_active" &&

@@ -37,8 +37,6 @@ struct PlusOptions {
   // Cosine similarity (hashed n-gram embedding) above which a component
   // inherits a named pair's correction, in proportion to the similarity.
   double calibration_similarity = 0.5;
-  // Models per prediction, averaged (1 = no ensemble).
-  int ensemble = 1;
 };
 
 struct EvalOptions {

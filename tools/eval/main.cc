@@ -93,7 +93,6 @@ ABSL_FLAG(double, plus_calibration_similarity, 0.5,
 ABSL_FLAG(int, ensemble, 1,
           "Models averaged per prediction in every trained condition, each "
           "from its own seed");
-ABSL_FLAG(int, plus_ensemble, 1, "taaco_plus: models averaged per prediction");
 ABSL_FLAG(std::string, unseen_estimator, "regression",
           "unseen_components: how unseen components' scores are estimated: "
           "regression (concept-scoring's), neighbour_mean (the simpler "
@@ -193,7 +192,6 @@ int main(int argc, char** argv) {
   options.plus.calibration_similarity =
       absl::GetFlag(FLAGS_plus_calibration_similarity);
   options.ensemble = absl::GetFlag(FLAGS_ensemble);
-  options.plus.ensemble = absl::GetFlag(FLAGS_plus_ensemble);
   const std::string unseen_estimator = absl::GetFlag(FLAGS_unseen_estimator);
   if (unseen_estimator == "neighbour_mean") {
     options.unseen_estimator = taaco::NeighbourMeanOptions();

@@ -119,8 +119,10 @@ absl::StatusOr<std::unique_ptr<ModelTrainer>> ModelTrainer::FromPrior(
       if (k >= 0) to[i]->value.row(j) = from[i]->value.row(k);
     }
   }
-  for (const nn::Param<float>* param : to) {
-    trainer->prior_weights_.push_back(param->value);
+  if (config.prior_anchor > 0) {
+    for (const nn::Param<float>* param : to) {
+      trainer->prior_weights_.push_back(param->value);
+    }
   }
   return trainer;
 }
