@@ -48,20 +48,23 @@ using FieldMember = std::variant<int ModelConfig::*, double ModelConfig::*,
 struct ConfigField {
   const char* name;
   FieldMember member;
+  // What a reader of a stored model needs to answer with it: the network's
+  // shape and what its inputs mean. The other fields only shape training.
+  bool shapes_stored_model = false;
 };
 const ConfigField kConfigFields[] = {
-    {"part_width", &ModelConfig::part_width},
-    {"heads", &ModelConfig::heads},
-    {"layers", &ModelConfig::layers},
-    {"ff_width", &ModelConfig::ff_width},
+    {"part_width", &ModelConfig::part_width, true},
+    {"heads", &ModelConfig::heads, true},
+    {"layers", &ModelConfig::layers, true},
+    {"ff_width", &ModelConfig::ff_width, true},
     {"dropout", &ModelConfig::dropout},
-    {"use_concepts", &ModelConfig::use_concepts},
+    {"use_concepts", &ModelConfig::use_concepts, true},
     {"max_epochs", &ModelConfig::max_epochs},
     {"learning_rate", &ModelConfig::learning_rate},
     {"batch_size", &ModelConfig::batch_size},
     {"explanation_weight", &ModelConfig::explanation_weight},
     {"state_augmentation", &ModelConfig::state_augmentation},
-    {"state_true_only", &ModelConfig::state_true_only},
+    {"state_true_only", &ModelConfig::state_true_only, true},
     {"early_stop_patience", &ModelConfig::early_stop_patience},
     {"cosine_decay", &ModelConfig::cosine_decay},
     {"prior_anchor", &ModelConfig::prior_anchor},
@@ -85,9 +88,16 @@ bool ParseField(absl::string_view value, Integer& out) {
 
 }  // namespace
 
-std::string ModelConfig::ToString() const {
+std::string ModelConfig::ToString() const { return FieldsToString(false); }
+
+std::string ModelConfig::StoredModelString() const {
+  return FieldsToString(true);
+}
+
+std::string ModelConfig::FieldsToString(bool stored_model_only) const {
   std::string text;
   for (const ConfigField& field : kConfigFields) {
+    if (stored_model_only && !field.shapes_stored_model) continue;
     std::visit(
         [&](auto member) {
           const auto& value = this->*member;

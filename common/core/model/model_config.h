@@ -62,9 +62,19 @@ struct ModelConfig {
 
   // "key=value" pairs separated by spaces; Parse reads them back.
   std::string ToString() const;
+  // Only the fields a stored model is read and answered with (network
+  // shape, input encoding), as a model blob carries them: a field that only
+  // shapes training, added in a later release, then never stops a replica
+  // of an earlier one from reading the models a newer one trains (every
+  // release parses its known fields strictly). The full configuration is
+  // kept with each version's metadata instead.
+  std::string StoredModelString() const;
   static absl::StatusOr<ModelConfig> Parse(const std::string& text);
   // This configuration with the "key=value" pairs of `text` applied.
   absl::StatusOr<ModelConfig> WithOverrides(const std::string& text) const;
+
+ private:
+  std::string FieldsToString(bool stored_model_only) const;
 };
 
 }  // namespace taaco

@@ -30,7 +30,7 @@ absl::Status CheckSameEmbedder(const ModelSnapshot& snapshot,
 
 std::string EncodeModelSnapshot(const ModelSnapshot& snapshot) {
   ModelBlobWriter writer;
-  writer.PutString(snapshot.config.ToString());
+  writer.PutString(snapshot.config.StoredModelString());
   for (ComponentType type : kAllComponentTypes) {
     writer.PutStringList(snapshot.vocabulary.ConceptsOf(type));
   }
@@ -50,7 +50,9 @@ absl::StatusOr<ModelSnapshot> DecodeModelSnapshot(const std::string& bytes) {
   ModelSnapshot snapshot;
   ASSIGN_OR_RETURN(const std::string config_text, reader.GetString());
   // Blobs written before state_true_only existed were trained on signed
-  // state values; the written keys override this.
+  // state values; the written keys override this. Older blobs also carry
+  // the training fields, which are parsed and kept; newer ones leave them
+  // at their defaults.
   ASSIGN_OR_RETURN(snapshot.config,
                    ModelConfig::Parse("state_true_only=0 " + config_text));
   for (ComponentType type : kAllComponentTypes) {

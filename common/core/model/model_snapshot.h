@@ -15,6 +15,8 @@ namespace taaco {
 // Everything a trained model is: what a model blob holds, what the trainer
 // produces and what a served model is built from.
 struct ModelSnapshot {
+  // Decoded from a blob: the fields that shape the stored model
+  // (ModelConfig::StoredModelString); training fields at their defaults.
   ModelConfig config;
   Vocabulary vocabulary;
   std::string embedder_name;

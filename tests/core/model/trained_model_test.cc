@@ -8,6 +8,7 @@
 #include "common/core/domain/datapoint_expansion.h"
 #include "common/core/domain/score_estimator.h"
 #include "common/core/model/float_network_prediction.h"
+#include "common/core/model/model_blob.h"
 #include "common/core/model/model_trainer.h"
 #include "common/core/model/sample_batch.h"
 #include "common/core/model/served_model.h"
@@ -258,11 +259,13 @@ TEST_F(TrainedModelTest, SerializationRoundTripIsBitIdentical) {
   auto reloaded = ModelTrainer::FromBlob(blob, &embedder_);
   ASSERT_TRUE(reloaded.ok()) << reloaded.status();
   EXPECT_EQ((*reloaded)->Serialize(), blob);
-  EXPECT_EQ((*reloaded)->config().ToString(), config.ToString());
+  EXPECT_EQ((*reloaded)->config().StoredModelString(),
+            config.StoredModelString());
   auto model = ServedModel::FromSnapshot(trainer->snapshot(), &embedder_);
   auto loaded = ServedModel::Load(blob, &embedder_);
   ASSERT_TRUE(model.ok() && loaded.ok());
-  EXPECT_EQ((*loaded)->config().ToString(), config.ToString());
+  EXPECT_EQ((*loaded)->config().StoredModelString(),
+            config.StoredModelString());
   for (const Datapoint& point : points_) {
     auto before = (*model)->Predict(point.task, point.state, user_.scores, 2);
     auto after = (*loaded)->Predict(point.task, point.state, user_.scores, 2);
@@ -279,6 +282,30 @@ TEST_F(TrainedModelTest, SerializationRoundTripIsBitIdentical) {
                 after->explanations[i].sentence);
     }
   }
+}
+
+// A blob names only what a reader answers with, so that a replica of an
+// earlier release, which refuses fields it does not know, still reads the
+// models a newer one trains with training fields of its own
+// (prior_anchor, for one).
+TEST_F(TrainedModelTest, ABlobCarriesOnlyTheFieldsThatShapeTheModel) {
+  ModelConfig config = OverfitConfig();
+  config.max_epochs = 1;
+  config.prior_anchor = 7;
+  config.seed = 99;
+  const std::string blob = Trained(config)->Serialize();
+  absl::StatusOr<ModelBlobReader> reader = ModelBlobReader::Open(blob);
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  absl::StatusOr<std::string> stored = reader->GetString();
+  ASSERT_TRUE(stored.ok()) << stored.status();
+  EXPECT_EQ(*stored, absl::StrCat("part_width=", config.part_width, " heads=",
+                                  config.heads, " layers=", config.layers,
+                                  " ff_width=", config.ff_width,
+                                  " use_concepts=1 state_true_only=1"));
+  absl::StatusOr<std::unique_ptr<const ServedModel>> loaded =
+      ServedModel::Load(blob, &embedder_);
+  ASSERT_TRUE(loaded.ok()) << loaded.status();
+  EXPECT_EQ((*loaded)->config().prior_anchor, ModelConfig().prior_anchor);
 }
 
 TEST_F(TrainedModelTest, CorruptOrTruncatedBlobsFailCleanly) {
