@@ -1,8 +1,11 @@
 #include "common/storage/sqlite_sql_database.h"
 
+#include <cctype>
 #include <optional>
+#include <string>
 #include <utility>
 
+#include "absl/strings/numbers.h"
 #include "common/storage/sqlite_statement.h"
 
 namespace taaco {
@@ -80,8 +83,42 @@ absl::StatusOr<std::unique_ptr<SqliteSqlDatabase>> SqliteSqlDatabase::Open(
       new SqliteSqlDatabase(*std::move(database)));
 }
 
+namespace {
+
+// "?N" placeholders numbered in order (?1, ?2, ...) as plain "?": SQLite
+// looks every "?N" up among the statement's earlier parameters, which for a
+// multi-row insert of hundreds of them is most of its parse. Unchanged if
+// any number is out of order or repeated. (The stores' SQL has no '?'
+// inside literals.)
+std::string AnonymousPlaceholders(absl::string_view sql) {
+  std::string out;
+  out.reserve(sql.size());
+  int next = 1;
+  for (size_t i = 0; i < sql.size(); ++i) {
+    out += sql[i];
+    if (sql[i] != '?') continue;
+    size_t end = i + 1;
+    while (end < sql.size() &&
+           std::isdigit(static_cast<unsigned char>(sql[end]))) {
+      ++end;
+    }
+    int number = 0;
+    if (end == i + 1 ||
+        !absl::SimpleAtoi(sql.substr(i + 1, end - i - 1), &number) ||
+        number != next) {
+      return std::string(sql);
+    }
+    ++next;
+    i = end - 1;
+  }
+  return out;
+}
+
+}  // namespace
+
 absl::StatusOr<SqlStatement> SqliteSqlDatabase::Prepare(absl::string_view sql) {
-  absl::StatusOr<SqliteStatement> statement = database_->Prepare(sql);
+  absl::StatusOr<SqliteStatement> statement =
+      database_->Prepare(AnonymousPlaceholders(sql));
   if (!statement.ok()) return statement.status();
   return SqlStatement(
       std::make_unique<SqliteStatementImpl>(*std::move(statement)));

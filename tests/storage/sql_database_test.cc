@@ -125,6 +125,44 @@ TEST_P(SqlDatabaseTest, EveryColumnTypeComesBackExactly) {
   EXPECT_FALSE(*select->Step());
 }
 
+// A placeholder binds by its number, whether the numbers run in order (as
+// in a many-row insert, which SQLite is given as plain "?"), repeat or
+// skip back.
+TEST_P(SqlDatabaseTest, PlaceholdersBindByTheirNumbersInAnyOrder) {
+  std::unique_ptr<SqlDatabase> db = Open();
+  ASSERT_NE(db, nullptr);
+  absl::StatusOr<SqlStatement> insert = db->Prepare(
+      "INSERT INTO items (id, name, weight, payload) VALUES"
+      " (?1, ?2, ?3, ?4), (?5, ?6, ?7, ?8)");
+  ASSERT_TRUE(insert.ok()) << insert.status();
+  ASSERT_TRUE(insert->Bind(1, int64_t{1})
+                  .Bind(2, "first")
+                  .Bind(3, 1.5)
+                  .BindBlob(4, "a")
+                  .Bind(5, int64_t{2})
+                  .Bind(6, "second")
+                  .Bind(7, 2.5)
+                  .BindBlob(8, "b")
+                  .Run()
+                  .ok());
+  absl::StatusOr<SqlStatement> select = db->Prepare(
+      "SELECT name FROM items WHERE id = ?2 OR (id = ?1 AND name = ?3)"
+      " ORDER BY id");
+  ASSERT_TRUE(select.ok()) << select.status();
+  select->Bind(1, int64_t{1}).Bind(2, int64_t{2}).Bind(3, "first");
+  ASSERT_TRUE(*select->Step());
+  EXPECT_EQ(select->ColumnText(0), "first");
+  ASSERT_TRUE(*select->Step());
+  EXPECT_EQ(select->ColumnText(0), "second");
+  EXPECT_FALSE(*select->Step());
+  absl::StatusOr<SqlStatement> repeated =
+      db->Prepare("SELECT COUNT(*) FROM items WHERE id >= ?1 AND id <= ?1");
+  ASSERT_TRUE(repeated.ok()) << repeated.status();
+  repeated->Bind(1, int64_t{2});
+  ASSERT_TRUE(*repeated->Step());
+  EXPECT_EQ(repeated->ColumnInt(0), 1);
+}
+
 TEST_P(SqlDatabaseTest, RollbackUndoesAndCommitKeeps) {
   std::unique_ptr<SqlDatabase> db = Open();
   ASSERT_NE(db, nullptr);
