@@ -161,8 +161,6 @@ taaco_test(audit_log_test SOURCES audit/audit_log_test.cc
   LIBS taaco_audit taaco_testing)
 taaco_test(bounded_batch_writer_test SOURCES util/bounded_batch_writer_test.cc
   LIBS taaco_util LABELS threads)
-taaco_test(background_thread_priority_test
-  SOURCES util/background_thread_priority_test.cc LIBS taaco_util)
 taaco_test(decision_journal_test
   SOURCES services/personalization/decision_journal_test.cc
   LIBS personalization_service taaco_testing LABELS threads)

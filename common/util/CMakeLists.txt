@@ -4,7 +4,6 @@ add_library(taaco_util STATIC
   text_normalization.cc
   data_dir.cc
   allocator_tuning.cc
-  background_thread_priority.cc
   periodic_task.cc
   worker_pool.cc
   file_contents.cc

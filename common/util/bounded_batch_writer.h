@@ -1,6 +1,10 @@
 #ifndef TAACO_COMMON_UTIL_BOUNDED_BATCH_WRITER_H_
 #define TAACO_COMMON_UTIL_BOUNDED_BATCH_WRITER_H_
 
+#include <sys/resource.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
 #include <algorithm>
 #include <cstddef>
 #include <cstdint>
@@ -13,7 +17,6 @@
 #include "absl/base/thread_annotations.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/time/time.h"
-#include "common/util/background_thread_priority.h"
 
 namespace taaco {
 
@@ -39,9 +42,6 @@ class BoundedBatchWriter {
     // calls), writing with what they leave; if that is too little, the
     // queue fills and items are refused rather than calls slowed.
     int nice = 0;
-    // The writer thread's time slice (LowerThisThreadsPriority); zero keeps
-    // the kernel's.
-    absl::Duration slice = absl::ZeroDuration();
     // Written items kept (at most this many) for producers to refill, each
     // handed back by a TryPush: buffers allocated by a producer are then
     // reused rather than freed on the writer thread, which with glibc's
@@ -104,9 +104,12 @@ class BoundedBatchWriter {
 
  private:
   void Loop() {
-    if (options_.nice != 0 || options_.slice > absl::ZeroDuration()) {
-      // Best effort: a writer at the default priority still writes.
-      (void)LowerThisThreadsPriority(options_.nice, options_.slice);
+    if (options_.nice != 0) {
+      // Linux: a thread's own nice value, by its thread id.
+      setpriority(
+          PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)),
+          getpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid))) +
+              options_.nice);
     }
     std::vector<T> batch;
     while (true) {

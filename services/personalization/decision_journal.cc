@@ -69,7 +69,6 @@ DecisionJournal::DecisionJournal(std::unique_ptr<SqlDatabase> database,
                .max_batch = options_.max_batch,
                .linger = options_.linger,
                .nice = options_.writer_nice,
-               .slice = options_.writer_slice,
                .spares = options_.max_batch},
               [this](std::vector<Entry>& batch) { WriteBatch(batch); }) {
   {

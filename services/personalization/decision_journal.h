@@ -60,10 +60,6 @@ class DecisionJournal {
     // leave, and if that is too little the queue fills and decisions are
     // dropped and counted, never Predicts slowed).
     int writer_nice = 19;
-    // And its time slice: niced, it would still hold a core for the
-    // kernel's default slice (milliseconds) each time it ran, Predicts
-    // waiting behind it (docs/decisions.md, "Cost").
-    absl::Duration writer_slice = absl::Microseconds(100);
   };
   // A group holds at most this many decisions, and closes once its
   // serialized decisions reach kGroupBytes: bounded rows, bounded reads.
