@@ -8,14 +8,17 @@ set_directory_properties(PROPERTIES COMPILE_OPTIONS "${test_compile_options}")
 
 # taaco_test(<name> SOURCES <sources...> LIBS <libs...> [LABELS <labels...>]
 #            [FIXTURES <ctest fixtures the tests require>]
-#            [NEEDS_STACK] [NEEDS <binaries...>] [OWN_HEADERS] [LONG])
+#            [NEEDS_STACK] [NEEDS <binaries...>] [OWN_HEADERS] [LONG]
+#            [NOT_UNDER_ASAN])
 # NEEDS_STACK: the test starts the three service binaries (TaacoStack and
 # the like), which are then built with it; NEEDS names other binaries it
 # starts. OWN_HEADERS: the test's compile flags differ from the others'
 # (e.g. cpp-httplib's definitions), so it cannot reuse their precompiled
 # headers. LONG: some of the test's cases take a minute or more in some
 # suite; ctest starts them first, so that none is left running alone at
-# the end of a parallel run.
+# the end of a parallel run. NOT_UNDER_ASAN: every case of the test
+# repeats, many times over, what smaller cases reach (.ci/run names why),
+# so target taaco_asan_tests does not build it.
 # Label "kernels": tests of the model's arithmetic, which .ci/run repeats at
 # every kernel level the CPU supports (TAACO_KERNELS). Label "threads":
 # tests that run several threads (in the test or in the service binaries
@@ -58,7 +61,7 @@ target_precompile_headers(taaco_test_headers PRIVATE
   <taaco/v1/personalization.grpc.pb.h>)
 
 function(taaco_test name)
-  cmake_parse_arguments(ARG "NEEDS_STACK;OWN_HEADERS;LONG" ""
+  cmake_parse_arguments(ARG "NEEDS_STACK;OWN_HEADERS;LONG;NOT_UNDER_ASAN" ""
     "SOURCES;LIBS;LABELS;FIXTURES;NEEDS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   if(ARG_NEEDS_STACK)
@@ -72,6 +75,9 @@ function(taaco_test name)
     add_dependencies(taaco_threads_tests ${name})
   endif()
   set(in_asan_run TRUE)
+  if(ARG_NOT_UNDER_ASAN)
+    set(in_asan_run FALSE)
+  endif()
   foreach(label resources accuracy browser soak)
     if(label IN_LIST ARG_LABELS)
       set(in_asan_run FALSE)
@@ -289,7 +295,7 @@ taaco_test(model_rollback_test SOURCES stack/model_rollback_test.cc
 taaco_test(decision_replicas_test SOURCES stack/decision_replicas_test.cc
   LIBS taaco_stack_test_support NEEDS_STACK)
 taaco_test(replicas_end_to_end_test SOURCES stack/replicas_end_to_end_test.cc
-  LIBS taaco_stack_test_support NEEDS_STACK LONG)
+  LIBS taaco_stack_test_support NEEDS_STACK LONG NOT_UNDER_ASAN)
 
 taaco_test(metrics_test SOURCES stack/metrics_test.cc
   LIBS taaco_stack_test_support CURL::libcurl nlohmann_json::nlohmann_json
