@@ -1,6 +1,7 @@
 add_library(taaco_storage STATIC
   postgres_database.cc
   sql_database.cc
+  sql_placeholders.cc
   sql_transaction.cc
   sqlite_database.cc
   sqlite_error.cc

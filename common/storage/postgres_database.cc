@@ -10,6 +10,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "common/storage/sql_placeholders.h"
 #include "common/util/structured_log.h"
 
 namespace taaco {
@@ -42,30 +43,21 @@ absl::Status PostgresError(PGconn* connection, const PGresult* result,
   return absl::InternalError(message);
 }
 
-// ?N -> $N (the SQL the stores write has no '?' inside literals); returns
-// the highest N.
+// ?N -> $N; returns the highest N.
 std::string TranslatePlaceholders(absl::string_view sql, int& parameters) {
   std::string out;
   out.reserve(sql.size());
   parameters = 0;
-  for (size_t i = 0; i < sql.size(); ++i) {
-    if (sql[i] == '?' && i + 1 < sql.size() &&
-        std::isdigit(static_cast<unsigned char>(sql[i + 1]))) {
-      size_t end = i + 1;
-      while (end < sql.size() &&
-             std::isdigit(static_cast<unsigned char>(sql[end]))) {
-        ++end;
-      }
-      int n = 0;
-      (void)absl::SimpleAtoi(sql.substr(i + 1, end - i - 1), &n);
-      parameters = std::max(parameters, n);
-      out += '$';
-      absl::StrAppend(&out, sql.substr(i + 1, end - i - 1));
-      i = end - 1;
-    } else {
-      out += sql[i];
-    }
+  size_t copied = 0;
+  for (const SqlPlaceholder& placeholder : FindSqlPlaceholders(sql)) {
+    if (placeholder.length == 1) continue;  // a bare '?' stays
+    absl::StrAppend(
+        &out, sql.substr(copied, placeholder.position - copied), "$",
+        sql.substr(placeholder.position + 1, placeholder.length - 1));
+    parameters = std::max(parameters, placeholder.number);
+    copied = placeholder.position + placeholder.length;
   }
+  absl::StrAppend(&out, sql.substr(copied));
   return out;
 }
 

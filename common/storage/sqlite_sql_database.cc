@@ -1,11 +1,12 @@
 #include "common/storage/sqlite_sql_database.h"
 
-#include <cctype>
 #include <optional>
 #include <string>
 #include <utility>
+#include <vector>
 
-#include "absl/strings/numbers.h"
+#include "absl/strings/str_cat.h"
+#include "common/storage/sql_placeholders.h"
 #include "common/storage/sqlite_statement.h"
 
 namespace taaco {
@@ -91,26 +92,21 @@ namespace {
 // any number is out of order or repeated. (The stores' SQL has no '?'
 // inside literals.)
 std::string AnonymousPlaceholders(absl::string_view sql) {
-  std::string out;
-  out.reserve(sql.size());
-  int next = 1;
-  for (size_t i = 0; i < sql.size(); ++i) {
-    out += sql[i];
-    if (sql[i] != '?') continue;
-    size_t end = i + 1;
-    while (end < sql.size() &&
-           std::isdigit(static_cast<unsigned char>(sql[end]))) {
-      ++end;
-    }
-    int number = 0;
-    if (end == i + 1 ||
-        !absl::SimpleAtoi(sql.substr(i + 1, end - i - 1), &number) ||
-        number != next) {
+  const std::vector<SqlPlaceholder> placeholders = FindSqlPlaceholders(sql);
+  for (size_t i = 0; i < placeholders.size(); ++i) {
+    if (placeholders[i].number != static_cast<int>(i) + 1) {
       return std::string(sql);
     }
-    ++next;
-    i = end - 1;
   }
+  std::string out;
+  out.reserve(sql.size());
+  size_t copied = 0;
+  for (const SqlPlaceholder& placeholder : placeholders) {
+    absl::StrAppend(&out,
+                    sql.substr(copied, placeholder.position + 1 - copied));
+    copied = placeholder.position + placeholder.length;
+  }
+  absl::StrAppend(&out, sql.substr(copied));
   return out;
 }
 
